@@ -1,0 +1,56 @@
+//! The project's services (`scoop_msgs/srv/*`).
+
+use serde::{Deserialize, Serialize};
+
+use crate::builtin_interfaces::Time;
+use crate::RosService;
+
+/// scoop_msgs/srv/CaptureObservation: take an RGB-D frame, crop the patches.
+pub struct CaptureObservation;
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CaptureObservationRequest {
+    pub camera_name: String,
+}
+crate::ros_message!(CaptureObservationRequest, "scoop_msgs", "srv", "CaptureObservation_Request");
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct CaptureObservationResponse {
+    pub success: bool,
+    pub message: String,
+    pub observation_id: u64,
+    pub stamp: Time,
+}
+crate::ros_message!(CaptureObservationResponse, "scoop_msgs", "srv", "CaptureObservation_Response");
+
+impl RosService for CaptureObservation {
+    type Request = CaptureObservationRequest;
+    type Response = CaptureObservationResponse;
+    const PACKAGE: &'static str = "scoop_msgs";
+    const NAME: &'static str = "CaptureObservation";
+}
+
+/// scoop_msgs/srv/MeasureVolume: measure the scoop's contents.
+pub struct MeasureVolume;
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MeasureVolumeRequest {
+    pub episode_id: String,
+    pub attempt: u32,
+}
+crate::ros_message!(MeasureVolumeRequest, "scoop_msgs", "srv", "MeasureVolume_Request");
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MeasureVolumeResponse {
+    pub success: bool,
+    pub message: String,
+    pub volume_cm3: f64,
+}
+crate::ros_message!(MeasureVolumeResponse, "scoop_msgs", "srv", "MeasureVolume_Response");
+
+impl RosService for MeasureVolume {
+    type Request = MeasureVolumeRequest;
+    type Response = MeasureVolumeResponse;
+    const PACKAGE: &'static str = "scoop_msgs";
+    const NAME: &'static str = "MeasureVolume";
+}

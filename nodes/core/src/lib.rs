@@ -1,0 +1,19 @@
+//! Domain types of the adaptive scooping suite, free of ROS and of any model
+//! framework: what a scoop action is, the discrete action grid, the fixed
+//! parameters of the scoop trajectory, impedance gains, observations and
+//! scoop records, and configuration loading with errors that name the file,
+//! the field and the bad value.
+
+pub mod action;
+pub mod config;
+pub mod grid;
+pub mod observation;
+pub mod record;
+pub mod trajectory;
+
+pub use action::{Action, ImpedanceGains, Stiffness, StiffnessConfig};
+pub use config::{ConfigError, ScoopConfig};
+pub use grid::{ActionGrid, ActionGridConfig, AxisSpec, GridIndex};
+pub use observation::{CameraIntrinsics, Observation, RgbdFrame};
+pub use record::{ScoopRecord, ScoopStatus};
+pub use trajectory::ScoopTrajectoryParams;
