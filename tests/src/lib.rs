@@ -1,1 +1,62 @@
+//! Support for the cross-crate tests: the private-network guard every DDS
+//! test starts with, the independent Python peers, and sample messages.
 
+use std::path::PathBuf;
+use std::time::Duration;
+
+/// Panics unless this process runs in a network namespace whose only
+/// interface is loopback. DDS tests call this first, so that running them
+/// outside `scripts/netns-run` fails instead of sending discovery traffic on
+/// a real network.
+pub fn require_private_network() {
+    let dev = std::fs::read_to_string("/proc/net/dev").expect("/proc/net/dev is readable");
+    let interfaces: Vec<&str> = dev
+        .lines()
+        .skip(2)
+        .filter_map(|l| l.split(':').next())
+        .map(str::trim)
+        .collect();
+    assert_eq!(
+        interfaces,
+        ["lo"],
+        "DDS tests must run in a private network namespace: use scripts/netns-run \
+         (interfaces visible here: {interfaces:?})"
+    );
+}
+
+/// Repository root.
+pub fn repo_root() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf()
+}
+
+/// The Python interpreter with the test peers installed (`cyclonedds`,
+/// `rosbags`, numpy): `$SCOOP_PYTHON`, else the venv scripts/setup.sh makes.
+pub fn peer_python() -> PathBuf {
+    if let Some(p) = std::env::var_os("SCOOP_PYTHON") {
+        return PathBuf::from(p);
+    }
+    let home = std::env::var_os("HOME").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/root"));
+    let venv = home.join(".cache/scoop/venv/bin/python");
+    assert!(
+        venv.exists(),
+        "Python test peers not installed: run scripts/setup.sh (or set SCOOP_PYTHON); looked for {}",
+        venv.display()
+    );
+    venv
+}
+
+/// Path of a peer script in tests/peers.
+pub fn peer_script(name: &str) -> PathBuf {
+    repo_root().join("tests/peers").join(name)
+}
+
+/// Logging for tests: RustDDS warns on every datagram over 1500 bytes, so
+/// keep it at error unless RUST_LOG says otherwise.
+pub fn init_logging() {
+    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,rustdds=error"))
+        .is_test(true)
+        .try_init();
+}
+
+/// Generous bound for discovery plus delivery on a loaded 2-core machine.
+pub const DELIVERY_TIMEOUT: Duration = Duration::from_secs(30);
