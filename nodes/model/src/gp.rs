@@ -1,0 +1,114 @@
+//! Exact Gaussian-process pieces shared by every GP model of the crate.
+//!
+//! Linear algebra always goes through a Cholesky factorisation
+//! (`linalg_cholesky` + `cholesky_solve`), never an explicit inverse: it is
+//! cheaper, and it fails loudly instead of silently losing precision when
+//! the kernel matrix is not positive definite.
+
+use tch::{Kind, Tensor};
+
+#[derive(Debug, thiserror::Error)]
+pub enum GpError {
+    #[error("shape mismatch: {0}")]
+    Shape(String),
+    #[error("kernel matrix is not positive definite ({0}); increase the noise floor")]
+    NotPositiveDefinite(String),
+}
+
+/// GPyTorch's `Positive` constraint: `softplus(raw) + lower_bound`, so
+/// `raw = 0` gives `ln 2 ~ 0.693 + lower_bound` as GPyTorch initialises.
+pub fn softplus_positive(raw: &Tensor, lower_bound: f64) -> Tensor {
+    raw.softplus() + lower_bound
+}
+
+/// RBF kernel `s * exp(-|a - b|^2 / (2 l^2))` between the rows of `a` [n, d]
+/// and `b` [m, d]; `lengthscale` and `outputscale` are scalars (0-d or 1-element).
+pub fn rbf_kernel(a: &Tensor, b: &Tensor, lengthscale: &Tensor, outputscale: &Tensor) -> Tensor {
+    let a = a / lengthscale;
+    let b = b / lengthscale;
+    let a2 = a.square().sum_dim_intlist([-1i64].as_slice(), true, None::<Kind>);
+    let b2 = b.square().sum_dim_intlist([-1i64].as_slice(), true, None::<Kind>).transpose(0, 1);
+    // |a-b|^2 = |a|^2 + |b|^2 - 2 a.b, clamped: rounding can make it -1e-16.
+    let sq = (a2 + b2 - a.matmul(&b.transpose(0, 1)) * 2.0).clamp_min(0.0);
+    outputscale * (sq * -0.5).exp()
+}
+
+fn check_shapes(x: &Tensor, y: &Tensor, mean: &Tensor) -> Result<i64, GpError> {
+    let xs = x.size();
+    if xs.len() != 2 {
+        return Err(GpError::Shape(format!("inputs must be [n, d], got {xs:?}")));
+    }
+    let n = xs[0];
+    if y.size() != [n] || mean.size() != [n] {
+        return Err(GpError::Shape(format!(
+            "targets {:?} and prior mean {:?} must both be [{n}] to match inputs {xs:?}",
+            y.size(),
+            mean.size()
+        )));
+    }
+    if n == 0 {
+        return Err(GpError::Shape("no data points".into()));
+    }
+    Ok(n)
+}
+
+/// Negative log marginal likelihood of targets `y` [n] at inputs `x` [n, d]
+/// under a GP with prior mean values `mean` [n], RBF kernel and Gaussian
+/// noise variance `noise`:
+/// `1/2 r^T K^-1 r + 1/2 log|K| + n/2 log 2 pi` with `r = y - mean`,
+/// `K = k(x, x) + noise I`. The total over the n points (GPyTorch's
+/// ExactMarginalLogLikelihood reports it divided by n). Differentiable in
+/// every argument.
+pub fn negative_log_marginal_likelihood(
+    x: &Tensor,
+    y: &Tensor,
+    mean: &Tensor,
+    lengthscale: &Tensor,
+    outputscale: &Tensor,
+    noise: &Tensor,
+) -> Result<Tensor, GpError> {
+    let n = check_shapes(x, y, mean)?;
+    let eye = Tensor::eye(n, (x.kind(), x.device()));
+    let k = rbf_kernel(x, x, lengthscale, outputscale) + eye * noise;
+    let l = k.f_linalg_cholesky(false).map_err(|e| GpError::NotPositiveDefinite(e.to_string()))?;
+    let r = (y - mean).unsqueeze(-1);
+    let alpha = r.cholesky_solve(&l, false);
+    let data_fit = (r * &alpha).sum(None::<Kind>) * 0.5;
+    let half_logdet = l.diagonal(0, 0, 1).log().sum(None::<Kind>);
+    let constant = 0.5 * n as f64 * (2.0 * std::f64::consts::PI).ln();
+    Ok(data_fit + half_logdet + constant)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn kernel_is_outputscale_on_the_diagonal_and_symmetric() {
+        let x = Tensor::from_slice(&[0.0f64, 1.0, 2.0, -1.0, 0.5, 0.5]).view([3, 2]);
+        let k = rbf_kernel(&x, &x, &Tensor::from(0.7f64), &Tensor::from(2.0f64));
+        let diag: Vec<f64> = Vec::try_from(k.diagonal(0, 0, 1)).unwrap();
+        assert!(diag.iter().all(|v| (v - 2.0).abs() < 1e-12));
+        let asym = f64::try_from((&k - k.transpose(0, 1)).abs().max()).unwrap();
+        assert!(asym < 1e-15);
+    }
+
+    #[test]
+    fn softplus_of_zero_is_gpytorch_initial_value() {
+        let v = f64::try_from(softplus_positive(&Tensor::from(0.0f64), 1e-4)).unwrap();
+        assert!((v - (2f64.ln() + 1e-4)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn bad_shapes_and_singular_kernels_are_errors() {
+        let x = Tensor::zeros([3, 2], (Kind::Double, tch::Device::Cpu));
+        let y = Tensor::zeros([2], (Kind::Double, tch::Device::Cpu));
+        let one = Tensor::from(1.0f64);
+        let err = negative_log_marginal_likelihood(&x, &y, &y, &one, &one, &one).unwrap_err();
+        assert!(matches!(err, GpError::Shape(_)), "{err}");
+        // Identical inputs and zero noise: K is rank one.
+        let y = Tensor::zeros([3], (Kind::Double, tch::Device::Cpu));
+        let err = negative_log_marginal_likelihood(&x, &y, &y, &one, &one, &Tensor::from(0.0f64)).unwrap_err();
+        assert!(matches!(err, GpError::NotPositiveDefinite(_)), "{err}");
+    }
+}
