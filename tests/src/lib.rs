@@ -53,7 +53,7 @@ pub fn peer_script(name: &str) -> PathBuf {
 /// Logging for tests: RustDDS warns on every datagram over 1500 bytes, so
 /// keep it at error unless RUST_LOG says otherwise.
 pub fn init_logging() {
-    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,rustdds=error"))
+    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,rustdds=error,ros2_client=warn"))
         .is_test(true)
         .try_init();
 }

@@ -1,1 +1,227 @@
-fn main() {}
+//! `scoop`: the suite's one command-line entry point. Each subcommand wires
+//! configuration and ROS topics to library calls; the logic lives in the
+//! library crates.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::{Context, Result};
+use clap::{Parser, Subcommand, ValueEnum};
+use scoop_core::{ActionGrid, ScoopConfig};
+use scoop_ros::names::topics;
+use scoop_ros::{convert, echo, qos, ParamFile, RosEnvironment, ShutdownSignal, SuiteNode};
+
+#[derive(Parser)]
+#[command(name = "scoop", version, about = "kCMD adaptive scooping suite")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Load and validate the shared scooping parameters, and summarise them.
+    Config(ConfigArgs),
+    /// Write every action of the grid as CSV (index, x, y, yaw, depth, stiffness, gains).
+    Grid {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// Output file; `-` for standard output.
+        #[arg(long, default_value = "-")]
+        csv: String,
+    },
+    /// List the message types the suite speaks (for `scoop echo --type`).
+    Interfaces,
+    /// Print messages on a topic as JSON, like `ros2 topic echo`.
+    Echo {
+        topic: String,
+        /// ROS type name, e.g. scoop_msgs/msg/ScoopAction.
+        #[arg(long = "type")]
+        type_name: String,
+        /// Stop after this many messages.
+        #[arg(long)]
+        count: Option<usize>,
+        #[arg(long, value_enum, default_value_t = QosChoice::Default)]
+        qos: QosChoice,
+        /// Print long arrays in full.
+        #[arg(long)]
+        full: bool,
+        /// Give up after this many seconds.
+        #[arg(long)]
+        timeout: Option<f64>,
+    },
+    /// Publish the action grid (latched) on /scoop/action_grid.
+    PublishGrid {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// Stop after this many seconds (default: until SIGINT / SIGTERM).
+        #[arg(long)]
+        seconds: Option<f64>,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum QosChoice {
+    /// rclpy default: reliable, keep last 10.
+    Default,
+    /// rclpy sensor data: best effort, keep last 5.
+    Sensor,
+    /// Latched: reliable, transient local, keep last 1.
+    Latched,
+}
+
+#[derive(clap::Args)]
+struct ConfigArgs {
+    /// ROS 2 parameter file with the `scoop` section.
+    #[arg(long, default_value = "config/scoop.yaml")]
+    params: PathBuf,
+    /// Node whose parameters to read (fully qualified name).
+    #[arg(long, default_value = "/scoop/cli")]
+    node: String,
+}
+
+impl ConfigArgs {
+    fn load(&self) -> Result<(ScoopConfig, ActionGrid)> {
+        let params = ParamFile::load(&self.params)?;
+        let config: ScoopConfig = params.get(&self.node, "scoop")?;
+        let grid = ActionGrid::new(&config.action_grid, &config.stiffness)?;
+        Ok((config, grid))
+    }
+}
+
+fn main() {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info,rustdds=error,ros2_client=warn")).init();
+    if let Err(e) = run(Cli::parse()) {
+        // `scoop grid | head` closing the pipe early is not a failure.
+        let broken_pipe = e
+            .chain()
+            .any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe));
+        if broken_pipe {
+            return;
+        }
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}
+
+fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Config(args) => {
+            let (config, grid) = args.load()?;
+            print_summary(&args, &config, &grid);
+            Ok(())
+        }
+        Command::Grid { config, csv } => {
+            let (_, grid) = config.load()?;
+            write_grid_csv(&grid, &csv)
+        }
+        Command::Interfaces => {
+            echo::known_types().iter().for_each(|t| println!("{t}"));
+            Ok(())
+        }
+        Command::Echo { topic, type_name, count, qos: q, full, timeout } => runtime()?.block_on(async move {
+            let env = RosEnvironment::from_env()?;
+            let mut node = SuiteNode::new(&env, "/scoop", &format!("echo_{}", std::process::id()))?;
+            let profile = match q {
+                QosChoice::Default => qos::default_qos(),
+                QosChoice::Sensor => qos::sensor_data_qos(),
+                QosChoice::Latched => qos::latched_qos(),
+            };
+            let shutdown = ShutdownSignal::from_os_signals()?;
+            let mut print = |line: String| println!("{line}");
+            let echoing = echo::echo(&mut node, &topic, &type_name, profile, count, full, &mut print);
+            let limit = timeout.map(Duration::from_secs_f64).unwrap_or(Duration::MAX);
+            let outcome = tokio::select! {
+                r = echoing => r.map(|_| ()).map_err(anyhow::Error::from),
+                _ = shutdown.requested() => Ok(()),
+                _ = tokio::time::sleep(limit) => Err(anyhow::anyhow!("no (more) messages on {topic} within {limit:?}")),
+            };
+            node.shutdown().await;
+            outcome
+        }),
+        Command::PublishGrid { config, seconds } => {
+            let (_, grid) = config.load()?;
+            runtime()?.block_on(publish_grid(grid, seconds))
+        }
+    }
+}
+
+fn runtime() -> Result<tokio::runtime::Runtime> {
+    tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting the async runtime")
+}
+
+fn print_summary(args: &ConfigArgs, config: &ScoopConfig, grid: &ActionGrid) {
+    let axis = |name: &str, v: &[f64], unit: &str, scale: f64| {
+        let first = v.first().copied().unwrap_or(f64::NAN) * scale;
+        let last = v.last().copied().unwrap_or(f64::NAN) * scale;
+        println!("  {name:<10} {:>3} values  {first:.3} .. {last:.3} {unit}", v.len());
+    };
+    println!("{} ({}): valid", args.params.display(), args.node);
+    println!("action grid in frame '{}': {} actions, {} patches", grid.frame_id, grid.len(), grid.patch_count());
+    axis("x", &grid.x, "m", 1.0);
+    axis("y", &grid.y, "m", 1.0);
+    axis("yaw", &grid.yaw, "deg", 180.0 / std::f64::consts::PI);
+    axis("depth", &grid.depth, "m", 1.0);
+    for level in &config.stiffness.levels {
+        println!("  stiffness  {:<5} {} N/m, {} N m/rad", level.name.name(), level.gains.linear, level.gains.torsional);
+    }
+    let t = &config.trajectory;
+    println!(
+        "trajectory: attack {} deg, drag {} m, close {} deg, lift {} m",
+        t.attack_angle_deg, t.drag_length, t.close_angle_deg, t.lift_height
+    );
+}
+
+fn write_grid_csv(grid: &ActionGrid, path: &str) -> Result<()> {
+    use std::io::Write;
+    let mut out: Box<dyn Write> = if path == "-" {
+        Box::new(std::io::stdout().lock())
+    } else {
+        Box::new(std::io::BufWriter::new(std::fs::File::create(path).with_context(|| format!("creating {path}"))?))
+    };
+    writeln!(out, "index,x,y,yaw,depth,stiffness,linear_stiffness,torsional_stiffness")?;
+    for a in grid.actions() {
+        writeln!(
+            out,
+            "{},{},{},{},{},{},{},{}",
+            a.grid_index.unwrap_or_default(),
+            a.x,
+            a.y,
+            a.yaw,
+            a.depth,
+            a.stiffness.name(),
+            a.gains.linear,
+            a.gains.torsional
+        )?;
+    }
+    out.flush()?;
+    Ok(())
+}
+
+async fn publish_grid(grid: ActionGrid, seconds: Option<f64>) -> Result<()> {
+    let env = RosEnvironment::from_env()?;
+    let mut node = SuiteNode::new(&env, "/scoop", "action_grid_publisher")?;
+    let publisher = node.publisher::<scoop_msgs::msg::ActionGrid>(topics::ACTION_GRID, qos::latched_qos())?;
+    let message = convert::grid_to_msg(&grid);
+    let shutdown = ShutdownSignal::from_os_signals()?;
+    let stop = seconds.map(Duration::from_secs_f64).unwrap_or(Duration::MAX);
+    log::info!("publishing the {}-action grid on {}", grid.len(), topics::ACTION_GRID);
+    let publishing = async {
+        // Latched, and republished so late joiners with volatile QoS see it too.
+        let mut tick = tokio::time::interval(Duration::from_secs(1));
+        loop {
+            tick.tick().await;
+            if let Err(e) = publisher.async_publish(message.clone()).await {
+                log::warn!("publishing the action grid failed: {e:?}");
+            }
+        }
+    };
+    tokio::select! {
+        _ = publishing => {}
+        _ = shutdown.requested() => {}
+        _ = tokio::time::sleep(stop) => {}
+    }
+    drop(publisher);
+    node.shutdown().await;
+    Ok(())
+}

@@ -10,12 +10,14 @@ GPML eqs. 2.30 and 5.9) in NumPy/SciPy, independent of libtorch.
     python3 nodes/model/scripts/make_gp_goldens.py
 """
 import json
+import os
 import pathlib
 
 import numpy as np
 from scipy.linalg import cho_factor, cho_solve
 
-OUT = pathlib.Path(__file__).resolve().parent.parent / "tests" / "golden" / "gp_nlml.json"
+OUT = pathlib.Path(os.environ.get("SCOOP_GOLDEN_OUT") or
+                   pathlib.Path(__file__).resolve().parent.parent / "tests" / "golden" / "gp_nlml.json")
 
 
 def case(rng, n, d, lengthscale, outputscale, noise):

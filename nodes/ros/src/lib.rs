@@ -8,6 +8,8 @@
 //! workspace talks to DDS.
 
 pub mod context;
+pub mod convert;
+pub mod echo;
 pub mod image;
 pub mod names;
 pub mod node;

@@ -128,28 +128,19 @@ impl SuiteNode {
             .map_err(|e| RosError::Create(format!("action client {action}: {e:?}")))
     }
 
-    /// Stops the spinner, waits for it, then drops node and context in the
+    /// Stops the spinner, waits for it, then drops the context, in the
     /// order DDS needs to announce our departure without error bursts.
-    /// Drop publishers and subscriptions of this node before calling it.
+    /// Dropping the ros2-client node is what signals its spinner to stop
+    /// (an explicit `stop_spinner` before the drop makes the drop's own
+    /// signal hit a closed channel and log an error). Drop publishers and
+    /// subscriptions of this node before calling it.
     pub async fn shutdown(mut self) {
-        if let Some(node) = self.node.as_ref() {
-            node.stop_spinner();
-        }
+        drop(self.node.take());
         if let Some(spinner) = self.spinner.take() {
             if tokio::time::timeout(std::time::Duration::from_secs(2), spinner).await.is_err() {
                 log::warn!("node spinner did not stop within 2 s");
             }
         }
-        drop(self.node.take());
         drop(self.context.take());
-    }
-}
-
-impl Drop for SuiteNode {
-    fn drop(&mut self) {
-        // Dropped without shutdown(): still stop the spinner so its task ends.
-        if let Some(node) = self.node.as_ref() {
-            node.stop_spinner();
-        }
     }
 }

@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# The main job. Until the simulated adaptive-scooping demo exists (simulator,
+# model, planner and controller issues), this runs what the suite can do
+# today, end to end over DDS inside a private network namespace:
+#   1. validates config/scoop.yaml and prints the 11,520-action grid,
+#   2. starts a node publishing the grid (latched) on /scoop/action_grid,
+#   3. receives it with `scoop echo` as a separate process, as a ROS 2 user
+#      would with `ros2 topic echo`.
+# Pass --host-network to run step 2-3 on this machine's network instead, so
+# ROS 2 tools elsewhere can see the topics (respects ROS_DOMAIN_ID and
+# ROS_LOCALHOST_ONLY / ROS_AUTOMATIC_DISCOVERY_RANGE).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+scripts/setup.sh
+source scripts/env.sh
+cargo build --release --locked -p scoop_cli
+
+if [ "${1:-}" != --host-network ] && [ "${SCOOP_PRIVATE_NETNS:-}" != 1 ]; then
+  exec scripts/netns-run "$0" "$@"
+fi
+
+scoop="$SCOOP_BIN/scoop"
+"$scoop" config --params config/scoop.yaml
+"$scoop" publish-grid --params config/scoop.yaml --seconds 30 &
+publisher=$!
+trap 'kill "$publisher" 2>/dev/null || true; wait "$publisher" 2>/dev/null || true' EXIT
+echo "--- scoop echo /scoop/action_grid (from a second process over DDS):"
+"$scoop" echo /scoop/action_grid --type scoop_msgs/msg/ActionGrid --qos latched --count 1 --timeout 20
+echo "--- demo finished: the suite's interfaces work end to end over DDS"
