@@ -7,12 +7,14 @@
 pub mod action;
 pub mod config;
 pub mod grid;
+pub mod impedance;
 pub mod observation;
 pub mod record;
 pub mod trajectory;
 
 pub use action::{Action, ImpedanceGains, Stiffness, StiffnessConfig};
 pub use config::{ConfigError, ScoopConfig};
+pub use impedance::{AdmittanceParams, AdmittanceState};
 pub use grid::{ActionGrid, ActionGridConfig, AxisSpec, GridIndex};
 pub use observation::{CameraIntrinsics, Observation, RgbdFrame};
 pub use record::{ScoopRecord, ScoopStatus};
