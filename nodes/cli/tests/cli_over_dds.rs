@@ -14,6 +14,16 @@ fn scoop() -> Command {
     cmd
 }
 
+fn spawn_grid_publisher(domain: &str) -> std::process::Child {
+    scoop()
+        .args(["publish-grid"])
+        .env("ROS_DOMAIN_ID", domain)
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("start publisher")
+}
+
 /// Sends `signal` to a child we started and waits for it, with a bound.
 fn stop(child: &mut std::process::Child, signal: &str) -> std::process::ExitStatus {
     let status = Command::new("kill").args([signal, &child.id().to_string()]).status().expect("kill");
@@ -31,13 +41,7 @@ fn stop(child: &mut std::process::Child, signal: &str) -> std::process::ExitStat
 #[test]
 fn echo_receives_the_published_grid_and_publisher_stops_cleanly() {
     support::require_private_network();
-    let mut publisher = scoop()
-        .args(["publish-grid"])
-        .env("ROS_DOMAIN_ID", "41")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start publisher");
+    let mut publisher = spawn_grid_publisher("41");
     let echo = scoop()
         .args(["echo", "/scoop/action_grid", "--type", "scoop_msgs/msg/ActionGrid", "--qos", "latched", "--count", "1", "--timeout", "30"])
         .env("ROS_DOMAIN_ID", "41")
@@ -64,13 +68,7 @@ fn echo_receives_the_published_grid_and_publisher_stops_cleanly() {
 #[test]
 fn sigterm_also_stops_a_node_cleanly() {
     support::require_private_network();
-    let mut publisher = scoop()
-        .args(["publish-grid"])
-        .env("ROS_DOMAIN_ID", "42")
-        .stdout(Stdio::null())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("start publisher");
+    let mut publisher = spawn_grid_publisher("42");
     std::thread::sleep(Duration::from_secs(2));
     let status = stop(&mut publisher, "-TERM");
     let stderr = std::io::read_to_string(publisher.stderr.take().unwrap()).unwrap();

@@ -2,6 +2,7 @@
 //! with the suite's QoS, a spinner task and an orderly shutdown.
 
 use ros2_client::action::{ActionClient, ActionServer};
+use ros2_client::dds::rustdds::Topic;
 use ros2_client::{Client, Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Server, Subscription};
 use scoop_msgs::{RosAction, RosMessage, RosService};
 
@@ -71,22 +72,24 @@ impl SuiteNode {
         self.node.as_ref().expect("node lives until shutdown")
     }
 
-    pub fn publisher<T: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Result<Publisher<T>, RosError> {
+    fn topic<T: RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<Topic, RosError> {
         let name = parse_name(topic)?;
-        let node = self.node_mut();
-        let dds_topic = node
-            .create_topic(&name, T::message_type_name(), &qos)
-            .map_err(|e| RosError::Create(format!("topic {topic}: {e:?}")))?;
-        node.create_publisher(&dds_topic, Some(qos)).map_err(|e| RosError::Create(format!("publisher {topic}: {e:?}")))
+        self.node_mut()
+            .create_topic(&name, T::message_type_name(), qos)
+            .map_err(|e| RosError::Create(format!("topic {topic}: {e:?}")))
+    }
+
+    pub fn publisher<T: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Result<Publisher<T>, RosError> {
+        let dds_topic = self.topic::<T>(topic, &qos)?;
+        self.node_mut()
+            .create_publisher(&dds_topic, Some(qos))
+            .map_err(|e| RosError::Create(format!("publisher {topic}: {e:?}")))
     }
 
     pub fn subscription<T: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Result<Subscription<T>, RosError> {
-        let name = parse_name(topic)?;
-        let node = self.node_mut();
-        let dds_topic = node
-            .create_topic(&name, T::message_type_name(), &qos)
-            .map_err(|e| RosError::Create(format!("topic {topic}: {e:?}")))?;
-        node.create_subscription(&dds_topic, Some(qos))
+        let dds_topic = self.topic::<T>(topic, &qos)?;
+        self.node_mut()
+            .create_subscription(&dds_topic, Some(qos))
             .map_err(|e| RosError::Create(format!("subscription {topic}: {e:?}")))
     }
 
