@@ -137,7 +137,7 @@ impl ScoopConfig {
 }
 
 /// Checks that a float is finite and inside `[lo, hi]`.
-pub(crate) fn check_range(
+pub fn check_range(
     source_name: &str,
     field: &str,
     value: f64,
