@@ -1,8 +1,13 @@
 //! The terrain simulator: the embedded stand-in for tray, camera and arm.
 //! See docs/SIMULATOR.md for the model and its calibration.
 
+pub mod config;
 pub mod fee;
 pub mod material;
+pub mod noise;
+pub mod recipe;
+pub mod relax;
+pub mod terrain;
 
 /// Path of a file in the repository's config/ folder (for tests and tools
 /// run from a checkout).

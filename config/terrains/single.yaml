@@ -1,0 +1,13 @@
+# One material over the whole tray, with hand-built-looking features.
+name: single
+composition: single
+fill: [0.05, 0.10]
+features:
+  mounds: [1, 4]
+  mound_height: [-0.03, 0.08]
+  mound_radius: [0.04, 0.14]
+  ridges: [0, 2]
+  ridge_height: [0.01, 0.05]
+  ridge_width: [0.02, 0.06]
+  tilt_deg: [0, 8]
+  roughness: 0.004
