@@ -7,7 +7,7 @@
 # kind: granular  - cut, carried and spilled by the physics
 #       rigid_plate - an uncuttable sheet lying on the surface (cardboard)
 #       rigid_relief - consolidated, uncuttable relief (Comet)
-# Units: m, kg/m^3, deg, Pa. jam: 0 (never) .. 1 (jams whenever it can).
+# Units: m, kg/m^3 (bulk: a rock pile is ~1600 though the stone is 2650), deg, Pa. jam: 0 (never) .. 1 (jams whenever it can).
 # lift_loss: Beta-distributed fraction lost while lifting, mean and sd.
 materials:
   - {name: sand, split: train, kind: granular, grain_size: 0.0003, density: 1500,
@@ -42,7 +42,7 @@ materials:
      friction_deg: 42, wall_friction_deg: 28, cohesion: 150, repose_deg: 45,
      intake: 0.75, lift_loss: {mean: 0.05, sd: 0.03}, jam: 0.1,
      color: {rgb: [95, 60, 40], sd: 20}, texture_scale: 0.02, moisture_sensitive: true}
-  - {name: rock, split: test, kind: granular, grain_size: 0.075, density: 2650,
+  - {name: rock, split: test, kind: granular, grain_size: 0.075, density: 1600,
      friction_deg: 45, wall_friction_deg: 30, cohesion: 0, repose_deg: 40,
      intake: 0.8, lift_loss: {mean: 0.1, sd: 0.06}, jam: 0.8,
      color: {rgb: [125, 118, 110], sd: 30}, texture_scale: 0.075, moisture_sensitive: false}

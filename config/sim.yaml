@@ -15,7 +15,7 @@ physics:
   rake_deg: 45.0       # blade angle to the horizontal at the paper's 135 deg attack
   substep: 0.002       # m of reference path per physics step
   control_period: 0.002  # s, impedance law update (same law as the controller)
-  jam_lag: 0.03        # m, tip lag beyond which the scoop counts as jammed
+  jam_lag: 0.045       # m, along-track tip lag at which the scoop stalls (jammed)
   force_limit: 45.0    # N, protective stop of the arm
   repeatability: 0.001 # m, robot position noise per scoop
   relax_iterations: 40

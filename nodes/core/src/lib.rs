@@ -10,6 +10,7 @@ pub mod grid;
 pub mod impedance;
 pub mod observation;
 pub mod record;
+pub mod toolpath;
 pub mod trajectory;
 
 pub use action::{Action, ImpedanceGains, Stiffness, StiffnessConfig};
@@ -18,4 +19,5 @@ pub use impedance::{AdmittanceParams, AdmittanceState};
 pub use grid::{ActionGrid, ActionGridConfig, AxisSpec, GridIndex};
 pub use observation::{CameraIntrinsics, Observation, RgbdFrame};
 pub use record::{ScoopRecord, ScoopStatus};
+pub use toolpath::{scoop_tool_path, Phase, ToolPose};
 pub use trajectory::ScoopTrajectoryParams;

@@ -7,6 +7,7 @@ pub mod material;
 pub mod noise;
 pub mod recipe;
 pub mod relax;
+pub mod scoop;
 pub mod terrain;
 
 /// Path of a file in the repository's config/ folder (for tests and tools

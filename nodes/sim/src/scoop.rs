@@ -1,0 +1,618 @@
+//! Executing one scoop on the terrain: the physics the dataset, the
+//! simulated deployment and the closed-loop demo all run.
+//!
+//! Along the reference tool path the tip is moved by the shared admittance
+//! law (scoop_core::impedance) under the soil's resistance, so soft
+//! stiffness gives way more and digs shallower than hard:
+//! - penetration: edge bearing (`N_q = e^(pi tan phi) tan^2(45 + phi/2)`)
+//!   plus the FEE on the wetted blade;
+//! - drag: the FEE with the heap ahead as surcharge; cells under the blade
+//!   are carved (min-merge) and a fraction `intake x swell` of the cut enters
+//!   the scoop, the rest heaps ahead;
+//! - rigid contacts (tray floor, plates, Comet, rocks, wedged grains): the
+//!   tip rides over, pushes (and captures what fits the mouth), or jams when
+//!   along-track lag or force exceed their limits;
+//! - closing: the load's and the soil's torque lag the torsional spring, and
+//!   what lies above the line through the lip at the repose angle spills;
+//! - lifting: a Beta-distributed fraction falls out, larger when closing fell
+//!   short; coarse grains count whole.
+//! Heap and spill are deposited as berms and relaxed; volume per material
+//! is conserved.
+
+use nalgebra::Vector3;
+use rand::Rng;
+use rand_distr::{Beta, Distribution, LogNormal};
+use scoop_core::impedance::{AdmittanceParams, AdmittanceState};
+use scoop_core::toolpath::{drag_direction, Phase, ToolPose};
+use scoop_core::{ImpedanceGains, ScoopStatus};
+
+use crate::config::SimConfig;
+use crate::fee::{edge_bearing_factor, fee, FeeInput};
+use crate::material::{MaterialId, MaterialKind, MaterialLibrary};
+use crate::relax::relax_region;
+use crate::terrain::Terrain;
+
+/// Tool speed along the path, used to turn path length into control steps.
+const TOOL_SPEED: f64 = 0.05;
+
+/// One sample of the force history.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ForceSample {
+    pub phase: Phase,
+    /// m, reference path length so far.
+    pub path_s: f64,
+    /// N, force on the tool from soil and contacts (tray frame).
+    pub force: Vector3<f64>,
+    /// N m, torque about the scoop's pitch axis.
+    pub torque: f64,
+    /// m, actual tip.
+    pub tip: Vector3<f64>,
+    /// m, depth of the actual tip below the local surface (negative above).
+    pub tip_depth: f64,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScoopOutcome {
+    pub status: ScoopStatus,
+    pub reason: String,
+    /// m^3 of each material held after lifting, indexed by MaterialId.
+    pub contents: Vec<f64>,
+    /// m^3, total held after lifting.
+    pub volume: f64,
+    pub forces: Vec<ForceSample>,
+    /// N.
+    pub max_force: f64,
+    /// m, deepest actual tip below the start surface.
+    pub achieved_depth: f64,
+    /// deg, scoop angle actually reached when closing.
+    pub closed_angle_deg: f64,
+    /// Cells the scoop changed (i0, j0, i1, j1 exclusive).
+    pub window: (usize, usize, usize, usize),
+}
+
+/// A rigid obstacle met by the blade (rock instance or wedged grains).
+struct Obstacle {
+    /// m the tip would have to rise to pass over.
+    rise: f64,
+    /// N needed to push it along.
+    resistance: f64,
+    /// m, its size (captured if it fits the mouth).
+    size: f64,
+    /// m^3 and material, if it can be captured.
+    volume: f64,
+    material: MaterialId,
+    rock: Option<usize>,
+}
+
+enum ObstacleOutcome {
+    RideOver(f64),
+    Pushed,
+    Jammed(String),
+}
+
+/// Holdable cross-section (m^2) of the scoop at scoop angle `angle_deg`
+/// for a load of repose angle `repose_deg`: the part of the scoop below the
+/// free surface through the lip, which rises toward the heel at the repose
+/// angle, capped by the back wall.
+pub fn holdable_area(geometry: &crate::config::ScoopGeometry, angle_deg: f64, repose_deg: f64) -> f64 {
+    let tilt = angle_deg - 180.0; // bottom's rise toward the lip, deg
+    let slope = (tilt + repose_deg).to_radians();
+    if slope <= 0.0 {
+        return 0.0;
+    }
+    let (l, h) = (geometry.length, geometry.wall_height);
+    let t = if slope >= std::f64::consts::FRAC_PI_2 - 1e-6 { f64::INFINITY } else { slope.tan() };
+    // v(u) = (L - u) tan(slope), capped at h: integrate over u in [0, L].
+    let u_cap = (l - h / t).max(0.0);
+    let capped = u_cap * h;
+    let sloped = if t.is_infinite() { (l - u_cap) * h } else { 0.5 * (l - u_cap) * (l - u_cap) * t };
+    (capped + sloped).min(l * h)
+}
+
+/// Volume (m^3) of the scoop's interior below a level surface `depth`
+/// above the tip, at scoop angle `angle_deg`: what the open scoop holds
+/// while it is dragged (the soil ahead supports it), i.e. the intersection
+/// of the scoop with the terrain.
+pub fn submerged_volume(geometry: &crate::config::ScoopGeometry, angle_deg: f64, depth: f64) -> f64 {
+    if depth <= 0.0 {
+        return 0.0;
+    }
+    // Scoop frame: u along the bottom from the lip, v into the interior; a
+    // point's height above the lip is u sin(t) + v cos(t) with the bottom
+    // rising at t = angle - 90 deg... measured from the drag direction.
+    let t = (180.0 - angle_deg).to_radians().clamp(0.05, std::f64::consts::FRAC_PI_2);
+    let (s, c) = (t.sin(), t.cos());
+    let (l, h) = (geometry.length, geometry.wall_height);
+    let n = 40;
+    let du = l / n as f64;
+    let area: f64 = (0..n)
+        .map(|k| {
+            let u = (k as f64 + 0.5) * du;
+            // v such that u s + v c < depth
+            let v_max = if c > 1e-9 { (depth - u * s) / c } else if u * s < depth { h } else { 0.0 };
+            v_max.clamp(0.0, h) * du
+        })
+        .sum();
+    area * geometry.width
+}
+
+pub struct ScoopExecutor<'a> {
+    pub config: &'a SimConfig,
+    pub library: &'a MaterialLibrary,
+    pub admittance: AdmittanceParams,
+}
+
+impl<'a> ScoopExecutor<'a> {
+    pub fn new(config: &'a SimConfig, library: &'a MaterialLibrary) -> Self {
+        Self { config, library, admittance: AdmittanceParams::default() }
+    }
+
+    /// Executes the reference `path` with impedance `gains` on `terrain`,
+    /// changing it; randomness (force noise, wedging, spill) from `rng`.
+    pub fn execute<R: Rng>(&self, terrain: &mut Terrain, path: &[ToolPose], gains: &ImpedanceGains, rng: &mut R) -> ScoopOutcome {
+        let cfg = self.config;
+        let geo = &cfg.scoop;
+        let phys = &cfg.physics;
+        let n_mat = self.library.materials.len();
+        let mut state = AdmittanceState::default();
+        let mut bucket = vec![0.0f64; n_mat];
+        let mut heap = vec![0.0f64; n_mat];
+        let mut forces = Vec::new();
+        let mut max_force: f64 = 0.0;
+        let mut status = ScoopStatus::Succeeded;
+        let mut reason = String::new();
+        let mut achieved_depth: f64 = 0.0;
+        let mut closed_angle = path.last().map_or(180.0, |p| p.scoop_angle_deg);
+        let mut ride_floor: f64 = f64::NEG_INFINITY;
+        let mut ride_until_s = 0.0;
+        let mut path_s = 0.0;
+        let cell_area = terrain.cell * terrain.cell;
+        let drag_capacity = geo.length * geo.wall_height * geo.width;
+        let start_surface = path.get(1).map_or(0.0, |p| p.position.z);
+        let repeat = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        ) * phys.repeatability;
+        let mut window = (usize::MAX, usize::MAX, 0usize, 0usize);
+        let mut grow_window = |t: &Terrain, x: f64, y: f64, margin: f64| {
+            let i0 = ((x - margin) / t.cell).floor().max(0.0) as usize;
+            let j0 = ((y - margin) / t.cell).floor().max(0.0) as usize;
+            let i1 = (((x + margin) / t.cell).ceil() as usize).min(t.nx);
+            let j1 = (((y + margin) / t.cell).ceil() as usize).min(t.ny);
+            window = (window.0.min(i0), window.1.min(j0), window.2.max(i1), window.3.max(j1));
+        };
+        let control_dt = phys.control_period;
+
+        'segments: for seg in path.windows(2) {
+            let (a, b) = (&seg[0], &seg[1]);
+            let phase = b.phase;
+            if !matches!(phase, Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift) {
+                continue;
+            }
+            let delta = b.position - a.position;
+            let length = delta.norm();
+            let steps = if phase == Phase::Close { 20 } else { ((length / phys.substep).ceil() as usize).max(1) };
+            let motion = if length > 1e-12 { delta / length } else { Vector3::zeros() };
+            let dir = drag_direction(b.yaw);
+            let lateral = Vector3::new(-dir.y, dir.x, 0.0);
+            let duration = if phase == Phase::Close { 1.0 } else { length / TOOL_SPEED };
+            let controls = ((duration / steps as f64 / control_dt).round() as usize).max(1);
+            let mut prev_tip = a.position + state.offset + repeat;
+            for step in 1..=steps {
+                let f = step as f64 / steps as f64;
+                let reference = a.position + delta * f + repeat;
+                let angle = a.scoop_angle_deg + (b.scoop_angle_deg - a.scoop_angle_deg) * f;
+                path_s += length / steps as f64;
+                let mut tip = reference + state.offset;
+                let mut force = Vector3::zeros();
+                let mut torque = 0.0;
+
+                // Rigid floor: tray, Comet, plates, and any obstacle being ridden.
+                let mut floor = terrain.rigid_floor_at(tip.x, tip.y);
+                if path_s <= ride_until_s {
+                    floor = floor.max(ride_floor);
+                }
+                if tip.z < floor {
+                    // The arm presses on a rigid surface: the contact takes up
+                    // the difference and the spring measures the force.
+                    state.offset.z = floor - reference.z;
+                    state.velocity.z = state.velocity.z.max(0.0);
+                    tip.z = floor;
+                    force.z += gains.linear * state.offset.z;
+                }
+
+                let surface = terrain.surface_at(tip.x, tip.y);
+                let cut_depth = surface - tip.z;
+                let top = terrain.cell_of(tip.x, tip.y).and_then(|(i, j)| terrain.top_material(i, j));
+                if cut_depth > 0.0 && matches!(phase, Phase::Penetrate | Phase::Drag) {
+                    if let Some(m) = top.filter(|m| self.library.get(*m).kind == MaterialKind::Granular) {
+                        let em = &terrain.materials[m as usize];
+                        let heap_volume: f64 = heap.iter().sum();
+                        let heap_height = heap_volume / (geo.width * 0.05);
+                        let soil = fee(&FeeInput {
+                            rake_deg: phys.rake_deg,
+                            friction_deg: em.friction_deg,
+                            wall_friction_deg: em.wall_friction_deg,
+                            density: em.density,
+                            cohesion: em.cohesion,
+                            adhesion: em.cohesion * 0.5,
+                            surcharge: em.density * phys.gravity * heap_height,
+                            depth: cut_depth,
+                            width: geo.width,
+                            gravity: phys.gravity,
+                        });
+                        let compaction = 1.0 + 0.6 * em.compaction;
+                        let grain = self.library.get(m).grain_size;
+                        let noise_sd = (0.1 + 2.0 * grain / geo.width).min(0.8);
+                        let noise = LogNormal::new(-0.5 * noise_sd * noise_sd, noise_sd).expect("valid sd").sample(rng);
+                        let (draft, vertical) = soil.map_or((0.0, 0.0), |s| (s.draft, s.vertical));
+                        if phase == Phase::Penetrate {
+                            let n_q = edge_bearing_factor(em.friction_deg);
+                            // Prandtl: N_c = (N_q - 1) cot phi.
+                            let n_c = (n_q - 1.0) / em.friction_deg.to_radians().tan().max(1e-3);
+                            let bearing = (em.cohesion * n_c
+                                + em.density * phys.gravity * cut_depth * n_q)
+                                * geo.width
+                                * geo.edge_thickness;
+                            let side = 2.0 * 0.5 * em.density * phys.gravity * cut_depth * cut_depth * 0.5
+                                * em.wall_friction_deg.to_radians().tan()
+                                * geo.length.min(cut_depth * 1.4);
+                            let resist = (bearing + side) * compaction * noise;
+                            force -= motion * resist;
+                            force -= dir * (draft * compaction * noise);
+                            force.z += vertical * compaction * noise;
+                        } else {
+                            force -= dir * (draft * compaction * noise);
+                            force.z += vertical * compaction * noise;
+                        }
+                        // The inclined bottom is thrust up by the soil it forces
+                        // into the scoop: about half the draft times cot(rake).
+                        force.z += 0.5 * draft * compaction * noise / phys.rake_deg.to_radians().tan();
+                        torque += draft * compaction * noise * geo.length * 0.5;
+                    }
+                }
+
+                // Carve under the blade: cells swept between the previous and
+                // current tip, across the scoop's width.
+                if matches!(phase, Phase::Penetrate | Phase::Drag) && cut_depth > 0.0 {
+                    let from = prev_tip;
+                    let cut_to = tip.z;
+                    let mut cut = vec![0.0f64; 0];
+                    cut.resize(n_mat, 0.0);
+                    self.for_blade_cells(terrain, from, tip, dir, lateral, |t, i, j| {
+                        let h = t.surface(i, j) as f64;
+                        if h > cut_to {
+                            let floor_here = t.base[t.idx(i, j)] as f64;
+                            let target = cut_to.max(floor_here);
+                            if h > target {
+                                t.remove_top(i, j, (h - target) as f32, |m, dz| cut[m as usize] += dz as f64 * cell_area);
+                            }
+                        }
+                    });
+                    grow_window(terrain, tip.x, tip.y, geo.width + 0.02);
+                    let held: f64 = bucket.iter().sum();
+                    // The open scoop holds what lies inside it below the surface.
+                    let capacity = submerged_volume(geo, angle, cut_depth).min(drag_capacity);
+                    let mut room = (capacity - held).max(0.0);
+                    for (m, v) in cut.iter().enumerate() {
+                        if *v <= 0.0 {
+                            continue;
+                        }
+                        let intake = terrain.materials[m].intake * geo.swell;
+                        let into = (v * intake).min(room);
+                        room -= into;
+                        // Swell is a bulking of what entered: store solid volume.
+                        bucket[m] += into / geo.swell;
+                        heap[m] += v - into / geo.swell;
+                    }
+                }
+
+                // Obstacles in the blade's way: rocks, or wedged coarse grains.
+                if phase == Phase::Drag && path_s > ride_until_s {
+                    if let Some(obstacle) = self.obstacle_at(terrain, tip, dir, lateral, top, rng) {
+                        match self.resolve_obstacle(&obstacle, gains, rng) {
+                            ObstacleOutcome::RideOver(rise) => {
+                                // The tip slides up and over: the obstacle acts as
+                                // a raised rigid floor for its length (the contact
+                                // force then shows as the floor's reaction).
+                                ride_floor = tip.z + rise;
+                                ride_until_s = path_s + obstacle.size.min(0.06);
+                            }
+                            ObstacleOutcome::Pushed => {
+                                force -= dir * obstacle.resistance;
+                                let fits = obstacle.size < geo.width * 0.95;
+                                let room = (drag_capacity - bucket.iter().sum::<f64>()).max(0.0);
+                                // A captured rock instance joins the load; wedged
+                                // grains are part of the cut material already.
+                                if let (true, Some(k)) = (fits && obstacle.volume <= room, obstacle.rock) {
+                                    bucket[obstacle.material as usize] += obstacle.volume;
+                                    terrain.rocks.swap_remove(k);
+                                } else if let Some(k) = obstacle.rock {
+                                    let rock = &mut terrain.rocks[k];
+                                    rock.center[0] += dir.x * 0.03;
+                                    rock.center[1] += dir.y * 0.03;
+                                }
+                            }
+                            ObstacleOutcome::Jammed(why) => {
+                                status = ScoopStatus::Jammed;
+                                reason = why;
+                            }
+                        }
+                    }
+                }
+
+                // Torque of the load while closing and lifting.
+                if matches!(phase, Phase::Close | Phase::Lift) {
+                    let load_mass: f64 = bucket.iter().enumerate().map(|(m, v)| v * terrain.materials[m].density).sum();
+                    torque += load_mass * phys.gravity * geo.length * 0.5;
+                }
+
+                for _ in 0..controls {
+                    state.step(gains, &self.admittance, &force, torque, control_dt);
+                }
+                // The arm cannot be pulled below a rigid surface by the law either.
+                let tip_now = reference + state.offset;
+                let depth_now = start_surface - tip_now.z;
+                if matches!(phase, Phase::Penetrate | Phase::Drag) {
+                    achieved_depth = achieved_depth.max(depth_now.min(start_surface - floor));
+                }
+                let magnitude = force.norm();
+                max_force = max_force.max(magnitude);
+                forces.push(ForceSample { phase, path_s, force, torque, tip: tip_now, tip_depth: cut_depth });
+                if phase == Phase::Close {
+                    closed_angle = angle - state.pitch_offset.to_degrees();
+                }
+                let along_lag = -(state.offset.dot(&dir));
+                if status == ScoopStatus::Succeeded && magnitude > phys.force_limit {
+                    status = ScoopStatus::Jammed;
+                    reason = format!("force {magnitude:.1} N exceeded the {:.0} N limit", phys.force_limit);
+                }
+                if status == ScoopStatus::Succeeded && along_lag > phys.jam_lag {
+                    status = ScoopStatus::Jammed;
+                    reason = format!("tip lagged {:.1} cm behind its reference", along_lag * 100.0);
+                }
+                if status == ScoopStatus::Jammed {
+                    break 'segments;
+                }
+                prev_tip = tip_now;
+            }
+        }
+
+        // What stays in the scoop.
+        let held: f64 = bucket.iter().sum();
+        let mut spill = vec![0.0f64; n_mat];
+        if status == ScoopStatus::Jammed {
+            // A jammed scoop stops, lifts out and holds next to nothing.
+            for m in 0..n_mat {
+                spill[m] += bucket[m];
+                bucket[m] = 0.0;
+            }
+        } else if held > 0.0 {
+            let repose = bucket.iter().enumerate().map(|(m, v)| v * terrain.materials[m].repose_deg).sum::<f64>() / held;
+            let holdable = holdable_area(geo, closed_angle, repose) * geo.width;
+            let keep = (holdable / held).min(1.0);
+            let shortfall = (path.iter().map(|p| p.scoop_angle_deg).fold(0.0, f64::max) - closed_angle).max(0.0);
+            for m in 0..n_mat {
+                if bucket[m] <= 0.0 {
+                    continue;
+                }
+                let em = &terrain.materials[m];
+                let mean = (em.lift_loss_mean * (1.0 + shortfall / 30.0)).clamp(1e-4, 0.95);
+                let sd = em.lift_loss_sd.max(1e-4).min((mean * (1.0 - mean)).sqrt() * 0.95);
+                let nu = mean * (1.0 - mean) / (sd * sd) - 1.0;
+                let lost = Beta::new(mean * nu, (1.0 - mean) * nu).map_or(mean, |b| b.sample(rng));
+                let mut kept = bucket[m] * keep * (1.0 - lost);
+                // Coarse grains come whole.
+                let grain = self.library.get(m as MaterialId).grain_size;
+                if grain >= 0.005 {
+                    let grain_volume = grain.powi(3) * 0.5;
+                    let grains = (kept / grain_volume + rng.random_range(-0.5..0.5)).round().max(0.0);
+                    kept = (grains * grain_volume).min(bucket[m]);
+                }
+                spill[m] += bucket[m] - kept;
+                bucket[m] = kept;
+            }
+        }
+
+        // Heap and spill become a berm ahead of the scoop's end; relax it.
+        if let Some(end) = forces.last().map(|f| f.tip) {
+            let dir = path.get(3).map_or(Vector3::x(), |p| drag_direction(p.yaw));
+            let berm = end + dir * 0.03;
+            let total: Vec<f64> = heap.iter().zip(&spill).map(|(h, s)| h + s).collect();
+            self.deposit_berm(terrain, berm, &total, geo.width * 0.6);
+            grow_window(terrain, berm.x, berm.y, geo.width + 0.04);
+        }
+        if window.0 < window.2 && window.1 < window.3 {
+            relax_region(terrain, self.library, window, phys.relax_iterations, rng);
+        } else {
+            window = (0, 0, 0, 0);
+        }
+        let volume = bucket.iter().sum();
+        if status == ScoopStatus::Succeeded && volume <= 0.0 && reason.is_empty() {
+            reason = "nothing was collected".into();
+        }
+        ScoopOutcome {
+            status,
+            reason,
+            contents: bucket,
+            volume,
+            forces,
+            max_force,
+            achieved_depth: achieved_depth.max(0.0),
+            closed_angle_deg: closed_angle,
+            window,
+        }
+    }
+
+    /// Calls `f` for each cell the blade sweeps from `from` to `to`.
+    fn for_blade_cells(
+        &self,
+        terrain: &mut Terrain,
+        from: Vector3<f64>,
+        to: Vector3<f64>,
+        dir: Vector3<f64>,
+        lateral: Vector3<f64>,
+        mut f: impl FnMut(&mut Terrain, usize, usize),
+    ) {
+        let half = self.config.scoop.width / 2.0;
+        let along = (to - from).dot(&dir).max(terrain.cell);
+        let (c, s) = (from.x, from.y);
+        let corners = [
+            (c + lateral.x * half, s + lateral.y * half),
+            (c - lateral.x * half, s - lateral.y * half),
+            (c + lateral.x * half + dir.x * along, s + lateral.y * half + dir.y * along),
+            (c - lateral.x * half + dir.x * along, s - lateral.y * half + dir.y * along),
+        ];
+        let (xmin, xmax) = corners.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
+        let (ymin, ymax) = corners.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
+        let i0 = (xmin / terrain.cell).floor().max(0.0) as usize;
+        let j0 = (ymin / terrain.cell).floor().max(0.0) as usize;
+        let i1 = ((xmax / terrain.cell).ceil() as usize).min(terrain.nx);
+        let j1 = ((ymax / terrain.cell).ceil() as usize).min(terrain.ny);
+        for j in j0..j1 {
+            for i in i0..i1 {
+                let (x, y) = terrain.cell_center(i, j);
+                let (dx, dy) = (x - from.x, y - from.y);
+                let u = dx * dir.x + dy * dir.y;
+                let v = dx * lateral.x + dy * lateral.y;
+                if (0.0..=along).contains(&u) && v.abs() <= half {
+                    f(terrain, i, j);
+                }
+            }
+        }
+    }
+
+    fn obstacle_at<R: Rng>(
+        &self,
+        terrain: &Terrain,
+        tip: Vector3<f64>,
+        dir: Vector3<f64>,
+        lateral: Vector3<f64>,
+        top: Option<MaterialId>,
+        rng: &mut R,
+    ) -> Option<Obstacle> {
+        let geo = &self.config.scoop;
+        let g = self.config.physics.gravity;
+        // Rock instances whose body the blade reaches.
+        for (k, rock) in terrain.rocks.iter().enumerate() {
+            let (dx, dy) = (rock.center[0] - tip.x, rock.center[1] - tip.y);
+            let ahead = dx * dir.x + dy * dir.y;
+            let side = (dx * lateral.x + dy * lateral.y).abs();
+            let reach = rock.radii[0].max(rock.radii[1]);
+            let top_z = rock.center[2] + rock.radii[2];
+            let bottom_z = rock.center[2] - rock.radii[2];
+            if ahead > 0.0 && ahead < reach + 0.005 && side < geo.width / 2.0 + reach * 0.5 && top_z > tip.z && bottom_z < tip.z + geo.wall_height {
+                let mass = rock.volume() * rock.density;
+                let surface = terrain.surface_at(rock.center[0], rock.center[1]);
+                let buried = (surface - bottom_z).clamp(0.0, 2.0 * rock.radii[2]);
+                let em = &terrain.materials[terrain.rocks[k].material as usize];
+                let kp = (std::f64::consts::FRAC_PI_4 + em.friction_deg.to_radians() / 2.0).tan().powi(2);
+                // Sliding friction plus the passive resistance of the soil
+                // around its buried part, with Brinch Hansen's ~3x factor for a
+                // 3-D wedge in front of a narrow body.
+                let soil_density = terrain
+                    .cell_of(rock.center[0], rock.center[1])
+                    .and_then(|(i, j)| terrain.top_material(i, j))
+                    .map_or(1500.0, |m| terrain.materials[m as usize].density);
+                let resistance = mass * g * em.friction_deg.to_radians().tan()
+                    + 3.0 * 0.5 * soil_density * g * buried * buried * 2.0 * reach * kp;
+                return Some(Obstacle {
+                    rise: top_z - tip.z,
+                    resistance,
+                    size: rock.size(),
+                    volume: rock.volume(),
+                    material: rock.material,
+                    rock: Some(k),
+                });
+            }
+        }
+        // Coarse grains wedging between blade and bed.
+        let m = top?;
+        let material = self.library.get(m);
+        let em = &terrain.materials[m as usize];
+        if material.kind != MaterialKind::Granular || em.jam <= 0.0 {
+            return None;
+        }
+        let per_step = em.jam * self.config.physics.substep / 0.06 * (material.grain_size / 0.02).min(3.0);
+        if rng.random::<f64>() >= per_step {
+            return None;
+        }
+        let size = material.grain_size * rng.random_range(0.7..1.5);
+        let cluster = rng.random_range(1.0..4.0);
+        let mass = size.powi(3) * 0.5 * em.density * cluster;
+        Some(Obstacle {
+            rise: size * rng.random_range(0.3..1.0),
+            resistance: mass * g * em.friction_deg.to_radians().tan() + rng.random_range(1.0..10.0) * em.jam * (1.0 + em.compaction),
+            size,
+            volume: size.powi(3) * 0.5,
+            material: m,
+            rock: None,
+        })
+    }
+
+    /// What happens as the blade presses on an obstacle. The contact face
+    /// is inclined at `theta` (random, 30-80 deg): the horizontal force
+    /// `F_h` on it lifts the tip by `F_h tan(theta) / k`, so riding over a
+    /// rise `r` takes `F_h = k r / tan(theta)`, three times more for hard
+    /// than for soft. The force builds until the obstacle moves (`F_h` =
+    /// its resistance) or the tip rides over; past the arm's force limit the
+    /// protective stop jams the scoop. Soft rides over, hard pushes and jams.
+    fn resolve_obstacle<R: Rng>(&self, o: &Obstacle, gains: &ImpedanceGains, rng: &mut R) -> ObstacleOutcome {
+        let limit = self.config.physics.force_limit;
+        let theta = rng.random_range(30f64..80.0).to_radians();
+        let ride = gains.linear * o.rise / theta.tan();
+        let first = o.resistance.min(ride);
+        if first > limit {
+            return ObstacleOutcome::Jammed(format!(
+                "wedged on a {:.0} mm obstacle: {:.1} N to push, {:.1} N to ride over, limit {limit:.0} N",
+                o.size * 1000.0,
+                o.resistance,
+                ride
+            ));
+        }
+        if o.resistance <= ride {
+            ObstacleOutcome::Pushed
+        } else {
+            ObstacleOutcome::RideOver(o.rise)
+        }
+    }
+
+    fn deposit_berm(&self, terrain: &mut Terrain, center: Vector3<f64>, volumes: &[f64], radius: f64) {
+        let total: f64 = volumes.iter().sum();
+        if total <= 0.0 {
+            return;
+        }
+        let cells: Vec<(usize, usize, f64)> = {
+            let r_cells = (radius / terrain.cell).ceil() as i64;
+            let Some((ci, cj)) = terrain.cell_of(center.x.clamp(0.0, terrain.nx as f64 * terrain.cell - 1e-9), center.y.clamp(0.0, terrain.ny as f64 * terrain.cell - 1e-9)) else {
+                return;
+            };
+            let mut v = Vec::new();
+            for dj in -r_cells..=r_cells {
+                for di in -r_cells..=r_cells {
+                    let (i, j) = (ci as i64 + di, cj as i64 + dj);
+                    if i < 0 || j < 0 || i as usize >= terrain.nx || j as usize >= terrain.ny {
+                        continue;
+                    }
+                    let d2 = ((di * di + dj * dj) as f64) * terrain.cell * terrain.cell;
+                    let w = (1.0 - d2 / (radius * radius)).max(0.0);
+                    if w > 0.0 {
+                        v.push((i as usize, j as usize, w));
+                    }
+                }
+            }
+            v
+        };
+        let weight: f64 = cells.iter().map(|c| c.2).sum();
+        let area = terrain.cell * terrain.cell;
+        for (m, v) in volumes.iter().enumerate() {
+            if *v <= 0.0 {
+                continue;
+            }
+            for &(i, j, w) in &cells {
+                terrain.deposit(i, j, m as MaterialId, (v * w / weight / area) as f32);
+            }
+        }
+    }
+}
