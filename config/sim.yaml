@@ -26,7 +26,7 @@ camera:
   fy: 600.0
   cx: 319.5
   cy: 239.5
-  position: [0.45, 0.30, 0.95]   # m, optical centre in the tray frame
+  position: [0.45, 0.30, 1.05]   # m, optical centre in the tray frame
   tilt_jitter_deg: 0.5           # per terrain
   depth_noise: {a: 0.0012, b: 0.0019, z0: 0.4}   # axial sd = a + b (z - z0)^2
   depth_quantum: 0.001           # m

@@ -4,9 +4,11 @@
 pub mod config;
 pub mod fee;
 pub mod material;
+pub mod measure;
 pub mod noise;
 pub mod recipe;
 pub mod relax;
+pub mod render;
 pub mod scoop;
 pub mod terrain;
 

@@ -1,0 +1,250 @@
+//! RGB-D rendering of the tray by an overhead pinhole camera, with the
+//! noise of a consumer depth camera (SIM_MODEL.md, "Rendering RGB-D").
+//!
+//! Cells (and plate and rock tops) are forward-splatted into a z-buffer
+//! with Lambert shading. Albedo comes from per-material procedural
+//! textures indexed by world position and the cell's disturbance counter,
+//! so scooped areas look rearranged. Depth noise: axial sd
+//! `a + b (z - z0)^2`, 1 mm quantisation, dropouts at depth edges and on
+//! dark surfaces; colour: exposure and white-balance jitter, shot and read
+//! noise from a Gaussian lookup table.
+
+use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use rand::Rng;
+use scoop_core::{CameraIntrinsics, RgbdFrame};
+
+use crate::config::{CameraConfig, SimConfig};
+use crate::material::{MaterialId, MaterialLibrary};
+use crate::noise::hash64;
+use crate::terrain::{Terrain, Visible};
+
+/// An overhead camera: intrinsics and pose in the tray frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Camera {
+    pub intrinsics: CameraIntrinsics,
+    pub tray_from_camera: Isometry3<f64>,
+}
+
+impl Camera {
+    /// The configured camera, looking straight down (image right = tray +x,
+    /// image down = tray -y), tilted by up to `tilt_jitter_deg`.
+    pub fn from_config<R: Rng>(c: &CameraConfig, rng: &mut R) -> Self {
+        let down = Rotation3::from_matrix_unchecked(nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0));
+        let jitter = c.tilt_jitter_deg.to_radians();
+        let tilt = Rotation3::from_euler_angles(rng.random_range(-jitter..=jitter), rng.random_range(-jitter..=jitter), 0.0);
+        let rotation = UnitQuaternion::from_rotation_matrix(&(tilt * down));
+        let translation = Translation3::new(c.position[0], c.position[1], c.position[2]);
+        Self {
+            intrinsics: CameraIntrinsics { width: c.width, height: c.height, fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy },
+            tray_from_camera: Isometry3::from_parts(translation, rotation),
+        }
+    }
+
+    /// Pixel (u, v) and depth z of a tray point, if in front of the camera.
+    #[inline]
+    pub fn project(&self, p: &Point3<f64>) -> Option<(f64, f64, f64)> {
+        let c = self.tray_from_camera.inverse_transform_point(p);
+        (c.z > 1e-3).then(|| {
+            let k = &self.intrinsics;
+            (k.fx * c.x / c.z + k.cx, k.fy * c.y / c.z + k.cy, c.z)
+        })
+    }
+
+    /// The tray point seen at pixel (u, v) with depth z.
+    pub fn unproject(&self, u: f64, v: f64, z: f64) -> Point3<f64> {
+        let k = &self.intrinsics;
+        self.tray_from_camera.transform_point(&Point3::new((u - k.cx) / k.fx * z, (v - k.cy) / k.fy * z, z))
+    }
+}
+
+/// Standard normal samples, looked up by a cheap per-pixel hash: per-pixel
+/// Box-Muller costs about four times as much.
+pub struct GaussianTable {
+    values: Vec<f32>,
+}
+
+impl GaussianTable {
+    pub fn new<R: Rng>(rng: &mut R) -> Self {
+        let values = (0..1 << 14)
+            .map(|_| {
+                let u1: f64 = rng.random::<f64>().max(1e-12);
+                let u2: f64 = rng.random();
+                ((-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()) as f32
+            })
+            .collect();
+        Self { values }
+    }
+
+    #[inline]
+    pub fn sample(&self, key: u64) -> f32 {
+        self.values[(hash64(key) as usize) & ((1 << 14) - 1)]
+    }
+}
+
+const TRAY_WALL_RGB: [f64; 3] = [90.0, 95.0, 105.0];
+const FLOOR_RGB: [f64; 3] = [150.0, 150.0, 150.0];
+const TRAY_FLOOR_RGB: [f64; 3] = [70.0, 72.0, 78.0];
+
+fn albedo(library: &MaterialLibrary, terrain: &Terrain, material: MaterialId, x: f64, y: f64, disturbance: u16) -> [f64; 3] {
+    let m = library.get(material);
+    let s = m.texture_scale;
+    let (gx, gy) = ((x / s).floor() as i64 as u64, (y / s).floor() as i64 as u64);
+    let key = terrain.seed ^ (material as u64) << 56 ^ gx.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ gy.wrapping_mul(0xC2B2_AE3D_27D4_EB4F) ^ (disturbance as u64) << 40;
+    let grain = crate::noise::hash_normal(key);
+    let tint = crate::noise::hash_normal(key ^ 0x5555);
+    let sd = m.color.sd;
+    [
+        m.color.rgb[0] as f64 + sd * (grain + 0.3 * tint),
+        m.color.rgb[1] as f64 + sd * grain,
+        m.color.rgb[2] as f64 + sd * (grain - 0.3 * tint),
+    ]
+}
+
+/// Renders the terrain as the camera sees it, with sensor noise from `rng`.
+pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Camera, config: &SimConfig, rng: &mut R) -> RgbdFrame {
+    let k = camera.intrinsics;
+    let (w, h) = (k.width as usize, k.height as usize);
+    let mut zbuf = vec![f32::INFINITY; w * h];
+    let mut color = vec![[0f32; 3]; w * h];
+    let light = Vector3::new(0.3, 0.2, 1.0).normalize();
+
+    // Visible height of every cell once (rocks and plates included).
+    let (nx, ny) = (terrain.nx, terrain.ny);
+    let mut top = vec![0f64; nx * ny];
+    let mut what = vec![Visible::Surface; nx * ny];
+    for j in 0..ny {
+        for i in 0..nx {
+            let (hh, v) = terrain.visible_height_at_cell(i, j);
+            top[j * nx + i] = hh;
+            what[j * nx + i] = v;
+        }
+    }
+    let cell = terrain.cell;
+    let mut splat = |p: Point3<f64>, rgb: [f64; 3], normal: Vector3<f64>, footprint_m: f64| {
+        let Some((u, v, z)) = camera.project(&p) else { return };
+        let shade = 0.35 + 0.65 * normal.dot(&light).max(0.0);
+        let half = (footprint_m * k.fx / z * 0.5 + 0.5).max(0.5);
+        let (u0, u1) = ((u - half).floor().max(0.0) as usize, ((u + half).ceil() as usize).min(w));
+        let (v0, v1) = ((v - half).floor().max(0.0) as usize, ((v + half).ceil() as usize).min(h));
+        let zf = z as f32;
+        let c = [(rgb[0] * shade) as f32, (rgb[1] * shade) as f32, (rgb[2] * shade) as f32];
+        for pv in v0..v1 {
+            for pu in u0..u1 {
+                let idx = pv * w + pu;
+                if zf < zbuf[idx] {
+                    zbuf[idx] = zf;
+                    color[idx] = c;
+                }
+            }
+        }
+    };
+    for j in 0..ny {
+        for i in 0..nx {
+            let idx = j * nx + i;
+            let (x, y) = terrain.cell_center(i, j);
+            let hz = |a: usize, b: usize| top[b.min(ny - 1) * nx + a.min(nx - 1)];
+            let dhdx = (hz(i + 1, j) - hz(i.saturating_sub(1), j)) / (2.0 * cell);
+            let dhdy = (hz(i, j + 1) - hz(i, j.saturating_sub(1))) / (2.0 * cell);
+            let normal = Vector3::new(-dhdx, -dhdy, 1.0).normalize();
+            let rgb = match what[idx] {
+                Visible::Surface => match terrain.top_material(i, j) {
+                    Some(m) => albedo(library, terrain, m, x, y, terrain.disturbance[idx]),
+                    None => match terrain.base_material[idx] {
+                        Some(m) => albedo(library, terrain, m, x, y, 0),
+                        None => TRAY_FLOOR_RGB,
+                    },
+                },
+                Visible::Plate(n) => albedo(library, terrain, terrain.plates[n].material, x, y, 0),
+                Visible::Rock(n) => albedo(library, terrain, terrain.rocks[n].material, x + n as f64, y, 0),
+            };
+            splat(Point3::new(x, y, top[idx]), rgb, normal, cell * 1.05);
+        }
+    }
+    // Tray walls: a 1 cm rim at wall height around the tray.
+    let (lx, ly) = (nx as f64 * cell, ny as f64 * cell);
+    let wall = config.tray.wall_height;
+    let rim = 0.01;
+    let step = cell * 1.5;
+    let mut s = -rim;
+    while s < lx + rim {
+        for (x, y) in [(s, -rim / 2.0), (s, ly + rim / 2.0)] {
+            splat(Point3::new(x, y, wall), TRAY_WALL_RGB, Vector3::z(), step * 1.2);
+        }
+        s += step;
+    }
+    let mut s = -rim;
+    while s < ly + rim {
+        for (x, y) in [(-rim / 2.0, s), (lx + rim / 2.0, s)] {
+            splat(Point3::new(x, y, wall), TRAY_WALL_RGB, Vector3::z(), step * 1.2);
+        }
+        s += step;
+    }
+
+    // Background: the lab floor 5 cm below the tray's base.
+    let floor_z = -0.05;
+    let cam_origin = camera.tray_from_camera.translation.vector;
+    for v in 0..h {
+        for u in 0..w {
+            let idx = v * w + u;
+            if zbuf[idx].is_finite() {
+                continue;
+            }
+            let ray = camera.unproject(u as f64, v as f64, 1.0).coords - cam_origin;
+            if ray.z < -1e-6 {
+                let t = (floor_z - cam_origin.z) / ray.z;
+                zbuf[idx] = t as f32; // depth along the optical axis is t for unit-z rays
+                color[idx] = [FLOOR_RGB[0] as f32, FLOOR_RGB[1] as f32, FLOOR_RGB[2] as f32];
+            }
+        }
+    }
+
+    apply_noise(&zbuf, &color, w, h, &config.camera, rng)
+}
+
+fn apply_noise<R: Rng>(zbuf: &[f32], color: &[[f32; 3]], w: usize, h: usize, c: &CameraConfig, rng: &mut R) -> RgbdFrame {
+    let table = GaussianTable::new(rng);
+    let frame_key: u64 = rng.random();
+    let gain = 1.0 + c.exposure_jitter as f32 * table.sample(frame_key ^ 1);
+    let balance: [f32; 3] = [0, 1, 2].map(|ch| 1.0 + c.white_balance_jitter as f32 * table.sample(frame_key ^ (10 + ch)));
+    let mut rgb = vec![0u8; w * h * 3];
+    let mut depth = vec![f32::NAN; w * h];
+    let quantum = c.depth_quantum as f32;
+    for v in 0..h {
+        for u in 0..w {
+            let idx = v * w + u;
+            let key = frame_key ^ ((idx as u64) << 8);
+            let z = zbuf[idx];
+            let luminance = 0.3 * color[idx][0] + 0.59 * color[idx][1] + 0.11 * color[idx][2];
+            for ch in 0..3 {
+                let dn = (color[idx][ch] * gain * balance[ch]).max(0.0);
+                let sd = c.read_noise as f32 + c.shot_noise as f32 * dn.sqrt();
+                let noisy = dn + sd * table.sample(key ^ (ch as u64 + 100));
+                rgb[idx * 3 + ch] = noisy.round().clamp(0.0, 255.0) as u8;
+            }
+            if !z.is_finite() {
+                continue;
+            }
+            // Dropouts on dark surfaces and at depth edges.
+            let u01 = (hash64(key ^ 0xD0D0) >> 40) as f32 / (1u64 << 24) as f32;
+            let edge = [(u.wrapping_sub(1), v), (u + 1, v), (u, v.wrapping_sub(1)), (u, v + 1)]
+                .iter()
+                .any(|&(a, b)| a < w && b < h && (zbuf[b * w + a] - z).abs() > 0.02);
+            if (luminance < 60.0 && u01 < c.dark_dropout as f32) || (edge && u01 < c.edge_dropout as f32) {
+                continue;
+            }
+            let dz = z - c.depth_noise.z0 as f32;
+            let sd = c.depth_noise.a as f32 + c.depth_noise.b as f32 * dz * dz;
+            let noisy = z + sd * table.sample(key ^ 0xDE97);
+            depth[idx] = (noisy / quantum).round() * quantum;
+        }
+    }
+    RgbdFrame {
+        intrinsics: CameraIntrinsics { width: w as u32, height: h as u32, ..camera_intrinsics_of(c) },
+        rgb,
+        depth,
+    }
+}
+
+fn camera_intrinsics_of(c: &CameraConfig) -> CameraIntrinsics {
+    CameraIntrinsics { width: c.width, height: c.height, fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy }
+}
