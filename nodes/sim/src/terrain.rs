@@ -350,8 +350,10 @@ mod tests {
         for n in 0..MAX_LAYERS + 3 {
             t.deposit(1, 1, (n % 2) as u8, 0.001);
         }
-        let total: usize = (0..3).flat_map(|j| (0..3).map(move |i| (i, j))).map(|(i, j)| t.layers(i, j).len()).sum();
-        assert_eq!(total, MAX_LAYERS + 3);
+        let cells: Vec<(usize, usize)> = (0..3).flat_map(|j| (0..3).map(move |i| (i, j))).collect();
+        let total: f32 = cells.iter().flat_map(|&(i, j)| t.layers(i, j).iter().map(|l| l.thickness)).sum();
+        assert!((total - 0.001 * (MAX_LAYERS + 3) as f32).abs() < 1e-6, "{total}");
         assert_eq!(t.layers(1, 1).len(), MAX_LAYERS);
+        assert!(cells.iter().filter(|&&c| c != (1, 1)).any(|&(i, j)| !t.layers(i, j).is_empty()), "overflow went to a neighbour");
     }
 }
