@@ -1,1 +1,367 @@
+//! Perception: from an RGB-D frame, its intrinsics and the camera's pose in
+//! the tray frame, build the tray-frame colour + height map, and crop the
+//! oriented patch of any scoop (x, y, yaw): starting at the scoop location,
+//! aligned with the yaw, heights relative to the surface at the start point.
+//! The ROS node calls exactly these functions; so do dataset generation and
+//! the simulated deployment.
 
+use std::path::Path;
+
+use nalgebra::Isometry3;
+use scoop_core::config::{check_range, load_yaml_file, ConfigError, Validate};
+use scoop_core::RgbdFrame;
+use serde::{Deserialize, Serialize};
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PatchGeometry {
+    pub rows: usize,
+    pub cols: usize,
+    /// m along the drag direction.
+    pub length: f64,
+    /// m across.
+    pub width: f64,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HeightmapConfig {
+    pub cell: f64,
+    pub extent: [f64; 2],
+}
+
+/// config/perception.yaml.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PerceptionConfig {
+    pub patch: PatchGeometry,
+    pub heightmap: HeightmapConfig,
+}
+
+impl Validate for PerceptionConfig {
+    fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        for (field, v) in [("patch.rows", self.patch.rows), ("patch.cols", self.patch.cols)] {
+            if !(4..=256).contains(&v) {
+                return Err(ConfigError::invalid(s, field, v, "must be within [4, 256]"));
+            }
+        }
+        check_range(s, "patch.length", self.patch.length, 0.01, 1.0)?;
+        check_range(s, "patch.width", self.patch.width, 0.01, 1.0)?;
+        check_range(s, "heightmap.cell", self.heightmap.cell, 0.001, 0.05)?;
+        check_range(s, "heightmap.extent[0]", self.heightmap.extent[0], 0.05, 5.0)?;
+        check_range(s, "heightmap.extent[1]", self.heightmap.extent[1], 0.05, 5.0)?;
+        Ok(())
+    }
+}
+
+impl PerceptionConfig {
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        load_yaml_file(path)
+    }
+}
+
+/// Colour and height over the tray, in the tray frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrayHeightmap {
+    pub nx: usize,
+    pub ny: usize,
+    pub cell: f64,
+    /// m, per cell.
+    pub height: Vec<f32>,
+    /// RGB per cell.
+    pub rgb: Vec<[u8; 3]>,
+}
+
+impl TrayHeightmap {
+    /// Back-projects every valid depth pixel into the tray frame and bins
+    /// it; cells no pixel reached are filled from their neighbours.
+    pub fn from_rgbd(frame: &RgbdFrame, tray_from_camera: &Isometry3<f64>, config: &HeightmapConfig) -> Self {
+        let nx = (config.extent[0] / config.cell).round().max(1.0) as usize;
+        let ny = (config.extent[1] / config.cell).round().max(1.0) as usize;
+        let mut sum_h = vec![0f32; nx * ny];
+        let mut sum_c = vec![[0f32; 3]; nx * ny];
+        let mut count = vec![0u16; nx * ny];
+        let k = frame.intrinsics;
+        let (w, h) = (k.width as usize, k.height as usize);
+        let r = tray_from_camera.rotation.to_rotation_matrix();
+        let m = r.matrix();
+        let t = tray_from_camera.translation.vector;
+        let inv_cell = 1.0 / config.cell;
+        for v in 0..h {
+            let yn = (v as f64 - k.cy) / k.fy;
+            for u in 0..w {
+                let z = frame.depth[v * w + u];
+                if !z.is_finite() || z <= 0.0 {
+                    continue;
+                }
+                let z = z as f64;
+                let (xc, yc) = ((u as f64 - k.cx) / k.fx * z, yn * z);
+                let px = m[(0, 0)] * xc + m[(0, 1)] * yc + m[(0, 2)] * z + t.x;
+                let py = m[(1, 0)] * xc + m[(1, 1)] * yc + m[(1, 2)] * z + t.y;
+                let pz = m[(2, 0)] * xc + m[(2, 1)] * yc + m[(2, 2)] * z + t.z;
+                if px < 0.0 || py < 0.0 {
+                    continue;
+                }
+                let (i, j) = ((px * inv_cell) as usize, (py * inv_cell) as usize);
+                if i >= nx || j >= ny {
+                    continue;
+                }
+                let c = j * nx + i;
+                sum_h[c] += pz as f32;
+                let p = (v * w + u) * 3;
+                for ch in 0..3 {
+                    sum_c[c][ch] += frame.rgb[p + ch] as f32;
+                }
+                count[c] = count[c].saturating_add(1);
+            }
+        }
+        let mut height = vec![f32::NAN; nx * ny];
+        let mut rgb = vec![[0u8; 3]; nx * ny];
+        for c in 0..nx * ny {
+            if count[c] > 0 {
+                let n = count[c] as f32;
+                height[c] = sum_h[c] / n;
+                rgb[c] = sum_c[c].map(|s| (s / n).round() as u8);
+            }
+        }
+        let mut map = Self { nx, ny, cell: config.cell, height, rgb };
+        map.fill_holes();
+        map
+    }
+
+    /// Fills unknown cells with the mean of known 8-neighbours, growing
+    /// inward; what stays unknown gets the map's mean height.
+    fn fill_holes(&mut self) {
+        for _ in 0..32 {
+            let mut changed = false;
+            let snapshot = self.height.clone();
+            let colors = self.rgb.clone();
+            for j in 0..self.ny {
+                for i in 0..self.nx {
+                    let c = j * self.nx + i;
+                    if snapshot[c].is_finite() {
+                        continue;
+                    }
+                    let (mut s, mut n, mut col) = (0f32, 0f32, [0f32; 3]);
+                    for dj in -1i64..=1 {
+                        for di in -1i64..=1 {
+                            let (a, b) = (i as i64 + di, j as i64 + dj);
+                            if a < 0 || b < 0 || a as usize >= self.nx || b as usize >= self.ny {
+                                continue;
+                            }
+                            let q = b as usize * self.nx + a as usize;
+                            if snapshot[q].is_finite() {
+                                s += snapshot[q];
+                                n += 1.0;
+                                for ch in 0..3 {
+                                    col[ch] += colors[q][ch] as f32;
+                                }
+                            }
+                        }
+                    }
+                    if n > 0.0 {
+                        self.height[c] = s / n;
+                        self.rgb[c] = col.map(|v| (v / n).round() as u8);
+                        changed = true;
+                    }
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        let known: Vec<f32> = self.height.iter().copied().filter(|h| h.is_finite()).collect();
+        let mean = if known.is_empty() { 0.0 } else { known.iter().sum::<f32>() / known.len() as f32 };
+        for h in &mut self.height {
+            if !h.is_finite() {
+                *h = mean;
+            }
+        }
+    }
+
+    #[inline]
+    fn sample<T: Copy>(&self, x: f64, y: f64, f: impl Fn(usize) -> T, lerp: impl Fn(T, T, f32) -> T) -> T {
+        let u = (x / self.cell - 0.5).clamp(0.0, (self.nx - 1) as f64);
+        let v = (y / self.cell - 0.5).clamp(0.0, (self.ny - 1) as f64);
+        let (i, j) = (u as usize, v as usize);
+        let (i1, j1) = ((i + 1).min(self.nx - 1), (j + 1).min(self.ny - 1));
+        let (fu, fv) = ((u - i as f64) as f32, (v - j as f64) as f32);
+        let a = lerp(f(j * self.nx + i), f(j * self.nx + i1), fu);
+        let b = lerp(f(j1 * self.nx + i), f(j1 * self.nx + i1), fu);
+        lerp(a, b, fv)
+    }
+
+    /// Height at a tray point, bilinear; clamps to the map.
+    pub fn height_at(&self, x: f64, y: f64) -> f32 {
+        self.sample(x, y, |c| self.height[c], |a, b, t| a + (b - a) * t)
+    }
+
+    pub fn rgb_at(&self, x: f64, y: f64) -> [f32; 3] {
+        self.sample(
+            x,
+            y,
+            |c| self.rgb[c].map(|v| v as f32),
+            |a, b, t| [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t],
+        )
+    }
+}
+
+/// Patches of many scoops, back to back: `rgb` is rows*cols*3 bytes per
+/// patch (row-major, interleaved), `depth` rows*cols metres per patch,
+/// relative to the surface at each patch's start point.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Patches {
+    pub geometry: Option<PatchGeometry>,
+    pub count: usize,
+    pub rgb: Vec<u8>,
+    pub depth: Vec<f32>,
+}
+
+/// Crops the patch of every (x, y, yaw) in `poses`.
+pub fn crop_patches(map: &TrayHeightmap, poses: &[(f64, f64, f64)], geometry: &PatchGeometry) -> Patches {
+    let px = geometry.rows * geometry.cols;
+    let mut rgb = Vec::with_capacity(poses.len() * px * 3);
+    let mut depth = Vec::with_capacity(poses.len() * px);
+    let along: Vec<f64> = (0..geometry.rows).map(|r| (r as f64 + 0.5) * geometry.length / geometry.rows as f64).collect();
+    let across: Vec<f64> = (0..geometry.cols).map(|c| (c as f64 + 0.5) * geometry.width / geometry.cols as f64 - geometry.width / 2.0).collect();
+    for &(x, y, yaw) in poses {
+        let (cy, sy) = (yaw.cos(), yaw.sin());
+        let origin = map.height_at(x, y);
+        for a in &along {
+            for b in &across {
+                // Columns run to the left of the drag direction.
+                let (qx, qy) = (x + a * cy - b * sy, y + a * sy + b * cy);
+                let c = map.rgb_at(qx, qy);
+                rgb.extend(c.map(|v| v.round().clamp(0.0, 255.0) as u8));
+                depth.push(map.height_at(qx, qy) - origin);
+            }
+        }
+    }
+    Patches { geometry: Some(*geometry), count: poses.len(), rgb, depth }
+}
+
+/// The surface height under a scoop's start point, as the robot measures
+/// it before scooping.
+pub fn start_height(map: &TrayHeightmap, x: f64, y: f64) -> f64 {
+    map.height_at(x, y) as f64
+}
+
+/// Packs patches into a scoop_msgs/PatchBatch (rgb8_depth16, 0.1 mm units).
+pub fn to_patch_batch(
+    patches: &Patches,
+    poses: &[(f64, f64, f64)],
+    header: scoop_msgs::std_msgs::Header,
+    observation_id: u64,
+) -> scoop_msgs::msg::PatchBatch {
+    const DEPTH_SCALE: f32 = 1e-4;
+    let g = patches.geometry.unwrap_or(PatchGeometry { rows: 0, cols: 0, length: 0.0, width: 0.0 });
+    let px = g.rows * g.cols;
+    let mut data = Vec::with_capacity(patches.count * px * 5);
+    for n in 0..patches.count {
+        data.extend_from_slice(&patches.rgb[n * px * 3..(n + 1) * px * 3]);
+        for d in &patches.depth[n * px..(n + 1) * px] {
+            let q = (d / DEPTH_SCALE).round().clamp(i16::MIN as f32, i16::MAX as f32) as i16;
+            data.extend_from_slice(&q.to_le_bytes());
+        }
+    }
+    scoop_msgs::msg::PatchBatch {
+        header,
+        observation_id,
+        x: poses.iter().map(|p| p.0).collect(),
+        y: poses.iter().map(|p| p.1).collect(),
+        yaw: poses.iter().map(|p| p.2).collect(),
+        rows: g.rows as u32,
+        cols: g.cols as u32,
+        length: g.length,
+        width: g.width,
+        encoding: scoop_msgs::msg::PatchBatch::ENCODING_RGB8_DEPTH16.to_string(),
+        depth_scale: DEPTH_SCALE,
+        data,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
+    use scoop_core::CameraIntrinsics;
+
+    /// A synthetic frame of a plane z = 0.05 + 0.1 x with colour = f(x), seen
+    /// by a straight-down camera at 1 m.
+    fn synthetic() -> (RgbdFrame, Isometry3<f64>) {
+        let k = CameraIntrinsics { width: 640, height: 480, fx: 600.0, fy: 600.0, cx: 319.5, cy: 239.5 };
+        let down = Rotation3::from_matrix_unchecked(Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0));
+        let pose = Isometry3::from_parts(Translation3::new(0.45, 0.3, 1.0), UnitQuaternion::from_rotation_matrix(&down));
+        let mut rgb = vec![0u8; 640 * 480 * 3];
+        let mut depth = vec![f32::NAN; 640 * 480];
+        for v in 0..480 {
+            for u in 0..640 {
+                let xn = (u as f64 - k.cx) / k.fx;
+                // Tray: x = 0.45 + xn z, height = 1 - z.
+                // 1 - z = 0.05 + 0.1 (0.45 + xn z)  =>  z = 0.905 / (1 + 0.1 xn)
+                let z = 0.905 / (1.0 + 0.1 * xn);
+                let x = 0.45 + xn * z;
+                depth[v * 640 + u] = z as f32;
+                let c = (x * 255.0 / 0.9).clamp(0.0, 255.0) as u8;
+                rgb[(v * 640 + u) * 3..(v * 640 + u) * 3 + 3].copy_from_slice(&[c, 100, 255 - c]);
+            }
+        }
+        // Some dropouts that hole filling must cover.
+        for v in 200..210 {
+            for u in 300..330 {
+                depth[v * 640 + u] = f32::NAN;
+            }
+        }
+        (RgbdFrame { intrinsics: k, rgb, depth }, pose)
+    }
+
+    fn config() -> PerceptionConfig {
+        PerceptionConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/perception.yaml")).unwrap()
+    }
+
+    #[test]
+    fn heightmap_recovers_the_plane() {
+        let (frame, pose) = synthetic();
+        let map = TrayHeightmap::from_rgbd(&frame, &pose, &config().heightmap);
+        for (x, y) in [(0.1, 0.1), (0.45, 0.3), (0.8, 0.5), (0.47, 0.33)] {
+            let expected = 0.05 + 0.1 * x;
+            assert!((map.height_at(x, y) as f64 - expected).abs() < 1e-3, "at ({x}, {y}): {}", map.height_at(x, y));
+        }
+    }
+
+    #[test]
+    fn patches_start_at_the_scoop_and_follow_the_yaw() {
+        let (frame, pose) = synthetic();
+        let cfg = config();
+        let map = TrayHeightmap::from_rgbd(&frame, &pose, &cfg.heightmap);
+        let g = cfg.patch;
+        let poses = [(0.4, 0.3, 0.0), (0.4, 0.3, std::f64::consts::PI), (0.4, 0.3, std::f64::consts::FRAC_PI_2)];
+        let p = crop_patches(&map, &poses, &g);
+        let px = g.rows * g.cols;
+        assert_eq!((p.count, p.rgb.len(), p.depth.len()), (3, 3 * px * 3, 3 * px));
+        // Along +x the plane rises 0.1 per metre: the last row is ~0.1 * length higher.
+        let last_row = (g.rows - 1) * g.cols + g.cols / 2;
+        let expected = 0.1 * (g.length * (g.rows as f64 - 0.5) / g.rows as f64);
+        assert!((p.depth[last_row] as f64 - expected).abs() < 1e-3, "{}", p.depth[last_row]);
+        // Facing -x it falls by the same amount; across +y it stays level.
+        assert!((p.depth[px + last_row] as f64 + expected).abs() < 1e-3);
+        assert!((p.depth[2 * px + last_row]).abs() < 1e-3);
+        // Relative depth is zero at the start.
+        assert!(p.depth[g.cols / 2].abs() < 2e-3);
+        let msg = to_patch_batch(&p, &poses, Default::default(), 7);
+        assert_eq!(msg.data.len(), 3 * px * 5);
+        assert_eq!((msg.rows as usize, msg.cols as usize, msg.observation_id), (g.rows, g.cols, 7));
+    }
+
+    #[test]
+    fn bad_config_names_field() {
+        let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/perception.yaml")).unwrap();
+        let dir = std::env::temp_dir().join(format!("scoop_perc_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("p.yaml");
+        std::fs::write(&path, text.replace("rows: 32", "rows: 2")).unwrap();
+        let err = PerceptionConfig::load(&path).unwrap_err().to_string();
+        assert!(err.contains("patch.rows") && err.contains("= 2"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
