@@ -59,7 +59,7 @@ materials:
      intake: 0.7, lift_loss: {mean: 0.08, sd: 0.04}, jam: 0.0,
      color: {rgb: [210, 205, 195], sd: 12}, texture_scale: 0.008, moisture_sensitive: false}
   - {name: regolith, split: owlat, kind: granular, grain_size: 0.0005, density: 1500,
-     friction_deg: 40, wall_friction_deg: 25, cohesion: 500, repose_deg: 40,
+     friction_deg: 40, wall_friction_deg: 25, cohesion: 300, repose_deg: 40,
      intake: 1.0, lift_loss: {mean: 0.02, sd: 0.01}, jam: 0.1,
      color: {rgb: [125, 120, 115], sd: 10}, texture_scale: 0.001, moisture_sensitive: true}
   - {name: comet, split: owlat, kind: rigid_relief, grain_size: 0.05, density: 1800,

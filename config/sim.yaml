@@ -7,16 +7,20 @@ tray:
 scoop:
   width: 0.08          # m, mouth width (OWLAT's scoop is 0.08 m too)
   length: 0.10         # m, bottom from heel to lip
-  wall_height: 0.045   # m, back-wall height: sets the holdable volume
+  wall_height: 0.035   # m, back-wall height: sets the holdable volume (max ~260 cm^3)
   edge_thickness: 0.003
   swell: 1.1           # bulking of cut material
+  # Fraction of the cut that flows over the lip into the scoop rather than
+  # being bulldozed ahead, times each material's intake: the calibration
+  # knob for the volume distribution (scoop dataset stats).
+  intake_scale: 0.32
 physics:
   gravity: 9.81
   rake_deg: 45.0       # blade angle to the horizontal at the paper's 135 deg attack
   substep: 0.002       # m of reference path per physics step
   control_period: 0.002  # s, impedance law update (same law as the controller)
   jam_lag: 0.045       # m, along-track tip lag at which the scoop stalls (jammed)
-  force_limit: 45.0    # N, protective stop of the arm
+  force_limit: 60.0    # N, protective stop of the arm
   repeatability: 0.001 # m, robot position noise per scoop
   relax_iterations: 40
 camera:

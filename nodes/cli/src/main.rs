@@ -50,6 +50,15 @@ enum Command {
         #[arg(long)]
         timeout: Option<f64>,
     },
+    /// Scoop datasets: generate with the paper's protocol, report statistics.
+    #[command(subcommand)]
+    Dataset(DatasetCommand),
+    /// Simulator tools.
+    #[command(subcommand)]
+    Sim(SimCommand),
+    /// Benchmarks that write a report.
+    #[command(subcommand)]
+    Bench(BenchCommand),
     /// Publish the action grid (latched) on /scoop/action_grid.
     PublishGrid {
         #[command(flatten)]
@@ -57,6 +66,63 @@ enum Command {
         /// Stop after this many seconds (default: until SIGINT / SIGTERM).
         #[arg(long)]
         seconds: Option<f64>,
+    },
+}
+
+#[derive(Subcommand)]
+enum DatasetCommand {
+    /// Generate train / test / OWLAT splits on the simulator.
+    Generate {
+        /// Output folder (manifest.json + <split>.safetensors).
+        #[arg(long, default_value = "data/sim")]
+        out: PathBuf,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        /// Comma-separated splits.
+        #[arg(long, default_value = "train,test,owlat", value_delimiter = ',')]
+        splits: Vec<String>,
+        /// Scoops per terrain (the paper: 100).
+        #[arg(long, default_value_t = 100)]
+        scoops: usize,
+        /// Folder with materials.yaml, sim.yaml, perception.yaml, scoop.yaml, terrains/.
+        #[arg(long, default_value = "config")]
+        config: PathBuf,
+    },
+    /// Volume distributions per material and composition vs the paper's targets.
+    Stats {
+        #[arg(long, default_value = "data/sim")]
+        data: PathBuf,
+        /// Report folder (stats.md, stats.csv, volume_histogram.png).
+        #[arg(long, default_value = "reports/dataset")]
+        out: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum SimCommand {
+    /// PNGs of colour and depth for sample terrains of every composition,
+    /// before and after a few scoops.
+    Gallery {
+        #[arg(long, default_value = "reports/gallery")]
+        out: PathBuf,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value = "config")]
+        config: PathBuf,
+    },
+}
+
+#[derive(Subcommand)]
+enum BenchCommand {
+    /// Physics scoops/s, rendered frames/s, patch cropping, full dataset time.
+    Sim {
+        #[arg(long, default_value = "reports/bench_sim.md")]
+        out: PathBuf,
+        #[arg(long, default_value = "config")]
+        config: PathBuf,
+        /// Skip generating the full dataset (the slow part).
+        #[arg(long)]
+        quick: bool,
     },
 }
 
@@ -139,6 +205,41 @@ fn run(cli: Cli) -> Result<()> {
             node.shutdown().await;
             outcome
         }),
+        Command::Dataset(DatasetCommand::Generate { out, seed, splits, scoops, config }) => {
+            let splits = splits
+                .iter()
+                .map(|s| scoop_dataset::Split::parse(s).ok_or_else(|| anyhow::anyhow!("unknown split {s:?} (train, test, owlat)")))
+                .collect::<Result<Vec<_>>>()?;
+            let assets = scoop_dataset::SimAssets::load(&config).with_context(|| format!("loading {}", config.display()))?;
+            let start = std::time::Instant::now();
+            let options = scoop_dataset::GenerateOptions { out: out.clone(), seed, splits, scoops_per_terrain: scoops, progress: true };
+            let manifest = scoop_dataset::generate(&assets, &options)?;
+            let n: usize = manifest.splits.values().map(|s| s.scoops).sum();
+            log::info!("wrote {n} scoops to {} in {:.1} s", out.display(), start.elapsed().as_secs_f64());
+            Ok(())
+        }
+        Command::Dataset(DatasetCommand::Stats { data, out }) => {
+            let dataset = scoop_dataset::Dataset::open(&data)?;
+            let report = scoop_dataset::stats::report(&dataset, &out)?;
+            println!("{report}");
+            Ok(())
+        }
+        Command::Sim(SimCommand::Gallery { out, seed, config }) => {
+            let assets = scoop_dataset::SimAssets::load(&config)?;
+            let files = scoop_dataset::gallery::write_gallery(&assets, &out, seed)?;
+            log::info!("wrote {} images to {}", files.len(), out.display());
+            Ok(())
+        }
+        Command::Bench(BenchCommand::Sim { out, config, quick }) => {
+            let assets = scoop_dataset::SimAssets::load(&config)?;
+            let report = scoop_dataset::bench::run(&assets, quick)?;
+            if let Some(dir) = out.parent() {
+                std::fs::create_dir_all(dir)?;
+            }
+            std::fs::write(&out, &report).with_context(|| format!("writing {}", out.display()))?;
+            println!("{report}");
+            Ok(())
+        }
         Command::PublishGrid { config, seconds } => {
             let (_, grid) = config.load()?;
             runtime()?.block_on(publish_grid(grid, seconds))

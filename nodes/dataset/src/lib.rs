@@ -1,1 +1,15 @@
+//! Scoop datasets made by the simulator with the paper's protocol, stored
+//! in a documented, versioned format readable from Python (safetensors +
+//! JSON manifest, see docs/DATASET.md), plus the loader later stages use,
+//! the calibration report, the gallery and the benchmarks.
 
+pub mod bench;
+pub mod format;
+pub mod gallery;
+pub mod generate;
+pub mod protocol;
+pub mod stats;
+
+pub use format::{Dataset, DatasetError, Manifest, SplitData};
+pub use generate::{generate, GenerateOptions, SimAssets};
+pub use protocol::{Split, TerrainSpec};

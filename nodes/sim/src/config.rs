@@ -22,6 +22,7 @@ pub struct ScoopGeometry {
     pub wall_height: f64,
     pub edge_thickness: f64,
     pub swell: f64,
+    pub intake_scale: f64,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -114,6 +115,7 @@ impl Validate for SimConfig {
         check_range(s, "scoop.wall_height", g.wall_height, 0.005, 0.3)?;
         check_range(s, "scoop.edge_thickness", g.edge_thickness, 0.0005, 0.02)?;
         check_range(s, "scoop.swell", g.swell, 1.0, 2.0)?;
+        check_range(s, "scoop.intake_scale", g.intake_scale, 0.0, 1.0)?;
         let p = &self.physics;
         check_range(s, "physics.gravity", p.gravity, 0.1, 30.0)?;
         check_range(s, "physics.rake_deg", p.rake_deg, 10.0, 80.0)?;

@@ -84,8 +84,8 @@ fn force_with(input: &FeeInput, f: &Factors) -> f64 {
             + input.surcharge * d * f.n_q)
 }
 
-/// Evaluates the FEE, searching the failure-plane angle in 0.01 deg steps
-/// after a coarse 1 deg scan. Returns None for geometry with no valid plane
+/// Evaluates the FEE, searching the failure-plane angle that minimises the
+/// force (coarse scan, then golden-section search). Returns None for geometry with no valid plane
 /// or a non-positive depth.
 pub fn fee(input: &FeeInput) -> Option<FeeResult> {
     if input.depth <= 0.0 || input.width <= 0.0 {
@@ -98,23 +98,42 @@ pub fn fee(input: &FeeInput) -> Option<FeeResult> {
     if b_max <= 0.0 {
         return None;
     }
-    let eval = |b: f64| factors(a, b, phi, delta).map(|f| (force_with(input, &f), f));
-    let best_in = |lo: f64, hi: f64, step: f64| {
-        let mut best: Option<(f64, f64)> = None;
-        let mut b = lo;
-        while b < hi {
-            if let Some((force, _)) = eval(b) {
-                if best.is_none_or(|(_, fb)| force < fb) {
-                    best = Some((b, force));
-                }
-            }
-            b += step;
+    let force_at = |b: f64| factors(a, b, phi, delta).map_or(f64::INFINITY, |f| force_with(input, &f));
+    // F(b) is unimodal on (0, b_max): large as b -> 0 (cot b) and as the
+    // plane steepens to b_max (D -> 0). Bracket on a 2 deg scan, then
+    // golden-section search to 0.001 deg.
+    let step = 2f64.to_radians();
+    let mut best = (f64::INFINITY, step * 0.5);
+    let mut b = step * 0.5;
+    while b < b_max {
+        let f = force_at(b);
+        if f < best.0 {
+            best = (f, b);
         }
-        best
-    };
-    let one = 1f64.to_radians();
-    let (coarse, _) = best_in(one * 0.5, b_max, one)?;
-    let (b, force) = best_in((coarse - one).max(1e-4), (coarse + one).min(b_max), 0.01f64.to_radians())?;
+        b += step;
+    }
+    let (mut lo, mut hi) = ((best.1 - step).max(1e-6), (best.1 + step).min(b_max - 1e-9));
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    let (mut x1, mut x2) = (hi - g * (hi - lo), lo + g * (hi - lo));
+    let (mut f1, mut f2) = (force_at(x1), force_at(x2));
+    while hi - lo > 1e-3f64.to_radians() {
+        if f1 < f2 {
+            hi = x2;
+            (x2, f2) = (x1, f1);
+            x1 = hi - g * (hi - lo);
+            f1 = force_at(x1);
+        } else {
+            lo = x1;
+            (x1, f1) = (x2, f2);
+            x2 = lo + g * (hi - lo);
+            f2 = force_at(x2);
+        }
+    }
+    let b = 0.5 * (lo + hi);
+    let force = force_at(b);
+    if !force.is_finite() {
+        return None;
+    }
     let f = factors(a, b, phi, delta)?;
     Some(FeeResult {
         failure_angle_deg: b.to_degrees(),

@@ -338,8 +338,8 @@ pub fn build_terrain(
             let part = material_at(x, y);
             let mut height = shape(x, y).clamp(0.005, config.tray.wall_height - 0.01);
             if x >= comet_x {
-                // Thin regolith dusting on the block.
-                height = base + 0.003;
+                // The consolidated block is bare.
+                height = base;
             }
             let thickness = (height - base).max(0.0) as f32;
             if thickness <= 0.0 {

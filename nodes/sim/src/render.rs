@@ -11,6 +11,7 @@
 
 use nalgebra::{Isometry3, Point3, Rotation3, Translation3, UnitQuaternion, Vector3};
 use rand::Rng;
+use rayon::prelude::*;
 use scoop_core::{CameraIntrinsics, RgbdFrame};
 
 use crate::config::{CameraConfig, SimConfig};
@@ -85,13 +86,13 @@ const TRAY_WALL_RGB: [f64; 3] = [90.0, 95.0, 105.0];
 const FLOOR_RGB: [f64; 3] = [150.0, 150.0, 150.0];
 const TRAY_FLOOR_RGB: [f64; 3] = [70.0, 72.0, 78.0];
 
-fn albedo(library: &MaterialLibrary, terrain: &Terrain, material: MaterialId, x: f64, y: f64, disturbance: u16) -> [f64; 3] {
+fn albedo(library: &MaterialLibrary, terrain: &Terrain, table: &GaussianTable, material: MaterialId, x: f64, y: f64, disturbance: u16) -> [f64; 3] {
     let m = library.get(material);
     let s = m.texture_scale;
     let (gx, gy) = ((x / s).floor() as i64 as u64, (y / s).floor() as i64 as u64);
     let key = terrain.seed ^ (material as u64) << 56 ^ gx.wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ gy.wrapping_mul(0xC2B2_AE3D_27D4_EB4F) ^ (disturbance as u64) << 40;
-    let grain = crate::noise::hash_normal(key);
-    let tint = crate::noise::hash_normal(key ^ 0x5555);
+    let grain = table.sample(key) as f64;
+    let tint = table.sample(key ^ 0x5555) as f64;
     let sd = m.color.sd;
     [
         m.color.rgb[0] as f64 + sd * (grain + 0.3 * tint),
@@ -100,66 +101,132 @@ fn albedo(library: &MaterialLibrary, terrain: &Terrain, material: MaterialId, x:
     ]
 }
 
-/// Renders the terrain as the camera sees it, with sensor noise from `rng`.
-pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Camera, config: &SimConfig, rng: &mut R) -> RgbdFrame {
+/// Writes one shaded surface element into a z-buffer.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn splat(
+    camera: &Camera,
+    zbuf: &mut [f32],
+    color: &mut [[f32; 3]],
+    p: Point3<f64>,
+    rgb: [f64; 3],
+    normal: Vector3<f64>,
+    footprint_m: f64,
+    light: &Vector3<f64>,
+) {
     let k = camera.intrinsics;
     let (w, h) = (k.width as usize, k.height as usize);
-    let mut zbuf = vec![f32::INFINITY; w * h];
-    let mut color = vec![[0f32; 3]; w * h];
-    let light = Vector3::new(0.3, 0.2, 1.0).normalize();
-
-    // Visible height of every cell once (rocks and plates included).
-    let (nx, ny) = (terrain.nx, terrain.ny);
-    let mut top = vec![0f64; nx * ny];
-    let mut what = vec![Visible::Surface; nx * ny];
-    for j in 0..ny {
-        for i in 0..nx {
-            let (hh, v) = terrain.visible_height_at_cell(i, j);
-            top[j * nx + i] = hh;
-            what[j * nx + i] = v;
+    let Some((u, v, z)) = camera.project(&p) else { return };
+    let shade = 0.35 + 0.65 * normal.dot(light).max(0.0);
+    let half = (footprint_m * k.fx / z * 0.5 + 0.5).max(0.5);
+    let (u0, u1) = ((u - half).floor().max(0.0) as usize, ((u + half).ceil().max(0.0) as usize).min(w));
+    let (v0, v1) = ((v - half).floor().max(0.0) as usize, ((v + half).ceil().max(0.0) as usize).min(h));
+    let zf = z as f32;
+    let c = [(rgb[0] * shade) as f32, (rgb[1] * shade) as f32, (rgb[2] * shade) as f32];
+    for pv in v0..v1 {
+        for pu in u0..u1 {
+            let idx = pv * w + pu;
+            if zf < zbuf[idx] {
+                zbuf[idx] = zf;
+                color[idx] = c;
+            }
         }
     }
-    let cell = terrain.cell;
-    let mut splat = |p: Point3<f64>, rgb: [f64; 3], normal: Vector3<f64>, footprint_m: f64| {
-        let Some((u, v, z)) = camera.project(&p) else { return };
-        let shade = 0.35 + 0.65 * normal.dot(&light).max(0.0);
-        let half = (footprint_m * k.fx / z * 0.5 + 0.5).max(0.5);
-        let (u0, u1) = ((u - half).floor().max(0.0) as usize, ((u + half).ceil() as usize).min(w));
-        let (v0, v1) = ((v - half).floor().max(0.0) as usize, ((v + half).ceil() as usize).min(h));
-        let zf = z as f32;
-        let c = [(rgb[0] * shade) as f32, (rgb[1] * shade) as f32, (rgb[2] * shade) as f32];
-        for pv in v0..v1 {
-            for pu in u0..u1 {
-                let idx = pv * w + pu;
-                if zf < zbuf[idx] {
-                    zbuf[idx] = zf;
-                    color[idx] = c;
+}
+
+/// Visible height and what is seen, per cell: the surface, then plates and
+/// rocks rasterised over their own bounding boxes only.
+fn visible_heights(terrain: &Terrain) -> (Vec<f64>, Vec<Visible>) {
+    let (nx, ny) = (terrain.nx, terrain.ny);
+    let mut top: Vec<f64> = (0..ny).flat_map(|j| (0..nx).map(move |i| (i, j))).map(|(i, j)| terrain.surface(i, j) as f64).collect();
+    let mut what = vec![Visible::Surface; nx * ny];
+    let mut raster = |x0: f64, y0: f64, x1: f64, y1: f64, f: &dyn Fn(f64, f64) -> Option<f64>, v: Visible| {
+        let c = terrain.cell;
+        let (i0, j0) = ((x0 / c).floor().max(0.0) as usize, (y0 / c).floor().max(0.0) as usize);
+        let (i1, j1) = (((x1 / c).ceil().max(0.0) as usize).min(nx), ((y1 / c).ceil().max(0.0) as usize).min(ny));
+        for j in j0..j1 {
+            for i in i0..i1 {
+                let (x, y) = terrain.cell_center(i, j);
+                if let Some(h) = f(x, y) {
+                    if h > top[j * nx + i] {
+                        top[j * nx + i] = h;
+                        what[j * nx + i] = v;
+                    }
                 }
             }
         }
     };
-    for j in 0..ny {
-        for i in 0..nx {
-            let idx = j * nx + i;
-            let (x, y) = terrain.cell_center(i, j);
-            let hz = |a: usize, b: usize| top[b.min(ny - 1) * nx + a.min(nx - 1)];
-            let dhdx = (hz(i + 1, j) - hz(i.saturating_sub(1), j)) / (2.0 * cell);
-            let dhdy = (hz(i, j + 1) - hz(i, j.saturating_sub(1))) / (2.0 * cell);
-            let normal = Vector3::new(-dhdx, -dhdy, 1.0).normalize();
-            let rgb = match what[idx] {
-                Visible::Surface => match terrain.top_material(i, j) {
-                    Some(m) => albedo(library, terrain, m, x, y, terrain.disturbance[idx]),
-                    None => match terrain.base_material[idx] {
-                        Some(m) => albedo(library, terrain, m, x, y, 0),
-                        None => TRAY_FLOOR_RGB,
-                    },
-                },
-                Visible::Plate(n) => albedo(library, terrain, terrain.plates[n].material, x, y, 0),
-                Visible::Rock(n) => albedo(library, terrain, terrain.rocks[n].material, x + n as f64, y, 0),
-            };
-            splat(Point3::new(x, y, top[idx]), rgb, normal, cell * 1.05);
+    for (n, p) in terrain.plates.iter().enumerate() {
+        let r = p.half_size[0].hypot(p.half_size[1]);
+        raster(p.center[0] - r, p.center[1] - r, p.center[0] + r, p.center[1] + r, &|x, y| p.contains(x, y).then_some(p.top), Visible::Plate(n));
+    }
+    for (n, rock) in terrain.rocks.iter().enumerate() {
+        let r = rock.radii[0].max(rock.radii[1]);
+        raster(rock.center[0] - r, rock.center[1] - r, rock.center[0] + r, rock.center[1] + r, &|x, y| rock.top_at(x, y), Visible::Rock(n));
+    }
+    (top, what)
+}
+
+/// Renders the terrain as the camera sees it, with sensor noise from `rng`.
+pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Camera, config: &SimConfig, rng: &mut R) -> RgbdFrame {
+    let k = camera.intrinsics;
+    let (w, h) = (k.width as usize, k.height as usize);
+    let light = Vector3::new(0.3, 0.2, 1.0).normalize();
+    // Texture noise is a function of the terrain (its seed), not of the
+    // frame: the same grains look the same in every frame.
+    let texture = GaussianTable::new(&mut crate::noise::rng(terrain.seed, 77));
+
+    // Visible height of every cell once (rocks and plates included).
+    let (nx, ny) = (terrain.nx, terrain.ny);
+    let (top, what) = visible_heights(terrain);
+    let cell = terrain.cell;
+    // Splat the terrain in row bands on all cores, each into its own
+    // z-buffer, then merge: same result as one pass, in any thread count.
+    let bands = rayon::current_num_threads().clamp(1, 8);
+    let band_rows = ny.div_ceil(bands);
+    let partial: Vec<(Vec<f32>, Vec<[f32; 3]>)> = (0..bands)
+        .into_par_iter()
+        .map(|b| {
+            let mut zb = vec![f32::INFINITY; w * h];
+            let mut cb = vec![[0f32; 3]; w * h];
+            for j in b * band_rows..((b + 1) * band_rows).min(ny) {
+                for i in 0..nx {
+                    let idx = j * nx + i;
+                    let (x, y) = terrain.cell_center(i, j);
+                    let hz = |a: usize, b: usize| top[b.min(ny - 1) * nx + a.min(nx - 1)];
+                    let dhdx = (hz(i + 1, j) - hz(i.saturating_sub(1), j)) / (2.0 * cell);
+                    let dhdy = (hz(i, j + 1) - hz(i, j.saturating_sub(1))) / (2.0 * cell);
+                    let normal = Vector3::new(-dhdx, -dhdy, 1.0).normalize();
+                    let rgb = match what[idx] {
+                        Visible::Surface => match terrain.top_material(i, j) {
+                            Some(m) => albedo(library, terrain, &texture, m, x, y, terrain.disturbance[idx]),
+                            None => match terrain.base_material[idx] {
+                                Some(m) => albedo(library, terrain, &texture, m, x, y, 0),
+                                None => TRAY_FLOOR_RGB,
+                            },
+                        },
+                        Visible::Plate(n) => albedo(library, terrain, &texture, terrain.plates[n].material, x, y, 0),
+                        Visible::Rock(n) => albedo(library, terrain, &texture, terrain.rocks[n].material, x + n as f64, y, 0),
+                    };
+                    splat(camera, &mut zb, &mut cb, Point3::new(x, y, top[idx]), rgb, normal, cell * 1.05, &light);
+                }
+            }
+            (zb, cb)
+        })
+        .collect();
+    let mut zbuf = vec![f32::INFINITY; w * h];
+    let mut color = vec![[0f32; 3]; w * h];
+    for (zb, cb) in &partial {
+        for k in 0..w * h {
+            if zb[k] < zbuf[k] {
+                zbuf[k] = zb[k];
+                color[k] = cb[k];
+            }
         }
     }
+    let mut splat_rim = |p: Point3<f64>, rgb: [f64; 3], normal: Vector3<f64>, footprint: f64| {
+        splat(camera, &mut zbuf, &mut color, p, rgb, normal, footprint, &light)
+    };
     // Tray walls: a 1 cm rim at wall height around the tray.
     let (lx, ly) = (nx as f64 * cell, ny as f64 * cell);
     let wall = config.tray.wall_height;
@@ -168,14 +235,14 @@ pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Cam
     let mut s = -rim;
     while s < lx + rim {
         for (x, y) in [(s, -rim / 2.0), (s, ly + rim / 2.0)] {
-            splat(Point3::new(x, y, wall), TRAY_WALL_RGB, Vector3::z(), step * 1.2);
+            splat_rim(Point3::new(x, y, wall), TRAY_WALL_RGB, Vector3::z(), step * 1.2);
         }
         s += step;
     }
     let mut s = -rim;
     while s < ly + rim {
         for (x, y) in [(-rim / 2.0, s), (lx + rim / 2.0, s)] {
-            splat(Point3::new(x, y, wall), TRAY_WALL_RGB, Vector3::z(), step * 1.2);
+            splat_rim(Point3::new(x, y, wall), TRAY_WALL_RGB, Vector3::z(), step * 1.2);
         }
         s += step;
     }
@@ -209,7 +276,9 @@ fn apply_noise<R: Rng>(zbuf: &[f32], color: &[[f32; 3]], w: usize, h: usize, c: 
     let mut rgb = vec![0u8; w * h * 3];
     let mut depth = vec![f32::NAN; w * h];
     let quantum = c.depth_quantum as f32;
-    for v in 0..h {
+    // Rows in parallel; every draw is keyed by the pixel, so the frame is
+    // the same whatever the thread count.
+    rgb.par_chunks_mut(w * 3).zip(depth.par_chunks_mut(w)).enumerate().for_each(|(v, (rgb_row, depth_row))| {
         for u in 0..w {
             let idx = v * w + u;
             let key = frame_key ^ ((idx as u64) << 8);
@@ -219,7 +288,7 @@ fn apply_noise<R: Rng>(zbuf: &[f32], color: &[[f32; 3]], w: usize, h: usize, c: 
                 let dn = (color[idx][ch] * gain * balance[ch]).max(0.0);
                 let sd = c.read_noise as f32 + c.shot_noise as f32 * dn.sqrt();
                 let noisy = dn + sd * table.sample(key ^ (ch as u64 + 100));
-                rgb[idx * 3 + ch] = noisy.round().clamp(0.0, 255.0) as u8;
+                rgb_row[u * 3 + ch] = noisy.round().clamp(0.0, 255.0) as u8;
             }
             if !z.is_finite() {
                 continue;
@@ -235,9 +304,9 @@ fn apply_noise<R: Rng>(zbuf: &[f32], color: &[[f32; 3]], w: usize, h: usize, c: 
             let dz = z - c.depth_noise.z0 as f32;
             let sd = c.depth_noise.a as f32 + c.depth_noise.b as f32 * dz * dz;
             let noisy = z + sd * table.sample(key ^ 0xDE97);
-            depth[idx] = (noisy / quantum).round() * quantum;
+            depth_row[u] = (noisy / quantum).round() * quantum;
         }
-    }
+    });
     RgbdFrame {
         intrinsics: CameraIntrinsics { width: w as u32, height: h as u32, ..camera_intrinsics_of(c) },
         rgb,

@@ -183,6 +183,7 @@ impl<'a> ScoopExecutor<'a> {
             window = (window.0.min(i0), window.1.min(j0), window.2.max(i1), window.3.max(j1));
         };
         let control_dt = phys.control_period;
+        let mut visited = Vec::with_capacity(256);
 
         'segments: for seg in path.windows(2) {
             let (a, b) = (&seg[0], &seg[1]);
@@ -280,7 +281,7 @@ impl<'a> ScoopExecutor<'a> {
                     let cut_to = tip.z;
                     let mut cut = vec![0.0f64; 0];
                     cut.resize(n_mat, 0.0);
-                    self.for_blade_cells(terrain, from, tip, dir, lateral, |t, i, j| {
+                    self.for_blade_cells(terrain, &mut visited, from, tip, dir, lateral, |t, i, j| {
                         let h = t.surface(i, j) as f64;
                         if h > cut_to {
                             let floor_here = t.base[t.idx(i, j)] as f64;
@@ -299,7 +300,7 @@ impl<'a> ScoopExecutor<'a> {
                         if *v <= 0.0 {
                             continue;
                         }
-                        let intake = terrain.materials[m].intake * geo.swell;
+                        let intake = terrain.materials[m].intake * geo.intake_scale * geo.swell;
                         let into = (v * intake).min(room);
                         room -= into;
                         // Swell is a bulking of what entered: store solid volume.
@@ -445,10 +446,13 @@ impl<'a> ScoopExecutor<'a> {
         }
     }
 
-    /// Calls `f` for each cell the blade sweeps from `from` to `to`.
+    /// Calls `f` once for each cell the blade sweeps from `from` to `to`:
+    /// samples the swept rectangle at 0.7 cell spacing (cheap for any yaw,
+    /// unlike its bounding box) and skips cells already visited this sweep.
     fn for_blade_cells(
         &self,
         terrain: &mut Terrain,
+        visited: &mut Vec<(usize, usize)>,
         from: Vector3<f64>,
         to: Vector3<f64>,
         dir: Vector3<f64>,
@@ -457,29 +461,23 @@ impl<'a> ScoopExecutor<'a> {
     ) {
         let half = self.config.scoop.width / 2.0;
         let along = (to - from).dot(&dir).max(terrain.cell);
-        let (c, s) = (from.x, from.y);
-        let corners = [
-            (c + lateral.x * half, s + lateral.y * half),
-            (c - lateral.x * half, s - lateral.y * half),
-            (c + lateral.x * half + dir.x * along, s + lateral.y * half + dir.y * along),
-            (c - lateral.x * half + dir.x * along, s - lateral.y * half + dir.y * along),
-        ];
-        let (xmin, xmax) = corners.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.0), b.max(p.0)));
-        let (ymin, ymax) = corners.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.1), b.max(p.1)));
-        let i0 = (xmin / terrain.cell).floor().max(0.0) as usize;
-        let j0 = (ymin / terrain.cell).floor().max(0.0) as usize;
-        let i1 = ((xmax / terrain.cell).ceil() as usize).min(terrain.nx);
-        let j1 = ((ymax / terrain.cell).ceil() as usize).min(terrain.ny);
-        for j in j0..j1 {
-            for i in i0..i1 {
-                let (x, y) = terrain.cell_center(i, j);
-                let (dx, dy) = (x - from.x, y - from.y);
-                let u = dx * dir.x + dy * dir.y;
-                let v = dx * lateral.x + dy * lateral.y;
-                if (0.0..=along).contains(&u) && v.abs() <= half {
-                    f(terrain, i, j);
+        let spacing = terrain.cell * 0.7;
+        let (na, nl) = ((along / spacing).ceil() as usize + 1, (2.0 * half / spacing).ceil() as usize + 1);
+        visited.clear();
+        for a in 0..na {
+            let da = along * a as f64 / (na - 1).max(1) as f64;
+            for l in 0..nl {
+                let dl = -half + 2.0 * half * l as f64 / (nl - 1).max(1) as f64;
+                let (x, y) = (from.x + dir.x * da + lateral.x * dl, from.y + dir.y * da + lateral.y * dl);
+                if let Some(c) = terrain.cell_of(x, y) {
+                    if !visited.contains(&c) {
+                        visited.push(c);
+                    }
                 }
             }
+        }
+        for &(i, j) in visited.iter() {
+            f(terrain, i, j);
         }
     }
 

@@ -209,10 +209,10 @@ impl Terrain {
     /// hands the deposit to the nearest cell with room, so no material is
     /// ever lost or merged into another.
     pub fn deposit(&mut self, i: usize, j: usize, material: MaterialId, thickness: f32) {
-        if thickness <= 0.0 {
+        if thickness <= 0.0 || self.try_deposit(i, j, material, thickness) {
             return;
         }
-        for r in 0..self.nx.max(self.ny) {
+        for r in 1..self.nx.max(self.ny) {
             for (ci, cj) in ring(i, j, r, self.nx, self.ny) {
                 if self.try_deposit(ci, cj, material, thickness) {
                     return;

@@ -1,0 +1,311 @@
+//! Dataset generation: the paper's collection protocol run on the simulator.
+//!
+//! Per terrain: build it from its recipe and seed, place the camera (with
+//! tilt jitter), render the initial RGB-D frame, then 100 random scoops
+//! (x, y uniform over the action grid's area, one of 8 yaws, depth
+//! U(0.03, 0.08) m, random stiffness). Each scoop's patch is cropped from
+//! its pre-scoop observation, its start height read from that
+//! observation's height map, its trajectory executed by the physics and
+//! its volume measured from depth at the measurement pose.
+//!
+//! Training scoops act on the evolving terrain, each with its own freshly
+//! rendered pre-scoop observation, as in the lab. Test and OWLAT scoops are
+//! each executed on a fresh copy of the initial terrain, so every recorded
+//! reward belongs to the one initial image the simulated deployment crops
+//! from: a simulator can do this, a lab cannot.
+
+use std::path::{Path, PathBuf};
+
+use indicatif::{ProgressBar, ProgressStyle};
+use rand::Rng;
+use rayon::prelude::*;
+use sha2::{Digest, Sha256};
+
+use scoop_core::config::ConfigError;
+use scoop_core::{scoop_tool_path, Action, ScoopConfig, ScoopStatus, Stiffness};
+use scoop_perception::{crop_patches, start_height, PerceptionConfig, TrayHeightmap};
+use scoop_sim::config::SimConfig;
+use scoop_sim::material::MaterialLibrary;
+use scoop_sim::measure::measure_volume;
+use scoop_sim::noise::rng;
+use scoop_sim::recipe::{build_terrain, RecipeError, TerrainRecipe};
+use scoop_sim::render::{render, Camera};
+use scoop_sim::scoop::ScoopExecutor;
+use scoop_sim::terrain::Terrain;
+
+use crate::format::{write_split, DatasetError, Manifest, SplitData, SplitEntry, FORMAT_NAME, FORMAT_VERSION};
+use crate::protocol::{terrains, Split, TerrainSpec};
+
+/// Everything generation reads from config/.
+#[derive(Clone, Debug)]
+pub struct SimAssets {
+    pub config_dir: PathBuf,
+    pub library: MaterialLibrary,
+    pub sim: SimConfig,
+    pub perception: PerceptionConfig,
+    pub scoop: ScoopConfig,
+    pub config_hash: String,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum GenerateError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Recipe(#[from] RecipeError),
+    #[error(transparent)]
+    Dataset(#[from] DatasetError),
+    #[error("{0}")]
+    Other(String),
+}
+
+impl SimAssets {
+    /// Loads config/materials.yaml, sim.yaml, perception.yaml, scoop.yaml
+    /// (the `scoop` section of its ROS parameters) from `dir`, and hashes
+    /// them together with every terrain recipe.
+    pub fn load(dir: &Path) -> Result<Self, GenerateError> {
+        let library = MaterialLibrary::load(&dir.join("materials.yaml"))?;
+        let sim = SimConfig::load(&dir.join("sim.yaml"))?;
+        let perception = PerceptionConfig::load(&dir.join("perception.yaml"))?;
+        let scoop_path = dir.join("scoop.yaml");
+        let root = scoop_core::config::read_yaml_value(&scoop_path)?;
+        let section = root
+            .get("/**")
+            .and_then(|v| v.get("ros__parameters"))
+            .and_then(|v| v.get("scoop"))
+            .cloned()
+            .ok_or_else(|| ConfigError::Field {
+                source_name: scoop_path.display().to_string(),
+                field: "/**.ros__parameters.scoop".into(),
+                message: "missing".into(),
+            })?;
+        let scoop: ScoopConfig = scoop_core::config::from_value(section, &scoop_path.display().to_string())
+            .map_err(|e| e.within("/**.ros__parameters.scoop"))?;
+        let mut files: Vec<PathBuf> = ["materials.yaml", "sim.yaml", "perception.yaml", "scoop.yaml"].iter().map(|f| dir.join(f)).collect();
+        let mut recipes: Vec<PathBuf> = std::fs::read_dir(dir.join("terrains"))
+            .map_err(|e| GenerateError::Other(format!("{}: {e}", dir.join("terrains").display())))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| p.extension().is_some_and(|x| x == "yaml"))
+            .collect();
+        recipes.sort();
+        files.extend(recipes);
+        let mut hasher = Sha256::new();
+        for f in &files {
+            let bytes = std::fs::read(f).map_err(|e| GenerateError::Other(format!("{}: {e}", f.display())))?;
+            hasher.update(f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default().as_bytes());
+            hasher.update(&bytes);
+        }
+        Ok(Self { config_dir: dir.to_path_buf(), library, sim, perception, scoop, config_hash: hex::encode(hasher.finalize()) })
+    }
+
+    pub fn recipe_for(&self, spec: &TerrainSpec) -> Result<TerrainRecipe, GenerateError> {
+        let recipe = TerrainRecipe::load(&self.config_dir.join("terrains").join(format!("{}.yaml", spec.recipe)))?;
+        Ok(if recipe.materials.is_empty() {
+            recipe.with_materials(&spec.materials.iter().map(String::as_str).collect::<Vec<_>>())
+        } else {
+            recipe
+        })
+    }
+
+    pub fn build(&self, spec: &TerrainSpec) -> Result<Terrain, GenerateError> {
+        Ok(build_terrain(&self.recipe_for(spec)?, &self.library, &self.sim, spec.seed)?)
+    }
+
+    /// The area dataset actions are drawn from: the action grid's extent
+    /// plus half a grid step, so the paths stay inside the tray.
+    pub fn action_area(&self) -> ([f64; 2], [f64; 2]) {
+        let g = &self.scoop.action_grid;
+        let half = |a: &scoop_core::AxisSpec| if a.count > 1 { (a.stop - a.start) / (a.count - 1) as f64 / 2.0 } else { 0.0 };
+        ([g.x.start - half(&g.x), g.x.stop + half(&g.x)], [g.y.start - half(&g.y), g.y.stop + half(&g.y)])
+    }
+}
+
+#[derive(Clone, Debug)]
+pub struct GenerateOptions {
+    pub out: PathBuf,
+    pub seed: u64,
+    pub splits: Vec<Split>,
+    pub scoops_per_terrain: usize,
+    pub progress: bool,
+}
+
+/// One recorded scoop.
+#[derive(Clone, Debug)]
+pub struct ScoopRow {
+    pub action: [f32; 5],
+    pub volume_cm3: f32,
+    pub true_volume_cm3: f32,
+    pub status: ScoopStatus,
+    pub reason: String,
+    pub dominant_material: i32,
+    pub patch_rgb: Vec<u8>,
+    pub patch_depth: Vec<f32>,
+}
+
+/// One terrain's initial observation and scoops.
+#[derive(Clone, Debug)]
+pub struct TerrainData {
+    pub frame: scoop_core::RgbdFrame,
+    pub camera: Camera,
+    pub scoops: Vec<ScoopRow>,
+}
+
+/// Draws a random dataset action.
+pub fn random_action<R: Rng>(assets: &SimAssets, r: &mut R) -> Action {
+    let (xr, yr) = assets.action_area();
+    let yaws = assets.scoop.action_grid.yaw_deg.values();
+    let stiffness = if r.random::<bool>() { Stiffness::Hard } else { Stiffness::Soft };
+    let gains = assets.scoop.stiffness.gains(stiffness).expect("validated config has both levels");
+    Action {
+        x: r.random_range(xr[0]..xr[1]),
+        y: r.random_range(yr[0]..yr[1]),
+        yaw: yaws[r.random_range(0..yaws.len())].to_radians(),
+        depth: r.random_range(0.03..0.08),
+        stiffness,
+        gains,
+        grid_index: None,
+    }
+}
+
+/// Executes one scoop from an observation: crop, plan from the measured
+/// start height, run the physics, measure. Returns the row and the outcome.
+pub fn scoop_from_observation<R: Rng>(
+    assets: &SimAssets,
+    terrain: &mut Terrain,
+    map: &TrayHeightmap,
+    camera: &Camera,
+    action: &Action,
+    r: &mut R,
+) -> (ScoopRow, scoop_sim::scoop::ScoopOutcome) {
+    let patch = crop_patches(map, &[(action.x, action.y, action.yaw)], &assets.perception.patch);
+    let path = scoop_tool_path(action, start_height(map, action.x, action.y), &assets.scoop.trajectory);
+    let outcome = ScoopExecutor::new(&assets.sim, &assets.library).execute(terrain, &path, &action.gains, r);
+    let dominant = outcome
+        .contents
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| **v > 0.0)
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map_or(-1, |(m, _)| m as i32);
+    let repose = if dominant >= 0 { terrain.materials[dominant as usize].repose_deg } else { 35.0 };
+    let measured = if outcome.volume > 0.0 { measure_volume(&assets.sim, camera, outcome.volume, repose, r).max(0.0) } else { 0.0 };
+    let row = ScoopRow {
+        action: [action.x as f32, action.y as f32, action.yaw as f32, action.depth as f32, action.stiffness.code() as f32],
+        volume_cm3: (measured * 1e6) as f32,
+        true_volume_cm3: (outcome.volume * 1e6) as f32,
+        status: outcome.status,
+        reason: outcome.reason.clone(),
+        dominant_material: dominant,
+        patch_rgb: patch.rgb,
+        patch_depth: patch.depth,
+    };
+    (row, outcome)
+}
+
+/// Collects one terrain's data (deterministic in `spec.seed`).
+pub fn collect_terrain(
+    assets: &SimAssets,
+    spec: &TerrainSpec,
+    split: Split,
+    scoops: usize,
+    progress: &ProgressBar,
+) -> Result<TerrainData, GenerateError> {
+    let mut terrain = assets.build(spec)?;
+    let initial = terrain.clone();
+    let camera = Camera::from_config(&assets.sim.camera, &mut rng(spec.seed, 2));
+    let mut r_render = rng(spec.seed, 3);
+    let mut r_action = rng(spec.seed, 4);
+    let mut r_physics = rng(spec.seed, 5);
+    let frame = render(&terrain, &assets.library, &camera, &assets.sim, &mut r_render);
+    let initial_map = TrayHeightmap::from_rgbd(&frame, &camera.tray_from_camera, &assets.perception.heightmap);
+    let mut rows = Vec::with_capacity(scoops);
+    for k in 0..scoops {
+        let action = random_action(assets, &mut r_action);
+        let row = if split.fresh_terrain_per_scoop() {
+            let (row, outcome) = scoop_from_observation(assets, &mut terrain, &initial_map, &camera, &action, &mut r_physics);
+            terrain.restore_window(&initial, outcome.window);
+            row
+        } else {
+            let observation = if k == 0 { frame.clone() } else { render(&terrain, &assets.library, &camera, &assets.sim, &mut r_render) };
+            let map = TrayHeightmap::from_rgbd(&observation, &camera.tray_from_camera, &assets.perception.heightmap);
+            scoop_from_observation(assets, &mut terrain, &map, &camera, &action, &mut r_physics).0
+        };
+        rows.push(row);
+        progress.inc(1);
+    }
+    Ok(TerrainData { frame, camera, scoops: rows })
+}
+
+fn pack(datas: &[TerrainData]) -> (SplitData, Vec<String>) {
+    let mut s = SplitData::default();
+    let mut reasons = Vec::new();
+    for (t, d) in datas.iter().enumerate() {
+        let k = d.frame.intrinsics;
+        s.frame_size = (k.width as usize, k.height as usize);
+        s.frame_rgb.extend_from_slice(&d.frame.rgb);
+        s.frame_depth.extend_from_slice(&d.frame.depth);
+        s.camera_k.push([k.fx, k.fy, k.cx, k.cy]);
+        let m = d.camera.tray_from_camera.to_homogeneous();
+        let mut pose = [0.0; 16];
+        for r in 0..4 {
+            for c in 0..4 {
+                pose[r * 4 + c] = m[(r, c)];
+            }
+        }
+        s.tray_from_camera.push(pose);
+        for row in &d.scoops {
+            s.actions.push(row.action);
+            s.volume_cm3.push(row.volume_cm3);
+            s.true_volume_cm3.push(row.true_volume_cm3);
+            s.status.push(row.status.code());
+            s.terrain.push(t as i32);
+            s.dominant_material.push(row.dominant_material);
+            s.patch_rgb.extend_from_slice(&row.patch_rgb);
+            s.patch_depth.extend_from_slice(&row.patch_depth);
+            reasons.push(row.reason.clone());
+        }
+    }
+    (s, reasons)
+}
+
+/// Generates the requested splits into `options.out`; returns the manifest.
+pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifest, GenerateError> {
+    std::fs::create_dir_all(&options.out).map_err(|error| DatasetError::Io { path: options.out.clone(), error })?;
+    let plans: Vec<(Split, Vec<TerrainSpec>)> = options.splits.iter().map(|s| (*s, terrains(*s, &assets.library, options.seed))).collect();
+    let total: usize = plans.iter().map(|(_, t)| t.len() * options.scoops_per_terrain).sum();
+    let progress = if options.progress { ProgressBar::new(total as u64) } else { ProgressBar::hidden() };
+    progress.set_style(
+        ProgressStyle::with_template("{msg:>6} [{bar:40}] {pos}/{len} scoops  {per_sec}  eta {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
+    );
+    let mut manifest = Manifest {
+        format: FORMAT_NAME.into(),
+        version: FORMAT_VERSION,
+        seed: options.seed,
+        config_hash: assets.config_hash.clone(),
+        scoops_per_terrain: options.scoops_per_terrain,
+        patch: assets.perception.patch,
+        material_names: assets.library.materials.iter().map(|m| m.name.clone()).collect(),
+        splits: Default::default(),
+    };
+    for (split, specs) in plans {
+        progress.set_message(split.name());
+        let datas = specs
+            .par_iter()
+            .map(|spec| collect_terrain(assets, spec, split, options.scoops_per_terrain, &progress))
+            .collect::<Result<Vec<_>, _>>()?;
+        let (data, reasons) = pack(&datas);
+        let file = format!("{}.safetensors", split.name());
+        write_split(&options.out.join(&file), &data, &assets.perception.patch)?;
+        manifest.splits.insert(
+            split.name().to_string(),
+            SplitEntry { file, scoops: data.len(), terrains: specs, reasons, fresh_terrain_per_scoop: split.fresh_terrain_per_scoop() },
+        );
+    }
+    progress.finish_and_clear();
+    let path = options.out.join("manifest.json");
+    let text = serde_json::to_string_pretty(&manifest).map_err(|e| GenerateError::Other(e.to_string()))?;
+    std::fs::write(&path, text + "\n").map_err(|error| DatasetError::Io { path, error })?;
+    Ok(manifest)
+}
