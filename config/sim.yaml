@@ -13,7 +13,7 @@ scoop:
   # Fraction of the cut that flows over the lip into the scoop rather than
   # being bulldozed ahead, times each material's intake: the calibration
   # knob for the volume distribution (scoop dataset stats).
-  intake_scale: 0.32
+  intake_scale: 0.38
 physics:
   gravity: 9.81
   rake_deg: 45.0       # blade angle to the horizontal at the paper's 135 deg attack
@@ -22,7 +22,7 @@ physics:
   jam_lag: 0.045       # m, along-track tip lag at which the scoop stalls (jammed)
   force_limit: 60.0    # N, protective stop of the arm
   repeatability: 0.001 # m, robot position noise per scoop
-  relax_iterations: 40
+  relax_iterations: 15   # sweeps after a scoop (SIM_MODEL: <= 40); measured: 15 keeps physics > 100 scoops/s
 camera:
   width: 640
   height: 480

@@ -1,11 +1,16 @@
 #!/usr/bin/env bash
-# The main job. Until the simulated adaptive-scooping demo exists (simulator,
-# model, planner and controller issues), this runs what the suite can do
-# today, end to end over DDS inside a private network namespace:
+# The main job. Until the closed-loop adaptive-scooping demo exists (model,
+# planner and controller issues), this runs what the suite can do today:
 #   1. validates config/scoop.yaml and prints the 11,520-action grid,
-#   2. starts a node publishing the grid (latched) on /scoop/action_grid,
-#   3. receives it with `scoop echo` as a separate process, as a ROS 2 user
-#      would with `ros2 topic echo`.
+#   2. starts a node publishing the grid (latched) on /scoop/action_grid and
+#      receives it with `scoop echo` as a separate process over DDS, inside
+#      a private network namespace, as a ROS 2 user would with
+#      `ros2 topic echo`,
+#   3. renders the simulator gallery (reports/gallery/*.png: every terrain
+#      composition before and after three scoops),
+#   4. collects a small simulated test set with the paper's protocol
+#      (data/demo, 16 novel-material terrains x 10 scoops) and prints its
+#      volume statistics (reports/demo_dataset/).
 # Pass --host-network to run step 2-3 on this machine's network instead, so
 # ROS 2 tools elsewhere can see the topics (respects ROS_DOMAIN_ID and
 # ROS_LOCALHOST_ONLY / ROS_AUTOMATIC_DISCOVERY_RANGE).
@@ -26,4 +31,14 @@ publisher=$!
 trap 'kill "$publisher" 2>/dev/null || true; wait "$publisher" 2>/dev/null || true' EXIT
 echo "--- scoop echo /scoop/action_grid (from a second process over DDS):"
 "$scoop" echo /scoop/action_grid --type scoop_msgs/msg/ActionGrid --qos latched --count 1 --timeout 20
-echo "--- demo finished: the suite's interfaces work end to end over DDS"
+echo "--- the suite's interfaces work end to end over DDS"
+kill "$publisher" 2>/dev/null || true
+wait "$publisher" 2>/dev/null || true
+trap - EXIT
+
+echo "--- simulator gallery"
+"$scoop" sim gallery --out reports/gallery
+echo "--- a small simulated test set (16 terrains x 10 scoops) and its statistics"
+"$scoop" dataset generate --splits test --scoops 10 --out data/demo
+"$scoop" dataset stats --data data/demo --out reports/demo_dataset | sed -n '/^## test/,/^$/p'
+echo "--- demo finished: images in reports/gallery, dataset in data/demo, report in reports/demo_dataset"

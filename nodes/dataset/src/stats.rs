@@ -66,6 +66,7 @@ pub fn report(dataset: &Dataset, out: &Path) -> Result<String, DatasetError> {
     let _ = writeln!(md, "# Dataset statistics\n\nDataset `{}` (seed {}, config {}).\n", dataset.dir.display(), dataset.manifest.seed, &dataset.manifest.config_hash[..12]);
     let _ = writeln!(md, "Paper targets for the training set: mean {PAPER_TRAIN_MEAN_CM3} cm^3, max {PAPER_TRAIN_MAX_CM3} cm^3.\n");
     let mut train_volumes = Vec::new();
+    let mut all_volumes = Vec::new();
     for split in Split::ALL {
         let Some(entry) = dataset.manifest.splits.get(split.name()) else { continue };
         let data = dataset.split(split)?;
@@ -90,6 +91,7 @@ pub fn report(dataset: &Dataset, out: &Path) -> Result<String, DatasetError> {
             row(&mut md, &mut csv, &format!("{}/single:{}", split.name(), t.materials.join("+")), &summarise(&v, &s));
         }
         let _ = writeln!(md);
+        all_volumes.extend_from_slice(&data.volume_cm3);
         if split == Split::Train {
             train_volumes = data.volume_cm3.clone();
         }
@@ -101,8 +103,14 @@ pub fn report(dataset: &Dataset, out: &Path) -> Result<String, DatasetError> {
             "Training set vs paper: mean {:.1} cm^3 (paper {PAPER_TRAIN_MEAN_CM3}), max {:.1} cm^3 (paper {PAPER_TRAIN_MAX_CM3}).\n",
             s.mean, s.max
         );
-        histogram(&train_volumes, &out.join("volume_histogram.png")).map_err(|reason| DatasetError::Tensors { path: out.join("volume_histogram.png"), reason })?;
-        let _ = writeln!(md, "![training volume histogram](volume_histogram.png)");
+    }
+    // The training set's histogram, or every scoop's when there is none.
+    let (volumes, title) =
+        if train_volumes.is_empty() { (&all_volumes, "All scoop volumes (simulated)") } else { (&train_volumes, "Training scoop volumes (simulated)") };
+    if !volumes.is_empty() {
+        histogram(volumes, title, &out.join("volume_histogram.png"))
+            .map_err(|reason| DatasetError::Tensors { path: out.join("volume_histogram.png"), reason })?;
+        let _ = writeln!(md, "![volume histogram](volume_histogram.png)");
     }
     let write = |name: &str, text: &str| {
         let path: PathBuf = out.join(name);
@@ -126,7 +134,7 @@ pub fn register_font() -> Result<(), String> {
     .clone()
 }
 
-fn histogram(volumes: &[f32], path: &Path) -> Result<(), String> {
+fn histogram(volumes: &[f32], title: &str, path: &Path) -> Result<(), String> {
     register_font()?;
     let bins = 30usize;
     let max = volumes.iter().copied().fold(1.0f32, f32::max).max(PAPER_TRAIN_MAX_CM3 as f32);
@@ -139,7 +147,7 @@ fn histogram(volumes: &[f32], path: &Path) -> Result<(), String> {
     root.fill(&WHITE).map_err(|e| e.to_string())?;
     let top = counts.iter().copied().max().unwrap_or(1) as f32 * 1.1;
     let mut chart = ChartBuilder::on(&root)
-        .caption("Training scoop volumes (simulated)", ("sans-serif", 24))
+        .caption(title, ("sans-serif", 24))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(60)

@@ -58,6 +58,30 @@ impl Camera {
     }
 }
 
+/// The camera's projection with its rotation as a matrix: what the
+/// renderer's hot loop calls per surface element.
+pub struct Projector {
+    r: nalgebra::Matrix3<f64>,
+    t: Vector3<f64>,
+    k: CameraIntrinsics,
+}
+
+impl Projector {
+    pub fn new(camera: &Camera) -> Self {
+        Self {
+            r: camera.tray_from_camera.rotation.to_rotation_matrix().into_inner().transpose(),
+            t: camera.tray_from_camera.translation.vector,
+            k: camera.intrinsics,
+        }
+    }
+
+    #[inline]
+    pub fn project(&self, p: &Point3<f64>) -> Option<(f64, f64, f64)> {
+        let c = self.r * (p.coords - self.t);
+        (c.z > 1e-3).then(|| (self.k.fx * c.x / c.z + self.k.cx, self.k.fy * c.y / c.z + self.k.cy, c.z))
+    }
+}
+
 /// Standard normal samples, looked up by a cheap per-pixel hash: per-pixel
 /// Box-Muller costs about four times as much.
 pub struct GaussianTable {
@@ -78,7 +102,13 @@ impl GaussianTable {
 
     #[inline]
     pub fn sample(&self, key: u64) -> f32 {
-        self.values[(hash64(key) as usize) & ((1 << 14) - 1)]
+        self.at(hash64(key) as usize)
+    }
+
+    /// The entry selected by the low 14 bits of `bits`.
+    #[inline]
+    pub fn at(&self, bits: usize) -> f32 {
+        self.values[bits & ((1 << 14) - 1)]
     }
 }
 
@@ -105,7 +135,7 @@ fn albedo(library: &MaterialLibrary, terrain: &Terrain, table: &GaussianTable, m
 #[allow(clippy::too_many_arguments)]
 #[inline]
 fn splat(
-    camera: &Camera,
+    camera: &Projector,
     zbuf: &mut [f32],
     color: &mut [[f32; 3]],
     p: Point3<f64>,
@@ -114,7 +144,7 @@ fn splat(
     footprint_m: f64,
     light: &Vector3<f64>,
 ) {
-    let k = camera.intrinsics;
+    let k = camera.k;
     let (w, h) = (k.width as usize, k.height as usize);
     let Some((u, v, z)) = camera.project(&p) else { return };
     let shade = 0.35 + 0.65 * normal.dot(light).max(0.0);
@@ -180,6 +210,7 @@ pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Cam
     let (nx, ny) = (terrain.nx, terrain.ny);
     let (top, what) = visible_heights(terrain);
     let cell = terrain.cell;
+    let projector = Projector::new(camera);
     // Splat the terrain in row bands on all cores, each into its own
     // z-buffer, then merge: same result as one pass, in any thread count.
     let bands = rayon::current_num_threads().clamp(1, 8);
@@ -208,7 +239,7 @@ pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Cam
                         Visible::Plate(n) => albedo(library, terrain, &texture, terrain.plates[n].material, x, y, 0),
                         Visible::Rock(n) => albedo(library, terrain, &texture, terrain.rocks[n].material, x + n as f64, y, 0),
                     };
-                    splat(camera, &mut zb, &mut cb, Point3::new(x, y, top[idx]), rgb, normal, cell * 1.05, &light);
+                    splat(&projector, &mut zb, &mut cb, Point3::new(x, y, top[idx]), rgb, normal, cell * 1.05, &light);
                 }
             }
             (zb, cb)
@@ -225,7 +256,7 @@ pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Cam
         }
     }
     let mut splat_rim = |p: Point3<f64>, rgb: [f64; 3], normal: Vector3<f64>, footprint: f64| {
-        splat(camera, &mut zbuf, &mut color, p, rgb, normal, footprint, &light)
+        splat(&projector, &mut zbuf, &mut color, p, rgb, normal, footprint, &light)
     };
     // Tray walls: a 1 cm rim at wall height around the tray.
     let (lx, ly) = (nx as f64 * cell, ny as f64 * cell);
@@ -281,20 +312,23 @@ fn apply_noise<R: Rng>(zbuf: &[f32], color: &[[f32; 3]], w: usize, h: usize, c: 
     rgb.par_chunks_mut(w * 3).zip(depth.par_chunks_mut(w)).enumerate().for_each(|(v, (rgb_row, depth_row))| {
         for u in 0..w {
             let idx = v * w + u;
-            let key = frame_key ^ ((idx as u64) << 8);
+            // One hash per pixel; its bit fields index the Gaussian table
+            // for the three colour channels and the depth, and give the
+            // dropout draw.
+            let bits = hash64(frame_key ^ ((idx as u64) << 8));
             let z = zbuf[idx];
             let luminance = 0.3 * color[idx][0] + 0.59 * color[idx][1] + 0.11 * color[idx][2];
             for ch in 0..3 {
                 let dn = (color[idx][ch] * gain * balance[ch]).max(0.0);
                 let sd = c.read_noise as f32 + c.shot_noise as f32 * dn.sqrt();
-                let noisy = dn + sd * table.sample(key ^ (ch as u64 + 100));
+                let noisy = dn + sd * table.at((bits >> (14 * ch)) as usize);
                 rgb_row[u * 3 + ch] = noisy.round().clamp(0.0, 255.0) as u8;
             }
             if !z.is_finite() {
                 continue;
             }
             // Dropouts on dark surfaces and at depth edges.
-            let u01 = (hash64(key ^ 0xD0D0) >> 40) as f32 / (1u64 << 24) as f32;
+            let u01 = (bits >> 56) as f32 / 256.0;
             let edge = [(u.wrapping_sub(1), v), (u + 1, v), (u, v.wrapping_sub(1)), (u, v + 1)]
                 .iter()
                 .any(|&(a, b)| a < w && b < h && (zbuf[b * w + a] - z).abs() > 0.02);
@@ -303,7 +337,7 @@ fn apply_noise<R: Rng>(zbuf: &[f32], color: &[[f32; 3]], w: usize, h: usize, c: 
             }
             let dz = z - c.depth_noise.z0 as f32;
             let sd = c.depth_noise.a as f32 + c.depth_noise.b as f32 * dz * dz;
-            let noisy = z + sd * table.sample(key ^ 0xDE97);
+            let noisy = z + sd * table.at((bits >> 42) as usize);
             depth_row[u] = (noisy / quantum).round() * quantum;
         }
     });
