@@ -40,5 +40,5 @@ echo "--- simulator gallery"
 "$scoop" sim gallery --out reports/gallery
 echo "--- a small simulated test set (16 terrains x 10 scoops) and its statistics"
 "$scoop" dataset generate --splits test --scoops 10 --out data/demo
-"$scoop" dataset stats --data data/demo --out reports/demo_dataset | sed -n '/^## test/,/^$/p'
+"$scoop" dataset stats --data data/demo --out reports/demo_dataset | grep -E '^\|( group|---| test/)'
 echo "--- demo finished: images in reports/gallery, dataset in data/demo, report in reports/demo_dataset"
