@@ -191,6 +191,28 @@ impl TrayHeightmap {
         lerp(a, b, fv)
     }
 
+    /// Height and colour at a tray point, bilinear with one set of weights.
+    #[inline]
+    pub fn sample_all(&self, x: f64, y: f64) -> (f32, [f32; 3]) {
+        let u = (x / self.cell - 0.5).clamp(0.0, (self.nx - 1) as f64);
+        let v = (y / self.cell - 0.5).clamp(0.0, (self.ny - 1) as f64);
+        let (i, j) = (u as usize, v as usize);
+        let (i1, j1) = ((i + 1).min(self.nx - 1), (j + 1).min(self.ny - 1));
+        let (fu, fv) = ((u - i as f64) as f32, (v - j as f64) as f32);
+        let idx = [j * self.nx + i, j * self.nx + i1, j1 * self.nx + i, j1 * self.nx + i1];
+        let w = [(1.0 - fu) * (1.0 - fv), fu * (1.0 - fv), (1.0 - fu) * fv, fu * fv];
+        let mut h = 0.0;
+        let mut c = [0.0f32; 3];
+        for k in 0..4 {
+            h += self.height[idx[k]] * w[k];
+            let rgb = self.rgb[idx[k]];
+            for ch in 0..3 {
+                c[ch] += rgb[ch] as f32 * w[k];
+            }
+        }
+        (h, c)
+    }
+
     /// Height at a tray point, bilinear; clamps to the map.
     pub fn height_at(&self, x: f64, y: f64) -> f32 {
         self.sample(x, y, |c| self.height[c], |a, b, t| a + (b - a) * t)
@@ -231,9 +253,9 @@ pub fn crop_patches(map: &TrayHeightmap, poses: &[(f64, f64, f64)], geometry: &P
             for b in &across {
                 // Columns run to the left of the drag direction.
                 let (qx, qy) = (x + a * cy - b * sy, y + a * sy + b * cy);
-                let c = map.rgb_at(qx, qy);
-                rgb.extend(c.map(|v| v.round().clamp(0.0, 255.0) as u8));
-                depth.push(map.height_at(qx, qy) - origin);
+                let (h, c) = map.sample_all(qx, qy);
+                rgb.extend(c.map(|v| (v.clamp(0.0, 255.0) + 0.5) as u8));
+                depth.push(h - origin);
             }
         }
     }

@@ -7,7 +7,7 @@ use nalgebra::Point3;
 use rand::Rng;
 
 use crate::config::SimConfig;
-use crate::render::{Camera, GaussianTable};
+use crate::render::{Camera, GaussianTable, Projector};
 
 /// The scoop's contents as a height field over its opening: a heap of the
 /// given volume whose flanks stand at the repose angle, capped a little
@@ -54,7 +54,7 @@ struct ScoopView {
     depth: Vec<f64>,
 }
 
-fn view_scoop(config: &SimConfig, camera: &Camera, heights: &[f64], nu: usize, nv: usize, cell: f64) -> ScoopView {
+fn view_scoop(config: &SimConfig, camera: &Projector, heights: &[f64], nu: usize, nv: usize, cell: f64) -> ScoopView {
     let (l, w) = (config.scoop.length, config.scoop.width);
     let [px, py, pz] = config.measurement.pose;
     // Region of interest: the projected scoop opening plus a margin.
@@ -63,7 +63,7 @@ fn view_scoop(config: &SimConfig, camera: &Camera, heights: &[f64], nu: usize, n
         .iter()
         .filter_map(|(du, dv)| camera.project(&Point3::new(px + du, py + dv, pz)).map(|(u, v, _)| (u, v)))
         .collect();
-    let k = camera.intrinsics;
+    let k = camera.intrinsics();
     let u0 = projected.iter().map(|p| p.0).fold(f64::MAX, f64::min).floor().max(0.0) as usize;
     let v0 = projected.iter().map(|p| p.1).fold(f64::MAX, f64::min).floor().max(0.0) as usize;
     let u1 = (projected.iter().map(|p| p.0).fold(f64::MIN, f64::max).ceil() as usize + 1).min(k.width as usize);
@@ -103,8 +103,9 @@ pub fn measure_volume<R: Rng>(config: &SimConfig, camera: &Camera, volume: f64, 
     let cell = 0.002;
     let (nu, nv, empty_h) = contents_heights(config, 0.0, repose_deg, cell);
     let (_, _, full_h) = contents_heights(config, volume, repose_deg, cell);
-    let empty = view_scoop(config, camera, &empty_h, nu, nv, cell);
-    let full = view_scoop(config, camera, &full_h, nu, nv, cell);
+    let projector = Projector::new(camera);
+    let empty = view_scoop(config, &projector, &empty_h, nu, nv, cell);
+    let full = view_scoop(config, &projector, &full_h, nu, nv, cell);
     let c = &config.camera;
     let table = GaussianTable::new(rng);
     let key: u64 = rng.random();
@@ -122,8 +123,8 @@ pub fn measure_volume<R: Rng>(config: &SimConfig, camera: &Camera, volume: f64, 
             let noisy = z_full + sd * table.sample(key ^ idx as u64) as f64;
             let measured = (noisy / c.depth_quantum).round() * c.depth_quantum;
             let (pu, pv) = ((empty.u0 + u) as f64 + 0.5, (empty.v0 + v) as f64 + 0.5);
-            let h_empty = camera.unproject(pu, pv, z_empty).z;
-            let h_full = camera.unproject(pu, pv, measured).z;
+            let h_empty = projector.unproject(pu, pv, z_empty).z;
+            let h_full = projector.unproject(pu, pv, measured).z;
             // The pixel's footprint on the scoop floor.
             let area = (z_empty / k.fx) * (z_empty / k.fy);
             // Signed: clipping at zero would turn depth noise into volume.

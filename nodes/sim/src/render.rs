@@ -80,6 +80,17 @@ impl Projector {
         let c = self.r * (p.coords - self.t);
         (c.z > 1e-3).then(|| (self.k.fx * c.x / c.z + self.k.cx, self.k.fy * c.y / c.z + self.k.cy, c.z))
     }
+
+    pub fn intrinsics(&self) -> CameraIntrinsics {
+        self.k
+    }
+
+    /// The tray point seen at pixel (u, v) with depth z.
+    #[inline]
+    pub fn unproject(&self, u: f64, v: f64, z: f64) -> Point3<f64> {
+        let c = Vector3::new((u - self.k.cx) / self.k.fx * z, (v - self.k.cy) / self.k.fy * z, z);
+        Point3::from(self.r.transpose() * c + self.t)
+    }
 }
 
 /// Standard normal samples, looked up by a cheap per-pixel hash: per-pixel
@@ -148,7 +159,8 @@ fn splat(
     let (w, h) = (k.width as usize, k.height as usize);
     let Some((u, v, z)) = camera.project(&p) else { return };
     let shade = 0.35 + 0.65 * normal.dot(light).max(0.0);
-    let half = (footprint_m * k.fx / z * 0.5 + 0.5).max(0.5);
+    // Wide enough to overlap the neighbouring elements (no holes), no wider.
+    let half = (footprint_m * k.fx / z * 0.5 + 0.25).max(0.5);
     let (u0, u1) = ((u - half).floor().max(0.0) as usize, ((u + half).ceil().max(0.0) as usize).min(w));
     let (v0, v1) = ((v - half).floor().max(0.0) as usize, ((v + half).ceil().max(0.0) as usize).min(h));
     let zf = z as f32;
@@ -213,7 +225,9 @@ pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Cam
     let projector = Projector::new(camera);
     // Splat the terrain in row bands on all cores, each into its own
     // z-buffer, then merge: same result as one pass, in any thread count.
-    let bands = rayon::current_num_threads().clamp(1, 8);
+    // Inside a parallel caller (dataset generation runs terrains on every
+    // core) extra bands only cost buffers: render in one band there.
+    let bands = if rayon::current_thread_index().is_some() { 1 } else { rayon::current_num_threads().clamp(1, 8) };
     let band_rows = ny.div_ceil(bands);
     let partial: Vec<(Vec<f32>, Vec<[f32; 3]>)> = (0..bands)
         .into_par_iter()
@@ -245,9 +259,9 @@ pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Cam
             (zb, cb)
         })
         .collect();
-    let mut zbuf = vec![f32::INFINITY; w * h];
-    let mut color = vec![[0f32; 3]; w * h];
-    for (zb, cb) in &partial {
+    let mut partial = partial.into_iter();
+    let (mut zbuf, mut color) = partial.next().unwrap_or_else(|| (vec![f32::INFINITY; w * h], vec![[0f32; 3]; w * h]));
+    for (zb, cb) in partial {
         for k in 0..w * h {
             if zb[k] < zbuf[k] {
                 zbuf[k] = zb[k];
@@ -287,7 +301,7 @@ pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Cam
             if zbuf[idx].is_finite() {
                 continue;
             }
-            let ray = camera.unproject(u as f64, v as f64, 1.0).coords - cam_origin;
+            let ray = projector.unproject(u as f64, v as f64, 1.0).coords - cam_origin;
             if ray.z < -1e-6 {
                 let t = (floor_z - cam_origin.z) / ray.z;
                 zbuf[idx] = t as f32; // depth along the optical axis is t for unit-z rays
@@ -322,7 +336,8 @@ fn apply_noise<R: Rng>(zbuf: &[f32], color: &[[f32; 3]], w: usize, h: usize, c: 
                 let dn = (color[idx][ch] * gain * balance[ch]).max(0.0);
                 let sd = c.read_noise as f32 + c.shot_noise as f32 * dn.sqrt();
                 let noisy = dn + sd * table.at((bits >> (14 * ch)) as usize);
-                rgb_row[u * 3 + ch] = noisy.round().clamp(0.0, 255.0) as u8;
+                // +0.5 then truncate: round-half-up without a libm call.
+                rgb_row[u * 3 + ch] = (noisy.clamp(0.0, 255.0) + 0.5) as u8;
             }
             if !z.is_finite() {
                 continue;
@@ -338,7 +353,7 @@ fn apply_noise<R: Rng>(zbuf: &[f32], color: &[[f32; 3]], w: usize, h: usize, c: 
             let dz = z - c.depth_noise.z0 as f32;
             let sd = c.depth_noise.a as f32 + c.depth_noise.b as f32 * dz * dz;
             let noisy = z + sd * table.at((bits >> 42) as usize);
-            depth_row[u] = (noisy / quantum).round() * quantum;
+            depth_row[u] = ((noisy / quantum + 0.5) as i32) as f32 * quantum;
         }
     });
     RgbdFrame {
