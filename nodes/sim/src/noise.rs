@@ -24,13 +24,6 @@ pub fn hash_unit(x: u64) -> f64 {
     (hash64(x) >> 11) as f64 / (1u64 << 53) as f64
 }
 
-/// A standard normal from a hash (two uniforms, Box-Muller).
-pub fn hash_normal(x: u64) -> f64 {
-    let u1 = hash_unit(x).max(1e-12);
-    let u2 = hash_unit(x ^ 0xA5A5_A5A5_A5A5_A5A5);
-    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
-}
-
 /// Value noise: random values on a lattice of spacing `scale` (m),
 /// smoothly interpolated; range about [-1, 1].
 #[derive(Clone, Debug)]

@@ -279,8 +279,7 @@ impl<'a> ScoopExecutor<'a> {
                 if matches!(phase, Phase::Penetrate | Phase::Drag) && cut_depth > 0.0 {
                     let from = prev_tip;
                     let cut_to = tip.z;
-                    let mut cut = vec![0.0f64; 0];
-                    cut.resize(n_mat, 0.0);
+                    let mut cut = vec![0.0f64; n_mat];
                     self.for_blade_cells(terrain, &mut visited, from, tip, dir, lateral, |t, i, j| {
                         let h = t.surface(i, j) as f64;
                         if h > cut_to {

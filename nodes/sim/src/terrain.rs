@@ -183,7 +183,9 @@ impl Terrain {
         self.plates.iter().filter(|p| p.contains(x, y)).fold(base, |h, p| h.max(p.top))
     }
 
-    /// Height of everything visible at (x, y): surface, plates and rocks.
+    /// Height of everything visible at cell (i, j): surface, plates and
+    /// rocks. The plain reference (every instance checked); the renderer
+    /// rasterises instances over their bounding boxes instead.
     pub fn visible_height_at_cell(&self, i: usize, j: usize) -> (f64, Visible) {
         let (x, y) = self.cell_center(i, j);
         let mut h = self.surface(i, j) as f64;
