@@ -29,7 +29,7 @@ use scoop_sim::material::MaterialLibrary;
 use scoop_sim::measure::measure_volume;
 use scoop_sim::noise::rng;
 use scoop_sim::recipe::{build_terrain, RecipeError, TerrainRecipe};
-use scoop_sim::render::{render, Camera};
+use scoop_sim::render::{render, render_region, Camera};
 use scoop_sim::scoop::ScoopExecutor;
 use scoop_sim::terrain::Terrain;
 
@@ -150,6 +150,14 @@ pub struct TerrainData {
     pub scoops: Vec<ScoopRow>,
 }
 
+/// The tray box a scoop's patch lies in, with a margin for bilinear
+/// sampling and hole filling at its edge.
+pub fn patch_window(assets: &SimAssets, action: &Action) -> (f64, f64, f64, f64) {
+    let g = &assets.perception.patch;
+    let r = g.length.hypot(g.width / 2.0) + 3.0 * assets.perception.heightmap.cell + 0.01;
+    (action.x - r, action.y - r, action.x + r, action.y + r)
+}
+
 /// Draws a random dataset action.
 pub fn random_action<R: Rng>(assets: &SimAssets, r: &mut R) -> Action {
     let (xr, yr) = assets.action_area();
@@ -226,8 +234,16 @@ pub fn collect_terrain(
             terrain.restore_window(&initial, outcome.window);
             row
         } else {
-            let observation = if k == 0 { frame.clone() } else { render(&terrain, &assets.library, &camera, &assets.sim, &mut r_render) };
-            let map = TrayHeightmap::from_rgbd(&observation, &camera.tray_from_camera, &assets.perception.heightmap);
+            // Only the patch is kept of a training observation, so only the
+            // part of the frame that sees it is rendered and mapped (the
+            // same pixels and cells as a full frame there; tested).
+            let window = patch_window(assets, &action);
+            let map = if k == 0 {
+                TrayHeightmap::from_rgbd_window(&frame, &camera.tray_from_camera, &assets.perception.heightmap, window)
+            } else {
+                let observation = render_region(&terrain, &assets.library, &camera, &assets.sim, Some(window), &mut r_render);
+                TrayHeightmap::from_rgbd_window(&observation, &camera.tray_from_camera, &assets.perception.heightmap, window)
+            };
             scoop_from_observation(assets, &mut terrain, &map, &camera, &action, &mut r_physics).0
         };
         rows.push(row);

@@ -114,3 +114,30 @@ fn python_reads_the_dataset_with_numpy_and_safetensors() {
     assert_eq!(got["splits"]["owlat"]["first_action"][3].as_f64().unwrap() as f32, owlat.actions[0][3]);
     std::fs::remove_dir_all(dir).unwrap();
 }
+
+#[test]
+fn a_region_render_gives_the_same_patch_as_the_full_frame() {
+    use scoop_sim::noise::rng;
+    use scoop_sim::render::{render, render_region, Camera};
+    let a = assets();
+    let specs = scoop_dataset::protocol::terrains(Split::Train, &a.library, 0);
+    for (n, spec) in [&specs[3], &specs[20], &specs[45]].into_iter().enumerate() {
+        let terrain = a.build(spec).unwrap();
+        let camera = Camera::from_config(&a.sim.camera, &mut rng(spec.seed, 2));
+        let full = render(&terrain, &a.library, &camera, &a.sim, &mut rng(9, 3));
+        let mut r = rng(n as u64, 4);
+        for _ in 0..6 {
+            let action = scoop_dataset::generate::random_action(&a, &mut r);
+            let window = scoop_dataset::generate::patch_window(&a, &action);
+            let part = render_region(&terrain, &a.library, &camera, &a.sim, Some(window), &mut rng(9, 3));
+            let hm = &a.perception.heightmap;
+            let map_full = TrayHeightmap::from_rgbd(&full, &camera.tray_from_camera, hm);
+            let map_part = TrayHeightmap::from_rgbd_window(&part, &camera.tray_from_camera, hm, window);
+            let pose = [(action.x, action.y, action.yaw)];
+            let (p, q) = (crop_patches(&map_full, &pose, &a.perception.patch), crop_patches(&map_part, &pose, &a.perception.patch));
+            let rgb_diff = p.rgb.iter().zip(&q.rgb).filter(|(x, y)| x != y).count();
+            let depth_err = p.depth.iter().zip(&q.depth).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+            assert!(rgb_diff == 0 && depth_err < 1e-5, "{}: {rgb_diff} colour values differ, depth by {depth_err}", spec.name);
+        }
+    }
+}

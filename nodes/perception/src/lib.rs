@@ -63,6 +63,8 @@ impl PerceptionConfig {
 /// Colour and height over the tray, in the tray frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TrayHeightmap {
+    /// m, tray coordinates of the map's corner (0, 0 for the whole tray).
+    pub origin: [f64; 2],
     pub nx: usize,
     pub ny: usize,
     pub cell: f64,
@@ -76,8 +78,22 @@ impl TrayHeightmap {
     /// Back-projects every valid depth pixel into the tray frame and bins
     /// it; cells no pixel reached are filled from their neighbours.
     pub fn from_rgbd(frame: &RgbdFrame, tray_from_camera: &Isometry3<f64>, config: &HeightmapConfig) -> Self {
-        let nx = (config.extent[0] / config.cell).round().max(1.0) as usize;
-        let ny = (config.extent[1] / config.cell).round().max(1.0) as usize;
+        Self::from_rgbd_window(frame, tray_from_camera, config, (0.0, 0.0, config.extent[0], config.extent[1]))
+    }
+
+    /// The same for a tray-frame window (x0, y0, x1, y1) only, clipped to
+    /// the tray and snapped to whole cells: what one scoop's patch needs.
+    /// Its cells equal the whole-tray map's wherever their pixels are seen.
+    pub fn from_rgbd_window(
+        frame: &RgbdFrame,
+        tray_from_camera: &Isometry3<f64>,
+        config: &HeightmapConfig,
+        window: (f64, f64, f64, f64),
+    ) -> Self {
+        let snap = |v: f64, hi: f64| ((v.clamp(0.0, hi) / config.cell).floor()) * config.cell;
+        let origin = [snap(window.0, config.extent[0]), snap(window.1, config.extent[1])];
+        let nx = (((window.2.min(config.extent[0]) - origin[0]) / config.cell).ceil().max(1.0)) as usize;
+        let ny = (((window.3.min(config.extent[1]) - origin[1]) / config.cell).ceil().max(1.0)) as usize;
         let mut sum_h = vec![0f32; nx * ny];
         let mut sum_c = vec![[0f32; 3]; nx * ny];
         let mut count = vec![0u16; nx * ny];
@@ -99,6 +115,7 @@ impl TrayHeightmap {
                 let px = m[(0, 0)] * xc + m[(0, 1)] * yc + m[(0, 2)] * z + t.x;
                 let py = m[(1, 0)] * xc + m[(1, 1)] * yc + m[(1, 2)] * z + t.y;
                 let pz = m[(2, 0)] * xc + m[(2, 1)] * yc + m[(2, 2)] * z + t.z;
+                let (px, py) = (px - origin[0], py - origin[1]);
                 if px < 0.0 || py < 0.0 {
                     continue;
                 }
@@ -124,7 +141,7 @@ impl TrayHeightmap {
                 rgb[c] = sum_c[c].map(|s| (s / n).round() as u8);
             }
         }
-        let mut map = Self { nx, ny, cell: config.cell, height, rgb };
+        let mut map = Self { origin, nx, ny, cell: config.cell, height, rgb };
         map.fill_holes();
         map
     }
@@ -181,6 +198,7 @@ impl TrayHeightmap {
 
     #[inline]
     fn sample<T: Copy>(&self, x: f64, y: f64, f: impl Fn(usize) -> T, lerp: impl Fn(T, T, f32) -> T) -> T {
+        let (x, y) = (x - self.origin[0], y - self.origin[1]);
         let u = (x / self.cell - 0.5).clamp(0.0, (self.nx - 1) as f64);
         let v = (y / self.cell - 0.5).clamp(0.0, (self.ny - 1) as f64);
         let (i, j) = (u as usize, v as usize);
@@ -194,6 +212,7 @@ impl TrayHeightmap {
     /// Height and colour at a tray point, bilinear with one set of weights.
     #[inline]
     pub fn sample_all(&self, x: f64, y: f64) -> (f32, [f32; 3]) {
+        let (x, y) = (x - self.origin[0], y - self.origin[1]);
         let u = (x / self.cell - 0.5).clamp(0.0, (self.nx - 1) as f64);
         let v = (y / self.cell - 0.5).clamp(0.0, (self.ny - 1) as f64);
         let (i, j) = (u as usize, v as usize);

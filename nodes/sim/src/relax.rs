@@ -67,7 +67,9 @@ pub fn relax_region<R: Rng>(
                     continue;
                 }
                 let excess = h - height[hidx(a, b)] - limit;
-                if excess > 0.0 {
+                // A full stack of other materials cannot take this one: the
+                // deposit would land elsewhere and the cached heights drift.
+                if excess > 0.0 && terrain.can_take(a, b, m) {
                     flows[n] = 0.5 * excess / 4.0;
                     total += flows[n];
                 }

@@ -211,6 +211,44 @@ fn visible_heights(terrain: &Terrain) -> (Vec<f64>, Vec<Visible>) {
 
 /// Renders the terrain as the camera sees it, with sensor noise from `rng`.
 pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Camera, config: &SimConfig, rng: &mut R) -> RgbdFrame {
+    render_region(terrain, library, camera, config, None, rng)
+}
+
+/// A tray-frame box (x0, y0, x1, y1), m.
+pub type TrayBox = (f64, f64, f64, f64);
+
+/// The pixels that can see a tray box: its corners projected at the floor
+/// and at the tray's wall height, with a pixel of margin.
+fn pixel_box(projector: &Projector, b: TrayBox, wall: f64, w: usize, h: usize) -> (usize, usize, usize, usize) {
+    let mut us = Vec::new();
+    let mut vs = Vec::new();
+    for (x, y) in [(b.0, b.1), (b.2, b.1), (b.0, b.3), (b.2, b.3)] {
+        for z in [0.0, wall] {
+            if let Some((u, v, _)) = projector.project(&Point3::new(x, y, z)) {
+                us.push(u);
+                vs.push(v);
+            }
+        }
+    }
+    let lo = |v: &[f64]| v.iter().copied().fold(f64::MAX, f64::min).floor() - 1.0;
+    let hi = |v: &[f64]| v.iter().copied().fold(f64::MIN, f64::max).ceil() + 2.0;
+    (lo(&us).max(0.0) as usize, lo(&vs).max(0.0) as usize, (hi(&us).max(0.0) as usize).min(w), (hi(&vs).max(0.0) as usize).min(h))
+}
+
+/// Renders only what is needed to see `region` (a tray box): pixels that
+/// can see it are exactly those of the full frame (same noise draws, and
+/// every cell that can project into them is splatted); all other pixels
+/// are left black with invalid depth. `None` renders the whole frame. A
+/// training observation only needs its patch, so dataset generation renders
+/// that region.
+pub fn render_region<R: Rng>(
+    terrain: &Terrain,
+    library: &MaterialLibrary,
+    camera: &Camera,
+    config: &SimConfig,
+    region: Option<TrayBox>,
+    rng: &mut R,
+) -> RgbdFrame {
     let k = camera.intrinsics;
     let (w, h) = (k.width as usize, k.height as usize);
     let light = Vector3::new(0.3, 0.2, 1.0).normalize();
@@ -223,19 +261,38 @@ pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Cam
     let (top, what) = visible_heights(terrain);
     let cell = terrain.cell;
     let projector = Projector::new(camera);
+    // The tallest thing in view bounds the parallax (berms can outgrow the walls).
+    let wall = top.iter().copied().fold(config.tray.wall_height, f64::max);
+    let roi = region.map_or((0, 0, w, h), |b| pixel_box(&projector, b, wall, w, h));
+    // Cells that can project into the ROI: a point at height z appears
+    // displaced from its floor position by r z / (H - z), r its distance
+    // from the nadir; grow the box by the largest such shift.
+    let (ci0, cj0, ci1, cj1) = match region {
+        None => (0, 0, nx, ny),
+        Some(b) => {
+            let cam = camera.tray_from_camera.translation.vector;
+            let r = [(b.0, b.1), (b.2, b.1), (b.0, b.3), (b.2, b.3)]
+                .iter()
+                .map(|(x, y)| (x - cam.x).hypot(y - cam.y))
+                .fold(0.0, f64::max);
+            let m = r * wall / (cam.z - wall).max(0.05) + 2.0 * cell;
+            let c = |v: f64, n: usize| ((v / cell).floor().max(0.0) as usize).min(n);
+            (c(b.0 - m, nx), c(b.1 - m, ny), (c(b.2 + m, nx) + 1).min(nx), (c(b.3 + m, ny) + 1).min(ny))
+        }
+    };
     // Splat the terrain in row bands on all cores, each into its own
     // z-buffer, then merge: same result as one pass, in any thread count.
     // Inside a parallel caller (dataset generation runs terrains on every
     // core) extra bands only cost buffers: render in one band there.
     let bands = if rayon::current_thread_index().is_some() { 1 } else { rayon::current_num_threads().clamp(1, 8) };
-    let band_rows = ny.div_ceil(bands);
+    let band_rows = (cj1 - cj0).div_ceil(bands);
     let partial: Vec<(Vec<f32>, Vec<[f32; 3]>)> = (0..bands)
         .into_par_iter()
         .map(|b| {
             let mut zb = vec![f32::INFINITY; w * h];
             let mut cb = vec![[0f32; 3]; w * h];
-            for j in b * band_rows..((b + 1) * band_rows).min(ny) {
-                for i in 0..nx {
+            for j in cj0 + b * band_rows..(cj0 + (b + 1) * band_rows).min(cj1) {
+                for i in ci0..ci1 {
                     let idx = j * nx + i;
                     let (x, y) = terrain.cell_center(i, j);
                     let hz = |a: usize, b: usize| top[b.min(ny - 1) * nx + a.min(nx - 1)];
@@ -295,8 +352,8 @@ pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Cam
     // Background: the lab floor 5 cm below the tray's base.
     let floor_z = -0.05;
     let cam_origin = camera.tray_from_camera.translation.vector;
-    for v in 0..h {
-        for u in 0..w {
+    for v in roi.1..roi.3 {
+        for u in roi.0..roi.2 {
             let idx = v * w + u;
             if zbuf[idx].is_finite() {
                 continue;
@@ -310,10 +367,18 @@ pub fn render<R: Rng>(terrain: &Terrain, library: &MaterialLibrary, camera: &Cam
         }
     }
 
-    apply_noise(&zbuf, &color, w, h, &config.camera, rng)
+    apply_noise(&zbuf, &color, w, h, roi, &config.camera, rng)
 }
 
-fn apply_noise<R: Rng>(zbuf: &[f32], color: &[[f32; 3]], w: usize, h: usize, c: &CameraConfig, rng: &mut R) -> RgbdFrame {
+fn apply_noise<R: Rng>(
+    zbuf: &[f32],
+    color: &[[f32; 3]],
+    w: usize,
+    h: usize,
+    roi: (usize, usize, usize, usize),
+    c: &CameraConfig,
+    rng: &mut R,
+) -> RgbdFrame {
     let table = GaussianTable::new(rng);
     let frame_key: u64 = rng.random();
     let gain = 1.0 + c.exposure_jitter as f32 * table.sample(frame_key ^ 1);
@@ -324,7 +389,10 @@ fn apply_noise<R: Rng>(zbuf: &[f32], color: &[[f32; 3]], w: usize, h: usize, c: 
     // Rows in parallel; every draw is keyed by the pixel, so the frame is
     // the same whatever the thread count.
     rgb.par_chunks_mut(w * 3).zip(depth.par_chunks_mut(w)).enumerate().for_each(|(v, (rgb_row, depth_row))| {
-        for u in 0..w {
+        if v < roi.1 || v >= roi.3 {
+            return;
+        }
+        for u in roi.0..roi.2 {
             let idx = v * w + u;
             // One hash per pixel; its bit fields index the Gaussian table
             // for the three colour channels and the depth, and give the

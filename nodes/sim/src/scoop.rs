@@ -420,8 +420,17 @@ impl<'a> ScoopExecutor<'a> {
             let dir = path.get(3).map_or(Vector3::x(), |p| drag_direction(p.yaw));
             let berm = end + dir * 0.03;
             let total: Vec<f64> = heap.iter().zip(&spill).map(|(h, s)| h + s).collect();
-            self.deposit_berm(terrain, berm, &total, geo.width * 0.6);
-            grow_window(terrain, berm.x, berm.y, geo.width + 0.04);
+            // The heap comes to rest as a cone at the repose angle.
+            let volume: f64 = total.iter().sum();
+            let repose = if volume > 0.0 {
+                total.iter().enumerate().map(|(m, v)| v * terrain.materials[m].repose_deg).sum::<f64>() / volume
+            } else {
+                35.0
+            };
+            let cone_radius = (3.0 * volume / (std::f64::consts::PI * repose.to_radians().tan().max(0.1))).cbrt();
+            let cone_radius = cone_radius.max(geo.width * 0.3);
+            self.deposit_berm(terrain, berm, &total, cone_radius);
+            grow_window(terrain, berm.x, berm.y, cone_radius + 0.05);
         }
         if window.0 < window.2 && window.1 < window.3 {
             relax_region(terrain, self.library, window, phys.relax_iterations, rng);
@@ -592,8 +601,9 @@ impl<'a> ScoopExecutor<'a> {
                     if i < 0 || j < 0 || i as usize >= terrain.nx || j as usize >= terrain.ny {
                         continue;
                     }
-                    let d2 = ((di * di + dj * dj) as f64) * terrain.cell * terrain.cell;
-                    let w = (1.0 - d2 / (radius * radius)).max(0.0);
+                    // Cone profile: thickness falls linearly to zero at `radius`.
+                    let d = (((di * di + dj * dj) as f64).sqrt()) * terrain.cell;
+                    let w = (1.0 - d / radius).max(0.0);
                     if w > 0.0 {
                         v.push((i as usize, j as usize, w));
                     }

@@ -208,8 +208,8 @@ impl Terrain {
     }
 
     /// Puts `thickness` of `material` on top of cell (i, j). A full stack
-    /// hands the deposit to the nearest cell with room, so no material is
-    /// ever lost or merged into another.
+    /// without that material hands the deposit to the nearest cell that can
+    /// take it, so no material is ever lost or merged into another.
     pub fn deposit(&mut self, i: usize, j: usize, material: MaterialId, thickness: f32) {
         if thickness <= 0.0 || self.try_deposit(i, j, material, thickness) {
             return;
@@ -223,6 +223,14 @@ impl Terrain {
         }
     }
 
+    /// Whether `material` can be put on cell (i, j) without overflowing to
+    /// a neighbour: the top is the same material, or the stack has room.
+    pub fn can_take(&self, i: usize, j: usize, material: MaterialId) -> bool {
+        let k = self.idx(i, j);
+        let n = self.counts[k] as usize;
+        n < MAX_LAYERS || self.layers[k][..n].iter().any(|l| l.material == material)
+    }
+
     fn try_deposit(&mut self, i: usize, j: usize, material: MaterialId, thickness: f32) -> bool {
         let k = self.idx(i, j);
         let n = self.counts[k] as usize;
@@ -233,6 +241,15 @@ impl Terrain {
         if n < MAX_LAYERS {
             self.layers[k][n] = Layer { material, thickness };
             self.counts[k] += 1;
+            return true;
+        }
+        // A full stack (thin alternating layers pile up where materials
+        // meet) takes the deposit into its highest layer of the same
+        // material: the column's height and every material's volume stay
+        // right, only the order within the column is approximated. Handing
+        // it to a neighbour instead grew towers where many deposits queued.
+        if let Some(layer) = self.layers[k][..n].iter_mut().rev().find(|l| l.material == material) {
+            layer.thickness += thickness;
             return true;
         }
         false
@@ -347,15 +364,21 @@ mod tests {
     }
 
     #[test]
-    fn full_stacks_overflow_to_neighbours() {
-        let mut t = Terrain::empty(3, 3, 0.01, vec![mat(), mat()], 0);
-        for n in 0..MAX_LAYERS + 3 {
+    fn full_stacks_absorb_known_materials_and_overflow_others() {
+        let mut t = Terrain::empty(3, 3, 0.01, vec![mat(), mat(), mat()], 0);
+        for n in 0..MAX_LAYERS {
             t.deposit(1, 1, (n % 2) as u8, 0.001);
         }
+        assert_eq!(t.layers(1, 1).len(), MAX_LAYERS);
+        // A material already in the column joins its highest layer.
+        t.deposit(1, 1, 0, 0.002);
+        assert_eq!(t.layers(1, 1).len(), MAX_LAYERS);
+        assert!((t.surface(1, 1) - 0.008).abs() < 1e-6);
+        // One not in it goes to a neighbour; nothing is lost.
+        t.deposit(1, 1, 2, 0.003);
         let cells: Vec<(usize, usize)> = (0..3).flat_map(|j| (0..3).map(move |i| (i, j))).collect();
         let total: f32 = cells.iter().flat_map(|&(i, j)| t.layers(i, j).iter().map(|l| l.thickness)).sum();
-        assert!((total - 0.001 * (MAX_LAYERS + 3) as f32).abs() < 1e-6, "{total}");
-        assert_eq!(t.layers(1, 1).len(), MAX_LAYERS);
-        assert!(cells.iter().filter(|&&c| c != (1, 1)).any(|&(i, j)| !t.layers(i, j).is_empty()), "overflow went to a neighbour");
+        assert!((total - 0.011).abs() < 1e-6, "{total}");
+        assert!(cells.iter().any(|&(i, j)| (i, j) != (1, 1) && t.top_material(i, j) == Some(2)));
     }
 }

@@ -171,3 +171,22 @@ fn explore() {
     }
 }
 
+
+#[test]
+fn berms_come_to_rest_instead_of_growing_towers() {
+    let (lib, cfg) = setup();
+    let mut t = terrain(&lib, &cfg, "partition", &["sand", "corn"], 17);
+    let start_max = (0..t.ny).flat_map(|j| (0..t.nx).map(move |i| (i, j))).map(|(i, j)| t.surface(i, j)).fold(0.0f32, f32::max);
+    let mut r = rng(5, 5);
+    for k in 0..100u64 {
+        use rand::Rng;
+        let (x, y) = (r.random_range(0.23..0.67), r.random_range(0.18..0.42));
+        let yaw = (k % 8) as f64 * std::f64::consts::FRAC_PI_4;
+        scoop(&lib, &cfg, &mut t, x, y, yaw, r.random_range(0.03..0.08), if k % 2 == 0 { SOFT } else { HARD }, k);
+    }
+    let end_max = (0..t.ny).flat_map(|j| (0..t.nx).map(move |i| (i, j))).map(|(i, j)| t.surface(i, j)).fold(0.0f32, f32::max);
+    // A heap of a few hundred cm^3 rests as a cone ~7 cm tall; before the
+    // fix, queued overflow deposits built towers over 1 m.
+    assert!(end_max < start_max + 0.12, "surface max grew from {start_max} to {end_max} m");
+}
+
