@@ -196,19 +196,6 @@ impl TrayHeightmap {
         }
     }
 
-    #[inline]
-    fn sample<T: Copy>(&self, x: f64, y: f64, f: impl Fn(usize) -> T, lerp: impl Fn(T, T, f32) -> T) -> T {
-        let (x, y) = (x - self.origin[0], y - self.origin[1]);
-        let u = (x / self.cell - 0.5).clamp(0.0, (self.nx - 1) as f64);
-        let v = (y / self.cell - 0.5).clamp(0.0, (self.ny - 1) as f64);
-        let (i, j) = (u as usize, v as usize);
-        let (i1, j1) = ((i + 1).min(self.nx - 1), (j + 1).min(self.ny - 1));
-        let (fu, fv) = ((u - i as f64) as f32, (v - j as f64) as f32);
-        let a = lerp(f(j * self.nx + i), f(j * self.nx + i1), fu);
-        let b = lerp(f(j1 * self.nx + i), f(j1 * self.nx + i1), fu);
-        lerp(a, b, fv)
-    }
-
     /// Height and colour at a tray point, bilinear with one set of weights.
     #[inline]
     pub fn sample_all(&self, x: f64, y: f64) -> (f32, [f32; 3]) {
@@ -234,16 +221,11 @@ impl TrayHeightmap {
 
     /// Height at a tray point, bilinear; clamps to the map.
     pub fn height_at(&self, x: f64, y: f64) -> f32 {
-        self.sample(x, y, |c| self.height[c], |a, b, t| a + (b - a) * t)
+        self.sample_all(x, y).0
     }
 
     pub fn rgb_at(&self, x: f64, y: f64) -> [f32; 3] {
-        self.sample(
-            x,
-            y,
-            |c| self.rgb[c].map(|v| v as f32),
-            |a, b, t| [a[0] + (b[0] - a[0]) * t, a[1] + (b[1] - a[1]) * t, a[2] + (b[2] - a[2]) * t],
-        )
+        self.sample_all(x, y).1
     }
 }
 
