@@ -83,6 +83,13 @@ pub struct SimConfig {
     pub measurement: MeasurementConfig,
 }
 
+impl CameraConfig {
+    /// The pinhole part of the camera, as frames carry it.
+    pub fn intrinsics(&self) -> scoop_core::CameraIntrinsics {
+        scoop_core::CameraIntrinsics { width: self.width, height: self.height, fx: self.fx, fy: self.fy, cx: self.cx, cy: self.cy }
+    }
+}
+
 impl SimConfig {
     pub fn load(path: &Path) -> Result<Self, ConfigError> {
         load_yaml_file(path)

@@ -36,7 +36,7 @@ impl Camera {
         let rotation = UnitQuaternion::from_rotation_matrix(&(tilt * down));
         let translation = Translation3::new(c.position[0], c.position[1], c.position[2]);
         Self {
-            intrinsics: CameraIntrinsics { width: c.width, height: c.height, fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy },
+            intrinsics: c.intrinsics(),
             tray_from_camera: Isometry3::from_parts(translation, rotation),
         }
     }
@@ -425,12 +425,8 @@ fn apply_noise<R: Rng>(
         }
     });
     RgbdFrame {
-        intrinsics: CameraIntrinsics { width: w as u32, height: h as u32, ..camera_intrinsics_of(c) },
+        intrinsics: c.intrinsics(),
         rgb,
         depth,
     }
-}
-
-fn camera_intrinsics_of(c: &CameraConfig) -> CameraIntrinsics {
-    CameraIntrinsics { width: c.width, height: c.height, fx: c.fx, fy: c.fy, cx: c.cx, cy: c.cy }
 }
