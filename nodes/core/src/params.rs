@@ -1,5 +1,7 @@
 //! ROS 2 parameter files (`<node>: ros__parameters: {...}`), read the way
 //! rcl reads them, so one file serves our nodes and rclpy tools alike.
+//! Plain YAML, no DDS: offline tools (dataset generation) read the same
+//! files through the same rules as the nodes.
 //!
 //! Node keys may be fully qualified (`/scoop/planner`), relative (`planner`,
 //! taken as `/planner`), nested by namespace (`scoop: planner:
@@ -9,8 +11,7 @@
 
 use std::path::{Path, PathBuf};
 
-use scoop_core::config::{from_value, read_yaml_value, Validate};
-use scoop_core::ConfigError;
+use crate::config::{from_value, read_yaml_value, ConfigError, Validate};
 use serde::de::DeserializeOwned;
 use serde_yaml_ng::{Mapping, Value};
 
@@ -170,7 +171,7 @@ fn merge_into(target: &mut Mapping, source: &Mapping) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use scoop_core::ScoopConfig;
+    use crate::ScoopConfig;
 
     fn file(text: &str) -> ParamFile {
         ParamFile::from_value(Path::new("test.yaml"), serde_yaml_ng::from_str(text).unwrap()).unwrap()

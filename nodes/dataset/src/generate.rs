@@ -67,20 +67,14 @@ impl SimAssets {
         let library = MaterialLibrary::load(&dir.join("materials.yaml"))?;
         let sim = SimConfig::load(&dir.join("sim.yaml"))?;
         let perception = PerceptionConfig::load(&dir.join("perception.yaml"))?;
-        let scoop_path = dir.join("scoop.yaml");
-        let root = scoop_core::config::read_yaml_value(&scoop_path)?;
-        let section = root
-            .get("/**")
-            .and_then(|v| v.get("ros__parameters"))
-            .and_then(|v| v.get("scoop"))
-            .cloned()
-            .ok_or_else(|| ConfigError::Field {
-                source_name: scoop_path.display().to_string(),
-                field: "/**.ros__parameters.scoop".into(),
-                message: "missing".into(),
+        // Read as the nodes read it: a ROS 2 parameter file, for a node of
+        // the suite's namespace.
+        let scoop: ScoopConfig = scoop_core::ParamFile::load(&dir.join("scoop.yaml"))
+            .and_then(|p| p.get("/scoop/dataset", "scoop"))
+            .map_err(|e| match e {
+                scoop_core::ParamError::Config(c) => GenerateError::Config(c),
+                other => GenerateError::Other(other.to_string()),
             })?;
-        let scoop: ScoopConfig = scoop_core::config::from_value(section, &scoop_path.display().to_string())
-            .map_err(|e| e.within("/**.ros__parameters.scoop"))?;
         let mut files: Vec<PathBuf> = ["materials.yaml", "sim.yaml", "perception.yaml", "scoop.yaml"].iter().map(|f| dir.join(f)).collect();
         let mut recipes: Vec<PathBuf> = std::fs::read_dir(dir.join("terrains"))
             .map_err(|e| GenerateError::Other(format!("{}: {e}", dir.join("terrains").display())))?

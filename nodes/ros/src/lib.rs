@@ -13,7 +13,11 @@ pub mod echo;
 pub mod image;
 pub mod names;
 pub mod node;
-pub mod params;
+/// Parameter files live in scoop_core (no DDS needed); re-exported here
+/// because nodes reach for them with the rest of the plumbing.
+pub mod params {
+    pub use scoop_core::params::*;
+}
 pub mod qos;
 pub mod shutdown;
 
