@@ -2,6 +2,8 @@
 //! configuration and ROS topics to library calls; the logic lives in the
 //! library crates.
 
+mod learn;
+
 use std::path::PathBuf;
 use std::time::Duration;
 
@@ -59,6 +61,17 @@ enum Command {
     /// Benchmarks that write a report.
     #[command(subcommand)]
     Bench(BenchCommand),
+    /// Train a volume model (kCMD or a baseline) into a checkpoint.
+    Train(learn::TrainArgs),
+    /// Sinkhorn divergences between the training tasks (kCMD's split metric), as CSV.
+    Distances {
+        #[arg(long, default_value = "data/sim")]
+        data: PathBuf,
+        #[arg(long, default_value = "config/model.yaml")]
+        config: PathBuf,
+        #[arg(long, default_value = "reports/eval/task_distances.csv")]
+        out: PathBuf,
+    },
     /// Publish the action grid (latched) on /scoop/action_grid.
     PublishGrid {
         #[command(flatten)]
@@ -240,6 +253,8 @@ fn run(cli: Cli) -> Result<()> {
             println!("{report}");
             Ok(())
         }
+        Command::Train(args) => learn::train(args),
+        Command::Distances { data, config, out } => learn::distances(&data, &config, &out),
         Command::PublishGrid { config, seconds } => {
             let (_, grid) = config.load()?;
             runtime()?.block_on(publish_grid(grid, seconds))

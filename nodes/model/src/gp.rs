@@ -79,6 +79,36 @@ pub fn negative_log_marginal_likelihood(
     Ok(data_fit + half_logdet + constant)
 }
 
+/// Exact GP posterior at query inputs `xq` [m, d] given support inputs
+/// `xs` [n, d] and support residuals `rs` [n] (targets minus the prior
+/// mean): returns the posterior mean of the residual [m] and the latent
+/// variance [m] (add `noise` for the variance of a new noisy observation).
+/// `mean = k*^T (K + noise I)^-1 r`, `var = k(x*, x*) - k*^T (K + noise I)^-1 k*`,
+/// through one Cholesky factorisation and a triangular solve.
+pub fn posterior(
+    xs: &Tensor,
+    rs: &Tensor,
+    xq: &Tensor,
+    lengthscale: &Tensor,
+    outputscale: &Tensor,
+    noise: &Tensor,
+) -> Result<(Tensor, Tensor), GpError> {
+    let n = check_shapes(xs, rs, rs)?;
+    if xq.dim() != 2 || xq.size()[1] != xs.size()[1] {
+        return Err(GpError::Shape(format!("query {:?} must be [m, {}]", xq.size(), xs.size()[1])));
+    }
+    let eye = Tensor::eye(n, (xs.kind(), xs.device()));
+    let k = rbf_kernel(xs, xs, lengthscale, outputscale) + eye * noise;
+    let l = k.f_linalg_cholesky(false).map_err(|e| GpError::NotPositiveDefinite(e.to_string()))?;
+    let k_sq = rbf_kernel(xs, xq, lengthscale, outputscale); // [n, m]
+    let alpha = rs.unsqueeze(-1).cholesky_solve(&l, false); // [n, 1]
+    let mean = k_sq.transpose(0, 1).matmul(&alpha).squeeze_dim(-1);
+    let v = l.linalg_solve_triangular(&k_sq, false, true, false); // L^-1 k*, [n, m]
+    let prior = outputscale.expand([xq.size()[0]], false);
+    let var = (prior - v.square().sum_dim_intlist([0i64].as_slice(), false, None::<Kind>)).clamp_min(0.0);
+    Ok((mean, var))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1,10 +1,22 @@
 //! Models of scooped volume on libtorch (via tch): the deep-kernel Gaussian
-//! process of kCMD and, as later issues add them, its baselines.
+//! process of kCMD and every baseline of the paper (SL, DKMT, CNP, iMAML,
+//! kCMD with random and material splits), their training, checkpoints,
+//! and the Sinkhorn task distances kCMD splits by.
 //!
-//! Today: exact GP building blocks (RBF kernel, negative log marginal
-//! likelihood through a Cholesky factorisation, GPyTorch-style positive
-//! parameters), checked against an independent NumPy implementation.
+//! A model is a struct with a config and a forward ([`model`]); training
+//! ([`train`]) and checkpoints ([`checkpoint`]) work on `dyn VolumeModel`.
 
+pub mod checkpoint;
+pub mod config;
+pub mod data;
 pub mod gp;
+pub mod model;
+pub mod net;
+pub mod train;
+pub mod transport;
 
-pub use gp::{negative_log_marginal_likelihood, rbf_kernel, softplus_positive, GpError};
+pub use checkpoint::{ModelCard, CheckpointError};
+pub use config::{ModelConfig, ModelFile, TrainConfig};
+pub use data::{ScoopInputs, ScoopSamples, SampleSource};
+pub use gp::{negative_log_marginal_likelihood, posterior, rbf_kernel, softplus_positive, GpError};
+pub use model::{DeepKernelGp, Method, Prediction, QueryBatch, Support, VolumeModel};

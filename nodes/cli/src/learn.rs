@@ -1,0 +1,94 @@
+//! `scoop train` and `scoop eval ...`: argument parsing around scoop_eval.
+
+use std::path::PathBuf;
+
+use anyhow::{Context, Result};
+use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use scoop_eval::training::{parse_device, train_to_checkpoint, TrainRequest};
+use scoop_model::{Method, ModelFile};
+
+fn parse_method(s: &str) -> Result<Method, String> {
+    Method::parse(s).ok_or_else(|| {
+        format!("unknown method `{s}` (one of {})", Method::ALL.map(|m| m.name()).join(", "))
+    })
+}
+
+#[derive(Args)]
+pub struct TrainArgs {
+    /// sl, kcmd, dkmt, cnp, imaml, kcmd-random or kcmd-manual.
+    #[arg(long, value_parser = parse_method)]
+    method: Method,
+    /// Dataset folder (its train split is used).
+    #[arg(long, default_value = "data/sim")]
+    data: PathBuf,
+    /// Checkpoint folder to write (weights.safetensors + model.json).
+    #[arg(long)]
+    out: PathBuf,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[arg(long, default_value = "config/model.yaml")]
+    config: PathBuf,
+    /// cpu, cuda or cuda:N.
+    #[arg(long, default_value = "cpu")]
+    device: String,
+    /// kCMD variants: reuse this SL checkpoint (same seed, same data) as
+    /// theta_f, theta_m instead of training them again.
+    #[arg(long)]
+    pretrained_sl: Option<PathBuf>,
+}
+
+pub fn spinner() -> ProgressBar {
+    let pb = ProgressBar::new_spinner();
+    if let Ok(style) = ProgressStyle::with_template("{spinner} [{elapsed_precise}] {msg}") {
+        pb.set_style(style);
+    }
+    pb.enable_steady_tick(std::time::Duration::from_millis(200));
+    pb
+}
+
+pub fn train(args: TrainArgs) -> Result<()> {
+    let config = ModelFile::load(&args.config)?;
+    let device = parse_device(&args.device)?;
+    let progress = spinner();
+    let req = TrainRequest {
+        method: args.method,
+        data: args.data,
+        out: args.out.clone(),
+        config,
+        seed: args.seed,
+        device,
+        pretrained_sl: args.pretrained_sl,
+        distances: None,
+        progress: progress.clone(),
+    };
+    let card = train_to_checkpoint(&req).with_context(|| format!("training {}", args.method))?;
+    progress.finish_and_clear();
+    log::info!("{} seed {}: trained in {:.1} s -> {}", card.method, card.seed, card.train_seconds, args.out.display());
+    for (k, v) in &card.metrics {
+        println!("{k}: {v:.5}");
+    }
+    Ok(())
+}
+
+#[derive(Subcommand)]
+pub enum EvalCommand {}
+
+/// Task-to-task Sinkhorn divergences of a split, as CSV.
+pub fn distances(data: &std::path::Path, config: &std::path::Path, out: &std::path::Path) -> Result<()> {
+    let config = ModelFile::load(config)?;
+    let split = scoop_eval::load::load_split(data, scoop_dataset::Split::Train, &config.model)?;
+    let start = std::time::Instant::now();
+    let d = scoop_model::train::kcmd_task_distances(&split.samples, config.model.depth_scale, &Default::default())?;
+    log::info!("{} x {} task divergences in {:.1} s", d.len(), d.len(), start.elapsed().as_secs_f64());
+    let names: Vec<&str> = split.samples.tasks.iter().map(|t| t.name.as_str()).collect();
+    let mut csv = format!("task,{}\n", names.join(","));
+    for (name, row) in names.iter().zip(&d) {
+        csv += &format!("{name},{}\n", row.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(","));
+    }
+    if let Some(dir) = out.parent() {
+        std::fs::create_dir_all(dir)?;
+    }
+    std::fs::write(out, csv).with_context(|| format!("writing {}", out.display()))?;
+    Ok(())
+}

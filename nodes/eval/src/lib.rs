@@ -1,0 +1,28 @@
+//! The paper's experiments on the simulated test database, as library
+//! calls behind `scoop train` and `scoop eval ...`: training methods into
+//! checkpoints, simulated deployment (attempts until reward >= B), k-shot
+//! prediction accuracy (MAE), the split ablation, and their Markdown / CSV /
+//! PNG reports.
+
+pub mod experiments;
+pub mod load;
+pub mod report;
+pub mod training;
+
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    #[error(transparent)]
+    Dataset(#[from] scoop_dataset::DatasetError),
+    #[error(transparent)]
+    Checkpoint(#[from] scoop_model::CheckpointError),
+    #[error(transparent)]
+    Train(#[from] scoop_model::train::TrainError),
+    #[error(transparent)]
+    Model(#[from] scoop_model::model::ModelError),
+    #[error("{0}")]
+    Data(String),
+    #[error("{path}: {error}")]
+    Io { path: std::path::PathBuf, error: std::io::Error },
+    #[error("plot {path}: {reason}")]
+    Plot { path: std::path::PathBuf, reason: String },
+}

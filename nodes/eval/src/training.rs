@@ -1,0 +1,106 @@
+//! `scoop train`: one method, one seed, into a checkpoint directory.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use indicatif::ProgressBar;
+use scoop_dataset::Split;
+use scoop_model::checkpoint::{self, ModelCard, CARD_FORMAT, CARD_VERSION};
+use scoop_model::train::{train, TrainSetup};
+use scoop_model::{Method, ModelFile, VolumeModel};
+use tch::Device;
+
+use crate::load::load_split;
+use crate::EvalError;
+
+pub struct TrainRequest {
+    pub method: Method,
+    pub data: PathBuf,
+    pub out: PathBuf,
+    pub config: ModelFile,
+    pub seed: u64,
+    pub device: Device,
+    /// kCMD variants: reuse this SL checkpoint (same seed) as theta_f, theta_m.
+    pub pretrained_sl: Option<PathBuf>,
+    /// kCMD: precomputed task divergences (they depend on the data only).
+    pub distances: Option<Vec<Vec<f64>>>,
+    pub progress: ProgressBar,
+}
+
+pub fn device_name(d: Device) -> String {
+    match d {
+        Device::Cpu => "cpu".into(),
+        Device::Cuda(i) => format!("cuda:{i}"),
+        other => format!("{other:?}"),
+    }
+}
+
+/// Parses `cpu`, `cuda` or `cuda:N`, refusing CUDA where libtorch has none.
+pub fn parse_device(s: &str) -> Result<Device, EvalError> {
+    let d = match s {
+        "cpu" => Device::Cpu,
+        "cuda" => Device::Cuda(0),
+        s => match s.strip_prefix("cuda:").and_then(|i| i.parse().ok()) {
+            Some(i) => Device::Cuda(i),
+            None => return Err(EvalError::Data(format!("device `{s}`: expected cpu, cuda or cuda:N"))),
+        },
+    };
+    if d != Device::Cpu && !tch::Cuda::is_available() {
+        return Err(EvalError::Data(format!("device `{s}`: libtorch here has no CUDA (build with the GPU libtorch)")));
+    }
+    Ok(d)
+}
+
+pub fn train_to_checkpoint(req: &TrainRequest) -> Result<ModelCard, EvalError> {
+    let started = Instant::now();
+    let train_split = load_split(&req.data, Split::Train, &req.config.model)?;
+    let pretrained: Option<Box<dyn VolumeModel>> = match &req.pretrained_sl {
+        Some(dir) => {
+            let (m, card) = checkpoint::load(dir, Some(&req.config.model), req.device)?;
+            if card.method != Method::Sl || card.seed != req.seed || card.dataset.config_hash != train_split.provenance.config_hash {
+                return Err(EvalError::Data(format!(
+                    "{}: pretrained mean must be sl with seed {} on this dataset (found {} seed {})",
+                    dir.display(),
+                    req.seed,
+                    card.method,
+                    card.seed
+                )));
+            }
+            Some(m)
+        }
+        None => None,
+    };
+    let setup = TrainSetup {
+        model: &req.config.model,
+        training: &req.config.training,
+        seed: req.seed,
+        device: req.device,
+        progress: &req.progress,
+        distances: req.distances.as_deref(),
+        pretrained_mean: pretrained.as_deref(),
+    };
+    let outcome = train(req.method, &train_split.samples, &setup)?;
+    let card = ModelCard {
+        format: CARD_FORMAT.into(),
+        version: CARD_VERSION,
+        method: req.method,
+        model: req.config.model.clone(),
+        training: req.config.training.clone(),
+        patch: scoop_model::train::patch_size(&train_split.samples),
+        seed: req.seed,
+        dataset: train_split.provenance.clone(),
+        curve: outcome.curve,
+        metrics: outcome.metrics,
+        splits: outcome.splits,
+        train_seconds: started.elapsed().as_secs_f64(),
+        device: device_name(req.device),
+        created_by: format!("scoop {}", env!("CARGO_PKG_VERSION")),
+    };
+    checkpoint::save(&req.out, outcome.model.as_ref(), &card)?;
+    Ok(card)
+}
+
+/// Checkpoint directory of (method, seed) under `models`.
+pub fn checkpoint_dir(models: &Path, method: Method, seed: u64) -> PathBuf {
+    models.join(format!("{}-seed{seed}", method.name()))
+}

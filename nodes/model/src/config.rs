@@ -1,0 +1,160 @@
+//! Model and training configuration (config/model.yaml).
+
+use std::path::Path;
+
+use scoop_core::config::{check_range, load_yaml_file, ConfigError, Validate};
+use serde::{Deserialize, Serialize};
+
+/// Network sizes and input scaling: everything the weights depend on.
+/// A checkpoint stores this and loads only into an equal one.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelConfig {
+    pub conv_channels: Vec<i64>,
+    pub feature_dim: i64,
+    pub mean_hidden: Vec<i64>,
+    pub kernel_hidden: Vec<i64>,
+    pub kernel_dim: i64,
+    pub cnp_hidden: Vec<i64>,
+    pub cnp_latent: i64,
+    pub depth_scale: f64,
+    pub action_depth_center: f64,
+    pub action_depth_half_range: f64,
+    pub volume_scale: f64,
+    pub noise_floor: f64,
+}
+
+/// The training schedule (paper, Model Training) and the baselines' knobs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    pub batch_size: usize,
+    pub mean_lr: f64,
+    pub kernel_lr: f64,
+    pub validation_fraction: f64,
+    pub validation_patience: usize,
+    pub train_loss_patience: usize,
+    pub max_mean_epochs: usize,
+    pub max_meta_epochs: usize,
+    pub folds: usize,
+    pub fold_l2: f64,
+    pub hue_jitter_deg: f64,
+    pub depth_noise: f64,
+    pub cnp_max_context: usize,
+    pub imaml_inner_steps: usize,
+    pub imaml_inner_lr: f64,
+    pub imaml_lambda: f64,
+    pub imaml_cg_steps: usize,
+    pub imaml_max_support: usize,
+    pub imaml_query: usize,
+}
+
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelFile {
+    pub model: ModelConfig,
+    pub training: TrainConfig,
+}
+
+impl ModelFile {
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        load_yaml_file(path)
+    }
+}
+
+fn check_widths(source: &str, field: &str, widths: &[i64], allow_empty: bool) -> Result<(), ConfigError> {
+    if widths.is_empty() && !allow_empty {
+        return Err(ConfigError::invalid(source, field, "[]", "needs at least one layer"));
+    }
+    for (i, w) in widths.iter().enumerate() {
+        if !(1..=4096).contains(w) {
+            return Err(ConfigError::invalid(source, &format!("{field}[{i}]"), w, "must be within [1, 4096]"));
+        }
+    }
+    Ok(())
+}
+
+impl Validate for ModelConfig {
+    fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        check_widths(s, "model.conv_channels", &self.conv_channels, false)?;
+        check_widths(s, "model.mean_hidden", &self.mean_hidden, true)?;
+        check_widths(s, "model.kernel_hidden", &self.kernel_hidden, true)?;
+        check_widths(s, "model.cnp_hidden", &self.cnp_hidden, false)?;
+        for (field, v) in [
+            ("model.feature_dim", self.feature_dim),
+            ("model.kernel_dim", self.kernel_dim),
+            ("model.cnp_latent", self.cnp_latent),
+        ] {
+            check_widths(s, field, &[v], false)?;
+        }
+        check_range(s, "model.depth_scale", self.depth_scale, 1e-4, 10.0)?;
+        check_range(s, "model.action_depth_center", self.action_depth_center, 0.0, 1.0)?;
+        check_range(s, "model.action_depth_half_range", self.action_depth_half_range, 1e-4, 1.0)?;
+        check_range(s, "model.volume_scale", self.volume_scale, 1e-3, 1e6)?;
+        check_range(s, "model.noise_floor", self.noise_floor, 1e-9, 1.0)?;
+        Ok(())
+    }
+}
+
+impl Validate for TrainConfig {
+    fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        let positive = [
+            ("training.batch_size", self.batch_size),
+            ("training.validation_patience", self.validation_patience),
+            ("training.train_loss_patience", self.train_loss_patience),
+            ("training.max_mean_epochs", self.max_mean_epochs),
+            ("training.max_meta_epochs", self.max_meta_epochs),
+            ("training.folds", self.folds),
+            ("training.imaml_max_support", self.imaml_max_support),
+            ("training.imaml_query", self.imaml_query),
+        ];
+        for (field, v) in positive {
+            if v == 0 {
+                return Err(ConfigError::invalid(s, field, v, "must be at least 1"));
+            }
+        }
+        check_range(s, "training.mean_lr", self.mean_lr, 1e-7, 1.0)?;
+        check_range(s, "training.kernel_lr", self.kernel_lr, 1e-7, 1.0)?;
+        check_range(s, "training.validation_fraction", self.validation_fraction, 0.01, 0.5)?;
+        check_range(s, "training.fold_l2", self.fold_l2, 0.0, 1e6)?;
+        check_range(s, "training.hue_jitter_deg", self.hue_jitter_deg, 0.0, 180.0)?;
+        check_range(s, "training.depth_noise", self.depth_noise, 0.0, 0.1)?;
+        check_range(s, "training.imaml_inner_lr", self.imaml_inner_lr, 1e-6, 10.0)?;
+        check_range(s, "training.imaml_lambda", self.imaml_lambda, 1e-6, 1e6)?;
+        Ok(())
+    }
+}
+
+impl Validate for ModelFile {
+    fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        self.model.validate(s)?;
+        self.training.validate(s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn repo_file() -> std::path::PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/model.yaml")
+    }
+
+    #[test]
+    fn shipped_config_loads() {
+        let f = ModelFile::load(&repo_file()).unwrap();
+        assert_eq!(f.training.folds, 10);
+        assert_eq!(f.training.mean_lr, 5e-3);
+    }
+
+    #[test]
+    fn bad_values_name_field_and_value() {
+        let text = std::fs::read_to_string(repo_file()).unwrap().replace("kernel_dim: 16", "kernel_dim: 0");
+        let dir = std::env::temp_dir().join(format!("scoop_model_cfg_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("model.yaml");
+        std::fs::write(&path, text).unwrap();
+        let err = ModelFile::load(&path).unwrap_err().to_string();
+        assert!(err.contains("model.kernel_dim") && err.contains("= 0"), "{err}");
+    }
+}

@@ -1,0 +1,487 @@
+//! Volume models behind one interface: given a query batch and an online
+//! support set (possibly empty), predict mean and variance of the scooped
+//! volume. kCMD, DKMT and the kCMD split ablations are a [`DeepKernelGp`];
+//! SL is its mean alone; CNP and iMAML are their own models.
+
+use tch::nn::{self, OptimizerConfig};
+use tch::{Device, Kind, Tensor};
+
+use crate::config::{ModelConfig, TrainConfig};
+use crate::data::ScoopInputs;
+use crate::gp::{self, softplus_positive, GpError};
+use crate::net::{FeatureExtractor, MeanNet, Mlp};
+
+/// Training methods (`scoop train --method ...`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    Sl,
+    Kcmd,
+    KcmdRandom,
+    KcmdManual,
+    Dkmt,
+    Cnp,
+    Imaml,
+}
+
+impl Method {
+    pub const ALL: [Method; 7] =
+        [Method::Kcmd, Method::Sl, Method::Dkmt, Method::Cnp, Method::Imaml, Method::KcmdRandom, Method::KcmdManual];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Sl => "sl",
+            Method::Kcmd => "kcmd",
+            Method::KcmdRandom => "kcmd-random",
+            Method::KcmdManual => "kcmd-manual",
+            Method::Dkmt => "dkmt",
+            Method::Cnp => "cnp",
+            Method::Imaml => "imaml",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Method> {
+        Method::ALL.into_iter().find(|m| m.name() == s)
+    }
+
+    /// Whether the model adapts to the online support set (UCB) or not (greedy).
+    pub fn adapts(self) -> bool {
+        self != Method::Sl
+    }
+
+    pub fn is_deep_kernel_gp(self) -> bool {
+        matches!(self, Method::Kcmd | Method::KcmdRandom | Method::KcmdManual | Method::Dkmt)
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum ModelError {
+    #[error(transparent)]
+    Gp(#[from] GpError),
+    #[error("libtorch: {0}")]
+    Torch(#[from] tch::TchError),
+    #[error("support set: {0}")]
+    Support(String),
+}
+
+/// A query: `patch_of[i]` picks row i's patch from `patches`, so a whole
+/// action grid shares 1,440 patches (one CNN pass each) among 11,520 actions.
+pub struct QueryBatch {
+    /// [P, 4, rows, cols].
+    pub patches: Tensor,
+    /// [Q] i64 into `patches`.
+    pub patch_of: Tensor,
+    /// [Q, 2] action features (see `data::action_features`).
+    pub action: Tensor,
+}
+
+impl QueryBatch {
+    /// One patch per query row.
+    pub fn from_inputs(inputs: &ScoopInputs) -> Self {
+        let n = inputs.len();
+        Self {
+            patches: inputs.patches.shallow_clone(),
+            patch_of: Tensor::arange(n, (Kind::Int64, inputs.patches.device())),
+            action: inputs.action.shallow_clone(),
+        }
+    }
+
+    pub fn len(&self) -> i64 {
+        self.patch_of.size()[0]
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+}
+
+/// The online support set: inputs and observed volumes (cm^3).
+pub struct Support {
+    pub inputs: ScoopInputs,
+    pub volume_cm3: Vec<f32>,
+}
+
+impl Support {
+    pub fn empty(like: &ScoopInputs) -> Self {
+        let idx = Tensor::zeros([0], (Kind::Int64, like.patches.device()));
+        Self { inputs: like.select(&idx), volume_cm3: vec![] }
+    }
+
+    pub fn len(&self) -> usize {
+        self.volume_cm3.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.volume_cm3.is_empty()
+    }
+
+    fn target(&self, config: &ModelConfig) -> Tensor {
+        (Tensor::from_slice(&self.volume_cm3) / config.volume_scale)
+            .to_kind(Kind::Float)
+            .to_device(self.inputs.patches.device())
+    }
+
+    fn check(&self) -> Result<(), ModelError> {
+        if self.inputs.len() as usize != self.volume_cm3.len() {
+            return Err(ModelError::Support(format!(
+                "{} inputs but {} volumes",
+                self.inputs.len(),
+                self.volume_cm3.len()
+            )));
+        }
+        if let Some(v) = self.volume_cm3.iter().find(|v| !v.is_finite()) {
+            return Err(ModelError::Support(format!("volume_cm3 = {v} is not finite")));
+        }
+        Ok(())
+    }
+}
+
+/// Predicted scooped volume for each query row, in cm^3 (variance in cm^6,
+/// of a new noisy observation; 0 where a model has no notion of it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    pub mean_cm3: Vec<f32>,
+    pub variance_cm6: Vec<f32>,
+}
+
+impl Prediction {
+    fn from_scaled(mean: &Tensor, var: &Tensor, config: &ModelConfig) -> Result<Self, ModelError> {
+        let s = config.volume_scale;
+        let mean: Vec<f32> = Vec::try_from((mean * s).to_kind(Kind::Float).to_device(Device::Cpu))?;
+        let var: Vec<f32> = Vec::try_from((var * (s * s)).to_kind(Kind::Float).to_device(Device::Cpu))?;
+        Ok(Self { mean_cm3: mean, variance_cm6: var })
+    }
+
+    pub fn std_cm3(&self) -> Vec<f32> {
+        self.variance_cm6.iter().map(|v| v.max(0.0).sqrt()).collect()
+    }
+}
+
+/// Everything a trained model can do at deployment.
+pub trait VolumeModel {
+    fn method(&self) -> Method;
+    fn config(&self) -> &ModelConfig;
+    fn var_store(&self) -> &nn::VarStore;
+    fn var_store_mut(&mut self) -> &mut nn::VarStore;
+    /// Condition on `support` (may be empty) and predict `query`.
+    fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError>;
+}
+
+/// GP hyperparameters and the deep kernel's head (`kernel.*`).
+#[derive(Debug)]
+pub struct KernelNet {
+    pub head: Mlp,
+    raw_lengthscale: Tensor,
+    raw_outputscale: Tensor,
+    raw_noise: Tensor,
+    noise_floor: f64,
+}
+
+impl KernelNet {
+    pub fn new(p: &nn::Path, config: &ModelConfig) -> Self {
+        let p = p / "kernel";
+        // Raw 0 -> softplus 0.693: GPyTorch's initial lengthscale, outputscale, noise.
+        Self {
+            head: Mlp::new(&p / "head", config.feature_dim + 2, &config.kernel_hidden, config.kernel_dim),
+            raw_lengthscale: p.zeros("raw_lengthscale", &[1]),
+            raw_outputscale: p.zeros("raw_outputscale", &[1]),
+            raw_noise: p.zeros("raw_noise", &[1]),
+            noise_floor: config.noise_floor,
+        }
+    }
+
+    pub fn embed(&self, features: &Tensor, action: &Tensor) -> Tensor {
+        self.head.forward(&Tensor::cat(&[features, action], 1))
+    }
+
+    pub fn lengthscale(&self) -> Tensor {
+        softplus_positive(&self.raw_lengthscale, 0.0).squeeze()
+    }
+
+    pub fn outputscale(&self) -> Tensor {
+        softplus_positive(&self.raw_outputscale, 0.0).squeeze()
+    }
+
+    pub fn noise(&self) -> Tensor {
+        softplus_positive(&self.raw_noise, self.noise_floor).squeeze()
+    }
+
+    /// Per-point NLML (GPyTorch's ExactMarginalLogLikelihood, negated) of
+    /// targets `y` with prior mean `mean` at embeddings `z`.
+    pub fn nlml_per_point(&self, z: &Tensor, y: &Tensor, mean: &Tensor) -> Result<Tensor, GpError> {
+        let n = z.size()[0] as f64;
+        let total = gp::negative_log_marginal_likelihood(z, y, mean, &self.lengthscale(), &self.outputscale(), &self.noise())?;
+        Ok(total / n)
+    }
+
+    /// Posterior of residuals at `zq` given support embeddings and residuals,
+    /// in double precision; variance includes the observation noise.
+    pub fn posterior(&self, zs: &Tensor, rs: &Tensor, zq: &Tensor) -> Result<(Tensor, Tensor), GpError> {
+        let d = |t: &Tensor| t.to_kind(Kind::Double);
+        let (l, s, noise) = (d(&self.lengthscale()), d(&self.outputscale()), d(&self.noise()));
+        if zs.size()[0] == 0 {
+            let m = zq.size()[0];
+            return Ok((Tensor::zeros([m], (Kind::Double, zq.device())), (s + &noise).expand([m], false)));
+        }
+        let (mean, var) = gp::posterior(&d(zs), &d(rs), &d(zq), &l, &s, &noise)?;
+        Ok((mean, var + noise))
+    }
+}
+
+/// Shared feature extractor, deep mean and deep kernel (kCMD, DKMT).
+pub struct DeepKernelGp {
+    pub method: Method,
+    pub config: ModelConfig,
+    pub vs: nn::VarStore,
+    pub mean_net: MeanNet,
+    pub kernel: KernelNet,
+}
+
+impl DeepKernelGp {
+    pub fn new(method: Method, config: &ModelConfig, rows: i64, cols: i64, device: Device) -> Self {
+        let vs = nn::VarStore::new(device);
+        let mean_net = MeanNet::new(&vs.root(), config, rows, cols);
+        // The kernel's parameters form optimizer group 1 (the kernel's learning rate).
+        let kernel = KernelNet::new(&vs.root().set_group(1), config);
+        Self { method, config: config.clone(), vs, mean_net, kernel }
+    }
+
+    /// Adam with the paper's rates: mean_lr for the CNN and mean, kernel_lr for the kernel.
+    pub fn optimizer(&self, train: &TrainConfig) -> Result<nn::Optimizer, tch::TchError> {
+        let mut opt = nn::Adam::default().build(&self.vs, train.mean_lr)?;
+        opt.set_lr_group(0, train.mean_lr);
+        opt.set_lr_group(1, train.kernel_lr);
+        Ok(opt)
+    }
+}
+
+impl VolumeModel for DeepKernelGp {
+    fn method(&self) -> Method {
+        self.method
+    }
+    fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+    fn var_store(&self) -> &nn::VarStore {
+        &self.vs
+    }
+    fn var_store_mut(&mut self) -> &mut nn::VarStore {
+        &mut self.vs
+    }
+
+    fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
+        support.check()?;
+        let _guard = tch::no_grad_guard();
+        let fq = self.mean_net.feature.forward(&query.patches).index_select(0, &query.patch_of);
+        let mq = self.mean_net.mean_from_features(&fq, &query.action);
+        let zq = self.kernel.embed(&fq, &query.action);
+        let (zs, rs) = if support.is_empty() {
+            (zq.narrow(0, 0, 0), mq.narrow(0, 0, 0))
+        } else {
+            let fs = self.mean_net.feature.forward(&support.inputs.patches);
+            let ms = self.mean_net.mean_from_features(&fs, &support.inputs.action);
+            (self.kernel.embed(&fs, &support.inputs.action), support.target(&self.config) - ms)
+        };
+        let (resid, var) = self.kernel.posterior(&zs, &rs, &zq)?;
+        Prediction::from_scaled(&(mq.to_kind(Kind::Double) + resid), &var, &self.config)
+    }
+}
+
+/// Supervised learning: the deep mean alone, no adaptation.
+pub struct SlModel {
+    pub config: ModelConfig,
+    pub vs: nn::VarStore,
+    pub mean_net: MeanNet,
+}
+
+impl SlModel {
+    pub fn new(config: &ModelConfig, rows: i64, cols: i64, device: Device) -> Self {
+        let vs = nn::VarStore::new(device);
+        let mean_net = MeanNet::new(&vs.root(), config, rows, cols);
+        Self { config: config.clone(), vs, mean_net }
+    }
+}
+
+impl VolumeModel for SlModel {
+    fn method(&self) -> Method {
+        Method::Sl
+    }
+    fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+    fn var_store(&self) -> &nn::VarStore {
+        &self.vs
+    }
+    fn var_store_mut(&mut self) -> &mut nn::VarStore {
+        &mut self.vs
+    }
+
+    fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
+        support.check()?;
+        let _guard = tch::no_grad_guard();
+        let f = self.mean_net.feature.forward(&query.patches).index_select(0, &query.patch_of);
+        let m = self.mean_net.mean_from_features(&f, &query.action);
+        Prediction::from_scaled(&m, &m.zeros_like(), &self.config)
+    }
+}
+
+/// Conditional neural process (Garnelo et al. 2018) on the same patch
+/// encoder: context points (features, action, volume) are encoded and
+/// averaged into a task representation r; the decoder maps (features,
+/// action, r) to a Gaussian over the volume.
+pub struct CnpModel {
+    pub config: ModelConfig,
+    pub vs: nn::VarStore,
+    pub feature: FeatureExtractor,
+    pub encoder: Mlp,
+    pub decoder: Mlp,
+}
+
+impl CnpModel {
+    pub fn new(config: &ModelConfig, rows: i64, cols: i64, device: Device) -> Self {
+        let vs = nn::VarStore::new(device);
+        let root = vs.root();
+        let feature = FeatureExtractor::new(&root / "feature", config, rows, cols);
+        let p = &root / "cnp";
+        let encoder = Mlp::new(&p / "encoder", config.feature_dim + 3, &config.cnp_hidden, config.cnp_latent);
+        let decoder = Mlp::new(&p / "decoder", config.feature_dim + 2 + config.cnp_latent, &config.cnp_hidden, 2);
+        Self { config: config.clone(), vs, feature, encoder, decoder }
+    }
+
+    /// Mean and variance (scaled units) for target features given context
+    /// features, actions and scaled targets (any may have zero rows).
+    pub fn forward(&self, ctx_f: &Tensor, ctx_a: &Tensor, ctx_y: &Tensor, tgt_f: &Tensor, tgt_a: &Tensor) -> (Tensor, Tensor) {
+        let r = if ctx_f.size()[0] == 0 {
+            Tensor::zeros([1, self.config.cnp_latent], (Kind::Float, tgt_f.device()))
+        } else {
+            self.encoder
+                .forward(&Tensor::cat(&[ctx_f, ctx_a, &ctx_y.unsqueeze(1)], 1))
+                .mean_dim([0i64].as_slice(), true, None::<Kind>)
+        };
+        let m = tgt_f.size()[0];
+        let out = self.decoder.forward(&Tensor::cat(&[tgt_f, tgt_a, &r.expand([m, -1], false)], 1));
+        let mean = out.select(1, 0);
+        // Bounded below as in Le et al.'s CNP recipe, so the NLL cannot blow up.
+        let std = out.select(1, 1).softplus() * 0.9 + 0.1;
+        (mean, std.square())
+    }
+}
+
+impl VolumeModel for CnpModel {
+    fn method(&self) -> Method {
+        Method::Cnp
+    }
+    fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+    fn var_store(&self) -> &nn::VarStore {
+        &self.vs
+    }
+    fn var_store_mut(&mut self) -> &mut nn::VarStore {
+        &mut self.vs
+    }
+
+    fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
+        support.check()?;
+        let _guard = tch::no_grad_guard();
+        let fq = self.feature.forward(&query.patches).index_select(0, &query.patch_of);
+        let fs = self.feature.forward(&support.inputs.patches);
+        let (mean, var) = self.forward(&fs, &support.inputs.action, &support.target(&self.config), &fq, &query.action);
+        Prediction::from_scaled(&mean, &var, &self.config)
+    }
+}
+
+/// iMAML (Rajeswaran et al. 2019) on the SL architecture: meta-learned
+/// initial weights, adapted at deployment by a few proximal gradient steps
+/// on the support set. It predicts a point estimate only (variance 0), so
+/// UCB on it ranks by the adapted mean.
+pub struct ImamlModel {
+    pub config: ModelConfig,
+    pub train: TrainConfig,
+    pub vs: nn::VarStore,
+    pub mean_net: MeanNet,
+    rows: i64,
+    cols: i64,
+}
+
+impl ImamlModel {
+    pub fn new(config: &ModelConfig, train: &TrainConfig, rows: i64, cols: i64, device: Device) -> Self {
+        let vs = nn::VarStore::new(device);
+        let mean_net = MeanNet::new(&vs.root(), config, rows, cols);
+        Self { config: config.clone(), train: train.clone(), vs, mean_net, rows, cols }
+    }
+
+    /// A copy of the network with the same weights (the fast weights phi).
+    pub fn fast_copy(&self) -> Result<(nn::VarStore, MeanNet), tch::TchError> {
+        let mut vs = nn::VarStore::new(self.vs.device());
+        let net = MeanNet::new(&vs.root(), &self.config, self.rows, self.cols);
+        vs.copy(&self.vs)?;
+        Ok((vs, net))
+    }
+
+    /// Inner loop: plain gradient descent from theta on
+    /// `mse(support) + lambda/2 |phi - theta|^2`.
+    pub fn adapt(
+        &self,
+        phi_vs: &nn::VarStore,
+        phi: &MeanNet,
+        inputs: &ScoopInputs,
+        target: &Tensor,
+    ) -> Result<(), tch::TchError> {
+        let theta: Vec<Tensor> = self.vs.trainable_variables().iter().map(|t| t.detach()).collect();
+        let params = phi_vs.trainable_variables();
+        for _ in 0..self.train.imaml_inner_steps {
+            let loss = phi.forward(&inputs.patches, &inputs.action).mse_loss(target, tch::Reduction::Mean)
+                + proximal(&params, &theta) * (self.train.imaml_lambda / 2.0);
+            let grads = Tensor::f_run_backward(&[loss], &params, false, false)?;
+            let _guard = tch::no_grad_guard();
+            for (p, g) in params.iter().zip(&grads) {
+                let mut p = p.shallow_clone();
+                let _ = p.f_sub_(&(g * self.train.imaml_inner_lr))?;
+            }
+        }
+        Ok(())
+    }
+}
+
+/// `sum |phi - theta|^2` over matching parameter lists.
+pub fn proximal(phi: &[Tensor], theta: &[Tensor]) -> Tensor {
+    phi.iter().zip(theta).map(|(p, t)| (p - t).square().sum(Kind::Float)).fold(Tensor::from(0f32), |a, b| a + b)
+}
+
+impl VolumeModel for ImamlModel {
+    fn method(&self) -> Method {
+        Method::Imaml
+    }
+    fn config(&self) -> &ModelConfig {
+        &self.config
+    }
+    fn var_store(&self) -> &nn::VarStore {
+        &self.vs
+    }
+    fn var_store_mut(&mut self) -> &mut nn::VarStore {
+        &mut self.vs
+    }
+
+    fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
+        support.check()?;
+        let predict_with = |net: &MeanNet| -> Result<Prediction, ModelError> {
+            let _guard = tch::no_grad_guard();
+            let f = net.feature.forward(&query.patches).index_select(0, &query.patch_of);
+            let m = net.mean_from_features(&f, &query.action);
+            Prediction::from_scaled(&m, &m.zeros_like(), &self.config)
+        };
+        if support.is_empty() {
+            return predict_with(&self.mean_net);
+        }
+        let (phi_vs, phi) = self.fast_copy()?;
+        self.adapt(&phi_vs, &phi, &support.inputs, &support.target(&self.config))?;
+        predict_with(&phi)
+    }
+}

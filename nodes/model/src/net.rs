@@ -1,0 +1,97 @@
+//! The networks: a CNN feature extractor over RGB-D patches and fully
+//! connected heads. Parameters live in a `tch::nn::VarStore` under fixed
+//! path names (`feature.*`, `mean.*`, `kernel.*`, `cnp.*`), which are the
+//! tensor names of a checkpoint.
+
+use tch::nn::{self, Module};
+use tch::Tensor;
+
+use crate::config::ModelConfig;
+
+/// Conv(3x3, stride 2, ReLU) x n, flatten, FC + ReLU to `feature_dim`.
+#[derive(Debug)]
+pub struct FeatureExtractor {
+    convs: Vec<nn::Conv2D>,
+    fc: nn::Linear,
+}
+
+impl FeatureExtractor {
+    pub fn new(p: nn::Path, config: &ModelConfig, rows: i64, cols: i64) -> Self {
+        let mut convs = Vec::new();
+        let mut c_in = 4;
+        let (mut h, mut w) = (rows, cols);
+        for (i, &c) in config.conv_channels.iter().enumerate() {
+            let cfg = nn::ConvConfig { stride: 2, padding: 1, ..Default::default() };
+            convs.push(nn::conv2d(&p / format!("conv{i}"), c_in, c, 3, cfg));
+            c_in = c;
+            h = (h + 1) / 2;
+            w = (w + 1) / 2;
+        }
+        let fc = nn::linear(&p / "fc", c_in * h * w, config.feature_dim, Default::default());
+        Self { convs, fc }
+    }
+
+    pub fn forward(&self, patches: &Tensor) -> Tensor {
+        let mut x = patches.shallow_clone();
+        for conv in &self.convs {
+            x = conv.forward(&x).relu();
+        }
+        self.fc.forward(&x.flatten(1, -1)).relu()
+    }
+}
+
+/// Linear layers with ReLU between them (none after the last).
+#[derive(Debug)]
+pub struct Mlp {
+    layers: Vec<nn::Linear>,
+}
+
+impl Mlp {
+    pub fn new(p: nn::Path, input: i64, hidden: &[i64], output: i64) -> Self {
+        let mut layers = Vec::new();
+        let mut d = input;
+        for (i, &h) in hidden.iter().chain(std::iter::once(&output)).enumerate() {
+            layers.push(nn::linear(&p / format!("fc{i}"), d, h, Default::default()));
+            d = h;
+        }
+        Self { layers }
+    }
+
+    pub fn forward(&self, x: &Tensor) -> Tensor {
+        let mut x = x.shallow_clone();
+        let last = self.layers.len() - 1;
+        for (i, l) in self.layers.iter().enumerate() {
+            x = l.forward(&x);
+            if i < last {
+                x = x.relu();
+            }
+        }
+        x
+    }
+}
+
+/// Feature extractor + deep mean head: the SL model, kCMD's theta_f and
+/// theta_m, and the network iMAML adapts.
+#[derive(Debug)]
+pub struct MeanNet {
+    pub feature: FeatureExtractor,
+    pub head: Mlp,
+}
+
+impl MeanNet {
+    pub fn new(p: &nn::Path, config: &ModelConfig, rows: i64, cols: i64) -> Self {
+        Self {
+            feature: FeatureExtractor::new(p / "feature", config, rows, cols),
+            head: Mlp::new(p / "mean", config.feature_dim + 2, &config.mean_hidden, 1),
+        }
+    }
+
+    /// Mean from precomputed features [N, F] and action features [N, 2].
+    pub fn mean_from_features(&self, features: &Tensor, action: &Tensor) -> Tensor {
+        self.head.forward(&Tensor::cat(&[features, action], 1)).squeeze_dim(1)
+    }
+
+    pub fn forward(&self, patches: &Tensor, action: &Tensor) -> Tensor {
+        self.mean_from_features(&self.feature.forward(patches), action)
+    }
+}
