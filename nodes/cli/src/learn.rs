@@ -71,8 +71,80 @@ pub fn train(args: TrainArgs) -> Result<()> {
     Ok(())
 }
 
+#[derive(Args)]
+pub struct EvalArgs {
+    #[arg(long, default_value = "data/sim")]
+    data: PathBuf,
+    /// Checkpoints, one folder per <method>-seed<seed>.
+    #[arg(long, default_value = "models")]
+    models: PathBuf,
+    /// Report folder.
+    #[arg(long, default_value = "reports/eval")]
+    out: PathBuf,
+    #[arg(long, default_value = "config/model.yaml")]
+    config: PathBuf,
+    /// Methods (default: those of the experiment).
+    #[arg(long, value_delimiter = ',', value_parser = parse_method)]
+    methods: Vec<Method>,
+    #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
+    seeds: Vec<u64>,
+    #[arg(long, default_value = "cpu")]
+    device: String,
+    /// Train checkpoints that are missing instead of failing.
+    #[arg(long)]
+    train_missing: bool,
+    /// UCB exploration weight of the adaptive methods.
+    #[arg(long, default_value_t = 2.0)]
+    gamma: f64,
+    #[arg(long, value_delimiter = ',', default_value = "0,5,10")]
+    shots: Vec<usize>,
+    /// Random query/support draws per terrain and model (accuracy).
+    #[arg(long, default_value_t = 10)]
+    draws: usize,
+}
+
 #[derive(Subcommand)]
-pub enum EvalCommand {}
+pub enum EvalCommand {
+    /// Simulated deployment: attempts until reward >= B per test terrain.
+    Deployment(EvalArgs),
+    /// k-shot prediction accuracy (MAE at 0, 5, 10 shots).
+    Accuracy(EvalArgs),
+    /// kCMD's splits: OT vs Random vs Manual, both experiments.
+    Ablation(EvalArgs),
+    /// Every method, both experiments and the ablation; trains what is missing.
+    All(EvalArgs),
+}
+
+pub fn eval(command: EvalCommand) -> Result<()> {
+    let main_methods = vec![Method::Kcmd, Method::Sl, Method::Dkmt, Method::Cnp, Method::Imaml];
+    let (args, deployment, accuracy, default_methods, force_train) = match command {
+        EvalCommand::Deployment(a) => (a, true, false, main_methods, false),
+        EvalCommand::Accuracy(a) => (a, false, true, main_methods, false),
+        EvalCommand::Ablation(a) => (a, true, true, vec![Method::Kcmd, Method::KcmdRandom, Method::KcmdManual], false),
+        EvalCommand::All(a) => (a, true, true, Method::ALL.to_vec(), true),
+    };
+    let options = scoop_eval::suite::SuiteOptions {
+        data: args.data,
+        models: args.models,
+        config: ModelFile::load(&args.config)?,
+        methods: if args.methods.is_empty() { default_methods } else { args.methods },
+        seeds: args.seeds,
+        device: parse_device(&args.device)?,
+        train_missing: args.train_missing || force_train,
+        deployment,
+        accuracy,
+        gamma: args.gamma,
+        shots: args.shots,
+        query_size: 80,
+        draws: args.draws,
+        progress: true,
+    };
+    let results = scoop_eval::suite::run(&options)?;
+    let summary = scoop_eval::report::write_reports(&results, &args.out)?;
+    println!("{summary}");
+    log::info!("reports in {}", args.out.display());
+    Ok(())
+}
 
 /// Task-to-task Sinkhorn divergences of a split, as CSV.
 pub fn distances(data: &std::path::Path, config: &std::path::Path, out: &std::path::Path) -> Result<()> {

@@ -63,6 +63,9 @@ enum Command {
     Bench(BenchCommand),
     /// Train a volume model (kCMD or a baseline) into a checkpoint.
     Train(learn::TrainArgs),
+    /// The paper's simulated experiments, as Markdown + CSV + PNG reports.
+    #[command(subcommand)]
+    Eval(learn::EvalCommand),
     /// Sinkhorn divergences between the training tasks (kCMD's split metric), as CSV.
     Distances {
         #[arg(long, default_value = "data/sim")]
@@ -254,6 +257,7 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Train(args) => learn::train(args),
+        Command::Eval(command) => learn::eval(command),
         Command::Distances { data, config, out } => learn::distances(&data, &config, &out),
         Command::PublishGrid { config, seconds } => {
             let (_, grid) = config.load()?;

@@ -7,6 +7,7 @@
 pub mod experiments;
 pub mod load;
 pub mod report;
+pub mod suite;
 pub mod training;
 
 #[derive(Debug, thiserror::Error)]

@@ -1,1 +1,281 @@
-//! Reports of the experiments.
+//! Markdown, CSV and PNG reports of the experiments.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+use scoop_model::Method;
+
+use crate::suite::SuiteResults;
+use crate::EvalError;
+
+fn mean(v: &[f64]) -> f64 {
+    if v.is_empty() {
+        f64::NAN
+    } else {
+        v.iter().sum::<f64>() / v.len() as f64
+    }
+}
+
+fn std_dev(v: &[f64]) -> f64 {
+    if v.len() < 2 {
+        return 0.0;
+    }
+    let m = mean(v);
+    (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+}
+
+/// Per method: mean attempts over all (terrain, seed) trials, the largest
+/// single trial, and the spread of the per-seed averages.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AttemptSummary {
+    pub method: Method,
+    pub average: f64,
+    pub max: usize,
+    pub seed_std: f64,
+    pub trials: usize,
+}
+
+pub fn attempt_summary(r: &SuiteResults) -> Vec<AttemptSummary> {
+    let mut by: BTreeMap<Method, Vec<&crate::suite::DeploymentRow>> = BTreeMap::new();
+    for row in &r.deployment {
+        by.entry(row.method).or_default().push(row);
+    }
+    by.into_iter()
+        .map(|(method, rows)| {
+            let all: Vec<f64> = rows.iter().map(|r| r.attempts as f64).collect();
+            let mut per_seed: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
+            for row in &rows {
+                per_seed.entry(row.seed).or_default().push(row.attempts as f64);
+            }
+            let seed_means: Vec<f64> = per_seed.values().map(|v| mean(v)).collect();
+            AttemptSummary {
+                method,
+                average: mean(&all),
+                max: rows.iter().map(|r| r.attempts).max().unwrap_or(0),
+                seed_std: std_dev(&seed_means),
+                trials: rows.len(),
+            }
+        })
+        .collect()
+}
+
+/// Per method and shot count: MAE over terrains and seeds, and the spread
+/// of per-seed means.
+pub fn mae_summary(r: &SuiteResults) -> BTreeMap<Method, Vec<(usize, f64, f64)>> {
+    let mut by: BTreeMap<(Method, usize), BTreeMap<u64, Vec<f64>>> = BTreeMap::new();
+    for row in &r.accuracy {
+        by.entry((row.method, row.shots)).or_default().entry(row.seed).or_default().push(row.mae_cm3);
+    }
+    let mut out: BTreeMap<Method, Vec<(usize, f64, f64)>> = BTreeMap::new();
+    for ((method, shots), seeds) in by {
+        let all: Vec<f64> = seeds.values().flatten().copied().collect();
+        let seed_means: Vec<f64> = seeds.values().map(|v| mean(v)).collect();
+        out.entry(method).or_default().push((shots, mean(&all), std_dev(&seed_means)));
+    }
+    out
+}
+
+fn write(path: &Path, text: &str) -> Result<(), EvalError> {
+    std::fs::write(path, text).map_err(|error| EvalError::Io { path: path.to_path_buf(), error })
+}
+
+/// Writes deployment.{md,csv}, accuracy.{md,csv}, ablation.md, attempts.png,
+/// mae.png (those with data) under `out`; returns the Markdown summary.
+pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> {
+    std::fs::create_dir_all(out).map_err(|error| EvalError::Io { path: out.to_path_buf(), error })?;
+    let seeds = r.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ");
+    let mut summary = String::new();
+    let attempts = attempt_summary(r);
+    if !attempts.is_empty() {
+        let mut md = format!(
+            "## Simulated deployment\n\nAttempts until the recorded reward reaches B (each test terrain's 5th-largest reward), choosing only among the terrain's 100 dataset scoops; UCB gamma = {} for adaptive methods, greedy for SL. {} scoopable test terrains (Single Cardboard Sheet excluded), seeds {seeds}.\n\n",
+            r.gamma,
+            r.reference.len()
+        );
+        md += "| method | average attempts | max attempts | std of seed averages | trials |\n|---|---|---|---|---|\n";
+        for a in &attempts {
+            let _ = writeln!(md, "| {} | {:.2} | {} | {:.2} | {} |", a.method, a.average, a.max, a.seed_std, a.trials);
+        }
+        let random: Vec<f64> = r.reference.iter().map(|x| x.random_policy_attempts).collect();
+        let _ = writeln!(md, "| random policy (expected, (N+1)/(n_success+1)) | {:.2} | {:.2} | - | - |", mean(&random), random.iter().copied().fold(0.0, f64::max));
+        md += "| oracle | 1.00 | 1 | - | - |\n";
+        // Per terrain, mean over seeds.
+        let methods: Vec<Method> = attempts.iter().map(|a| a.method).collect();
+        md += "\n### Per terrain (mean attempts over seeds)\n\n| terrain | B (cm^3) | random |";
+        for m in &methods {
+            let _ = write!(md, " {m} |");
+        }
+        md += "\n|---|---|---|";
+        md += &"---|".repeat(methods.len());
+        md += "\n";
+        for refrow in &r.reference {
+            let _ = write!(md, "| {} | {:.1} | {:.1} |", refrow.terrain, refrow.threshold_cm3, refrow.random_policy_attempts);
+            for m in &methods {
+                let v: Vec<f64> = r.deployment.iter().filter(|d| d.method == *m && d.terrain == refrow.terrain).map(|d| d.attempts as f64).collect();
+                let _ = write!(md, " {:.1} |", mean(&v));
+            }
+            md += "\n";
+        }
+        write(&out.join("deployment.md"), &md)?;
+        let mut csv = String::from("method,seed,terrain,attempts,threshold_cm3\n");
+        for d in &r.deployment {
+            let _ = writeln!(csv, "{},{},{},{},{}", d.method, d.seed, d.terrain, d.attempts, d.threshold_cm3);
+        }
+        write(&out.join("deployment.csv"), &csv)?;
+        plot_attempts(&attempts, mean(&random), &out.join("attempts.png"))?;
+        summary += &md;
+    }
+    let maes = mae_summary(r);
+    if !maes.is_empty() {
+        let mut md = format!(
+            "\n## Prediction accuracy\n\nMAE (cm^3) on 80 query scoops per test terrain, conditioned on k support scoops drawn from the other 20; {} draws per terrain and model, all 16 test terrains, seeds {seeds}. In brackets: std of the per-seed means.\n\n| method |",
+            r.draws
+        );
+        for s in &r.shots {
+            let _ = write!(md, " {s}-shot |");
+        }
+        md += "\n|---|";
+        md += &"---|".repeat(r.shots.len());
+        md += "\n";
+        for (m, rows) in &maes {
+            let _ = write!(md, "| {m} |");
+            for (_, v, s) in rows {
+                let _ = write!(md, " {v:.2} ({s:.2}) |");
+            }
+            md += "\n";
+        }
+        write(&out.join("accuracy.md"), &md)?;
+        let mut csv = String::from("method,seed,terrain,shots,mae_cm3\n");
+        for a in &r.accuracy {
+            let _ = writeln!(csv, "{},{},{},{},{:.4}", a.method, a.seed, a.terrain, a.shots, a.mae_cm3);
+        }
+        write(&out.join("accuracy.csv"), &csv)?;
+        plot_mae(&maes, &out.join("mae.png"))?;
+        summary += &md;
+    }
+    let ablation = [Method::Kcmd, Method::KcmdRandom, Method::KcmdManual];
+    if ablation.iter().filter(|m| attempts.iter().any(|a| a.method == **m) || maes.contains_key(m)).count() >= 2 {
+        let mut md = format!("\n## Split ablation (OT vs Random vs Manual), seeds {seeds}\n\n| split | average attempts | max attempts |");
+        for s in &r.shots {
+            let _ = write!(md, " MAE {s}-shot |");
+        }
+        md += "\n|---|---|---|";
+        md += &"---|".repeat(r.shots.len());
+        md += "\n";
+        for m in ablation {
+            let label = match m {
+                Method::Kcmd => "OT (kcmd)",
+                Method::KcmdRandom => "Random (kcmd-random)",
+                _ => "Manual, by material (kcmd-manual)",
+            };
+            let _ = write!(md, "| {label} |");
+            match attempts.iter().find(|a| a.method == m) {
+                Some(a) => {
+                    let _ = write!(md, " {:.2} | {} |", a.average, a.max);
+                }
+                None => md += " - | - |",
+            }
+            for (i, _) in r.shots.iter().enumerate() {
+                match maes.get(&m).and_then(|v| v.get(i)) {
+                    Some((_, v, _)) => {
+                        let _ = write!(md, " {v:.2} |");
+                    }
+                    None => md += " - |",
+                }
+            }
+            md += "\n";
+        }
+        write(&out.join("ablation.md"), &md)?;
+        summary += &md;
+    }
+    if !r.train_seconds.is_empty() {
+        let mut by: BTreeMap<Method, Vec<f64>> = BTreeMap::new();
+        for (m, _, t) in &r.train_seconds {
+            by.entry(*m).or_default().push(*t);
+        }
+        summary += "\n## Training time per model (this machine, as recorded in the model cards)\n\n| method | mean s |\n|---|---|\n";
+        for (m, t) in by {
+            let _ = writeln!(summary, "| {m} | {:.0} |", mean(&t));
+        }
+    }
+    write(&out.join("results.md"), &format!("# Simulated experiments\n\n{summary}"))?;
+    Ok(summary)
+}
+
+fn plot_err(path: &Path) -> impl Fn(String) -> EvalError + '_ {
+    move |reason| EvalError::Plot { path: PathBuf::from(path), reason }
+}
+
+fn plot_attempts(rows: &[AttemptSummary], random: f64, path: &Path) -> Result<(), EvalError> {
+    let err = plot_err(path);
+    scoop_dataset::stats::register_font().map_err(&err)?;
+    let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let top = rows.iter().map(|r| r.max as f64).fold(random, f64::max) * 1.1;
+    let n = rows.len();
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Simulated deployment: attempts until reward >= B", ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0f64..n as f64, 0f64..top)
+        .map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .disable_x_mesh()
+        .x_labels(n)
+        .x_label_formatter(&|x| rows.get(x.floor() as usize).map(|r| r.method.to_string()).unwrap_or_default())
+        .y_desc("attempts")
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
+    for (i, r) in rows.iter().enumerate() {
+        let x = i as f64;
+        chart
+            .draw_series([
+                Rectangle::new([(x + 0.1, 0.0), (x + 0.45, r.average)], BLUE.filled()),
+                Rectangle::new([(x + 0.5, 0.0), (x + 0.85, r.max as f64)], RED.mix(0.6).filled()),
+            ])
+            .map_err(|e| err(e.to_string()))?;
+    }
+    chart
+        .draw_series(LineSeries::new([(0.0, random), (n as f64, random)], BLACK.stroke_width(1)))
+        .map_err(|e| err(e.to_string()))?
+        .label(format!("random policy, expected average {random:.1}"))
+        .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
+    chart.draw_series([Rectangle::new([(0.0, 0.0), (0.0, 0.0)], BLUE.filled())]).map_err(|e| err(e.to_string()))?
+        .label("average").legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], BLUE.filled()));
+    chart.draw_series([Rectangle::new([(0.0, 0.0), (0.0, 0.0)], RED.mix(0.6).filled())]).map_err(|e| err(e.to_string()))?
+        .label("max").legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], RED.mix(0.6).filled()));
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| err(e.to_string()))?;
+    root.present().map_err(|e| err(e.to_string()))
+}
+
+fn plot_mae(maes: &BTreeMap<Method, Vec<(usize, f64, f64)>>, path: &Path) -> Result<(), EvalError> {
+    let err = plot_err(path);
+    scoop_dataset::stats::register_font().map_err(&err)?;
+    let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
+    root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
+    let max_shots = maes.values().flatten().map(|r| r.0).max().unwrap_or(10) as f64;
+    let top = maes.values().flatten().map(|r| r.1).fold(0.0, f64::max) * 1.15;
+    let mut chart = ChartBuilder::on(&root)
+        .caption("Prediction accuracy on the test terrains", ("sans-serif", 22))
+        .margin(12)
+        .x_label_area_size(40)
+        .y_label_area_size(50)
+        .build_cartesian_2d(0f64..max_shots, 0f64..top)
+        .map_err(|e| err(e.to_string()))?;
+    chart.configure_mesh().x_desc("support shots").y_desc("MAE (cm^3)").draw().map_err(|e| err(e.to_string()))?;
+    for (i, (m, rows)) in maes.iter().enumerate() {
+        let color = Palette99::pick(i).to_rgba();
+        chart
+            .draw_series(LineSeries::new(rows.iter().map(|r| (r.0 as f64, r.1)), color.stroke_width(2)))
+            .map_err(|e| err(e.to_string()))?
+            .label(m.to_string())
+            .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
+        chart.draw_series(rows.iter().map(|r| Circle::new((r.0 as f64, r.1), 4, color.filled()))).map_err(|e| err(e.to_string()))?;
+    }
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| err(e.to_string()))?;
+    root.present().map_err(|e| err(e.to_string()))
+}
