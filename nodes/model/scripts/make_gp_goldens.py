@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Reference values for the GP negative log marginal likelihood and its
-gradients, written from the textbook equations (Rasmussen & Williams,
+gradients, and for the exact posterior mean and variance, written from the textbook equations (Rasmussen & Williams,
 GPML eqs. 2.30 and 5.9) in NumPy/SciPy, independent of libtorch.
 
     NLML = 1/2 r^T K^-1 r + 1/2 log|K| + n/2 log(2 pi),  r = y - m
@@ -14,7 +14,7 @@ import os
 import pathlib
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import cho_factor, cho_solve, solve_triangular
 
 OUT = pathlib.Path(os.environ.get("SCOOP_GOLDEN_OUT") or
                    pathlib.Path(__file__).resolve().parent.parent / "tests" / "golden" / "gp_nlml.json")
@@ -50,6 +50,27 @@ def case(rng, n, d, lengthscale, outputscale, noise):
     }
 
 
+def posterior_case(rng, n, m, d, lengthscale, outputscale, noise):
+    """GPML Algorithm 2.1: L = chol(K + s^2 I), alpha = L^T \\ (L \\ r),
+    mean = k*^T alpha, v = L \\ k*, var = k(x*, x*) - v^T v."""
+    xs = rng.normal(size=(n, d))
+    xq = rng.normal(size=(m, d))
+    r = np.sin(xs @ rng.normal(size=d))
+    def k(a, b):
+        sq = ((a[:, None, :] - b[None, :, :]) ** 2).sum(-1)
+        return outputscale * np.exp(-0.5 * sq / lengthscale**2)
+    L = np.linalg.cholesky(k(xs, xs) + noise * np.eye(n))
+    alpha = solve_triangular(L.T, solve_triangular(L, r, lower=True), lower=False)
+    ks = k(xs, xq)
+    v = solve_triangular(L, ks, lower=True)
+    return {
+        "xs": xs.tolist(), "residual": r.tolist(), "xq": xq.tolist(),
+        "lengthscale": lengthscale, "outputscale": outputscale, "noise": noise,
+        "mean": (ks.T @ alpha).tolist(),
+        "variance": (outputscale - (v * v).sum(0)).tolist(),
+    }
+
+
 def main():
     rng = np.random.default_rng(20261214)
     cases = [
@@ -57,8 +78,14 @@ def main():
         case(rng, 20, 8, 1.7, 2.3, 0.05),
         case(rng, 40, 16, 3.1, 0.4, 1e-3),      # near-singular regime
     ]
+    posterior = [
+        posterior_case(rng, 1, 7, 3, 0.693, 0.693, 0.693),   # one-shot support
+        posterior_case(rng, 10, 50, 16, 2.0, 1.3, 0.05),     # 10-shot, kernel_dim 16
+        posterior_case(rng, 30, 20, 4, 0.8, 2.5, 1e-4),      # at the noise floor
+    ]
     OUT.parent.mkdir(parents=True, exist_ok=True)
-    OUT.write_text(json.dumps({"generator": "nodes/model/scripts/make_gp_goldens.py", "cases": cases}) + "\n")
+    OUT.write_text(json.dumps({"generator": "nodes/model/scripts/make_gp_goldens.py", "cases": cases,
+                               "posterior": posterior}) + "\n")
     print(f"wrote {len(cases)} cases to {OUT}")
 
 

@@ -162,7 +162,7 @@ pub fn load(
         .map_err(|error| CheckpointError::Torch { path: path.clone(), error })?
         .into_iter()
         .collect();
-    let vars = model.var_store_mut().variables();
+    let vars: BTreeMap<String, Tensor> = model.var_store_mut().variables().into_iter().collect();
     for name in stored.keys() {
         if !vars.contains_key(name) {
             return Err(CheckpointError::Tensor { path, name: name.clone(), reason: format!("not part of a {} model", card.method) });

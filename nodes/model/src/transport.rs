@@ -266,16 +266,6 @@ mod tests {
     }
 
     #[test]
-    #[ignore = "timing probe: cargo test --release -p scoop_model sinkhorn_timing -- --ignored --nocapture"]
-    fn sinkhorn_timing() {
-        let a = Cloud { dim: POINT_DIM, points: cloud(5, 100 * POINT_DIM / 3, 0.0).points.iter().map(|v| v * 0.1).collect() };
-        let b = Cloud { dim: POINT_DIM, points: cloud(6, 100 * POINT_DIM / 3, 0.01).points.iter().map(|v| v * 0.1).collect() };
-        let t = std::time::Instant::now();
-        let d = sinkhorn_divergence(&a, &b, &SinkhornConfig::default());
-        println!("divergence {d} in {:?}", t.elapsed());
-    }
-
-    #[test]
     fn histogram_channels_sum_to_one_and_skip_unknown_depth() {
         let rgb = [0u8, 128, 255, 10, 10, 10];
         let h = patch_histogram(&rgb, &[0.0, f32::NAN]);

@@ -96,3 +96,52 @@ fn a_few_adam_steps_lower_the_nlml() {
     let last = f64::try_from(loss(&raw_l, &raw_s, &raw_n)).unwrap();
     assert!(last < first - 5.0, "NLML went from {first} to {last}");
 }
+
+#[derive(Deserialize)]
+struct PosteriorCase {
+    xs: Vec<Vec<f64>>,
+    residual: Vec<f64>,
+    xq: Vec<Vec<f64>>,
+    lengthscale: f64,
+    outputscale: f64,
+    noise: f64,
+    mean: Vec<f64>,
+    variance: Vec<f64>,
+}
+
+#[derive(Deserialize)]
+struct PosteriorGoldens {
+    posterior: Vec<PosteriorCase>,
+}
+
+fn matrix(rows: &[Vec<f64>]) -> Tensor {
+    let flat: Vec<f64> = rows.iter().flatten().copied().collect();
+    Tensor::from_slice(&flat).view([rows.len() as i64, rows[0].len() as i64])
+}
+
+#[test]
+fn posterior_mean_and_variance_match_numpy() {
+    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/golden/gp_nlml.json")).unwrap();
+    let goldens: PosteriorGoldens = serde_json::from_str(&text).unwrap();
+    assert_eq!(goldens.posterior.len(), 3);
+    for (i, c) in goldens.posterior.iter().enumerate() {
+        let s = |v: f64| Tensor::from(v);
+        let (mean, var) = scoop_model::posterior(
+            &matrix(&c.xs),
+            &Tensor::from_slice(&c.residual),
+            &matrix(&c.xq),
+            &s(c.lengthscale),
+            &s(c.outputscale),
+            &s(c.noise),
+        )
+        .unwrap();
+        let mean: Vec<f64> = Vec::try_from(mean).unwrap();
+        let var: Vec<f64> = Vec::try_from(var).unwrap();
+        for (j, (ours, reference)) in mean.iter().zip(&c.mean).enumerate() {
+            assert!((ours - reference).abs() <= 1e-5 * reference.abs().max(1.0), "case {i} mean[{j}]: {ours} vs {reference}");
+        }
+        for (j, (ours, reference)) in var.iter().zip(&c.variance).enumerate() {
+            assert!((ours - reference).abs() <= 1e-5 * reference.abs().max(1.0), "case {i} var[{j}]: {ours} vs {reference}");
+        }
+    }
+}

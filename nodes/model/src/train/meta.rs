@@ -13,7 +13,7 @@ use tch::{Kind, Reduction, Tensor};
 use super::{restore, snapshot, EarlyStop, TrainError, TrainOutcome, TrainSetup};
 use crate::checkpoint::CurvePoint;
 use crate::data::{flip_where, ScoopInputs, ScoopSamples};
-use crate::model::{proximal, CnpModel, DeepKernelGp, ImamlModel, Method};
+use crate::model::{CnpModel, DeepKernelGp, ImamlModel, Method};
 
 /// Runs epochs of `step(task) -> loss` with early stopping, restoring the best.
 fn meta_epochs(
@@ -150,12 +150,24 @@ pub(super) fn train_imaml(data: &ScoopSamples, setup: &TrainSetup<'_>, rng: &mut
         let mut r: Vec<Tensor> = g.iter().map(|gi| gi.copy()).collect();
         let mut d: Vec<Tensor> = r.iter().map(|ri| ri.copy()).collect();
         let mut rr = dot(&r, &r);
+        let mut first = true;
         for _ in 0..t.imaml_cg_steps {
             if rr < 1e-20 {
                 break;
             }
             let ad = hvp(&d)?;
-            let alpha = rr / dot(&d, &ad).max(1e-30);
+            let curvature = dot(&d, &ad);
+            // The support loss of a ReLU net need not be convex, so A can be
+            // indefinite: stop at the first non-positive curvature, falling
+            // back to the first-order gradient when nothing was taken yet.
+            if !(curvature > 1e-12 * rr) {
+                if first {
+                    xs = g.iter().map(|gi| gi.copy()).collect();
+                }
+                break;
+            }
+            first = false;
+            let alpha = rr / curvature;
             for i in 0..xs.len() {
                 xs[i] = &xs[i] + &d[i] * alpha;
                 r[i] = &r[i] - &ad[i] * alpha;
@@ -171,7 +183,6 @@ pub(super) fn train_imaml(data: &ScoopSamples, setup: &TrainSetup<'_>, rng: &mut
         let meta: Vec<Tensor> = xs.iter().map(|v| v.detach()).collect();
         let surrogate = theta.iter().zip(&meta).map(|(a, b)| (a * b).sum(Kind::Float)).fold(Tensor::from(0f32), |s, x| s + x);
         opt.backward_step(&surrogate);
-        let _ = proximal; // the inner objective's regulariser lives in ImamlModel::adapt
         Ok(value)
     })?;
     Ok(TrainOutcome { model: Box::new(model), curve, splits: vec![], metrics: BTreeMap::from([("query_mse_after_adaptation".to_string(), loss)]) })
