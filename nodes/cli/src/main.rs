@@ -140,6 +140,23 @@ enum BenchCommand {
         #[arg(long)]
         quick: bool,
     },
+    /// Prediction latency over the 11,520-action grid; full kCMD training time.
+    Model {
+        #[arg(long, default_value = "data/sim")]
+        data: PathBuf,
+        /// Checkpoint to time predictions with.
+        #[arg(long, default_value = "models/kcmd-seed0")]
+        model: PathBuf,
+        #[arg(long, default_value = "config/model.yaml")]
+        config: PathBuf,
+        #[arg(long, default_value = "cpu")]
+        device: String,
+        #[arg(long, default_value = "reports/bench_model.md")]
+        out: PathBuf,
+        /// Skip the full kCMD training (the slow part).
+        #[arg(long)]
+        quick: bool,
+    },
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -259,6 +276,17 @@ fn run(cli: Cli) -> Result<()> {
         Command::Train(args) => learn::train(args),
         Command::Eval(command) => learn::eval(command),
         Command::Distances { data, config, out } => learn::distances(&data, &config, &out),
+        Command::Bench(BenchCommand::Model { data, model, config, device, out, quick }) => {
+            let config = scoop_model::ModelFile::load(&config)?;
+            let device = scoop_eval::training::parse_device(&device)?;
+            let report = scoop_eval::bench::run(&data, &model, &config, device, !quick)?;
+            if let Some(dir) = out.parent() {
+                std::fs::create_dir_all(dir)?;
+            }
+            std::fs::write(&out, &report).with_context(|| format!("writing {}", out.display()))?;
+            println!("{report}");
+            Ok(())
+        }
         Command::PublishGrid { config, seconds } => {
             let (_, grid) = config.load()?;
             runtime()?.block_on(publish_grid(grid, seconds))

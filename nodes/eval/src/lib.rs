@@ -4,6 +4,7 @@
 //! prediction accuracy (MAE), the split ablation, and their Markdown / CSV /
 //! PNG reports.
 
+pub mod bench;
 pub mod experiments;
 pub mod load;
 pub mod report;

@@ -92,6 +92,26 @@ impl QueryBatch {
         }
     }
 
+    /// An action grid over `patches` (one per (x, y, yaw), in grid order):
+    /// every patch with every (depth, stiffness) pair, stiffness fastest,
+    /// so row `i` is grid action `i` and uses patch `i / (depths x stiffness)`.
+    /// `stiffness` holds 0 (soft) / 1 (hard) per level.
+    pub fn for_grid(patches: Tensor, depths_m: &[f32], stiffness: &[f32], config: &ModelConfig) -> Self {
+        let p = patches.size()[0];
+        let per_patch = (depths_m.len() * stiffness.len()) as i64;
+        let (mut d, mut s) = (Vec::new(), Vec::new());
+        for &depth in depths_m {
+            for &stiff in stiffness {
+                d.push(depth);
+                s.push(stiff);
+            }
+        }
+        let device = patches.device();
+        let action = crate::data::action_features(&d, &s, config).to_device(device).repeat([p, 1]);
+        let patch_of = Tensor::arange(p * per_patch, (Kind::Int64, device)).divide_scalar_mode(per_patch, "floor");
+        Self { patches, patch_of, action }
+    }
+
     pub fn len(&self) -> i64 {
         self.patch_of.size()[0]
     }
