@@ -33,7 +33,8 @@ training:
   depth_noise: 0.002          # m, mean only: Gaussian noise on the depth channel
   cnp_max_context: 20         # CNP: context size drawn from 0..=this per task batch
   imaml_inner_steps: 10
-  imaml_inner_lr: 0.1 
+  imaml_inner_lr: 0.1
+  imaml_inner_clip: 3.0        # inner steps: gradient norm clipped to this
   imaml_lambda: 0.5           # proximal regulariser strength
   imaml_cg_steps: 5           # conjugate-gradient steps for the implicit gradient
   imaml_max_support: 10

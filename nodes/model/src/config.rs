@@ -43,6 +43,7 @@ pub struct TrainConfig {
     pub cnp_max_context: usize,
     pub imaml_inner_steps: usize,
     pub imaml_inner_lr: f64,
+    pub imaml_inner_clip: f64,
     pub imaml_lambda: f64,
     pub imaml_cg_steps: usize,
     pub imaml_max_support: usize,
@@ -120,6 +121,7 @@ impl Validate for TrainConfig {
         check_range(s, "training.hue_jitter_deg", self.hue_jitter_deg, 0.0, 180.0)?;
         check_range(s, "training.depth_noise", self.depth_noise, 0.0, 0.1)?;
         check_range(s, "training.imaml_inner_lr", self.imaml_inner_lr, 1e-6, 10.0)?;
+        check_range(s, "training.imaml_inner_clip", self.imaml_inner_clip, 1e-6, 1e6)?;
         check_range(s, "training.imaml_lambda", self.imaml_lambda, 1e-6, 1e6)?;
         Ok(())
     }

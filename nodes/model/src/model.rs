@@ -445,8 +445,8 @@ impl ImamlModel {
         Ok((vs, net))
     }
 
-    /// Inner loop: plain gradient descent from theta on
-    /// `mse(support) + lambda/2 |phi - theta|^2`.
+    /// Inner loop: gradient descent from theta on
+    /// `mse(support) + lambda/2 |phi - theta|^2`, gradient norm clipped.
     pub fn adapt(
         &self,
         phi_vs: &nn::VarStore,
@@ -461,9 +461,13 @@ impl ImamlModel {
                 + proximal(&params, &theta) * (self.train.imaml_lambda / 2.0);
             let grads = Tensor::f_run_backward(&[loss], &params, false, false)?;
             let _guard = tch::no_grad_guard();
+            // Plain GD on a CNN diverges on some real tasks at a useful rate;
+            // clipping the step's gradient norm keeps every step bounded.
+            let norm: f64 = grads.iter().map(|g| f64::try_from(g.square().sum(Kind::Double)).unwrap_or(f64::NAN)).sum::<f64>().sqrt();
+            let scale = if norm.is_finite() && norm > self.train.imaml_inner_clip { self.train.imaml_inner_clip / norm } else { 1.0 };
             for (p, g) in params.iter().zip(&grads) {
                 let mut p = p.shallow_clone();
-                let _ = p.f_sub_(&(g * self.train.imaml_inner_lr))?;
+                let _ = p.f_sub_(&(g * (self.train.imaml_inner_lr * scale)))?;
             }
         }
         Ok(())

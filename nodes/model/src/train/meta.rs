@@ -137,6 +137,7 @@ pub(super) fn train_imaml(data: &ScoopSamples, setup: &TrainSetup<'_>, rng: &mut
         let params = phi_vs.trainable_variables();
         let q_loss = phi.forward(&qx.patches, &qx.action).mse_loss(&qy, Reduction::Mean);
         let value = f64::try_from(&q_loss)?;
+        log::debug!("imaml task {task}: support {k}, query {q}, query MSE after adaptation {value}");
         let g = Tensor::f_run_backward(&[&q_loss], &params, false, false)?;
         // Conjugate gradients on A v = v + H v / lambda.
         let s_loss = phi.forward(&sx.patches, &sx.action).mse_loss(&sy, Reduction::Mean);
@@ -158,9 +159,10 @@ pub(super) fn train_imaml(data: &ScoopSamples, setup: &TrainSetup<'_>, rng: &mut
             let ad = hvp(&d)?;
             let curvature = dot(&d, &ad);
             // The support loss of a ReLU net need not be convex, so A can be
-            // indefinite: stop at the first non-positive curvature, falling
-            // back to the first-order gradient when nothing was taken yet.
-            if !(curvature > 1e-12 * rr) {
+            // indefinite or near-singular, where CG steps explode. With H >= 0,
+            // d^T A d >= |d|^2; stop once a direction has much less curvature,
+            // falling back to the first-order gradient if none was taken.
+            if !(curvature > 0.1 * dot(&d, &d)) {
                 if first {
                     xs = g.iter().map(|gi| gi.copy()).collect();
                 }
@@ -178,6 +180,14 @@ pub(super) fn train_imaml(data: &ScoopSamples, setup: &TrainSetup<'_>, rng: &mut
                 d[i] = &r[i] + &d[i] * beta;
             }
             rr = rr_new;
+        }
+        if !dot(&xs, &xs).is_finite() {
+            log::warn!("imaml task {task}: non-finite implicit gradient, using the first-order one");
+            xs = g.iter().map(|gi| gi.copy()).collect();
+        }
+        if !value.is_finite() || !dot(&xs, &xs).is_finite() {
+            log::warn!("imaml task {task}: non-finite query loss or gradient; meta-update skipped");
+            return Ok(value);
         }
         // theta's gradient := the implicit meta-gradient (surrogate <theta, x>).
         let meta: Vec<Tensor> = xs.iter().map(|v| v.detach()).collect();
