@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# The main job. Until the closed-loop adaptive-scooping demo exists (model,
-# planner and controller issues), this runs what the suite can do today:
+# The main job. Until the closed-loop adaptive-scooping demo exists (planner
+# and controller issues), this runs what the suite can do today:
 #   1. validates config/scoop.yaml and prints the 11,520-action grid,
 #   2. starts a node publishing the grid (latched) on /scoop/action_grid and
 #      receives it with `scoop echo` as a separate process over DDS, inside
@@ -10,7 +10,11 @@
 #      composition before and after three scoops),
 #   4. collects a small simulated test set with the paper's protocol
 #      (data/demo, 16 novel-material terrains x 10 scoops) and prints its
-#      volume statistics (reports/demo_dataset/).
+#      volume statistics (reports/demo_dataset/),
+#   5. generates the full simulated dataset if data/sim is missing (~90 s),
+#      trains SL and kCMD (seed 0, ~3 min on 2 cores) unless models/ has
+#      them, and runs the paper's simulated deployment with both
+#      (reports/demo_eval/).
 # Pass --host-network to run step 2-3 on this machine's network instead, so
 # ROS 2 tools elsewhere can see the topics (respects ROS_DOMAIN_ID and
 # ROS_LOCALHOST_ONLY / ROS_AUTOMATIC_DISCOVERY_RANGE).
@@ -41,4 +45,7 @@ echo "--- simulator gallery"
 echo "--- a small simulated test set (16 terrains x 10 scoops) and its statistics"
 "$scoop" dataset generate --splits test --scoops 10 --out data/demo
 "$scoop" dataset stats --data data/demo --out reports/demo_dataset | grep -E '^\|( group|---| test/)'
-echo "--- demo finished: images in reports/gallery, dataset in data/demo, report in reports/demo_dataset"
+echo "--- kCMD vs SL: simulated deployment on the 15 scoopable test terrains (seed 0)"
+[ -f data/sim/manifest.json ] || "$scoop" dataset generate --out data/sim --seed 0
+"$scoop" eval deployment --data data/sim --models models --methods sl,kcmd --seeds 0 --train-missing --out reports/demo_eval | sed -n '1,12p'
+echo "--- demo finished: images in reports/gallery, datasets in data/, models in models/, reports in reports/demo_dataset and reports/demo_eval"

@@ -43,11 +43,18 @@ pub struct TrainConfig {
     pub cnp_max_context: usize,
     pub imaml_inner_steps: usize,
     pub imaml_inner_lr: f64,
+    /// Absent from cards written before it existed: 1e6, i.e. no clipping,
+    /// which is what that code did.
+    #[serde(default = "no_inner_clip")]
     pub imaml_inner_clip: f64,
     pub imaml_lambda: f64,
     pub imaml_cg_steps: usize,
     pub imaml_max_support: usize,
     pub imaml_query: usize,
+}
+
+fn no_inner_clip() -> f64 {
+    1e6
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
