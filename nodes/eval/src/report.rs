@@ -213,7 +213,7 @@ fn plot_attempts(rows: &[AttemptSummary], random: f64, path: &Path) -> Result<()
     scoop_dataset::stats::register_font().map_err(&err)?;
     let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let top = rows.iter().map(|r| r.max as f64).fold(random, f64::max) * 1.1;
+    let top = rows.iter().map(|r| r.max as f64).fold(random, f64::max) * 1.25;
     let n = rows.len();
     let mut chart = ChartBuilder::on(&root)
         .caption("Simulated deployment: attempts until reward >= B", ("sans-serif", 22))
@@ -225,8 +225,7 @@ fn plot_attempts(rows: &[AttemptSummary], random: f64, path: &Path) -> Result<()
     chart
         .configure_mesh()
         .disable_x_mesh()
-        .x_labels(n)
-        .x_label_formatter(&|x| rows.get(x.floor() as usize).map(|r| r.method.to_string()).unwrap_or_default())
+        .x_labels(0)
         .y_desc("attempts")
         .draw()
         .map_err(|e| err(e.to_string()))?;
@@ -238,6 +237,10 @@ fn plot_attempts(rows: &[AttemptSummary], random: f64, path: &Path) -> Result<()
                 Rectangle::new([(x + 0.5, 0.0), (x + 0.85, r.max as f64)], RED.mix(0.6).filled()),
             ])
             .map_err(|e| err(e.to_string()))?;
+        // Method names above each pair of bars (axis labels would skip some).
+        chart
+            .draw_series([Text::new(r.method.to_string(), (x + 0.1, r.max as f64 + top * 0.02), ("sans-serif", 15))])
+            .map_err(|e| err(e.to_string()))?;
     }
     chart
         .draw_series(LineSeries::new([(0.0, random), (n as f64, random)], BLACK.stroke_width(1)))
@@ -248,7 +251,13 @@ fn plot_attempts(rows: &[AttemptSummary], random: f64, path: &Path) -> Result<()
         .label("average").legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], BLUE.filled()));
     chart.draw_series([Rectangle::new([(0.0, 0.0), (0.0, 0.0)], RED.mix(0.6).filled())]).map_err(|e| err(e.to_string()))?
         .label("max").legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], RED.mix(0.6).filled()));
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperLeft)
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
     root.present().map_err(|e| err(e.to_string()))
 }
 
