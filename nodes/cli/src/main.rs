@@ -66,6 +66,17 @@ enum Command {
     /// The paper's simulated experiments, as Markdown + CSV + PNG reports.
     #[command(subcommand)]
     Eval(learn::EvalCommand),
+    /// Feasibility verdict for every grid action on a platform (IK along the
+    /// tool path, joint limits, tray walls); writes a Markdown report.
+    Reachability {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// Platform file (arm, base pose, tray, controller topics).
+        #[arg(long, default_value = "config/platforms/uiuc_ur5e.yaml")]
+        platform: PathBuf,
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
     /// Sinkhorn divergences between the training tasks (kCMD's split metric), as CSV.
     Distances {
         #[arg(long, default_value = "data/sim")]
@@ -271,6 +282,20 @@ fn run(cli: Cli) -> Result<()> {
             }
             std::fs::write(&out, &report).with_context(|| format!("writing {}", out.display()))?;
             println!("{report}");
+            Ok(())
+        }
+        Command::Reachability { config, platform, out } => {
+            let (scoop, grid) = config.load()?;
+            let platform = scoop_controller::Platform::load(&platform, std::path::Path::new("."))?;
+            let ik = scoop_controller::IkParams::for_feasibility();
+            let report = scoop_controller::reachability::grid_reachability(&platform, &grid, &scoop.trajectory, &ik);
+            let md = report.markdown(&grid);
+            let out = out.unwrap_or_else(|| PathBuf::from(format!("reports/reachability_{}.md", platform.config.name)));
+            if let Some(dir) = out.parent() {
+                std::fs::create_dir_all(dir)?;
+            }
+            std::fs::write(&out, &md).with_context(|| format!("writing {}", out.display()))?;
+            println!("{md}");
             Ok(())
         }
         Command::Train(args) => learn::train(args),

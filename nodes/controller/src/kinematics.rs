@@ -51,6 +51,15 @@ pub struct IkParams {
     pub max_step: f64,
 }
 
+impl IkParams {
+    /// For feasibility verdicts: 0.1 mm and 1 mrad are far below what an
+    /// impedance-controlled scoop tracks; near joint limits DLS creeps
+    /// towards 1e-6 slowly.
+    pub fn for_feasibility() -> Self {
+        Self { position_tolerance: 1e-4, orientation_tolerance: 1e-3, ..Self::default() }
+    }
+}
+
 impl Default for IkParams {
     fn default() -> Self {
         Self { max_iterations: 200, position_tolerance: 1e-6, orientation_tolerance: 1e-6, damping: 0.01, max_step: 0.3 }

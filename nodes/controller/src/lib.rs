@@ -3,9 +3,14 @@
 //! tables. The scoop trajectory timing, feasibility checks, impedance
 //! controller and its ROS node build on this (issue #5).
 
+pub mod feasibility;
 pub mod kinematics;
+pub mod platform;
+pub mod reachability;
 
+pub use feasibility::{Infeasible, JointPath};
 pub use kinematics::{ArmKinematics, IkError, IkParams, JointLimit, KinematicsError};
+pub use platform::{Platform, PlatformConfig, PlatformError};
 
 /// `urdf/<file>` of this repository.
 pub fn urdf_path(file: &str) -> std::path::PathBuf {

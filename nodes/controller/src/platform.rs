@@ -1,0 +1,176 @@
+//! A platform: which arm, where it stands relative to the tray, and how it
+//! is commanded (config/platforms/*.yaml). Actions live in the tray frame,
+//! so swapping the arm is a change of this file only.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::{Isometry3, Rotation3, Translation3, UnitQuaternion, Vector3};
+use scoop_core::config::{check_range, load_yaml_file, ConfigError, Validate};
+use serde::Deserialize;
+
+use crate::kinematics::{ArmKinematics, KinematicsError};
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PoseConfig {
+    pub xyz: [f64; 3],
+    pub rpy_deg: [f64; 3],
+}
+
+impl PoseConfig {
+    pub fn isometry(&self) -> Isometry3<f64> {
+        let [r, p, y] = self.rpy_deg.map(f64::to_radians);
+        Isometry3::from_parts(Translation3::new(self.xyz[0], self.xyz[1], self.xyz[2]), UnitQuaternion::from_euler_angles(r, p, y))
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrayConfig {
+    /// m: x, y extent and wall height.
+    pub size: [f64; 3],
+    /// m the scoop and arm keep from the walls.
+    pub wall_clearance: f64,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeasurementPose {
+    pub xyz: [f64; 3],
+    pub scoop_angle_deg: f64,
+    pub yaw_deg: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CommandInterface {
+    /// trajectory_msgs/JointTrajectory to a joint_trajectory_controller.
+    JointTrajectory,
+    /// std_msgs/Float64MultiArray to a forward_position_controller.
+    ForwardPosition,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ControllerConfig {
+    pub joint_trajectory_topic: String,
+    pub forward_position_topic: String,
+    pub command_interface: CommandInterface,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlatformConfig {
+    pub name: String,
+    /// Relative to the repository root (or absolute).
+    pub urdf: PathBuf,
+    pub tip_link: String,
+    pub base_in_tray: PoseConfig,
+    pub home: Vec<f64>,
+    pub tray: TrayConfig,
+    pub nominal_surface: f64,
+    pub measurement_pose: MeasurementPose,
+    pub controller: ControllerConfig,
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PlatformFile {
+    platform: PlatformConfig,
+}
+
+impl Validate for PlatformFile {
+    fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        let p = &self.platform;
+        for (i, v) in p.base_in_tray.xyz.iter().chain(&p.base_in_tray.rpy_deg).enumerate() {
+            check_range(s, &format!("platform.base_in_tray[{i}]"), *v, -1e3, 1e3)?;
+        }
+        for (i, v) in p.tray.size.iter().enumerate() {
+            check_range(s, &format!("platform.tray.size[{i}]"), *v, 0.01, 10.0)?;
+        }
+        check_range(s, "platform.tray.wall_clearance", p.tray.wall_clearance, 0.0, 0.5)?;
+        check_range(s, "platform.nominal_surface", p.nominal_surface, 0.0, p.tray.size[2])?;
+        if p.home.iter().any(|v| !v.is_finite()) {
+            return Err(ConfigError::invalid(s, "platform.home", format!("{:?}", p.home), "must be finite"));
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlatformError {
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    #[error(transparent)]
+    Kinematics(#[from] KinematicsError),
+    #[error("{file}: field `platform.home` has {got} joints, the arm has {expected}")]
+    Home { file: String, got: usize, expected: usize },
+    #[error("{file}: field `platform.home` = {value}: outside the limits of joint `{joint}`")]
+    HomeLimits { file: String, joint: String, value: f64 },
+}
+
+/// A loaded platform: config, kinematics and the base pose.
+pub struct Platform {
+    pub config: PlatformConfig,
+    pub arm: ArmKinematics,
+    /// Arm base in the tray frame.
+    pub tray_from_base: Isometry3<f64>,
+    /// IK seeds tried after `home` for a scoop's first pose: a fixed,
+    /// seeded sample of the joint space (deterministic verdicts).
+    pub extra_seeds: Vec<Vec<f64>>,
+}
+
+impl Platform {
+    /// Loads `path`; the URDF path is taken relative to `root`.
+    pub fn load(path: &Path, root: &Path) -> Result<Self, PlatformError> {
+        let file: PlatformFile = load_yaml_file(path)?;
+        let config = file.platform;
+        let urdf = if config.urdf.is_absolute() { config.urdf.clone() } else { root.join(&config.urdf) };
+        let arm = ArmKinematics::from_urdf_file(&urdf, &config.tip_link)?;
+        let name = path.display().to_string();
+        if config.home.len() != arm.dof() {
+            return Err(PlatformError::Home { file: name, got: config.home.len(), expected: arm.dof() });
+        }
+        for ((v, l), j) in config.home.iter().zip(arm.limits()).zip(arm.joint_names()) {
+            if *v < l.lower || *v > l.upper {
+                return Err(PlatformError::HomeLimits { file: name, joint: j.clone(), value: *v });
+            }
+        }
+        let extra_seeds = seed_set(&arm, EXTRA_SEEDS);
+        Ok(Self { tray_from_base: config.base_in_tray.isometry(), config, arm, extra_seeds })
+    }
+}
+
+/// How many extra IK seeds a platform keeps.
+pub const EXTRA_SEEDS: usize = 24;
+
+/// A low-discrepancy (golden-ratio) sample of each joint's range, clipped to
+/// +-pi where the range is wider: no RNG, the same seeds on every run.
+fn seed_set(arm: &ArmKinematics, n: usize) -> Vec<Vec<f64>> {
+    let phi = 0.618_033_988_749_895_f64;
+    (1..=n)
+        .map(|k| {
+            arm.limits()
+                .iter()
+                .enumerate()
+                .map(|(j, l)| {
+                    let (lo, hi) = (l.lower.max(-std::f64::consts::PI), l.upper.min(std::f64::consts::PI));
+                    let t = (k as f64 * phi * (j as f64 + 1.0).sqrt()).fract();
+                    lo + (hi - lo) * t
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// Orientation of the scoop tip frame for a tool pose: z along the blade,
+/// which points along the drag direction tilted down by (180 - angle) deg,
+/// x horizontal and lateral (roll 0: the scoop stays in its vertical plane).
+pub fn scoop_orientation(yaw: f64, scoop_angle_deg: f64) -> UnitQuaternion<f64> {
+    let u = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+    let descent = (180.0 - scoop_angle_deg).to_radians();
+    let z = (u * descent.cos() - Vector3::z() * descent.sin()).normalize();
+    let x = u.cross(&Vector3::z()).normalize();
+    let y = z.cross(&x);
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[x, y, z]))
+}
