@@ -9,7 +9,7 @@ use indicatif::ProgressBar;
 use scoop_dataset::Split;
 use scoop_model::checkpoint;
 use scoop_model::train::{kcmd_task_distances, train, TrainSetup};
-use scoop_model::{Method, ModelFile, QueryBatch, Support, VolumeModel};
+use scoop_model::{Method, ModelFile, QueryBatch, Support};
 use tch::{Device, Kind, Tensor};
 
 use crate::load::load_split;
@@ -103,7 +103,6 @@ pub fn run(data: &Path, model_dir: &Path, config: &ModelFile, device: Device, tr
             epochs("fold"),
             epochs("kernel"),
         );
-        drop(out.model as Box<dyn VolumeModel>);
     }
     Ok(md)
 }

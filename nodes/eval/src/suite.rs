@@ -1,7 +1,7 @@
 //! Running the experiments over checkpoints (methods x seeds), training
 //! the missing ones first when asked.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use scoop_dataset::Split;
@@ -177,8 +177,4 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
     }
     pb.finish_and_clear();
     Ok(results)
-}
-
-pub fn models_dir_default() -> &'static Path {
-    Path::new("models")
 }
