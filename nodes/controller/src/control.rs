@@ -1,0 +1,134 @@
+//! One control step of the scoop impedance controller, and the guard that
+//! every joint command passes before it leaves the controller.
+//!
+//! Each step advances the shared admittance law (scoop_core::impedance,
+//! the one the simulator uses) with the measured tool wrench, offsets the
+//! reference tip pose by the resulting deviation (translation, and pitch
+//! about the scoop's lateral axis), solves IK from the last command, and
+//! rate-limits the joint step to the velocity limits. A command that would
+//! still leave the joint limits or put the scoop outside the tray
+//! workspace is never emitted: the step fails and the caller stops.
+
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use scoop_core::impedance::ImpedanceError;
+use scoop_core::{AdmittanceParams, AdmittanceState, ImpedanceGains};
+
+use crate::feasibility::SCOOP_LENGTH;
+use crate::kinematics::IkParams;
+use crate::platform::Platform;
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SafetyViolation {
+    #[error("joint `{joint}` command {value:.4} rad outside [{lower:.4}, {upper:.4}]")]
+    JointLimit { joint: String, value: f64, lower: f64, upper: f64 },
+    #[error("joint `{joint}` would move at {speed:.3} rad/s, limit {limit:.3}")]
+    Velocity { joint: String, speed: f64, limit: f64 },
+    #[error("scoop point ({x:.3}, {y:.3}, {z:.3}) m leaves the tray workspace")]
+    Workspace { x: f64, y: f64, z: f64 },
+    #[error("command is not finite or has {got} joints (expected {expected})")]
+    Malformed { got: usize, expected: usize },
+}
+
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ControlError {
+    #[error(transparent)]
+    Unsafe(#[from] SafetyViolation),
+    #[error(transparent)]
+    Impedance(#[from] ImpedanceError),
+    #[error("no IK solution for the compliant target: {0}")]
+    Ik(String),
+    #[error("wrench is not finite")]
+    BadWrench,
+}
+
+impl Platform {
+    /// Every check a joint command must pass, given the previous command
+    /// and the control period.
+    pub fn guard_command(&self, q: &[f64], previous: &[f64], dt: f64) -> Result<(), SafetyViolation> {
+        let n = self.arm.dof();
+        if q.len() != n || previous.len() != n || q.iter().chain(previous).any(|v| !v.is_finite()) {
+            return Err(SafetyViolation::Malformed { got: q.len(), expected: n });
+        }
+        for ((v, l), name) in q.iter().zip(self.arm.limits()).zip(self.arm.joint_names()) {
+            if *v < l.lower || *v > l.upper {
+                return Err(SafetyViolation::JointLimit { joint: name.clone(), value: *v, lower: l.lower, upper: l.upper });
+            }
+        }
+        for (((v, p), l), name) in q.iter().zip(previous).zip(self.arm.limits()).zip(self.arm.joint_names()) {
+            let speed = (v - p).abs() / dt;
+            // A hair of slack for the rounding of the rate limiter itself.
+            if speed > l.velocity * (1.0 + 1e-9) {
+                return Err(SafetyViolation::Velocity { joint: name.clone(), speed, limit: l.velocity });
+            }
+        }
+        let tip = self.tray_from_base * self.arm.fk(q).map_err(|_| SafetyViolation::Malformed { got: q.len(), expected: n })?;
+        let [sx, sy, _] = self.config.tray.size;
+        let top = self.config.tray.size[2] + WORKSPACE_HEADROOM;
+        for s in [0.0, SCOOP_LENGTH] {
+            let p = tip * Point3::new(0.0, 0.0, -s);
+            // The workspace: the tray's footprint from its floor to the headroom above the walls.
+            if p.x < 0.0 || p.x > sx || p.y < 0.0 || p.y > sy || p.z < 0.0 || p.z > top {
+                return Err(SafetyViolation::Workspace { x: p.x, y: p.y, z: p.z });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// How far above the tray walls the scoop may go during a scoop (m).
+pub const WORKSPACE_HEADROOM: f64 = 0.35;
+
+/// The controller's state across steps of one scoop.
+pub struct ImpedanceController {
+    pub gains: ImpedanceGains,
+    pub params: AdmittanceParams,
+    pub dt: f64,
+    pub state: AdmittanceState,
+    pub last_command: Vec<f64>,
+    ik: IkParams,
+}
+
+impl ImpedanceController {
+    /// Starts at joint configuration `start`; refuses a period the law
+    /// would be unstable at.
+    pub fn new(gains: ImpedanceGains, params: AdmittanceParams, dt: f64, start: Vec<f64>) -> Result<Self, ControlError> {
+        params.check_stable(&gains, dt)?;
+        Ok(Self { gains, params, dt, state: AdmittanceState::default(), last_command: start, ik: IkParams { max_iterations: 50, ..IkParams::for_feasibility() } })
+    }
+
+    /// One step: reference tip pose (tray frame), measured force (N, tray
+    /// frame) and pitch torque (N m) on the scoop -> the next joint command.
+    pub fn step(&mut self, platform: &Platform, reference: &Isometry3<f64>, force: &Vector3<f64>, torque: f64) -> Result<Vec<f64>, ControlError> {
+        if !force.iter().all(|v| v.is_finite()) || !torque.is_finite() {
+            return Err(ControlError::BadWrench);
+        }
+        self.state.step(&self.gains, &self.params, force, torque, self.dt);
+        // Pitch about the scoop's lateral axis (tool x, horizontal by construction).
+        let lateral = reference.rotation * Vector3::x_axis();
+        let pitch = UnitQuaternion::from_axis_angle(&lateral, self.state.pitch_offset);
+        let mut target = *reference;
+        target.translation.vector += self.state.offset;
+        target.rotation = pitch * target.rotation;
+        let in_base = platform.tray_from_base.inverse() * target;
+        let q = match platform.arm.ik(&in_base, &self.last_command, &self.ik) {
+            Ok(q) => q,
+            // Not reached within this step's iterations: hold position (safe);
+            // the episode's progress timeout catches a target that stays out of reach.
+            Err(crate::kinematics::IkError::NotConverged { .. }) => self.last_command.clone(),
+            Err(other) => return Err(ControlError::Ik(other.to_string())),
+        };
+        // Rate-limit every joint to its velocity limit.
+        let limited: Vec<f64> = q
+            .iter()
+            .zip(&self.last_command)
+            .zip(platform.arm.limits())
+            .map(|((v, p), l)| {
+                let max = l.velocity * self.dt;
+                (p + (v - p).clamp(-max, max)).clamp(l.lower, l.upper)
+            })
+            .collect();
+        platform.guard_command(&limited, &self.last_command, self.dt)?;
+        self.last_command = limited.clone();
+        Ok(limited)
+    }
+}
