@@ -8,6 +8,7 @@ pub mod feasibility;
 pub mod kinematics;
 pub mod platform;
 pub mod reachability;
+pub mod trajectory;
 
 pub use feasibility::{Infeasible, JointPath};
 pub use kinematics::{ArmKinematics, IkError, IkParams, JointLimit, KinematicsError};
