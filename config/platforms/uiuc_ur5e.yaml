@@ -19,3 +19,6 @@ platform:
     joint_trajectory_topic: /scaled_joint_trajectory_controller/joint_trajectory
     forward_position_topic: /forward_position_controller/commands
     command_interface: joint_trajectory
+  safety:
+    joint_state_timeout: 0.1   # s: stop when /joint_states is older than this
+    force_limit: 150.0         # N: stop above this tool force

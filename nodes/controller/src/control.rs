@@ -132,3 +132,74 @@ impl ImpedanceController {
         Ok(limited)
     }
 }
+
+/// Why the controller stops a scoop on its own.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StopReason {
+    #[error("no joint state received yet")]
+    NoJointStates,
+    #[error("joint states are stale: last one {age:.3} s ago (limit {limit:.3} s)")]
+    StaleJointStates { age: f64, limit: f64 },
+    #[error("tool force {force:.1} N exceeds the limit {limit:.1} N")]
+    ForceLimit { force: f64, limit: f64 },
+    #[error("tool wrench is not finite")]
+    BadWrench,
+}
+
+/// Watchdog on joint-state freshness and a limit on the tool force,
+/// checked before every control step (times in seconds on one clock,
+/// e.g. /clock in simulation).
+#[derive(Debug, Clone, PartialEq)]
+pub struct SafetyMonitor {
+    pub joint_state_timeout: f64,
+    pub force_limit: f64,
+    last_joint_state: Option<f64>,
+}
+
+impl SafetyMonitor {
+    pub fn new(config: &crate::platform::SafetyConfig) -> Self {
+        Self { joint_state_timeout: config.joint_state_timeout, force_limit: config.force_limit, last_joint_state: None }
+    }
+
+    pub fn joint_state_received(&mut self, stamp: f64) {
+        self.last_joint_state = Some(self.last_joint_state.map_or(stamp, |t| t.max(stamp)));
+    }
+
+    pub fn check(&self, now: f64, force: &Vector3<f64>) -> Result<(), StopReason> {
+        let last = self.last_joint_state.ok_or(StopReason::NoJointStates)?;
+        let age = now - last;
+        if age > self.joint_state_timeout {
+            return Err(StopReason::StaleJointStates { age, limit: self.joint_state_timeout });
+        }
+        if !force.iter().all(|v| v.is_finite()) {
+            return Err(StopReason::BadWrench);
+        }
+        if force.norm() > self.force_limit {
+            return Err(StopReason::ForceLimit { force: force.norm(), limit: self.force_limit });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::platform::SafetyConfig;
+
+    #[test]
+    fn watchdog_and_force_limit_stop_with_a_reason() {
+        let mut m = SafetyMonitor::new(&SafetyConfig { joint_state_timeout: 0.1, force_limit: 150.0 });
+        let calm = Vector3::new(0.0, 10.0, -20.0);
+        assert_eq!(m.check(0.0, &calm), Err(StopReason::NoJointStates));
+        m.joint_state_received(1.0);
+        assert_eq!(m.check(1.05, &calm), Ok(()));
+        // An old stamp arriving late does not refresh the watchdog.
+        m.joint_state_received(0.5);
+        let err = m.check(1.2, &calm).unwrap_err();
+        assert!(matches!(err, StopReason::StaleJointStates { .. }) && err.to_string().contains("0.200 s ago"), "{err}");
+        m.joint_state_received(1.2);
+        let err = m.check(1.2, &Vector3::new(100.0, 0.0, 120.0)).unwrap_err();
+        assert!(err.to_string().contains("156.2 N exceeds the limit 150.0 N"), "{err}");
+        assert_eq!(m.check(1.2, &Vector3::new(f64::NAN, 0.0, 0.0)), Err(StopReason::BadWrench));
+    }
+}

@@ -58,6 +58,16 @@ pub struct ControllerConfig {
     pub command_interface: CommandInterface,
 }
 
+/// Limits the controller enforces on its own.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SafetyConfig {
+    /// s without a joint state before the scoop is stopped.
+    pub joint_state_timeout: f64,
+    /// N of tool force magnitude that stops the scoop.
+    pub force_limit: f64,
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlatformConfig {
@@ -71,6 +81,7 @@ pub struct PlatformConfig {
     pub nominal_surface: f64,
     pub measurement_pose: MeasurementPose,
     pub controller: ControllerConfig,
+    pub safety: SafetyConfig,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -90,6 +101,8 @@ impl Validate for PlatformFile {
         }
         check_range(s, "platform.tray.wall_clearance", p.tray.wall_clearance, 0.0, 0.5)?;
         check_range(s, "platform.nominal_surface", p.nominal_surface, 0.0, p.tray.size[2])?;
+        check_range(s, "platform.safety.joint_state_timeout", p.safety.joint_state_timeout, 1e-3, 10.0)?;
+        check_range(s, "platform.safety.force_limit", p.safety.force_limit, 1.0, 1e4)?;
         if p.home.iter().any(|v| !v.is_finite()) {
             return Err(ConfigError::invalid(s, "platform.home", format!("{:?}", p.home), "must be finite"));
         }
