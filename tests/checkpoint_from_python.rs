@@ -4,7 +4,7 @@
 
 use std::process::Command;
 
-use scoop_model::checkpoint::{self, DatasetProvenance, ModelCard, PatchSize, CARD_FORMAT, CARD_VERSION};
+use scoop_model::checkpoint::{self, DatasetProvenance, ModelCard, PatchSize};
 use scoop_model::model::{DeepKernelGp, Method, QueryBatch, Support, VolumeModel};
 use scoop_model::ModelFile;
 use scoop_system_tests as support;
@@ -16,22 +16,14 @@ fn python_reads_the_checkpoint_and_reproduces_the_mean() {
     let file = ModelFile::load(&root.join("config/model.yaml")).unwrap();
     tch::manual_seed(11);
     let model = DeepKernelGp::new(Method::Kcmd, &file.model, 32, 32, Device::Cpu);
-    let card = ModelCard {
-        format: CARD_FORMAT.into(),
-        version: CARD_VERSION,
-        method: Method::Kcmd,
-        model: file.model.clone(),
-        training: file.training.clone(),
-        patch: PatchSize { rows: 32, cols: 32 },
-        seed: 11,
-        dataset: DatasetProvenance { path: "none".into(), config_hash: "0".into(), seed: 0, scoops: 0, tasks: 0 },
-        curve: vec![],
-        metrics: Default::default(),
-        splits: vec![],
-        train_seconds: 0.0,
-        device: "cpu".into(),
-        created_by: "test".into(),
-    };
+    let card = ModelCard::new(
+        Method::Kcmd,
+        &file.model,
+        &file.training,
+        PatchSize { rows: 32, cols: 32 },
+        11,
+        DatasetProvenance { path: "none".into(), config_hash: "0".into(), seed: 0, scoops: 0, tasks: 0 },
+    );
     let dir = std::env::temp_dir().join(format!("scoop_ckpt_py_{}", std::process::id()));
     checkpoint::save(&dir, &model, &card).unwrap();
     let patches = Tensor::rand([6, 4, 32, 32], (Kind::Float, Device::Cpu)) - 0.5;

@@ -12,7 +12,7 @@ use tch::Device;
 
 use crate::experiments::{deploy, prediction_mae, test_terrains};
 use crate::load::load_split;
-use crate::training::{checkpoint_dir, train_to_checkpoint, TrainRequest};
+use crate::training::{checkpoint_dir, train_on_split, TrainRequest};
 use crate::EvalError;
 
 pub struct SuiteOptions {
@@ -86,8 +86,8 @@ fn bar(progress: bool, len: u64) -> ProgressBar {
 /// Trains every missing (method, seed) checkpoint under `models`.
 pub fn ensure_checkpoints(o: &SuiteOptions) -> Result<(), EvalError> {
     let mut todo: Vec<(Method, u64)> = Vec::new();
+    let needs_sl = o.methods.iter().any(|m| matches!(m, Method::Kcmd | Method::KcmdRandom | Method::KcmdManual));
     for &seed in &o.seeds {
-        let needs_sl = o.methods.iter().any(|m| matches!(m, Method::Kcmd | Method::KcmdRandom | Method::KcmdManual));
         let mut methods = o.methods.clone();
         if needs_sl && !methods.contains(&Method::Sl) {
             methods.push(Method::Sl);
@@ -102,8 +102,8 @@ pub fn ensure_checkpoints(o: &SuiteOptions) -> Result<(), EvalError> {
     if todo.is_empty() {
         return Ok(());
     }
+    let split = load_split(&o.data, Split::Train, &o.config.model)?;
     let distances = if todo.iter().any(|(m, _)| *m == Method::Kcmd) {
-        let split = load_split(&o.data, Split::Train, &o.config.model)?;
         Some(scoop_model::train::kcmd_task_distances(&split.samples, o.config.model.depth_scale, &Default::default())?)
     } else {
         None
@@ -124,7 +124,7 @@ pub fn ensure_checkpoints(o: &SuiteOptions) -> Result<(), EvalError> {
             distances: distances.clone(),
             progress: ProgressBar::hidden(),
         };
-        let card = train_to_checkpoint(&req)?;
+        let card = train_on_split(&req, &split)?;
         log::info!("trained {method} seed {seed} in {:.1} s", card.train_seconds);
         pb.inc(1);
     }

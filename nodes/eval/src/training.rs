@@ -5,12 +5,12 @@ use std::time::Instant;
 
 use indicatif::ProgressBar;
 use scoop_dataset::Split;
-use scoop_model::checkpoint::{self, ModelCard, CARD_FORMAT, CARD_VERSION};
+use scoop_model::checkpoint::{self, ModelCard};
 use scoop_model::train::{train, TrainSetup};
 use scoop_model::{Method, ModelFile, VolumeModel};
 use tch::Device;
 
-use crate::load::load_split;
+use crate::load::{load_split, LoadedSplit};
 use crate::EvalError;
 
 pub struct TrainRequest {
@@ -52,8 +52,14 @@ pub fn parse_device(s: &str) -> Result<Device, EvalError> {
 }
 
 pub fn train_to_checkpoint(req: &TrainRequest) -> Result<ModelCard, EvalError> {
-    let started = Instant::now();
     let train_split = load_split(&req.data, Split::Train, &req.config.model)?;
+    train_on_split(req, &train_split)
+}
+
+/// As [`train_to_checkpoint`], on a train split already loaded from `req.data`
+/// (so a run training many models reads it once).
+pub fn train_on_split(req: &TrainRequest, train_split: &LoadedSplit) -> Result<ModelCard, EvalError> {
+    let started = Instant::now();
     let pretrained: Option<Box<dyn VolumeModel>> = match &req.pretrained_sl {
         Some(dir) => {
             let (m, card) = checkpoint::load(dir, Some(&req.config.model), req.device)?;
@@ -81,20 +87,19 @@ pub fn train_to_checkpoint(req: &TrainRequest) -> Result<ModelCard, EvalError> {
     };
     let outcome = train(req.method, &train_split.samples, &setup)?;
     let card = ModelCard {
-        format: CARD_FORMAT.into(),
-        version: CARD_VERSION,
-        method: req.method,
-        model: req.config.model.clone(),
-        training: req.config.training.clone(),
-        patch: scoop_model::train::patch_size(&train_split.samples),
-        seed: req.seed,
-        dataset: train_split.provenance.clone(),
         curve: outcome.curve,
         metrics: outcome.metrics,
         splits: outcome.splits,
         train_seconds: started.elapsed().as_secs_f64(),
         device: device_name(req.device),
-        created_by: format!("scoop {}", env!("CARGO_PKG_VERSION")),
+        ..ModelCard::new(
+            req.method,
+            &req.config.model,
+            &req.config.training,
+            scoop_model::train::patch_size(&train_split.samples),
+            req.seed,
+            train_split.provenance.clone(),
+        )
     };
     checkpoint::save(&req.out, outcome.model.as_ref(), &card)?;
     Ok(card)

@@ -84,6 +84,29 @@ pub struct ModelCard {
     pub created_by: String,
 }
 
+impl ModelCard {
+    /// A card of this format for a model not yet trained: no curve, metrics
+    /// or splits, on the CPU, written by this version.
+    pub fn new(method: Method, model: &ModelConfig, training: &TrainConfig, patch: PatchSize, seed: u64, dataset: DatasetProvenance) -> Self {
+        Self {
+            format: CARD_FORMAT.into(),
+            version: CARD_VERSION,
+            method,
+            model: model.clone(),
+            training: training.clone(),
+            patch,
+            seed,
+            dataset,
+            curve: vec![],
+            metrics: BTreeMap::new(),
+            splits: vec![],
+            train_seconds: 0.0,
+            device: "cpu".into(),
+            created_by: format!("scoop {}", env!("CARGO_PKG_VERSION")),
+        }
+    }
+}
+
 /// Builds an untrained model of `method` (weights initialised from the
 /// current tch seed).
 pub fn build_model(

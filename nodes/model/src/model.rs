@@ -183,6 +183,22 @@ impl Prediction {
     }
 }
 
+/// `config`, `var_store` and `var_store_mut` of a model struct with
+/// `config` and `vs` fields (every model here).
+macro_rules! store_accessors {
+    () => {
+        fn config(&self) -> &ModelConfig {
+            &self.config
+        }
+        fn var_store(&self) -> &nn::VarStore {
+            &self.vs
+        }
+        fn var_store_mut(&mut self) -> &mut nn::VarStore {
+            &mut self.vs
+        }
+    };
+}
+
 /// Everything a trained model can do at deployment.
 pub trait VolumeModel {
     fn method(&self) -> Method;
@@ -230,6 +246,15 @@ impl KernelNet {
 
     pub fn noise(&self) -> Tensor {
         softplus_positive(&self.raw_noise, self.noise_floor).squeeze()
+    }
+
+    /// The constrained values, for model cards and logs.
+    pub fn hyperparameters(&self) -> Result<[(&'static str, f64); 3], tch::TchError> {
+        Ok([
+            ("lengthscale", f64::try_from(&self.lengthscale())?),
+            ("outputscale", f64::try_from(&self.outputscale())?),
+            ("noise", f64::try_from(&self.noise())?),
+        ])
     }
 
     /// Per-point NLML (GPyTorch's ExactMarginalLogLikelihood, negated) of
@@ -285,15 +310,7 @@ impl VolumeModel for DeepKernelGp {
     fn method(&self) -> Method {
         self.method
     }
-    fn config(&self) -> &ModelConfig {
-        &self.config
-    }
-    fn var_store(&self) -> &nn::VarStore {
-        &self.vs
-    }
-    fn var_store_mut(&mut self) -> &mut nn::VarStore {
-        &mut self.vs
-    }
+    store_accessors!();
 
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;
@@ -332,15 +349,7 @@ impl VolumeModel for SlModel {
     fn method(&self) -> Method {
         Method::Sl
     }
-    fn config(&self) -> &ModelConfig {
-        &self.config
-    }
-    fn var_store(&self) -> &nn::VarStore {
-        &self.vs
-    }
-    fn var_store_mut(&mut self) -> &mut nn::VarStore {
-        &mut self.vs
-    }
+    store_accessors!();
 
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;
@@ -397,15 +406,7 @@ impl VolumeModel for CnpModel {
     fn method(&self) -> Method {
         Method::Cnp
     }
-    fn config(&self) -> &ModelConfig {
-        &self.config
-    }
-    fn var_store(&self) -> &nn::VarStore {
-        &self.vs
-    }
-    fn var_store_mut(&mut self) -> &mut nn::VarStore {
-        &mut self.vs
-    }
+    store_accessors!();
 
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;
@@ -483,15 +484,7 @@ impl VolumeModel for ImamlModel {
     fn method(&self) -> Method {
         Method::Imaml
     }
-    fn config(&self) -> &ModelConfig {
-        &self.config
-    }
-    fn var_store(&self) -> &nn::VarStore {
-        &self.vs
-    }
-    fn var_store_mut(&mut self) -> &mut nn::VarStore {
-        &mut self.vs
-    }
+    store_accessors!();
 
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;

@@ -6,7 +6,7 @@
 use indicatif::ProgressBar;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use scoop_model::checkpoint::{self, DatasetProvenance, ModelCard, PatchSize, CARD_FORMAT, CARD_VERSION};
+use scoop_model::checkpoint::{self, DatasetProvenance, ModelCard, PatchSize, CARD_FORMAT};
 use scoop_model::train::{train, TrainSetup};
 use scoop_model::{Method, ModelConfig, ModelFile, QueryBatch, SampleSource, ScoopSamples, Support, VolumeModel};
 use tch::{Device, Tensor};
@@ -154,22 +154,14 @@ fn checkpoints_round_trip_and_refuse_other_configs() {
     let dir = std::env::temp_dir().join(format!("scoop_ckpt_{}", std::process::id()));
     for method in [Method::Kcmd, Method::Sl, Method::Cnp, Method::Imaml] {
         let model = trained(method, &quick, &data);
-        let card = ModelCard {
-            format: CARD_FORMAT.into(),
-            version: CARD_VERSION,
+        let card = ModelCard::new(
             method,
-            model: file.model.clone(),
-            training: quick.training.clone(),
-            patch: PatchSize { rows: ROWS as i64, cols: COLS as i64 },
-            seed: 7,
-            dataset: DatasetProvenance { path: "synthetic".into(), config_hash: "0".into(), seed: 3, scoops: data.len(), tasks: 8 },
-            curve: vec![],
-            metrics: Default::default(),
-            splits: vec![],
-            train_seconds: 0.0,
-            device: "cpu".into(),
-            created_by: "test".into(),
-        };
+            &file.model,
+            &quick.training,
+            PatchSize { rows: ROWS as i64, cols: COLS as i64 },
+            7,
+            DatasetProvenance { path: "synthetic".into(), config_hash: "0".into(), seed: 3, scoops: data.len(), tasks: 8 },
+        );
         let d = dir.join(method.name());
         checkpoint::save(&d, model.as_ref(), &card).unwrap();
         let (loaded, loaded_card) = checkpoint::load(&d, Some(&file.model), Device::Cpu).unwrap();

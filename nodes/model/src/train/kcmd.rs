@@ -8,14 +8,13 @@
 
 use std::collections::BTreeMap;
 
-use rand::seq::SliceRandom;
 use rand::Rng;
 use tch::nn::{self, OptimizerConfig};
 use tch::{Kind, Tensor};
 
 use super::mean::{evaluate_mse, train_mean, Anchor};
 use super::splits::{draw_split, SplitRule};
-use super::{copy_shared, restore, snapshot, EarlyStop, TrainError, TrainOutcome, TrainSetup};
+use super::{copy_shared, per_task_epochs, TrainError, TrainOutcome, TrainSetup};
 use crate::checkpoint::{CurvePoint, FoldSplit};
 use crate::data::ScoopSamples;
 use crate::model::{DeepKernelGp, Method, SlModel};
@@ -75,38 +74,19 @@ pub fn train_kernel(
     rng: &mut impl Rng,
     curve: &mut Vec<CurvePoint>,
 ) -> Result<f64, TrainError> {
-    let t = setup.training;
     // Only the kernel's variables see gradients here: features are precomputed.
-    let mut opt = nn::Adam::default().build(&model.vs, t.kernel_lr)?;
-    let mut stop = EarlyStop::new(t.train_loss_patience);
-    let mut best = snapshot(&model.vs);
-    let mut order: Vec<usize> = (0..tasks.len()).collect();
-    for epoch in 1..=t.max_meta_epochs {
-        order.shuffle(rng);
-        let mut sum = 0.0;
-        for &i in &order {
-            let task = &tasks[i];
-            let n = task.residual.size()[0];
-            let flip = Tensor::rand([n, 1], (Kind::Float, task.residual.device())).lt(0.5);
-            let f = task.features_flipped.where_self(&flip, &task.features);
-            let z = model.kernel.embed(&f, &task.action);
-            let loss = model.kernel.nlml_per_point(&z, &task.residual, &task.residual.zeros_like())?;
-            sum += f64::try_from(&loss)?;
-            opt.backward_step(&loss);
-        }
-        let loss = sum / tasks.len().max(1) as f64;
-        curve.push(CurvePoint { stage: "kernel".into(), epoch, train_loss: loss, val_loss: None });
-        setup.progress.set_message(format!("kernel epoch {epoch}: NLML/point {loss:.4}"));
-        setup.progress.tick();
-        if stop.record(epoch, loss) {
-            best = snapshot(&model.vs);
-        }
-        if stop.should_stop() {
-            break;
-        }
-    }
-    restore(&model.vs, &best)?;
-    Ok(stop.best)
+    let mut opt = nn::Adam::default().build(&model.vs, setup.training.kernel_lr)?;
+    per_task_epochs("kernel", &model.vs, tasks.len(), setup, rng, curve, |i, _| {
+        let task = &tasks[i];
+        let n = task.residual.size()[0];
+        let flip = Tensor::rand([n, 1], (Kind::Float, task.residual.device())).lt(0.5);
+        let f = task.features_flipped.where_self(&flip, &task.features);
+        let z = model.kernel.embed(&f, &task.action);
+        let loss = model.kernel.nlml_per_point(&z, &task.residual, &task.residual.zeros_like())?;
+        let value = f64::try_from(&loss)?;
+        opt.backward_step(&loss);
+        Ok(value)
+    })
 }
 
 pub(super) fn train_kcmd(
@@ -170,8 +150,8 @@ pub(super) fn train_kcmd(
     let nlml = train_kernel(&model, &residuals, setup, rng, &mut curve)?;
     metrics.insert("kernel_nlml_per_point".into(), nlml);
     metrics.insert("fold_mean_validation_mse".into(), fold_val.iter().sum::<f64>() / fold_val.len().max(1) as f64);
-    for (name, v) in [("lengthscale", model.kernel.lengthscale()), ("outputscale", model.kernel.outputscale()), ("noise", model.kernel.noise())] {
-        metrics.insert(name.into(), f64::try_from(&v)?);
+    for (name, v) in model.kernel.hyperparameters()? {
+        metrics.insert(name.into(), v);
     }
     Ok(TrainOutcome { model: Box::new(model), curve, splits, metrics })
 }

@@ -10,44 +10,9 @@ use rand::Rng;
 use tch::nn::{self, OptimizerConfig};
 use tch::{Kind, Reduction, Tensor};
 
-use super::{restore, snapshot, EarlyStop, TrainError, TrainOutcome, TrainSetup};
-use crate::checkpoint::CurvePoint;
+use super::{per_task_epochs, TrainError, TrainOutcome, TrainSetup};
 use crate::data::{flip_where, ScoopInputs, ScoopSamples};
 use crate::model::{CnpModel, DeepKernelGp, ImamlModel, Method};
-
-/// Runs epochs of `step(task) -> loss` with early stopping, restoring the best.
-fn meta_epochs(
-    stage: &str,
-    vs: &nn::VarStore,
-    data: &ScoopSamples,
-    setup: &TrainSetup<'_>,
-    rng: &mut impl Rng,
-    curve: &mut Vec<CurvePoint>,
-    mut step: impl FnMut(usize, &mut dyn rand::RngCore) -> Result<f64, TrainError>,
-) -> Result<f64, TrainError> {
-    let mut stop = EarlyStop::new(setup.training.train_loss_patience);
-    let mut best = snapshot(vs);
-    let mut order: Vec<usize> = (0..data.tasks.len()).collect();
-    for epoch in 1..=setup.training.max_meta_epochs {
-        order.shuffle(rng);
-        let mut sum = 0.0;
-        for &t in &order {
-            sum += step(t, rng)?;
-        }
-        let loss = sum / order.len() as f64;
-        curve.push(CurvePoint { stage: stage.into(), epoch, train_loss: loss, val_loss: None });
-        setup.progress.set_message(format!("{stage} epoch {epoch}: loss {loss:.4}"));
-        setup.progress.tick();
-        if stop.record(epoch, loss) {
-            best = snapshot(vs);
-        }
-        if stop.should_stop() {
-            break;
-        }
-    }
-    restore(vs, &best)?;
-    Ok(stop.best)
-}
 
 fn flipped(x: &ScoopInputs) -> Tensor {
     let flip = Tensor::rand([x.len()], (Kind::Float, x.patches.device())).lt(0.5);
@@ -61,7 +26,7 @@ pub(super) fn train_dkmt(data: &ScoopSamples, setup: &TrainSetup<'_>, rng: &mut 
     let model = DeepKernelGp::new(Method::Dkmt, setup.model, p.rows, p.cols, setup.device);
     let mut opt = model.optimizer(setup.training)?;
     let mut curve = Vec::new();
-    let loss = meta_epochs("meta", &model.vs, data, setup, rng, &mut curve, |t, _| {
+    let loss = per_task_epochs("meta", &model.vs, data.tasks.len(), setup, rng, &mut curve, |t, _| {
         let (x, y) = data.task(t);
         let f = model.mean_net.feature.forward(&flipped(&x));
         let m = model.mean_net.mean_from_features(&f, &x.action);
@@ -72,8 +37,8 @@ pub(super) fn train_dkmt(data: &ScoopSamples, setup: &TrainSetup<'_>, rng: &mut 
         Ok(v)
     })?;
     let mut metrics = BTreeMap::from([("nlml_per_point".to_string(), loss)]);
-    for (name, v) in [("lengthscale", model.kernel.lengthscale()), ("outputscale", model.kernel.outputscale()), ("noise", model.kernel.noise())] {
-        metrics.insert(name.into(), f64::try_from(&v)?);
+    for (name, v) in model.kernel.hyperparameters()? {
+        metrics.insert(name.into(), v);
     }
     Ok(TrainOutcome { model: Box::new(model), curve, splits: vec![], metrics })
 }
@@ -86,7 +51,7 @@ pub(super) fn train_cnp(data: &ScoopSamples, setup: &TrainSetup<'_>, rng: &mut i
     let mut opt = nn::Adam::default().build(&model.vs, setup.training.mean_lr)?;
     let mut curve = Vec::new();
     let max_ctx = setup.training.cnp_max_context;
-    let loss = meta_epochs("meta", &model.vs, data, setup, rng, &mut curve, |t, rng| {
+    let loss = per_task_epochs("meta", &model.vs, data.tasks.len(), setup, rng, &mut curve, |t, rng| {
         let (x, y) = data.task(t);
         let n = x.len() as usize;
         let mut idx: Vec<i64> = (0..n as i64).collect();
@@ -118,7 +83,7 @@ pub(super) fn train_imaml(data: &ScoopSamples, setup: &TrainSetup<'_>, rng: &mut
     let mut opt = nn::Adam::default().build(&model.vs, t.mean_lr)?;
     let theta = model.vs.trainable_variables();
     let mut curve = Vec::new();
-    let loss = meta_epochs("meta", &model.vs, data, setup, rng, &mut curve, |task, rng| {
+    let loss = per_task_epochs("meta", &model.vs, data.tasks.len(), setup, rng, &mut curve, |task, rng| {
         let (x, y) = data.task(task);
         let n = x.len() as usize;
         let mut idx: Vec<i64> = (0..n as i64).collect();

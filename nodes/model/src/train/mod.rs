@@ -10,7 +10,8 @@ pub mod splits;
 use std::collections::BTreeMap;
 
 use indicatif::ProgressBar;
-use rand::SeedableRng;
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use tch::{nn, Device, Tensor};
 
@@ -118,6 +119,43 @@ pub(crate) fn copy_shared(dst: &nn::VarStore, src: &nn::VarStore) -> Result<usiz
         }
     }
     Ok(n)
+}
+
+/// Epochs over `count` items (tasks) in a fresh random order each, one
+/// `step(item) -> loss` per item, early stopping on the epoch's mean loss
+/// (patience `train_loss_patience`, cap `max_meta_epochs`), best restored.
+/// Serves kCMD's kernel and the per-task baselines (DKMT, CNP, iMAML).
+pub(crate) fn per_task_epochs(
+    stage: &str,
+    vs: &nn::VarStore,
+    count: usize,
+    setup: &TrainSetup<'_>,
+    rng: &mut impl Rng,
+    curve: &mut Vec<CurvePoint>,
+    mut step: impl FnMut(usize, &mut dyn rand::RngCore) -> Result<f64, TrainError>,
+) -> Result<f64, TrainError> {
+    let mut stop = EarlyStop::new(setup.training.train_loss_patience);
+    let mut best = snapshot(vs);
+    let mut order: Vec<usize> = (0..count).collect();
+    for epoch in 1..=setup.training.max_meta_epochs {
+        order.shuffle(rng);
+        let mut sum = 0.0;
+        for &t in &order {
+            sum += step(t, rng)?;
+        }
+        let loss = sum / order.len().max(1) as f64;
+        curve.push(CurvePoint { stage: stage.into(), epoch, train_loss: loss, val_loss: None });
+        setup.progress.set_message(format!("{stage} epoch {epoch}: loss {loss:.4}"));
+        setup.progress.tick();
+        if stop.record(epoch, loss) {
+            best = snapshot(vs);
+        }
+        if stop.should_stop() {
+            break;
+        }
+    }
+    restore(vs, &best)?;
+    Ok(stop.best)
 }
 
 /// Early stopping: tracks the best loss and how long since it improved.
