@@ -158,9 +158,5 @@ pub fn distances(data: &std::path::Path, config: &std::path::Path, out: &std::pa
     for (name, row) in names.iter().zip(&d) {
         csv += &format!("{name},{}\n", row.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(","));
     }
-    if let Some(dir) = out.parent() {
-        std::fs::create_dir_all(dir)?;
-    }
-    std::fs::write(out, csv).with_context(|| format!("writing {}", out.display()))?;
-    Ok(())
+    crate::write_file(out, &csv)
 }

@@ -277,10 +277,7 @@ fn run(cli: Cli) -> Result<()> {
         Command::Bench(BenchCommand::Sim { out, config, quick }) => {
             let assets = scoop_dataset::SimAssets::load(&config)?;
             let report = scoop_dataset::bench::run(&assets, quick)?;
-            if let Some(dir) = out.parent() {
-                std::fs::create_dir_all(dir)?;
-            }
-            std::fs::write(&out, &report).with_context(|| format!("writing {}", out.display()))?;
+            write_file(&out, &report)?;
             println!("{report}");
             Ok(())
         }
@@ -291,10 +288,7 @@ fn run(cli: Cli) -> Result<()> {
             let report = scoop_controller::reachability::grid_reachability(&platform, &grid, &scoop.trajectory, &ik);
             let md = report.markdown(&grid);
             let out = out.unwrap_or_else(|| PathBuf::from(format!("reports/reachability_{}.md", platform.config.name)));
-            if let Some(dir) = out.parent() {
-                std::fs::create_dir_all(dir)?;
-            }
-            std::fs::write(&out, &md).with_context(|| format!("writing {}", out.display()))?;
+            write_file(&out, &md)?;
             println!("{md}");
             Ok(())
         }
@@ -305,10 +299,7 @@ fn run(cli: Cli) -> Result<()> {
             let config = scoop_model::ModelFile::load(&config)?;
             let device = scoop_eval::training::parse_device(&device)?;
             let report = scoop_eval::bench::run(&data, &model, &config, device, !quick)?;
-            if let Some(dir) = out.parent() {
-                std::fs::create_dir_all(dir)?;
-            }
-            std::fs::write(&out, &report).with_context(|| format!("writing {}", out.display()))?;
+            write_file(&out, &report)?;
             println!("{report}");
             Ok(())
         }
@@ -317,6 +308,14 @@ fn run(cli: Cli) -> Result<()> {
             runtime()?.block_on(publish_grid(grid, seconds))
         }
     }
+}
+
+/// Writes a report or table, creating its folder.
+pub(crate) fn write_file(path: &std::path::Path, text: &str) -> Result<()> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
 fn runtime() -> Result<tokio::runtime::Runtime> {

@@ -9,11 +9,10 @@
 //! still leave the joint limits or put the scoop outside the tray
 //! workspace is never emitted: the step fails and the caller stops.
 
-use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
+use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use scoop_core::impedance::ImpedanceError;
 use scoop_core::{AdmittanceParams, AdmittanceState, ImpedanceGains};
 
-use crate::feasibility::SCOOP_LENGTH;
 use crate::kinematics::IkParams;
 use crate::platform::Platform;
 
@@ -61,11 +60,10 @@ impl Platform {
                 return Err(SafetyViolation::Velocity { joint: name.clone(), speed, limit: l.velocity });
             }
         }
-        let tip = self.tray_from_base * self.arm.fk(q).map_err(|_| SafetyViolation::Malformed { got: q.len(), expected: n })?;
+        let points = self.scoop_segment(q).ok_or(SafetyViolation::Malformed { got: q.len(), expected: n })?;
         let [sx, sy, _] = self.config.tray.size;
         let top = self.config.tray.size[2] + WORKSPACE_HEADROOM;
-        for s in [0.0, SCOOP_LENGTH] {
-            let p = tip * Point3::new(0.0, 0.0, -s);
+        for p in points {
             // The workspace: the tray's footprint from its floor to the headroom above the walls.
             if p.x < 0.0 || p.x > sx || p.y < 0.0 || p.y > sy || p.z < 0.0 || p.z > top {
                 return Err(SafetyViolation::Workspace { x: p.x, y: p.y, z: p.z });

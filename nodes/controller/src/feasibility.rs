@@ -54,7 +54,7 @@ impl Platform {
     }
 
     /// Where a point of the scoop segment is, in the tray frame, at `q`.
-    fn scoop_segment(&self, q: &[f64]) -> Option<[Point3<f64>; 3]> {
+    pub(crate) fn scoop_segment(&self, q: &[f64]) -> Option<[Point3<f64>; 3]> {
         let tip = self.tray_from_base * self.arm.fk(q).ok()?;
         let p = |s: f64| tip * Point3::new(0.0, 0.0, -s);
         Some([p(0.0), p(SCOOP_LENGTH / 2.0), p(SCOOP_LENGTH)])

@@ -107,7 +107,7 @@ fn soft_yields_three_times_as_far_as_hard_under_a_steady_push() {
     // Hold the drag's start point as the reference and push back along -y with 10 N.
     let q0 = path.waypoints[path.phases.iter().position(|p| *p == scoop_core::Phase::Drag).unwrap()].clone();
     let reference = platform.tray_from_base * platform.arm.fk(&q0).unwrap();
-    let mut yield_of = |gains: ImpedanceGains| {
+    let yield_of = |gains: ImpedanceGains| {
         let mut c = ImpedanceController::new(gains, AdmittanceParams::default(), DT, q0.clone()).unwrap();
         let mut q = q0.clone();
         for _ in 0..2000 {
