@@ -22,7 +22,13 @@ fn python_reads_the_checkpoint_and_reproduces_the_mean() {
         &file.training,
         PatchSize { rows: 32, cols: 32 },
         11,
-        DatasetProvenance { path: "none".into(), config_hash: "0".into(), seed: 0, scoops: 0, tasks: 0 },
+        DatasetProvenance {
+            path: "none".into(),
+            config_hash: "0".into(),
+            seed: 0,
+            scoops: 0,
+            tasks: 0,
+        },
     );
     let dir = std::env::temp_dir().join(format!("scoop_ckpt_py_{}", std::process::id()));
     checkpoint::save(&dir, &model, &card).unwrap();
@@ -32,8 +38,15 @@ fn python_reads_the_checkpoint_and_reproduces_the_mean() {
     Tensor::write_safetensors(&[("patches", &patches), ("action", &action)], &inputs).unwrap();
     let ours = model
         .predict(
-            &QueryBatch { patches: patches.shallow_clone(), patch_of: Tensor::arange(6, (Kind::Int64, Device::Cpu)), action: action.shallow_clone() },
-            &Support::empty(&scoop_model::ScoopInputs { patches: patches.shallow_clone(), action: action.shallow_clone() }),
+            &QueryBatch {
+                patches: patches.shallow_clone(),
+                patch_of: Tensor::arange(6, (Kind::Int64, Device::Cpu)),
+                action: action.shallow_clone(),
+            },
+            &Support::empty(&scoop_model::ScoopInputs {
+                patches: patches.shallow_clone(),
+                action: action.shallow_clone(),
+            }),
         )
         .unwrap();
     let out = Command::new(support::peer_python())
@@ -42,17 +55,29 @@ fn python_reads_the_checkpoint_and_reproduces_the_mean() {
         .arg(&inputs)
         .output()
         .expect("run read_checkpoint.py");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     assert_eq!(v["method"], "kcmd");
     let names = v["tensors"].as_object().unwrap();
     for name in model.var_store().variables().keys() {
         assert!(names.contains_key(name), "python did not find {name}");
     }
-    let theirs: Vec<f64> = v["mean"].as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect();
+    let theirs: Vec<f64> = v["mean"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect();
     assert_eq!(theirs.len(), 6);
     for (a, b) in ours.mean_cm3.iter().zip(&theirs) {
-        assert!((*a as f64 - b).abs() <= 1e-3 * b.abs().max(1.0), "rust {a} vs numpy {b}");
+        assert!(
+            (*a as f64 - b).abs() <= 1e-3 * b.abs().max(1.0),
+            "rust {a} vs numpy {b}"
+        );
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

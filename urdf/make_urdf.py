@@ -18,8 +18,15 @@ import pathlib
 HERE = pathlib.Path(__file__).resolve().parent
 PI = math.pi
 
-# Scoop: a handle along the flange's z axis, the blade tip 0.20 m out.
-SCOOP_TIP = 0.20
+# Scoop: a straight handle along the tool z axis to the heel of the scoop,
+# then the scoop bottom, bent towards the tool's -y side, out to the lip
+# (`scoop_tip`). The bend keeps the wrist above the tip through the whole
+# stroke (blade 45 deg down at the 135 deg attack, 10 deg up once closed to
+# 190 deg); a straight scoop would drive the wrist into the soil as it closes.
+# The bottom's length is the simulator's (config/sim.yaml scoop.length).
+SCOOP_HANDLE = 0.12
+SCOOP_BEND = math.radians(45.0)
+SCOOP_BOTTOM = 0.10
 
 ARMS = {
     "ur5e": {
@@ -84,11 +91,13 @@ def write(arm, spec):
         xyz, rpy = (a, 0.0, d), (alpha, 0.0, 0.0)
     out.append(link("flange"))
     out.append(fixed("flange_joint", parent, "flange", xyz, rpy))
-    # The toolplate's extra alpha (WAM), then the scoop along the tool z axis.
+    # The toolplate's extra alpha (WAM), then the scoop: handle, heel, lip.
     out.append(link("tool0"))
     out.append(fixed("tool0_joint", "flange", "tool0", (0.0, 0.0, 0.0), (spec["toolplate_alpha"], 0.0, 0.0)))
+    out.append(link("scoop_heel"))
+    out.append(fixed("scoop_heel_joint", "tool0", "scoop_heel", (0.0, 0.0, SCOOP_HANDLE), (SCOOP_BEND, 0.0, 0.0)))
     out.append(link("scoop_tip"))
-    out.append(fixed("scoop_tip_joint", "tool0", "scoop_tip", (0.0, 0.0, SCOOP_TIP), (0.0, 0.0, 0.0)))
+    out.append(fixed("scoop_tip_joint", "scoop_heel", "scoop_tip", (0.0, 0.0, SCOOP_BOTTOM), (0.0, 0.0, 0.0)))
     out.append("</robot>\n")
     (HERE / f"{arm}_scoop.urdf").write_text("".join(out))
 

@@ -81,11 +81,18 @@
     <parent link="flange"/><child link="tool0"/>
     <origin xyz="0.0 0.0 0.0" rpy="1.5707963267948966 0.0 0.0"/>
   </joint>
+  <link name="scoop_heel">
+    <inertial><mass value="1.0"/><origin xyz="0 0 0"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
+  </link>
+  <joint name="scoop_heel_joint" type="fixed">
+    <parent link="tool0"/><child link="scoop_heel"/>
+    <origin xyz="0.0 0.0 0.12" rpy="0.7853981633974483 0.0 0.0"/>
+  </joint>
   <link name="scoop_tip">
     <inertial><mass value="1.0"/><origin xyz="0 0 0"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial>
   </link>
   <joint name="scoop_tip_joint" type="fixed">
-    <parent link="tool0"/><child link="scoop_tip"/>
-    <origin xyz="0.0 0.0 0.2" rpy="0.0 0.0 0.0"/>
+    <parent link="scoop_heel"/><child link="scoop_tip"/>
+    <origin xyz="0.0 0.0 0.1" rpy="0.0 0.0 0.0"/>
   </joint>
 </robot>

@@ -14,7 +14,12 @@ pub struct ExecuteScoop;
 pub struct ExecuteScoopGoal {
     pub trajectory: ScoopTrajectory,
 }
-crate::ros_message!(ExecuteScoopGoal, "scoop_msgs", "action", "ExecuteScoop_Goal");
+crate::ros_message!(
+    ExecuteScoopGoal,
+    "scoop_msgs",
+    "action",
+    "ExecuteScoop_Goal"
+);
 
 /// Status codes are those of [`crate::msg::scoop_status`].
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -24,7 +29,12 @@ pub struct ExecuteScoopResult {
     pub max_force: f64,
     pub achieved_depth: f64,
 }
-crate::ros_message!(ExecuteScoopResult, "scoop_msgs", "action", "ExecuteScoop_Result");
+crate::ros_message!(
+    ExecuteScoopResult,
+    "scoop_msgs",
+    "action",
+    "ExecuteScoop_Result"
+);
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct ExecuteScoopFeedback {
@@ -32,7 +42,12 @@ pub struct ExecuteScoopFeedback {
     pub force: f64,
     pub tip_pose: Pose,
 }
-crate::ros_message!(ExecuteScoopFeedback, "scoop_msgs", "action", "ExecuteScoop_Feedback");
+crate::ros_message!(
+    ExecuteScoopFeedback,
+    "scoop_msgs",
+    "action",
+    "ExecuteScoop_Feedback"
+);
 
 impl RosAction for ExecuteScoop {
     type Goal = ExecuteScoopGoal;
@@ -61,13 +76,23 @@ pub struct RunEpisodeResult {
     pub results: Vec<ScoopResult>,
     pub message: String,
 }
-crate::ros_message!(RunEpisodeResult, "scoop_msgs", "action", "RunEpisode_Result");
+crate::ros_message!(
+    RunEpisodeResult,
+    "scoop_msgs",
+    "action",
+    "RunEpisode_Result"
+);
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RunEpisodeFeedback {
     pub status: EpisodeStatus,
 }
-crate::ros_message!(RunEpisodeFeedback, "scoop_msgs", "action", "RunEpisode_Feedback");
+crate::ros_message!(
+    RunEpisodeFeedback,
+    "scoop_msgs",
+    "action",
+    "RunEpisode_Feedback"
+);
 
 impl RosAction for RunEpisode {
     type Goal = RunEpisodeGoal;

@@ -6,7 +6,9 @@ const NANOS_PER_SEC: i64 = 1_000_000_000;
 
 /// builtin_interfaces/msg/Time: seconds and nanoseconds since the epoch
 /// (of the clock in use: wall clock, or /clock in simulation).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 pub struct Time {
     pub sec: i32,
     pub nanosec: u32,
@@ -34,7 +36,9 @@ impl Time {
 }
 
 /// builtin_interfaces/msg/Duration.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize,
+)]
 pub struct Duration {
     pub sec: i32,
     pub nanosec: u32,

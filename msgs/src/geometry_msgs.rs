@@ -26,7 +26,12 @@ crate::ros_message!(Quaternion, "geometry_msgs", "Quaternion");
 impl Default for Quaternion {
     /// The identity rotation, as the ROS message default is.
     fn default() -> Self {
-        Self { x: 0.0, y: 0.0, z: 0.0, w: 1.0 }
+        Self {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }
     }
 }
 

@@ -12,7 +12,12 @@ pub struct CaptureObservation;
 pub struct CaptureObservationRequest {
     pub camera_name: String,
 }
-crate::ros_message!(CaptureObservationRequest, "scoop_msgs", "srv", "CaptureObservation_Request");
+crate::ros_message!(
+    CaptureObservationRequest,
+    "scoop_msgs",
+    "srv",
+    "CaptureObservation_Request"
+);
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct CaptureObservationResponse {
@@ -21,7 +26,12 @@ pub struct CaptureObservationResponse {
     pub observation_id: u64,
     pub stamp: Time,
 }
-crate::ros_message!(CaptureObservationResponse, "scoop_msgs", "srv", "CaptureObservation_Response");
+crate::ros_message!(
+    CaptureObservationResponse,
+    "scoop_msgs",
+    "srv",
+    "CaptureObservation_Response"
+);
 
 impl RosService for CaptureObservation {
     type Request = CaptureObservationRequest;
@@ -38,7 +48,12 @@ pub struct MeasureVolumeRequest {
     pub episode_id: String,
     pub attempt: u32,
 }
-crate::ros_message!(MeasureVolumeRequest, "scoop_msgs", "srv", "MeasureVolume_Request");
+crate::ros_message!(
+    MeasureVolumeRequest,
+    "scoop_msgs",
+    "srv",
+    "MeasureVolume_Request"
+);
 
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct MeasureVolumeResponse {
@@ -46,7 +61,12 @@ pub struct MeasureVolumeResponse {
     pub message: String,
     pub volume_cm3: f64,
 }
-crate::ros_message!(MeasureVolumeResponse, "scoop_msgs", "srv", "MeasureVolume_Response");
+crate::ros_message!(
+    MeasureVolumeResponse,
+    "scoop_msgs",
+    "srv",
+    "MeasureVolume_Response"
+);
 
 impl RosService for MeasureVolume {
     type Request = MeasureVolumeRequest;

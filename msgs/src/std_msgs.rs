@@ -14,7 +14,10 @@ crate::ros_message!(Header, "std_msgs", "Header");
 
 impl Header {
     pub fn new(stamp: Time, frame_id: impl Into<std::string::String>) -> Self {
-        Self { stamp, frame_id: frame_id.into() }
+        Self {
+            stamp,
+            frame_id: frame_id.into(),
+        }
     }
 }
 

@@ -14,7 +14,11 @@ pub struct JointTrajectoryPoint {
     pub effort: Vec<f64>,
     pub time_from_start: Duration,
 }
-crate::ros_message!(JointTrajectoryPoint, "trajectory_msgs", "JointTrajectoryPoint");
+crate::ros_message!(
+    JointTrajectoryPoint,
+    "trajectory_msgs",
+    "JointTrajectoryPoint"
+);
 
 /// trajectory_msgs/msg/JointTrajectory.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

@@ -4,8 +4,8 @@
 
 use std::collections::BTreeMap;
 
-use cdr_encoding::{from_bytes, to_vec};
 use byteorder::LittleEndian;
+use cdr_encoding::{from_bytes, to_vec};
 use scoop_msgs::RosMessage;
 use serde_json::Value;
 
@@ -27,7 +27,10 @@ fn load_goldens() -> BTreeMap<String, Vec<Golden>> {
         by_type
             .entry(case["type"].as_str().expect("type").to_string())
             .or_default()
-            .push(Golden { value: case["value"].clone(), cdr });
+            .push(Golden {
+                value: case["value"].clone(),
+                cdr,
+            });
     }
     by_type
 }
@@ -35,14 +38,18 @@ fn load_goldens() -> BTreeMap<String, Vec<Golden>> {
 fn check<T: RosMessage>(goldens: &BTreeMap<String, Vec<Golden>>, failures: &mut Vec<String>) {
     let name = T::ros_type_name();
     let Some(cases) = goldens.get(&name) else {
-        failures.push(format!("{name}: no golden case (rerun make_cdr_goldens.py)"));
+        failures.push(format!(
+            "{name}: no golden case (rerun make_cdr_goldens.py)"
+        ));
         return;
     };
     for (i, golden) in cases.iter().enumerate() {
         let expected: T = match serde_json::from_value(golden.value.clone()) {
             Ok(v) => v,
             Err(e) => {
-                failures.push(format!("{name}[{i}]: sample does not fit the Rust type: {e}"));
+                failures.push(format!(
+                    "{name}[{i}]: sample does not fit the Rust type: {e}"
+                ));
                 continue;
             }
         };
@@ -84,9 +91,20 @@ fn every_message_type_matches_independent_cdr() {
     // A golden for a type the crate lost is as wrong as a type without golden.
     for name in goldens.keys() {
         if !checked.contains(name) {
-            failures.push(format!("{name}: golden exists but the crate has no such type"));
+            failures.push(format!(
+                "{name}: golden exists but the crate has no such type"
+            ));
         }
     }
-    assert!(failures.is_empty(), "{} problems:\n{}", failures.len(), failures.join("\n"));
-    assert_eq!(checked.len(), 45, "type count changed: update this test and the goldens");
+    assert!(
+        failures.is_empty(),
+        "{} problems:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+    assert_eq!(
+        checked.len(),
+        45,
+        "type count changed: update this test and the goldens"
+    );
 }

@@ -48,8 +48,17 @@ fn expected_pixels(seq: u32) -> Vec<u8> {
 
 fn check_image(msg: &Image) -> Result<(), String> {
     let seq = (msg.header.stamp.sec - 1000) as u32;
-    let fields = (msg.height, msg.width, msg.encoding.as_str(), msg.is_bigendian, msg.step);
-    if fields != (480, 640, "rgb8", 0, 1920) || msg.header.frame_id != "camera_color_optical_frame" || msg.header.stamp.nanosec != 500_000_000 {
+    let fields = (
+        msg.height,
+        msg.width,
+        msg.encoding.as_str(),
+        msg.is_bigendian,
+        msg.step,
+    );
+    if fields != (480, 640, "rgb8", 0, 1920)
+        || msg.header.frame_id != "camera_color_optical_frame"
+        || msg.header.stamp.nanosec != 500_000_000
+    {
         return Err(format!("header fields differ: {fields:?} {:?}", msg.header));
     }
     if msg.data != expected_pixels(seq) {
@@ -61,13 +70,29 @@ fn check_image(msg: &Image) -> Result<(), String> {
 }
 
 /// Frames that arrive from the peer within `window`, each checked.
-async fn receive_images(domain: u16, best_effort_writer: bool, window: Duration, enough: usize) -> Result<usize, String> {
-    let env = RosEnvironment { domain_id: domain, ..Default::default() };
+async fn receive_images(
+    domain: u16,
+    best_effort_writer: bool,
+    window: Duration,
+    enough: usize,
+) -> Result<usize, String> {
+    let env = RosEnvironment {
+        domain_id: domain,
+        ..Default::default()
+    };
     let mut node = SuiteNode::new(&env, "/test", "image_listener").unwrap();
-    let subscription = node.subscription::<Image>(topics::COLOR_IMAGE, qos::default_qos()).unwrap();
+    let subscription = node
+        .subscription::<Image>(topics::COLOR_IMAGE, qos::default_qos())
+        .unwrap();
     let seconds = format!("{}", window.as_secs_f64() + 5.0);
     let domain_arg = domain.to_string();
-    let mut args = vec!["publish-image", "--domain", &domain_arg, "--seconds", &seconds];
+    let mut args = vec![
+        "publish-image",
+        "--domain",
+        &domain_arg,
+        "--seconds",
+        &seconds,
+    ];
     if best_effort_writer {
         args.push("--best-effort");
     }
@@ -99,25 +124,40 @@ async fn receive_images(domain: u16, best_effort_writer: bool, window: Duration,
 async fn cyclone_image_arrives_intact() {
     support::require_private_network();
     support::init_logging();
-    let got = receive_images(31, false, support::DELIVERY_TIMEOUT, 3).await.unwrap();
-    assert_eq!(got, 3, "expected 3 intact 640x480 rgb8 frames from the Cyclone peer");
+    let got = receive_images(31, false, support::DELIVERY_TIMEOUT, 3)
+        .await
+        .unwrap();
+    assert_eq!(
+        got, 3,
+        "expected 3 intact 640x480 rgb8 frames from the Cyclone peer"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn cyclone_best_effort_writer_does_not_reach_reliable_reader() {
     support::require_private_network();
     support::init_logging();
-    let got = receive_images(32, true, Duration::from_secs(8), 1).await.unwrap();
-    assert_eq!(got, 0, "a BEST_EFFORT writer must not match a RELIABLE reader");
+    let got = receive_images(32, true, Duration::from_secs(8), 1)
+        .await
+        .unwrap();
+    assert_eq!(
+        got, 0,
+        "a BEST_EFFORT writer must not match a RELIABLE reader"
+    );
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn cyclone_receives_chosen_action_field_by_field() {
     support::require_private_network();
     support::init_logging();
-    let env = RosEnvironment { domain_id: 33, ..Default::default() };
+    let env = RosEnvironment {
+        domain_id: 33,
+        ..Default::default()
+    };
     let mut node = SuiteNode::new(&env, "/test", "planner_stub").unwrap();
-    let publisher = node.publisher::<ScoopAction>(topics::CHOSEN_ACTION, qos::default_qos()).unwrap();
+    let publisher = node
+        .publisher::<ScoopAction>(topics::CHOSEN_ACTION, qos::default_qos())
+        .unwrap();
     let action = ScoopAction {
         x: 0.27,
         y: -0.19,
@@ -143,14 +183,21 @@ async fn cyclone_receives_chosen_action_field_by_field() {
             l = &mut line => break l.expect("reader thread").expect("peer stdout"),
         }
     };
-    let got: serde_json::Value = serde_json::from_str(line.trim()).unwrap_or_else(|e| panic!("peer printed {line:?}: {e}"));
+    let got: serde_json::Value =
+        serde_json::from_str(line.trim()).unwrap_or_else(|e| panic!("peer printed {line:?}: {e}"));
     assert_eq!(got["x"].as_f64(), Some(action.x));
     assert_eq!(got["y"].as_f64(), Some(action.y));
     assert_eq!(got["yaw"].as_f64(), Some(action.yaw));
     assert_eq!(got["depth"].as_f64(), Some(action.depth));
     assert_eq!(got["stiffness"].as_u64(), Some(action.stiffness as u64));
-    assert_eq!(got["linear_stiffness"].as_f64(), Some(action.linear_stiffness));
-    assert_eq!(got["torsional_stiffness"].as_f64(), Some(action.torsional_stiffness));
+    assert_eq!(
+        got["linear_stiffness"].as_f64(),
+        Some(action.linear_stiffness)
+    );
+    assert_eq!(
+        got["torsional_stiffness"].as_f64(),
+        Some(action.torsional_stiffness)
+    );
     assert_eq!(got["grid_index"].as_i64(), Some(action.grid_index as i64));
     drop(publisher);
     node.shutdown().await;

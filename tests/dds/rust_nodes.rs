@@ -28,7 +28,11 @@ fn samples<T: RosMessage>(goldens: &Value) -> Vec<T> {
 }
 
 /// Publishes all samples until each has arrived on the other node.
-async fn exchange<T: RosMessage>(publisher: Publisher<T>, subscription: Subscription<T>, samples: Vec<T>) -> Result<String, String> {
+async fn exchange<T: RosMessage>(
+    publisher: Publisher<T>,
+    subscription: Subscription<T>,
+    samples: Vec<T>,
+) -> Result<String, String> {
     let name = T::ros_type_name();
     assert!(!samples.is_empty(), "{name}: no samples");
     let mut seen = vec![false; samples.len()];
@@ -61,22 +65,36 @@ async fn exchange<T: RosMessage>(publisher: Publisher<T>, subscription: Subscrip
 async fn every_message_type_crosses_dds_between_two_nodes() {
     support::require_private_network();
     support::init_logging();
-    let env = RosEnvironment { domain_id: 11, discovery: DiscoveryRange::Localhost, ..Default::default() };
+    let env = RosEnvironment {
+        domain_id: 11,
+        discovery: DiscoveryRange::Localhost,
+        ..Default::default()
+    };
     let mut talker = SuiteNode::new(&env, "/test", "talker").unwrap();
     let mut listener = SuiteNode::new(&env, "/test", "listener").unwrap();
 
     let goldens: Value = serde_json::from_str(
-        &std::fs::read_to_string(support::repo_root().join("msgs/tests/golden/cdr_golden.json")).unwrap(),
+        &std::fs::read_to_string(support::repo_root().join("msgs/tests/golden/cdr_golden.json"))
+            .unwrap(),
     )
     .unwrap();
 
     let mut exchanges: Vec<Exchange> = Vec::new();
     macro_rules! add_exchange {
         ($ty:ty) => {{
-            let topic = format!("/test/{}", <$ty as RosMessage>::ros_type_name().replace('/', "_"));
+            let topic = format!(
+                "/test/{}",
+                <$ty as RosMessage>::ros_type_name().replace('/', "_")
+            );
             let publisher = talker.publisher::<$ty>(&topic, qos::default_qos()).unwrap();
-            let subscription = listener.subscription::<$ty>(&topic, qos::default_qos()).unwrap();
-            exchanges.push(Box::pin(exchange(publisher, subscription, samples::<$ty>(&goldens))));
+            let subscription = listener
+                .subscription::<$ty>(&topic, qos::default_qos())
+                .unwrap();
+            exchanges.push(Box::pin(exchange(
+                publisher,
+                subscription,
+                samples::<$ty>(&goldens),
+            )));
         }};
     }
     scoop_msgs::for_each_message_type!(add_exchange);
@@ -84,7 +102,11 @@ async fn every_message_type_crosses_dds_between_two_nodes() {
 
     let results = futures::future::join_all(exchanges).await;
     let failures: Vec<&String> = results.iter().filter_map(|r| r.as_ref().err()).collect();
-    assert!(failures.is_empty(), "{} types failed:\n{failures:#?}", failures.len());
+    assert!(
+        failures.is_empty(),
+        "{} types failed:\n{failures:#?}",
+        failures.len()
+    );
 
     talker.shutdown().await;
     listener.shutdown().await;
@@ -94,11 +116,18 @@ async fn every_message_type_crosses_dds_between_two_nodes() {
 async fn measure_volume_service_round_trip() {
     support::require_private_network();
     support::init_logging();
-    let env = RosEnvironment { domain_id: 12, ..Default::default() };
+    let env = RosEnvironment {
+        domain_id: 12,
+        ..Default::default()
+    };
     let mut server_node = SuiteNode::new(&env, "/test", "volume_server").unwrap();
     let mut client_node = SuiteNode::new(&env, "/test", "volume_client").unwrap();
-    let server = server_node.service_server::<MeasureVolume>("/test/measure_volume").unwrap();
-    let client = client_node.service_client::<MeasureVolume>("/test/measure_volume").unwrap();
+    let server = server_node
+        .service_server::<MeasureVolume>("/test/measure_volume")
+        .unwrap();
+    let client = client_node
+        .service_client::<MeasureVolume>("/test/measure_volume")
+        .unwrap();
 
     let serve = async {
         loop {
@@ -108,19 +137,43 @@ async fn measure_volume_service_round_trip() {
                 message: format!("{}#{}", request.episode_id, request.attempt),
                 volume_cm3: 12.5 * request.attempt as f64,
             };
-            server.async_send_response(id, response).await.expect("response");
+            server
+                .async_send_response(id, response)
+                .await
+                .expect("response");
         }
     };
     let call = async {
-        tokio::time::timeout(support::DELIVERY_TIMEOUT, client.wait_for_service(client_node.node())).await.expect("service discovered");
-        let request = MeasureVolumeRequest { episode_id: "ep7".into(), attempt: 3 };
-        tokio::time::timeout(support::DELIVERY_TIMEOUT, client.async_call_service(request)).await.expect("answer in time").expect("call")
+        tokio::time::timeout(
+            support::DELIVERY_TIMEOUT,
+            client.wait_for_service(client_node.node()),
+        )
+        .await
+        .expect("service discovered");
+        let request = MeasureVolumeRequest {
+            episode_id: "ep7".into(),
+            attempt: 3,
+        };
+        tokio::time::timeout(
+            support::DELIVERY_TIMEOUT,
+            client.async_call_service(request),
+        )
+        .await
+        .expect("answer in time")
+        .expect("call")
     };
     let response = tokio::select! {
         r = call => r,
         _ = serve => unreachable!("server loop never ends"),
     };
-    assert_eq!(response, MeasureVolumeResponse { success: true, message: "ep7#3".into(), volume_cm3: 37.5 });
+    assert_eq!(
+        response,
+        MeasureVolumeResponse {
+            success: true,
+            message: "ep7#3".into(),
+            volume_cm3: 37.5
+        }
+    );
     drop((server, client));
     server_node.shutdown().await;
     client_node.shutdown().await;

@@ -26,7 +26,10 @@ pub fn require_private_network() {
 
 /// Repository root.
 pub fn repo_root() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).parent().expect("tests/ has a parent").to_path_buf()
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ has a parent")
+        .to_path_buf()
 }
 
 /// The Python interpreter with the test peers installed (`cyclonedds`,
@@ -35,7 +38,9 @@ pub fn peer_python() -> PathBuf {
     if let Some(p) = std::env::var_os("SCOOP_PYTHON") {
         return PathBuf::from(p);
     }
-    let home = std::env::var_os("HOME").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/root"));
+    let home = std::env::var_os("HOME")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("/root"));
     let venv = home.join(".cache/scoop/venv/bin/python");
     assert!(
         venv.exists(),
@@ -53,9 +58,11 @@ pub fn peer_script(name: &str) -> PathBuf {
 /// Logging for tests: RustDDS warns on every datagram over 1500 bytes, so
 /// keep it at error unless RUST_LOG says otherwise.
 pub fn init_logging() {
-    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("warn,rustdds=error,ros2_client=warn"))
-        .is_test(true)
-        .try_init();
+    let _ = env_logger::Builder::from_env(
+        env_logger::Env::default().default_filter_or("warn,rustdds=error,ros2_client=warn"),
+    )
+    .is_test(true)
+    .try_init();
 }
 
 /// Generous bound for discovery plus delivery on a loaded 2-core machine.

@@ -10,7 +10,10 @@ use scoop_model::{Method, ModelFile};
 
 fn parse_method(s: &str) -> Result<Method, String> {
     Method::parse(s).ok_or_else(|| {
-        format!("unknown method `{s}` (one of {})", Method::ALL.map(|m| m.name()).join(", "))
+        format!(
+            "unknown method `{s}` (one of {})",
+            Method::ALL.map(|m| m.name()).join(", ")
+        )
     })
 }
 
@@ -64,7 +67,13 @@ pub fn train(args: TrainArgs) -> Result<()> {
     };
     let card = train_to_checkpoint(&req).with_context(|| format!("training {}", args.method))?;
     progress.finish_and_clear();
-    log::info!("{} seed {}: trained in {:.1} s -> {}", card.method, card.seed, card.train_seconds, args.out.display());
+    log::info!(
+        "{} seed {}: trained in {:.1} s -> {}",
+        card.method,
+        card.seed,
+        card.train_seconds,
+        args.out.display()
+    );
     for (k, v) in &card.metrics {
         println!("{k}: {v:.5}");
     }
@@ -116,18 +125,34 @@ pub enum EvalCommand {
 }
 
 pub fn eval(command: EvalCommand) -> Result<()> {
-    let main_methods = vec![Method::Kcmd, Method::Sl, Method::Dkmt, Method::Cnp, Method::Imaml];
+    let main_methods = vec![
+        Method::Kcmd,
+        Method::Sl,
+        Method::Dkmt,
+        Method::Cnp,
+        Method::Imaml,
+    ];
     let (args, deployment, accuracy, default_methods, force_train) = match command {
         EvalCommand::Deployment(a) => (a, true, false, main_methods, false),
         EvalCommand::Accuracy(a) => (a, false, true, main_methods, false),
-        EvalCommand::Ablation(a) => (a, true, true, vec![Method::Kcmd, Method::KcmdRandom, Method::KcmdManual], false),
+        EvalCommand::Ablation(a) => (
+            a,
+            true,
+            true,
+            vec![Method::Kcmd, Method::KcmdRandom, Method::KcmdManual],
+            false,
+        ),
         EvalCommand::All(a) => (a, true, true, Method::ALL.to_vec(), true),
     };
     let options = scoop_eval::suite::SuiteOptions {
         data: args.data,
         models: args.models,
         config: ModelFile::load(&args.config)?,
-        methods: if args.methods.is_empty() { default_methods } else { args.methods },
+        methods: if args.methods.is_empty() {
+            default_methods
+        } else {
+            args.methods
+        },
         seeds: args.seeds,
         device: parse_device(&args.device)?,
         train_missing: args.train_missing || force_train,
@@ -147,16 +172,40 @@ pub fn eval(command: EvalCommand) -> Result<()> {
 }
 
 /// Task-to-task Sinkhorn divergences of a split, as CSV.
-pub fn distances(data: &std::path::Path, config: &std::path::Path, out: &std::path::Path) -> Result<()> {
+pub fn distances(
+    data: &std::path::Path,
+    config: &std::path::Path,
+    out: &std::path::Path,
+) -> Result<()> {
     let config = ModelFile::load(config)?;
     let split = scoop_eval::load::load_split(data, scoop_dataset::Split::Train, &config.model)?;
     let start = std::time::Instant::now();
-    let d = scoop_model::train::kcmd_task_distances(&split.samples, config.model.depth_scale, &Default::default())?;
-    log::info!("{} x {} task divergences in {:.1} s", d.len(), d.len(), start.elapsed().as_secs_f64());
-    let names: Vec<&str> = split.samples.tasks.iter().map(|t| t.name.as_str()).collect();
+    let d = scoop_model::train::kcmd_task_distances(
+        &split.samples,
+        config.model.depth_scale,
+        &Default::default(),
+    )?;
+    log::info!(
+        "{} x {} task divergences in {:.1} s",
+        d.len(),
+        d.len(),
+        start.elapsed().as_secs_f64()
+    );
+    let names: Vec<&str> = split
+        .samples
+        .tasks
+        .iter()
+        .map(|t| t.name.as_str())
+        .collect();
     let mut csv = format!("task,{}\n", names.join(","));
     for (name, row) in names.iter().zip(&d) {
-        csv += &format!("{name},{}\n", row.iter().map(|v| format!("{v:.6}")).collect::<Vec<_>>().join(","));
+        csv += &format!(
+            "{name},{}\n",
+            row.iter()
+                .map(|v| format!("{v:.6}"))
+                .collect::<Vec<_>>()
+                .join(",")
+        );
     }
     crate::write_file(out, &csv)
 }

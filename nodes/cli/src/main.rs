@@ -67,7 +67,7 @@ enum Command {
     #[command(subcommand)]
     Eval(learn::EvalCommand),
     /// Feasibility verdict for every grid action on a platform (IK along the
-    /// tool path, joint limits, tray walls); writes a Markdown report.
+    /// tool path, joint limits, arm and scoop clear of the tray); writes a Markdown report.
     Reachability {
         #[command(flatten)]
         config: ConfigArgs,
@@ -200,12 +200,16 @@ impl ConfigArgs {
 }
 
 fn main() {
-    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or("info,rustdds=error,ros2_client=warn")).init();
+    env_logger::Builder::from_env(
+        env_logger::Env::default().default_filter_or("info,rustdds=error,ros2_client=warn"),
+    )
+    .init();
     if let Err(e) = run(Cli::parse()) {
         // `scoop grid | head` closing the pipe early is not a failure.
-        let broken_pipe = e
-            .chain()
-            .any(|c| c.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe));
+        let broken_pipe = e.chain().any(|c| {
+            c.downcast_ref::<std::io::Error>()
+                .is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe)
+        });
         if broken_pipe {
             return;
         }
@@ -319,23 +323,39 @@ pub(crate) fn write_file(path: &std::path::Path, text: &str) -> Result<()> {
 }
 
 fn runtime() -> Result<tokio::runtime::Runtime> {
-    tokio::runtime::Builder::new_multi_thread().enable_all().build().context("starting the async runtime")
+    tokio::runtime::Builder::new_multi_thread()
+        .enable_all()
+        .build()
+        .context("starting the async runtime")
 }
 
 fn print_summary(args: &ConfigArgs, config: &ScoopConfig, grid: &ActionGrid) {
     let axis = |name: &str, v: &[f64], unit: &str, scale: f64| {
         let first = v.first().copied().unwrap_or(f64::NAN) * scale;
         let last = v.last().copied().unwrap_or(f64::NAN) * scale;
-        println!("  {name:<10} {:>3} values  {first:.3} .. {last:.3} {unit}", v.len());
+        println!(
+            "  {name:<10} {:>3} values  {first:.3} .. {last:.3} {unit}",
+            v.len()
+        );
     };
     println!("{} ({}): valid", args.params.display(), args.node);
-    println!("action grid in frame '{}': {} actions, {} patches", grid.frame_id, grid.len(), grid.patch_count());
+    println!(
+        "action grid in frame '{}': {} actions, {} patches",
+        grid.frame_id,
+        grid.len(),
+        grid.patch_count()
+    );
     axis("x", &grid.x, "m", 1.0);
     axis("y", &grid.y, "m", 1.0);
     axis("yaw", &grid.yaw, "deg", 180.0 / std::f64::consts::PI);
     axis("depth", &grid.depth, "m", 1.0);
     for level in &config.stiffness.levels {
-        println!("  stiffness  {:<5} {} N/m, {} N m/rad", level.name.name(), level.gains.linear, level.gains.torsional);
+        println!(
+            "  stiffness  {:<5} {} N/m, {} N m/rad",
+            level.name.name(),
+            level.gains.linear,
+            level.gains.torsional
+        );
     }
     let t = &config.trajectory;
     println!(
@@ -349,9 +369,14 @@ fn write_grid_csv(grid: &ActionGrid, path: &str) -> Result<()> {
     let mut out: Box<dyn Write> = if path == "-" {
         Box::new(std::io::stdout().lock())
     } else {
-        Box::new(std::io::BufWriter::new(std::fs::File::create(path).with_context(|| format!("creating {path}"))?))
+        Box::new(std::io::BufWriter::new(
+            std::fs::File::create(path).with_context(|| format!("creating {path}"))?,
+        ))
     };
-    writeln!(out, "index,x,y,yaw,depth,stiffness,linear_stiffness,torsional_stiffness")?;
+    writeln!(
+        out,
+        "index,x,y,yaw,depth,stiffness,linear_stiffness,torsional_stiffness"
+    )?;
     for a in grid.actions() {
         writeln!(
             out,
@@ -373,11 +398,18 @@ fn write_grid_csv(grid: &ActionGrid, path: &str) -> Result<()> {
 async fn publish_grid(grid: ActionGrid, seconds: Option<f64>) -> Result<()> {
     let env = RosEnvironment::from_env()?;
     let mut node = SuiteNode::new(&env, "/scoop", "action_grid_publisher")?;
-    let publisher = node.publisher::<scoop_msgs::msg::ActionGrid>(topics::ACTION_GRID, qos::latched_qos())?;
+    let publisher =
+        node.publisher::<scoop_msgs::msg::ActionGrid>(topics::ACTION_GRID, qos::latched_qos())?;
     let message = convert::grid_to_msg(&grid);
     let shutdown = ShutdownSignal::from_os_signals()?;
-    let stop = seconds.map(Duration::from_secs_f64).unwrap_or(Duration::MAX);
-    log::info!("publishing the {}-action grid on {}", grid.len(), topics::ACTION_GRID);
+    let stop = seconds
+        .map(Duration::from_secs_f64)
+        .unwrap_or(Duration::MAX);
+    log::info!(
+        "publishing the {}-action grid on {}",
+        grid.len(),
+        topics::ACTION_GRID
+    );
     let publishing = async {
         // Latched, and republished so late joiners with volatile QoS see it too.
         let mut tick = tokio::time::interval(Duration::from_secs(1));

@@ -26,14 +26,20 @@ fn spawn_grid_publisher(domain: &str) -> std::process::Child {
 
 /// Sends `signal` to a child we started and waits for it, with a bound.
 fn stop(child: &mut std::process::Child, signal: &str) -> std::process::ExitStatus {
-    let status = Command::new("kill").args([signal, &child.id().to_string()]).status().expect("kill");
+    let status = Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .expect("kill");
     assert!(status.success());
     let start = Instant::now();
     loop {
         if let Some(status) = child.try_wait().expect("wait") {
             return status;
         }
-        assert!(start.elapsed() < Duration::from_secs(10), "scoop did not exit within 10 s of {signal}");
+        assert!(
+            start.elapsed() < Duration::from_secs(10),
+            "scoop did not exit within 10 s of {signal}"
+        );
         std::thread::sleep(Duration::from_millis(50));
     }
 }
@@ -43,7 +49,18 @@ fn echo_receives_the_published_grid_and_publisher_stops_cleanly() {
     support::require_private_network();
     let mut publisher = spawn_grid_publisher("41");
     let echo = scoop()
-        .args(["echo", "/scoop/action_grid", "--type", "scoop_msgs/msg/ActionGrid", "--qos", "latched", "--count", "1", "--timeout", "30"])
+        .args([
+            "echo",
+            "/scoop/action_grid",
+            "--type",
+            "scoop_msgs/msg/ActionGrid",
+            "--qos",
+            "latched",
+            "--count",
+            "1",
+            "--timeout",
+            "30",
+        ])
         .env("ROS_DOMAIN_ID", "41")
         .output()
         .expect("run echo");
@@ -56,13 +73,19 @@ fn echo_receives_the_published_grid_and_publisher_stops_cleanly() {
     assert_eq!(grid["linear_stiffness"], serde_json::json!([250.0, 750.0]));
     // Field order as in the .msg file, as ros2 topic echo prints it.
     assert!(line.find("\"frame_id\"") < line.find("\"x\""), "{line}");
-    assert!(!echo_stderr.contains("ERROR"), "echo logged errors on exit:\n{echo_stderr}");
+    assert!(
+        !echo_stderr.contains("ERROR"),
+        "echo logged errors on exit:\n{echo_stderr}"
+    );
 
     let status = stop(&mut publisher, "-INT");
     let stderr = std::io::read_to_string(publisher.stderr.take().unwrap()).unwrap();
     assert!(status.success(), "publisher exit {status:?}:\n{stderr}");
     assert!(stderr.contains("SIGINT: shutting down"), "{stderr}");
-    assert!(!stderr.contains("ERROR"), "publisher logged errors on shutdown:\n{stderr}");
+    assert!(
+        !stderr.contains("ERROR"),
+        "publisher logged errors on shutdown:\n{stderr}"
+    );
 }
 
 #[test]
@@ -73,7 +96,10 @@ fn sigterm_also_stops_a_node_cleanly() {
     let status = stop(&mut publisher, "-TERM");
     let stderr = std::io::read_to_string(publisher.stderr.take().unwrap()).unwrap();
     assert!(status.success(), "exit {status:?}:\n{stderr}");
-    assert!(stderr.contains("SIGTERM: shutting down") && !stderr.contains("ERROR"), "{stderr}");
+    assert!(
+        stderr.contains("SIGTERM: shutting down") && !stderr.contains("ERROR"),
+        "{stderr}"
+    );
 }
 
 #[test]
@@ -83,11 +109,17 @@ fn bad_config_names_file_field_and_value() {
     let text = std::fs::read_to_string(support::repo_root().join("config/scoop.yaml")).unwrap();
     let bad = dir.join("bad.yaml");
     std::fs::write(&bad, text.replace("linear: 750.0", "linear: -750.0")).unwrap();
-    let out = scoop().args(["config", "--params"]).arg(&bad).output().unwrap();
+    let out = scoop()
+        .args(["config", "--params"])
+        .arg(&bad)
+        .output()
+        .unwrap();
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success());
     assert!(
-        stderr.contains("bad.yaml") && stderr.contains("scoop.stiffness.levels[1].gains.linear") && stderr.contains("-750"),
+        stderr.contains("bad.yaml")
+            && stderr.contains("scoop.stiffness.levels[1].gains.linear")
+            && stderr.contains("-750"),
         "{stderr}"
     );
     std::fs::remove_dir_all(&dir).unwrap();

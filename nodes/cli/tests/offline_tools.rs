@@ -5,7 +5,8 @@ use std::process::Command;
 
 fn scoop() -> Command {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_scoop"));
-    cmd.current_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")).env("RUST_LOG", "warn");
+    cmd.current_dir(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../.."))
+        .env("RUST_LOG", "warn");
     cmd
 }
 
@@ -17,7 +18,12 @@ fn tmp(name: &str) -> PathBuf {
 
 fn run(cmd: &mut Command) -> String {
     let out = cmd.output().expect("scoop runs");
-    assert!(out.status.success(), "{:?} failed:\n{}", cmd, String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{:?} failed:\n{}",
+        cmd,
+        String::from_utf8_lossy(&out.stderr)
+    );
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
@@ -25,9 +31,17 @@ fn run(cmd: &mut Command) -> String {
 fn dataset_generate_then_stats_writes_the_report() {
     let data = tmp("data");
     let report = tmp("report");
-    run(scoop().args(["dataset", "generate", "--splits", "owlat", "--scoops", "4", "--seed", "3", "--out"]).arg(&data));
+    run(scoop()
+        .args([
+            "dataset", "generate", "--splits", "owlat", "--scoops", "4", "--seed", "3", "--out",
+        ])
+        .arg(&data));
     assert!(data.join("manifest.json").exists() && data.join("owlat.safetensors").exists());
-    let md = run(scoop().args(["dataset", "stats", "--data"]).arg(&data).arg("--out").arg(&report));
+    let md = run(scoop()
+        .args(["dataset", "stats", "--data"])
+        .arg(&data)
+        .arg("--out")
+        .arg(&report));
     assert!(md.contains("| owlat/all | 4 |"), "{md}");
     for f in ["stats.md", "stats.csv", "volume_histogram.png"] {
         assert!(report.join(f).exists(), "{f} missing");
@@ -40,7 +54,11 @@ fn dataset_generate_then_stats_writes_the_report() {
 
 #[test]
 fn unknown_split_is_named() {
-    let out = scoop().args(["dataset", "generate", "--splits", "moon", "--out"]).arg(tmp("x")).output().unwrap();
+    let out = scoop()
+        .args(["dataset", "generate", "--splits", "moon", "--out"])
+        .arg(tmp("x"))
+        .output()
+        .unwrap();
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("unknown split \"moon\""));
 }
@@ -49,11 +67,25 @@ fn unknown_split_is_named() {
 fn gallery_writes_colour_and_depth_before_and_after() {
     let out = tmp("gallery");
     run(scoop().args(["sim", "gallery", "--out"]).arg(&out));
-    let files: Vec<String> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let files: Vec<String> = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
     assert_eq!(files.len(), 28, "{files:?}");
-    for comp in ["single", "mixture", "partition", "layers", "rock_field", "cardboard_sheet", "owlat"] {
+    for comp in [
+        "single",
+        "mixture",
+        "partition",
+        "layers",
+        "rock_field",
+        "cardboard_sheet",
+        "owlat",
+    ] {
         for tag in ["before_rgb", "before_depth", "after_rgb", "after_depth"] {
-            assert!(files.iter().any(|f| f.starts_with(comp) && f.contains(tag)), "{comp} {tag}");
+            assert!(
+                files.iter().any(|f| f.starts_with(comp) && f.contains(tag)),
+                "{comp} {tag}"
+            );
         }
     }
     std::fs::remove_dir_all(out).unwrap();

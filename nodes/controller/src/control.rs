@@ -19,11 +19,22 @@ use crate::platform::Platform;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SafetyViolation {
     #[error("joint `{joint}` command {value:.4} rad outside [{lower:.4}, {upper:.4}]")]
-    JointLimit { joint: String, value: f64, lower: f64, upper: f64 },
+    JointLimit {
+        joint: String,
+        value: f64,
+        lower: f64,
+        upper: f64,
+    },
     #[error("joint `{joint}` would move at {speed:.3} rad/s, limit {limit:.3}")]
-    Velocity { joint: String, speed: f64, limit: f64 },
+    Velocity {
+        joint: String,
+        speed: f64,
+        limit: f64,
+    },
     #[error("scoop point ({x:.3}, {y:.3}, {z:.3}) m leaves the tray workspace")]
     Workspace { x: f64, y: f64, z: f64 },
+    #[error("{0}")]
+    Collision(String),
     #[error("command is not finite or has {got} joints (expected {expected})")]
     Malformed { got: usize, expected: usize },
 }
@@ -43,33 +54,65 @@ pub enum ControlError {
 impl Platform {
     /// Every check a joint command must pass, given the previous command
     /// and the control period.
-    pub fn guard_command(&self, q: &[f64], previous: &[f64], dt: f64) -> Result<(), SafetyViolation> {
+    pub fn guard_command(
+        &self,
+        q: &[f64],
+        previous: &[f64],
+        dt: f64,
+    ) -> Result<(), SafetyViolation> {
         let n = self.arm.dof();
         if q.len() != n || previous.len() != n || q.iter().chain(previous).any(|v| !v.is_finite()) {
-            return Err(SafetyViolation::Malformed { got: q.len(), expected: n });
+            return Err(SafetyViolation::Malformed {
+                got: q.len(),
+                expected: n,
+            });
         }
         for ((v, l), name) in q.iter().zip(self.arm.limits()).zip(self.arm.joint_names()) {
             if *v < l.lower || *v > l.upper {
-                return Err(SafetyViolation::JointLimit { joint: name.clone(), value: *v, lower: l.lower, upper: l.upper });
+                return Err(SafetyViolation::JointLimit {
+                    joint: name.clone(),
+                    value: *v,
+                    lower: l.lower,
+                    upper: l.upper,
+                });
             }
         }
-        for (((v, p), l), name) in q.iter().zip(previous).zip(self.arm.limits()).zip(self.arm.joint_names()) {
+        for (((v, p), l), name) in q
+            .iter()
+            .zip(previous)
+            .zip(self.arm.limits())
+            .zip(self.arm.joint_names())
+        {
             let speed = (v - p).abs() / dt;
             // A hair of slack for the rounding of the rate limiter itself.
             if speed > l.velocity * (1.0 + 1e-9) {
-                return Err(SafetyViolation::Velocity { joint: name.clone(), speed, limit: l.velocity });
+                return Err(SafetyViolation::Velocity {
+                    joint: name.clone(),
+                    speed,
+                    limit: l.velocity,
+                });
             }
         }
-        let points = self.scoop_segment(q).ok_or(SafetyViolation::Malformed { got: q.len(), expected: n })?;
+        let body = self
+            .body_points(q)
+            .map_err(|_| SafetyViolation::Malformed {
+                got: q.len(),
+                expected: n,
+            })?;
         let [sx, sy, _] = self.config.tray.size;
         let top = self.config.tray.size[2] + WORKSPACE_HEADROOM;
-        for p in points {
+        for p in &body.scoop {
             // The workspace: the tray's footprint from its floor to the headroom above the walls.
             if p.x < 0.0 || p.x > sx || p.y < 0.0 || p.y > sy || p.z < 0.0 || p.z > top {
-                return Err(SafetyViolation::Workspace { x: p.x, y: p.y, z: p.z });
+                return Err(SafetyViolation::Workspace {
+                    x: p.x,
+                    y: p.y,
+                    z: p.z,
+                });
             }
         }
-        Ok(())
+        self.check_clearance(&body)
+            .map_err(SafetyViolation::Collision)
     }
 }
 
@@ -89,18 +132,40 @@ pub struct ImpedanceController {
 impl ImpedanceController {
     /// Starts at joint configuration `start`; refuses a period the law
     /// would be unstable at.
-    pub fn new(gains: ImpedanceGains, params: AdmittanceParams, dt: f64, start: Vec<f64>) -> Result<Self, ControlError> {
+    pub fn new(
+        gains: ImpedanceGains,
+        params: AdmittanceParams,
+        dt: f64,
+        start: Vec<f64>,
+    ) -> Result<Self, ControlError> {
         params.check_stable(&gains, dt)?;
-        Ok(Self { gains, params, dt, state: AdmittanceState::default(), last_command: start, ik: IkParams { max_iterations: 50, ..IkParams::for_feasibility() } })
+        Ok(Self {
+            gains,
+            params,
+            dt,
+            state: AdmittanceState::default(),
+            last_command: start,
+            ik: IkParams {
+                max_iterations: 50,
+                ..IkParams::for_feasibility()
+            },
+        })
     }
 
     /// One step: reference tip pose (tray frame), measured force (N, tray
     /// frame) and pitch torque (N m) on the scoop -> the next joint command.
-    pub fn step(&mut self, platform: &Platform, reference: &Isometry3<f64>, force: &Vector3<f64>, torque: f64) -> Result<Vec<f64>, ControlError> {
+    pub fn step(
+        &mut self,
+        platform: &Platform,
+        reference: &Isometry3<f64>,
+        force: &Vector3<f64>,
+        torque: f64,
+    ) -> Result<Vec<f64>, ControlError> {
         if !force.iter().all(|v| v.is_finite()) || !torque.is_finite() {
             return Err(ControlError::BadWrench);
         }
-        self.state.step(&self.gains, &self.params, force, torque, self.dt);
+        self.state
+            .step(&self.gains, &self.params, force, torque, self.dt);
         // Pitch about the scoop's lateral axis (tool x, horizontal by construction).
         let lateral = reference.rotation * Vector3::x_axis();
         let pitch = UnitQuaternion::from_axis_angle(&lateral, self.state.pitch_offset);
@@ -156,7 +221,11 @@ pub struct SafetyMonitor {
 
 impl SafetyMonitor {
     pub fn new(config: &crate::platform::SafetyConfig) -> Self {
-        Self { joint_state_timeout: config.joint_state_timeout, force_limit: config.force_limit, last_joint_state: None }
+        Self {
+            joint_state_timeout: config.joint_state_timeout,
+            force_limit: config.force_limit,
+            last_joint_state: None,
+        }
     }
 
     pub fn joint_state_received(&mut self, stamp: f64) {
@@ -167,13 +236,19 @@ impl SafetyMonitor {
         let last = self.last_joint_state.ok_or(StopReason::NoJointStates)?;
         let age = now - last;
         if age > self.joint_state_timeout {
-            return Err(StopReason::StaleJointStates { age, limit: self.joint_state_timeout });
+            return Err(StopReason::StaleJointStates {
+                age,
+                limit: self.joint_state_timeout,
+            });
         }
         if !force.iter().all(|v| v.is_finite()) {
             return Err(StopReason::BadWrench);
         }
         if force.norm() > self.force_limit {
-            return Err(StopReason::ForceLimit { force: force.norm(), limit: self.force_limit });
+            return Err(StopReason::ForceLimit {
+                force: force.norm(),
+                limit: self.force_limit,
+            });
         }
         Ok(())
     }
@@ -186,7 +261,10 @@ mod tests {
 
     #[test]
     fn watchdog_and_force_limit_stop_with_a_reason() {
-        let mut m = SafetyMonitor::new(&SafetyConfig { joint_state_timeout: 0.1, force_limit: 150.0 });
+        let mut m = SafetyMonitor::new(&SafetyConfig {
+            joint_state_timeout: 0.1,
+            force_limit: 150.0,
+        });
         let calm = Vector3::new(0.0, 10.0, -20.0);
         assert_eq!(m.check(0.0, &calm), Err(StopReason::NoJointStates));
         m.joint_state_received(1.0);
@@ -194,10 +272,21 @@ mod tests {
         // An old stamp arriving late does not refresh the watchdog.
         m.joint_state_received(0.5);
         let err = m.check(1.2, &calm).unwrap_err();
-        assert!(matches!(err, StopReason::StaleJointStates { .. }) && err.to_string().contains("0.200 s ago"), "{err}");
+        assert!(
+            matches!(err, StopReason::StaleJointStates { .. })
+                && err.to_string().contains("0.200 s ago"),
+            "{err}"
+        );
         m.joint_state_received(1.2);
         let err = m.check(1.2, &Vector3::new(100.0, 0.0, 120.0)).unwrap_err();
-        assert!(err.to_string().contains("156.2 N exceeds the limit 150.0 N"), "{err}");
-        assert_eq!(m.check(1.2, &Vector3::new(f64::NAN, 0.0, 0.0)), Err(StopReason::BadWrench));
+        assert!(
+            err.to_string()
+                .contains("156.2 N exceeds the limit 150.0 N"),
+            "{err}"
+        );
+        assert_eq!(
+            m.check(1.2, &Vector3::new(f64::NAN, 0.0, 0.0)),
+            Err(StopReason::BadWrench)
+        );
     }
 }

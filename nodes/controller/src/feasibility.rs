@@ -4,16 +4,13 @@
 //! walls. The planner tests candidates in score order until one passes,
 //! as the paper does, so this must be fast (see `scoop reachability`).
 
-use nalgebra::{Isometry3, Point3, Translation3, Vector3};
+use nalgebra::{Isometry3, Translation3, Vector3};
 use scoop_core::toolpath::{scoop_tool_path, Phase};
 use scoop_core::{Action, ScoopTrajectoryParams};
 
 use crate::kinematics::IkParams;
 use crate::platform::{scoop_orientation, Platform};
 
-/// Distance from the flange to the scoop tip along the tool z axis (m);
-/// the segment between them is what the wall check keeps inside the tray.
-pub const SCOOP_LENGTH: f64 = 0.20;
 /// Joint-space interpolation points checked between two path points.
 const SEGMENT_CHECKS: usize = 2;
 /// Largest tool-path step between two solved path points.
@@ -23,17 +20,33 @@ pub const MAX_STEP_DEG: f64 = 10.0;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Infeasible {
     #[error("waypoint {waypoint} ({phase:?}): no IK solution: {reason}")]
-    Unreachable { waypoint: usize, phase: Phase, reason: String },
-    #[error("waypoint {waypoint} ({phase:?}): the scoop would hit the tray wall ({what})")]
-    TrayCollision { waypoint: usize, phase: Phase, what: String },
+    Unreachable {
+        waypoint: usize,
+        phase: Phase,
+        reason: String,
+    },
+    #[error("waypoint {waypoint} ({phase:?}): arm or scoop would hit the tray ({what})")]
+    TrayCollision {
+        waypoint: usize,
+        phase: Phase,
+        what: String,
+    },
 }
 
 impl Infeasible {
+    /// The tool-path waypoint the check failed at.
+    pub fn waypoint(&self) -> usize {
+        match self {
+            Infeasible::Unreachable { waypoint, .. }
+            | Infeasible::TrayCollision { waypoint, .. } => *waypoint,
+        }
+    }
+
     /// Short category for reports.
     pub fn kind(&self) -> &'static str {
         match self {
             Infeasible::Unreachable { .. } => "unreachable",
-            Infeasible::TrayCollision { .. } => "tray wall",
+            Infeasible::TrayCollision { .. } => "tray collision",
         }
     }
 }
@@ -48,93 +61,160 @@ pub struct JointPath {
 
 impl Platform {
     /// Tool pose (tray frame) -> scoop tip pose in the arm base frame.
-    pub fn tip_target(&self, position: &Vector3<f64>, yaw: f64, scoop_angle_deg: f64) -> Isometry3<f64> {
-        let tray_pose = Isometry3::from_parts(Translation3::from(*position), scoop_orientation(yaw, scoop_angle_deg));
+    pub fn tip_target(
+        &self,
+        position: &Vector3<f64>,
+        yaw: f64,
+        scoop_angle_deg: f64,
+    ) -> Isometry3<f64> {
+        let tray_pose = Isometry3::from_parts(
+            Translation3::from(*position),
+            scoop_orientation(yaw, scoop_angle_deg),
+        );
         self.tray_from_base.inverse() * tray_pose
-    }
-
-    /// Where a point of the scoop segment is, in the tray frame, at `q`.
-    pub(crate) fn scoop_segment(&self, q: &[f64]) -> Option<[Point3<f64>; 3]> {
-        let tip = self.tray_from_base * self.arm.fk(q).ok()?;
-        let p = |s: f64| tip * Point3::new(0.0, 0.0, -s);
-        Some([p(0.0), p(SCOOP_LENGTH / 2.0), p(SCOOP_LENGTH)])
-    }
-
-    /// Inside the tray (with clearance), or above its walls.
-    fn clear_of_walls(&self, points: &[Point3<f64>]) -> Result<(), String> {
-        let [sx, sy, wall] = self.config.tray.size;
-        let c = self.config.tray.wall_clearance;
-        for p in points {
-            let inside = p.x > c && p.x < sx - c && p.y > c && p.y < sy - c;
-            if p.z < wall + c && !inside {
-                return Err(format!("point ({:.3}, {:.3}, {:.3}) m below the wall top outside the tray interior", p.x, p.y, p.z));
-            }
-            if p.z < 0.0 {
-                return Err(format!("point ({:.3}, {:.3}, {:.3}) m below the tray floor", p.x, p.y, p.z));
-            }
-        }
-        Ok(())
     }
 
     /// The verdict on one action with the surface at `surface_z` under it.
     /// Consecutive tool poses are joined by intermediate poses (at most
     /// `MAX_STEP_M` apart and `MAX_STEP_DEG` of scoop angle), each solved
     /// from the previous solution, so the joint path tracks the tool path.
-    pub fn check_action(&self, action: &Action, surface_z: f64, params: &ScoopTrajectoryParams, ik: &IkParams) -> Result<JointPath, Infeasible> {
-        let path = scoop_tool_path(action, surface_z, params);
-        let mut out = JointPath { waypoints: Vec::with_capacity(4 * path.len()), phases: Vec::with_capacity(4 * path.len()) };
-        for (i, pose) in path.iter().enumerate() {
-            let steps = match i {
-                0 => 1,
-                _ => {
-                    let prev = &path[i - 1];
-                    let d = (pose.position - prev.position).norm() / MAX_STEP_M;
-                    let a = (pose.scoop_angle_deg - prev.scoop_angle_deg).abs() / MAX_STEP_DEG;
-                    d.max(a).ceil().max(1.0) as usize
+    /// The first pose may be far from home and has several IK solutions
+    /// (elbow up or down, wrist flipped), only some of which carry the
+    /// whole path clear of the tray: each distinct one found from the
+    /// platform's fixed seeds (home first) is followed in turn.
+    pub fn check_action(
+        &self,
+        action: &Action,
+        surface_z: f64,
+        params: &ScoopTrajectoryParams,
+        ik: &IkParams,
+    ) -> Result<JointPath, Infeasible> {
+        let targets = self.path_targets(action, surface_z, params);
+        let (first, phase0) = (&targets[0].0, targets[0].2);
+        let mut starts: Vec<Vec<f64>> = Vec::new();
+        let mut failure = None;
+        for seed in std::iter::once(&self.config.home).chain(self.extra_seeds.iter()) {
+            let q0 = match self.arm.ik(first, seed, ik) {
+                Ok(q) => q,
+                Err(e) => {
+                    failure.get_or_insert(Infeasible::Unreachable {
+                        waypoint: 0,
+                        phase: phase0,
+                        reason: e.to_string(),
+                    });
+                    continue;
                 }
             };
+            if starts
+                .iter()
+                .any(|s| s.iter().zip(&q0).all(|(a, b)| (a - b).abs() < 1e-3))
+            {
+                continue;
+            }
+            starts.push(q0.clone());
+            match self.follow(&targets, q0, ik) {
+                Ok(path) => return Ok(path),
+                // Keep the attempt that got furthest along the path: its reason is the telling one.
+                Err(e) => {
+                    if failure
+                        .as_ref()
+                        .is_none_or(|f| f.waypoint() <= e.waypoint())
+                    {
+                        failure = Some(e);
+                    }
+                }
+            }
+        }
+        Err(failure.unwrap_or(Infeasible::Unreachable {
+            waypoint: 0,
+            phase: phase0,
+            reason: "no IK seed".into(),
+        }))
+    }
+
+    /// The densified tool path as IK targets in the base frame, with the
+    /// tool-path waypoint and phase each belongs to.
+    fn path_targets(
+        &self,
+        action: &Action,
+        surface_z: f64,
+        params: &ScoopTrajectoryParams,
+    ) -> Vec<(Isometry3<f64>, usize, Phase)> {
+        let path = scoop_tool_path(action, surface_z, params);
+        let mut out = Vec::with_capacity(4 * path.len());
+        for (i, pose) in path.iter().enumerate() {
+            if i == 0 {
+                out.push((
+                    self.tip_target(&pose.position, pose.yaw, pose.scoop_angle_deg),
+                    i,
+                    pose.phase,
+                ));
+                continue;
+            }
+            let prev = &path[i - 1];
+            let d = (pose.position - prev.position).norm() / MAX_STEP_M;
+            let a = (pose.scoop_angle_deg - prev.scoop_angle_deg).abs() / MAX_STEP_DEG;
+            let steps = d.max(a).ceil().max(1.0) as usize;
             for k in 1..=steps {
                 let t = k as f64 / steps as f64;
-                let (position, angle) = match i {
-                    0 => (pose.position, pose.scoop_angle_deg),
-                    _ => {
-                        let prev = &path[i - 1];
-                        (prev.position + (pose.position - prev.position) * t, prev.scoop_angle_deg + (pose.scoop_angle_deg - prev.scoop_angle_deg) * t)
-                    }
-                };
-                let target = self.tip_target(&position, pose.yaw, angle);
-                let solved = match out.waypoints.last() {
-                    Some(seed) => self.arm.ik(&target, seed, ik).map_err(|e| e.to_string()),
-                    // The first pose may be far from home: multi-start over the
-                    // platform's fixed seed set, home first.
-                    None => {
-                        let mut last = String::new();
-                        let mut found = None;
-                        for s in std::iter::once(&self.config.home).chain(self.extra_seeds.iter()) {
-                            match self.arm.ik(&target, s, ik) {
-                                Ok(q) => {
-                                    found = Some(q);
-                                    break;
-                                }
-                                Err(e) => last = e.to_string(),
-                            }
-                        }
-                        found.ok_or(last)
-                    }
-                };
-                let q = solved.map_err(|reason| Infeasible::Unreachable { waypoint: i, phase: pose.phase, reason })?;
-                let from = out.waypoints.last().cloned().unwrap_or_else(|| q.clone());
-                for c in 1..=SEGMENT_CHECKS {
-                    let s = c as f64 / SEGMENT_CHECKS as f64;
-                    let qi: Vec<f64> = from.iter().zip(&q).map(|(a, b)| a + (b - a) * s).collect();
-                    let points = self
-                        .scoop_segment(&qi)
-                        .ok_or_else(|| Infeasible::Unreachable { waypoint: i, phase: pose.phase, reason: "FK failed".into() })?;
-                    self.clear_of_walls(&points).map_err(|what| Infeasible::TrayCollision { waypoint: i, phase: pose.phase, what })?;
-                }
-                out.waypoints.push(q);
-                out.phases.push(pose.phase);
+                let position = prev.position + (pose.position - prev.position) * t;
+                let angle =
+                    prev.scoop_angle_deg + (pose.scoop_angle_deg - prev.scoop_angle_deg) * t;
+                out.push((self.tip_target(&position, pose.yaw, angle), i, pose.phase));
             }
+        }
+        out
+    }
+
+    /// Follows the targets from the first one's solution `q0`, each solved
+    /// from the previous; every solution and the joint-space midpoints
+    /// between them must clear the tray.
+    fn follow(
+        &self,
+        targets: &[(Isometry3<f64>, usize, Phase)],
+        q0: Vec<f64>,
+        ik: &IkParams,
+    ) -> Result<JointPath, Infeasible> {
+        let mut out = JointPath {
+            waypoints: Vec::with_capacity(targets.len()),
+            phases: Vec::with_capacity(targets.len()),
+        };
+        for (n, (target, waypoint, phase)) in targets.iter().enumerate() {
+            let (waypoint, phase) = (*waypoint, *phase);
+            let q = match out.waypoints.last() {
+                None => q0.clone(),
+                Some(seed) => {
+                    self.arm
+                        .ik(target, seed, ik)
+                        .map_err(|e| Infeasible::Unreachable {
+                            waypoint,
+                            phase,
+                            reason: e.to_string(),
+                        })?
+                }
+            };
+            let from = if n == 0 {
+                q.clone()
+            } else {
+                out.waypoints[n - 1].clone()
+            };
+            for c in 1..=SEGMENT_CHECKS {
+                let s = c as f64 / SEGMENT_CHECKS as f64;
+                let qi: Vec<f64> = from.iter().zip(&q).map(|(a, b)| a + (b - a) * s).collect();
+                let body = self.body_points(&qi).map_err(|e| Infeasible::Unreachable {
+                    waypoint,
+                    phase,
+                    reason: e.to_string(),
+                })?;
+                self.check_clearance(&body)
+                    .map_err(|what| Infeasible::TrayCollision {
+                        waypoint,
+                        phase,
+                        what,
+                    })?;
+            }
+            out.waypoints.push(q);
+            out.phases.push(phase);
         }
         Ok(out)
     }

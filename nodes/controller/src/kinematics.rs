@@ -12,7 +12,13 @@ pub enum KinematicsError {
     #[error("{path}: no link `{link}` in the URDF")]
     NoLink { path: String, link: String },
     #[error("{path}: joint `{joint}` has no usable limits (lower {lower}, upper {upper}, velocity {velocity})")]
-    Limits { path: String, joint: String, lower: f64, upper: f64, velocity: f64 },
+    Limits {
+        path: String,
+        joint: String,
+        lower: f64,
+        upper: f64,
+        velocity: f64,
+    },
     #[error("expected {expected} joint positions, got {got}")]
     Dof { expected: usize, got: usize },
     #[error("joint `{joint}` = {value} is not finite")]
@@ -23,7 +29,12 @@ pub enum KinematicsError {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum IkError {
     #[error("did not converge in {iterations} iterations: position error {position_error:.2e} m, orientation error {orientation_error:.2e} rad{}", if at_limits.is_empty() { String::new() } else { format!("; held at limits: {}", at_limits.join(", ")) })]
-    NotConverged { iterations: usize, position_error: f64, orientation_error: f64, at_limits: Vec<String> },
+    NotConverged {
+        iterations: usize,
+        position_error: f64,
+        orientation_error: f64,
+        at_limits: Vec<String>,
+    },
     #[error("target pose is not finite")]
     BadTarget,
     #[error("seed: {0}")]
@@ -56,13 +67,23 @@ impl IkParams {
     /// impedance-controlled scoop tracks; near joint limits DLS creeps
     /// towards 1e-6 slowly.
     pub fn for_feasibility() -> Self {
-        Self { position_tolerance: 1e-4, orientation_tolerance: 1e-3, ..Self::default() }
+        Self {
+            position_tolerance: 1e-4,
+            orientation_tolerance: 1e-3,
+            ..Self::default()
+        }
     }
 }
 
 impl Default for IkParams {
     fn default() -> Self {
-        Self { max_iterations: 200, position_tolerance: 1e-6, orientation_tolerance: 1e-6, damping: 0.01, max_step: 0.3 }
+        Self {
+            max_iterations: 200,
+            position_tolerance: 1e-6,
+            orientation_tolerance: 1e-6,
+            damping: 0.01,
+            max_step: 0.3,
+        }
     }
 }
 
@@ -71,11 +92,15 @@ pub struct ArmKinematics {
     chain: k::SerialChain<f64>,
     names: Vec<String>,
     limits: Vec<JointLimit>,
+    /// The child link of every joint of the chain (fixed ones too), root first.
+    links: Vec<String>,
 }
 
 impl std::fmt::Debug for ArmKinematics {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("ArmKinematics").field("joints", &self.names).finish()
+        f.debug_struct("ArmKinematics")
+            .field("joints", &self.names)
+            .finish()
     }
 }
 
@@ -83,22 +108,61 @@ impl ArmKinematics {
     /// Loads `path` and takes the chain from the URDF root to `tip_link`.
     pub fn from_urdf_file(path: &Path, tip_link: &str) -> Result<Self, KinematicsError> {
         let p = path.display().to_string();
-        let robot = urdf_rs::read_file(path).map_err(|e| KinematicsError::Urdf { path: p.clone(), error: e.to_string() })?;
+        let robot = urdf_rs::read_file(path).map_err(|e| KinematicsError::Urdf {
+            path: p.clone(),
+            error: e.to_string(),
+        })?;
         let chain: k::Chain<f64> = k::Chain::from(&robot);
-        let end = chain.find_link(tip_link).ok_or_else(|| KinematicsError::NoLink { path: p.clone(), link: tip_link.into() })?;
+        let end = chain
+            .find_link(tip_link)
+            .ok_or_else(|| KinematicsError::NoLink {
+                path: p.clone(),
+                link: tip_link.into(),
+            })?;
         let serial = k::SerialChain::from_end(end);
         let names: Vec<String> = serial.iter_joints().map(|j| j.name.clone()).collect();
         let mut limits = Vec::with_capacity(names.len());
         for name in &names {
-            let j = robot.joints.iter().find(|j| &j.name == name).ok_or_else(|| KinematicsError::Urdf { path: p.clone(), error: format!("joint {name} vanished") })?;
+            let j = robot
+                .joints
+                .iter()
+                .find(|j| &j.name == name)
+                .ok_or_else(|| KinematicsError::Urdf {
+                    path: p.clone(),
+                    error: format!("joint {name} vanished"),
+                })?;
             let l = &j.limit;
-            let limit = JointLimit { lower: l.lower, upper: l.upper, velocity: l.velocity, effort: l.effort };
+            let limit = JointLimit {
+                lower: l.lower,
+                upper: l.upper,
+                velocity: l.velocity,
+                effort: l.effort,
+            };
             if !(limit.lower < limit.upper) || !(limit.velocity > 0.0) {
-                return Err(KinematicsError::Limits { path: p, joint: name.clone(), lower: l.lower, upper: l.upper, velocity: l.velocity });
+                return Err(KinematicsError::Limits {
+                    path: p,
+                    joint: name.clone(),
+                    lower: l.lower,
+                    upper: l.upper,
+                    velocity: l.velocity,
+                });
             }
             limits.push(limit);
         }
-        Ok(Self { chain: serial, names, limits })
+        let links = serial
+            .iter()
+            .map(|node| {
+                node.link()
+                    .as_ref()
+                    .map_or_else(|| node.joint().name.clone(), |l| l.name.clone())
+            })
+            .collect();
+        Ok(Self {
+            chain: serial,
+            names,
+            limits,
+            links,
+        })
     }
 
     pub fn dof(&self) -> usize {
@@ -115,10 +179,16 @@ impl ArmKinematics {
 
     fn set(&self, q: &[f64]) -> Result<(), KinematicsError> {
         if q.len() != self.dof() {
-            return Err(KinematicsError::Dof { expected: self.dof(), got: q.len() });
+            return Err(KinematicsError::Dof {
+                expected: self.dof(),
+                got: q.len(),
+            });
         }
         if let Some((i, v)) = q.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(KinematicsError::NotFinite { joint: self.names[i].clone(), value: *v });
+            return Err(KinematicsError::NotFinite {
+                joint: self.names[i].clone(),
+                value: *v,
+            });
         }
         // Unchecked: IK and tests may probe outside limits; limits are ours to enforce.
         self.chain.set_joint_positions_unchecked(q);
@@ -131,6 +201,17 @@ impl ArmKinematics {
         Ok(self.chain.end_transform())
     }
 
+    /// The chain's links, root first: the order of [`Self::link_poses`].
+    pub fn link_names(&self) -> &[String] {
+        &self.links
+    }
+
+    /// Pose of every link of the chain in the base frame, root first.
+    pub fn link_poses(&self, q: &[f64]) -> Result<Vec<Isometry3<f64>>, KinematicsError> {
+        self.set(q)?;
+        Ok(self.chain.update_transforms())
+    }
+
     /// Geometric Jacobian at `q`: rows vx, vy, vz, wx, wy, wz (base frame).
     pub fn jacobian(&self, q: &[f64]) -> Result<DMatrix<f64>, KinematicsError> {
         self.set(q)?;
@@ -138,19 +219,40 @@ impl ArmKinematics {
     }
 
     pub fn within_limits(&self, q: &[f64]) -> bool {
-        q.len() == self.dof() && q.iter().zip(&self.limits).all(|(v, l)| *v >= l.lower && *v <= l.upper)
+        q.len() == self.dof()
+            && q.iter()
+                .zip(&self.limits)
+                .all(|(v, l)| *v >= l.lower && *v <= l.upper)
     }
 
     /// Damped least squares from `seed` (e.g. the previous waypoint),
     /// clamping every iterate into the joint limits.
-    pub fn ik(&self, target: &Isometry3<f64>, seed: &[f64], params: &IkParams) -> Result<Vec<f64>, IkError> {
-        if !target.translation.vector.iter().chain(target.rotation.coords.iter()).all(|v| v.is_finite()) {
+    pub fn ik(
+        &self,
+        target: &Isometry3<f64>,
+        seed: &[f64],
+        params: &IkParams,
+    ) -> Result<Vec<f64>, IkError> {
+        if !target
+            .translation
+            .vector
+            .iter()
+            .chain(target.rotation.coords.iter())
+            .all(|v| v.is_finite())
+        {
             return Err(IkError::BadTarget);
         }
         if seed.len() != self.dof() || seed.iter().any(|v| !v.is_finite()) {
-            return Err(IkError::BadSeed(format!("{} finite values needed, got {seed:?}", self.dof())));
+            return Err(IkError::BadSeed(format!(
+                "{} finite values needed, got {seed:?}",
+                self.dof()
+            )));
         }
-        let mut q: Vec<f64> = seed.iter().zip(&self.limits).map(|(v, l)| v.clamp(l.lower, l.upper)).collect();
+        let mut q: Vec<f64> = seed
+            .iter()
+            .zip(&self.limits)
+            .map(|(v, l)| v.clamp(l.lower, l.upper))
+            .collect();
         let mut errors = (f64::INFINITY, f64::INFINITY);
         for _ in 0..params.max_iterations {
             let pose = self.fk(&q).map_err(|e| IkError::BadSeed(e.to_string()))?;
@@ -180,6 +282,11 @@ impl ArmKinematics {
             .filter(|((v, l), _)| (**v - l.lower).abs() < 1e-9 || (**v - l.upper).abs() < 1e-9)
             .map(|(_, n)| n.clone())
             .collect();
-        Err(IkError::NotConverged { iterations: params.max_iterations, position_error: errors.0, orientation_error: errors.1, at_limits })
+        Err(IkError::NotConverged {
+            iterations: params.max_iterations,
+            position_error: errors.0,
+            orientation_error: errors.1,
+            at_limits,
+        })
     }
 }

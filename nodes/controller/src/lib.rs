@@ -3,6 +3,7 @@
 //! tables. The scoop trajectory timing, feasibility checks, impedance
 //! controller and its ROS node build on this (issue #5).
 
+pub mod collision;
 pub mod control;
 pub mod feasibility;
 pub mod kinematics;
@@ -16,5 +17,7 @@ pub use platform::{Platform, PlatformConfig, PlatformError};
 
 /// `urdf/<file>` of this repository.
 pub fn urdf_path(file: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../urdf").join(file)
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../urdf")
+        .join(file)
 }

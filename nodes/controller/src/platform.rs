@@ -20,7 +20,10 @@ pub struct PoseConfig {
 impl PoseConfig {
     pub fn isometry(&self) -> Isometry3<f64> {
         let [r, p, y] = self.rpy_deg.map(f64::to_radians);
-        Isometry3::from_parts(Translation3::new(self.xyz[0], self.xyz[1], self.xyz[2]), UnitQuaternion::from_euler_angles(r, p, y))
+        Isometry3::from_parts(
+            Translation3::new(self.xyz[0], self.xyz[1], self.xyz[2]),
+            UnitQuaternion::from_euler_angles(r, p, y),
+        )
     }
 }
 
@@ -68,6 +71,16 @@ pub struct SafetyConfig {
     pub force_limit: f64,
 }
 
+/// The simple geometry the clearance checks use (see `collision`).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CollisionConfig {
+    /// URDF links the scoop is the polyline of, flange side first, lip last.
+    pub scoop_links: Vec<String>,
+    /// m: the arm's links as a tube of this radius around their frames' polyline.
+    pub arm_radius: f64,
+}
+
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlatformConfig {
@@ -82,6 +95,7 @@ pub struct PlatformConfig {
     pub measurement_pose: MeasurementPose,
     pub controller: ControllerConfig,
     pub safety: SafetyConfig,
+    pub collision: CollisionConfig,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -93,18 +107,60 @@ struct PlatformFile {
 impl Validate for PlatformFile {
     fn validate(&self, s: &str) -> Result<(), ConfigError> {
         let p = &self.platform;
-        for (i, v) in p.base_in_tray.xyz.iter().chain(&p.base_in_tray.rpy_deg).enumerate() {
+        for (i, v) in p
+            .base_in_tray
+            .xyz
+            .iter()
+            .chain(&p.base_in_tray.rpy_deg)
+            .enumerate()
+        {
             check_range(s, &format!("platform.base_in_tray[{i}]"), *v, -1e3, 1e3)?;
         }
         for (i, v) in p.tray.size.iter().enumerate() {
             check_range(s, &format!("platform.tray.size[{i}]"), *v, 0.01, 10.0)?;
         }
-        check_range(s, "platform.tray.wall_clearance", p.tray.wall_clearance, 0.0, 0.5)?;
-        check_range(s, "platform.nominal_surface", p.nominal_surface, 0.0, p.tray.size[2])?;
-        check_range(s, "platform.safety.joint_state_timeout", p.safety.joint_state_timeout, 1e-3, 10.0)?;
-        check_range(s, "platform.safety.force_limit", p.safety.force_limit, 1.0, 1e4)?;
+        check_range(
+            s,
+            "platform.tray.wall_clearance",
+            p.tray.wall_clearance,
+            0.0,
+            0.5,
+        )?;
+        check_range(
+            s,
+            "platform.nominal_surface",
+            p.nominal_surface,
+            0.0,
+            p.tray.size[2],
+        )?;
+        check_range(
+            s,
+            "platform.safety.joint_state_timeout",
+            p.safety.joint_state_timeout,
+            1e-3,
+            10.0,
+        )?;
+        check_range(
+            s,
+            "platform.safety.force_limit",
+            p.safety.force_limit,
+            1.0,
+            1e4,
+        )?;
+        check_range(
+            s,
+            "platform.collision.arm_radius",
+            p.collision.arm_radius,
+            0.0,
+            0.5,
+        )?;
         if p.home.iter().any(|v| !v.is_finite()) {
-            return Err(ConfigError::invalid(s, "platform.home", format!("{:?}", p.home), "must be finite"));
+            return Err(ConfigError::invalid(
+                s,
+                "platform.home",
+                format!("{:?}", p.home),
+                "must be finite",
+            ));
         }
         Ok(())
     }
@@ -117,9 +173,23 @@ pub enum PlatformError {
     #[error(transparent)]
     Kinematics(#[from] KinematicsError),
     #[error("{file}: field `platform.home` has {got} joints, the arm has {expected}")]
-    Home { file: String, got: usize, expected: usize },
+    Home {
+        file: String,
+        got: usize,
+        expected: usize,
+    },
     #[error("{file}: field `platform.home` = {value}: outside the limits of joint `{joint}`")]
-    HomeLimits { file: String, joint: String, value: f64 },
+    HomeLimits {
+        file: String,
+        joint: String,
+        value: f64,
+    },
+    #[error("{file}: field `platform.collision.scoop_links` = {links:?}: {reason}")]
+    ScoopLinks {
+        file: String,
+        links: Vec<String>,
+        reason: String,
+    },
 }
 
 /// A loaded platform: config, kinematics and the base pose.
@@ -131,6 +201,10 @@ pub struct Platform {
     /// IK seeds tried after `home` for a scoop's first pose: a fixed,
     /// seeded sample of the joint space (deterministic verdicts).
     pub extra_seeds: Vec<Vec<f64>>,
+    /// Indices into `ArmKinematics::link_poses` of the scoop's polyline
+    /// and of the arm's (root to the scoop's first link).
+    pub scoop_links: Vec<usize>,
+    pub arm_links: Vec<usize>,
 }
 
 impl Platform {
@@ -138,19 +212,59 @@ impl Platform {
     pub fn load(path: &Path, root: &Path) -> Result<Self, PlatformError> {
         let file: PlatformFile = load_yaml_file(path)?;
         let config = file.platform;
-        let urdf = if config.urdf.is_absolute() { config.urdf.clone() } else { root.join(&config.urdf) };
+        let urdf = if config.urdf.is_absolute() {
+            config.urdf.clone()
+        } else {
+            root.join(&config.urdf)
+        };
         let arm = ArmKinematics::from_urdf_file(&urdf, &config.tip_link)?;
         let name = path.display().to_string();
         if config.home.len() != arm.dof() {
-            return Err(PlatformError::Home { file: name, got: config.home.len(), expected: arm.dof() });
+            return Err(PlatformError::Home {
+                file: name,
+                got: config.home.len(),
+                expected: arm.dof(),
+            });
         }
         for ((v, l), j) in config.home.iter().zip(arm.limits()).zip(arm.joint_names()) {
             if *v < l.lower || *v > l.upper {
-                return Err(PlatformError::HomeLimits { file: name, joint: j.clone(), value: *v });
+                return Err(PlatformError::HomeLimits {
+                    file: name,
+                    joint: j.clone(),
+                    value: *v,
+                });
             }
         }
+        let links = &config.collision.scoop_links;
+        let bad = |reason: &str| PlatformError::ScoopLinks {
+            file: name.clone(),
+            links: links.clone(),
+            reason: reason.into(),
+        };
+        let scoop_links = links
+            .iter()
+            .map(|l| {
+                arm.link_names().iter().position(|n| n == l).ok_or_else(|| {
+                    bad(&format!(
+                        "`{l}` is not a link of the chain to `{}`",
+                        config.tip_link
+                    ))
+                })
+            })
+            .collect::<Result<Vec<usize>, _>>()?;
+        if scoop_links.len() < 2 || scoop_links.windows(2).any(|w| w[0] >= w[1]) {
+            return Err(bad("needs two or more links in chain order"));
+        }
+        let arm_links = (0..=scoop_links[0]).collect();
         let extra_seeds = seed_set(&arm, EXTRA_SEEDS);
-        Ok(Self { tray_from_base: config.base_in_tray.isometry(), config, arm, extra_seeds })
+        Ok(Self {
+            tray_from_base: config.base_in_tray.isometry(),
+            config,
+            arm,
+            extra_seeds,
+            scoop_links,
+            arm_links,
+        })
     }
 }
 
@@ -167,7 +281,10 @@ fn seed_set(arm: &ArmKinematics, n: usize) -> Vec<Vec<f64>> {
                 .iter()
                 .enumerate()
                 .map(|(j, l)| {
-                    let (lo, hi) = (l.lower.max(-std::f64::consts::PI), l.upper.min(std::f64::consts::PI));
+                    let (lo, hi) = (
+                        l.lower.max(-std::f64::consts::PI),
+                        l.upper.min(std::f64::consts::PI),
+                    );
                     let t = (k as f64 * phi * (j as f64 + 1.0).sqrt()).fract();
                     lo + (hi - lo) * t
                 })

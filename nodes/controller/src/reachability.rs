@@ -60,7 +60,12 @@ impl GridReachability {
                     ok += v.is_none() as usize;
                 }
             }
-            let _ = writeln!(md, "| {:.0} | {:.1} % |", yaw.to_degrees(), 100.0 * ok as f64 / n.max(1) as f64);
+            let _ = writeln!(
+                md,
+                "| {:.0} | {:.1} % |",
+                yaw.to_degrees(),
+                100.0 * ok as f64 / n.max(1) as f64
+            );
         }
         md
     }
@@ -69,7 +74,12 @@ impl GridReachability {
 /// Checks every grid action at the platform's nominal surface height.
 /// Stiffness does not change the kinematics, so each (x, y, yaw, depth) is
 /// checked once and the verdict shared by its stiffness levels.
-pub fn grid_reachability(platform: &Platform, grid: &ActionGrid, params: &ScoopTrajectoryParams, ik: &IkParams) -> GridReachability {
+pub fn grid_reachability(
+    platform: &Platform,
+    grid: &ActionGrid,
+    params: &ScoopTrajectoryParams,
+    ik: &IkParams,
+) -> GridReachability {
     let start = Instant::now();
     let n_stiff = grid.stiffness.len().max(1);
     let mut verdicts = Vec::with_capacity(grid.len());
@@ -77,10 +87,18 @@ pub fn grid_reachability(platform: &Platform, grid: &ActionGrid, params: &ScoopT
     for i in (0..grid.len()).step_by(n_stiff) {
         checks += 1;
         let verdict = match grid.action(i) {
-            Some(action) => platform.check_action(&action, platform.config.nominal_surface, params, ik).err().map(|e| e.kind()),
+            Some(action) => platform
+                .check_action(&action, platform.config.nominal_surface, params, ik)
+                .err()
+                .map(|e| e.kind()),
             None => Some("not in grid"),
         };
         verdicts.extend(std::iter::repeat_n(verdict, n_stiff.min(grid.len() - i)));
     }
-    GridReachability { platform: platform.config.name.clone(), verdicts, seconds: start.elapsed().as_secs_f64(), checks }
+    GridReachability {
+        platform: platform.config.name.clone(),
+        verdicts,
+        seconds: start.elapsed().as_secs_f64(),
+        checks,
+    }
 }

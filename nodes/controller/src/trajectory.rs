@@ -38,7 +38,12 @@ impl TimedTrajectory {
 
 impl Platform {
     /// Plans and times the scoop of `action` with the surface at `surface_z`.
-    pub fn timed_trajectory(&self, action: &Action, surface_z: f64, params: &ScoopTrajectoryParams) -> Result<TimedTrajectory, Infeasible> {
+    pub fn timed_trajectory(
+        &self,
+        action: &Action,
+        surface_z: f64,
+        params: &ScoopTrajectoryParams,
+    ) -> Result<TimedTrajectory, Infeasible> {
         let path = self.check_action(action, surface_z, params, &IkParams::for_feasibility())?;
         let poses: Vec<Isometry3<f64>> = path
             .waypoints
@@ -57,7 +62,8 @@ impl Platform {
                 Phase::Approach | Phase::Retreat | Phase::Measure => AIR_SPEED,
                 _ => SOIL_SPEED,
             };
-            let tip_time = (poses[i].translation.vector - poses[i - 1].translation.vector).norm() / speed;
+            let tip_time =
+                (poses[i].translation.vector - poses[i - 1].translation.vector).norm() / speed;
             times.push(times[i - 1] + joint_time.max(tip_time).max(0.01));
         }
         Ok(TimedTrajectory {
@@ -90,11 +96,19 @@ pub enum TrajectoryError {
     #[error("frame_id `{got}`: trajectories must be in `{expected}`")]
     WrongFrame { got: String, expected: String },
     #[error("{field} has {got} entries for {poses} poses")]
-    Length { field: &'static str, got: usize, poses: usize },
+    Length {
+        field: &'static str,
+        got: usize,
+        poses: usize,
+    },
     #[error("pose {index}: {reason}")]
     BadPose { index: usize, reason: String },
     #[error("time_from_start[{index}] = {value}: {reason}")]
-    BadTime { index: usize, value: f64, reason: &'static str },
+    BadTime {
+        index: usize,
+        value: f64,
+        reason: &'static str,
+    },
     #[error("phase[{index}] = {value}: not a PHASE_* code")]
     BadPhase { index: usize, value: u8 },
     #[error("{field} = {value}: must be finite and positive")]
@@ -102,20 +116,36 @@ pub enum TrajectoryError {
 }
 
 /// Checks a request and returns its poses and phases, or the first problem.
-pub fn validate_trajectory(t: &TrajectoryRequest, expected_frame: &str) -> Result<(Vec<Isometry3<f64>>, Vec<Phase>), TrajectoryError> {
+pub fn validate_trajectory(
+    t: &TrajectoryRequest,
+    expected_frame: &str,
+) -> Result<(Vec<Isometry3<f64>>, Vec<Phase>), TrajectoryError> {
     if t.poses.is_empty() {
         return Err(TrajectoryError::Empty);
     }
     if t.frame_id != expected_frame {
-        return Err(TrajectoryError::WrongFrame { got: t.frame_id.clone(), expected: expected_frame.into() });
+        return Err(TrajectoryError::WrongFrame {
+            got: t.frame_id.clone(),
+            expected: expected_frame.into(),
+        });
     }
     let n = t.poses.len();
-    for (field, got) in [("time_from_start", t.time_from_start.len()), ("phase", t.phase.len())] {
+    for (field, got) in [
+        ("time_from_start", t.time_from_start.len()),
+        ("phase", t.phase.len()),
+    ] {
         if got != n {
-            return Err(TrajectoryError::Length { field, got, poses: n });
+            return Err(TrajectoryError::Length {
+                field,
+                got,
+                poses: n,
+            });
         }
     }
-    for (field, value) in [("linear_stiffness", t.linear_stiffness), ("torsional_stiffness", t.torsional_stiffness)] {
+    for (field, value) in [
+        ("linear_stiffness", t.linear_stiffness),
+        ("torsional_stiffness", t.torsional_stiffness),
+    ] {
         if !value.is_finite() || value <= 0.0 {
             return Err(TrajectoryError::BadStiffness { field, value });
         }
@@ -123,26 +153,54 @@ pub fn validate_trajectory(t: &TrajectoryRequest, expected_frame: &str) -> Resul
     let mut poses = Vec::with_capacity(n);
     for (index, (p, q)) in t.poses.iter().enumerate() {
         if p.iter().chain(q).any(|v| !v.is_finite()) {
-            return Err(TrajectoryError::BadPose { index, reason: format!("not finite: {p:?} {q:?}") });
+            return Err(TrajectoryError::BadPose {
+                index,
+                reason: format!("not finite: {p:?} {q:?}"),
+            });
         }
         let quat = Quaternion::new(q[3], q[0], q[1], q[2]);
         if (quat.norm() - 1.0).abs() > 1e-3 {
-            return Err(TrajectoryError::BadPose { index, reason: format!("quaternion norm {:.4}, expected 1", quat.norm()) });
+            return Err(TrajectoryError::BadPose {
+                index,
+                reason: format!("quaternion norm {:.4}, expected 1", quat.norm()),
+            });
         }
-        poses.push(Isometry3::from_parts(Translation3::new(p[0], p[1], p[2]), UnitQuaternion::from_quaternion(quat)));
+        poses.push(Isometry3::from_parts(
+            Translation3::new(p[0], p[1], p[2]),
+            UnitQuaternion::from_quaternion(quat),
+        ));
     }
     for (index, &value) in t.time_from_start.iter().enumerate() {
         if !value.is_finite() || value < 0.0 {
-            return Err(TrajectoryError::BadTime { index, value, reason: "must be finite and non-negative" });
+            return Err(TrajectoryError::BadTime {
+                index,
+                value,
+                reason: "must be finite and non-negative",
+            });
         }
         if index > 0 && value <= t.time_from_start[index - 1] {
-            return Err(TrajectoryError::BadTime { index, value, reason: "must be strictly increasing" });
+            return Err(TrajectoryError::BadTime {
+                index,
+                value,
+                reason: "must be strictly increasing",
+            });
         }
     }
-    let all = [Phase::Approach, Phase::Penetrate, Phase::Drag, Phase::Close, Phase::Lift, Phase::Retreat, Phase::Measure];
+    let all = [
+        Phase::Approach,
+        Phase::Penetrate,
+        Phase::Drag,
+        Phase::Close,
+        Phase::Lift,
+        Phase::Retreat,
+        Phase::Measure,
+    ];
     let mut phases = Vec::with_capacity(n);
     for (index, &value) in t.phase.iter().enumerate() {
-        let phase = all.iter().find(|p| p.code() == value).ok_or(TrajectoryError::BadPhase { index, value })?;
+        let phase = all
+            .iter()
+            .find(|p| p.code() == value)
+            .ok_or(TrajectoryError::BadPhase { index, value })?;
         phases.push(*phase);
     }
     Ok((poses, phases))

@@ -13,15 +13,26 @@ struct Dh {
     base_z: f64,
     rows: Vec<(f64, f64, f64)>,
     toolplate_alpha: f64,
-    scoop: f64,
 }
+
+/// The scoop (urdf/make_urdf.py's geometry, written out again): handle
+/// along tool z, bent 45 deg about tool x at the heel, bottom to the lip.
+const HANDLE: f64 = 0.12;
+const BEND_DEG: f64 = 45.0;
+const BOTTOM: f64 = 0.10;
 
 fn ur5e() -> Dh {
     Dh {
         base_z: 0.0,
-        rows: vec![(0.0, 0.1625, PI / 2.0), (-0.425, 0.0, 0.0), (-0.3922, 0.0, 0.0), (0.0, 0.1333, PI / 2.0), (0.0, 0.0997, -PI / 2.0), (0.0, 0.0996, 0.0)],
+        rows: vec![
+            (0.0, 0.1625, PI / 2.0),
+            (-0.425, 0.0, 0.0),
+            (-0.3922, 0.0, 0.0),
+            (0.0, 0.1333, PI / 2.0),
+            (0.0, 0.0997, -PI / 2.0),
+            (0.0, 0.0996, 0.0),
+        ],
         toolplate_alpha: 0.0,
-        scoop: 0.20,
     }
 }
 
@@ -38,23 +49,37 @@ fn wam7() -> Dh {
             (0.0, 0.0609, -PI / 2.0),
         ],
         toolplate_alpha: PI / 2.0,
-        scoop: 0.20,
     }
 }
 
 fn dh_fk(dh: &Dh, q: &[f64]) -> Isometry3<f64> {
-    let rz = |t: f64| Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&Vector3::z_axis(), t));
-    let rx = |t: f64| Isometry3::from_parts(Translation3::identity(), UnitQuaternion::from_axis_angle(&Vector3::x_axis(), t));
-    let tr = |x: f64, z: f64| Isometry3::from_parts(Translation3::new(x, 0.0, z), UnitQuaternion::identity());
+    let rz = |t: f64| {
+        Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&Vector3::z_axis(), t),
+        )
+    };
+    let rx = |t: f64| {
+        Isometry3::from_parts(
+            Translation3::identity(),
+            UnitQuaternion::from_axis_angle(&Vector3::x_axis(), t),
+        )
+    };
+    let tr = |x: f64, z: f64| {
+        Isometry3::from_parts(Translation3::new(x, 0.0, z), UnitQuaternion::identity())
+    };
     let mut t = tr(0.0, dh.base_z);
     for ((a, d, alpha), th) in dh.rows.iter().zip(q) {
         t = t * rz(*th) * tr(0.0, *d) * tr(*a, 0.0) * rx(*alpha);
     }
-    t * rx(dh.toolplate_alpha) * tr(0.0, dh.scoop)
+    t * rx(dh.toolplate_alpha) * tr(0.0, HANDLE) * rx(BEND_DEG.to_radians()) * tr(0.0, BOTTOM)
 }
 
 fn random_q(arm: &ArmKinematics, rng: &mut impl Rng) -> Vec<f64> {
-    arm.limits().iter().map(|l| rng.random_range(l.lower..l.upper)).collect()
+    arm.limits()
+        .iter()
+        .map(|l| rng.random_range(l.lower..l.upper))
+        .collect()
 }
 
 fn check_fk(file: &str, dh: Dh, dof: usize) {
@@ -67,7 +92,10 @@ fn check_fk(file: &str, dh: Dh, dof: usize) {
         let reference = dh_fk(&dh, &q);
         let dp = (ours.translation.vector - reference.translation.vector).norm();
         let dr = ours.rotation.angle_to(&reference.rotation);
-        assert!(dp < 1e-6 && dr < 1e-6, "{file} config {i} {q:?}: position off {dp:.2e} m, rotation off {dr:.2e} rad");
+        assert!(
+            dp < 1e-6 && dr < 1e-6,
+            "{file} config {i} {q:?}: position off {dp:.2e} m, rotation off {dr:.2e} rad"
+        );
     }
 }
 
@@ -97,7 +125,11 @@ fn jacobian_matches_finite_differences_of_fk() {
             let w = (b.rotation * a.rotation.inverse()).scaled_axis() / h;
             for r in 0..3 {
                 assert!((j[(r, c)] - v[r]).abs() < 1e-4, "{file} J[{r},{c}]");
-                assert!((j[(r + 3, c)] - w[r]).abs() < 1e-4, "{file} J[{},{c}]", r + 3);
+                assert!(
+                    (j[(r + 3, c)] - w[r]).abs() < 1e-4,
+                    "{file} J[{},{c}]",
+                    r + 3
+                );
             }
         }
     }
@@ -124,7 +156,10 @@ fn ik_round_trips_from_a_nearby_seed() {
                 solved += 1;
             }
         }
-        assert!(solved >= 95, "{file}: IK solved {solved} of {trials} round trips");
+        assert!(
+            solved >= 95,
+            "{file}: IK solved {solved} of {trials} round trips"
+        );
     }
 }
 
@@ -132,10 +167,21 @@ fn ik_round_trips_from_a_nearby_seed() {
 fn unreachable_targets_fail_with_a_reason() {
     let arm = ArmKinematics::from_urdf_file(&urdf_path("ur5e_scoop.urdf"), "scoop_tip").unwrap();
     let far = Isometry3::translation(5.0, 0.0, 0.0);
-    let err = arm.ik(&far, &[0.0; 6], &IkParams::default()).unwrap_err().to_string();
-    assert!(err.contains("did not converge") && err.contains("position error"), "{err}");
-    let err = arm.ik(&far, &[0.0; 5], &IkParams::default()).unwrap_err().to_string();
+    let err = arm
+        .ik(&far, &[0.0; 6], &IkParams::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("did not converge") && err.contains("position error"),
+        "{err}"
+    );
+    let err = arm
+        .ik(&far, &[0.0; 5], &IkParams::default())
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("6 finite values"), "{err}");
-    let err = ArmKinematics::from_urdf_file(&urdf_path("ur5e_scoop.urdf"), "gripper").unwrap_err().to_string();
+    let err = ArmKinematics::from_urdf_file(&urdf_path("ur5e_scoop.urdf"), "gripper")
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("no link `gripper`"), "{err}");
 }

@@ -1,5 +1,6 @@
-//! Platforms load; the UR5e gives every grid action a verdict and reaches
-//! most of the grid; scoop tool poses become consistent tip targets.
+//! Platforms load; both give every grid action a verdict and reach most
+//! of the grid; scoop tool poses become consistent tip targets; the
+//! clearance rules refuse an arm in a wall or a scoop under the floor.
 
 use scoop_controller::feasibility::Infeasible;
 use scoop_controller::platform::scoop_orientation;
@@ -14,21 +15,36 @@ fn root() -> &'static Path {
 
 fn grid() -> (ActionGrid, ScoopConfig) {
     let config = ScoopConfig::paper_defaults();
-    (ActionGrid::new(&config.action_grid, &config.stiffness).unwrap(), config)
+    (
+        ActionGrid::new(&config.action_grid, &config.stiffness).unwrap(),
+        config,
+    )
 }
 
 #[test]
-fn every_grid_action_gets_a_verdict_and_most_are_feasible_on_the_ur5e() {
+fn every_grid_action_gets_a_verdict_and_most_are_feasible_on_both_arms() {
     let (grid, config) = grid();
-    // The WAM platform loads, but its placement does not reach the grid yet
-    // (config/platforms/owlat_wam.yaml, issue #5), so only the UR5e is held
-    // to a reachable fraction here.
-    for (file, least) in [("uiuc_ur5e.yaml", 0.5)] {
+    // Seen: UR5e 96.3 %, WAM 93.4 % (reports/reachability_*.md).
+    for (file, least) in [("uiuc_ur5e.yaml", 0.9), ("owlat_wam.yaml", 0.85)] {
         let platform = Platform::load(&root().join("config/platforms").join(file), root()).unwrap();
-        let r = grid_reachability(&platform, &grid, &config.trajectory, &IkParams::for_feasibility());
+        let r = grid_reachability(
+            &platform,
+            &grid,
+            &config.trajectory,
+            &IkParams::for_feasibility(),
+        );
         assert_eq!(r.verdicts.len(), grid.len());
-        eprintln!("{file}: {:.1} % feasible, {:?}, {:.2} s", 100.0 * r.fraction(), r.by_reason(), r.seconds);
-        assert!(r.fraction() >= least, "{file}: only {:.1} % of the grid is feasible", 100.0 * r.fraction());
+        eprintln!(
+            "{file}: {:.1} % feasible, {:?}, {:.2} s",
+            100.0 * r.fraction(),
+            r.by_reason(),
+            r.seconds
+        );
+        assert!(
+            r.fraction() >= least,
+            "{file}: only {:.1} % of the grid is feasible",
+            100.0 * r.fraction()
+        );
     }
 }
 
@@ -49,14 +65,25 @@ fn a_feasible_action_has_a_joint_path_inside_the_limits() {
     // Centre of the grid, dragging away from the arm, shallow.
     let mut action = grid.action(0).unwrap();
     (action.x, action.y, action.yaw, action.depth) = (0.45, 0.3, std::f64::consts::FRAC_PI_2, 0.03);
-    let path = platform.check_action(&action, 0.1, &config.trajectory, &IkParams::for_feasibility()).unwrap();
+    let path = platform
+        .check_action(
+            &action,
+            0.1,
+            &config.trajectory,
+            &IkParams::for_feasibility(),
+        )
+        .unwrap();
     assert!(path.waypoints.len() >= 7 && path.waypoints.len() == path.phases.len());
     for q in &path.waypoints {
         assert!(platform.arm.within_limits(q));
     }
     // The last point is the retreat pose above the drag end.
     let end = platform.tray_from_base * platform.arm.fk(path.waypoints.last().unwrap()).unwrap();
-    assert!((end.translation.vector - nalgebra::Vector3::new(0.45, 0.39, 0.18)).norm() < 1e-3, "{}", end.translation.vector);
+    assert!(
+        (end.translation.vector - nalgebra::Vector3::new(0.45, 0.39, 0.18)).norm() < 1e-3,
+        "{}",
+        end.translation.vector
+    );
 }
 
 #[test]
@@ -66,9 +93,98 @@ fn an_action_outside_the_tray_is_refused_with_its_waypoint() {
     let mut action = grid.action(0).unwrap();
     action.x = 0.02; // at the wall
     action.yaw = std::f64::consts::PI; // dragging into it
-    let err = platform.check_action(&action, 0.1, &config.trajectory, &IkParams::for_feasibility()).unwrap_err();
-    assert!(matches!(err, Infeasible::TrayCollision { .. } | Infeasible::Unreachable { .. }), "{err}");
+    let err = platform
+        .check_action(
+            &action,
+            0.1,
+            &config.trajectory,
+            &IkParams::for_feasibility(),
+        )
+        .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            Infeasible::TrayCollision { .. } | Infeasible::Unreachable { .. }
+        ),
+        "{err}"
+    );
     assert!(err.to_string().contains("waypoint"), "{err}");
+}
+
+#[test]
+fn clearance_refuses_an_arm_in_a_wall_and_a_scoop_under_the_floor() {
+    use nalgebra::Point3;
+    use scoop_controller::collision::BodyPoints;
+    let platform = Platform::load(&root().join("config/platforms/uiuc_ur5e.yaml"), root()).unwrap();
+    let inside = vec![Point3::new(0.45, 0.3, 0.15), Point3::new(0.45, 0.35, 0.05)];
+    let high_arm = vec![Point3::new(0.45, -0.1, 0.4), Point3::new(0.45, 0.2, 0.4)];
+    assert_eq!(
+        platform.check_clearance(&BodyPoints {
+            scoop: inside.clone(),
+            arm: high_arm.clone()
+        }),
+        Ok(())
+    );
+    // A wrist 3 cm from the top of the y = 0 wall (radius 5 cm).
+    let low_arm = vec![Point3::new(0.45, -0.1, 0.4), Point3::new(0.45, 0.0, 0.23)];
+    let err = platform
+        .check_clearance(&BodyPoints {
+            scoop: inside.clone(),
+            arm: low_arm,
+        })
+        .unwrap_err();
+    assert!(
+        err.contains("arm point (0.450, 0.000, 0.230)") && err.contains("0.030 m from a tray wall"),
+        "{err}"
+    );
+    // A forearm beside the tray, far from any wall, is fine.
+    let beside = vec![Point3::new(0.45, -0.3, 0.1)];
+    assert_eq!(
+        platform.check_clearance(&BodyPoints {
+            scoop: inside.clone(),
+            arm: beside
+        }),
+        Ok(())
+    );
+    let err = platform
+        .check_clearance(&BodyPoints {
+            scoop: vec![Point3::new(0.45, 0.3, -0.01)],
+            arm: high_arm.clone(),
+        })
+        .unwrap_err();
+    assert!(err.contains("below the tray floor"), "{err}");
+    let err = platform
+        .check_clearance(&BodyPoints {
+            scoop: vec![Point3::new(0.95, 0.3, 0.1)],
+            arm: high_arm,
+        })
+        .unwrap_err();
+    assert!(err.contains("outside the tray interior"), "{err}");
+    // The corner of the walls: distance to the nearest wall edge.
+    assert!((platform.distance_to_walls(&Point3::new(-0.03, -0.04, 0.1)) - 0.05).abs() < 1e-12);
+    assert!((platform.distance_to_walls(&Point3::new(0.45, 0.3, 0.2)) - 0.3).abs() < 1e-12);
+}
+
+#[test]
+fn body_points_follow_the_urdf_scoop() {
+    let platform = Platform::load(&root().join("config/platforms/uiuc_ur5e.yaml"), root()).unwrap();
+    let q = &platform.config.home;
+    let body = platform.body_points(q).unwrap();
+    let tip = platform.tray_from_base * platform.arm.fk(q).unwrap();
+    // The scoop polyline ends at the lip, starts 0.12 + 0.10 m of bent scoop away.
+    let lip = body.scoop.last().unwrap();
+    assert!((lip.coords - tip.translation.vector).norm() < 1e-12);
+    let flange = body.scoop[0];
+    let d = (flange - lip).norm();
+    let expected =
+        (0.12f64.powi(2) + 0.10f64.powi(2) + 2.0 * 0.12 * 0.10 * 45f64.to_radians().cos()).sqrt();
+    assert!(
+        (d - expected).abs() < 1e-9,
+        "flange to lip {d} m, expected {expected} m"
+    );
+    // The arm polyline runs from the base to the flange.
+    assert!((body.arm[0].coords - platform.tray_from_base.translation.vector).norm() < 1e-12);
+    assert!((body.arm.last().unwrap() - flange).norm() < 1e-12);
 }
 
 #[test]
@@ -84,8 +200,50 @@ fn bad_platform_files_name_the_field() {
     let dir = std::env::temp_dir().join(format!("scoop_platform_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("p.yaml");
-    std::fs::write(&path, text.replace("home: [0.0, -1.3, 1.6, -1.87, -1.5708, 0.0]", "home: [0.0, -1.3, 1.6]")).unwrap();
-    let err = Platform::load(&path, root()).err().expect("refused").to_string();
-    assert!(err.contains("platform.home") && err.contains('3') && err.contains('6'), "{err}");
+    std::fs::write(
+        &path,
+        text.replace(
+            "home: [0.0, -1.3, 1.6, -1.87, -1.5708, 0.0]",
+            "home: [0.0, -1.3, 1.6]",
+        ),
+    )
+    .unwrap();
+    let err = Platform::load(&path, root())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("platform.home") && err.contains('3') && err.contains('6'),
+        "{err}"
+    );
+    std::fs::write(
+        &path,
+        text.replace(
+            "scoop_links: [tool0, scoop_heel, scoop_tip]",
+            "scoop_links: [tool0, spoon_tip]",
+        ),
+    )
+    .unwrap();
+    let err = Platform::load(&path, root())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("platform.collision.scoop_links") && err.contains("`spoon_tip` is not a link"),
+        "{err}"
+    );
+    std::fs::write(
+        &path,
+        text.replace(
+            "scoop_links: [tool0, scoop_heel, scoop_tip]",
+            "scoop_links: [scoop_tip, tool0]",
+        ),
+    )
+    .unwrap();
+    let err = Platform::load(&path, root())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(err.contains("chain order"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -66,28 +66,65 @@ impl StiffnessConfig {
     pub fn paper_defaults() -> Self {
         Self {
             levels: vec![
-                StiffnessLevel { name: Stiffness::Soft, gains: ImpedanceGains { linear: 250.0, torsional: 6.0 } },
-                StiffnessLevel { name: Stiffness::Hard, gains: ImpedanceGains { linear: 750.0, torsional: 20.0 } },
+                StiffnessLevel {
+                    name: Stiffness::Soft,
+                    gains: ImpedanceGains {
+                        linear: 250.0,
+                        torsional: 6.0,
+                    },
+                },
+                StiffnessLevel {
+                    name: Stiffness::Hard,
+                    gains: ImpedanceGains {
+                        linear: 750.0,
+                        torsional: 20.0,
+                    },
+                },
             ],
         }
     }
 
     pub fn gains(&self, stiffness: Stiffness) -> Option<ImpedanceGains> {
-        self.levels.iter().find(|l| l.name == stiffness).map(|l| l.gains)
+        self.levels
+            .iter()
+            .find(|l| l.name == stiffness)
+            .map(|l| l.gains)
     }
 }
 
 impl Validate for StiffnessConfig {
     fn validate(&self, source_name: &str) -> Result<(), ConfigError> {
         if self.levels.is_empty() {
-            return Err(ConfigError::invalid(source_name, "levels", "[]", "needs at least one level"));
+            return Err(ConfigError::invalid(
+                source_name,
+                "levels",
+                "[]",
+                "needs at least one level",
+            ));
         }
         for (i, level) in self.levels.iter().enumerate() {
             if self.levels[..i].iter().any(|l| l.name == level.name) {
-                return Err(ConfigError::invalid(source_name, &format!("levels[{i}].name"), level.name.name(), "listed twice"));
+                return Err(ConfigError::invalid(
+                    source_name,
+                    &format!("levels[{i}].name"),
+                    level.name.name(),
+                    "listed twice",
+                ));
             }
-            check_range(source_name, &format!("levels[{i}].gains.linear"), level.gains.linear, 1.0, 1e5)?;
-            check_range(source_name, &format!("levels[{i}].gains.torsional"), level.gains.torsional, 0.01, 1e4)?;
+            check_range(
+                source_name,
+                &format!("levels[{i}].gains.linear"),
+                level.gains.linear,
+                1.0,
+                1e5,
+            )?;
+            check_range(
+                source_name,
+                &format!("levels[{i}].gains.torsional"),
+                level.gains.torsional,
+                0.01,
+                1e4,
+            )?;
         }
         Ok(())
     }

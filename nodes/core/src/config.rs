@@ -17,13 +17,28 @@ use crate::trajectory::ScoopTrajectoryParams;
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
     #[error("{source_name}: cannot read: {error}")]
-    Io { source_name: String, error: std::io::Error },
+    Io {
+        source_name: String,
+        error: std::io::Error,
+    },
     #[error("{source_name}: not valid YAML: {error}")]
-    Syntax { source_name: String, error: serde_yaml_ng::Error },
+    Syntax {
+        source_name: String,
+        error: serde_yaml_ng::Error,
+    },
     #[error("{source_name}: field `{field}`: {message}")]
-    Field { source_name: String, field: String, message: String },
+    Field {
+        source_name: String,
+        field: String,
+        message: String,
+    },
     #[error("{source_name}: field `{field}` = {value}: {reason}")]
-    Invalid { source_name: String, field: String, value: String, reason: String },
+    Invalid {
+        source_name: String,
+        field: String,
+        value: String,
+        reason: String,
+    },
 }
 
 impl ConfigError {
@@ -44,14 +59,34 @@ impl ConfigError {
 
     /// The same error, reported against a field nested under `prefix`.
     pub fn within(self, prefix: &str) -> Self {
-        let join = |f: String| if f.is_empty() || f == "." { prefix.to_string() } else { format!("{prefix}.{f}") };
+        let join = |f: String| {
+            if f.is_empty() || f == "." {
+                prefix.to_string()
+            } else {
+                format!("{prefix}.{f}")
+            }
+        };
         match self {
-            Self::Field { source_name, field, message } => {
-                Self::Field { source_name, field: join(field), message }
-            }
-            Self::Invalid { source_name, field, value, reason } => {
-                Self::Invalid { source_name, field: join(field), value, reason }
-            }
+            Self::Field {
+                source_name,
+                field,
+                message,
+            } => Self::Field {
+                source_name,
+                field: join(field),
+                message,
+            },
+            Self::Invalid {
+                source_name,
+                field,
+                value,
+                reason,
+            } => Self::Invalid {
+                source_name,
+                field: join(field),
+                value,
+                reason,
+            },
             other => other,
         }
     }
@@ -79,8 +114,10 @@ pub fn from_value<T: DeserializeOwned + Validate>(
 /// Reads a YAML file into a value, with the file named in any error.
 pub fn read_yaml_value(path: &Path) -> Result<serde_yaml_ng::Value, ConfigError> {
     let source_name = path.display().to_string();
-    let text = std::fs::read_to_string(path)
-        .map_err(|error| ConfigError::Io { source_name: source_name.clone(), error })?;
+    let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Io {
+        source_name: source_name.clone(),
+        error,
+    })?;
     serde_yaml_ng::from_str(&text).map_err(|error| ConfigError::Syntax { source_name, error })
 }
 
@@ -101,9 +138,15 @@ pub struct ScoopConfig {
 
 impl Validate for ScoopConfig {
     fn validate(&self, source_name: &str) -> Result<(), ConfigError> {
-        self.action_grid.validate(source_name).map_err(|e| e.within("action_grid"))?;
-        self.trajectory.validate(source_name).map_err(|e| e.within("trajectory"))?;
-        self.stiffness.validate(source_name).map_err(|e| e.within("stiffness"))?;
+        self.action_grid
+            .validate(source_name)
+            .map_err(|e| e.within("action_grid"))?;
+        self.trajectory
+            .validate(source_name)
+            .map_err(|e| e.within("trajectory"))?;
+        self.stiffness
+            .validate(source_name)
+            .map_err(|e| e.within("stiffness"))?;
         if self.action_grid.stiffness_levels.len() != self.stiffness.levels.len()
             || self
                 .action_grid
@@ -117,7 +160,11 @@ impl Validate for ScoopConfig {
                 format!("{:?}", self.action_grid.stiffness_levels),
                 format!(
                     "must name each level of stiffness.levels exactly once ({:?})",
-                    self.stiffness.levels.iter().map(|l| l.name.name()).collect::<Vec<_>>()
+                    self.stiffness
+                        .levels
+                        .iter()
+                        .map(|l| l.name.name())
+                        .collect::<Vec<_>>()
                 ),
             ));
         }
@@ -145,7 +192,12 @@ pub fn check_range(
     hi: f64,
 ) -> Result<(), ConfigError> {
     if !value.is_finite() || value < lo || value > hi {
-        return Err(ConfigError::invalid(source_name, field, value, format!("must be within [{lo}, {hi}]")));
+        return Err(ConfigError::invalid(
+            source_name,
+            field,
+            value,
+            format!("must be within [{lo}, {hi}]"),
+        ));
     }
     Ok(())
 }

@@ -28,12 +28,25 @@ impl AxisSpec {
             return vec![self.start];
         }
         let step = (self.stop - self.start) / (self.count - 1) as f64;
-        (0..self.count).map(|i| self.start + step * i as f64).collect()
+        (0..self.count)
+            .map(|i| self.start + step * i as f64)
+            .collect()
     }
 
-    fn validate(&self, source_name: &str, field: &str, lo: f64, hi: f64) -> Result<(), ConfigError> {
+    fn validate(
+        &self,
+        source_name: &str,
+        field: &str,
+        lo: f64,
+        hi: f64,
+    ) -> Result<(), ConfigError> {
         if self.count == 0 || self.count > 10_000 {
-            return Err(ConfigError::invalid(source_name, &format!("{field}.count"), self.count, "must be within [1, 10000]"));
+            return Err(ConfigError::invalid(
+                source_name,
+                &format!("{field}.count"),
+                self.count,
+                "must be within [1, 10000]",
+            ));
         }
         check_range(source_name, &format!("{field}.start"), self.start, lo, hi)?;
         check_range(source_name, &format!("{field}.stop"), self.stop, lo, hi)?;
@@ -42,7 +55,10 @@ impl AxisSpec {
                 source_name,
                 &format!("{field}.stop"),
                 self.stop,
-                format!("must be >= start ({}), and equal to it when count is 1", self.start),
+                format!(
+                    "must be >= start ({}), and equal to it when count is 1",
+                    self.start
+                ),
             ));
         }
         Ok(())
@@ -74,10 +90,26 @@ impl ActionGridConfig {
     pub fn paper_defaults() -> Self {
         Self {
             frame_id: "tray".to_string(),
-            x: AxisSpec { start: 0.24, stop: 0.66, count: 15 },
-            y: AxisSpec { start: 0.19, stop: 0.41, count: 12 },
-            yaw_deg: AxisSpec { start: 0.0, stop: 315.0, count: 8 },
-            depth: AxisSpec { start: 0.03, stop: 0.08, count: 4 },
+            x: AxisSpec {
+                start: 0.24,
+                stop: 0.66,
+                count: 15,
+            },
+            y: AxisSpec {
+                start: 0.19,
+                stop: 0.41,
+                count: 12,
+            },
+            yaw_deg: AxisSpec {
+                start: 0.0,
+                stop: 315.0,
+                count: 8,
+            },
+            depth: AxisSpec {
+                start: 0.03,
+                stop: 0.08,
+                count: 4,
+            },
             stiffness_levels: vec![Stiffness::Soft, Stiffness::Hard],
         }
     }
@@ -86,14 +118,25 @@ impl ActionGridConfig {
 impl Validate for ActionGridConfig {
     fn validate(&self, source_name: &str) -> Result<(), ConfigError> {
         if self.frame_id.trim().is_empty() {
-            return Err(ConfigError::invalid(source_name, "frame_id", "\"\"", "must name a frame"));
+            return Err(ConfigError::invalid(
+                source_name,
+                "frame_id",
+                "\"\"",
+                "must name a frame",
+            ));
         }
         self.x.validate(source_name, "x", -10.0, 10.0)?;
         self.y.validate(source_name, "y", -10.0, 10.0)?;
-        self.yaw_deg.validate(source_name, "yaw_deg", -360.0, 360.0)?;
+        self.yaw_deg
+            .validate(source_name, "yaw_deg", -360.0, 360.0)?;
         self.depth.validate(source_name, "depth", 0.0, 0.5)?;
         if self.stiffness_levels.is_empty() {
-            return Err(ConfigError::invalid(source_name, "stiffness_levels", "[]", "needs at least one level"));
+            return Err(ConfigError::invalid(
+                source_name,
+                "stiffness_levels",
+                "[]",
+                "needs at least one level",
+            ));
         }
         Ok(())
     }
@@ -124,14 +167,22 @@ pub struct ActionGrid {
 
 impl ActionGrid {
     /// Expands a validated grid config; fails if a stiffness level has no gains.
-    pub fn new(config: &ActionGridConfig, stiffness: &StiffnessConfig) -> Result<Self, ConfigError> {
+    pub fn new(
+        config: &ActionGridConfig,
+        stiffness: &StiffnessConfig,
+    ) -> Result<Self, ConfigError> {
         let gains = config
             .stiffness_levels
             .iter()
             .enumerate()
             .map(|(i, s)| {
                 stiffness.gains(*s).ok_or_else(|| {
-                    ConfigError::invalid("action grid", &format!("stiffness_levels[{i}]"), s.name(), "has no gains in stiffness.levels")
+                    ConfigError::invalid(
+                        "action grid",
+                        &format!("stiffness_levels[{i}]"),
+                        s.name(),
+                        "has no gains in stiffness.levels",
+                    )
                 })
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -139,7 +190,12 @@ impl ActionGrid {
             frame_id: config.frame_id.clone(),
             x: config.x.values(),
             y: config.y.values(),
-            yaw: config.yaw_deg.values().into_iter().map(f64::to_radians).collect(),
+            yaw: config
+                .yaw_deg
+                .values()
+                .into_iter()
+                .map(f64::to_radians)
+                .collect(),
             depth: config.depth.values(),
             stiffness: config.stiffness_levels.clone(),
             gains,
@@ -175,7 +231,8 @@ impl ActionGrid {
             return None;
         }
         Some(
-            (((g.ix * self.y.len() + g.iy) * self.yaw.len() + g.iyaw) * self.depth.len() + g.idepth)
+            (((g.ix * self.y.len() + g.iy) * self.yaw.len() + g.iyaw) * self.depth.len()
+                + g.idepth)
                 * self.stiffness.len()
                 + g.istiff,
         )
@@ -194,7 +251,13 @@ impl ActionGrid {
         rest /= self.yaw.len();
         let iy = rest % self.y.len();
         let ix = rest / self.y.len();
-        Some(GridIndex { ix, iy, iyaw, idepth, istiff })
+        Some(GridIndex {
+            ix,
+            iy,
+            iyaw,
+            idepth,
+            istiff,
+        })
     }
 
     /// The action at `index`, or None past the end.
@@ -232,7 +295,11 @@ mod tests {
     use super::*;
 
     fn paper_grid() -> ActionGrid {
-        ActionGrid::new(&ActionGridConfig::paper_defaults(), &StiffnessConfig::paper_defaults()).unwrap()
+        ActionGrid::new(
+            &ActionGridConfig::paper_defaults(),
+            &StiffnessConfig::paper_defaults(),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -249,7 +316,9 @@ mod tests {
         let steps = |v: &[f64]| v.windows(2).map(|w| w[1] - w[0]).collect::<Vec<_>>();
         assert!(steps(&grid.x).iter().all(|s| (s - 0.03).abs() < 1e-12));
         assert!(steps(&grid.y).iter().all(|s| (s - 0.02).abs() < 1e-12));
-        assert!(steps(&grid.yaw).iter().all(|s| (s - std::f64::consts::FRAC_PI_4).abs() < 1e-12));
+        assert!(steps(&grid.yaw)
+            .iter()
+            .all(|s| (s - std::f64::consts::FRAC_PI_4).abs() < 1e-12));
         assert_eq!(grid.depth.first(), Some(&0.03));
         assert!((grid.depth[3] - 0.08).abs() < 1e-12);
     }
@@ -263,7 +332,10 @@ mod tests {
         }
         let a0 = grid.action(0).unwrap();
         let a1 = grid.action(1).unwrap();
-        assert_eq!((a0.stiffness, a1.stiffness), (Stiffness::Soft, Stiffness::Hard));
+        assert_eq!(
+            (a0.stiffness, a1.stiffness),
+            (Stiffness::Soft, Stiffness::Hard)
+        );
         assert_eq!(a1.gains.linear, 750.0);
         assert_eq!(grid.action(11_520), None);
         assert_eq!(grid.grid_index(11_520), None);
@@ -283,7 +355,11 @@ mod tests {
     fn bad_axis_names_field_and_value() {
         let mut config = ActionGridConfig::paper_defaults();
         config.depth.stop = 0.01;
-        let err = config.validate("scoop.yaml").unwrap_err().within("action_grid").to_string();
+        let err = config
+            .validate("scoop.yaml")
+            .unwrap_err()
+            .within("action_grid")
+            .to_string();
         assert!(err.contains("scoop.yaml"), "{err}");
         assert!(err.contains("action_grid.depth.stop"), "{err}");
         assert!(err.contains("0.01"), "{err}");

@@ -35,14 +35,23 @@ pub struct AdmittanceParams {
 impl Default for AdmittanceParams {
     /// Critically damped, with a settling time of ~0.1 s at the hard gains.
     fn default() -> Self {
-        Self { mass: 2.0, inertia: 0.02, damping_ratio: 1.0 }
+        Self {
+            mass: 2.0,
+            inertia: 0.02,
+            damping_ratio: 1.0,
+        }
     }
 }
 
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ImpedanceError {
     #[error("control period {dt} s is too long for {axis} gain {k}: needs dt < {limit:.5} s (1/omega_n)")]
-    Unstable { axis: &'static str, k: f64, dt: f64, limit: f64 },
+    Unstable {
+        axis: &'static str,
+        k: f64,
+        dt: f64,
+        limit: f64,
+    },
     #[error("invalid impedance parameter {name} = {value}")]
     Invalid { name: &'static str, value: f64 },
 }
@@ -64,7 +73,10 @@ impl AdmittanceParams {
                 return Err(ImpedanceError::Invalid { name, value });
             }
         }
-        for (axis, k, m) in [("linear", gains.linear, self.mass), ("torsional", gains.torsional, self.inertia)] {
+        for (axis, k, m) in [
+            ("linear", gains.linear, self.mass),
+            ("torsional", gains.torsional, self.inertia),
+        ] {
             let limit = (m / k).sqrt();
             if dt > limit {
                 return Err(ImpedanceError::Unstable { axis, k, dt, limit });
@@ -102,14 +114,19 @@ impl AdmittanceState {
         self.offset += self.velocity * dt;
 
         let d_rot = 2.0 * params.damping_ratio * (gains.torsional * params.inertia).sqrt();
-        let ang_accel = (torque - self.pitch_offset * gains.torsional - self.pitch_rate * d_rot) / params.inertia;
+        let ang_accel = (torque - self.pitch_offset * gains.torsional - self.pitch_rate * d_rot)
+            / params.inertia;
         self.pitch_rate += ang_accel * dt;
         self.pitch_offset += self.pitch_rate * dt;
     }
 }
 
 /// The steady state of the law: offset = F / k, pitch offset = M / k_theta.
-pub fn static_deflection(gains: &ImpedanceGains, force: &Vector3<f64>, torque: f64) -> (Vector3<f64>, f64) {
+pub fn static_deflection(
+    gains: &ImpedanceGains,
+    force: &Vector3<f64>,
+    torque: f64,
+) -> (Vector3<f64>, f64) {
     (force / gains.linear, torque / gains.torsional)
 }
 
@@ -117,10 +134,22 @@ pub fn static_deflection(gains: &ImpedanceGains, force: &Vector3<f64>, torque: f
 mod tests {
     use super::*;
 
-    const SOFT: ImpedanceGains = ImpedanceGains { linear: 250.0, torsional: 6.0 };
-    const HARD: ImpedanceGains = ImpedanceGains { linear: 750.0, torsional: 20.0 };
+    const SOFT: ImpedanceGains = ImpedanceGains {
+        linear: 250.0,
+        torsional: 6.0,
+    };
+    const HARD: ImpedanceGains = ImpedanceGains {
+        linear: 750.0,
+        torsional: 20.0,
+    };
 
-    fn settle(gains: &ImpedanceGains, force: Vector3<f64>, torque: f64, dt: f64, seconds: f64) -> AdmittanceState {
+    fn settle(
+        gains: &ImpedanceGains,
+        force: Vector3<f64>,
+        torque: f64,
+        dt: f64,
+        seconds: f64,
+    ) -> AdmittanceState {
         let params = AdmittanceParams::default();
         params.check_stable(gains, dt).unwrap();
         let mut state = AdmittanceState::default();
@@ -136,7 +165,11 @@ mod tests {
         for gains in [SOFT, HARD] {
             let s = settle(&gains, f, 0.5, 0.002, 3.0);
             let (expected, expected_pitch) = static_deflection(&gains, &f, 0.5);
-            assert!((s.offset - expected).norm() < 1e-9, "{:?} vs {expected:?}", s.offset);
+            assert!(
+                (s.offset - expected).norm() < 1e-9,
+                "{:?} vs {expected:?}",
+                s.offset
+            );
             assert!((s.pitch_offset - expected_pitch).abs() < 1e-9);
         }
     }
@@ -168,12 +201,19 @@ mod tests {
     fn too_long_a_period_is_rejected_and_would_diverge() {
         let params = AdmittanceParams::default();
         let dt = 0.2; // omega_n at 750 N/m and 2 kg is ~19 rad/s: 1/omega_n ~ 0.05 s
-        assert!(matches!(params.check_stable(&HARD, dt), Err(ImpedanceError::Unstable { axis: "linear", .. })));
+        assert!(matches!(
+            params.check_stable(&HARD, dt),
+            Err(ImpedanceError::Unstable { axis: "linear", .. })
+        ));
         let mut state = AdmittanceState::default();
         for _ in 0..200 {
             state.step(&HARD, &params, &Vector3::new(0.0, 0.0, 1.0), 0.0, dt);
         }
-        assert!(!state.offset.z.is_finite() || state.offset.z.abs() > 1.0, "expected divergence: {}", state.offset.z);
+        assert!(
+            !state.offset.z.is_finite() || state.offset.z.abs() > 1.0,
+            "expected divergence: {}",
+            state.offset.z
+        );
         assert!(params.check_stable(&HARD, 0.002).is_ok());
     }
 }

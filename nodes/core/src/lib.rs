@@ -16,10 +16,10 @@ pub mod trajectory;
 
 pub use action::{Action, ImpedanceGains, Stiffness, StiffnessConfig};
 pub use config::{ConfigError, ScoopConfig};
-pub use impedance::{AdmittanceParams, AdmittanceState};
 pub use grid::{ActionGrid, ActionGridConfig, AxisSpec, GridIndex};
-pub use params::{ParamError, ParamFile};
+pub use impedance::{AdmittanceParams, AdmittanceState};
 pub use observation::{CameraIntrinsics, Observation, RgbdFrame};
+pub use params::{ParamError, ParamFile};
 pub use record::{ScoopRecord, ScoopStatus};
 pub use toolpath::{scoop_tool_path, Phase, ToolPose};
 pub use trajectory::ScoopTrajectoryParams;

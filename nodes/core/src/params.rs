@@ -24,7 +24,11 @@ pub enum ParamError {
     #[error("{file}: {reason}")]
     Structure { file: String, reason: String },
     #[error("{file}: no parameter `{key}` for node {node}")]
-    Missing { file: String, node: String, key: String },
+    Missing {
+        file: String,
+        node: String,
+        key: String,
+    },
 }
 
 /// A parsed parameter file: (node pattern, parameters) in file order.
@@ -43,14 +47,23 @@ impl ParamFile {
     pub fn from_value(path: &Path, root: Value) -> Result<Self, ParamError> {
         let file = path.display().to_string();
         let Value::Mapping(root) = root else {
-            return Err(ParamError::Structure { file, reason: "top level must map node names to `ros__parameters`".into() });
+            return Err(ParamError::Structure {
+                file,
+                reason: "top level must map node names to `ros__parameters`".into(),
+            });
         };
         let mut entries = Vec::new();
         collect_entries(&file, "", &root, &mut entries)?;
         if entries.is_empty() {
-            return Err(ParamError::Structure { file, reason: "no `ros__parameters` section found".into() });
+            return Err(ParamError::Structure {
+                file,
+                reason: "no `ros__parameters` section found".into(),
+            });
         }
-        Ok(Self { path: path.to_path_buf(), entries })
+        Ok(Self {
+            path: path.to_path_buf(),
+            entries,
+        })
     }
 
     pub fn path(&self) -> &Path {
@@ -77,23 +90,36 @@ impl ParamFile {
                 Value::Mapping(mut m) => m.remove(part),
                 _ => None,
             }
-            .ok_or_else(|| ParamError::Missing { file: self.path.display().to_string(), node: node.to_string(), key: key.to_string() })?;
+            .ok_or_else(|| ParamError::Missing {
+                file: self.path.display().to_string(),
+                node: node.to_string(),
+                key: key.to_string(),
+            })?;
         }
         Ok(current)
     }
 
     /// The typed, validated value at `key` for `node`; errors name the file,
     /// the full field path and the bad value.
-    pub fn get<T: DeserializeOwned + Validate>(&self, node: &str, key: &str) -> Result<T, ParamError> {
+    pub fn get<T: DeserializeOwned + Validate>(
+        &self,
+        node: &str,
+        key: &str,
+    ) -> Result<T, ParamError> {
         let value = self.value(node, key)?;
-        from_value(value, &self.path.display().to_string()).map_err(|e| ParamError::Config(e.within(key)))
+        from_value(value, &self.path.display().to_string())
+            .map_err(|e| ParamError::Config(e.within(key)))
     }
 
     /// A plain typed value (number, string, list) without extra validation.
     pub fn get_plain<T: DeserializeOwned>(&self, node: &str, key: &str) -> Result<T, ParamError> {
         let value = self.value(node, key)?;
         deserialize_plain(value).map_err(|message| {
-            ParamError::Config(ConfigError::Field { source_name: self.path.display().to_string(), field: key.to_string(), message })
+            ParamError::Config(ConfigError::Field {
+                source_name: self.path.display().to_string(),
+                field: key.to_string(),
+                message,
+            })
         })
     }
 }
@@ -102,26 +128,48 @@ fn deserialize_plain<T: DeserializeOwned>(value: Value) -> Result<T, String> {
     serde_yaml_ng::from_value(value).map_err(|e| e.to_string())
 }
 
-fn collect_entries(file: &str, prefix: &str, map: &Mapping, out: &mut Vec<(String, Mapping)>) -> Result<(), ParamError> {
+fn collect_entries(
+    file: &str,
+    prefix: &str,
+    map: &Mapping,
+    out: &mut Vec<(String, Mapping)>,
+) -> Result<(), ParamError> {
     for (key, value) in map {
         let Some(key) = key.as_str() else {
-            return Err(ParamError::Structure { file: file.to_string(), reason: format!("node key {key:?} is not a string") });
+            return Err(ParamError::Structure {
+                file: file.to_string(),
+                reason: format!("node key {key:?} is not a string"),
+            });
         };
         if key == PARAMS_KEY {
             let Value::Mapping(params) = value else {
-                return Err(ParamError::Structure { file: file.to_string(), reason: format!("`{prefix}: {PARAMS_KEY}` must be a mapping") });
+                return Err(ParamError::Structure {
+                    file: file.to_string(),
+                    reason: format!("`{prefix}: {PARAMS_KEY}` must be a mapping"),
+                });
             };
-            let pattern = if prefix.is_empty() { "/".to_string() } else { prefix.to_string() };
+            let pattern = if prefix.is_empty() {
+                "/".to_string()
+            } else {
+                prefix.to_string()
+            };
             out.push((pattern, params.clone()));
             continue;
         }
         let Value::Mapping(child) = value else {
             return Err(ParamError::Structure {
                 file: file.to_string(),
-                reason: format!("`{key}` must map to a node or `{PARAMS_KEY}`, found {}", describe(value)),
+                reason: format!(
+                    "`{key}` must map to a node or `{PARAMS_KEY}`, found {}",
+                    describe(value)
+                ),
             });
         };
-        let path = format!("{}/{}", prefix.trim_end_matches('/'), key.trim_start_matches('/').trim_end_matches('/'));
+        let path = format!(
+            "{}/{}",
+            prefix.trim_end_matches('/'),
+            key.trim_start_matches('/').trim_end_matches('/')
+        );
         collect_entries(file, &path, child, out)?;
     }
     Ok(())
@@ -174,7 +222,11 @@ mod tests {
     use crate::ScoopConfig;
 
     fn file(text: &str) -> ParamFile {
-        ParamFile::from_value(Path::new("test.yaml"), serde_yaml_ng::from_str(text).unwrap()).unwrap()
+        ParamFile::from_value(
+            Path::new("test.yaml"),
+            serde_yaml_ng::from_str(text).unwrap(),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -187,7 +239,10 @@ mod tests {
         assert_eq!(f.get_plain::<f64>("/scoop/planner", "rate").unwrap(), 30.0);
         assert_eq!(f.get_plain::<i64>("/scoop/planner", "grid.a").unwrap(), 1);
         assert_eq!(f.get_plain::<i64>("/scoop/planner", "grid.b").unwrap(), 3);
-        assert_eq!(f.get_plain::<f64>("/scoop/perception", "rate").unwrap(), 5.0);
+        assert_eq!(
+            f.get_plain::<f64>("/scoop/perception", "rate").unwrap(),
+            5.0
+        );
         assert_eq!(f.get_plain::<f64>("/other", "rate").unwrap(), 10.0);
     }
 
@@ -204,7 +259,10 @@ mod tests {
 
     #[test]
     fn shipped_scoop_config_loads_as_paper_defaults() {
-        let path = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/scoop.yaml"));
+        let path = Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../config/scoop.yaml"
+        ));
         let params = ParamFile::load(path).unwrap();
         let config: ScoopConfig = params.get("/scoop/planner", "scoop").unwrap();
         assert_eq!(config, ScoopConfig::paper_defaults());
@@ -212,27 +270,70 @@ mod tests {
 
     #[test]
     fn bad_values_name_file_field_and_value() {
-        let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../../config/scoop.yaml")).unwrap();
+        let text = std::fs::read_to_string(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../config/scoop.yaml"
+        ))
+        .unwrap();
         let bad = text.replace("count: 15", "count: 0");
-        assert_ne!(bad, text, "the shipped file has the 15 x values this test edits");
-        let f = ParamFile::from_value(Path::new("bad_scoop.yaml"), serde_yaml_ng::from_str(&bad).unwrap()).unwrap();
-        let err = f.get::<ScoopConfig>("/scoop/planner", "scoop").unwrap_err().to_string();
-        assert!(err.contains("bad_scoop.yaml") && err.contains("scoop.action_grid.x.count") && err.contains("= 0"), "{err}");
+        assert_ne!(
+            bad, text,
+            "the shipped file has the 15 x values this test edits"
+        );
+        let f = ParamFile::from_value(
+            Path::new("bad_scoop.yaml"),
+            serde_yaml_ng::from_str(&bad).unwrap(),
+        )
+        .unwrap();
+        let err = f
+            .get::<ScoopConfig>("/scoop/planner", "scoop")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("bad_scoop.yaml")
+                && err.contains("scoop.action_grid.x.count")
+                && err.contains("= 0"),
+            "{err}"
+        );
 
         let typo = text.replace("drag_length", "drag_lenght");
-        let f = ParamFile::from_value(Path::new("typo.yaml"), serde_yaml_ng::from_str(&typo).unwrap()).unwrap();
-        let err = f.get::<ScoopConfig>("/scoop/planner", "scoop").unwrap_err().to_string();
-        assert!(err.contains("typo.yaml") && err.contains("drag_lenght"), "{err}");
+        let f = ParamFile::from_value(
+            Path::new("typo.yaml"),
+            serde_yaml_ng::from_str(&typo).unwrap(),
+        )
+        .unwrap();
+        let err = f
+            .get::<ScoopConfig>("/scoop/planner", "scoop")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("typo.yaml") && err.contains("drag_lenght"),
+            "{err}"
+        );
 
         let wrong_type = text.replace("lift_height: 0.02", "lift_height: two centimetres");
-        let f = ParamFile::from_value(Path::new("t.yaml"), serde_yaml_ng::from_str(&wrong_type).unwrap()).unwrap();
-        let err = f.get::<ScoopConfig>("/scoop/planner", "scoop").unwrap_err().to_string();
-        assert!(err.contains("scoop.trajectory.lift_height") && err.contains("two centimetres"), "{err}");
+        let f = ParamFile::from_value(
+            Path::new("t.yaml"),
+            serde_yaml_ng::from_str(&wrong_type).unwrap(),
+        )
+        .unwrap();
+        let err = f
+            .get::<ScoopConfig>("/scoop/planner", "scoop")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("scoop.trajectory.lift_height") && err.contains("two centimetres"),
+            "{err}"
+        );
     }
 
     #[test]
     fn structure_errors_are_reported() {
-        let err = ParamFile::from_value(Path::new("x.yaml"), serde_yaml_ng::from_str("a: 1").unwrap()).unwrap_err();
+        let err = ParamFile::from_value(
+            Path::new("x.yaml"),
+            serde_yaml_ng::from_str("a: 1").unwrap(),
+        )
+        .unwrap_err();
         assert!(err.to_string().contains("x.yaml"), "{err}");
         let f = file("/**:\n  ros__parameters:\n    a: 1\n");
         let err = f.get_plain::<f64>("/n", "b").unwrap_err().to_string();

@@ -60,20 +60,37 @@ pub fn drag_direction(yaw: f64) -> Vector3<f64> {
 /// The reference tool path of `action`, starting at the measured surface
 /// height `surface_z` under (x, y). Ends above the start point; the move to
 /// the measurement pose is the controller's (`Phase::Measure`).
-pub fn scoop_tool_path(action: &Action, surface_z: f64, params: &ScoopTrajectoryParams) -> Vec<ToolPose> {
+pub fn scoop_tool_path(
+    action: &Action,
+    surface_z: f64,
+    params: &ScoopTrajectoryParams,
+) -> Vec<ToolPose> {
     let dir = drag_direction(action.yaw);
     let start = Vector3::new(action.x, action.y, surface_z);
     // The blade descends at (180 - attack) below the horizontal.
     let descent = (180.0 - params.attack_angle_deg).to_radians();
-    let forward = if descent.tan().abs() > 1e-9 { action.depth / descent.tan() } else { 0.0 };
+    let forward = if descent.tan().abs() > 1e-9 {
+        action.depth / descent.tan()
+    } else {
+        0.0
+    };
     let bottom = start + dir * forward - Vector3::z() * action.depth;
     let drag_end = bottom + dir * params.drag_length;
     let lifted = drag_end + Vector3::z() * params.lift_height;
     let above_end = Vector3::new(drag_end.x, drag_end.y, surface_z + APPROACH_HEIGHT);
-    let pose = |position, angle, phase| ToolPose { position, yaw: action.yaw, scoop_angle_deg: angle, phase };
+    let pose = |position, angle, phase| ToolPose {
+        position,
+        yaw: action.yaw,
+        scoop_angle_deg: angle,
+        phase,
+    };
     let attack = params.attack_angle_deg;
     vec![
-        pose(start + Vector3::z() * APPROACH_HEIGHT, attack, Phase::Approach),
+        pose(
+            start + Vector3::z() * APPROACH_HEIGHT,
+            attack,
+            Phase::Approach,
+        ),
         pose(start, attack, Phase::Approach),
         pose(bottom, attack, Phase::Penetrate),
         pose(drag_end, attack, Phase::Drag),
@@ -95,7 +112,10 @@ mod tests {
             yaw,
             depth,
             stiffness: Stiffness::Soft,
-            gains: ImpedanceGains { linear: 250.0, torsional: 6.0 },
+            gains: ImpedanceGains {
+                linear: 250.0,
+                torsional: 6.0,
+            },
             grid_index: None,
         }
     }
@@ -105,8 +125,16 @@ mod tests {
         let params = ScoopTrajectoryParams::paper_defaults();
         let path = scoop_tool_path(&action(std::f64::consts::FRAC_PI_2, 0.05), 0.1, &params);
         let phases: Vec<Phase> = path.iter().map(|p| p.phase).collect();
-        assert_eq!(phases[2..6], [Phase::Penetrate, Phase::Drag, Phase::Close, Phase::Lift]);
-        let (start, bottom, drag_end, lifted) = (path[1].position, path[2].position, path[3].position, path[5].position);
+        assert_eq!(
+            phases[2..6],
+            [Phase::Penetrate, Phase::Drag, Phase::Close, Phase::Lift]
+        );
+        let (start, bottom, drag_end, lifted) = (
+            path[1].position,
+            path[2].position,
+            path[3].position,
+            path[5].position,
+        );
         assert!((start - Vector3::new(0.4, 0.3, 0.1)).norm() < 1e-12);
         // 45 deg descent: as far forward as down, along +y for yaw 90 deg.
         assert!((bottom - Vector3::new(0.4, 0.35, 0.05)).norm() < 1e-12);

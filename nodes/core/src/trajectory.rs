@@ -21,15 +21,32 @@ pub struct ScoopTrajectoryParams {
 
 impl ScoopTrajectoryParams {
     pub fn paper_defaults() -> Self {
-        Self { attack_angle_deg: 135.0, drag_length: 0.06, close_angle_deg: 190.0, lift_height: 0.02 }
+        Self {
+            attack_angle_deg: 135.0,
+            drag_length: 0.06,
+            close_angle_deg: 190.0,
+            lift_height: 0.02,
+        }
     }
 }
 
 impl Validate for ScoopTrajectoryParams {
     fn validate(&self, source_name: &str) -> Result<(), ConfigError> {
-        check_range(source_name, "attack_angle_deg", self.attack_angle_deg, 90.0, 180.0)?;
+        check_range(
+            source_name,
+            "attack_angle_deg",
+            self.attack_angle_deg,
+            90.0,
+            180.0,
+        )?;
         check_range(source_name, "drag_length", self.drag_length, 0.0, 0.5)?;
-        check_range(source_name, "close_angle_deg", self.close_angle_deg, self.attack_angle_deg, 270.0)?;
+        check_range(
+            source_name,
+            "close_angle_deg",
+            self.close_angle_deg,
+            self.attack_angle_deg,
+            270.0,
+        )?;
         check_range(source_name, "lift_height", self.lift_height, 0.0, 0.5)?;
         Ok(())
     }

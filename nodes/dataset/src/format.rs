@@ -31,11 +31,21 @@ pub const FORMAT_VERSION: u32 = 1;
 #[derive(Debug, thiserror::Error)]
 pub enum DatasetError {
     #[error("{path}: {error}")]
-    Io { path: PathBuf, error: std::io::Error },
+    Io {
+        path: PathBuf,
+        error: std::io::Error,
+    },
     #[error("{path}: not a valid manifest: {error}")]
-    Manifest { path: PathBuf, error: serde_json::Error },
+    Manifest {
+        path: PathBuf,
+        error: serde_json::Error,
+    },
     #[error("{path}: format {found:?} version {version}, expected {FORMAT_NAME:?} version {FORMAT_VERSION}")]
-    Version { path: PathBuf, found: String, version: u32 },
+    Version {
+        path: PathBuf,
+        found: String,
+        version: u32,
+    },
     #[error("{path}: {reason}")]
     Tensors { path: PathBuf, reason: String },
     #[error("split {0:?} is not in this dataset")]
@@ -95,7 +105,9 @@ impl SplitData {
 
     /// Indices of the scoops on terrain `t`.
     pub fn scoops_of(&self, t: usize) -> Vec<usize> {
-        (0..self.len()).filter(|&i| self.terrain[i] as usize == t).collect()
+        (0..self.len())
+            .filter(|&i| self.terrain[i] as usize == t)
+            .collect()
     }
 }
 
@@ -109,12 +121,25 @@ fn from_bytes<T: Copy + Default>(b: &[u8]) -> Vec<T> {
     let n = b.len() / std::mem::size_of::<T>();
     let mut out = vec![T::default(); n];
     // Copy instead of casting in place: safetensors data need not be aligned.
-    unsafe { std::ptr::copy_nonoverlapping(b.as_ptr(), out.as_mut_ptr() as *mut u8, n * std::mem::size_of::<T>()) };
+    unsafe {
+        std::ptr::copy_nonoverlapping(
+            b.as_ptr(),
+            out.as_mut_ptr() as *mut u8,
+            n * std::mem::size_of::<T>(),
+        )
+    };
     out
 }
 
-pub fn write_split(path: &Path, data: &SplitData, patch: &PatchGeometry) -> Result<(), DatasetError> {
-    let err = |reason: String| DatasetError::Tensors { path: path.to_path_buf(), reason };
+pub fn write_split(
+    path: &Path,
+    data: &SplitData,
+    patch: &PatchGeometry,
+) -> Result<(), DatasetError> {
+    let err = |reason: String| DatasetError::Tensors {
+        path: path.to_path_buf(),
+        reason,
+    };
     let n = data.len();
     let t = data.camera_k.len();
     let (fw, fh) = data.frame_size;
@@ -123,33 +148,81 @@ pub fn write_split(path: &Path, data: &SplitData, patch: &PatchGeometry) -> Resu
     let flat_pose: Vec<f64> = data.tray_from_camera.iter().flatten().copied().collect();
     let views: Vec<(&str, Dtype, Vec<usize>, &[u8])> = vec![
         ("actions", Dtype::F32, vec![n, 5], bytes_of(&flat_actions)),
-        ("volume_cm3", Dtype::F32, vec![n], bytes_of(&data.volume_cm3)),
-        ("true_volume_cm3", Dtype::F32, vec![n], bytes_of(&data.true_volume_cm3)),
+        (
+            "volume_cm3",
+            Dtype::F32,
+            vec![n],
+            bytes_of(&data.volume_cm3),
+        ),
+        (
+            "true_volume_cm3",
+            Dtype::F32,
+            vec![n],
+            bytes_of(&data.true_volume_cm3),
+        ),
         ("status", Dtype::U8, vec![n], &data.status),
         ("terrain", Dtype::I32, vec![n], bytes_of(&data.terrain)),
-        ("dominant_material", Dtype::I32, vec![n], bytes_of(&data.dominant_material)),
-        ("patch_rgb", Dtype::U8, vec![n, patch.rows, patch.cols, 3], &data.patch_rgb),
-        ("patch_depth", Dtype::F32, vec![n, patch.rows, patch.cols], bytes_of(&data.patch_depth)),
+        (
+            "dominant_material",
+            Dtype::I32,
+            vec![n],
+            bytes_of(&data.dominant_material),
+        ),
+        (
+            "patch_rgb",
+            Dtype::U8,
+            vec![n, patch.rows, patch.cols, 3],
+            &data.patch_rgb,
+        ),
+        (
+            "patch_depth",
+            Dtype::F32,
+            vec![n, patch.rows, patch.cols],
+            bytes_of(&data.patch_depth),
+        ),
         ("frame_rgb", Dtype::U8, vec![t, fh, fw, 3], &data.frame_rgb),
-        ("frame_depth", Dtype::F32, vec![t, fh, fw], bytes_of(&data.frame_depth)),
+        (
+            "frame_depth",
+            Dtype::F32,
+            vec![t, fh, fw],
+            bytes_of(&data.frame_depth),
+        ),
         ("camera_k", Dtype::F64, vec![t, 4], bytes_of(&flat_k)),
-        ("tray_from_camera", Dtype::F64, vec![t, 4, 4], bytes_of(&flat_pose)),
+        (
+            "tray_from_camera",
+            Dtype::F64,
+            vec![t, 4, 4],
+            bytes_of(&flat_pose),
+        ),
     ];
     let tensors = views
         .into_iter()
-        .map(|(name, dtype, shape, bytes)| TensorView::new(dtype, shape, bytes).map(|v| (name, v)).map_err(|e| err(format!("{name}: {e}"))))
+        .map(|(name, dtype, shape, bytes)| {
+            TensorView::new(dtype, shape, bytes)
+                .map(|v| (name, v))
+                .map_err(|e| err(format!("{name}: {e}")))
+        })
         .collect::<Result<Vec<_>, _>>()?;
     safetensors::serialize_to_file(tensors, None, path).map_err(|e| err(e.to_string()))
 }
 
 pub fn read_split(path: &Path) -> Result<SplitData, DatasetError> {
-    let bytes = std::fs::read(path).map_err(|error| DatasetError::Io { path: path.to_path_buf(), error })?;
-    let err = |reason: String| DatasetError::Tensors { path: path.to_path_buf(), reason };
+    let bytes = std::fs::read(path).map_err(|error| DatasetError::Io {
+        path: path.to_path_buf(),
+        error,
+    })?;
+    let err = |reason: String| DatasetError::Tensors {
+        path: path.to_path_buf(),
+        reason,
+    };
     let st = SafeTensors::deserialize(&bytes).map_err(|e| err(e.to_string()))?;
     let get = |name: &str, dtype: Dtype| {
         let t = st.tensor(name).map_err(|e| err(format!("{name}: {e}")))?;
         if t.dtype() != dtype {
-            return Err(err(format!("{name}: dtype {:?}, expected {dtype:?}", t.dtype())));
+            return Err(err(format!(
+                "{name}: dtype {:?}, expected {dtype:?}",
+                t.dtype()
+            )));
         }
         Ok((t.shape().to_vec(), t.data().to_vec()))
     };
@@ -158,7 +231,10 @@ pub fn read_split(path: &Path) -> Result<SplitData, DatasetError> {
     let actions: Vec<f32> = from_bytes(&actions);
     let (fshape, frame_rgb) = get("frame_rgb", Dtype::U8)?;
     let data = SplitData {
-        actions: actions.chunks_exact(5).map(|c| [c[0], c[1], c[2], c[3], c[4]]).collect(),
+        actions: actions
+            .chunks_exact(5)
+            .map(|c| [c[0], c[1], c[2], c[3], c[4]])
+            .collect(),
         volume_cm3: from_bytes(&get("volume_cm3", Dtype::F32)?.1),
         true_volume_cm3: from_bytes(&get("true_volume_cm3", Dtype::F32)?.1),
         status: get("status", Dtype::U8)?.1,
@@ -168,12 +244,18 @@ pub fn read_split(path: &Path) -> Result<SplitData, DatasetError> {
         patch_depth: from_bytes(&get("patch_depth", Dtype::F32)?.1),
         frame_rgb,
         frame_depth: from_bytes(&get("frame_depth", Dtype::F32)?.1),
-        camera_k: from_bytes::<f64>(&get("camera_k", Dtype::F64)?.1).chunks_exact(4).map(|c| [c[0], c[1], c[2], c[3]]).collect(),
+        camera_k: from_bytes::<f64>(&get("camera_k", Dtype::F64)?.1)
+            .chunks_exact(4)
+            .map(|c| [c[0], c[1], c[2], c[3]])
+            .collect(),
         tray_from_camera: from_bytes::<f64>(&get("tray_from_camera", Dtype::F64)?.1)
             .chunks_exact(16)
             .map(|c| c.try_into().expect("16 values"))
             .collect(),
-        frame_size: (fshape.get(2).copied().unwrap_or(0), fshape.get(1).copied().unwrap_or(0)),
+        frame_size: (
+            fshape.get(2).copied().unwrap_or(0),
+            fshape.get(1).copied().unwrap_or(0),
+        ),
     };
     if data.volume_cm3.len() != n || data.status.len() != n || data.terrain.len() != n {
         return Err(err(format!("per-scoop tensors disagree on N ({n})")));
@@ -191,16 +273,34 @@ pub struct Dataset {
 impl Dataset {
     pub fn open(dir: &Path) -> Result<Self, DatasetError> {
         let path = dir.join("manifest.json");
-        let text = std::fs::read_to_string(&path).map_err(|error| DatasetError::Io { path: path.clone(), error })?;
-        let manifest: Manifest = serde_json::from_str(&text).map_err(|error| DatasetError::Manifest { path: path.clone(), error })?;
+        let text = std::fs::read_to_string(&path).map_err(|error| DatasetError::Io {
+            path: path.clone(),
+            error,
+        })?;
+        let manifest: Manifest =
+            serde_json::from_str(&text).map_err(|error| DatasetError::Manifest {
+                path: path.clone(),
+                error,
+            })?;
         if manifest.format != FORMAT_NAME || manifest.version != FORMAT_VERSION {
-            return Err(DatasetError::Version { path, found: manifest.format, version: manifest.version });
+            return Err(DatasetError::Version {
+                path,
+                found: manifest.format,
+                version: manifest.version,
+            });
         }
-        Ok(Self { dir: dir.to_path_buf(), manifest })
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            manifest,
+        })
     }
 
     pub fn split(&self, split: Split) -> Result<SplitData, DatasetError> {
-        let entry = self.manifest.splits.get(split.name()).ok_or_else(|| DatasetError::MissingSplit(split.name().into()))?;
+        let entry = self
+            .manifest
+            .splits
+            .get(split.name())
+            .ok_or_else(|| DatasetError::MissingSplit(split.name().into()))?;
         read_split(&self.dir.join(&entry.file))
     }
 }

@@ -33,7 +33,9 @@ use scoop_sim::render::{render, render_region, Camera};
 use scoop_sim::scoop::ScoopExecutor;
 use scoop_sim::terrain::Terrain;
 
-use crate::format::{write_split, DatasetError, Manifest, SplitData, SplitEntry, FORMAT_NAME, FORMAT_VERSION};
+use crate::format::{
+    write_split, DatasetError, Manifest, SplitData, SplitEntry, FORMAT_NAME, FORMAT_VERSION,
+};
 use crate::protocol::{terrains, Split, TerrainSpec};
 
 /// Everything generation reads from config/.
@@ -75,7 +77,15 @@ impl SimAssets {
                 scoop_core::ParamError::Config(c) => GenerateError::Config(c),
                 other => GenerateError::Other(other.to_string()),
             })?;
-        let mut files: Vec<PathBuf> = ["materials.yaml", "sim.yaml", "perception.yaml", "scoop.yaml"].iter().map(|f| dir.join(f)).collect();
+        let mut files: Vec<PathBuf> = [
+            "materials.yaml",
+            "sim.yaml",
+            "perception.yaml",
+            "scoop.yaml",
+        ]
+        .iter()
+        .map(|f| dir.join(f))
+        .collect();
         let mut recipes: Vec<PathBuf> = std::fs::read_dir(dir.join("terrains"))
             .map_err(|e| GenerateError::Other(format!("{}: {e}", dir.join("terrains").display())))?
             .filter_map(|e| e.ok().map(|e| e.path()))
@@ -85,32 +95,70 @@ impl SimAssets {
         files.extend(recipes);
         let mut hasher = Sha256::new();
         for f in &files {
-            let bytes = std::fs::read(f).map_err(|e| GenerateError::Other(format!("{}: {e}", f.display())))?;
-            hasher.update(f.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default().as_bytes());
+            let bytes = std::fs::read(f)
+                .map_err(|e| GenerateError::Other(format!("{}: {e}", f.display())))?;
+            hasher.update(
+                f.file_name()
+                    .map(|n| n.to_string_lossy().into_owned())
+                    .unwrap_or_default()
+                    .as_bytes(),
+            );
             hasher.update(&bytes);
         }
-        Ok(Self { config_dir: dir.to_path_buf(), library, sim, perception, scoop, config_hash: hex::encode(hasher.finalize()) })
+        Ok(Self {
+            config_dir: dir.to_path_buf(),
+            library,
+            sim,
+            perception,
+            scoop,
+            config_hash: hex::encode(hasher.finalize()),
+        })
     }
 
     pub fn recipe_for(&self, spec: &TerrainSpec) -> Result<TerrainRecipe, GenerateError> {
-        let recipe = TerrainRecipe::load(&self.config_dir.join("terrains").join(format!("{}.yaml", spec.recipe)))?;
+        let recipe = TerrainRecipe::load(
+            &self
+                .config_dir
+                .join("terrains")
+                .join(format!("{}.yaml", spec.recipe)),
+        )?;
         Ok(if recipe.materials.is_empty() {
-            recipe.with_materials(&spec.materials.iter().map(String::as_str).collect::<Vec<_>>())
+            recipe.with_materials(
+                &spec
+                    .materials
+                    .iter()
+                    .map(String::as_str)
+                    .collect::<Vec<_>>(),
+            )
         } else {
             recipe
         })
     }
 
     pub fn build(&self, spec: &TerrainSpec) -> Result<Terrain, GenerateError> {
-        Ok(build_terrain(&self.recipe_for(spec)?, &self.library, &self.sim, spec.seed)?)
+        Ok(build_terrain(
+            &self.recipe_for(spec)?,
+            &self.library,
+            &self.sim,
+            spec.seed,
+        )?)
     }
 
     /// The area dataset actions are drawn from: the action grid's extent
     /// plus half a grid step, so the paths stay inside the tray.
     pub fn action_area(&self) -> ([f64; 2], [f64; 2]) {
         let g = &self.scoop.action_grid;
-        let half = |a: &scoop_core::AxisSpec| if a.count > 1 { (a.stop - a.start) / (a.count - 1) as f64 / 2.0 } else { 0.0 };
-        ([g.x.start - half(&g.x), g.x.stop + half(&g.x)], [g.y.start - half(&g.y), g.y.stop + half(&g.y)])
+        let half = |a: &scoop_core::AxisSpec| {
+            if a.count > 1 {
+                (a.stop - a.start) / (a.count - 1) as f64 / 2.0
+            } else {
+                0.0
+            }
+        };
+        (
+            [g.x.start - half(&g.x), g.x.stop + half(&g.x)],
+            [g.y.start - half(&g.y), g.y.stop + half(&g.y)],
+        )
     }
 }
 
@@ -156,8 +204,16 @@ pub fn patch_window(assets: &SimAssets, action: &Action) -> (f64, f64, f64, f64)
 pub fn random_action<R: Rng>(assets: &SimAssets, r: &mut R) -> Action {
     let (xr, yr) = assets.action_area();
     let yaws = assets.scoop.action_grid.yaw_deg.values();
-    let stiffness = if r.random::<bool>() { Stiffness::Hard } else { Stiffness::Soft };
-    let gains = assets.scoop.stiffness.gains(stiffness).expect("validated config has both levels");
+    let stiffness = if r.random::<bool>() {
+        Stiffness::Hard
+    } else {
+        Stiffness::Soft
+    };
+    let gains = assets
+        .scoop
+        .stiffness
+        .gains(stiffness)
+        .expect("validated config has both levels");
     Action {
         x: r.random_range(xr[0]..xr[1]),
         y: r.random_range(yr[0]..yr[1]),
@@ -179,9 +235,18 @@ pub fn scoop_from_observation<R: Rng>(
     action: &Action,
     r: &mut R,
 ) -> (ScoopRow, scoop_sim::scoop::ScoopOutcome) {
-    let patch = crop_patches(map, &[(action.x, action.y, action.yaw)], &assets.perception.patch);
-    let path = scoop_tool_path(action, start_height(map, action.x, action.y), &assets.scoop.trajectory);
-    let outcome = ScoopExecutor::new(&assets.sim, &assets.library).execute(terrain, &path, &action.gains, r);
+    let patch = crop_patches(
+        map,
+        &[(action.x, action.y, action.yaw)],
+        &assets.perception.patch,
+    );
+    let path = scoop_tool_path(
+        action,
+        start_height(map, action.x, action.y),
+        &assets.scoop.trajectory,
+    );
+    let outcome =
+        ScoopExecutor::new(&assets.sim, &assets.library).execute(terrain, &path, &action.gains, r);
     let dominant = outcome
         .contents
         .iter()
@@ -189,10 +254,24 @@ pub fn scoop_from_observation<R: Rng>(
         .filter(|(_, v)| **v > 0.0)
         .max_by(|a, b| a.1.total_cmp(b.1))
         .map_or(-1, |(m, _)| m as i32);
-    let repose = if dominant >= 0 { terrain.materials[dominant as usize].repose_deg } else { 35.0 };
-    let measured = if outcome.volume > 0.0 { measure_volume(&assets.sim, camera, outcome.volume, repose, r).max(0.0) } else { 0.0 };
+    let repose = if dominant >= 0 {
+        terrain.materials[dominant as usize].repose_deg
+    } else {
+        35.0
+    };
+    let measured = if outcome.volume > 0.0 {
+        measure_volume(&assets.sim, camera, outcome.volume, repose, r).max(0.0)
+    } else {
+        0.0
+    };
     let row = ScoopRow {
-        action: [action.x as f32, action.y as f32, action.yaw as f32, action.depth as f32, action.stiffness.code() as f32],
+        action: [
+            action.x as f32,
+            action.y as f32,
+            action.yaw as f32,
+            action.depth as f32,
+            action.stiffness.code() as f32,
+        ],
         volume_cm3: (measured * 1e6) as f32,
         true_volume_cm3: (outcome.volume * 1e6) as f32,
         status: outcome.status,
@@ -218,13 +297,30 @@ pub fn collect_terrain(
     let mut r_render = rng(spec.seed, 3);
     let mut r_action = rng(spec.seed, 4);
     let mut r_physics = rng(spec.seed, 5);
-    let frame = render(&terrain, &assets.library, &camera, &assets.sim, &mut r_render);
-    let initial_map = TrayHeightmap::from_rgbd(&frame, &camera.tray_from_camera, &assets.perception.heightmap);
+    let frame = render(
+        &terrain,
+        &assets.library,
+        &camera,
+        &assets.sim,
+        &mut r_render,
+    );
+    let initial_map = TrayHeightmap::from_rgbd(
+        &frame,
+        &camera.tray_from_camera,
+        &assets.perception.heightmap,
+    );
     let mut rows = Vec::with_capacity(scoops);
     for k in 0..scoops {
         let action = random_action(assets, &mut r_action);
         let row = if split.fresh_terrain_per_scoop() {
-            let (row, outcome) = scoop_from_observation(assets, &mut terrain, &initial_map, &camera, &action, &mut r_physics);
+            let (row, outcome) = scoop_from_observation(
+                assets,
+                &mut terrain,
+                &initial_map,
+                &camera,
+                &action,
+                &mut r_physics,
+            );
             terrain.restore_window(&initial, outcome.window);
             row
         } else {
@@ -233,17 +329,38 @@ pub fn collect_terrain(
             // same pixels and cells as a full frame there; tested).
             let window = patch_window(assets, &action);
             let map = if k == 0 {
-                TrayHeightmap::from_rgbd_window(&frame, &camera.tray_from_camera, &assets.perception.heightmap, window)
+                TrayHeightmap::from_rgbd_window(
+                    &frame,
+                    &camera.tray_from_camera,
+                    &assets.perception.heightmap,
+                    window,
+                )
             } else {
-                let observation = render_region(&terrain, &assets.library, &camera, &assets.sim, Some(window), &mut r_render);
-                TrayHeightmap::from_rgbd_window(&observation, &camera.tray_from_camera, &assets.perception.heightmap, window)
+                let observation = render_region(
+                    &terrain,
+                    &assets.library,
+                    &camera,
+                    &assets.sim,
+                    Some(window),
+                    &mut r_render,
+                );
+                TrayHeightmap::from_rgbd_window(
+                    &observation,
+                    &camera.tray_from_camera,
+                    &assets.perception.heightmap,
+                    window,
+                )
             };
             scoop_from_observation(assets, &mut terrain, &map, &camera, &action, &mut r_physics).0
         };
         rows.push(row);
         progress.inc(1);
     }
-    Ok(TerrainData { frame, camera, scoops: rows })
+    Ok(TerrainData {
+        frame,
+        camera,
+        scoops: rows,
+    })
 }
 
 fn pack(datas: &[TerrainData]) -> (SplitData, Vec<String>) {
@@ -280,14 +397,30 @@ fn pack(datas: &[TerrainData]) -> (SplitData, Vec<String>) {
 
 /// Generates the requested splits into `options.out`; returns the manifest.
 pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifest, GenerateError> {
-    std::fs::create_dir_all(&options.out).map_err(|error| DatasetError::Io { path: options.out.clone(), error })?;
-    let plans: Vec<(Split, Vec<TerrainSpec>)> = options.splits.iter().map(|s| (*s, terrains(*s, &assets.library, options.seed))).collect();
-    let total: usize = plans.iter().map(|(_, t)| t.len() * options.scoops_per_terrain).sum();
-    let progress = if options.progress { ProgressBar::new(total as u64) } else { ProgressBar::hidden() };
+    std::fs::create_dir_all(&options.out).map_err(|error| DatasetError::Io {
+        path: options.out.clone(),
+        error,
+    })?;
+    let plans: Vec<(Split, Vec<TerrainSpec>)> = options
+        .splits
+        .iter()
+        .map(|s| (*s, terrains(*s, &assets.library, options.seed)))
+        .collect();
+    let total: usize = plans
+        .iter()
+        .map(|(_, t)| t.len() * options.scoops_per_terrain)
+        .sum();
+    let progress = if options.progress {
+        ProgressBar::new(total as u64)
+    } else {
+        ProgressBar::hidden()
+    };
     progress.set_style(
-        ProgressStyle::with_template("{msg:>6} [{bar:40}] {pos}/{len} scoops  {per_sec}  eta {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{msg:>6} [{bar:40}] {pos}/{len} scoops  {per_sec}  eta {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     let mut manifest = Manifest {
         format: FORMAT_NAME.into(),
@@ -296,7 +429,12 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
         config_hash: assets.config_hash.clone(),
         scoops_per_terrain: options.scoops_per_terrain,
         patch: assets.perception.patch,
-        material_names: assets.library.materials.iter().map(|m| m.name.clone()).collect(),
+        material_names: assets
+            .library
+            .materials
+            .iter()
+            .map(|m| m.name.clone())
+            .collect(),
         splits: Default::default(),
     };
     for (split, specs) in plans {
@@ -310,12 +448,19 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
         write_split(&options.out.join(&file), &data, &assets.perception.patch)?;
         manifest.splits.insert(
             split.name().to_string(),
-            SplitEntry { file, scoops: data.len(), terrains: specs, reasons, fresh_terrain_per_scoop: split.fresh_terrain_per_scoop() },
+            SplitEntry {
+                file,
+                scoops: data.len(),
+                terrains: specs,
+                reasons,
+                fresh_terrain_per_scoop: split.fresh_terrain_per_scoop(),
+            },
         );
     }
     progress.finish_and_clear();
     let path = options.out.join("manifest.json");
-    let text = serde_json::to_string_pretty(&manifest).map_err(|e| GenerateError::Other(e.to_string()))?;
+    let text =
+        serde_json::to_string_pretty(&manifest).map_err(|e| GenerateError::Other(e.to_string()))?;
     std::fs::write(&path, text + "\n").map_err(|error| DatasetError::Io { path, error })?;
     Ok(manifest)
 }

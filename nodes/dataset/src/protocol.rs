@@ -56,7 +56,13 @@ pub struct TerrainSpec {
     pub seed: u64,
 }
 
-fn spec(index: usize, recipe: &str, composition: Composition, materials: Vec<&str>, seed: u64) -> TerrainSpec {
+fn spec(
+    index: usize,
+    recipe: &str,
+    composition: Composition,
+    materials: Vec<&str>,
+    seed: u64,
+) -> TerrainSpec {
     TerrainSpec {
         index,
         name: format!("{}_{}", composition.name(), materials.join("+")),
@@ -68,7 +74,12 @@ fn spec(index: usize, recipe: &str, composition: Composition, materials: Vec<&st
 }
 
 /// Unique 2- or 3-material combinations drawn from `pool`.
-fn unique_combos<R: Rng>(pool: &[&str], count: usize, taken: &mut Vec<Vec<String>>, r: &mut R) -> Vec<Vec<String>> {
+fn unique_combos<R: Rng>(
+    pool: &[&str],
+    count: usize,
+    taken: &mut Vec<Vec<String>>,
+    r: &mut R,
+) -> Vec<Vec<String>> {
     let mut out = Vec::new();
     let mut guard = 0;
     while out.len() < count && guard < 100_000 {
@@ -102,20 +113,39 @@ pub fn terrains(split: Split, library: &MaterialLibrary, seed: u64) -> Vec<Terra
             let mut taken = Vec::new();
             for combo in unique_combos(&pool, 25, &mut taken, &mut r) {
                 let s = terrain_seed(&mut r);
-                specs.push(spec(specs.len(), "partition", Composition::Partition, combo.iter().map(String::as_str).collect(), s));
+                specs.push(spec(
+                    specs.len(),
+                    "partition",
+                    Composition::Partition,
+                    combo.iter().map(String::as_str).collect(),
+                    s,
+                ));
             }
             let mut taken = Vec::new();
             for combo in unique_combos(&pool, 18, &mut taken, &mut r) {
                 let s = terrain_seed(&mut r);
-                specs.push(spec(specs.len(), "mixture", Composition::Mixture, combo.iter().map(String::as_str).collect(), s));
+                specs.push(spec(
+                    specs.len(),
+                    "mixture",
+                    Composition::Mixture,
+                    combo.iter().map(String::as_str).collect(),
+                    s,
+                ));
             }
             specs
         }
         Split::Test => {
             let novel = library.names(MaterialSplit::Test);
             let train = library.names(MaterialSplit::Train);
-            let granular_novel: Vec<&str> =
-                novel.iter().copied().filter(|n| library.id(n).is_some_and(|id| library.get(id).kind == MaterialKind::Granular)).collect();
+            let granular_novel: Vec<&str> = novel
+                .iter()
+                .copied()
+                .filter(|n| {
+                    library
+                        .id(n)
+                        .is_some_and(|id| library.get(id).kind == MaterialKind::Granular)
+                })
+                .collect();
             let mut specs = Vec::new();
             // Single: each novel material once (a rock terrain is a rock field).
             for m in &novel {
@@ -131,7 +161,12 @@ pub fn terrains(split: Split, library: &MaterialLibrary, seed: u64) -> Vec<Terra
             for k in 0..4 {
                 let lead = granular_novel[k % granular_novel.len()];
                 let mut mats = vec![lead];
-                let others: Vec<&str> = train.iter().chain(granular_novel.iter()).copied().filter(|o| *o != lead).collect();
+                let others: Vec<&str> = train
+                    .iter()
+                    .chain(granular_novel.iter())
+                    .copied()
+                    .filter(|o| *o != lead)
+                    .collect();
                 let extra = if r.random::<bool>() { 1 } else { 2 };
                 mats.extend(others.choose_multiple(&mut r, extra));
                 let s = terrain_seed(&mut r);
@@ -139,27 +174,48 @@ pub fn terrains(split: Split, library: &MaterialLibrary, seed: u64) -> Vec<Terra
             }
             // Partition: each novel material leads one (cardboard may be a region).
             for lead in &novel {
-                let others: Vec<&str> = train.iter().chain(novel.iter()).copied().filter(|o| o != lead).collect();
+                let others: Vec<&str> = train
+                    .iter()
+                    .chain(novel.iter())
+                    .copied()
+                    .filter(|o| o != lead)
+                    .collect();
                 let mut mats = vec![*lead];
                 let extra = if r.random::<bool>() { 1 } else { 2 };
                 mats.extend(others.choose_multiple(&mut r, extra));
                 let shift = r.random_range(0..mats.len());
                 mats.rotate_left(shift);
                 let s = terrain_seed(&mut r);
-                specs.push(spec(specs.len(), "partition", Composition::Partition, mats, s));
+                specs.push(spec(
+                    specs.len(),
+                    "partition",
+                    Composition::Partition,
+                    mats,
+                    s,
+                ));
             }
             // Layers: a novel top over a training material, or a training top
             // hiding a novel one (the paper's Packing Peanuts over Slates).
             for k in 0..4 {
                 let novel_one = granular_novel[k % granular_novel.len()];
                 let other = *train.choose(&mut r).expect("training materials");
-                let mats = if k % 2 == 0 { vec![novel_one, other] } else { vec![other, novel_one] };
+                let mats = if k % 2 == 0 {
+                    vec![novel_one, other]
+                } else {
+                    vec![other, novel_one]
+                };
                 let s = terrain_seed(&mut r);
                 specs.push(spec(specs.len(), "layers", Composition::Layers, mats, s));
             }
             specs
         }
-        Split::Owlat => vec![spec(0, "owlat", Composition::Single, vec!["regolith", "comet"], terrain_seed(&mut r))],
+        Split::Owlat => vec![spec(
+            0,
+            "owlat",
+            Composition::Single,
+            vec!["regolith", "comet"],
+            terrain_seed(&mut r),
+        )],
     }
 }
 
@@ -176,7 +232,14 @@ mod tests {
         let specs = terrains(Split::Train, &lib(), 0);
         assert_eq!(specs.len(), 51);
         let count = |c| specs.iter().filter(|s| s.composition == c).count();
-        assert_eq!((count(Composition::Single), count(Composition::Partition), count(Composition::Mixture)), (8, 25, 18));
+        assert_eq!(
+            (
+                count(Composition::Single),
+                count(Composition::Partition),
+                count(Composition::Mixture)
+            ),
+            (8, 25, 18)
+        );
         let mut keys: Vec<(Composition, Vec<String>)> = specs
             .iter()
             .map(|s| {
@@ -189,8 +252,14 @@ mod tests {
         keys.sort_by(|a, b| format!("{a:?}").cmp(&format!("{b:?}")));
         keys.dedup();
         assert_eq!(keys.len(), n, "combinations are unique");
-        let train = lib().names(MaterialSplit::Train).into_iter().map(String::from).collect::<Vec<_>>();
-        assert!(specs.iter().all(|s| s.materials.iter().all(|m| train.contains(m))));
+        let train = lib()
+            .names(MaterialSplit::Train)
+            .into_iter()
+            .map(String::from)
+            .collect::<Vec<_>>();
+        assert!(specs
+            .iter()
+            .all(|s| s.materials.iter().all(|m| train.contains(m))));
     }
 
     #[test]
@@ -198,16 +267,31 @@ mod tests {
         let l = lib();
         let specs = terrains(Split::Test, &l, 0);
         assert_eq!(specs.len(), 16);
-        for c in [Composition::Single, Composition::Mixture, Composition::Partition, Composition::Layers] {
+        for c in [
+            Composition::Single,
+            Composition::Mixture,
+            Composition::Partition,
+            Composition::Layers,
+        ] {
             assert_eq!(specs.iter().filter(|s| s.composition == c).count(), 4);
         }
         let novel = l.names(MaterialSplit::Test);
-        assert!(specs.iter().all(|s| s.materials.iter().any(|m| novel.contains(&m.as_str()))), "each holds a novel material");
+        assert!(
+            specs
+                .iter()
+                .all(|s| s.materials.iter().any(|m| novel.contains(&m.as_str()))),
+            "each holds a novel material"
+        );
         for n in &novel {
-            assert!(specs.iter().any(|s| s.materials.iter().any(|m| m == n)), "{n} appears");
+            assert!(
+                specs.iter().any(|s| s.materials.iter().any(|m| m == n)),
+                "{n} appears"
+            );
         }
-        assert!(!specs.iter().any(|s| s.composition == Composition::Mixture && s.materials.iter().any(|m| m == "cardboard_sheet")));
-        assert!(!specs.iter().any(|s| s.composition == Composition::Layers && s.materials.iter().any(|m| m == "cardboard_sheet")));
+        assert!(!specs.iter().any(|s| s.composition == Composition::Mixture
+            && s.materials.iter().any(|m| m == "cardboard_sheet")));
+        assert!(!specs.iter().any(|s| s.composition == Composition::Layers
+            && s.materials.iter().any(|m| m == "cardboard_sheet")));
     }
 
     #[test]

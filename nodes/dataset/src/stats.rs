@@ -38,7 +38,8 @@ pub fn summarise(volumes: &[f32], status: &[u8]) -> Summary {
         p90: q(0.9),
         max: *v.last().unwrap_or(&0.0),
         zero_fraction: v.iter().filter(|x| **x < 1.0).count() as f64 / v.len() as f64,
-        jammed_fraction: status.iter().filter(|s| **s == 1).count() as f64 / status.len().max(1) as f64,
+        jammed_fraction: status.iter().filter(|s| **s == 1).count() as f64
+            / status.len().max(1) as f64,
     }
 }
 
@@ -54,41 +55,89 @@ fn row(out: &mut String, csv: &mut String, group: &str, s: &Summary) {
         100.0 * s.zero_fraction,
         100.0 * s.jammed_fraction
     );
-    let _ = writeln!(csv, "{group},{},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4}", s.n, s.mean, s.median, s.p90, s.max, s.zero_fraction, s.jammed_fraction);
+    let _ = writeln!(
+        csv,
+        "{group},{},{:.3},{:.3},{:.3},{:.3},{:.4},{:.4}",
+        s.n, s.mean, s.median, s.p90, s.max, s.zero_fraction, s.jammed_fraction
+    );
 }
 
 /// Writes stats.md, stats.csv and volume_histogram.png into `out`; returns
 /// the Markdown.
 pub fn report(dataset: &Dataset, out: &Path) -> Result<String, DatasetError> {
-    std::fs::create_dir_all(out).map_err(|error| DatasetError::Io { path: out.to_path_buf(), error })?;
+    std::fs::create_dir_all(out).map_err(|error| DatasetError::Io {
+        path: out.to_path_buf(),
+        error,
+    })?;
     let mut md = String::new();
-    let mut csv = String::from("group,n,mean_cm3,median_cm3,p90_cm3,max_cm3,empty_fraction,jammed_fraction\n");
-    let _ = writeln!(md, "# Dataset statistics\n\nDataset `{}` (seed {}, config {}).\n", dataset.dir.display(), dataset.manifest.seed, &dataset.manifest.config_hash[..12]);
+    let mut csv = String::from(
+        "group,n,mean_cm3,median_cm3,p90_cm3,max_cm3,empty_fraction,jammed_fraction\n",
+    );
+    let _ = writeln!(
+        md,
+        "# Dataset statistics\n\nDataset `{}` (seed {}, config {}).\n",
+        dataset.dir.display(),
+        dataset.manifest.seed,
+        &dataset.manifest.config_hash[..12]
+    );
     let _ = writeln!(md, "Paper targets for the training set: mean {PAPER_TRAIN_MEAN_CM3} cm^3, max {PAPER_TRAIN_MAX_CM3} cm^3.\n");
     let mut train_volumes = Vec::new();
     let mut all_volumes = Vec::new();
     for split in Split::ALL {
-        let Some(entry) = dataset.manifest.splits.get(split.name()) else { continue };
+        let Some(entry) = dataset.manifest.splits.get(split.name()) else {
+            continue;
+        };
         let data = dataset.split(split)?;
-        let _ = writeln!(md, "## {} ({} scoops on {} terrains)\n", split.name(), data.len(), entry.terrains.len());
+        let _ = writeln!(
+            md,
+            "## {} ({} scoops on {} terrains)\n",
+            split.name(),
+            data.len(),
+            entry.terrains.len()
+        );
         let _ = writeln!(md, "| group | n | mean cm^3 | median | p90 | max | empty | jammed |\n|---|---|---|---|---|---|---|---|");
-        row(&mut md, &mut csv, &format!("{}/all", split.name()), &summarise(&data.volume_cm3, &data.status));
+        row(
+            &mut md,
+            &mut csv,
+            &format!("{}/all", split.name()),
+            &summarise(&data.volume_cm3, &data.status),
+        );
         // Per composition.
-        let mut comps: Vec<String> = entry.terrains.iter().map(|t| t.composition.name().to_string()).collect();
+        let mut comps: Vec<String> = entry
+            .terrains
+            .iter()
+            .map(|t| t.composition.name().to_string())
+            .collect();
         comps.sort();
         comps.dedup();
         for c in &comps {
-            let idx: Vec<usize> = (0..data.len()).filter(|&i| entry.terrains[data.terrain[i] as usize].composition.name() == c).collect();
+            let idx: Vec<usize> = (0..data.len())
+                .filter(|&i| entry.terrains[data.terrain[i] as usize].composition.name() == c)
+                .collect();
             let v: Vec<f32> = idx.iter().map(|&i| data.volume_cm3[i]).collect();
             let s: Vec<u8> = idx.iter().map(|&i| data.status[i]).collect();
-            row(&mut md, &mut csv, &format!("{}/{c}", split.name()), &summarise(&v, &s));
+            row(
+                &mut md,
+                &mut csv,
+                &format!("{}/{c}", split.name()),
+                &summarise(&v, &s),
+            );
         }
         // Per material, from Single terrains (where the material is known).
-        for t in entry.terrains.iter().filter(|t| t.composition == scoop_sim::recipe::Composition::Single) {
+        for t in entry
+            .terrains
+            .iter()
+            .filter(|t| t.composition == scoop_sim::recipe::Composition::Single)
+        {
             let idx = data.scoops_of(t.index);
             let v: Vec<f32> = idx.iter().map(|&i| data.volume_cm3[i]).collect();
             let s: Vec<u8> = idx.iter().map(|&i| data.status[i]).collect();
-            row(&mut md, &mut csv, &format!("{}/single:{}", split.name(), t.materials.join("+")), &summarise(&v, &s));
+            row(
+                &mut md,
+                &mut csv,
+                &format!("{}/single:{}", split.name(), t.materials.join("+")),
+                &summarise(&v, &s),
+            );
         }
         let _ = writeln!(md);
         all_volumes.extend_from_slice(&data.volume_cm3);
@@ -105,11 +154,18 @@ pub fn report(dataset: &Dataset, out: &Path) -> Result<String, DatasetError> {
         );
     }
     // The training set's histogram, or every scoop's when there is none.
-    let (volumes, title) =
-        if train_volumes.is_empty() { (&all_volumes, "All scoop volumes (simulated)") } else { (&train_volumes, "Training scoop volumes (simulated)") };
+    let (volumes, title) = if train_volumes.is_empty() {
+        (&all_volumes, "All scoop volumes (simulated)")
+    } else {
+        (&train_volumes, "Training scoop volumes (simulated)")
+    };
     if !volumes.is_empty() {
-        histogram(volumes, title, &out.join("volume_histogram.png"))
-            .map_err(|reason| DatasetError::Tensors { path: out.join("volume_histogram.png"), reason })?;
+        histogram(volumes, title, &out.join("volume_histogram.png")).map_err(|reason| {
+            DatasetError::Tensors {
+                path: out.join("volume_histogram.png"),
+                reason,
+            }
+        })?;
         let _ = writeln!(md, "![volume histogram](volume_histogram.png)");
     }
     let write = |name: &str, text: &str| {
@@ -126,10 +182,21 @@ pub fn report(dataset: &Dataset, out: &Path) -> Result<String, DatasetError> {
 pub fn register_font() -> Result<(), String> {
     static ONCE: std::sync::OnceLock<Result<(), String>> = std::sync::OnceLock::new();
     ONCE.get_or_init(|| {
-        let candidates = ["/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf", "/usr/share/fonts/TTF/DejaVuSans.ttf"];
-        let path = candidates.iter().find(|p| Path::new(p).exists()).ok_or("DejaVuSans.ttf not found (install fonts-dejavu-core)")?;
-        let bytes: &'static [u8] = Box::leak(std::fs::read(path).map_err(|e| e.to_string())?.into_boxed_slice());
-        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).map_err(|_| "font did not load".to_string())
+        let candidates = [
+            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/TTF/DejaVuSans.ttf",
+        ];
+        let path = candidates
+            .iter()
+            .find(|p| Path::new(p).exists())
+            .ok_or("DejaVuSans.ttf not found (install fonts-dejavu-core)")?;
+        let bytes: &'static [u8] = Box::leak(
+            std::fs::read(path)
+                .map_err(|e| e.to_string())?
+                .into_boxed_slice(),
+        );
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .map_err(|_| "font did not load".to_string())
     })
     .clone()
 }
@@ -137,7 +204,11 @@ pub fn register_font() -> Result<(), String> {
 fn histogram(volumes: &[f32], title: &str, path: &Path) -> Result<(), String> {
     register_font()?;
     let bins = 30usize;
-    let max = volumes.iter().copied().fold(1.0f32, f32::max).max(PAPER_TRAIN_MAX_CM3 as f32);
+    let max = volumes
+        .iter()
+        .copied()
+        .fold(1.0f32, f32::max)
+        .max(PAPER_TRAIN_MAX_CM3 as f32);
     let width = max / bins as f32;
     let mut counts = vec![0u32; bins];
     for v in volumes {
@@ -153,21 +224,37 @@ fn histogram(volumes: &[f32], title: &str, path: &Path) -> Result<(), String> {
         .y_label_area_size(60)
         .build_cartesian_2d(0f32..max, 0f32..top)
         .map_err(|e| e.to_string())?;
-    chart.configure_mesh().x_desc("volume [cm^3]").y_desc("scoops").draw().map_err(|e| e.to_string())?;
+    chart
+        .configure_mesh()
+        .x_desc("volume [cm^3]")
+        .y_desc("scoops")
+        .draw()
+        .map_err(|e| e.to_string())?;
     chart
         .draw_series(counts.iter().enumerate().map(|(i, c)| {
             let x0 = i as f32 * width;
-            Rectangle::new([(x0, 0.0), (x0 + width * 0.95, *c as f32)], BLUE.mix(0.6).filled())
+            Rectangle::new(
+                [(x0, 0.0), (x0 + width * 0.95, *c as f32)],
+                BLUE.mix(0.6).filled(),
+            )
         }))
         .map_err(|e| e.to_string())?;
     let mean = volumes.iter().sum::<f32>() / volumes.len().max(1) as f32;
-    for (x, color, label) in [(mean, RED, "ours: mean"), (PAPER_TRAIN_MEAN_CM3 as f32, BLACK, "paper: mean")] {
+    for (x, color, label) in [
+        (mean, RED, "ours: mean"),
+        (PAPER_TRAIN_MEAN_CM3 as f32, BLACK, "paper: mean"),
+    ] {
         chart
             .draw_series(LineSeries::new([(x, 0.0), (x, top)], color.stroke_width(2)))
             .map_err(|e| e.to_string())?
             .label(format!("{label} {x:.1}"))
             .legend(move |(a, b)| PathElement::new([(a, b), (a + 20, b)], color));
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| e.to_string())?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| e.to_string())?;
     root.present().map_err(|e| e.to_string())
 }

@@ -19,7 +19,13 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn small(out: PathBuf, seed: u64) -> GenerateOptions {
-    GenerateOptions { out, seed, splits: vec![Split::Test, Split::Owlat], scoops_per_terrain: 3, progress: false }
+    GenerateOptions {
+        out,
+        seed,
+        splits: vec![Split::Test, Split::Owlat],
+        scoops_per_terrain: 3,
+        progress: false,
+    }
 }
 
 #[test]
@@ -30,10 +36,16 @@ fn same_seed_gives_byte_identical_datasets() {
     generate(&a, &small(d2.clone(), 5)).unwrap();
     generate(&a, &small(d3.clone(), 6)).unwrap();
     for f in ["manifest.json", "test.safetensors", "owlat.safetensors"] {
-        let (x, y) = (std::fs::read(d1.join(f)).unwrap(), std::fs::read(d2.join(f)).unwrap());
+        let (x, y) = (
+            std::fs::read(d1.join(f)).unwrap(),
+            std::fs::read(d2.join(f)).unwrap(),
+        );
         assert!(x == y, "{f} differs between two runs with the same seed");
     }
-    assert_ne!(std::fs::read(d1.join("test.safetensors")).unwrap(), std::fs::read(d3.join("test.safetensors")).unwrap());
+    assert_ne!(
+        std::fs::read(d1.join("test.safetensors")).unwrap(),
+        std::fs::read(d3.join("test.safetensors")).unwrap()
+    );
     for d in [d1, d2, d3] {
         std::fs::remove_dir_all(d).unwrap();
     }
@@ -54,7 +66,10 @@ fn format_round_trips_and_test_patches_come_from_the_initial_frame() {
     assert_eq!(test.patch_rgb.len(), 48 * g.rows * g.cols * 3);
     assert_eq!(test.camera_k.len(), 16);
     assert!(test.volume_cm3.iter().all(|v| v.is_finite() && *v >= 0.0));
-    assert!(test.actions.iter().all(|a| (0.03..=0.08).contains(&a[3]) && (a[4] == 0.0 || a[4] == 1.0)));
+    assert!(test
+        .actions
+        .iter()
+        .all(|a| (0.03..=0.08).contains(&a[3]) && (a[4] == 0.0 || a[4] == 1.0)));
 
     // Re-crop scoop 4's patch from its terrain's stored initial frame.
     let i = 4;
@@ -62,19 +77,34 @@ fn format_round_trips_and_test_patches_come_from_the_initial_frame() {
     let (w, h) = test.frame_size;
     let k = test.camera_k[t];
     let frame = RgbdFrame {
-        intrinsics: CameraIntrinsics { width: w as u32, height: h as u32, fx: k[0], fy: k[1], cx: k[2], cy: k[3] },
+        intrinsics: CameraIntrinsics {
+            width: w as u32,
+            height: h as u32,
+            fx: k[0],
+            fy: k[1],
+            cx: k[2],
+            cy: k[3],
+        },
         rgb: test.frame_rgb[t * w * h * 3..(t + 1) * w * h * 3].to_vec(),
         depth: test.frame_depth[t * w * h..(t + 1) * w * h].to_vec(),
     };
     let m = Matrix4::from_row_slice(&test.tray_from_camera[t]);
     let rot = Rotation3::from_matrix_unchecked(m.fixed_slice::<3, 3>(0, 0).into_owned());
-    let pose = Isometry3::from_parts(Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]), UnitQuaternion::from_rotation_matrix(&rot));
+    let pose = Isometry3::from_parts(
+        Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    );
     let map = TrayHeightmap::from_rgbd(&frame, &pose, &a.perception.heightmap);
     let act = test.actions[i];
     let p = crop_patches(&map, &[(act[0] as f64, act[1] as f64, act[2] as f64)], &g);
     let px = g.rows * g.cols;
     assert_eq!(p.rgb, test.patch_rgb[i * px * 3..(i + 1) * px * 3]);
-    let max_err = p.depth.iter().zip(&test.patch_depth[i * px..(i + 1) * px]).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
+    let max_err = p
+        .depth
+        .iter()
+        .zip(&test.patch_depth[i * px..(i + 1) * px])
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0f32, f32::max);
     assert!(max_err < 1e-5, "patch depth differs by {max_err}");
     std::fs::remove_dir_all(dir).unwrap();
 }
@@ -83,12 +113,25 @@ fn format_round_trips_and_test_patches_come_from_the_initial_frame() {
 fn a_wrong_version_is_refused_with_a_clear_error() {
     let a = assets();
     let dir = tmp("ver");
-    generate(&a, &GenerateOptions { splits: vec![Split::Owlat], scoops_per_terrain: 1, ..small(dir.clone(), 2) }).unwrap();
+    generate(
+        &a,
+        &GenerateOptions {
+            splits: vec![Split::Owlat],
+            scoops_per_terrain: 1,
+            ..small(dir.clone(), 2)
+        },
+    )
+    .unwrap();
     let path = dir.join("manifest.json");
-    let text = std::fs::read_to_string(&path).unwrap().replace("\"version\": 1", "\"version\": 99");
+    let text = std::fs::read_to_string(&path)
+        .unwrap()
+        .replace("\"version\": 1", "\"version\": 99");
     std::fs::write(&path, text).unwrap();
     let err = Dataset::open(&dir).unwrap_err().to_string();
-    assert!(err.contains("version 99") && err.contains("manifest.json"), "{err}");
+    assert!(
+        err.contains("version 99") && err.contains("manifest.json"),
+        "{err}"
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -96,22 +139,50 @@ fn a_wrong_version_is_refused_with_a_clear_error() {
 fn python_reads_the_dataset_with_numpy_and_safetensors() {
     let a = assets();
     let dir = tmp("py");
-    generate(&a, &GenerateOptions { splits: vec![Split::Owlat], scoops_per_terrain: 4, ..small(dir.clone(), 3) }).unwrap();
+    generate(
+        &a,
+        &GenerateOptions {
+            splits: vec![Split::Owlat],
+            scoops_per_terrain: 4,
+            ..small(dir.clone(), 3)
+        },
+    )
+    .unwrap();
     let python = std::env::var_os("SCOOP_PYTHON")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(std::env::var("HOME").unwrap()).join(".cache/scoop/venv/bin/python"));
-    let script = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/peers/read_dataset.py");
-    let out = std::process::Command::new(&python).arg(&script).arg(&dir).output().expect("python runs (scripts/setup.sh installs it)");
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        .unwrap_or_else(|| {
+            PathBuf::from(std::env::var("HOME").unwrap()).join(".cache/scoop/venv/bin/python")
+        });
+    let script =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../tests/peers/read_dataset.py");
+    let out = std::process::Command::new(&python)
+        .arg(&script)
+        .arg(&dir)
+        .output()
+        .expect("python runs (scripts/setup.sh installs it)");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let got: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let owlat = Dataset::open(&dir).unwrap().split(Split::Owlat).unwrap();
     assert_eq!(got["format"], "kcmd-scoop-dataset");
     assert_eq!(got["splits"]["owlat"]["n"], 4);
-    assert_eq!(got["splits"]["owlat"]["patch_shape"], serde_json::json!([32, 32]));
-    assert_eq!(got["splits"]["owlat"]["frame_shape"], serde_json::json!([480, 640, 3]));
+    assert_eq!(
+        got["splits"]["owlat"]["patch_shape"],
+        serde_json::json!([32, 32])
+    );
+    assert_eq!(
+        got["splits"]["owlat"]["frame_shape"],
+        serde_json::json!([480, 640, 3])
+    );
     let sum: f64 = owlat.volume_cm3.iter().map(|v| *v as f64).sum();
     assert!((got["splits"]["owlat"]["volume_sum"].as_f64().unwrap() - sum).abs() < 1e-3);
-    assert_eq!(got["splits"]["owlat"]["first_action"][3].as_f64().unwrap() as f32, owlat.actions[0][3]);
+    assert_eq!(
+        got["splits"]["owlat"]["first_action"][3].as_f64().unwrap() as f32,
+        owlat.actions[0][3]
+    );
     std::fs::remove_dir_all(dir).unwrap();
 }
 
@@ -129,15 +200,35 @@ fn a_region_render_gives_the_same_patch_as_the_full_frame() {
         for _ in 0..6 {
             let action = scoop_dataset::generate::random_action(&a, &mut r);
             let window = scoop_dataset::generate::patch_window(&a, &action);
-            let part = render_region(&terrain, &a.library, &camera, &a.sim, Some(window), &mut rng(9, 3));
+            let part = render_region(
+                &terrain,
+                &a.library,
+                &camera,
+                &a.sim,
+                Some(window),
+                &mut rng(9, 3),
+            );
             let hm = &a.perception.heightmap;
             let map_full = TrayHeightmap::from_rgbd(&full, &camera.tray_from_camera, hm);
-            let map_part = TrayHeightmap::from_rgbd_window(&part, &camera.tray_from_camera, hm, window);
+            let map_part =
+                TrayHeightmap::from_rgbd_window(&part, &camera.tray_from_camera, hm, window);
             let pose = [(action.x, action.y, action.yaw)];
-            let (p, q) = (crop_patches(&map_full, &pose, &a.perception.patch), crop_patches(&map_part, &pose, &a.perception.patch));
+            let (p, q) = (
+                crop_patches(&map_full, &pose, &a.perception.patch),
+                crop_patches(&map_part, &pose, &a.perception.patch),
+            );
             let rgb_diff = p.rgb.iter().zip(&q.rgb).filter(|(x, y)| x != y).count();
-            let depth_err = p.depth.iter().zip(&q.depth).map(|(x, y)| (x - y).abs()).fold(0.0f32, f32::max);
-            assert!(rgb_diff == 0 && depth_err < 1e-5, "{}: {rgb_diff} colour values differ, depth by {depth_err}", spec.name);
+            let depth_err = p
+                .depth
+                .iter()
+                .zip(&q.depth)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0f32, f32::max);
+            assert!(
+                rgb_diff == 0 && depth_err < 1e-5,
+                "{}: {rgb_diff} colour values differ, depth by {depth_err}",
+                spec.name
+            );
         }
     }
 }

@@ -25,23 +25,43 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * q).round() as usize]
 }
 
-pub fn run(data: &Path, model_dir: &Path, config: &ModelFile, device: Device, train_kcmd: bool) -> Result<String, EvalError> {
-    let mut md = format!("# Model benchmark\n\nDevice: {}, libtorch threads: {}.\n\n", device_name(device), tch::get_num_threads());
+pub fn run(
+    data: &Path,
+    model_dir: &Path,
+    config: &ModelFile,
+    device: Device,
+    train_kcmd: bool,
+) -> Result<String, EvalError> {
+    let mut md = format!(
+        "# Model benchmark\n\nDevice: {}, libtorch threads: {}.\n\n",
+        device_name(device),
+        tch::get_num_threads()
+    );
     let (model, card) = checkpoint::load(model_dir, Some(&config.model), device)?;
     let test = load_split(data, Split::Test, &config.model)?;
     let n = test.samples.len() as i64;
     if n < GRID_PATCHES {
-        return Err(EvalError::Data(format!("test split has {n} scoops; the benchmark needs {GRID_PATCHES} patches")));
+        return Err(EvalError::Data(format!(
+            "test split has {n} scoops; the benchmark needs {GRID_PATCHES} patches"
+        )));
     }
     // Real patches from the test split stand in for one observation's 1,440
     // grid patches (the crop itself is benchmarked by `scoop bench sim`).
-    let patches = test.samples.inputs.patches.narrow(0, 0, GRID_PATCHES).to_device(device);
+    let patches = test
+        .samples
+        .inputs
+        .patches
+        .narrow(0, 0, GRID_PATCHES)
+        .to_device(device);
     let query = QueryBatch::for_grid(patches, &GRID_DEPTHS, &[0.0, 1.0], &config.model);
     let (inputs, _) = test.samples.task(1);
     let idx = Tensor::arange(10, (Kind::Int64, Device::Cpu));
     let support = Support {
         inputs: inputs.select(&idx).to_device(device),
-        volume_cm3: test.samples.tasks[1].samples[..10].iter().map(|&i| test.samples.volume_cm3[i as usize]).collect(),
+        volume_cm3: test.samples.tasks[1].samples[..10]
+            .iter()
+            .map(|&i| test.samples.volume_cm3[i as usize])
+            .collect(),
     };
     let mut times = Vec::new();
     for rep in 0..23 {
@@ -52,7 +72,10 @@ pub fn run(data: &Path, model_dir: &Path, config: &ModelFile, device: Device, tr
         }
         let dt = t.elapsed().as_secs_f64() * 1e3;
         if pred.mean_cm3.len() != 11_520 {
-            return Err(EvalError::Data(format!("predicted {} actions, expected 11520", pred.mean_cm3.len())));
+            return Err(EvalError::Data(format!(
+                "predicted {} actions, expected 11520",
+                pred.mean_cm3.len()
+            )));
         }
         if rep >= 3 {
             times.push(dt);
@@ -73,7 +96,11 @@ pub fn run(data: &Path, model_dir: &Path, config: &ModelFile, device: Device, tr
         let train_split = load_split(data, Split::Train, &config.model)?;
         let pb = ProgressBar::hidden();
         let t = Instant::now();
-        let distances = kcmd_task_distances(&train_split.samples, config.model.depth_scale, &Default::default())?;
+        let distances = kcmd_task_distances(
+            &train_split.samples,
+            config.model.depth_scale,
+            &Default::default(),
+        )?;
         let t_dist = t.elapsed().as_secs_f64();
         let setup = TrainSetup {
             model: &config.model,
@@ -86,7 +113,12 @@ pub fn run(data: &Path, model_dir: &Path, config: &ModelFile, device: Device, tr
         };
         let out = train(Method::Kcmd, &train_split.samples, &setup)?;
         let total = t.elapsed().as_secs_f64();
-        let epochs = |prefix: &str| out.curve.iter().filter(|c| c.stage.starts_with(prefix)).count();
+        let epochs = |prefix: &str| {
+            out.curve
+                .iter()
+                .filter(|c| c.stage.starts_with(prefix))
+                .count()
+        };
         let _ = writeln!(
             md,
             "## Full kCMD training (K = {}) from scratch\n\n{} training tasks, {} scoops, seed 0. Target: <= 30 minutes on the 2-core CPU.\n\n| stage | |\n|---|---|\n| Sinkhorn divergences ({} task pairs) | {:.1} s |\n| theta_f, theta_m + {} fold means + kernel | {:.1} s |\n| total | {:.1} s ({:.1} min) |\n| epochs: mean / fold means / kernel | {} / {} / {} |\n",

@@ -33,7 +33,11 @@ pub fn test_terrains(split: &LoadedSplit, device: Device) -> Vec<TestTerrain> {
         .enumerate()
         .map(|(t, task)| {
             let (inputs, _) = split.samples.task(t);
-            let volume_cm3: Vec<f32> = task.samples.iter().map(|&i| split.samples.volume_cm3[i as usize]).collect();
+            let volume_cm3: Vec<f32> = task
+                .samples
+                .iter()
+                .map(|&i| split.samples.volume_cm3[i as usize])
+                .collect();
             let mut sorted = volume_cm3.clone();
             sorted.sort_by(|a, b| b.total_cmp(a));
             let threshold_cm3 = sorted.get(4).copied().unwrap_or(f32::INFINITY);
@@ -70,13 +74,23 @@ pub struct DeploymentTrace {
 pub fn scores(method: Method, mean: &[f32], std: &[f32], gamma: f64) -> Vec<f64> {
     mean.iter()
         .zip(std)
-        .map(|(&m, &s)| if method.adapts() { m as f64 + gamma * s as f64 } else { m as f64 })
+        .map(|(&m, &s)| {
+            if method.adapts() {
+                m as f64 + gamma * s as f64
+            } else {
+                m as f64
+            }
+        })
         .collect()
 }
 
 /// One simulated deployment: pick the best-scoring untried scoop, receive
 /// its recorded reward, add it to the support set, until reward >= B.
-pub fn deploy(model: &dyn VolumeModel, terrain: &TestTerrain, gamma: f64) -> Result<DeploymentTrace, EvalError> {
+pub fn deploy(
+    model: &dyn VolumeModel,
+    terrain: &TestTerrain,
+    gamma: f64,
+) -> Result<DeploymentTrace, EvalError> {
     let n = terrain.volume_cm3.len();
     let query = QueryBatch::from_inputs(&terrain.inputs);
     let mut tried = vec![false; n];
@@ -88,7 +102,10 @@ pub fn deploy(model: &dyn VolumeModel, terrain: &TestTerrain, gamma: f64) -> Res
         } else {
             let idx: Vec<i64> = chosen.iter().map(|&i| i as i64).collect();
             let idx = Tensor::from_slice(&idx).to_device(terrain.inputs.patches.device());
-            Support { inputs: terrain.inputs.select(&idx), volume_cm3: rewards.clone() }
+            Support {
+                inputs: terrain.inputs.select(&idx),
+                volume_cm3: rewards.clone(),
+            }
         };
         let pred = model.predict(&query, &support)?;
         let s = scores(model.method(), &pred.mean_cm3, &pred.std_cm3(), gamma);
@@ -101,10 +118,17 @@ pub fn deploy(model: &dyn VolumeModel, terrain: &TestTerrain, gamma: f64) -> Res
         let r = terrain.volume_cm3[best];
         rewards.push(r);
         if r >= terrain.threshold_cm3 {
-            return Ok(DeploymentTrace { attempts: attempt, chosen, rewards_cm3: rewards });
+            return Ok(DeploymentTrace {
+                attempts: attempt,
+                chosen,
+                rewards_cm3: rewards,
+            });
         }
     }
-    Err(EvalError::Data(format!("{}: no scoop reached B = {}", terrain.name, terrain.threshold_cm3)))
+    Err(EvalError::Data(format!(
+        "{}: no scoop reached B = {}",
+        terrain.name, terrain.threshold_cm3
+    )))
 }
 
 /// k-shot accuracy: `draws` random splits into 80 query scoops and a pool
@@ -120,7 +144,10 @@ pub fn prediction_mae(
 ) -> Result<Vec<f64>, EvalError> {
     let n = terrain.volume_cm3.len();
     if query_size + shots.iter().copied().max().unwrap_or(0) > n {
-        return Err(EvalError::Data(format!("{}: {n} scoops cannot hold {query_size} queries and {shots:?} shots", terrain.name)));
+        return Err(EvalError::Data(format!(
+            "{}: {n} scoops cannot hold {query_size} queries and {shots:?} shots",
+            terrain.name
+        )));
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let dev = terrain.inputs.patches.device();
@@ -129,13 +156,20 @@ pub fn prediction_mae(
         let mut order: Vec<i64> = (0..n as i64).collect();
         order.shuffle(&mut rng);
         let (query_idx, pool) = order.split_at(query_size);
-        let query_inputs = terrain.inputs.select(&Tensor::from_slice(query_idx).to_device(dev));
+        let query_inputs = terrain
+            .inputs
+            .select(&Tensor::from_slice(query_idx).to_device(dev));
         let query = QueryBatch::from_inputs(&query_inputs);
         for (slot, &k) in shots.iter().enumerate() {
             let support_idx = &pool[..k];
             let support = Support {
-                inputs: terrain.inputs.select(&Tensor::from_slice(support_idx).to_device(dev)),
-                volume_cm3: support_idx.iter().map(|&i| terrain.volume_cm3[i as usize]).collect(),
+                inputs: terrain
+                    .inputs
+                    .select(&Tensor::from_slice(support_idx).to_device(dev)),
+                volume_cm3: support_idx
+                    .iter()
+                    .map(|&i| terrain.volume_cm3[i as usize])
+                    .collect(),
             };
             let pred = model.predict(&query, &support)?;
             let mae: f64 = query_idx

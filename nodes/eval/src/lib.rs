@@ -24,7 +24,13 @@ pub enum EvalError {
     #[error("{0}")]
     Data(String),
     #[error("{path}: {error}")]
-    Io { path: std::path::PathBuf, error: std::io::Error },
+    Io {
+        path: std::path::PathBuf,
+        error: std::io::Error,
+    },
     #[error("plot {path}: {reason}")]
-    Plot { path: std::path::PathBuf, reason: String },
+    Plot {
+        path: std::path::PathBuf,
+        reason: String,
+    },
 }

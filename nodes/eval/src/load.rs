@@ -16,14 +16,20 @@ pub struct LoadedSplit {
     pub provenance: DatasetProvenance,
 }
 
-pub fn load_split(dir: &Path, split: Split, config: &ModelConfig) -> Result<LoadedSplit, EvalError> {
+pub fn load_split(
+    dir: &Path,
+    split: Split,
+    config: &ModelConfig,
+) -> Result<LoadedSplit, EvalError> {
     let dataset = Dataset::open(dir)?;
     let raw = dataset.split(split)?;
-    let entry = dataset
-        .manifest
-        .splits
-        .get(split.name())
-        .ok_or_else(|| EvalError::Data(format!("{}: no `{}` split in the manifest", dir.display(), split.name())))?;
+    let entry = dataset.manifest.splits.get(split.name()).ok_or_else(|| {
+        EvalError::Data(format!(
+            "{}: no `{}` split in the manifest",
+            dir.display(),
+            split.name()
+        ))
+    })?;
     let g = &dataset.manifest.patch;
     let src = SampleSource {
         rows: g.rows,
@@ -33,9 +39,14 @@ pub fn load_split(dir: &Path, split: Split, config: &ModelConfig) -> Result<Load
         actions: &raw.actions,
         volume_cm3: &raw.volume_cm3,
         task: &raw.terrain,
-        tasks: entry.terrains.iter().map(|t| (t.name.clone(), t.materials.clone())).collect(),
+        tasks: entry
+            .terrains
+            .iter()
+            .map(|t| (t.name.clone(), t.materials.clone()))
+            .collect(),
     };
-    let samples = ScoopSamples::new(&src, config).map_err(|e| EvalError::Data(format!("{} {}: {e}", dir.display(), split.name())))?;
+    let samples = ScoopSamples::new(&src, config)
+        .map_err(|e| EvalError::Data(format!("{} {}: {e}", dir.display(), split.name())))?;
     let provenance = DatasetProvenance {
         path: dir.display().to_string(),
         config_hash: dataset.manifest.config_hash.clone(),
@@ -43,5 +54,10 @@ pub fn load_split(dir: &Path, split: Split, config: &ModelConfig) -> Result<Load
         scoops: raw.actions.len(),
         tasks: entry.terrains.len(),
     };
-    Ok(LoadedSplit { samples, terrains: entry.terrains.clone(), raw, provenance })
+    Ok(LoadedSplit {
+        samples,
+        terrains: entry.terrains.clone(),
+        raw,
+        provenance,
+    })
 }

@@ -47,7 +47,10 @@ pub fn attempt_summary(r: &SuiteResults) -> Vec<AttemptSummary> {
             let all: Vec<f64> = rows.iter().map(|r| r.attempts as f64).collect();
             let mut per_seed: BTreeMap<u64, Vec<f64>> = BTreeMap::new();
             for row in &rows {
-                per_seed.entry(row.seed).or_default().push(row.attempts as f64);
+                per_seed
+                    .entry(row.seed)
+                    .or_default()
+                    .push(row.attempts as f64);
             }
             let seed_means: Vec<f64> = per_seed.values().map(|v| mean(v)).collect();
             AttemptSummary {
@@ -66,26 +69,43 @@ pub fn attempt_summary(r: &SuiteResults) -> Vec<AttemptSummary> {
 pub fn mae_summary(r: &SuiteResults) -> BTreeMap<Method, Vec<(usize, f64, f64)>> {
     let mut by: BTreeMap<(Method, usize), BTreeMap<u64, Vec<f64>>> = BTreeMap::new();
     for row in &r.accuracy {
-        by.entry((row.method, row.shots)).or_default().entry(row.seed).or_default().push(row.mae_cm3);
+        by.entry((row.method, row.shots))
+            .or_default()
+            .entry(row.seed)
+            .or_default()
+            .push(row.mae_cm3);
     }
     let mut out: BTreeMap<Method, Vec<(usize, f64, f64)>> = BTreeMap::new();
     for ((method, shots), seeds) in by {
         let all: Vec<f64> = seeds.values().flatten().copied().collect();
         let seed_means: Vec<f64> = seeds.values().map(|v| mean(v)).collect();
-        out.entry(method).or_default().push((shots, mean(&all), std_dev(&seed_means)));
+        out.entry(method)
+            .or_default()
+            .push((shots, mean(&all), std_dev(&seed_means)));
     }
     out
 }
 
 fn write(path: &Path, text: &str) -> Result<(), EvalError> {
-    std::fs::write(path, text).map_err(|error| EvalError::Io { path: path.to_path_buf(), error })
+    std::fs::write(path, text).map_err(|error| EvalError::Io {
+        path: path.to_path_buf(),
+        error,
+    })
 }
 
 /// Writes deployment.{md,csv}, accuracy.{md,csv}, ablation.md, attempts.png,
 /// mae.png (those with data) under `out`; returns the Markdown summary.
 pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> {
-    std::fs::create_dir_all(out).map_err(|error| EvalError::Io { path: out.to_path_buf(), error })?;
-    let seeds = r.seeds.iter().map(|s| s.to_string()).collect::<Vec<_>>().join(", ");
+    std::fs::create_dir_all(out).map_err(|error| EvalError::Io {
+        path: out.to_path_buf(),
+        error,
+    })?;
+    let seeds = r
+        .seeds
+        .iter()
+        .map(|s| s.to_string())
+        .collect::<Vec<_>>()
+        .join(", ");
     let mut summary = String::new();
     let attempts = attempt_summary(r);
     if !attempts.is_empty() {
@@ -96,10 +116,23 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
         );
         md += "| method | average attempts | max attempts | std of seed averages | trials |\n|---|---|---|---|---|\n";
         for a in &attempts {
-            let _ = writeln!(md, "| {} | {:.2} | {} | {:.2} | {} |", a.method, a.average, a.max, a.seed_std, a.trials);
+            let _ = writeln!(
+                md,
+                "| {} | {:.2} | {} | {:.2} | {} |",
+                a.method, a.average, a.max, a.seed_std, a.trials
+            );
         }
-        let random: Vec<f64> = r.reference.iter().map(|x| x.random_policy_attempts).collect();
-        let _ = writeln!(md, "| random policy (expected, (N+1)/(n_success+1)) | {:.2} | {:.2} | - | - |", mean(&random), random.iter().copied().fold(0.0, f64::max));
+        let random: Vec<f64> = r
+            .reference
+            .iter()
+            .map(|x| x.random_policy_attempts)
+            .collect();
+        let _ = writeln!(
+            md,
+            "| random policy (expected, (N+1)/(n_success+1)) | {:.2} | {:.2} | - | - |",
+            mean(&random),
+            random.iter().copied().fold(0.0, f64::max)
+        );
         md += "| oracle | 1.00 | 1 | - | - |\n";
         // Per terrain, mean over seeds.
         let methods: Vec<Method> = attempts.iter().map(|a| a.method).collect();
@@ -111,9 +144,18 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
         md += &"---|".repeat(methods.len());
         md += "\n";
         for refrow in &r.reference {
-            let _ = write!(md, "| {} | {:.1} | {:.1} |", refrow.terrain, refrow.threshold_cm3, refrow.random_policy_attempts);
+            let _ = write!(
+                md,
+                "| {} | {:.1} | {:.1} |",
+                refrow.terrain, refrow.threshold_cm3, refrow.random_policy_attempts
+            );
             for m in &methods {
-                let v: Vec<f64> = r.deployment.iter().filter(|d| d.method == *m && d.terrain == refrow.terrain).map(|d| d.attempts as f64).collect();
+                let v: Vec<f64> = r
+                    .deployment
+                    .iter()
+                    .filter(|d| d.method == *m && d.terrain == refrow.terrain)
+                    .map(|d| d.attempts as f64)
+                    .collect();
                 let _ = write!(md, " {:.1} |", mean(&v));
             }
             md += "\n";
@@ -121,7 +163,11 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
         write(&out.join("deployment.md"), &md)?;
         let mut csv = String::from("method,seed,terrain,attempts,threshold_cm3\n");
         for d in &r.deployment {
-            let _ = writeln!(csv, "{},{},{},{},{}", d.method, d.seed, d.terrain, d.attempts, d.threshold_cm3);
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{}",
+                d.method, d.seed, d.terrain, d.attempts, d.threshold_cm3
+            );
         }
         write(&out.join("deployment.csv"), &csv)?;
         plot_attempts(&attempts, mean(&random), &out.join("attempts.png"))?;
@@ -149,14 +195,23 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
         write(&out.join("accuracy.md"), &md)?;
         let mut csv = String::from("method,seed,terrain,shots,mae_cm3\n");
         for a in &r.accuracy {
-            let _ = writeln!(csv, "{},{},{},{},{:.4}", a.method, a.seed, a.terrain, a.shots, a.mae_cm3);
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{:.4}",
+                a.method, a.seed, a.terrain, a.shots, a.mae_cm3
+            );
         }
         write(&out.join("accuracy.csv"), &csv)?;
         plot_mae(&maes, &out.join("mae.png"))?;
         summary += &md;
     }
     let ablation = [Method::Kcmd, Method::KcmdRandom, Method::KcmdManual];
-    if ablation.iter().filter(|m| attempts.iter().any(|a| a.method == **m) || maes.contains_key(m)).count() >= 2 {
+    if ablation
+        .iter()
+        .filter(|m| attempts.iter().any(|a| a.method == **m) || maes.contains_key(m))
+        .count()
+        >= 2
+    {
         let mut md = format!("\n## Split ablation (OT vs Random vs Manual), seeds {seeds}\n\n| split | average attempts | max attempts |");
         for s in &r.shots {
             let _ = write!(md, " MAE {s}-shot |");
@@ -200,12 +255,18 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
             let _ = writeln!(summary, "| {m} | {:.0} |", mean(&t));
         }
     }
-    write(&out.join("results.md"), &format!("# Simulated experiments\n\n{summary}"))?;
+    write(
+        &out.join("results.md"),
+        &format!("# Simulated experiments\n\n{summary}"),
+    )?;
     Ok(summary)
 }
 
 fn plot_err(path: &Path) -> impl Fn(String) -> EvalError + '_ {
-    move |reason| EvalError::Plot { path: PathBuf::from(path), reason }
+    move |reason| EvalError::Plot {
+        path: PathBuf::from(path),
+        reason,
+    }
 }
 
 fn plot_attempts(rows: &[AttemptSummary], random: f64, path: &Path) -> Result<(), EvalError> {
@@ -216,7 +277,10 @@ fn plot_attempts(rows: &[AttemptSummary], random: f64, path: &Path) -> Result<()
     let top = rows.iter().map(|r| r.max as f64).fold(random, f64::max) * 1.25;
     let n = rows.len();
     let mut chart = ChartBuilder::on(&root)
-        .caption("Simulated deployment: attempts until reward >= B", ("sans-serif", 22))
+        .caption(
+            "Simulated deployment: attempts until reward >= B",
+            ("sans-serif", 22),
+        )
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(50)
@@ -234,23 +298,42 @@ fn plot_attempts(rows: &[AttemptSummary], random: f64, path: &Path) -> Result<()
         chart
             .draw_series([
                 Rectangle::new([(x + 0.1, 0.0), (x + 0.45, r.average)], BLUE.filled()),
-                Rectangle::new([(x + 0.5, 0.0), (x + 0.85, r.max as f64)], RED.mix(0.6).filled()),
+                Rectangle::new(
+                    [(x + 0.5, 0.0), (x + 0.85, r.max as f64)],
+                    RED.mix(0.6).filled(),
+                ),
             ])
             .map_err(|e| err(e.to_string()))?;
         // Method names above each pair of bars (axis labels would skip some).
         chart
-            .draw_series([Text::new(r.method.to_string(), (x + 0.1, r.max as f64 + top * 0.02), ("sans-serif", 15))])
+            .draw_series([Text::new(
+                r.method.to_string(),
+                (x + 0.1, r.max as f64 + top * 0.02),
+                ("sans-serif", 15),
+            )])
             .map_err(|e| err(e.to_string()))?;
     }
     chart
-        .draw_series(LineSeries::new([(0.0, random), (n as f64, random)], BLACK.stroke_width(1)))
+        .draw_series(LineSeries::new(
+            [(0.0, random), (n as f64, random)],
+            BLACK.stroke_width(1),
+        ))
         .map_err(|e| err(e.to_string()))?
         .label(format!("random policy, expected average {random:.1}"))
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
-    chart.draw_series([Rectangle::new([(0.0, 0.0), (0.0, 0.0)], BLUE.filled())]).map_err(|e| err(e.to_string()))?
-        .label("average").legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], BLUE.filled()));
-    chart.draw_series([Rectangle::new([(0.0, 0.0), (0.0, 0.0)], RED.mix(0.6).filled())]).map_err(|e| err(e.to_string()))?
-        .label("max").legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], RED.mix(0.6).filled()));
+    chart
+        .draw_series([Rectangle::new([(0.0, 0.0), (0.0, 0.0)], BLUE.filled())])
+        .map_err(|e| err(e.to_string()))?
+        .label("average")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], BLUE.filled()));
+    chart
+        .draw_series([Rectangle::new(
+            [(0.0, 0.0), (0.0, 0.0)],
+            RED.mix(0.6).filled(),
+        )])
+        .map_err(|e| err(e.to_string()))?
+        .label("max")
+        .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 15, y + 5)], RED.mix(0.6).filled()));
     chart
         .configure_series_labels()
         .position(SeriesLabelPosition::UpperLeft)
@@ -269,22 +352,43 @@ fn plot_mae(maes: &BTreeMap<Method, Vec<(usize, f64, f64)>>, path: &Path) -> Res
     let max_shots = maes.values().flatten().map(|r| r.0).max().unwrap_or(10) as f64;
     let top = maes.values().flatten().map(|r| r.1).fold(0.0, f64::max) * 1.15;
     let mut chart = ChartBuilder::on(&root)
-        .caption("Prediction accuracy on the test terrains", ("sans-serif", 22))
+        .caption(
+            "Prediction accuracy on the test terrains",
+            ("sans-serif", 22),
+        )
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(50)
         .build_cartesian_2d(0f64..max_shots, 0f64..top)
         .map_err(|e| err(e.to_string()))?;
-    chart.configure_mesh().x_desc("support shots").y_desc("MAE (cm^3)").draw().map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_mesh()
+        .x_desc("support shots")
+        .y_desc("MAE (cm^3)")
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
     for (i, (m, rows)) in maes.iter().enumerate() {
         let color = Palette99::pick(i).to_rgba();
         chart
-            .draw_series(LineSeries::new(rows.iter().map(|r| (r.0 as f64, r.1)), color.stroke_width(2)))
+            .draw_series(LineSeries::new(
+                rows.iter().map(|r| (r.0 as f64, r.1)),
+                color.stroke_width(2),
+            ))
             .map_err(|e| err(e.to_string()))?
             .label(m.to_string())
             .legend(move |(x, y)| PathElement::new([(x, y), (x + 20, y)], color.stroke_width(2)));
-        chart.draw_series(rows.iter().map(|r| Circle::new((r.0 as f64, r.1), 4, color.filled()))).map_err(|e| err(e.to_string()))?;
+        chart
+            .draw_series(
+                rows.iter()
+                    .map(|r| Circle::new((r.0 as f64, r.1), 4, color.filled())),
+            )
+            .map_err(|e| err(e.to_string()))?;
     }
-    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw().map_err(|e| err(e.to_string()))?;
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.8))
+        .border_style(BLACK)
+        .draw()
+        .map_err(|e| err(e.to_string()))?;
     root.present().map_err(|e| err(e.to_string()))
 }

@@ -77,7 +77,9 @@ fn bar(progress: bool, len: u64) -> ProgressBar {
         return ProgressBar::hidden();
     }
     let pb = ProgressBar::new(len);
-    if let Ok(style) = ProgressStyle::with_template("{bar:30} {pos}/{len} [{elapsed_precise}] {msg}") {
+    if let Ok(style) =
+        ProgressStyle::with_template("{bar:30} {pos}/{len} [{elapsed_precise}] {msg}")
+    {
         pb.set_style(style);
     }
     pb
@@ -86,7 +88,10 @@ fn bar(progress: bool, len: u64) -> ProgressBar {
 /// Trains every missing (method, seed) checkpoint under `models`.
 pub fn ensure_checkpoints(o: &SuiteOptions) -> Result<(), EvalError> {
     let mut todo: Vec<(Method, u64)> = Vec::new();
-    let needs_sl = o.methods.iter().any(|m| matches!(m, Method::Kcmd | Method::KcmdRandom | Method::KcmdManual));
+    let needs_sl = o
+        .methods
+        .iter()
+        .any(|m| matches!(m, Method::Kcmd | Method::KcmdRandom | Method::KcmdManual));
     for &seed in &o.seeds {
         let mut methods = o.methods.clone();
         if needs_sl && !methods.contains(&Method::Sl) {
@@ -94,7 +99,10 @@ pub fn ensure_checkpoints(o: &SuiteOptions) -> Result<(), EvalError> {
         }
         methods.sort_by_key(|m| *m != Method::Sl);
         for m in methods {
-            if !checkpoint_dir(&o.models, m, seed).join(checkpoint::CARD_FILE).exists() {
+            if !checkpoint_dir(&o.models, m, seed)
+                .join(checkpoint::CARD_FILE)
+                .exists()
+            {
                 todo.push((m, seed));
             }
         }
@@ -104,7 +112,11 @@ pub fn ensure_checkpoints(o: &SuiteOptions) -> Result<(), EvalError> {
     }
     let split = load_split(&o.data, Split::Train, &o.config.model)?;
     let distances = if todo.iter().any(|(m, _)| *m == Method::Kcmd) {
-        Some(scoop_model::train::kcmd_task_distances(&split.samples, o.config.model.depth_scale, &Default::default())?)
+        Some(scoop_model::train::kcmd_task_distances(
+            &split.samples,
+            o.config.model.depth_scale,
+            &Default::default(),
+        )?)
     } else {
         None
     };
@@ -112,7 +124,10 @@ pub fn ensure_checkpoints(o: &SuiteOptions) -> Result<(), EvalError> {
     for (method, seed) in todo {
         pb.set_message(format!("training {method} seed {seed}"));
         let sl_dir = checkpoint_dir(&o.models, Method::Sl, seed);
-        let reuse_sl = matches!(method, Method::Kcmd | Method::KcmdRandom | Method::KcmdManual) && sl_dir.join(checkpoint::CARD_FILE).exists();
+        let reuse_sl = matches!(
+            method,
+            Method::Kcmd | Method::KcmdRandom | Method::KcmdManual
+        ) && sl_dir.join(checkpoint::CARD_FILE).exists();
         let req = TrainRequest {
             method,
             data: o.data.clone(),
@@ -125,7 +140,10 @@ pub fn ensure_checkpoints(o: &SuiteOptions) -> Result<(), EvalError> {
             progress: ProgressBar::hidden(),
         };
         let card = train_on_split(&req, &split)?;
-        log::info!("trained {method} seed {seed} in {:.1} s", card.train_seconds);
+        log::info!(
+            "trained {method} seed {seed} in {:.1} s",
+            card.train_seconds
+        );
         pb.inc(1);
     }
     pb.finish_and_clear();
@@ -138,7 +156,13 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
     }
     let test = load_split(&o.data, Split::Test, &o.config.model)?;
     let terrains = test_terrains(&test, o.device);
-    let mut results = SuiteResults { gamma: o.gamma, shots: o.shots.clone(), draws: o.draws, seeds: o.seeds.clone(), ..Default::default() };
+    let mut results = SuiteResults {
+        gamma: o.gamma,
+        shots: o.shots.clone(),
+        draws: o.draws,
+        seeds: o.seeds.clone(),
+        ..Default::default()
+    };
     for t in terrains.iter().filter(|t| t.scoopable) {
         results.reference.push(ReferenceRow {
             terrain: t.name.clone(),
@@ -154,21 +178,46 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
             let dir = checkpoint_dir(&o.models, method, seed);
             let (model, card) = checkpoint::load(&dir, Some(&o.config.model), o.device)?;
             if card.method != method {
-                return Err(EvalError::Data(format!("{}: holds a {} model, expected {method}", dir.display(), card.method)));
+                return Err(EvalError::Data(format!(
+                    "{}: holds a {} model, expected {method}",
+                    dir.display(),
+                    card.method
+                )));
             }
-            results.train_seconds.push((method, seed, card.train_seconds));
+            results
+                .train_seconds
+                .push((method, seed, card.train_seconds));
             if o.deployment {
                 for t in terrains.iter().filter(|t| t.scoopable) {
                     let trace = deploy(model.as_ref(), t, o.gamma)?;
-                    results.deployment.push(DeploymentRow { method, seed, terrain: t.name.clone(), attempts: trace.attempts, threshold_cm3: t.threshold_cm3 });
+                    results.deployment.push(DeploymentRow {
+                        method,
+                        seed,
+                        terrain: t.name.clone(),
+                        attempts: trace.attempts,
+                        threshold_cm3: t.threshold_cm3,
+                    });
                 }
             }
             if o.accuracy {
                 for (ti, t) in terrains.iter().enumerate() {
                     // The same draws for every model: seeded by terrain and model seed.
-                    let maes = prediction_mae(model.as_ref(), t, &o.shots, o.query_size, o.draws, 1000 * seed + ti as u64)?;
+                    let maes = prediction_mae(
+                        model.as_ref(),
+                        t,
+                        &o.shots,
+                        o.query_size,
+                        o.draws,
+                        1000 * seed + ti as u64,
+                    )?;
                     for (&shots, mae_cm3) in o.shots.iter().zip(maes) {
-                        results.accuracy.push(AccuracyRow { method, seed, terrain: t.name.clone(), shots, mae_cm3 });
+                        results.accuracy.push(AccuracyRow {
+                            method,
+                            seed,
+                            terrain: t.name.clone(),
+                            shots,
+                            mae_cm3,
+                        });
                     }
                 }
             }

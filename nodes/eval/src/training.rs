@@ -42,11 +42,17 @@ pub fn parse_device(s: &str) -> Result<Device, EvalError> {
         "cuda" => Device::Cuda(0),
         s => match s.strip_prefix("cuda:").and_then(|i| i.parse().ok()) {
             Some(i) => Device::Cuda(i),
-            None => return Err(EvalError::Data(format!("device `{s}`: expected cpu, cuda or cuda:N"))),
+            None => {
+                return Err(EvalError::Data(format!(
+                    "device `{s}`: expected cpu, cuda or cuda:N"
+                )))
+            }
         },
     };
     if d != Device::Cpu && !tch::Cuda::is_available() {
-        return Err(EvalError::Data(format!("device `{s}`: libtorch here has no CUDA (build with the GPU libtorch)")));
+        return Err(EvalError::Data(format!(
+            "device `{s}`: libtorch here has no CUDA (build with the GPU libtorch)"
+        )));
     }
     Ok(d)
 }
@@ -58,12 +64,18 @@ pub fn train_to_checkpoint(req: &TrainRequest) -> Result<ModelCard, EvalError> {
 
 /// As [`train_to_checkpoint`], on a train split already loaded from `req.data`
 /// (so a run training many models reads it once).
-pub fn train_on_split(req: &TrainRequest, train_split: &LoadedSplit) -> Result<ModelCard, EvalError> {
+pub fn train_on_split(
+    req: &TrainRequest,
+    train_split: &LoadedSplit,
+) -> Result<ModelCard, EvalError> {
     let started = Instant::now();
     let pretrained: Option<Box<dyn VolumeModel>> = match &req.pretrained_sl {
         Some(dir) => {
             let (m, card) = checkpoint::load(dir, Some(&req.config.model), req.device)?;
-            if card.method != Method::Sl || card.seed != req.seed || card.dataset.config_hash != train_split.provenance.config_hash {
+            if card.method != Method::Sl
+                || card.seed != req.seed
+                || card.dataset.config_hash != train_split.provenance.config_hash
+            {
                 return Err(EvalError::Data(format!(
                     "{}: pretrained mean must be sl with seed {} on this dataset (found {} seed {})",
                     dir.display(),

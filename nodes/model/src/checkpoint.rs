@@ -20,15 +20,34 @@ pub const CARD_FILE: &str = "model.json";
 #[derive(Debug, thiserror::Error)]
 pub enum CheckpointError {
     #[error("{path}: {error}")]
-    Io { path: PathBuf, error: std::io::Error },
+    Io {
+        path: PathBuf,
+        error: std::io::Error,
+    },
     #[error("{path}: not a model card: {error}")]
-    Card { path: PathBuf, error: serde_json::Error },
+    Card {
+        path: PathBuf,
+        error: serde_json::Error,
+    },
     #[error("{path}: format `{found}` version {found_version}; this code reads `{CARD_FORMAT}` version {CARD_VERSION}")]
-    Format { path: PathBuf, found: String, found_version: u32 },
+    Format {
+        path: PathBuf,
+        found: String,
+        found_version: u32,
+    },
     #[error("{path}: checkpoint was trained with model.{field} = {found}, but the configuration here has {expected}")]
-    ConfigMismatch { path: PathBuf, field: String, found: String, expected: String },
+    ConfigMismatch {
+        path: PathBuf,
+        field: String,
+        found: String,
+        expected: String,
+    },
     #[error("{path}: tensor `{name}`: {reason}")]
-    Tensor { path: PathBuf, name: String, reason: String },
+    Tensor {
+        path: PathBuf,
+        name: String,
+        reason: String,
+    },
     #[error("{path}: {error}")]
     Torch { path: PathBuf, error: tch::TchError },
 }
@@ -87,7 +106,14 @@ pub struct ModelCard {
 impl ModelCard {
     /// A card of this format for a model not yet trained: no curve, metrics
     /// or splits, on the CPU, written by this version.
-    pub fn new(method: Method, model: &ModelConfig, training: &TrainConfig, patch: PatchSize, seed: u64, dataset: DatasetProvenance) -> Self {
+    pub fn new(
+        method: Method,
+        model: &ModelConfig,
+        training: &TrainConfig,
+        patch: PatchSize,
+        seed: u64,
+        dataset: DatasetProvenance,
+    ) -> Self {
         Self {
             format: CARD_FORMAT.into(),
             version: CARD_VERSION,
@@ -126,7 +152,10 @@ pub fn build_model(
 }
 
 fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CheckpointError + '_ {
-    move |error| CheckpointError::Io { path: path.to_path_buf(), error }
+    move |error| CheckpointError::Io {
+        path: path.to_path_buf(),
+        error,
+    }
 }
 
 pub fn save(dir: &Path, model: &dyn VolumeModel, card: &ModelCard) -> Result<(), CheckpointError> {
@@ -134,21 +163,42 @@ pub fn save(dir: &Path, model: &dyn VolumeModel, card: &ModelCard) -> Result<(),
     let weights = dir.join(WEIGHTS_FILE);
     // CPU tensors in a fixed (sorted) order: the same model gives the same bytes.
     let vars: BTreeMap<String, Tensor> = model.var_store().variables().into_iter().collect();
-    let named: Vec<(String, Tensor)> = vars.into_iter().map(|(k, v)| (k, v.to_device(Device::Cpu).contiguous())).collect();
-    Tensor::write_safetensors(&named, &weights).map_err(|error| CheckpointError::Torch { path: weights.clone(), error })?;
+    let named: Vec<(String, Tensor)> = vars
+        .into_iter()
+        .map(|(k, v)| (k, v.to_device(Device::Cpu).contiguous()))
+        .collect();
+    Tensor::write_safetensors(&named, &weights).map_err(|error| CheckpointError::Torch {
+        path: weights.clone(),
+        error,
+    })?;
     let card_path = dir.join(CARD_FILE);
-    let text = serde_json::to_string_pretty(card).map_err(|error| CheckpointError::Card { path: card_path.clone(), error })?;
+    let text = serde_json::to_string_pretty(card).map_err(|error| CheckpointError::Card {
+        path: card_path.clone(),
+        error,
+    })?;
     std::fs::write(&card_path, text + "\n").map_err(io(&card_path))
 }
 
 pub fn read_card(dir: &Path) -> Result<ModelCard, CheckpointError> {
     let path = dir.join(CARD_FILE);
     let text = std::fs::read_to_string(&path).map_err(io(&path))?;
-    let value: serde_json::Value = serde_json::from_str(&text).map_err(|error| CheckpointError::Card { path: path.clone(), error })?;
-    let found = value.get("format").and_then(|v| v.as_str()).unwrap_or("<none>").to_string();
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|error| CheckpointError::Card {
+            path: path.clone(),
+            error,
+        })?;
+    let found = value
+        .get("format")
+        .and_then(|v| v.as_str())
+        .unwrap_or("<none>")
+        .to_string();
     let found_version = value.get("version").and_then(|v| v.as_u64()).unwrap_or(0) as u32;
     if found != CARD_FORMAT || found_version != CARD_VERSION {
-        return Err(CheckpointError::Format { path, found, found_version });
+        return Err(CheckpointError::Format {
+            path,
+            found,
+            found_version,
+        });
     }
     serde_json::from_value(value).map_err(|error| CheckpointError::Card { path, error })
 }
@@ -176,35 +226,66 @@ pub fn load(
     let card = read_card(dir)?;
     if let Some(expected) = expected {
         if let Some((field, found, wanted)) = first_difference(&card.model, expected) {
-            return Err(CheckpointError::ConfigMismatch { path: dir.join(CARD_FILE), field, found, expected: wanted });
+            return Err(CheckpointError::ConfigMismatch {
+                path: dir.join(CARD_FILE),
+                field,
+                found,
+                expected: wanted,
+            });
         }
     }
-    let mut model = build_model(card.method, &card.model, &card.training, &card.patch, device);
+    let mut model = build_model(
+        card.method,
+        &card.model,
+        &card.training,
+        &card.patch,
+        device,
+    );
     let path = dir.join(WEIGHTS_FILE);
     let stored: BTreeMap<String, Tensor> = Tensor::read_safetensors(&path)
-        .map_err(|error| CheckpointError::Torch { path: path.clone(), error })?
+        .map_err(|error| CheckpointError::Torch {
+            path: path.clone(),
+            error,
+        })?
         .into_iter()
         .collect();
     let vars: BTreeMap<String, Tensor> = model.var_store_mut().variables().into_iter().collect();
     for name in stored.keys() {
         if !vars.contains_key(name) {
-            return Err(CheckpointError::Tensor { path, name: name.clone(), reason: format!("not part of a {} model", card.method) });
+            return Err(CheckpointError::Tensor {
+                path,
+                name: name.clone(),
+                reason: format!("not part of a {} model", card.method),
+            });
         }
     }
     let _guard = tch::no_grad_guard();
     for (name, var) in vars {
         let Some(src) = stored.get(&name) else {
-            return Err(CheckpointError::Tensor { path, name, reason: "missing from the file".into() });
+            return Err(CheckpointError::Tensor {
+                path,
+                name,
+                reason: "missing from the file".into(),
+            });
         };
         if src.size() != var.size() || src.kind() != var.kind() {
             return Err(CheckpointError::Tensor {
                 path,
                 name,
-                reason: format!("stored {:?} {:?}, model needs {:?} {:?}", src.kind(), src.size(), var.kind(), var.size()),
+                reason: format!(
+                    "stored {:?} {:?}, model needs {:?} {:?}",
+                    src.kind(),
+                    src.size(),
+                    var.kind(),
+                    var.size()
+                ),
             });
         }
         let mut var = var;
-        var.f_copy_(src).map_err(|error| CheckpointError::Torch { path: path.clone(), error })?;
+        var.f_copy_(src).map_err(|error| CheckpointError::Torch {
+            path: path.clone(),
+            error,
+        })?;
     }
     Ok((model, card))
 }

@@ -70,13 +70,28 @@ impl ModelFile {
     }
 }
 
-fn check_widths(source: &str, field: &str, widths: &[i64], allow_empty: bool) -> Result<(), ConfigError> {
+fn check_widths(
+    source: &str,
+    field: &str,
+    widths: &[i64],
+    allow_empty: bool,
+) -> Result<(), ConfigError> {
     if widths.is_empty() && !allow_empty {
-        return Err(ConfigError::invalid(source, field, "[]", "needs at least one layer"));
+        return Err(ConfigError::invalid(
+            source,
+            field,
+            "[]",
+            "needs at least one layer",
+        ));
     }
     for (i, w) in widths.iter().enumerate() {
         if !(1..=4096).contains(w) {
-            return Err(ConfigError::invalid(source, &format!("{field}[{i}]"), w, "must be within [1, 4096]"));
+            return Err(ConfigError::invalid(
+                source,
+                &format!("{field}[{i}]"),
+                w,
+                "must be within [1, 4096]",
+            ));
         }
     }
     Ok(())
@@ -96,8 +111,20 @@ impl Validate for ModelConfig {
             check_widths(s, field, &[v], false)?;
         }
         check_range(s, "model.depth_scale", self.depth_scale, 1e-4, 10.0)?;
-        check_range(s, "model.action_depth_center", self.action_depth_center, 0.0, 1.0)?;
-        check_range(s, "model.action_depth_half_range", self.action_depth_half_range, 1e-4, 1.0)?;
+        check_range(
+            s,
+            "model.action_depth_center",
+            self.action_depth_center,
+            0.0,
+            1.0,
+        )?;
+        check_range(
+            s,
+            "model.action_depth_half_range",
+            self.action_depth_half_range,
+            1e-4,
+            1.0,
+        )?;
         check_range(s, "model.volume_scale", self.volume_scale, 1e-3, 1e6)?;
         check_range(s, "model.noise_floor", self.noise_floor, 1e-9, 1.0)?;
         Ok(())
@@ -123,12 +150,36 @@ impl Validate for TrainConfig {
         }
         check_range(s, "training.mean_lr", self.mean_lr, 1e-7, 1.0)?;
         check_range(s, "training.kernel_lr", self.kernel_lr, 1e-7, 1.0)?;
-        check_range(s, "training.validation_fraction", self.validation_fraction, 0.01, 0.5)?;
+        check_range(
+            s,
+            "training.validation_fraction",
+            self.validation_fraction,
+            0.01,
+            0.5,
+        )?;
         check_range(s, "training.fold_l2", self.fold_l2, 0.0, 1e6)?;
-        check_range(s, "training.hue_jitter_deg", self.hue_jitter_deg, 0.0, 180.0)?;
+        check_range(
+            s,
+            "training.hue_jitter_deg",
+            self.hue_jitter_deg,
+            0.0,
+            180.0,
+        )?;
         check_range(s, "training.depth_noise", self.depth_noise, 0.0, 0.1)?;
-        check_range(s, "training.imaml_inner_lr", self.imaml_inner_lr, 1e-6, 10.0)?;
-        check_range(s, "training.imaml_inner_clip", self.imaml_inner_clip, 1e-6, 1e6)?;
+        check_range(
+            s,
+            "training.imaml_inner_lr",
+            self.imaml_inner_lr,
+            1e-6,
+            10.0,
+        )?;
+        check_range(
+            s,
+            "training.imaml_inner_clip",
+            self.imaml_inner_clip,
+            1e-6,
+            1e6,
+        )?;
         check_range(s, "training.imaml_lambda", self.imaml_lambda, 1e-6, 1e6)?;
         Ok(())
     }
@@ -158,12 +209,17 @@ mod tests {
 
     #[test]
     fn bad_values_name_field_and_value() {
-        let text = std::fs::read_to_string(repo_file()).unwrap().replace("kernel_dim: 16", "kernel_dim: 0");
+        let text = std::fs::read_to_string(repo_file())
+            .unwrap()
+            .replace("kernel_dim: 16", "kernel_dim: 0");
         let dir = std::env::temp_dir().join(format!("scoop_model_cfg_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("model.yaml");
         std::fs::write(&path, text).unwrap();
         let err = ModelFile::load(&path).unwrap_err().to_string();
-        assert!(err.contains("model.kernel_dim") && err.contains("= 0"), "{err}");
+        assert!(
+            err.contains("model.kernel_dim") && err.contains("= 0"),
+            "{err}"
+        );
     }
 }

@@ -12,9 +12,17 @@ use crate::config::ModelConfig;
 #[derive(Debug, thiserror::Error)]
 pub enum DataError {
     #[error("field `{field}` has {got} values, expected {expected}")]
-    Length { field: &'static str, got: usize, expected: usize },
+    Length {
+        field: &'static str,
+        got: usize,
+        expected: usize,
+    },
     #[error("field `{field}` = {value}: {reason}")]
-    Invalid { field: &'static str, value: String, reason: String },
+    Invalid {
+        field: &'static str,
+        value: String,
+        reason: String,
+    },
 }
 
 /// Borrowed scoop records as a dataset stores them (see docs/DATASET.md):
@@ -60,15 +68,24 @@ impl ScoopInputs {
     }
 
     pub fn select(&self, index: &Tensor) -> ScoopInputs {
-        ScoopInputs { patches: self.patches.index_select(0, index), action: self.action.index_select(0, index) }
+        ScoopInputs {
+            patches: self.patches.index_select(0, index),
+            action: self.action.index_select(0, index),
+        }
     }
 
     pub fn to_device(&self, device: Device) -> ScoopInputs {
-        ScoopInputs { patches: self.patches.to_device(device), action: self.action.to_device(device) }
+        ScoopInputs {
+            patches: self.patches.to_device(device),
+            action: self.action.to_device(device),
+        }
     }
 
     pub fn shallow_clone(&self) -> ScoopInputs {
-        ScoopInputs { patches: self.patches.shallow_clone(), action: self.action.shallow_clone() }
+        ScoopInputs {
+            patches: self.patches.shallow_clone(),
+            action: self.action.shallow_clone(),
+        }
     }
 }
 
@@ -83,17 +100,35 @@ pub fn action_features(depth_m: &[f32], stiffness: &[f32], config: &ModelConfig)
 }
 
 /// Patch tensor [N, 4, rows, cols] from interleaved RGB bytes and depth.
-pub fn patch_tensor(rows: usize, cols: usize, rgb: &[u8], depth: &[f32], config: &ModelConfig) -> Result<Tensor, DataError> {
+pub fn patch_tensor(
+    rows: usize,
+    cols: usize,
+    rgb: &[u8],
+    depth: &[f32],
+    config: &ModelConfig,
+) -> Result<Tensor, DataError> {
     let px = rows * cols;
     if px == 0 {
-        return Err(DataError::Invalid { field: "rows x cols", value: format!("{rows} x {cols}"), reason: "empty patch".into() });
+        return Err(DataError::Invalid {
+            field: "rows x cols",
+            value: format!("{rows} x {cols}"),
+            reason: "empty patch".into(),
+        });
     }
     let n = depth.len() / px;
     if depth.len() != n * px {
-        return Err(DataError::Length { field: "patch_depth", got: depth.len(), expected: n * px });
+        return Err(DataError::Length {
+            field: "patch_depth",
+            got: depth.len(),
+            expected: n * px,
+        });
     }
     if rgb.len() != n * px * 3 {
-        return Err(DataError::Length { field: "patch_rgb", got: rgb.len(), expected: n * px * 3 });
+        return Err(DataError::Length {
+            field: "patch_rgb",
+            got: rgb.len(),
+            expected: n * px * 3,
+        });
     }
     let mut out = vec![0f32; n * 4 * px];
     let inv = (1.0 / config.depth_scale) as f32;
@@ -125,38 +160,64 @@ pub struct ScoopSamples {
 impl ScoopSamples {
     pub fn new(src: &SampleSource<'_>, config: &ModelConfig) -> Result<Self, DataError> {
         let n = src.actions.len();
-        for (field, got) in [("volume_cm3", src.volume_cm3.len()), ("task", src.task.len())] {
+        for (field, got) in [
+            ("volume_cm3", src.volume_cm3.len()),
+            ("task", src.task.len()),
+        ] {
             if got != n {
-                return Err(DataError::Length { field, got, expected: n });
+                return Err(DataError::Length {
+                    field,
+                    got,
+                    expected: n,
+                });
             }
         }
         let patches = patch_tensor(src.rows, src.cols, src.patch_rgb, src.patch_depth, config)?;
         if patches.size()[0] as usize != n {
-            return Err(DataError::Length { field: "patches", got: patches.size()[0] as usize, expected: n });
+            return Err(DataError::Length {
+                field: "patches",
+                got: patches.size()[0] as usize,
+                expected: n,
+            });
         }
         let depth: Vec<f32> = src.actions.iter().map(|a| a[3]).collect();
         let stiff: Vec<f32> = src.actions.iter().map(|a| a[4]).collect();
         let mut tasks: Vec<TaskInfo> = src
             .tasks
             .iter()
-            .map(|(name, materials)| TaskInfo { name: name.clone(), materials: materials.clone(), samples: vec![] })
+            .map(|(name, materials)| TaskInfo {
+                name: name.clone(),
+                materials: materials.clone(),
+                samples: vec![],
+            })
             .collect();
         let mut task_of = Vec::with_capacity(n);
         for (i, &t) in src.task.iter().enumerate() {
             let Some(task) = usize::try_from(t).ok().and_then(|t| tasks.get_mut(t)) else {
-                return Err(DataError::Invalid { field: "task", value: t.to_string(), reason: format!("no such task (have {})", src.tasks.len()) });
+                return Err(DataError::Invalid {
+                    field: "task",
+                    value: t.to_string(),
+                    reason: format!("no such task (have {})", src.tasks.len()),
+                });
             };
             task.samples.push(i as i64);
             task_of.push(t as usize);
         }
         for (i, v) in src.volume_cm3.iter().enumerate() {
             if !v.is_finite() {
-                return Err(DataError::Invalid { field: "volume_cm3", value: format!("{v} (scoop {i})"), reason: "not finite".into() });
+                return Err(DataError::Invalid {
+                    field: "volume_cm3",
+                    value: format!("{v} (scoop {i})"),
+                    reason: "not finite".into(),
+                });
             }
         }
         let target = Tensor::from_slice(src.volume_cm3) / config.volume_scale;
         Ok(Self {
-            inputs: ScoopInputs { patches, action: action_features(&depth, &stiff, config) },
+            inputs: ScoopInputs {
+                patches,
+                action: action_features(&depth, &stiff, config),
+            },
             target: target.to_kind(Kind::Float),
             volume_cm3: src.volume_cm3.to_vec(),
             actions: src.actions.to_vec(),
@@ -211,7 +272,10 @@ pub fn jitter(patches: &Tensor, max_deg: f64, depth_sigma: f64) -> Tensor {
     // Rodrigues' rotation about u = (1,1,1)/sqrt 3: R = cI + s[u]x + (1-c) u u^T.
     let k = 1.0 / 3f64.sqrt();
     let eye = Tensor::eye(3, (Kind::Float, dev)).unsqueeze(0);
-    let cross = Tensor::from_slice(&[0.0f32, -1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 1.0, 0.0]).view([1, 3, 3]).to_device(dev) * k;
+    let cross = Tensor::from_slice(&[0.0f32, -1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 1.0, 0.0])
+        .view([1, 3, 3])
+        .to_device(dev)
+        * k;
     let uu = Tensor::full([1, 3, 3], 1.0 / 3.0, (Kind::Float, dev));
     let r: Tensor = &c * &eye + &s * cross + (-&c + 1.0) * uu;
     let (h, w) = (patches.size()[2], patches.size()[3]);

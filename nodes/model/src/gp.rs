@@ -26,8 +26,13 @@ pub fn softplus_positive(raw: &Tensor, lower_bound: f64) -> Tensor {
 pub fn rbf_kernel(a: &Tensor, b: &Tensor, lengthscale: &Tensor, outputscale: &Tensor) -> Tensor {
     let a = a / lengthscale;
     let b = b / lengthscale;
-    let a2 = a.square().sum_dim_intlist([-1i64].as_slice(), true, None::<Kind>);
-    let b2 = b.square().sum_dim_intlist([-1i64].as_slice(), true, None::<Kind>).transpose(0, 1);
+    let a2 = a
+        .square()
+        .sum_dim_intlist([-1i64].as_slice(), true, None::<Kind>);
+    let b2 = b
+        .square()
+        .sum_dim_intlist([-1i64].as_slice(), true, None::<Kind>)
+        .transpose(0, 1);
     // |a-b|^2 = |a|^2 + |b|^2 - 2 a.b, clamped: rounding can make it -1e-16.
     let sq = (a2 + b2 - a.matmul(&b.transpose(0, 1)) * 2.0).clamp_min(0.0);
     outputscale * (sq * -0.5).exp()
@@ -70,7 +75,9 @@ pub fn negative_log_marginal_likelihood(
     let n = check_shapes(x, y, mean)?;
     let eye = Tensor::eye(n, (x.kind(), x.device()));
     let k = rbf_kernel(x, x, lengthscale, outputscale) + eye * noise;
-    let l = k.f_linalg_cholesky(false).map_err(|e| GpError::NotPositiveDefinite(e.to_string()))?;
+    let l = k
+        .f_linalg_cholesky(false)
+        .map_err(|e| GpError::NotPositiveDefinite(e.to_string()))?;
     let r = (y - mean).unsqueeze(-1);
     let alpha = r.cholesky_solve(&l, false);
     let data_fit = (r * &alpha).sum(None::<Kind>) * 0.5;
@@ -95,17 +102,26 @@ pub fn posterior(
 ) -> Result<(Tensor, Tensor), GpError> {
     let n = check_shapes(xs, rs, rs)?;
     if xq.dim() != 2 || xq.size()[1] != xs.size()[1] {
-        return Err(GpError::Shape(format!("query {:?} must be [m, {}]", xq.size(), xs.size()[1])));
+        return Err(GpError::Shape(format!(
+            "query {:?} must be [m, {}]",
+            xq.size(),
+            xs.size()[1]
+        )));
     }
     let eye = Tensor::eye(n, (xs.kind(), xs.device()));
     let k = rbf_kernel(xs, xs, lengthscale, outputscale) + eye * noise;
-    let l = k.f_linalg_cholesky(false).map_err(|e| GpError::NotPositiveDefinite(e.to_string()))?;
+    let l = k
+        .f_linalg_cholesky(false)
+        .map_err(|e| GpError::NotPositiveDefinite(e.to_string()))?;
     let k_sq = rbf_kernel(xs, xq, lengthscale, outputscale); // [n, m]
     let alpha = rs.unsqueeze(-1).cholesky_solve(&l, false); // [n, 1]
     let mean = k_sq.transpose(0, 1).matmul(&alpha).squeeze_dim(-1);
     let v = l.linalg_solve_triangular(&k_sq, false, true, false); // L^-1 k*, [n, m]
     let prior = outputscale.expand([xq.size()[0]], false);
-    let var = (prior - v.square().sum_dim_intlist([0i64].as_slice(), false, None::<Kind>)).clamp_min(0.0);
+    let var = (prior
+        - v.square()
+            .sum_dim_intlist([0i64].as_slice(), false, None::<Kind>))
+    .clamp_min(0.0);
     Ok((mean, var))
 }
 
@@ -138,7 +154,8 @@ mod tests {
         assert!(matches!(err, GpError::Shape(_)), "{err}");
         // Identical inputs and zero noise: K is rank one.
         let y = Tensor::zeros([3], (Kind::Double, tch::Device::Cpu));
-        let err = negative_log_marginal_likelihood(&x, &y, &y, &one, &one, &Tensor::from(0.0f64)).unwrap_err();
+        let err = negative_log_marginal_likelihood(&x, &y, &y, &one, &one, &Tensor::from(0.0f64))
+            .unwrap_err();
         assert!(matches!(err, GpError::NotPositiveDefinite(_)), "{err}");
     }
 }

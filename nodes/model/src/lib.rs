@@ -15,8 +15,8 @@ pub mod net;
 pub mod train;
 pub mod transport;
 
-pub use checkpoint::{ModelCard, CheckpointError};
+pub use checkpoint::{CheckpointError, ModelCard};
 pub use config::{ModelConfig, ModelFile, TrainConfig};
-pub use data::{ScoopInputs, ScoopSamples, SampleSource};
+pub use data::{SampleSource, ScoopInputs, ScoopSamples};
 pub use gp::{negative_log_marginal_likelihood, posterior, rbf_kernel, softplus_positive, GpError};
 pub use model::{DeepKernelGp, Method, Prediction, QueryBatch, Support, VolumeModel};

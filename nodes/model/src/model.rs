@@ -12,7 +12,9 @@ use crate::gp::{self, softplus_positive, GpError};
 use crate::net::{FeatureExtractor, MeanNet, Mlp};
 
 /// Training methods (`scoop train --method ...`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     Sl,
@@ -25,8 +27,15 @@ pub enum Method {
 }
 
 impl Method {
-    pub const ALL: [Method; 7] =
-        [Method::Kcmd, Method::Sl, Method::Dkmt, Method::Cnp, Method::Imaml, Method::KcmdRandom, Method::KcmdManual];
+    pub const ALL: [Method; 7] = [
+        Method::Kcmd,
+        Method::Sl,
+        Method::Dkmt,
+        Method::Cnp,
+        Method::Imaml,
+        Method::KcmdRandom,
+        Method::KcmdManual,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -50,7 +59,10 @@ impl Method {
     }
 
     pub fn is_deep_kernel_gp(self) -> bool {
-        matches!(self, Method::Kcmd | Method::KcmdRandom | Method::KcmdManual | Method::Dkmt)
+        matches!(
+            self,
+            Method::Kcmd | Method::KcmdRandom | Method::KcmdManual | Method::Dkmt
+        )
     }
 }
 
@@ -96,7 +108,12 @@ impl QueryBatch {
     /// every patch with every (depth, stiffness) pair, stiffness fastest,
     /// so row `i` is grid action `i` and uses patch `i / (depths x stiffness)`.
     /// `stiffness` holds 0 (soft) / 1 (hard) per level.
-    pub fn for_grid(patches: Tensor, depths_m: &[f32], stiffness: &[f32], config: &ModelConfig) -> Self {
+    pub fn for_grid(
+        patches: Tensor,
+        depths_m: &[f32],
+        stiffness: &[f32],
+        config: &ModelConfig,
+    ) -> Self {
         let p = patches.size()[0];
         let per_patch = (depths_m.len() * stiffness.len()) as i64;
         let (mut d, mut s) = (Vec::new(), Vec::new());
@@ -107,9 +124,16 @@ impl QueryBatch {
             }
         }
         let device = patches.device();
-        let action = crate::data::action_features(&d, &s, config).to_device(device).repeat([p, 1]);
-        let patch_of = Tensor::arange(p * per_patch, (Kind::Int64, device)).divide_scalar_mode(per_patch, "floor");
-        Self { patches, patch_of, action }
+        let action = crate::data::action_features(&d, &s, config)
+            .to_device(device)
+            .repeat([p, 1]);
+        let patch_of = Tensor::arange(p * per_patch, (Kind::Int64, device))
+            .divide_scalar_mode(per_patch, "floor");
+        Self {
+            patches,
+            patch_of,
+            action,
+        }
     }
 
     pub fn len(&self) -> i64 {
@@ -130,7 +154,10 @@ pub struct Support {
 impl Support {
     pub fn empty(like: &ScoopInputs) -> Self {
         let idx = Tensor::zeros([0], (Kind::Int64, like.patches.device()));
-        Self { inputs: like.select(&idx), volume_cm3: vec![] }
+        Self {
+            inputs: like.select(&idx),
+            volume_cm3: vec![],
+        }
     }
 
     pub fn len(&self) -> usize {
@@ -156,7 +183,9 @@ impl Support {
             )));
         }
         if let Some(v) = self.volume_cm3.iter().find(|v| !v.is_finite()) {
-            return Err(ModelError::Support(format!("volume_cm3 = {v} is not finite")));
+            return Err(ModelError::Support(format!(
+                "volume_cm3 = {v} is not finite"
+            )));
         }
         Ok(())
     }
@@ -174,12 +203,19 @@ impl Prediction {
     fn from_scaled(mean: &Tensor, var: &Tensor, config: &ModelConfig) -> Result<Self, ModelError> {
         let s = config.volume_scale;
         let mean: Vec<f32> = Vec::try_from((mean * s).to_kind(Kind::Float).to_device(Device::Cpu))?;
-        let var: Vec<f32> = Vec::try_from((var * (s * s)).to_kind(Kind::Float).to_device(Device::Cpu))?;
-        Ok(Self { mean_cm3: mean, variance_cm6: var })
+        let var: Vec<f32> =
+            Vec::try_from((var * (s * s)).to_kind(Kind::Float).to_device(Device::Cpu))?;
+        Ok(Self {
+            mean_cm3: mean,
+            variance_cm6: var,
+        })
     }
 
     pub fn std_cm3(&self) -> Vec<f32> {
-        self.variance_cm6.iter().map(|v| v.max(0.0).sqrt()).collect()
+        self.variance_cm6
+            .iter()
+            .map(|v| v.max(0.0).sqrt())
+            .collect()
     }
 }
 
@@ -224,7 +260,12 @@ impl KernelNet {
         let p = p / "kernel";
         // Raw 0 -> softplus 0.693: GPyTorch's initial lengthscale, outputscale, noise.
         Self {
-            head: Mlp::new(&p / "head", config.feature_dim + 2, &config.kernel_hidden, config.kernel_dim),
+            head: Mlp::new(
+                &p / "head",
+                config.feature_dim + 2,
+                &config.kernel_hidden,
+                config.kernel_dim,
+            ),
             raw_lengthscale: p.zeros("raw_lengthscale", &[1]),
             raw_outputscale: p.zeros("raw_outputscale", &[1]),
             raw_noise: p.zeros("raw_noise", &[1]),
@@ -261,18 +302,37 @@ impl KernelNet {
     /// targets `y` with prior mean `mean` at embeddings `z`.
     pub fn nlml_per_point(&self, z: &Tensor, y: &Tensor, mean: &Tensor) -> Result<Tensor, GpError> {
         let n = z.size()[0] as f64;
-        let total = gp::negative_log_marginal_likelihood(z, y, mean, &self.lengthscale(), &self.outputscale(), &self.noise())?;
+        let total = gp::negative_log_marginal_likelihood(
+            z,
+            y,
+            mean,
+            &self.lengthscale(),
+            &self.outputscale(),
+            &self.noise(),
+        )?;
         Ok(total / n)
     }
 
     /// Posterior of residuals at `zq` given support embeddings and residuals,
     /// in double precision; variance includes the observation noise.
-    pub fn posterior(&self, zs: &Tensor, rs: &Tensor, zq: &Tensor) -> Result<(Tensor, Tensor), GpError> {
+    pub fn posterior(
+        &self,
+        zs: &Tensor,
+        rs: &Tensor,
+        zq: &Tensor,
+    ) -> Result<(Tensor, Tensor), GpError> {
         let d = |t: &Tensor| t.to_kind(Kind::Double);
-        let (l, s, noise) = (d(&self.lengthscale()), d(&self.outputscale()), d(&self.noise()));
+        let (l, s, noise) = (
+            d(&self.lengthscale()),
+            d(&self.outputscale()),
+            d(&self.noise()),
+        );
         if zs.size()[0] == 0 {
             let m = zq.size()[0];
-            return Ok((Tensor::zeros([m], (Kind::Double, zq.device())), (s + &noise).expand([m], false)));
+            return Ok((
+                Tensor::zeros([m], (Kind::Double, zq.device())),
+                (s + &noise).expand([m], false),
+            ));
         }
         let (mean, var) = gp::posterior(&d(zs), &d(rs), &d(zq), &l, &s, &noise)?;
         Ok((mean, var + noise))
@@ -294,7 +354,13 @@ impl DeepKernelGp {
         let mean_net = MeanNet::new(&vs.root(), config, rows, cols);
         // The kernel's parameters form optimizer group 1 (the kernel's learning rate).
         let kernel = KernelNet::new(&vs.root().set_group(1), config);
-        Self { method, config: config.clone(), vs, mean_net, kernel }
+        Self {
+            method,
+            config: config.clone(),
+            vs,
+            mean_net,
+            kernel,
+        }
     }
 
     /// Adam with the paper's rates: mean_lr for the CNN and mean, kernel_lr for the kernel.
@@ -315,15 +381,24 @@ impl VolumeModel for DeepKernelGp {
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;
         let _guard = tch::no_grad_guard();
-        let fq = self.mean_net.feature.forward(&query.patches).index_select(0, &query.patch_of);
+        let fq = self
+            .mean_net
+            .feature
+            .forward(&query.patches)
+            .index_select(0, &query.patch_of);
         let mq = self.mean_net.mean_from_features(&fq, &query.action);
         let zq = self.kernel.embed(&fq, &query.action);
         let (zs, rs) = if support.is_empty() {
             (zq.narrow(0, 0, 0), mq.narrow(0, 0, 0))
         } else {
             let fs = self.mean_net.feature.forward(&support.inputs.patches);
-            let ms = self.mean_net.mean_from_features(&fs, &support.inputs.action);
-            (self.kernel.embed(&fs, &support.inputs.action), support.target(&self.config) - ms)
+            let ms = self
+                .mean_net
+                .mean_from_features(&fs, &support.inputs.action);
+            (
+                self.kernel.embed(&fs, &support.inputs.action),
+                support.target(&self.config) - ms,
+            )
         };
         let (resid, var) = self.kernel.posterior(&zs, &rs, &zq)?;
         Prediction::from_scaled(&(mq.to_kind(Kind::Double) + resid), &var, &self.config)
@@ -341,7 +416,11 @@ impl SlModel {
     pub fn new(config: &ModelConfig, rows: i64, cols: i64, device: Device) -> Self {
         let vs = nn::VarStore::new(device);
         let mean_net = MeanNet::new(&vs.root(), config, rows, cols);
-        Self { config: config.clone(), vs, mean_net }
+        Self {
+            config: config.clone(),
+            vs,
+            mean_net,
+        }
     }
 }
 
@@ -354,7 +433,11 @@ impl VolumeModel for SlModel {
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;
         let _guard = tch::no_grad_guard();
-        let f = self.mean_net.feature.forward(&query.patches).index_select(0, &query.patch_of);
+        let f = self
+            .mean_net
+            .feature
+            .forward(&query.patches)
+            .index_select(0, &query.patch_of);
         let m = self.mean_net.mean_from_features(&f, &query.action);
         Prediction::from_scaled(&m, &m.zeros_like(), &self.config)
     }
@@ -378,14 +461,37 @@ impl CnpModel {
         let root = vs.root();
         let feature = FeatureExtractor::new(&root / "feature", config, rows, cols);
         let p = &root / "cnp";
-        let encoder = Mlp::new(&p / "encoder", config.feature_dim + 3, &config.cnp_hidden, config.cnp_latent);
-        let decoder = Mlp::new(&p / "decoder", config.feature_dim + 2 + config.cnp_latent, &config.cnp_hidden, 2);
-        Self { config: config.clone(), vs, feature, encoder, decoder }
+        let encoder = Mlp::new(
+            &p / "encoder",
+            config.feature_dim + 3,
+            &config.cnp_hidden,
+            config.cnp_latent,
+        );
+        let decoder = Mlp::new(
+            &p / "decoder",
+            config.feature_dim + 2 + config.cnp_latent,
+            &config.cnp_hidden,
+            2,
+        );
+        Self {
+            config: config.clone(),
+            vs,
+            feature,
+            encoder,
+            decoder,
+        }
     }
 
     /// Mean and variance (scaled units) for target features given context
     /// features, actions and scaled targets (any may have zero rows).
-    pub fn forward(&self, ctx_f: &Tensor, ctx_a: &Tensor, ctx_y: &Tensor, tgt_f: &Tensor, tgt_a: &Tensor) -> (Tensor, Tensor) {
+    pub fn forward(
+        &self,
+        ctx_f: &Tensor,
+        ctx_a: &Tensor,
+        ctx_y: &Tensor,
+        tgt_f: &Tensor,
+        tgt_a: &Tensor,
+    ) -> (Tensor, Tensor) {
         let r = if ctx_f.size()[0] == 0 {
             Tensor::zeros([1, self.config.cnp_latent], (Kind::Float, tgt_f.device()))
         } else {
@@ -394,7 +500,9 @@ impl CnpModel {
                 .mean_dim([0i64].as_slice(), true, None::<Kind>)
         };
         let m = tgt_f.size()[0];
-        let out = self.decoder.forward(&Tensor::cat(&[tgt_f, tgt_a, &r.expand([m, -1], false)], 1));
+        let out = self
+            .decoder
+            .forward(&Tensor::cat(&[tgt_f, tgt_a, &r.expand([m, -1], false)], 1));
         let mean = out.select(1, 0);
         // Bounded below as in Le et al.'s CNP recipe, so the NLL cannot blow up.
         let std = out.select(1, 1).softplus() * 0.9 + 0.1;
@@ -411,9 +519,18 @@ impl VolumeModel for CnpModel {
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;
         let _guard = tch::no_grad_guard();
-        let fq = self.feature.forward(&query.patches).index_select(0, &query.patch_of);
+        let fq = self
+            .feature
+            .forward(&query.patches)
+            .index_select(0, &query.patch_of);
         let fs = self.feature.forward(&support.inputs.patches);
-        let (mean, var) = self.forward(&fs, &support.inputs.action, &support.target(&self.config), &fq, &query.action);
+        let (mean, var) = self.forward(
+            &fs,
+            &support.inputs.action,
+            &support.target(&self.config),
+            &fq,
+            &query.action,
+        );
         Prediction::from_scaled(&mean, &var, &self.config)
     }
 }
@@ -432,10 +549,23 @@ pub struct ImamlModel {
 }
 
 impl ImamlModel {
-    pub fn new(config: &ModelConfig, train: &TrainConfig, rows: i64, cols: i64, device: Device) -> Self {
+    pub fn new(
+        config: &ModelConfig,
+        train: &TrainConfig,
+        rows: i64,
+        cols: i64,
+        device: Device,
+    ) -> Self {
         let vs = nn::VarStore::new(device);
         let mean_net = MeanNet::new(&vs.root(), config, rows, cols);
-        Self { config: config.clone(), train: train.clone(), vs, mean_net, rows, cols }
+        Self {
+            config: config.clone(),
+            train: train.clone(),
+            vs,
+            mean_net,
+            rows,
+            cols,
+        }
     }
 
     /// A copy of the network with the same weights (the fast weights phi).
@@ -455,17 +585,32 @@ impl ImamlModel {
         inputs: &ScoopInputs,
         target: &Tensor,
     ) -> Result<(), tch::TchError> {
-        let theta: Vec<Tensor> = self.vs.trainable_variables().iter().map(|t| t.detach()).collect();
+        let theta: Vec<Tensor> = self
+            .vs
+            .trainable_variables()
+            .iter()
+            .map(|t| t.detach())
+            .collect();
         let params = phi_vs.trainable_variables();
         for _ in 0..self.train.imaml_inner_steps {
-            let loss = phi.forward(&inputs.patches, &inputs.action).mse_loss(target, tch::Reduction::Mean)
+            let loss = phi
+                .forward(&inputs.patches, &inputs.action)
+                .mse_loss(target, tch::Reduction::Mean)
                 + proximal(&params, &theta) * (self.train.imaml_lambda / 2.0);
             let grads = Tensor::f_run_backward(&[loss], &params, false, false)?;
             let _guard = tch::no_grad_guard();
             // Plain GD on a CNN diverges on some real tasks at a useful rate;
             // clipping the step's gradient norm keeps every step bounded.
-            let norm: f64 = grads.iter().map(|g| f64::try_from(g.square().sum(Kind::Double)).unwrap_or(f64::NAN)).sum::<f64>().sqrt();
-            let scale = if norm.is_finite() && norm > self.train.imaml_inner_clip { self.train.imaml_inner_clip / norm } else { 1.0 };
+            let norm: f64 = grads
+                .iter()
+                .map(|g| f64::try_from(g.square().sum(Kind::Double)).unwrap_or(f64::NAN))
+                .sum::<f64>()
+                .sqrt();
+            let scale = if norm.is_finite() && norm > self.train.imaml_inner_clip {
+                self.train.imaml_inner_clip / norm
+            } else {
+                1.0
+            };
             for (p, g) in params.iter().zip(&grads) {
                 let mut p = p.shallow_clone();
                 let _ = p.f_sub_(&(g * (self.train.imaml_inner_lr * scale)))?;
@@ -477,7 +622,10 @@ impl ImamlModel {
 
 /// `sum |phi - theta|^2` over matching parameter lists.
 pub fn proximal(phi: &[Tensor], theta: &[Tensor]) -> Tensor {
-    phi.iter().zip(theta).map(|(p, t)| (p - t).square().sum(Kind::Float)).fold(Tensor::from(0f32), |a, b| a + b)
+    phi.iter()
+        .zip(theta)
+        .map(|(p, t)| (p - t).square().sum(Kind::Float))
+        .fold(Tensor::from(0f32), |a, b| a + b)
 }
 
 impl VolumeModel for ImamlModel {
@@ -490,7 +638,10 @@ impl VolumeModel for ImamlModel {
         support.check()?;
         let predict_with = |net: &MeanNet| -> Result<Prediction, ModelError> {
             let _guard = tch::no_grad_guard();
-            let f = net.feature.forward(&query.patches).index_select(0, &query.patch_of);
+            let f = net
+                .feature
+                .forward(&query.patches)
+                .index_select(0, &query.patch_of);
             let m = net.mean_from_features(&f, &query.action);
             Prediction::from_scaled(&m, &m.zeros_like(), &self.config)
         };
@@ -498,7 +649,12 @@ impl VolumeModel for ImamlModel {
             return predict_with(&self.mean_net);
         }
         let (phi_vs, phi) = self.fast_copy()?;
-        self.adapt(&phi_vs, &phi, &support.inputs, &support.target(&self.config))?;
+        self.adapt(
+            &phi_vs,
+            &phi,
+            &support.inputs,
+            &support.target(&self.config),
+        )?;
         predict_with(&phi)
     }
 }

@@ -21,13 +21,22 @@ impl FeatureExtractor {
         let mut c_in = 4;
         let (mut h, mut w) = (rows, cols);
         for (i, &c) in config.conv_channels.iter().enumerate() {
-            let cfg = nn::ConvConfig { stride: 2, padding: 1, ..Default::default() };
+            let cfg = nn::ConvConfig {
+                stride: 2,
+                padding: 1,
+                ..Default::default()
+            };
             convs.push(nn::conv2d(&p / format!("conv{i}"), c_in, c, 3, cfg));
             c_in = c;
             h = (h + 1) / 2;
             w = (w + 1) / 2;
         }
-        let fc = nn::linear(&p / "fc", c_in * h * w, config.feature_dim, Default::default());
+        let fc = nn::linear(
+            &p / "fc",
+            c_in * h * w,
+            config.feature_dim,
+            Default::default(),
+        );
         Self { convs, fc }
     }
 
@@ -88,7 +97,9 @@ impl MeanNet {
 
     /// Mean from precomputed features [N, F] and action features [N, 2].
     pub fn mean_from_features(&self, features: &Tensor, action: &Tensor) -> Tensor {
-        self.head.forward(&Tensor::cat(&[features, action], 1)).squeeze_dim(1)
+        self.head
+            .forward(&Tensor::cat(&[features, action], 1))
+            .squeeze_dim(1)
     }
 
     pub fn forward(&self, patches: &Tensor, action: &Tensor) -> Tensor {

@@ -30,7 +30,12 @@ pub struct SinkhornConfig {
 
 impl Default for SinkhornConfig {
     fn default() -> Self {
-        Self { blur: 0.05, scaling: 0.5, tolerance: 1e-5, max_iterations: 20000 }
+        Self {
+            blur: 0.05,
+            scaling: 0.5,
+            tolerance: 1e-5,
+            max_iterations: 20000,
+        }
     }
 }
 
@@ -70,7 +75,9 @@ pub fn patch_histogram(rgb: &[u8], depth: &[f32]) -> [f64; 4 * HISTOGRAM_BINS] {
     for c in 0..4 {
         let s: f64 = h[c * HISTOGRAM_BINS..(c + 1) * HISTOGRAM_BINS].iter().sum();
         if s > 0.0 {
-            h[c * HISTOGRAM_BINS..(c + 1) * HISTOGRAM_BINS].iter_mut().for_each(|v| *v /= s);
+            h[c * HISTOGRAM_BINS..(c + 1) * HISTOGRAM_BINS]
+                .iter_mut()
+                .for_each(|v| *v /= s);
         }
     }
     h
@@ -85,10 +92,22 @@ pub struct TaskFeatures {
 }
 
 impl TaskFeatures {
-    pub fn new(rows: usize, cols: usize, rgb: &[u8], depth: &[f32], actions: &[[f32; 5]], volume: &[f32]) -> Self {
+    pub fn new(
+        rows: usize,
+        cols: usize,
+        rgb: &[u8],
+        depth: &[f32],
+        actions: &[[f32; 5]],
+        volume: &[f32],
+    ) -> Self {
         let px = rows * cols;
         let histogram = (0..actions.len())
-            .map(|i| patch_histogram(&rgb[i * px * 3..(i + 1) * px * 3], &depth[i * px..(i + 1) * px]))
+            .map(|i| {
+                patch_histogram(
+                    &rgb[i * px * 3..(i + 1) * px * 3],
+                    &depth[i * px..(i + 1) * px],
+                )
+            })
             .collect();
         Self {
             histogram,
@@ -113,7 +132,10 @@ impl TaskFeatures {
             points.extend(self.action[i].iter().map(|v| v / c[1]));
             points.push(self.volume[i] / c[2]);
         }
-        Cloud { dim: POINT_DIM, points }
+        Cloud {
+            dim: POINT_DIM,
+            points,
+        }
     }
 }
 
@@ -123,7 +145,11 @@ fn half_sq_costs(x: &Cloud, y: &Cloud) -> Vec<f64> {
     for i in 0..n {
         let xi = x.point(i);
         for j in 0..m {
-            c[i * m + j] = 0.5 * xi.iter().zip(y.point(j)).map(|(a, b)| (a - b) * (a - b)).sum::<f64>();
+            c[i * m + j] = 0.5
+                * xi.iter()
+                    .zip(y.point(j))
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum::<f64>();
         }
     }
     c
@@ -146,7 +172,10 @@ fn softmin(eps: f64, c: &[f64], n: usize, m: usize, h: &[f64], out: &mut [f64]) 
 /// uniform weights, C = |x - y|^2 / 2, eps = blur^2 (geomloss' `OT_eps`).
 pub fn entropic_ot(x: &Cloud, y: &Cloud, config: &SinkhornConfig) -> f64 {
     let (n, m) = (x.len(), y.len());
-    assert!(n > 0 && m > 0 && x.dim == y.dim, "clouds must be non-empty and of one dimension");
+    assert!(
+        n > 0 && m > 0 && x.dim == y.dim,
+        "clouds must be non-empty and of one dimension"
+    );
     let cxy = half_sq_costs(x, y);
     let mut cyx = vec![0.0; n * m];
     for i in 0..n {
@@ -154,10 +183,16 @@ pub fn entropic_ot(x: &Cloud, y: &Cloud, config: &SinkhornConfig) -> f64 {
             cyx[j * n + i] = cxy[i * m + j];
         }
     }
-    let diameter = (2.0 * cxy.iter().fold(0f64, |a, &b| a.max(b))).sqrt().max(config.blur);
+    let diameter = (2.0 * cxy.iter().fold(0f64, |a, &b| a.max(b)))
+        .sqrt()
+        .max(config.blur);
     // geomloss' epsilon_schedule for p = 2.
     let mut schedule = vec![diameter * diameter];
-    let (start, stop, step) = (2.0 * diameter.ln(), 2.0 * config.blur.ln(), 2.0 * config.scaling.ln());
+    let (start, stop, step) = (
+        2.0 * diameter.ln(),
+        2.0 * config.blur.ln(),
+        2.0 * config.scaling.ln(),
+    );
     let mut e = start;
     while e > stop {
         schedule.push(e.exp());
@@ -203,7 +238,10 @@ pub fn entropic_ot(x: &Cloud, y: &Cloud, config: &SinkhornConfig) -> f64 {
             hb[j] = b_log[j] + g[j] / eps;
         }
         softmin(eps, &cxy, n, m, &hb, &mut f_new);
-        let change = f.iter().zip(&f_new).fold(0f64, |a, (x, y)| a.max((x - y).abs()));
+        let change = f
+            .iter()
+            .zip(&f_new)
+            .fold(0f64, |a, (x, y)| a.max((x - y).abs()));
         std::mem::swap(&mut f, &mut f_new);
         for i in 0..n {
             ha[i] = a_log[i] + f[i] / eps;
@@ -213,7 +251,10 @@ pub fn entropic_ot(x: &Cloud, y: &Cloud, config: &SinkhornConfig) -> f64 {
             break;
         }
     }
-    log::trace!("Sinkhorn: {n} x {m} points, {} epsilon steps, {iterations} final iterations", schedule.len());
+    log::trace!(
+        "Sinkhorn: {n} x {m} points, {} epsilon steps, {iterations} final iterations",
+        schedule.len()
+    );
     f.iter().sum::<f64>() / n as f64 + g.iter().sum::<f64>() / m as f64
 }
 
@@ -226,8 +267,13 @@ pub fn sinkhorn_divergence(x: &Cloud, y: &Cloud, config: &SinkhornConfig) -> f64
 /// (zero diagonal), computed in parallel.
 pub fn pairwise_divergences(clouds: &[Cloud], config: &SinkhornConfig) -> Vec<Vec<f64>> {
     let k = clouds.len();
-    let selves: Vec<f64> = clouds.par_iter().map(|c| entropic_ot(c, c, config)).collect();
-    let pairs: Vec<(usize, usize)> = (0..k).flat_map(|i| (i + 1..k).map(move |j| (i, j))).collect();
+    let selves: Vec<f64> = clouds
+        .par_iter()
+        .map(|c| entropic_ot(c, c, config))
+        .collect();
+    let pairs: Vec<(usize, usize)> = (0..k)
+        .flat_map(|i| (i + 1..k).map(move |j| (i, j)))
+        .collect();
     let values: Vec<f64> = pairs
         .par_iter()
         .map(|&(i, j)| entropic_ot(&clouds[i], &clouds[j], config) - 0.5 * (selves[i] + selves[j]))
@@ -247,10 +293,15 @@ mod tests {
     fn cloud(seed: u64, n: usize, shift: f64) -> Cloud {
         let mut s = seed;
         let mut next = || {
-            s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
-        Cloud { dim: 3, points: (0..n * 3).map(|_| next() * 0.5 + shift).collect() }
+        Cloud {
+            dim: 3,
+            points: (0..n * 3).map(|_| next() * 0.5 + shift).collect(),
+        }
     }
 
     #[test]

@@ -6,9 +6,22 @@ use scoop_model::train::{train, TrainSetup};
 use scoop_model::{Method, ModelFile, SampleSource, ScoopSamples};
 use tch::Device;
 
-fn weights(method: Method, seed: u64, data: &ScoopSamples, file: &ModelFile) -> Vec<(String, Vec<f32>)> {
+fn weights(
+    method: Method,
+    seed: u64,
+    data: &ScoopSamples,
+    file: &ModelFile,
+) -> Vec<(String, Vec<f32>)> {
     let pb = ProgressBar::hidden();
-    let setup = TrainSetup { model: &file.model, training: &file.training, seed, device: Device::Cpu, progress: &pb, distances: None, pretrained_mean: None };
+    let setup = TrainSetup {
+        model: &file.model,
+        training: &file.training,
+        seed,
+        device: Device::Cpu,
+        progress: &pb,
+        distances: None,
+        pretrained_mean: None,
+    };
     let out = train(method, data, &setup).unwrap();
     let mut v: Vec<(String, Vec<f32>)> = out
         .model
@@ -23,7 +36,10 @@ fn weights(method: Method, seed: u64, data: &ScoopSamples, file: &ModelFile) -> 
 
 #[test]
 fn same_seed_same_weights_other_seed_other_weights() {
-    let mut file = ModelFile::load(&std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/model.yaml")).unwrap();
+    let mut file = ModelFile::load(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/model.yaml"),
+    )
+    .unwrap();
     file.model.conv_channels = vec![4];
     file.model.feature_dim = 8;
     file.model.mean_hidden = vec![8];
@@ -34,9 +50,15 @@ fn same_seed_same_weights_other_seed_other_weights() {
     file.training.folds = 2;
     let (rows, cols, per_task, tasks) = (8usize, 8usize, 12usize, 4usize);
     let n = per_task * tasks;
-    let rgb: Vec<u8> = (0..n * rows * cols * 3).map(|i| (i * 37 % 251) as u8).collect();
-    let depth: Vec<f32> = (0..n * rows * cols).map(|i| ((i * 13 % 17) as f32 - 8.0) * 1e-3).collect();
-    let actions: Vec<[f32; 5]> = (0..n).map(|i| [0.4, 0.3, 0.0, 0.03 + 0.01 * (i % 5) as f32, (i % 2) as f32]).collect();
+    let rgb: Vec<u8> = (0..n * rows * cols * 3)
+        .map(|i| (i * 37 % 251) as u8)
+        .collect();
+    let depth: Vec<f32> = (0..n * rows * cols)
+        .map(|i| ((i * 13 % 17) as f32 - 8.0) * 1e-3)
+        .collect();
+    let actions: Vec<[f32; 5]> = (0..n)
+        .map(|i| [0.4, 0.3, 0.0, 0.03 + 0.01 * (i % 5) as f32, (i % 2) as f32])
+        .collect();
     let volume: Vec<f32> = (0..n).map(|i| (i * 7 % 60) as f32).collect();
     let task: Vec<i32> = (0..n).map(|i| (i / per_task) as i32).collect();
     let src = SampleSource {
@@ -47,12 +69,22 @@ fn same_seed_same_weights_other_seed_other_weights() {
         actions: &actions,
         volume_cm3: &volume,
         task: &task,
-        tasks: (0..tasks).map(|t| (format!("t{t}"), vec![["a", "b"][t % 2].to_string()])).collect(),
+        tasks: (0..tasks)
+            .map(|t| (format!("t{t}"), vec![["a", "b"][t % 2].to_string()]))
+            .collect(),
     };
     let data = ScoopSamples::new(&src, &file.model).unwrap();
     for method in [Method::Sl, Method::KcmdRandom, Method::Cnp] {
         let a = weights(method, 5, &data, &file);
-        assert_eq!(a, weights(method, 5, &data, &file), "{method}: same seed, different weights");
-        assert_ne!(a, weights(method, 6, &data, &file), "{method}: the seed has no effect");
+        assert_eq!(
+            a,
+            weights(method, 5, &data, &file),
+            "{method}: same seed, different weights"
+        );
+        assert_ne!(
+            a,
+            weights(method, 6, &data, &file),
+            "{method}: the seed has no effect"
+        );
     }
 }

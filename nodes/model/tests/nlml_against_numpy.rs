@@ -26,17 +26,26 @@ struct Goldens {
 }
 
 fn leaf(values: &[f64], shape: &[i64]) -> Tensor {
-    Tensor::from_slice(values).view(shape).set_requires_grad(true)
+    Tensor::from_slice(values)
+        .view(shape)
+        .set_requires_grad(true)
 }
 
 fn assert_close(what: &str, ours: f64, reference: f64) {
     let tol = 1e-8 * reference.abs().max(1.0);
-    assert!((ours - reference).abs() <= tol, "{what}: ours {ours}, NumPy {reference} (tol {tol})");
+    assert!(
+        (ours - reference).abs() <= tol,
+        "{what}: ours {ours}, NumPy {reference} (tol {tol})"
+    );
 }
 
 #[test]
 fn nlml_and_gradients_match_numpy() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/golden/gp_nlml.json")).unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/golden/gp_nlml.json"
+    ))
+    .unwrap();
     let goldens: Goldens = serde_json::from_str(&text).unwrap();
     assert_eq!(goldens.cases.len(), 3);
     for (i, c) in goldens.cases.iter().enumerate() {
@@ -51,11 +60,27 @@ fn nlml_and_gradients_match_numpy() {
         let noise = leaf(&[c.noise], &[]);
         let nlml = negative_log_marginal_likelihood(&x, &y, &mean, &l, &s, &noise).unwrap();
         assert_eq!(nlml.kind(), Kind::Double);
-        assert_close(&format!("case {i} nlml"), f64::try_from(&nlml).unwrap(), c.nlml);
+        assert_close(
+            &format!("case {i} nlml"),
+            f64::try_from(&nlml).unwrap(),
+            c.nlml,
+        );
         nlml.backward();
-        assert_close(&format!("case {i} d/dlengthscale"), f64::try_from(l.grad()).unwrap(), c.grad_lengthscale);
-        assert_close(&format!("case {i} d/doutputscale"), f64::try_from(s.grad()).unwrap(), c.grad_outputscale);
-        assert_close(&format!("case {i} d/dnoise"), f64::try_from(noise.grad()).unwrap(), c.grad_noise);
+        assert_close(
+            &format!("case {i} d/dlengthscale"),
+            f64::try_from(l.grad()).unwrap(),
+            c.grad_lengthscale,
+        );
+        assert_close(
+            &format!("case {i} d/doutputscale"),
+            f64::try_from(s.grad()).unwrap(),
+            c.grad_outputscale,
+        );
+        assert_close(
+            &format!("case {i} d/dnoise"),
+            f64::try_from(noise.grad()).unwrap(),
+            c.grad_noise,
+        );
         let grad_mean: Vec<f64> = Vec::try_from(mean.grad()).unwrap();
         for (j, (g, r)) in grad_mean.iter().zip(&c.grad_mean).enumerate() {
             assert_close(&format!("case {i} d/dmean[{j}]"), *g, *r);
@@ -121,7 +146,11 @@ fn matrix(rows: &[Vec<f64>]) -> Tensor {
 
 #[test]
 fn posterior_mean_and_variance_match_numpy() {
-    let text = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/golden/gp_nlml.json")).unwrap();
+    let text = std::fs::read_to_string(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/golden/gp_nlml.json"
+    ))
+    .unwrap();
     let goldens: PosteriorGoldens = serde_json::from_str(&text).unwrap();
     assert_eq!(goldens.posterior.len(), 3);
     for (i, c) in goldens.posterior.iter().enumerate() {
@@ -138,10 +167,16 @@ fn posterior_mean_and_variance_match_numpy() {
         let mean: Vec<f64> = Vec::try_from(mean).unwrap();
         let var: Vec<f64> = Vec::try_from(var).unwrap();
         for (j, (ours, reference)) in mean.iter().zip(&c.mean).enumerate() {
-            assert!((ours - reference).abs() <= 1e-5 * reference.abs().max(1.0), "case {i} mean[{j}]: {ours} vs {reference}");
+            assert!(
+                (ours - reference).abs() <= 1e-5 * reference.abs().max(1.0),
+                "case {i} mean[{j}]: {ours} vs {reference}"
+            );
         }
         for (j, (ours, reference)) in var.iter().zip(&c.variance).enumerate() {
-            assert!((ours - reference).abs() <= 1e-5 * reference.abs().max(1.0), "case {i} var[{j}]: {ours} vs {reference}");
+            assert!(
+                (ours - reference).abs() <= 1e-5 * reference.abs().max(1.0),
+                "case {i} var[{j}]: {ours} vs {reference}"
+            );
         }
     }
 }

@@ -40,7 +40,10 @@ pub struct PerceptionConfig {
 
 impl Validate for PerceptionConfig {
     fn validate(&self, s: &str) -> Result<(), ConfigError> {
-        for (field, v) in [("patch.rows", self.patch.rows), ("patch.cols", self.patch.cols)] {
+        for (field, v) in [
+            ("patch.rows", self.patch.rows),
+            ("patch.cols", self.patch.cols),
+        ] {
             if !(4..=256).contains(&v) {
                 return Err(ConfigError::invalid(s, field, v, "must be within [4, 256]"));
             }
@@ -48,8 +51,20 @@ impl Validate for PerceptionConfig {
         check_range(s, "patch.length", self.patch.length, 0.01, 1.0)?;
         check_range(s, "patch.width", self.patch.width, 0.01, 1.0)?;
         check_range(s, "heightmap.cell", self.heightmap.cell, 0.001, 0.05)?;
-        check_range(s, "heightmap.extent[0]", self.heightmap.extent[0], 0.05, 5.0)?;
-        check_range(s, "heightmap.extent[1]", self.heightmap.extent[1], 0.05, 5.0)?;
+        check_range(
+            s,
+            "heightmap.extent[0]",
+            self.heightmap.extent[0],
+            0.05,
+            5.0,
+        )?;
+        check_range(
+            s,
+            "heightmap.extent[1]",
+            self.heightmap.extent[1],
+            0.05,
+            5.0,
+        )?;
         Ok(())
     }
 }
@@ -77,8 +92,17 @@ pub struct TrayHeightmap {
 impl TrayHeightmap {
     /// Back-projects every valid depth pixel into the tray frame and bins
     /// it; cells no pixel reached are filled from their neighbours.
-    pub fn from_rgbd(frame: &RgbdFrame, tray_from_camera: &Isometry3<f64>, config: &HeightmapConfig) -> Self {
-        Self::from_rgbd_window(frame, tray_from_camera, config, (0.0, 0.0, config.extent[0], config.extent[1]))
+    pub fn from_rgbd(
+        frame: &RgbdFrame,
+        tray_from_camera: &Isometry3<f64>,
+        config: &HeightmapConfig,
+    ) -> Self {
+        Self::from_rgbd_window(
+            frame,
+            tray_from_camera,
+            config,
+            (0.0, 0.0, config.extent[0], config.extent[1]),
+        )
     }
 
     /// The same for a tray-frame window (x0, y0, x1, y1) only, clipped to
@@ -91,9 +115,16 @@ impl TrayHeightmap {
         window: (f64, f64, f64, f64),
     ) -> Self {
         let snap = |v: f64, hi: f64| ((v.clamp(0.0, hi) / config.cell).floor()) * config.cell;
-        let origin = [snap(window.0, config.extent[0]), snap(window.1, config.extent[1])];
-        let nx = (((window.2.min(config.extent[0]) - origin[0]) / config.cell).ceil().max(1.0)) as usize;
-        let ny = (((window.3.min(config.extent[1]) - origin[1]) / config.cell).ceil().max(1.0)) as usize;
+        let origin = [
+            snap(window.0, config.extent[0]),
+            snap(window.1, config.extent[1]),
+        ];
+        let nx = (((window.2.min(config.extent[0]) - origin[0]) / config.cell)
+            .ceil()
+            .max(1.0)) as usize;
+        let ny = (((window.3.min(config.extent[1]) - origin[1]) / config.cell)
+            .ceil()
+            .max(1.0)) as usize;
         let mut sum_h = vec![0f32; nx * ny];
         let mut sum_c = vec![[0f32; 3]; nx * ny];
         let mut count = vec![0u16; nx * ny];
@@ -141,7 +172,14 @@ impl TrayHeightmap {
                 rgb[c] = sum_c[c].map(|s| (s / n).round() as u8);
             }
         }
-        let mut map = Self { origin, nx, ny, cell: config.cell, height, rgb };
+        let mut map = Self {
+            origin,
+            nx,
+            ny,
+            cell: config.cell,
+            height,
+            rgb,
+        };
         map.fill_holes();
         map
     }
@@ -187,8 +225,17 @@ impl TrayHeightmap {
                 break;
             }
         }
-        let known: Vec<f32> = self.height.iter().copied().filter(|h| h.is_finite()).collect();
-        let mean = if known.is_empty() { 0.0 } else { known.iter().sum::<f32>() / known.len() as f32 };
+        let known: Vec<f32> = self
+            .height
+            .iter()
+            .copied()
+            .filter(|h| h.is_finite())
+            .collect();
+        let mean = if known.is_empty() {
+            0.0
+        } else {
+            known.iter().sum::<f32>() / known.len() as f32
+        };
         for h in &mut self.height {
             if !h.is_finite() {
                 *h = mean;
@@ -205,8 +252,18 @@ impl TrayHeightmap {
         let (i, j) = (u as usize, v as usize);
         let (i1, j1) = ((i + 1).min(self.nx - 1), (j + 1).min(self.ny - 1));
         let (fu, fv) = ((u - i as f64) as f32, (v - j as f64) as f32);
-        let idx = [j * self.nx + i, j * self.nx + i1, j1 * self.nx + i, j1 * self.nx + i1];
-        let w = [(1.0 - fu) * (1.0 - fv), fu * (1.0 - fv), (1.0 - fu) * fv, fu * fv];
+        let idx = [
+            j * self.nx + i,
+            j * self.nx + i1,
+            j1 * self.nx + i,
+            j1 * self.nx + i1,
+        ];
+        let w = [
+            (1.0 - fu) * (1.0 - fv),
+            fu * (1.0 - fv),
+            (1.0 - fu) * fv,
+            fu * fv,
+        ];
         let mut h = 0.0;
         let mut c = [0.0f32; 3];
         for k in 0..4 {
@@ -241,12 +298,20 @@ pub struct Patches {
 }
 
 /// Crops the patch of every (x, y, yaw) in `poses`.
-pub fn crop_patches(map: &TrayHeightmap, poses: &[(f64, f64, f64)], geometry: &PatchGeometry) -> Patches {
+pub fn crop_patches(
+    map: &TrayHeightmap,
+    poses: &[(f64, f64, f64)],
+    geometry: &PatchGeometry,
+) -> Patches {
     let px = geometry.rows * geometry.cols;
     let mut rgb = Vec::with_capacity(poses.len() * px * 3);
     let mut depth = Vec::with_capacity(poses.len() * px);
-    let along: Vec<f64> = (0..geometry.rows).map(|r| (r as f64 + 0.5) * geometry.length / geometry.rows as f64).collect();
-    let across: Vec<f64> = (0..geometry.cols).map(|c| (c as f64 + 0.5) * geometry.width / geometry.cols as f64 - geometry.width / 2.0).collect();
+    let along: Vec<f64> = (0..geometry.rows)
+        .map(|r| (r as f64 + 0.5) * geometry.length / geometry.rows as f64)
+        .collect();
+    let across: Vec<f64> = (0..geometry.cols)
+        .map(|c| (c as f64 + 0.5) * geometry.width / geometry.cols as f64 - geometry.width / 2.0)
+        .collect();
     for &(x, y, yaw) in poses {
         let (cy, sy) = (yaw.cos(), yaw.sin());
         let origin = map.height_at(x, y);
@@ -260,7 +325,12 @@ pub fn crop_patches(map: &TrayHeightmap, poses: &[(f64, f64, f64)], geometry: &P
             }
         }
     }
-    Patches { geometry: Some(*geometry), count: poses.len(), rgb, depth }
+    Patches {
+        geometry: Some(*geometry),
+        count: poses.len(),
+        rgb,
+        depth,
+    }
 }
 
 /// The surface height under a scoop's start point, as the robot measures
@@ -277,13 +347,20 @@ pub fn to_patch_batch(
     observation_id: u64,
 ) -> scoop_msgs::msg::PatchBatch {
     const DEPTH_SCALE: f32 = 1e-4;
-    let g = patches.geometry.unwrap_or(PatchGeometry { rows: 0, cols: 0, length: 0.0, width: 0.0 });
+    let g = patches.geometry.unwrap_or(PatchGeometry {
+        rows: 0,
+        cols: 0,
+        length: 0.0,
+        width: 0.0,
+    });
     let px = g.rows * g.cols;
     let mut data = Vec::with_capacity(patches.count * px * 5);
     for n in 0..patches.count {
         data.extend_from_slice(&patches.rgb[n * px * 3..(n + 1) * px * 3]);
         for d in &patches.depth[n * px..(n + 1) * px] {
-            let q = (d / DEPTH_SCALE).round().clamp(i16::MIN as f32, i16::MAX as f32) as i16;
+            let q = (d / DEPTH_SCALE)
+                .round()
+                .clamp(i16::MIN as f32, i16::MAX as f32) as i16;
             data.extend_from_slice(&q.to_le_bytes());
         }
     }
@@ -312,9 +389,21 @@ mod tests {
     /// A synthetic frame of a plane z = 0.05 + 0.1 x with colour = f(x), seen
     /// by a straight-down camera at 1 m.
     fn synthetic() -> (RgbdFrame, Isometry3<f64>) {
-        let k = CameraIntrinsics { width: 640, height: 480, fx: 600.0, fy: 600.0, cx: 319.5, cy: 239.5 };
-        let down = Rotation3::from_matrix_unchecked(Matrix3::new(1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0));
-        let pose = Isometry3::from_parts(Translation3::new(0.45, 0.3, 1.0), UnitQuaternion::from_rotation_matrix(&down));
+        let k = CameraIntrinsics {
+            width: 640,
+            height: 480,
+            fx: 600.0,
+            fy: 600.0,
+            cx: 319.5,
+            cy: 239.5,
+        };
+        let down = Rotation3::from_matrix_unchecked(Matrix3::new(
+            1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0,
+        ));
+        let pose = Isometry3::from_parts(
+            Translation3::new(0.45, 0.3, 1.0),
+            UnitQuaternion::from_rotation_matrix(&down),
+        );
         let mut rgb = vec![0u8; 640 * 480 * 3];
         let mut depth = vec![f32::NAN; 640 * 480];
         for v in 0..480 {
@@ -335,11 +424,21 @@ mod tests {
                 depth[v * 640 + u] = f32::NAN;
             }
         }
-        (RgbdFrame { intrinsics: k, rgb, depth }, pose)
+        (
+            RgbdFrame {
+                intrinsics: k,
+                rgb,
+                depth,
+            },
+            pose,
+        )
     }
 
     fn config() -> PerceptionConfig {
-        PerceptionConfig::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/perception.yaml")).unwrap()
+        PerceptionConfig::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/perception.yaml"),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -348,7 +447,11 @@ mod tests {
         let map = TrayHeightmap::from_rgbd(&frame, &pose, &config().heightmap);
         for (x, y) in [(0.1, 0.1), (0.45, 0.3), (0.8, 0.5), (0.47, 0.33)] {
             let expected = 0.05 + 0.1 * x;
-            assert!((map.height_at(x, y) as f64 - expected).abs() < 1e-3, "at ({x}, {y}): {}", map.height_at(x, y));
+            assert!(
+                (map.height_at(x, y) as f64 - expected).abs() < 1e-3,
+                "at ({x}, {y}): {}",
+                map.height_at(x, y)
+            );
         }
     }
 
@@ -358,14 +461,25 @@ mod tests {
         let cfg = config();
         let map = TrayHeightmap::from_rgbd(&frame, &pose, &cfg.heightmap);
         let g = cfg.patch;
-        let poses = [(0.4, 0.3, 0.0), (0.4, 0.3, std::f64::consts::PI), (0.4, 0.3, std::f64::consts::FRAC_PI_2)];
+        let poses = [
+            (0.4, 0.3, 0.0),
+            (0.4, 0.3, std::f64::consts::PI),
+            (0.4, 0.3, std::f64::consts::FRAC_PI_2),
+        ];
         let p = crop_patches(&map, &poses, &g);
         let px = g.rows * g.cols;
-        assert_eq!((p.count, p.rgb.len(), p.depth.len()), (3, 3 * px * 3, 3 * px));
+        assert_eq!(
+            (p.count, p.rgb.len(), p.depth.len()),
+            (3, 3 * px * 3, 3 * px)
+        );
         // Along +x the plane rises 0.1 per metre: the last row is ~0.1 * length higher.
         let last_row = (g.rows - 1) * g.cols + g.cols / 2;
         let expected = 0.1 * (g.length * (g.rows as f64 - 0.5) / g.rows as f64);
-        assert!((p.depth[last_row] as f64 - expected).abs() < 1e-3, "{}", p.depth[last_row]);
+        assert!(
+            (p.depth[last_row] as f64 - expected).abs() < 1e-3,
+            "{}",
+            p.depth[last_row]
+        );
         // Facing -x it falls by the same amount; across +y it stays level.
         assert!((p.depth[px + last_row] as f64 + expected).abs() < 1e-3);
         assert!((p.depth[2 * px + last_row]).abs() < 1e-3);
@@ -373,12 +487,18 @@ mod tests {
         assert!(p.depth[g.cols / 2].abs() < 2e-3);
         let msg = to_patch_batch(&p, &poses, Default::default(), 7);
         assert_eq!(msg.data.len(), 3 * px * 5);
-        assert_eq!((msg.rows as usize, msg.cols as usize, msg.observation_id), (g.rows, g.cols, 7));
+        assert_eq!(
+            (msg.rows as usize, msg.cols as usize, msg.observation_id),
+            (g.rows, g.cols, 7)
+        );
     }
 
     #[test]
     fn bad_config_names_field() {
-        let text = std::fs::read_to_string(Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/perception.yaml")).unwrap();
+        let text = std::fs::read_to_string(
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/perception.yaml"),
+        )
+        .unwrap();
         let dir = std::env::temp_dir().join(format!("scoop_perc_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let path = dir.join("p.yaml");

@@ -41,7 +41,9 @@ impl ServiceMappingChoice {
     /// From `RMW_IMPLEMENTATION`, as ROS 2 selects its middleware.
     pub fn from_rmw(rmw: Option<&str>) -> Result<Self, RosError> {
         match rmw.map(str::trim) {
-            None | Some("") | Some("rmw_fastrtps_cpp") | Some("rmw_fastrtps_dynamic_cpp") => Ok(Self::FastDds),
+            None | Some("") | Some("rmw_fastrtps_cpp") | Some("rmw_fastrtps_dynamic_cpp") => {
+                Ok(Self::FastDds)
+            }
             Some("rmw_cyclonedds_cpp") => Ok(Self::Cyclone),
             Some(other) => Err(RosError::Environment {
                 variable: "RMW_IMPLEMENTATION",
@@ -62,7 +64,11 @@ pub struct RosEnvironment {
 
 impl Default for RosEnvironment {
     fn default() -> Self {
-        Self { domain_id: 0, discovery: DiscoveryRange::Subnet, service_mapping: ServiceMappingChoice::FastDds }
+        Self {
+            domain_id: 0,
+            discovery: DiscoveryRange::Subnet,
+            service_mapping: ServiceMappingChoice::FastDds,
+        }
     }
 }
 
@@ -100,20 +106,33 @@ impl RosEnvironment {
                 })
             }
         };
-        let range = match lookup("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref().map(str::trim) {
+        let range = match lookup("ROS_AUTOMATIC_DISCOVERY_RANGE")
+            .as_deref()
+            .map(str::trim)
+        {
             None | Some("") | Some("SYSTEM_DEFAULT") | Some("SUBNET") => DiscoveryRange::Subnet,
             Some("LOCALHOST") => DiscoveryRange::Localhost,
             Some(other) => {
                 return Err(RosError::Environment {
                     variable: "ROS_AUTOMATIC_DISCOVERY_RANGE",
                     value: other.to_string(),
-                    reason: "expected LOCALHOST, SUBNET or SYSTEM_DEFAULT (OFF is not supported)".into(),
+                    reason: "expected LOCALHOST, SUBNET or SYSTEM_DEFAULT (OFF is not supported)"
+                        .into(),
                 })
             }
         };
-        let discovery = if localhost_only { DiscoveryRange::Localhost } else { range };
-        let service_mapping = ServiceMappingChoice::from_rmw(lookup("RMW_IMPLEMENTATION").as_deref())?;
-        Ok(Self { domain_id, discovery, service_mapping })
+        let discovery = if localhost_only {
+            DiscoveryRange::Localhost
+        } else {
+            range
+        };
+        let service_mapping =
+            ServiceMappingChoice::from_rmw(lookup("RMW_IMPLEMENTATION").as_deref())?;
+        Ok(Self {
+            domain_id,
+            discovery,
+            service_mapping,
+        })
     }
 
     /// Creates the DDS context this environment asks for.
@@ -122,8 +141,11 @@ impl RosEnvironment {
         if self.discovery == DiscoveryRange::Localhost {
             builder = builder.with_only_networks([Ipv4Addr::LOCALHOST]);
         }
-        let participant = builder.build().map_err(|e| RosError::Create(format!("DDS participant: {e:?}")))?;
-        Context::from_domain_participant(participant).map_err(|e| RosError::Create(format!("ROS context: {e:?}")))
+        let participant = builder
+            .build()
+            .map_err(|e| RosError::Create(format!("DDS participant: {e:?}")))?;
+        Context::from_domain_participant(participant)
+            .map_err(|e| RosError::Create(format!("ROS context: {e:?}")))
     }
 }
 
@@ -132,8 +154,13 @@ mod tests {
     use super::*;
 
     fn env(vars: &[(&str, &str)]) -> Result<RosEnvironment, RosError> {
-        let vars: Vec<(String, String)> = vars.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
-        RosEnvironment::from_lookup(|name| vars.iter().find(|(k, _)| k == name).map(|(_, v)| v.clone()))
+        let vars: Vec<(String, String)> = vars
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        RosEnvironment::from_lookup(|name| {
+            vars.iter().find(|(k, _)| k == name).map(|(_, v)| v.clone())
+        })
     }
 
     #[test]

@@ -9,7 +9,11 @@ use scoop_msgs::std_msgs::Header;
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ConvertError {
     #[error("ScoopAction.{field} = {value}: {reason}")]
-    Action { field: &'static str, value: String, reason: &'static str },
+    Action {
+        field: &'static str,
+        value: String,
+        reason: &'static str,
+    },
     #[error("ScoopResult.status = {0}: not a known status code")]
     Status(u8),
 }
@@ -35,14 +39,22 @@ pub fn action_from_msg(m: &msg::ScoopAction) -> Result<Action, ConvertError> {
         if v.is_finite() {
             Ok(v)
         } else {
-            Err(ConvertError::Action { field, value: v.to_string(), reason: "must be finite" })
+            Err(ConvertError::Action {
+                field,
+                value: v.to_string(),
+                reason: "must be finite",
+            })
         }
     };
     let positive = |field, v: f64| {
         if v.is_finite() && v > 0.0 {
             Ok(v)
         } else {
-            Err(ConvertError::Action { field, value: v.to_string(), reason: "must be positive" })
+            Err(ConvertError::Action {
+                field,
+                value: v.to_string(),
+                reason: "must be positive",
+            })
         }
     };
     let stiffness = Stiffness::from_code(m.stiffness).ok_or(ConvertError::Action {
@@ -52,7 +64,11 @@ pub fn action_from_msg(m: &msg::ScoopAction) -> Result<Action, ConvertError> {
     })?;
     let depth = finite("depth", m.depth)?;
     if depth < 0.0 {
-        return Err(ConvertError::Action { field: "depth", value: depth.to_string(), reason: "must not be negative" });
+        return Err(ConvertError::Action {
+            field: "depth",
+            value: depth.to_string(),
+            reason: "must not be negative",
+        });
     }
     let grid_index = match m.grid_index {
         msg::ScoopAction::OFF_GRID => None,
@@ -77,8 +93,9 @@ pub fn action_from_msg(m: &msg::ScoopAction) -> Result<Action, ConvertError> {
 }
 
 pub fn grid_to_msg(grid: &ActionGrid) -> msg::ActionGrid {
-    let gains: Vec<ImpedanceGains> =
-        (0..grid.stiffness.len()).filter_map(|i| grid.action(i).map(|a| a.gains)).collect();
+    let gains: Vec<ImpedanceGains> = (0..grid.stiffness.len())
+        .filter_map(|i| grid.action(i).map(|a| a.gains))
+        .collect();
     msg::ActionGrid {
         frame_id: grid.frame_id.clone(),
         x: grid.x.clone(),
@@ -153,11 +170,41 @@ mod tests {
     fn malformed_actions_name_the_field() {
         let good = action_to_msg(&grid().action(5).unwrap());
         let cases: Vec<(msg::ScoopAction, &str)> = vec![
-            (msg::ScoopAction { x: f64::NAN, ..good.clone() }, "ScoopAction.x"),
-            (msg::ScoopAction { depth: -0.01, ..good.clone() }, "ScoopAction.depth"),
-            (msg::ScoopAction { stiffness: 7, ..good.clone() }, "ScoopAction.stiffness = 7"),
-            (msg::ScoopAction { linear_stiffness: 0.0, ..good.clone() }, "ScoopAction.linear_stiffness"),
-            (msg::ScoopAction { grid_index: -5, ..good.clone() }, "ScoopAction.grid_index = -5"),
+            (
+                msg::ScoopAction {
+                    x: f64::NAN,
+                    ..good.clone()
+                },
+                "ScoopAction.x",
+            ),
+            (
+                msg::ScoopAction {
+                    depth: -0.01,
+                    ..good.clone()
+                },
+                "ScoopAction.depth",
+            ),
+            (
+                msg::ScoopAction {
+                    stiffness: 7,
+                    ..good.clone()
+                },
+                "ScoopAction.stiffness = 7",
+            ),
+            (
+                msg::ScoopAction {
+                    linear_stiffness: 0.0,
+                    ..good.clone()
+                },
+                "ScoopAction.linear_stiffness",
+            ),
+            (
+                msg::ScoopAction {
+                    grid_index: -5,
+                    ..good.clone()
+                },
+                "ScoopAction.grid_index = -5",
+            ),
         ];
         for (m, expected) in cases {
             let err = action_from_msg(&m).unwrap_err().to_string();
@@ -168,7 +215,10 @@ mod tests {
     #[test]
     fn grid_message_lists_gains_per_level() {
         let m = grid_to_msg(&grid());
-        assert_eq!((m.x.len(), m.y.len(), m.yaw.len(), m.depth.len()), (15, 12, 8, 4));
+        assert_eq!(
+            (m.x.len(), m.y.len(), m.yaw.len(), m.depth.len()),
+            (15, 12, 8, 4)
+        );
         assert_eq!(m.linear_stiffness, vec![250.0, 750.0]);
         assert_eq!(m.torsional_stiffness, vec![6.0, 20.0]);
     }

@@ -57,7 +57,10 @@ async fn echo_typed<T: RosMessage>(
         let (msg, _info) = subscription
             .async_take()
             .await
-            .map_err(|e| RosError::Receive { topic: topic.to_string(), reason: format!("{e:?}") })?;
+            .map_err(|e| RosError::Receive {
+                topic: topic.to_string(),
+                reason: format!("{e:?}"),
+            })?;
         out(render(&msg, full));
         received += 1;
     }
@@ -84,7 +87,10 @@ pub async fn echo(
         };
     }
     scoop_msgs::for_each_message_type!(try_type);
-    Err(RosError::Name { name: type_name.to_string(), reason: format!("unknown message type; known: {}", known_types().join(", ")) })
+    Err(RosError::Name {
+        name: type_name.to_string(),
+        reason: format!("unknown message type; known: {}", known_types().join(", ")),
+    })
 }
 
 #[cfg(test)]
@@ -94,7 +100,12 @@ mod tests {
 
     #[test]
     fn long_arrays_are_summarised_unless_full() {
-        let img = Image { width: 2, height: 20, data: vec![7; 120], ..Default::default() };
+        let img = Image {
+            width: 2,
+            height: 20,
+            data: vec![7; 120],
+            ..Default::default()
+        };
         let short = render(&img, false);
         assert!(short.contains("<array of 120 values>"), "{short}");
         let full = render(&img, true);

@@ -63,15 +63,36 @@ pub enum ImageError {
     #[error("unsupported image encoding {0:?} (supported: rgb8, bgr8, mono8, 16UC1, 32FC1)")]
     UnsupportedEncoding(String),
     #[error("image encoding is {actual:?}, expected one of {expected:?}")]
-    EncodingMismatch { actual: String, expected: Vec<&'static str> },
+    EncodingMismatch {
+        actual: String,
+        expected: Vec<&'static str>,
+    },
     #[error("image is {width}x{height}: both must be positive")]
     Empty { width: u32, height: u32 },
     #[error("image step {step} is smaller than width {width} x {bytes_per_pixel} bytes per pixel ({encoding})")]
-    StepTooSmall { step: u32, width: u32, bytes_per_pixel: usize, encoding: &'static str },
+    StepTooSmall {
+        step: u32,
+        width: u32,
+        bytes_per_pixel: usize,
+        encoding: &'static str,
+    },
     #[error("image data has {actual} bytes, expected step {step} x height {height} = {expected}")]
-    SizeMismatch { actual: usize, expected: usize, step: u32, height: u32 },
-    #[error("buffer has {actual} pixels values, expected {width} x {height} x {channels} = {expected}")]
-    BufferSize { actual: usize, expected: usize, width: u32, height: u32, channels: usize },
+    SizeMismatch {
+        actual: usize,
+        expected: usize,
+        step: u32,
+        height: u32,
+    },
+    #[error(
+        "buffer has {actual} pixels values, expected {width} x {height} x {channels} = {expected}"
+    )]
+    BufferSize {
+        actual: usize,
+        expected: usize,
+        width: u32,
+        height: u32,
+        channels: usize,
+    },
 }
 
 /// Checks geometry and returns the encoding and row stride.
@@ -84,7 +105,10 @@ fn validate(msg: &Image, allowed: &[Encoding]) -> Result<(Encoding, usize), Imag
         });
     }
     if msg.width == 0 || msg.height == 0 {
-        return Err(ImageError::Empty { width: msg.width, height: msg.height });
+        return Err(ImageError::Empty {
+            width: msg.width,
+            height: msg.height,
+        });
     }
     let row_bytes = msg.width as usize * encoding.bytes_per_pixel();
     if (msg.step as usize) < row_bytes {
@@ -97,14 +121,21 @@ fn validate(msg: &Image, allowed: &[Encoding]) -> Result<(Encoding, usize), Imag
     }
     let expected = msg.step as usize * msg.height as usize;
     if msg.data.len() != expected {
-        return Err(ImageError::SizeMismatch { actual: msg.data.len(), expected, step: msg.step, height: msg.height });
+        return Err(ImageError::SizeMismatch {
+            actual: msg.data.len(),
+            expected,
+            step: msg.step,
+            height: msg.height,
+        });
     }
     Ok((encoding, row_bytes))
 }
 
 /// Iterates over the pixel bytes of each row, skipping row padding.
 fn rows<'a>(msg: &'a Image, row_bytes: usize) -> impl Iterator<Item = &'a [u8]> + 'a {
-    msg.data.chunks_exact(msg.step as usize).map(move |row| &row[..row_bytes])
+    msg.data
+        .chunks_exact(msg.step as usize)
+        .map(move |row| &row[..row_bytes])
 }
 
 /// Colour image from rgb8 or bgr8 (channels reordered to RGB).
@@ -114,7 +145,9 @@ pub fn to_rgb8(msg: &Image) -> Result<RgbImage, ImageError> {
     for row in rows(msg, row_bytes) {
         match encoding {
             Encoding::Rgb8 => out.extend_from_slice(row),
-            _ => row.chunks_exact(3).for_each(|p| out.extend_from_slice(&[p[2], p[1], p[0]])),
+            _ => row
+                .chunks_exact(3)
+                .for_each(|p| out.extend_from_slice(&[p[2], p[1], p[0]])),
         }
     }
     Ok(RgbImage::from_raw(msg.width, msg.height, out).expect("validated size"))
@@ -122,7 +155,9 @@ pub fn to_rgb8(msg: &Image) -> Result<RgbImage, ImageError> {
 
 pub fn to_mono8(msg: &Image) -> Result<GrayImage, ImageError> {
     let (_, row_bytes) = validate(msg, &[Encoding::Mono8])?;
-    let out: Vec<u8> = rows(msg, row_bytes).flat_map(|r| r.iter().copied()).collect();
+    let out: Vec<u8> = rows(msg, row_bytes)
+        .flat_map(|r| r.iter().copied())
+        .collect();
     Ok(GrayImage::from_raw(msg.width, msg.height, out).expect("validated size"))
 }
 
@@ -134,13 +169,29 @@ pub fn to_depth_m(msg: &Image) -> Result<DepthImage, ImageError> {
     for row in rows(msg, row_bytes) {
         match encoding {
             Encoding::U16C1 => out.extend(row.chunks_exact(2).map(|b| {
-                let raw = if big { u16::from_be_bytes([b[0], b[1]]) } else { u16::from_le_bytes([b[0], b[1]]) };
-                if raw == 0 { f32::NAN } else { raw as f32 * 1e-3 }
+                let raw = if big {
+                    u16::from_be_bytes([b[0], b[1]])
+                } else {
+                    u16::from_le_bytes([b[0], b[1]])
+                };
+                if raw == 0 {
+                    f32::NAN
+                } else {
+                    raw as f32 * 1e-3
+                }
             })),
             _ => out.extend(row.chunks_exact(4).map(|b| {
                 let bytes = [b[0], b[1], b[2], b[3]];
-                let v = if big { f32::from_be_bytes(bytes) } else { f32::from_le_bytes(bytes) };
-                if v.is_finite() && v > 0.0 { v } else { f32::NAN }
+                let v = if big {
+                    f32::from_be_bytes(bytes)
+                } else {
+                    f32::from_le_bytes(bytes)
+                };
+                if v.is_finite() && v > 0.0 {
+                    v
+                } else {
+                    f32::NAN
+                }
             })),
         }
     }
@@ -160,16 +211,32 @@ fn packed(header: Header, width: u32, height: u32, encoding: Encoding, data: Vec
 }
 
 pub fn from_rgb8(image: &RgbImage, header: Header) -> Image {
-    packed(header, image.width(), image.height(), Encoding::Rgb8, image.as_raw().clone())
+    packed(
+        header,
+        image.width(),
+        image.height(),
+        Encoding::Rgb8,
+        image.as_raw().clone(),
+    )
 }
 
 pub fn from_mono8(image: &GrayImage, header: Header) -> Image {
-    packed(header, image.width(), image.height(), Encoding::Mono8, image.as_raw().clone())
+    packed(
+        header,
+        image.width(),
+        image.height(),
+        Encoding::Mono8,
+        image.as_raw().clone(),
+    )
 }
 
 /// 32FC1 depth in metres (NaN stays NaN).
 pub fn from_depth_m(image: &DepthImage, header: Header) -> Image {
-    let data = image.as_raw().iter().flat_map(|v| v.to_le_bytes()).collect();
+    let data = image
+        .as_raw()
+        .iter()
+        .flat_map(|v| v.to_le_bytes())
+        .collect();
     packed(header, image.width(), image.height(), Encoding::F32C1, data)
 }
 
@@ -181,7 +248,11 @@ pub fn from_depth_m_as_mm(image: &DepthImage, header: Header) -> Image {
         .iter()
         .flat_map(|v| {
             let mm = (v * 1000.0).round();
-            let raw = if mm.is_finite() && mm > 0.0 && mm <= u16::MAX as f32 { mm as u16 } else { 0 };
+            let raw = if mm.is_finite() && mm > 0.0 && mm <= u16::MAX as f32 {
+                mm as u16
+            } else {
+                0
+            };
             raw.to_le_bytes()
         })
         .collect();
@@ -189,10 +260,21 @@ pub fn from_depth_m_as_mm(image: &DepthImage, header: Header) -> Image {
 }
 
 /// Checks a raw buffer's length before it becomes an image.
-pub fn check_buffer(len: usize, width: u32, height: u32, channels: usize) -> Result<(), ImageError> {
+pub fn check_buffer(
+    len: usize,
+    width: u32,
+    height: u32,
+    channels: usize,
+) -> Result<(), ImageError> {
     let expected = width as usize * height as usize * channels;
     if len != expected {
-        return Err(ImageError::BufferSize { actual: len, expected, width, height, channels });
+        return Err(ImageError::BufferSize {
+            actual: len,
+            expected,
+            width,
+            height,
+            channels,
+        });
     }
     Ok(())
 }
@@ -202,7 +284,10 @@ mod tests {
     use super::*;
 
     fn header() -> Header {
-        Header::new(scoop_msgs::builtin_interfaces::Time { sec: 1, nanosec: 2 }, "camera_color_optical_frame")
+        Header::new(
+            scoop_msgs::builtin_interfaces::Time { sec: 1, nanosec: 2 },
+            "camera_color_optical_frame",
+        )
     }
 
     #[test]
@@ -253,17 +338,33 @@ mod tests {
         let good = from_rgb8(&RgbImage::new(4, 4), header());
         let mut m = good.clone();
         m.encoding = "yuv422".into();
-        assert_eq!(to_rgb8(&m).unwrap_err(), ImageError::UnsupportedEncoding("yuv422".into()));
+        assert_eq!(
+            to_rgb8(&m).unwrap_err(),
+            ImageError::UnsupportedEncoding("yuv422".into())
+        );
         let mut m = good.clone();
         m.step = 11;
-        assert!(matches!(to_rgb8(&m).unwrap_err(), ImageError::StepTooSmall { step: 11, .. }));
+        assert!(matches!(
+            to_rgb8(&m).unwrap_err(),
+            ImageError::StepTooSmall { step: 11, .. }
+        ));
         let mut m = good.clone();
         m.data.pop();
-        assert!(matches!(to_rgb8(&m).unwrap_err(), ImageError::SizeMismatch { actual: 47, expected: 48, .. }));
+        assert!(matches!(
+            to_rgb8(&m).unwrap_err(),
+            ImageError::SizeMismatch {
+                actual: 47,
+                expected: 48,
+                ..
+            }
+        ));
         let mut m = good.clone();
         m.width = 0;
         assert!(matches!(to_rgb8(&m).unwrap_err(), ImageError::Empty { .. }));
-        assert!(matches!(to_depth_m(&good).unwrap_err(), ImageError::EncodingMismatch { .. }));
+        assert!(matches!(
+            to_depth_m(&good).unwrap_err(),
+            ImageError::EncodingMismatch { .. }
+        ));
         // Huge claimed sizes must not overflow or allocate.
         let mut m = good;
         m.width = u32::MAX;

@@ -3,7 +3,9 @@
 
 use ros2_client::action::{ActionClient, ActionServer};
 use ros2_client::dds::rustdds::Topic;
-use ros2_client::{Client, Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Server, Subscription};
+use ros2_client::{
+    Client, Context, Name, Node, NodeName, NodeOptions, Publisher, QosProfile, Server, Subscription,
+};
 use scoop_msgs::{RosAction, RosMessage, RosService};
 
 use crate::context::RosEnvironment;
@@ -12,7 +14,11 @@ use crate::qos;
 #[derive(Debug, thiserror::Error)]
 pub enum RosError {
     #[error("environment variable {variable}={value:?}: {reason}")]
-    Environment { variable: &'static str, value: String, reason: String },
+    Environment {
+        variable: &'static str,
+        value: String,
+        reason: String,
+    },
     #[error("invalid ROS name {name:?}: {reason}")]
     Name { name: String, reason: String },
     #[error("cannot create {0}")]
@@ -26,7 +32,10 @@ pub enum RosError {
 }
 
 fn parse_name(name: &str) -> Result<Name, RosError> {
-    Name::parse(name).map_err(|e| RosError::Name { name: name.to_string(), reason: format!("{e:?}") })
+    Name::parse(name).map_err(|e| RosError::Name {
+        name: name.to_string(),
+        reason: format!("{e:?}"),
+    })
 }
 
 /// A running node. Drop order matters to DDS (node before context, spinner
@@ -43,20 +52,33 @@ pub struct SuiteNode {
 impl SuiteNode {
     /// Creates a node `namespace/name` and starts its spinner on the current
     /// tokio runtime.
-    pub fn new(environment: &RosEnvironment, namespace: &str, name: &str) -> Result<Self, RosError> {
+    pub fn new(
+        environment: &RosEnvironment,
+        namespace: &str,
+        name: &str,
+    ) -> Result<Self, RosError> {
         let context = environment.create_context()?;
-        let node_name = NodeName::new(namespace, name)
-            .map_err(|e| RosError::Name { name: format!("{namespace}/{name}"), reason: format!("{e:?}") })?;
+        let node_name = NodeName::new(namespace, name).map_err(|e| RosError::Name {
+            name: format!("{namespace}/{name}"),
+            reason: format!("{e:?}"),
+        })?;
         let mut node = context
             .new_node(node_name, NodeOptions::new().enable_rosout(true))
             .map_err(|e| RosError::Create(format!("node {namespace}/{name}: {e:?}")))?;
-        let spinner = node.spinner().map_err(|e| RosError::Create(format!("spinner: {e:?}")))?;
+        let spinner = node
+            .spinner()
+            .map_err(|e| RosError::Create(format!("spinner: {e:?}")))?;
         let spinner = tokio::spawn(async move {
             if let Err(e) = spinner.spin().await {
                 log::error!("node spinner stopped: {e:?}");
             }
         });
-        Ok(Self { node: Some(node), spinner: Some(spinner), context: Some(context), environment: *environment })
+        Ok(Self {
+            node: Some(node),
+            spinner: Some(spinner),
+            context: Some(context),
+            environment: *environment,
+        })
     }
 
     pub fn environment(&self) -> &RosEnvironment {
@@ -79,33 +101,59 @@ impl SuiteNode {
             .map_err(|e| RosError::Create(format!("topic {topic}: {e:?}")))
     }
 
-    pub fn publisher<T: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Result<Publisher<T>, RosError> {
+    pub fn publisher<T: RosMessage>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+    ) -> Result<Publisher<T>, RosError> {
         let dds_topic = self.topic::<T>(topic, &qos)?;
         self.node_mut()
             .create_publisher(&dds_topic, Some(qos))
             .map_err(|e| RosError::Create(format!("publisher {topic}: {e:?}")))
     }
 
-    pub fn subscription<T: RosMessage>(&mut self, topic: &str, qos: QosProfile) -> Result<Subscription<T>, RosError> {
+    pub fn subscription<T: RosMessage>(
+        &mut self,
+        topic: &str,
+        qos: QosProfile,
+    ) -> Result<Subscription<T>, RosError> {
         let dds_topic = self.topic::<T>(topic, &qos)?;
         self.node_mut()
             .create_subscription(&dds_topic, Some(qos))
             .map_err(|e| RosError::Create(format!("subscription {topic}: {e:?}")))
     }
 
-    pub fn service_server<S: RosService>(&mut self, service: &str) -> Result<Server<S::Request, S::Response>, RosError> {
+    pub fn service_server<S: RosService>(
+        &mut self,
+        service: &str,
+    ) -> Result<Server<S::Request, S::Response>, RosError> {
         let name = parse_name(service)?;
         let mapping = self.environment.service_mapping.mapping();
         self.node_mut()
-            .create_server(mapping, &name, &S::service_type_name(), qos::services_qos(), qos::services_qos())
+            .create_server(
+                mapping,
+                &name,
+                &S::service_type_name(),
+                qos::services_qos(),
+                qos::services_qos(),
+            )
             .map_err(|e| RosError::Create(format!("service server {service}: {e:?}")))
     }
 
-    pub fn service_client<S: RosService>(&mut self, service: &str) -> Result<Client<S::Request, S::Response>, RosError> {
+    pub fn service_client<S: RosService>(
+        &mut self,
+        service: &str,
+    ) -> Result<Client<S::Request, S::Response>, RosError> {
         let name = parse_name(service)?;
         let mapping = self.environment.service_mapping.mapping();
         self.node_mut()
-            .create_client(mapping, &name, &S::service_type_name(), qos::services_qos(), qos::services_qos())
+            .create_client(
+                mapping,
+                &name,
+                &S::service_type_name(),
+                qos::services_qos(),
+                qos::services_qos(),
+            )
             .map_err(|e| RosError::Create(format!("service client {service}: {e:?}")))
     }
 
@@ -116,7 +164,12 @@ impl SuiteNode {
         let name = parse_name(action)?;
         let mapping = self.environment.service_mapping.mapping();
         self.node_mut()
-            .create_action_server(mapping, &name, &A::action_type_name(), qos::action_server_qos())
+            .create_action_server(
+                mapping,
+                &name,
+                &A::action_type_name(),
+                qos::action_server_qos(),
+            )
             .map_err(|e| RosError::Create(format!("action server {action}: {e:?}")))
     }
 
@@ -127,7 +180,12 @@ impl SuiteNode {
         let name = parse_name(action)?;
         let mapping = self.environment.service_mapping.mapping();
         self.node_mut()
-            .create_action_client(mapping, &name, &A::action_type_name(), qos::action_client_qos())
+            .create_action_client(
+                mapping,
+                &name,
+                &A::action_type_name(),
+                qos::action_client_qos(),
+            )
             .map_err(|e| RosError::Create(format!("action client {action}: {e:?}")))
     }
 
@@ -140,7 +198,10 @@ impl SuiteNode {
     pub async fn shutdown(mut self) {
         drop(self.node.take());
         if let Some(spinner) = self.spinner.take() {
-            if tokio::time::timeout(std::time::Duration::from_secs(2), spinner).await.is_err() {
+            if tokio::time::timeout(std::time::Duration::from_secs(2), spinner)
+                .await
+                .is_err()
+            {
                 log::warn!("node spinner did not stop within 2 s");
             }
         }

@@ -17,7 +17,9 @@ const RELIABLE_BLOCKING: WhenFull = WhenFull::Wait(Duration::from_millis(500));
 /// rclpy's default (`QoSProfile(depth=10)`): RELIABLE, VOLATILE, KEEP_LAST 10.
 pub fn default_qos() -> QosProfile {
     QosProfile::publisher_default()
-        .reliability(Reliability::Reliable { when_full: RELIABLE_BLOCKING })
+        .reliability(Reliability::Reliable {
+            when_full: RELIABLE_BLOCKING,
+        })
         .durability(Durability::Volatile)
         .history(History::KeepLast { depth: 10 })
 }
@@ -33,7 +35,9 @@ pub fn sensor_data_qos() -> QosProfile {
 /// Latched topics (/tf_static, robot description): RELIABLE, TRANSIENT_LOCAL,
 /// KEEP_LAST 1, as tf2_ros' StaticTransformBroadcaster.
 pub fn latched_qos() -> QosProfile {
-    default_qos().durability(Durability::TransientLocal).history(History::KeepLast { depth: 1 })
+    default_qos()
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
 }
 
 /// rclpy's `qos_profile_services_default`: RELIABLE, VOLATILE, KEEP_LAST 10.
@@ -72,13 +76,23 @@ mod tests {
     fn profiles_match_rclpy() {
         let d = default_qos();
         assert!(matches!(d.reliability, Reliability::Reliable { .. }));
-        assert_eq!((d.durability, d.history), (Durability::Volatile, History::KeepLast { depth: 10 }));
+        assert_eq!(
+            (d.durability, d.history),
+            (Durability::Volatile, History::KeepLast { depth: 10 })
+        );
         let s = sensor_data_qos();
         assert_eq!(
             (s.reliability, s.durability, s.history),
-            (Reliability::BestEffort, Durability::Volatile, History::KeepLast { depth: 5 })
+            (
+                Reliability::BestEffort,
+                Durability::Volatile,
+                History::KeepLast { depth: 5 }
+            )
         );
         let l = latched_qos();
-        assert_eq!((l.durability, l.history), (Durability::TransientLocal, History::KeepLast { depth: 1 }));
+        assert_eq!(
+            (l.durability, l.history),
+            (Durability::TransientLocal, History::KeepLast { depth: 1 })
+        );
     }
 }

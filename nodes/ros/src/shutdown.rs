@@ -19,7 +19,10 @@ impl ShutdownSignal {
     /// A signal that only [`ShutdownSignal::request`] triggers.
     pub fn new() -> Self {
         let (tx, rx) = watch::channel(false);
-        Self { tx: std::sync::Arc::new(tx), rx }
+        Self {
+            tx: std::sync::Arc::new(tx),
+            rx,
+        }
     }
 
     /// A signal that SIGINT and SIGTERM also trigger. Must be called inside
@@ -68,7 +71,10 @@ mod tests {
         let task = tokio::spawn(async move { waiter.requested().await });
         assert!(!signal.is_requested());
         signal.request();
-        tokio::time::timeout(std::time::Duration::from_secs(2), task).await.unwrap().unwrap();
+        tokio::time::timeout(std::time::Duration::from_secs(2), task)
+            .await
+            .unwrap()
+            .unwrap();
         assert!(signal.is_requested());
         signal.requested().await; // already requested: returns at once
     }

@@ -86,7 +86,14 @@ pub struct SimConfig {
 impl CameraConfig {
     /// The pinhole part of the camera, as frames carry it.
     pub fn intrinsics(&self) -> scoop_core::CameraIntrinsics {
-        scoop_core::CameraIntrinsics { width: self.width, height: self.height, fx: self.fx, fy: self.fy, cx: self.cx, cy: self.cy }
+        scoop_core::CameraIntrinsics {
+            width: self.width,
+            height: self.height,
+            fx: self.fx,
+            fy: self.fy,
+            cx: self.cx,
+            cy: self.cy,
+        }
     }
 }
 
@@ -133,14 +140,31 @@ impl Validate for SimConfig {
         check_range(s, "physics.repeatability", p.repeatability, 0.0, 0.01)?;
         let c = &self.camera;
         if c.width == 0 || c.height == 0 || c.width > 4096 || c.height > 4096 {
-            return Err(ConfigError::invalid(s, "camera.width", format!("{}x{}", c.width, c.height), "must be 1..4096 each"));
+            return Err(ConfigError::invalid(
+                s,
+                "camera.width",
+                format!("{}x{}", c.width, c.height),
+                "must be 1..4096 each",
+            ));
         }
         check_range(s, "camera.fx", c.fx, 10.0, 10_000.0)?;
         check_range(s, "camera.fy", c.fy, 10.0, 10_000.0)?;
-        check_range(s, "camera.position[2]", c.position[2], t.wall_height + 0.05, 5.0)?;
+        check_range(
+            s,
+            "camera.position[2]",
+            c.position[2],
+            t.wall_height + 0.05,
+            5.0,
+        )?;
         check_range(s, "camera.dark_dropout", c.dark_dropout, 0.0, 1.0)?;
         check_range(s, "camera.edge_dropout", c.edge_dropout, 0.0, 1.0)?;
-        check_range(s, "measurement.pose[2]", self.measurement.pose[2], t.wall_height, c.position[2] - 0.2)?;
+        check_range(
+            s,
+            "measurement.pose[2]",
+            self.measurement.pose[2],
+            t.wall_height,
+            c.position[2] - 0.2,
+        )?;
         Ok(())
     }
 }

@@ -98,7 +98,8 @@ pub fn fee(input: &FeeInput) -> Option<FeeResult> {
     if b_max <= 0.0 {
         return None;
     }
-    let force_at = |b: f64| factors(a, b, phi, delta).map_or(f64::INFINITY, |f| force_with(input, &f));
+    let force_at =
+        |b: f64| factors(a, b, phi, delta).map_or(f64::INFINITY, |f| force_with(input, &f));
     // F(b) is unimodal on (0, b_max): large as b -> 0 (cot b) and as the
     // plane steepens to b_max (D -> 0). Bracket on a 2 deg scan, then
     // golden-section search to 0.001 deg.
@@ -176,7 +177,11 @@ mod tests {
             gravity: 9.81,
         })
         .unwrap();
-        assert!((r.failure_angle_deg - 28.1).abs() < 0.1, "b* = {}", r.failure_angle_deg);
+        assert!(
+            (r.failure_angle_deg - 28.1).abs() < 0.1,
+            "b* = {}",
+            r.failure_angle_deg
+        );
         assert!((r.n_gamma - 1.82).abs() < 0.005, "N_g = {}", r.n_gamma);
         assert!((r.force - 8030.0).abs() < 10.0, "F = {}", r.force);
         assert!((r.draft - 7910.0).abs() < 10.0, "H = {}", r.draft);
@@ -198,12 +203,26 @@ mod tests {
             gravity: 9.81,
         };
         let f1 = fee(&base).unwrap().force;
-        let f2 = fee(&FeeInput { depth: 0.04, ..base }).unwrap().force;
+        let f2 = fee(&FeeInput {
+            depth: 0.04,
+            ..base
+        })
+        .unwrap()
+        .force;
         assert!((f2 / f1 - 4.0).abs() < 1e-6);
-        let fc = fee(&FeeInput { cohesion: 500.0, ..base }).unwrap().force;
+        let fc = fee(&FeeInput {
+            cohesion: 500.0,
+            ..base
+        })
+        .unwrap()
+        .force;
         assert!(fc > f1 * 2.0);
         // A scoop-sized cut in sand: a few newtons, as SIM_MODEL.md expects.
-        let scoop = fee(&FeeInput { depth: 0.05, ..base }).unwrap();
+        let scoop = fee(&FeeInput {
+            depth: 0.05,
+            ..base
+        })
+        .unwrap();
         assert!(scoop.force > 2.0 && scoop.force < 15.0, "{}", scoop.force);
     }
 
@@ -222,7 +241,12 @@ mod tests {
             gravity: 9.81,
         };
         assert!(fee(&input).is_none());
-        assert!(fee(&FeeInput { rake_deg: 45.0, depth: 0.0, ..input }).is_none());
+        assert!(fee(&FeeInput {
+            rake_deg: 45.0,
+            depth: 0.0,
+            ..input
+        })
+        .is_none());
     }
 
     #[test]

@@ -15,5 +15,7 @@ pub mod terrain;
 /// Path of a file in the repository's config/ folder (for tests and tools
 /// run from a checkout).
 pub fn config_path(name: &str) -> std::path::PathBuf {
-    std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config").join(name)
+    std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../config")
+        .join(name)
 }

@@ -80,13 +80,29 @@ impl Material {
 
     fn validate_at(&self, source: &str, field: &str) -> Result<(), ConfigError> {
         let f = |name: &str| format!("{field}.{name}");
-        if self.name.trim().is_empty() || !self.name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_') {
-            return Err(ConfigError::invalid(source, &f("name"), format!("{:?}", self.name), "must be lower_snake_case"));
+        if self.name.trim().is_empty()
+            || !self
+                .name
+                .chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+        {
+            return Err(ConfigError::invalid(
+                source,
+                &f("name"),
+                format!("{:?}", self.name),
+                "must be lower_snake_case",
+            ));
         }
         check_range(source, &f("grain_size"), self.grain_size, 1e-6, 0.5)?;
         check_range(source, &f("density"), self.density, 0.1, 20_000.0)?;
         check_range(source, &f("friction_deg"), self.friction_deg, 0.0, 80.0)?;
-        check_range(source, &f("wall_friction_deg"), self.wall_friction_deg, 0.0, self.friction_deg.max(0.0))?;
+        check_range(
+            source,
+            &f("wall_friction_deg"),
+            self.wall_friction_deg,
+            0.0,
+            self.friction_deg.max(0.0),
+        )?;
         check_range(source, &f("cohesion"), self.cohesion, 0.0, 1e6)?;
         check_range(source, &f("repose_deg"), self.repose_deg, 1.0, 90.0)?;
         check_range(source, &f("intake"), self.intake, 0.0, 1.0)?;
@@ -96,7 +112,12 @@ impl Material {
         check_range(source, &f("color.sd"), self.color.sd, 0.0, 128.0)?;
         check_range(source, &f("texture_scale"), self.texture_scale, 1e-4, 1.0)?;
         if self.kind == MaterialKind::Granular && self.repose_deg >= 89.0 {
-            return Err(ConfigError::invalid(source, &f("repose_deg"), self.repose_deg, "a granular material must flow (< 89 deg)"));
+            return Err(ConfigError::invalid(
+                source,
+                &f("repose_deg"),
+                self.repose_deg,
+                "a granular material must flow (< 89 deg)",
+            ));
         }
         Ok(())
     }
@@ -114,13 +135,23 @@ pub struct MaterialLibrary {
 impl Validate for MaterialLibrary {
     fn validate(&self, source: &str) -> Result<(), ConfigError> {
         if self.materials.is_empty() || self.materials.len() > 250 {
-            return Err(ConfigError::invalid(source, "materials", self.materials.len(), "must list 1 to 250 materials"));
+            return Err(ConfigError::invalid(
+                source,
+                "materials",
+                self.materials.len(),
+                "must list 1 to 250 materials",
+            ));
         }
         for (i, m) in self.materials.iter().enumerate() {
             let field = format!("materials[{i}]");
             m.validate_at(source, &field)?;
             if self.materials[..i].iter().any(|o| o.name == m.name) {
-                return Err(ConfigError::invalid(source, &format!("{field}.name"), &m.name, "listed twice"));
+                return Err(ConfigError::invalid(
+                    source,
+                    &format!("{field}.name"),
+                    &m.name,
+                    "listed twice",
+                ));
             }
         }
         Ok(())
@@ -133,7 +164,10 @@ impl MaterialLibrary {
     }
 
     pub fn id(&self, name: &str) -> Option<MaterialId> {
-        self.materials.iter().position(|m| m.name == name).map(|i| i as MaterialId)
+        self.materials
+            .iter()
+            .position(|m| m.name == name)
+            .map(|i| i as MaterialId)
     }
 
     pub fn get(&self, id: MaterialId) -> &Material {
@@ -141,7 +175,11 @@ impl MaterialLibrary {
     }
 
     pub fn names(&self, split: MaterialSplit) -> Vec<&str> {
-        self.materials.iter().filter(|m| m.split == split).map(|m| m.name.as_str()).collect()
+        self.materials
+            .iter()
+            .filter(|m| m.split == split)
+            .map(|m| m.name.as_str())
+            .collect()
     }
 }
 
@@ -158,7 +196,10 @@ mod tests {
         let lib = shipped();
         assert_eq!(lib.materials.len(), 14);
         assert_eq!(lib.names(MaterialSplit::Train).len(), 8);
-        assert_eq!(lib.names(MaterialSplit::Test), ["rock", "packing_peanuts", "cardboard_sheet", "bedding"]);
+        assert_eq!(
+            lib.names(MaterialSplit::Test),
+            ["rock", "packing_peanuts", "cardboard_sheet", "bedding"]
+        );
         assert_eq!(lib.names(MaterialSplit::Owlat), ["regolith", "comet"]);
     }
 
@@ -168,11 +209,35 @@ mod tests {
         let dir = std::env::temp_dir().join(format!("scoop_mat_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let cases = [
-            (text.replacen("density: 1500,", "density: -3,", 1), "materials[0].density", "-3"),
-            (text.replacen("repose_deg: 32,", "repose_deg: steep,", 1), "materials[1].repose_deg", "steep"),
-            (text.replacen("intake: 0.7,", "intake: 1.7,", 1), "materials[2].intake", "1.7"),
-            (text.replacen("kind: granular, grain_size: 0.0003", "kind: gooey, grain_size: 0.0003", 1), "materials[0].kind", "gooey"),
-            (text.replacen("jam: 0.0,", "jam: 0.0, jam_factor: 2,", 1), "materials[0]", "jam_factor"),
+            (
+                text.replacen("density: 1500,", "density: -3,", 1),
+                "materials[0].density",
+                "-3",
+            ),
+            (
+                text.replacen("repose_deg: 32,", "repose_deg: steep,", 1),
+                "materials[1].repose_deg",
+                "steep",
+            ),
+            (
+                text.replacen("intake: 0.7,", "intake: 1.7,", 1),
+                "materials[2].intake",
+                "1.7",
+            ),
+            (
+                text.replacen(
+                    "kind: granular, grain_size: 0.0003",
+                    "kind: gooey, grain_size: 0.0003",
+                    1,
+                ),
+                "materials[0].kind",
+                "gooey",
+            ),
+            (
+                text.replacen("jam: 0.0,", "jam: 0.0, jam_factor: 2,", 1),
+                "materials[0]",
+                "jam_factor",
+            ),
         ];
         for (i, (bad, field, value)) in cases.iter().enumerate() {
             assert_ne!(bad, &text, "case {i} must change the file");
@@ -182,7 +247,10 @@ mod tests {
                 Ok(_) => panic!("case {i} ({field}) was accepted"),
                 Err(e) => e.to_string(),
             };
-            assert!(err.contains(&format!("bad{i}.yaml")) && err.contains(field) && err.contains(value), "case {i}: {err}");
+            assert!(
+                err.contains(&format!("bad{i}.yaml")) && err.contains(field) && err.contains(value),
+                "case {i}: {err}"
+            );
         }
         std::fs::remove_dir_all(&dir).unwrap();
     }

@@ -12,7 +12,12 @@ use crate::render::{Camera, GaussianTable, Projector};
 /// The scoop's contents as a height field over its opening: a heap of the
 /// given volume whose flanks stand at the repose angle, capped a little
 /// above the walls, found by bisection on the heap's crest height.
-pub fn contents_heights(config: &SimConfig, volume: f64, repose_deg: f64, cell: f64) -> (usize, usize, Vec<f64>) {
+pub fn contents_heights(
+    config: &SimConfig,
+    volume: f64,
+    repose_deg: f64,
+    cell: f64,
+) -> (usize, usize, Vec<f64>) {
     let (l, w) = (config.scoop.length, config.scoop.width);
     let (nu, nv) = ((l / cell).round() as usize, (w / cell).round() as usize);
     let cap = config.scoop.wall_height + 0.01;
@@ -21,7 +26,10 @@ pub fn contents_heights(config: &SimConfig, volume: f64, repose_deg: f64, cell: 
         (0..nv)
             .flat_map(|b| (0..nu).map(move |a| (a, b)))
             .map(|(a, b)| {
-                let (du, dv) = ((a as f64 + 0.5) * cell - l / 2.0, (b as f64 + 0.5) * cell - w / 2.0);
+                let (du, dv) = (
+                    (a as f64 + 0.5) * cell - l / 2.0,
+                    (b as f64 + 0.5) * cell - w / 2.0,
+                );
                 (crest - slope * (du * du + dv * dv).sqrt()).clamp(0.0, cap)
             })
             .collect()
@@ -54,20 +62,58 @@ struct ScoopView {
     depth: Vec<f64>,
 }
 
-fn view_scoop(config: &SimConfig, camera: &Projector, heights: &[f64], nu: usize, nv: usize, cell: f64) -> ScoopView {
+fn view_scoop(
+    config: &SimConfig,
+    camera: &Projector,
+    heights: &[f64],
+    nu: usize,
+    nv: usize,
+    cell: f64,
+) -> ScoopView {
     let (l, w) = (config.scoop.length, config.scoop.width);
     let [px, py, pz] = config.measurement.pose;
     // Region of interest: the projected scoop opening plus a margin.
-    let corners = [(-l / 2.0, -w / 2.0), (l / 2.0, w / 2.0), (-l / 2.0, w / 2.0), (l / 2.0, -w / 2.0)];
+    let corners = [
+        (-l / 2.0, -w / 2.0),
+        (l / 2.0, w / 2.0),
+        (-l / 2.0, w / 2.0),
+        (l / 2.0, -w / 2.0),
+    ];
     let projected: Vec<(f64, f64)> = corners
         .iter()
-        .filter_map(|(du, dv)| camera.project(&Point3::new(px + du, py + dv, pz)).map(|(u, v, _)| (u, v)))
+        .filter_map(|(du, dv)| {
+            camera
+                .project(&Point3::new(px + du, py + dv, pz))
+                .map(|(u, v, _)| (u, v))
+        })
         .collect();
     let k = camera.intrinsics();
-    let u0 = projected.iter().map(|p| p.0).fold(f64::MAX, f64::min).floor().max(0.0) as usize;
-    let v0 = projected.iter().map(|p| p.1).fold(f64::MAX, f64::min).floor().max(0.0) as usize;
-    let u1 = (projected.iter().map(|p| p.0).fold(f64::MIN, f64::max).ceil() as usize + 1).min(k.width as usize);
-    let v1 = (projected.iter().map(|p| p.1).fold(f64::MIN, f64::max).ceil() as usize + 1).min(k.height as usize);
+    let u0 = projected
+        .iter()
+        .map(|p| p.0)
+        .fold(f64::MAX, f64::min)
+        .floor()
+        .max(0.0) as usize;
+    let v0 = projected
+        .iter()
+        .map(|p| p.1)
+        .fold(f64::MAX, f64::min)
+        .floor()
+        .max(0.0) as usize;
+    let u1 = (projected
+        .iter()
+        .map(|p| p.0)
+        .fold(f64::MIN, f64::max)
+        .ceil() as usize
+        + 1)
+    .min(k.width as usize);
+    let v1 = (projected
+        .iter()
+        .map(|p| p.1)
+        .fold(f64::MIN, f64::max)
+        .ceil() as usize
+        + 1)
+    .min(k.height as usize);
     let (vw, vh) = (u1.saturating_sub(u0), v1.saturating_sub(v0));
     let mut depth = vec![f64::INFINITY; vw * vh];
     // Splat the contents surface (or the scoop floor) finely enough to cover
@@ -77,9 +123,15 @@ fn view_scoop(config: &SimConfig, camera: &Projector, heights: &[f64], nu: usize
         for a in 0..nu * sub {
             let (ca, cb) = (a / sub, b / sub);
             let hgt = heights[cb * nu + ca];
-            let (du, dv) = ((a as f64 + 0.5) * cell / sub as f64 - l / 2.0, (b as f64 + 0.5) * cell / sub as f64 - w / 2.0);
+            let (du, dv) = (
+                (a as f64 + 0.5) * cell / sub as f64 - l / 2.0,
+                (b as f64 + 0.5) * cell / sub as f64 - w / 2.0,
+            );
             if let Some((u, v, z)) = camera.project(&Point3::new(px + du, py + dv, pz + hgt)) {
-                let (iu, iv) = (u.floor() as isize - u0 as isize, v.floor() as isize - v0 as isize);
+                let (iu, iv) = (
+                    u.floor() as isize - u0 as isize,
+                    v.floor() as isize - v0 as isize,
+                );
                 if iu >= 0 && iv >= 0 && (iu as usize) < vw && (iv as usize) < vh {
                     let idx = iv as usize * vw + iu as usize;
                     depth[idx] = depth[idx].min(z);
@@ -92,14 +144,26 @@ fn view_scoop(config: &SimConfig, camera: &Projector, heights: &[f64], nu: usize
             *d = f64::NAN;
         }
     }
-    ScoopView { u0, v0, w: vw, h: vh, depth }
+    ScoopView {
+        u0,
+        v0,
+        w: vw,
+        h: vh,
+        depth,
+    }
 }
 
 /// Measures the volume (m^3) of a scoop holding `volume` of a material with
 /// repose angle `repose_deg`: renders the empty scoop (averaged, as
 /// recorded beforehand) and the loaded one with depth noise, back-projects
 /// both and integrates the height difference over the opening.
-pub fn measure_volume<R: Rng>(config: &SimConfig, camera: &Camera, volume: f64, repose_deg: f64, rng: &mut R) -> f64 {
+pub fn measure_volume<R: Rng>(
+    config: &SimConfig,
+    camera: &Camera,
+    volume: f64,
+    repose_deg: f64,
+    rng: &mut R,
+) -> f64 {
     let cell = 0.002;
     let (nu, nv, empty_h) = contents_heights(config, 0.0, repose_deg, cell);
     let (_, _, full_h) = contents_heights(config, volume, repose_deg, cell);
@@ -155,7 +219,12 @@ mod tests {
         let camera = Camera::from_config(&cfg.camera, &mut rng(3, 1));
         for (i, v) in [0.0, 20e-6, 80e-6, 200e-6].into_iter().enumerate() {
             let m = measure_volume(&cfg, &camera, v, 33.0, &mut rng(i as u64, 9));
-            assert!((m - v).abs() < 0.08 * v + 3e-6, "true {} cm3, measured {} cm3", v * 1e6, m * 1e6);
+            assert!(
+                (m - v).abs() < 0.08 * v + 3e-6,
+                "true {} cm3, measured {} cm3",
+                v * 1e6,
+                m * 1e6
+            );
         }
     }
 }

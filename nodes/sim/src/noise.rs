@@ -38,7 +38,9 @@ impl ValueNoise {
     }
 
     fn lattice(&self, i: i64, j: i64) -> f64 {
-        let key = self.seed ^ (i as u64).wrapping_mul(0x1000_0000_01B3) ^ (j as u64).wrapping_mul(0x9E37_79B9);
+        let key = self.seed
+            ^ (i as u64).wrapping_mul(0x1000_0000_01B3)
+            ^ (j as u64).wrapping_mul(0x9E37_79B9);
         hash_unit(key) * 2.0 - 1.0
     }
 

@@ -166,15 +166,25 @@ impl TerrainRecipe {
 
     /// The same recipe with its materials set.
     pub fn with_materials(&self, names: &[&str]) -> Self {
-        Self { materials: names.iter().map(|s| s.to_string()).collect(), ..self.clone() }
+        Self {
+            materials: names.iter().map(|s| s.to_string()).collect(),
+            ..self.clone()
+        }
     }
 
     fn resolve(&self, library: &MaterialLibrary) -> Result<Vec<MaterialId>, RecipeError> {
-        let err = |reason: String| RecipeError::Materials { recipe: self.name.clone(), reason };
+        let err = |reason: String| RecipeError::Materials {
+            recipe: self.name.clone(),
+            reason,
+        };
         let ids = self
             .materials
             .iter()
-            .map(|n| library.id(n).ok_or_else(|| err(format!("unknown material {n:?}"))))
+            .map(|n| {
+                library
+                    .id(n)
+                    .ok_or_else(|| err(format!("unknown material {n:?}")))
+            })
             .collect::<Result<Vec<_>, _>>()?;
         let needed = match self.composition {
             Composition::Single => 1..=1,
@@ -183,12 +193,21 @@ impl TerrainRecipe {
             Composition::Layers => 2..=2,
         };
         if !needed.contains(&ids.len()) {
-            return Err(err(format!("{} needs {:?} materials, got {:?}", self.composition.name(), needed, self.materials)));
+            return Err(err(format!(
+                "{} needs {:?} materials, got {:?}",
+                self.composition.name(),
+                needed,
+                self.materials
+            )));
         }
-        if self.composition == Composition::Mixture && ids.iter().any(|id| library.get(*id).is_rigid()) {
+        if self.composition == Composition::Mixture
+            && ids.iter().any(|id| library.get(*id).is_rigid())
+        {
             return Err(err("a rigid material cannot be mixed".into()));
         }
-        if self.composition == Composition::Layers && library.get(ids[1]).kind != MaterialKind::Granular {
+        if self.composition == Composition::Layers
+            && library.get(ids[1]).kind != MaterialKind::Granular
+        {
             return Err(err("the lower layer must be granular".into()));
         }
         Ok(ids)
@@ -204,12 +223,21 @@ fn hidden_materials<R: Rng>(library: &MaterialLibrary, r: &mut R) -> Vec<Effecti
         .map(|m| {
             let density = m.density * LogNormal::new(0.0, 0.05).expect("valid").sample(r);
             let compaction: f64 = r.random();
-            let moisture = if m.moisture_sensitive { r.random::<f64>() } else { 0.0 };
-            let friction = (m.friction_deg + Normal::<f64>::new(0.0, 1.5).expect("valid").sample(r).clamp(-3.0, 3.0)
+            let moisture = if m.moisture_sensitive {
+                r.random::<f64>()
+            } else {
+                0.0
+            };
+            let friction = (m.friction_deg
+                + Normal::<f64>::new(0.0, 1.5)
+                    .expect("valid")
+                    .sample(r)
+                    .clamp(-3.0, 3.0)
                 + 4.0 * (compaction - 0.5))
                 .clamp(10.0, 60.0);
             let ratio = r.random_range(0.55..0.8);
-            let cohesion = m.cohesion * LogNormal::new(0.0, 0.7).expect("valid").sample(r) + 400.0 * moisture;
+            let cohesion =
+                m.cohesion * LogNormal::new(0.0, 0.7).expect("valid").sample(r) + 400.0 * moisture;
             EffectiveMaterial {
                 density,
                 friction_deg: friction,
@@ -240,7 +268,11 @@ pub fn build_terrain(
     let mut t = Terrain::empty(nx, ny, cell, hidden_materials(library, &mut r), seed);
 
     // Comet: a consolidated rugged block along one end of the tray.
-    let comet_id = library.materials.iter().position(|m| m.kind == MaterialKind::RigidRelief).map(|i| i as MaterialId);
+    let comet_id = library
+        .materials
+        .iter()
+        .position(|m| m.kind == MaterialKind::RigidRelief)
+        .map(|i| i as MaterialId);
     let mut comet_x = f64::INFINITY;
     if let (Some(c), Some(cid)) = (&recipe.comet, comet_id) {
         let cover = in_range(&mut r, c.coverage);
@@ -253,7 +285,8 @@ pub fn build_terrain(
                 let (x, y) = t.cell_center(i, j);
                 if x >= comet_x {
                     let ramp = ((x - comet_x) / 0.04).min(1.0);
-                    let h = ramp * (height + c.ruggedness * (rugged.at(x, y) + 0.5 * fine.at(x, y)));
+                    let h =
+                        ramp * (height + c.ruggedness * (rugged.at(x, y) + 0.5 * fine.at(x, y)));
                     let k = t.idx(i, j);
                     t.base[k] = h.max(0.0) as f32;
                     t.base_material[k] = Some(cid);
@@ -270,19 +303,31 @@ pub fn build_terrain(
     let mounds: Vec<(f64, f64, f64, f64)> = (0..in_range(&mut r, f.mounds).round() as usize)
         .map(|_| {
             let x = r.random_range(0.0..lx.min(comet_x));
-            (x, r.random_range(0.0..ly), in_range(&mut r, f.mound_height), in_range(&mut r, f.mound_radius))
+            (
+                x,
+                r.random_range(0.0..ly),
+                in_range(&mut r, f.mound_height),
+                in_range(&mut r, f.mound_radius),
+            )
         })
         .collect();
     let ridges: Vec<(f64, f64, f64, f64, f64)> = (0..in_range(&mut r, f.ridges).round() as usize)
         .map(|_| {
             let (x, y) = (r.random_range(0.0..lx), r.random_range(0.0..ly));
             let angle: f64 = r.random_range(0.0..std::f64::consts::PI);
-            (x, y, angle, in_range(&mut r, f.ridge_height), in_range(&mut r, f.ridge_width))
+            (
+                x,
+                y,
+                angle,
+                in_range(&mut r, f.ridge_height),
+                in_range(&mut r, f.ridge_width),
+            )
         })
         .collect();
     let rough = ValueNoise::new(r.random(), 0.03);
     let shape = |x: f64, y: f64| {
-        let mut h = fill + tilt * ((x - lx / 2.0) * tilt_dir.cos() + (y - ly / 2.0) * tilt_dir.sin());
+        let mut h =
+            fill + tilt * ((x - lx / 2.0) * tilt_dir.cos() + (y - ly / 2.0) * tilt_dir.sin());
         for (mx, my, mh, mr) in &mounds {
             h += mh * (-((x - mx).powi(2) + (y - my).powi(2)) / (2.0 * mr * mr)).exp();
         }
@@ -297,16 +342,27 @@ pub fn build_terrain(
     // Partition: parallel-ish lines across the tray's x or y axis; a cell's
     // part is how many lines it lies beyond.
     let split_along_y: bool = r.random();
-    let axis_angle = if split_along_y { std::f64::consts::FRAC_PI_2 } else { 0.0 };
+    let axis_angle = if split_along_y {
+        std::f64::consts::FRAC_PI_2
+    } else {
+        0.0
+    };
     let partition_lines: Vec<((f64, f64), (f64, f64))> = (0..ids.len().saturating_sub(1))
         .map(|k| {
             let frac = (k as f64 + 1.0) / ids.len() as f64 + r.random_range(-0.08..0.08);
-            let point = if split_along_y { (lx / 2.0, ly * frac) } else { (lx * frac, ly / 2.0) };
+            let point = if split_along_y {
+                (lx / 2.0, ly * frac)
+            } else {
+                (lx * frac, ly / 2.0)
+            };
             let angle = axis_angle + r.random_range(-0.4..0.4);
             (point, (angle.cos(), angle.sin()))
         })
         .collect();
-    let mix_noise: Vec<ValueNoise> = ids.iter().map(|_| ValueNoise::new(r.random(), recipe.mix_scale)).collect();
+    let mix_noise: Vec<ValueNoise> = ids
+        .iter()
+        .map(|_| ValueNoise::new(r.random(), recipe.mix_scale))
+        .collect();
     let mix_bias: Vec<f64> = ids.iter().map(|_| r.random_range(-0.2..0.2)).collect();
     let material_at = |x: f64, y: f64| -> usize {
         match recipe.composition {
@@ -327,7 +383,9 @@ pub fn build_terrain(
     };
 
     let top_layer = in_range(&mut r, recipe.top_layer);
-    let sheet_parts: Vec<usize> = (0..ids.len()).filter(|k| library.get(ids[*k]).kind == MaterialKind::RigidPlate).collect();
+    let sheet_parts: Vec<usize> = (0..ids.len())
+        .filter(|k| library.get(ids[*k]).kind == MaterialKind::RigidPlate)
+        .collect();
     // Under a cardboard sheet lies an (unseen) sand-like granular bed.
     let under_sheet = library.id("sand").unwrap_or(0);
     for j in 0..ny {
@@ -392,8 +450,15 @@ pub fn build_terrain(
         })?;
         for _ in 0..in_range(&mut r, field.count).round() as usize {
             let size = in_range(&mut r, field.size);
-            let radii = [size / 2.0, size / 2.0 * r.random_range(0.6..1.0), size / 2.0 * r.random_range(0.4..0.8)];
-            let (x, y) = (r.random_range(radii[0]..lx - radii[0]), r.random_range(radii[0]..ly - radii[0]));
+            let radii = [
+                size / 2.0,
+                size / 2.0 * r.random_range(0.6..1.0),
+                size / 2.0 * r.random_range(0.4..0.8),
+            ];
+            let (x, y) = (
+                r.random_range(radii[0]..lx - radii[0]),
+                r.random_range(radii[0]..ly - radii[0]),
+            );
             let ground = t.surface_at(x, y);
             let buried = in_range(&mut r, field.buried);
             t.rocks.push(Rock {

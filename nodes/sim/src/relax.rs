@@ -33,18 +33,31 @@ pub fn relax_region<R: Rng>(
         return 0;
     }
     let (ww, wh) = (i1 - i0, j1 - j0);
-    let tan_of: Vec<f32> = terrain.materials.iter().map(|m| m.repose_deg.to_radians().tan() as f32).collect();
-    let granular: Vec<bool> = library.materials.iter().map(|m| m.kind == MaterialKind::Granular).collect();
+    let tan_of: Vec<f32> = terrain
+        .materials
+        .iter()
+        .map(|m| m.repose_deg.to_radians().tan() as f32)
+        .collect();
+    let granular: Vec<bool> = library
+        .materials
+        .iter()
+        .map(|m| m.kind == MaterialKind::Granular)
+        .collect();
     let dx = terrain.cell as f32;
     // Surface heights of the window plus a one-cell border, kept in step
     // with every transfer so a sweep never re-sums layers.
     let (bx0, by0) = (i0.saturating_sub(1), j0.saturating_sub(1));
     let (bx1, by1) = ((i1 + 1).min(terrain.nx), (j1 + 1).min(terrain.ny));
     let bw = bx1 - bx0;
-    let mut height: Vec<f32> = (by0..by1).flat_map(|j| (bx0..bx1).map(move |i| (i, j))).map(|(i, j)| terrain.surface(i, j)).collect();
+    let mut height: Vec<f32> = (by0..by1)
+        .flat_map(|j| (bx0..bx1).map(move |i| (i, j)))
+        .map(|(i, j)| terrain.surface(i, j))
+        .collect();
     let hidx = |i: usize, j: usize| (j - by0) * bw + (i - bx0);
 
-    let mut active: Vec<(usize, usize)> = (j0..j1).flat_map(|j| (i0..i1).map(move |i| (i, j))).collect();
+    let mut active: Vec<(usize, usize)> = (j0..j1)
+        .flat_map(|j| (i0..i1).map(move |i| (i, j)))
+        .collect();
     active.shuffle(rng);
     let mut flagged = vec![false; ww * wh];
     let mut sweeps = 0;
@@ -52,18 +65,26 @@ pub fn relax_region<R: Rng>(
         sweeps += 1;
         let mut next = Vec::new();
         for &(i, j) in &active {
-            let Some(m) = terrain.top_material(i, j) else { continue };
+            let Some(m) = terrain.top_material(i, j) else {
+                continue;
+            };
             if !granular[m as usize] {
                 continue;
             }
             let limit = dx * tan_of[m as usize];
             let h = height[hidx(i, j)];
             let available = terrain.layers(i, j).last().map_or(0.0, |l| l.thickness);
-            let neighbours = [(i.wrapping_sub(1), j), (i + 1, j), (i, j.wrapping_sub(1)), (i, j + 1)];
+            let neighbours = [
+                (i.wrapping_sub(1), j),
+                (i + 1, j),
+                (i, j.wrapping_sub(1)),
+                (i, j + 1),
+            ];
             let mut flows = [0.0f32; 4];
             let mut total = 0.0;
             for (n, &(a, b)) in neighbours.iter().enumerate() {
-                if a >= terrain.nx || b >= terrain.ny || a < bx0 || b < by0 || a >= bx1 || b >= by1 {
+                if a >= terrain.nx || b >= terrain.ny || a < bx0 || b < by0 || a >= bx1 || b >= by1
+                {
                     continue;
                 }
                 let excess = h - height[hidx(a, b)] - limit;
@@ -77,7 +98,11 @@ pub fn relax_region<R: Rng>(
             if total <= MIN_FLOW {
                 continue;
             }
-            let scale = if total > available { available / total } else { 1.0 };
+            let scale = if total > available {
+                available / total
+            } else {
+                1.0
+            };
             for (n, &(a, b)) in neighbours.iter().enumerate() {
                 let dz = flows[n] * scale;
                 if dz <= 0.0 {
@@ -103,7 +128,13 @@ pub fn relax_region<R: Rng>(
                 height[ha] += moved;
                 // Both cells and their neighbours may now be unstable.
                 for (ci, cj) in [(i, j), (a, b)] {
-                    for (x, y) in [(ci, cj), (ci.wrapping_sub(1), cj), (ci + 1, cj), (ci, cj.wrapping_sub(1)), (ci, cj + 1)] {
+                    for (x, y) in [
+                        (ci, cj),
+                        (ci.wrapping_sub(1), cj),
+                        (ci + 1, cj),
+                        (ci, cj.wrapping_sub(1)),
+                        (ci, cj + 1),
+                    ] {
                         if x >= i0 && x < i1 && y >= j0 && y < j1 {
                             let f = (y - j0) * ww + (x - i0);
                             if !flagged[f] {

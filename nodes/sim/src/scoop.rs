@@ -94,18 +94,30 @@ enum ObstacleOutcome {
 /// for a load of repose angle `repose_deg`: the part of the scoop below the
 /// free surface through the lip, which rises toward the heel at the repose
 /// angle, capped by the back wall.
-pub fn holdable_area(geometry: &crate::config::ScoopGeometry, angle_deg: f64, repose_deg: f64) -> f64 {
+pub fn holdable_area(
+    geometry: &crate::config::ScoopGeometry,
+    angle_deg: f64,
+    repose_deg: f64,
+) -> f64 {
     let tilt = angle_deg - 180.0; // bottom's rise toward the lip, deg
     let slope = (tilt + repose_deg).to_radians();
     if slope <= 0.0 {
         return 0.0;
     }
     let (l, h) = (geometry.length, geometry.wall_height);
-    let t = if slope >= std::f64::consts::FRAC_PI_2 - 1e-6 { f64::INFINITY } else { slope.tan() };
+    let t = if slope >= std::f64::consts::FRAC_PI_2 - 1e-6 {
+        f64::INFINITY
+    } else {
+        slope.tan()
+    };
     // v(u) = (L - u) tan(slope), capped at h: integrate over u in [0, L].
     let u_cap = (l - h / t).max(0.0);
     let capped = u_cap * h;
-    let sloped = if t.is_infinite() { (l - u_cap) * h } else { 0.5 * (l - u_cap) * (l - u_cap) * t };
+    let sloped = if t.is_infinite() {
+        (l - u_cap) * h
+    } else {
+        0.5 * (l - u_cap) * (l - u_cap) * t
+    };
     (capped + sloped).min(l * h)
 }
 
@@ -113,14 +125,20 @@ pub fn holdable_area(geometry: &crate::config::ScoopGeometry, angle_deg: f64, re
 /// above the tip, at scoop angle `angle_deg`: what the open scoop holds
 /// while it is dragged (the soil ahead supports it), i.e. the intersection
 /// of the scoop with the terrain.
-pub fn submerged_volume(geometry: &crate::config::ScoopGeometry, angle_deg: f64, depth: f64) -> f64 {
+pub fn submerged_volume(
+    geometry: &crate::config::ScoopGeometry,
+    angle_deg: f64,
+    depth: f64,
+) -> f64 {
     if depth <= 0.0 {
         return 0.0;
     }
     // Scoop frame: u along the bottom from the lip, v into the interior; a
     // point's height above the lip is u sin(t) + v cos(t) with the bottom
     // rising at t = angle - 90 deg... measured from the drag direction.
-    let t = (180.0 - angle_deg).to_radians().clamp(0.05, std::f64::consts::FRAC_PI_2);
+    let t = (180.0 - angle_deg)
+        .to_radians()
+        .clamp(0.05, std::f64::consts::FRAC_PI_2);
     let (s, c) = (t.sin(), t.cos());
     let (l, h) = (geometry.length, geometry.wall_height);
     let n = 40;
@@ -129,7 +147,13 @@ pub fn submerged_volume(geometry: &crate::config::ScoopGeometry, angle_deg: f64,
         .map(|k| {
             let u = (k as f64 + 0.5) * du;
             // v such that u s + v c < depth
-            let v_max = if c > 1e-9 { (depth - u * s) / c } else if u * s < depth { h } else { 0.0 };
+            let v_max = if c > 1e-9 {
+                (depth - u * s) / c
+            } else if u * s < depth {
+                h
+            } else {
+                0.0
+            };
             v_max.clamp(0.0, h) * du
         })
         .sum();
@@ -144,12 +168,22 @@ pub struct ScoopExecutor<'a> {
 
 impl<'a> ScoopExecutor<'a> {
     pub fn new(config: &'a SimConfig, library: &'a MaterialLibrary) -> Self {
-        Self { config, library, admittance: AdmittanceParams::default() }
+        Self {
+            config,
+            library,
+            admittance: AdmittanceParams::default(),
+        }
     }
 
     /// Executes the reference `path` with impedance `gains` on `terrain`,
     /// changing it; randomness (force noise, wedging, spill) from `rng`.
-    pub fn execute<R: Rng>(&self, terrain: &mut Terrain, path: &[ToolPose], gains: &ImpedanceGains, rng: &mut R) -> ScoopOutcome {
+    pub fn execute<R: Rng>(
+        &self,
+        terrain: &mut Terrain,
+        path: &[ToolPose],
+        gains: &ImpedanceGains,
+        rng: &mut R,
+    ) -> ScoopOutcome {
         let cfg = self.config;
         let geo = &cfg.scoop;
         let phys = &cfg.physics;
@@ -180,7 +214,12 @@ impl<'a> ScoopExecutor<'a> {
             let j0 = ((y - margin) / t.cell).floor().max(0.0) as usize;
             let i1 = (((x + margin) / t.cell).ceil() as usize).min(t.nx);
             let j1 = (((y + margin) / t.cell).ceil() as usize).min(t.ny);
-            window = (window.0.min(i0), window.1.min(j0), window.2.max(i1), window.3.max(j1));
+            window = (
+                window.0.min(i0),
+                window.1.min(j0),
+                window.2.max(i1),
+                window.3.max(j1),
+            );
         };
         let control_dt = phys.control_period;
         let mut visited = Vec::with_capacity(256);
@@ -188,16 +227,31 @@ impl<'a> ScoopExecutor<'a> {
         'segments: for seg in path.windows(2) {
             let (a, b) = (&seg[0], &seg[1]);
             let phase = b.phase;
-            if !matches!(phase, Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift) {
+            if !matches!(
+                phase,
+                Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift
+            ) {
                 continue;
             }
             let delta = b.position - a.position;
             let length = delta.norm();
-            let steps = if phase == Phase::Close { 20 } else { ((length / phys.substep).ceil() as usize).max(1) };
-            let motion = if length > 1e-12 { delta / length } else { Vector3::zeros() };
+            let steps = if phase == Phase::Close {
+                20
+            } else {
+                ((length / phys.substep).ceil() as usize).max(1)
+            };
+            let motion = if length > 1e-12 {
+                delta / length
+            } else {
+                Vector3::zeros()
+            };
             let dir = drag_direction(b.yaw);
             let lateral = Vector3::new(-dir.y, dir.x, 0.0);
-            let duration = if phase == Phase::Close { 1.0 } else { length / TOOL_SPEED };
+            let duration = if phase == Phase::Close {
+                1.0
+            } else {
+                length / TOOL_SPEED
+            };
             let controls = ((duration / steps as f64 / control_dt).round() as usize).max(1);
             let mut prev_tip = a.position + state.offset + repeat;
             for step in 1..=steps {
@@ -225,9 +279,13 @@ impl<'a> ScoopExecutor<'a> {
 
                 let surface = terrain.surface_at(tip.x, tip.y);
                 let cut_depth = surface - tip.z;
-                let top = terrain.cell_of(tip.x, tip.y).and_then(|(i, j)| terrain.top_material(i, j));
+                let top = terrain
+                    .cell_of(tip.x, tip.y)
+                    .and_then(|(i, j)| terrain.top_material(i, j));
                 if cut_depth > 0.0 && matches!(phase, Phase::Penetrate | Phase::Drag) {
-                    if let Some(m) = top.filter(|m| self.library.get(*m).kind == MaterialKind::Granular) {
+                    if let Some(m) =
+                        top.filter(|m| self.library.get(*m).kind == MaterialKind::Granular)
+                    {
                         let em = &terrain.materials[m as usize];
                         let heap_volume: f64 = heap.iter().sum();
                         let heap_height = heap_volume / (geo.width * 0.05);
@@ -246,7 +304,9 @@ impl<'a> ScoopExecutor<'a> {
                         let compaction = 1.0 + 0.6 * em.compaction;
                         let grain = self.library.get(m).grain_size;
                         let noise_sd = (0.1 + 2.0 * grain / geo.width).min(0.8);
-                        let noise = LogNormal::new(-0.5 * noise_sd * noise_sd, noise_sd).expect("valid sd").sample(rng);
+                        let noise = LogNormal::new(-0.5 * noise_sd * noise_sd, noise_sd)
+                            .expect("valid sd")
+                            .sample(rng);
                         let (draft, vertical) = soil.map_or((0.0, 0.0), |s| (s.draft, s.vertical));
                         if phase == Phase::Penetrate {
                             let n_q = edge_bearing_factor(em.friction_deg);
@@ -256,7 +316,13 @@ impl<'a> ScoopExecutor<'a> {
                                 + em.density * phys.gravity * cut_depth * n_q)
                                 * geo.width
                                 * geo.edge_thickness;
-                            let side = 2.0 * 0.5 * em.density * phys.gravity * cut_depth * cut_depth * 0.5
+                            let side = 2.0
+                                * 0.5
+                                * em.density
+                                * phys.gravity
+                                * cut_depth
+                                * cut_depth
+                                * 0.5
                                 * em.wall_friction_deg.to_radians().tan()
                                 * geo.length.min(cut_depth * 1.4);
                             let resist = (bearing + side) * compaction * noise;
@@ -269,7 +335,8 @@ impl<'a> ScoopExecutor<'a> {
                         }
                         // The inclined bottom is thrust up by the soil it forces
                         // into the scoop: about half the draft times cot(rake).
-                        force.z += 0.5 * draft * compaction * noise / phys.rake_deg.to_radians().tan();
+                        force.z +=
+                            0.5 * draft * compaction * noise / phys.rake_deg.to_radians().tan();
                         torque += draft * compaction * noise * geo.length * 0.5;
                     }
                 }
@@ -280,16 +347,26 @@ impl<'a> ScoopExecutor<'a> {
                     let from = prev_tip;
                     let cut_to = tip.z;
                     let mut cut = vec![0.0f64; n_mat];
-                    self.for_blade_cells(terrain, &mut visited, from, tip, dir, lateral, |t, i, j| {
-                        let h = t.surface(i, j) as f64;
-                        if h > cut_to {
-                            let floor_here = t.base[t.idx(i, j)] as f64;
-                            let target = cut_to.max(floor_here);
-                            if h > target {
-                                t.remove_top(i, j, (h - target) as f32, |m, dz| cut[m as usize] += dz as f64 * cell_area);
+                    self.for_blade_cells(
+                        terrain,
+                        &mut visited,
+                        from,
+                        tip,
+                        dir,
+                        lateral,
+                        |t, i, j| {
+                            let h = t.surface(i, j) as f64;
+                            if h > cut_to {
+                                let floor_here = t.base[t.idx(i, j)] as f64;
+                                let target = cut_to.max(floor_here);
+                                if h > target {
+                                    t.remove_top(i, j, (h - target) as f32, |m, dz| {
+                                        cut[m as usize] += dz as f64 * cell_area
+                                    });
+                                }
                             }
-                        }
-                    });
+                        },
+                    );
                     grow_window(terrain, tip.x, tip.y, geo.width + 0.02);
                     let held: f64 = bucket.iter().sum();
                     // The open scoop holds what lies inside it below the surface.
@@ -325,7 +402,9 @@ impl<'a> ScoopExecutor<'a> {
                                 let room = (drag_capacity - bucket.iter().sum::<f64>()).max(0.0);
                                 // A captured rock instance joins the load; wedged
                                 // grains are part of the cut material already.
-                                if let (true, Some(k)) = (fits && obstacle.volume <= room, obstacle.rock) {
+                                if let (true, Some(k)) =
+                                    (fits && obstacle.volume <= room, obstacle.rock)
+                                {
                                     bucket[obstacle.material as usize] += obstacle.volume;
                                     terrain.rocks.swap_remove(k);
                                 } else if let Some(k) = obstacle.rock {
@@ -344,7 +423,11 @@ impl<'a> ScoopExecutor<'a> {
 
                 // Torque of the load while closing and lifting.
                 if matches!(phase, Phase::Close | Phase::Lift) {
-                    let load_mass: f64 = bucket.iter().enumerate().map(|(m, v)| v * terrain.materials[m].density).sum();
+                    let load_mass: f64 = bucket
+                        .iter()
+                        .enumerate()
+                        .map(|(m, v)| v * terrain.materials[m].density)
+                        .sum();
                     torque += load_mass * phys.gravity * geo.length * 0.5;
                 }
 
@@ -359,18 +442,31 @@ impl<'a> ScoopExecutor<'a> {
                 }
                 let magnitude = force.norm();
                 max_force = max_force.max(magnitude);
-                forces.push(ForceSample { phase, path_s, force, torque, tip: tip_now, tip_depth: cut_depth });
+                forces.push(ForceSample {
+                    phase,
+                    path_s,
+                    force,
+                    torque,
+                    tip: tip_now,
+                    tip_depth: cut_depth,
+                });
                 if phase == Phase::Close {
                     closed_angle = angle - state.pitch_offset.to_degrees();
                 }
                 let along_lag = -(state.offset.dot(&dir));
                 if status == ScoopStatus::Succeeded && magnitude > phys.force_limit {
                     status = ScoopStatus::Jammed;
-                    reason = format!("force {magnitude:.1} N exceeded the {:.0} N limit", phys.force_limit);
+                    reason = format!(
+                        "force {magnitude:.1} N exceeded the {:.0} N limit",
+                        phys.force_limit
+                    );
                 }
                 if status == ScoopStatus::Succeeded && along_lag > phys.jam_lag {
                     status = ScoopStatus::Jammed;
-                    reason = format!("tip lagged {:.1} cm behind its reference", along_lag * 100.0);
+                    reason = format!(
+                        "tip lagged {:.1} cm behind its reference",
+                        along_lag * 100.0
+                    );
                 }
                 if status == ScoopStatus::Jammed {
                     break 'segments;
@@ -389,17 +485,27 @@ impl<'a> ScoopExecutor<'a> {
                 bucket[m] = 0.0;
             }
         } else if held > 0.0 {
-            let repose = bucket.iter().enumerate().map(|(m, v)| v * terrain.materials[m].repose_deg).sum::<f64>() / held;
+            let repose = bucket
+                .iter()
+                .enumerate()
+                .map(|(m, v)| v * terrain.materials[m].repose_deg)
+                .sum::<f64>()
+                / held;
             let holdable = holdable_area(geo, closed_angle, repose) * geo.width;
             let keep = (holdable / held).min(1.0);
-            let shortfall = (path.iter().map(|p| p.scoop_angle_deg).fold(0.0, f64::max) - closed_angle).max(0.0);
+            let shortfall = (path.iter().map(|p| p.scoop_angle_deg).fold(0.0, f64::max)
+                - closed_angle)
+                .max(0.0);
             for m in 0..n_mat {
                 if bucket[m] <= 0.0 {
                     continue;
                 }
                 let em = &terrain.materials[m];
                 let mean = (em.lift_loss_mean * (1.0 + shortfall / 30.0)).clamp(1e-4, 0.95);
-                let sd = em.lift_loss_sd.max(1e-4).min((mean * (1.0 - mean)).sqrt() * 0.95);
+                let sd = em
+                    .lift_loss_sd
+                    .max(1e-4)
+                    .min((mean * (1.0 - mean)).sqrt() * 0.95);
                 let nu = mean * (1.0 - mean) / (sd * sd) - 1.0;
                 let lost = Beta::new(mean * nu, (1.0 - mean) * nu).map_or(mean, |b| b.sample(rng));
                 let mut kept = bucket[m] * keep * (1.0 - lost);
@@ -407,7 +513,9 @@ impl<'a> ScoopExecutor<'a> {
                 let grain = self.library.get(m as MaterialId).grain_size;
                 if grain >= 0.005 {
                     let grain_volume = grain.powi(3) * 0.5;
-                    let grains = (kept / grain_volume + rng.random_range(-0.5..0.5)).round().max(0.0);
+                    let grains = (kept / grain_volume + rng.random_range(-0.5..0.5))
+                        .round()
+                        .max(0.0);
                     kept = (grains * grain_volume).min(bucket[m]);
                 }
                 spill[m] += bucket[m] - kept;
@@ -423,11 +531,17 @@ impl<'a> ScoopExecutor<'a> {
             // The heap comes to rest as a cone at the repose angle.
             let volume: f64 = total.iter().sum();
             let repose = if volume > 0.0 {
-                total.iter().enumerate().map(|(m, v)| v * terrain.materials[m].repose_deg).sum::<f64>() / volume
+                total
+                    .iter()
+                    .enumerate()
+                    .map(|(m, v)| v * terrain.materials[m].repose_deg)
+                    .sum::<f64>()
+                    / volume
             } else {
                 35.0
             };
-            let cone_radius = (3.0 * volume / (std::f64::consts::PI * repose.to_radians().tan().max(0.1))).cbrt();
+            let cone_radius =
+                (3.0 * volume / (std::f64::consts::PI * repose.to_radians().tan().max(0.1))).cbrt();
             let cone_radius = cone_radius.max(geo.width * 0.3);
             self.deposit_berm(terrain, berm, &total, cone_radius);
             grow_window(terrain, berm.x, berm.y, cone_radius + 0.05);
@@ -470,13 +584,19 @@ impl<'a> ScoopExecutor<'a> {
         let half = self.config.scoop.width / 2.0;
         let along = (to - from).dot(&dir).max(terrain.cell);
         let spacing = terrain.cell * 0.7;
-        let (na, nl) = ((along / spacing).ceil() as usize + 1, (2.0 * half / spacing).ceil() as usize + 1);
+        let (na, nl) = (
+            (along / spacing).ceil() as usize + 1,
+            (2.0 * half / spacing).ceil() as usize + 1,
+        );
         visited.clear();
         for a in 0..na {
             let da = along * a as f64 / (na - 1).max(1) as f64;
             for l in 0..nl {
                 let dl = -half + 2.0 * half * l as f64 / (nl - 1).max(1) as f64;
-                let (x, y) = (from.x + dir.x * da + lateral.x * dl, from.y + dir.y * da + lateral.y * dl);
+                let (x, y) = (
+                    from.x + dir.x * da + lateral.x * dl,
+                    from.y + dir.y * da + lateral.y * dl,
+                );
                 if let Some(c) = terrain.cell_of(x, y) {
                     if !visited.contains(&c) {
                         visited.push(c);
@@ -508,12 +628,19 @@ impl<'a> ScoopExecutor<'a> {
             let reach = rock.radii[0].max(rock.radii[1]);
             let top_z = rock.center[2] + rock.radii[2];
             let bottom_z = rock.center[2] - rock.radii[2];
-            if ahead > 0.0 && ahead < reach + 0.005 && side < geo.width / 2.0 + reach * 0.5 && top_z > tip.z && bottom_z < tip.z + geo.wall_height {
+            if ahead > 0.0
+                && ahead < reach + 0.005
+                && side < geo.width / 2.0 + reach * 0.5
+                && top_z > tip.z
+                && bottom_z < tip.z + geo.wall_height
+            {
                 let mass = rock.volume() * rock.density;
                 let surface = terrain.surface_at(rock.center[0], rock.center[1]);
                 let buried = (surface - bottom_z).clamp(0.0, 2.0 * rock.radii[2]);
                 let em = &terrain.materials[terrain.rocks[k].material as usize];
-                let kp = (std::f64::consts::FRAC_PI_4 + em.friction_deg.to_radians() / 2.0).tan().powi(2);
+                let kp = (std::f64::consts::FRAC_PI_4 + em.friction_deg.to_radians() / 2.0)
+                    .tan()
+                    .powi(2);
                 // Sliding friction plus the passive resistance of the soil
                 // around its buried part, with Brinch Hansen's ~3x factor for a
                 // 3-D wedge in front of a narrow body.
@@ -540,7 +667,8 @@ impl<'a> ScoopExecutor<'a> {
         if material.kind != MaterialKind::Granular || em.jam <= 0.0 {
             return None;
         }
-        let per_step = em.jam * self.config.physics.substep / 0.06 * (material.grain_size / 0.02).min(3.0);
+        let per_step =
+            em.jam * self.config.physics.substep / 0.06 * (material.grain_size / 0.02).min(3.0);
         if rng.random::<f64>() >= per_step {
             return None;
         }
@@ -549,7 +677,8 @@ impl<'a> ScoopExecutor<'a> {
         let mass = size.powi(3) * 0.5 * em.density * cluster;
         Some(Obstacle {
             rise: size * rng.random_range(0.3..1.0),
-            resistance: mass * g * em.friction_deg.to_radians().tan() + rng.random_range(1.0..10.0) * em.jam * (1.0 + em.compaction),
+            resistance: mass * g * em.friction_deg.to_radians().tan()
+                + rng.random_range(1.0..10.0) * em.jam * (1.0 + em.compaction),
             size,
             volume: size.powi(3) * 0.5,
             material: m,
@@ -564,7 +693,12 @@ impl<'a> ScoopExecutor<'a> {
     /// than for soft. The force builds until the obstacle moves (`F_h` =
     /// its resistance) or the tip rides over; past the arm's force limit the
     /// protective stop jams the scoop. Soft rides over, hard pushes and jams.
-    fn resolve_obstacle<R: Rng>(&self, o: &Obstacle, gains: &ImpedanceGains, rng: &mut R) -> ObstacleOutcome {
+    fn resolve_obstacle<R: Rng>(
+        &self,
+        o: &Obstacle,
+        gains: &ImpedanceGains,
+        rng: &mut R,
+    ) -> ObstacleOutcome {
         let limit = self.config.physics.force_limit;
         let theta = rng.random_range(30f64..80.0).to_radians();
         let ride = gains.linear * o.rise / theta.tan();
@@ -584,14 +718,23 @@ impl<'a> ScoopExecutor<'a> {
         }
     }
 
-    fn deposit_berm(&self, terrain: &mut Terrain, center: Vector3<f64>, volumes: &[f64], radius: f64) {
+    fn deposit_berm(
+        &self,
+        terrain: &mut Terrain,
+        center: Vector3<f64>,
+        volumes: &[f64],
+        radius: f64,
+    ) {
         let total: f64 = volumes.iter().sum();
         if total <= 0.0 {
             return;
         }
         let cells: Vec<(usize, usize, f64)> = {
             let r_cells = (radius / terrain.cell).ceil() as i64;
-            let Some((ci, cj)) = terrain.cell_of(center.x.clamp(0.0, terrain.nx as f64 * terrain.cell - 1e-9), center.y.clamp(0.0, terrain.ny as f64 * terrain.cell - 1e-9)) else {
+            let Some((ci, cj)) = terrain.cell_of(
+                center.x.clamp(0.0, terrain.nx as f64 * terrain.cell - 1e-9),
+                center.y.clamp(0.0, terrain.ny as f64 * terrain.cell - 1e-9),
+            ) else {
                 return;
             };
             let mut v = Vec::new();

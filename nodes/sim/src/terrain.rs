@@ -55,7 +55,10 @@ impl Rock {
     pub fn top_at(&self, x: f64, y: f64) -> Option<f64> {
         let (dx, dy) = (x - self.center[0], y - self.center[1]);
         let (c, s) = (self.yaw.cos(), self.yaw.sin());
-        let (u, v) = ((c * dx + s * dy) / self.radii[0], (-s * dx + c * dy) / self.radii[1]);
+        let (u, v) = (
+            (c * dx + s * dy) / self.radii[0],
+            (-s * dx + c * dy) / self.radii[1],
+        );
         let r2 = u * u + v * v;
         (r2 < 1.0).then(|| self.center[2] + self.radii[2] * (1.0 - r2).sqrt())
     }
@@ -111,7 +114,13 @@ pub struct Terrain {
 
 impl Terrain {
     /// An empty tray of `nx` x `ny` cells.
-    pub fn empty(nx: usize, ny: usize, cell: f64, materials: Vec<EffectiveMaterial>, seed: u64) -> Self {
+    pub fn empty(
+        nx: usize,
+        ny: usize,
+        cell: f64,
+        materials: Vec<EffectiveMaterial>,
+        seed: u64,
+    ) -> Self {
         let n = nx * ny;
         Self {
             nx,
@@ -156,7 +165,11 @@ impl Terrain {
     #[inline]
     pub fn surface(&self, i: usize, j: usize) -> f32 {
         let k = self.idx(i, j);
-        self.base[k] + self.layers[k][..self.counts[k] as usize].iter().map(|l| l.thickness).sum::<f32>()
+        self.base[k]
+            + self.layers[k][..self.counts[k] as usize]
+                .iter()
+                .map(|l| l.thickness)
+                .sum::<f32>()
     }
 
     pub fn top_material(&self, i: usize, j: usize) -> Option<MaterialId> {
@@ -173,14 +186,21 @@ impl Terrain {
         let (i1, j1) = ((i + 1).min(self.nx - 1), (j + 1).min(self.ny - 1));
         let (fu, fv) = (u - i as f64, v - j as f64);
         let h = |i, j| self.surface(i, j) as f64;
-        (h(i, j) * (1.0 - fu) + h(i1, j) * fu) * (1.0 - fv) + (h(i, j1) * (1.0 - fu) + h(i1, j1) * fu) * fv
+        (h(i, j) * (1.0 - fu) + h(i1, j) * fu) * (1.0 - fv)
+            + (h(i, j1) * (1.0 - fu) + h(i1, j1) * fu) * fv
     }
 
     /// Height the scoop tip cannot go below at (x, y): the rigid base, a
     /// plate, or the tray floor outside the tray.
     pub fn rigid_floor_at(&self, x: f64, y: f64) -> f64 {
-        let base = self.cell_of(x, y).map(|(i, j)| self.base[self.idx(i, j)] as f64).unwrap_or(0.0);
-        self.plates.iter().filter(|p| p.contains(x, y)).fold(base, |h, p| h.max(p.top))
+        let base = self
+            .cell_of(x, y)
+            .map(|(i, j)| self.base[self.idx(i, j)] as f64)
+            .unwrap_or(0.0);
+        self.plates
+            .iter()
+            .filter(|p| p.contains(x, y))
+            .fold(base, |h, p| h.max(p.top))
     }
 
     /// Height of everything visible at cell (i, j): surface, plates and
@@ -239,7 +259,10 @@ impl Terrain {
             return true;
         }
         if n < MAX_LAYERS {
-            self.layers[k][n] = Layer { material, thickness };
+            self.layers[k][n] = Layer {
+                material,
+                thickness,
+            };
             self.counts[k] += 1;
             return true;
         }
@@ -248,7 +271,11 @@ impl Terrain {
         // material: the column's height and every material's volume stay
         // right, only the order within the column is approximated. Handing
         // it to a neighbour instead grew towers where many deposits queued.
-        if let Some(layer) = self.layers[k][..n].iter_mut().rev().find(|l| l.material == material) {
+        if let Some(layer) = self.layers[k][..n]
+            .iter_mut()
+            .rev()
+            .find(|l| l.material == material)
+        {
             layer.thickness += thickness;
             return true;
         }
@@ -258,7 +285,13 @@ impl Terrain {
     /// Removes up to `depth` from the top of cell (i, j), calling
     /// `taken(material, thickness)` for each layer it eats into. Returns the
     /// thickness removed.
-    pub fn remove_top(&mut self, i: usize, j: usize, depth: f32, mut taken: impl FnMut(MaterialId, f32)) -> f32 {
+    pub fn remove_top(
+        &mut self,
+        i: usize,
+        j: usize,
+        depth: f32,
+        mut taken: impl FnMut(MaterialId, f32),
+    ) -> f32 {
         let k = self.idx(i, j);
         let mut left = depth;
         while left > 0.0 && self.counts[k] > 0 {
@@ -320,7 +353,13 @@ pub enum Visible {
 }
 
 /// Cells at Chebyshev distance exactly `r` from (i, j), inside the grid.
-fn ring(i: usize, j: usize, r: usize, nx: usize, ny: usize) -> impl Iterator<Item = (usize, usize)> {
+fn ring(
+    i: usize,
+    j: usize,
+    r: usize,
+    nx: usize,
+    ny: usize,
+) -> impl Iterator<Item = (usize, usize)> {
     let (i, j, r) = (i as i64, j as i64, r as i64);
     (-r..=r)
         .flat_map(move |dj| (-r..=r).map(move |di| (di, dj)))
@@ -377,8 +416,13 @@ mod tests {
         // One not in it goes to a neighbour; nothing is lost.
         t.deposit(1, 1, 2, 0.003);
         let cells: Vec<(usize, usize)> = (0..3).flat_map(|j| (0..3).map(move |i| (i, j))).collect();
-        let total: f32 = cells.iter().flat_map(|&(i, j)| t.layers(i, j).iter().map(|l| l.thickness)).sum();
+        let total: f32 = cells
+            .iter()
+            .flat_map(|&(i, j)| t.layers(i, j).iter().map(|l| l.thickness))
+            .sum();
         assert!((total - 0.011).abs() < 1e-6, "{total}");
-        assert!(cells.iter().any(|&(i, j)| (i, j) != (1, 1) && t.top_material(i, j) == Some(2)));
+        assert!(cells
+            .iter()
+            .any(|&(i, j)| (i, j) != (1, 1) && t.top_material(i, j) == Some(2)));
     }
 }

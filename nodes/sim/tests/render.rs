@@ -11,11 +11,16 @@ use scoop_sim::render::{render, Camera};
 fn rendered_depth_matches_the_terrain_within_noise() {
     let lib = MaterialLibrary::load(&scoop_sim::config_path("materials.yaml")).unwrap();
     let cfg = SimConfig::shipped().unwrap();
-    let recipe = TerrainRecipe::shipped("partition").unwrap().with_materials(&["corn", "slates"]);
+    let recipe = TerrainRecipe::shipped("partition")
+        .unwrap()
+        .with_materials(&["corn", "slates"]);
     let t = build_terrain(&recipe, &lib, &cfg, 1).unwrap();
     let camera = Camera::from_config(&cfg.camera, &mut rng(1, 2));
     let frame = render(&t, &lib, &camera, &cfg, &mut rng(1, 3));
-    assert_eq!((frame.rgb.len(), frame.depth.len()), (640 * 480 * 3, 640 * 480));
+    assert_eq!(
+        (frame.rgb.len(), frame.depth.len()),
+        (640 * 480 * 3, 640 * 480)
+    );
     if let Ok(dir) = std::env::var("SCOOP_RENDER_DUMP") {
         let img = image::RgbImage::from_raw(640, 480, frame.rgb.clone()).unwrap();
         img.save(format!("{dir}/render_test.png")).unwrap();

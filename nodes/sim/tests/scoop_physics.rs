@@ -1,6 +1,8 @@
 //! Physical effects the paper depends on, produced by the physics.
 
-use scoop_core::{scoop_tool_path, Action, ImpedanceGains, ScoopStatus, ScoopTrajectoryParams, Stiffness};
+use scoop_core::{
+    scoop_tool_path, Action, ImpedanceGains, ScoopStatus, ScoopTrajectoryParams, Stiffness,
+};
 use scoop_sim::config::SimConfig;
 use scoop_sim::material::MaterialLibrary;
 use scoop_sim::noise::rng;
@@ -8,14 +10,29 @@ use scoop_sim::recipe::{build_terrain, TerrainRecipe};
 use scoop_sim::scoop::{ScoopExecutor, ScoopOutcome};
 use scoop_sim::terrain::Terrain;
 
-const SOFT: ImpedanceGains = ImpedanceGains { linear: 250.0, torsional: 6.0 };
-const HARD: ImpedanceGains = ImpedanceGains { linear: 750.0, torsional: 20.0 };
+const SOFT: ImpedanceGains = ImpedanceGains {
+    linear: 250.0,
+    torsional: 6.0,
+};
+const HARD: ImpedanceGains = ImpedanceGains {
+    linear: 750.0,
+    torsional: 20.0,
+};
 
 fn setup() -> (MaterialLibrary, SimConfig) {
-    (MaterialLibrary::load(&scoop_sim::config_path("materials.yaml")).unwrap(), SimConfig::shipped().unwrap())
+    (
+        MaterialLibrary::load(&scoop_sim::config_path("materials.yaml")).unwrap(),
+        SimConfig::shipped().unwrap(),
+    )
 }
 
-fn terrain(lib: &MaterialLibrary, cfg: &SimConfig, recipe: &str, materials: &[&str], seed: u64) -> Terrain {
+fn terrain(
+    lib: &MaterialLibrary,
+    cfg: &SimConfig,
+    recipe: &str,
+    materials: &[&str],
+    seed: u64,
+) -> Terrain {
     let mut r = TerrainRecipe::shipped(recipe).unwrap();
     if !materials.is_empty() {
         r = r.with_materials(materials);
@@ -23,18 +40,61 @@ fn terrain(lib: &MaterialLibrary, cfg: &SimConfig, recipe: &str, materials: &[&s
     build_terrain(&r, lib, cfg, seed).unwrap()
 }
 
-fn scoop(lib: &MaterialLibrary, cfg: &SimConfig, t: &mut Terrain, x: f64, y: f64, yaw: f64, depth: f64, gains: ImpedanceGains, seed: u64) -> ScoopOutcome {
-    let stiffness = if gains.linear < 500.0 { Stiffness::Soft } else { Stiffness::Hard };
-    let action = Action { x, y, yaw, depth, stiffness, gains, grid_index: None };
-    let path = scoop_tool_path(&action, t.surface_at(x, y), &ScoopTrajectoryParams::paper_defaults());
+fn scoop(
+    lib: &MaterialLibrary,
+    cfg: &SimConfig,
+    t: &mut Terrain,
+    x: f64,
+    y: f64,
+    yaw: f64,
+    depth: f64,
+    gains: ImpedanceGains,
+    seed: u64,
+) -> ScoopOutcome {
+    let stiffness = if gains.linear < 500.0 {
+        Stiffness::Soft
+    } else {
+        Stiffness::Hard
+    };
+    let action = Action {
+        x,
+        y,
+        yaw,
+        depth,
+        stiffness,
+        gains,
+        grid_index: None,
+    };
+    let path = scoop_tool_path(
+        &action,
+        t.surface_at(x, y),
+        &ScoopTrajectoryParams::paper_defaults(),
+    );
     ScoopExecutor::new(cfg, lib).execute(t, &path, &gains, &mut rng(seed, 7))
 }
 
-fn mean_volume(lib: &MaterialLibrary, cfg: &SimConfig, base: &Terrain, depth: f64, gains: ImpedanceGains, n: usize) -> (f64, f64, usize) {
+fn mean_volume(
+    lib: &MaterialLibrary,
+    cfg: &SimConfig,
+    base: &Terrain,
+    depth: f64,
+    gains: ImpedanceGains,
+    n: usize,
+) -> (f64, f64, usize) {
     let (mut v, mut d, mut jams) = (0.0, 0.0, 0);
     for k in 0..n {
         let mut t = base.clone();
-        let o = scoop(lib, cfg, &mut t, 0.3 + 0.3 * k as f64 / n as f64, 0.25 + 0.1 * (k % 3) as f64, 0.0, depth, gains, k as u64);
+        let o = scoop(
+            lib,
+            cfg,
+            &mut t,
+            0.3 + 0.3 * k as f64 / n as f64,
+            0.25 + 0.1 * (k % 3) as f64,
+            0.0,
+            depth,
+            gains,
+            k as u64,
+        );
         v += o.volume;
         d += o.achieved_depth;
         jams += (o.status == ScoopStatus::Jammed) as usize;
@@ -49,8 +109,21 @@ fn mass_is_conserved_over_many_scoops() {
     let before = t.material_volumes(&lib);
     let mut collected = vec![0.0; before.len()];
     for k in 0..40u64 {
-        let (x, y) = (0.2 + 0.5 * ((k * 37) % 40) as f64 / 40.0, 0.18 + 0.24 * ((k * 13) % 40) as f64 / 40.0);
-        let o = scoop(&lib, &cfg, &mut t, x, y, (k % 8) as f64 * std::f64::consts::FRAC_PI_4, 0.03 + 0.05 * (k % 5) as f64 / 4.0, if k % 2 == 0 { SOFT } else { HARD }, k);
+        let (x, y) = (
+            0.2 + 0.5 * ((k * 37) % 40) as f64 / 40.0,
+            0.18 + 0.24 * ((k * 13) % 40) as f64 / 40.0,
+        );
+        let o = scoop(
+            &lib,
+            &cfg,
+            &mut t,
+            x,
+            y,
+            (k % 8) as f64 * std::f64::consts::FRAC_PI_4,
+            0.03 + 0.05 * (k % 5) as f64 / 4.0,
+            if k % 2 == 0 { SOFT } else { HARD },
+            k,
+        );
         for (c, v) in collected.iter_mut().zip(&o.contents) {
             *c += v;
         }
@@ -58,9 +131,19 @@ fn mass_is_conserved_over_many_scoops() {
     let after = t.material_volumes(&lib);
     for m in 0..before.len() {
         let err = (before[m] - after[m] - collected[m]).abs();
-        assert!(err < 1e-6 * before[m].max(1e-6) + 1e-8, "{}: {} m^3 before, {} after + {} collected", lib.materials[m].name, before[m], after[m], collected[m]);
+        assert!(
+            err < 1e-6 * before[m].max(1e-6) + 1e-8,
+            "{}: {} m^3 before, {} after + {} collected",
+            lib.materials[m].name,
+            before[m],
+            after[m],
+            collected[m]
+        );
     }
-    assert!(collected.iter().sum::<f64>() > 1e-4, "the scoops collected something");
+    assert!(
+        collected.iter().sum::<f64>() > 1e-4,
+        "the scoops collected something"
+    );
 }
 
 #[test]
@@ -71,8 +154,14 @@ fn soft_stiffness_digs_shallower_than_hard_in_dense_material() {
     let (v_hard, d_hard, _) = mean_volume(&lib, &cfg, &base, 0.06, HARD, 8);
     // Impedance lag F/k: soft loses 1-2.5 cm, hard 0.3-1 cm (SIM_MODEL.md).
     let (loss_soft, loss_hard) = (0.06 - d_soft, 0.06 - d_hard);
-    assert!(loss_soft > 0.01 && loss_soft < 0.03, "soft loses {loss_soft} m");
-    assert!(loss_hard > 0.002 && loss_hard < 0.012, "hard loses {loss_hard} m");
+    assert!(
+        loss_soft > 0.01 && loss_soft < 0.03,
+        "soft loses {loss_soft} m"
+    );
+    assert!(
+        loss_hard > 0.002 && loss_hard < 0.012,
+        "hard loses {loss_hard} m"
+    );
     assert!(v_soft < v_hard, "soft {v_soft} cm3 vs hard {v_hard} cm3");
     // In light material the difference nearly vanishes.
     let light = terrain(&lib, &cfg, "single", &["packing_peanuts"], 3);
@@ -85,14 +174,33 @@ fn layers_reveal_the_lower_material_after_scooping() {
     let (lib, cfg) = setup();
     let mut t = terrain(&lib, &cfg, "layers", &["bedding", "corn"], 8);
     let corn = lib.id("corn").unwrap();
-    let visible = |t: &Terrain| (0..t.ny).flat_map(|j| (0..t.nx).map(move |i| (i, j))).filter(|&(i, j)| t.top_material(i, j) == Some(corn)).count();
+    let visible = |t: &Terrain| {
+        (0..t.ny)
+            .flat_map(|j| (0..t.nx).map(move |i| (i, j)))
+            .filter(|&(i, j)| t.top_material(i, j) == Some(corn))
+            .count()
+    };
     let before = visible(&t);
     let mut got_corn = 0.0;
     for k in 0..6 {
-        let o = scoop(&lib, &cfg, &mut t, 0.3 + 0.06 * k as f64, 0.3, 0.0, 0.07, HARD, k);
+        let o = scoop(
+            &lib,
+            &cfg,
+            &mut t,
+            0.3 + 0.06 * k as f64,
+            0.3,
+            0.0,
+            0.07,
+            HARD,
+            k,
+        );
         got_corn += o.contents[corn as usize];
     }
-    assert!(visible(&t) > before + 200, "corn cells visible: {before} -> {}", visible(&t));
+    assert!(
+        visible(&t) > before + 200,
+        "corn cells visible: {before} -> {}",
+        visible(&t)
+    );
     assert!(got_corn > 0.0, "deep scoops bring up the hidden corn");
 }
 
@@ -102,7 +210,10 @@ fn cardboard_sheet_yields_nothing() {
     let base = terrain(&lib, &cfg, "cardboard_sheet", &[], 4);
     let (v_soft, _, _) = mean_volume(&lib, &cfg, &base, 0.05, SOFT, 6);
     let (v_hard, _, _) = mean_volume(&lib, &cfg, &base, 0.05, HARD, 6);
-    assert!(v_soft < 1.0 && v_hard < 1.0, "soft {v_soft} cm3, hard {v_hard} cm3");
+    assert!(
+        v_soft < 1.0 && v_hard < 1.0,
+        "soft {v_soft} cm3, hard {v_hard} cm3"
+    );
 }
 
 #[test]
@@ -126,16 +237,34 @@ fn packing_peanuts_lose_more_on_lift() {
         let mut cut_in = 0.0;
         for k in 0..12u64 {
             let mut t = base.clone();
-            let o = scoop(&lib, &cfg, &mut t, 0.3 + 0.02 * k as f64, 0.3, 0.0, 0.05, SOFT, k);
+            let o = scoop(
+                &lib,
+                &cfg,
+                &mut t,
+                0.3 + 0.02 * k as f64,
+                0.3,
+                0.0,
+                0.05,
+                SOFT,
+                k,
+            );
             held += o.volume;
-            cut_in += scoop_sim::scoop::holdable_area(&cfg.scoop, o.closed_angle_deg, t.materials[lib.id(name).unwrap() as usize].repose_deg).min(1.0);
+            cut_in += scoop_sim::scoop::holdable_area(
+                &cfg.scoop,
+                o.closed_angle_deg,
+                t.materials[lib.id(name).unwrap() as usize].repose_deg,
+            )
+            .min(1.0);
         }
         held / cut_in.max(1e-12)
     };
     // Same geometry and similar intake: the difference is what falls out.
     let peanuts = lifted("packing_peanuts");
     let corn = lifted("corn");
-    assert!(peanuts < corn * 0.85, "held per holdable: peanuts {peanuts}, corn {corn}");
+    assert!(
+        peanuts < corn * 0.85,
+        "held per holdable: peanuts {peanuts}, corn {corn}"
+    );
 }
 
 #[test]
@@ -154,39 +283,85 @@ fn same_seed_same_outcome() {
 #[ignore = "prints per-material volumes for calibration"]
 fn explore() {
     let (lib, cfg) = setup();
-    for name in ["sand", "gravel", "corn", "slates", "paper_balls", "mulch", "packing_peanuts", "bedding", "rock"] {
+    for name in [
+        "sand",
+        "gravel",
+        "corn",
+        "slates",
+        "paper_balls",
+        "mulch",
+        "packing_peanuts",
+        "bedding",
+        "rock",
+    ] {
         let base = terrain(&lib, &cfg, "single", &[name], 3);
         for (g, gains) in [("soft", SOFT), ("hard", HARD)] {
             let mut vols = Vec::new();
             for k in 0..10 {
                 let mut t = base.clone();
-                let o = scoop(&lib, &cfg, &mut t, 0.3 + 0.03 * k as f64, 0.3, 0.0, 0.05, gains, k);
-                vols.push((o.volume * 1e6, o.achieved_depth * 100.0, o.max_force, o.status, o.closed_angle_deg));
+                let o = scoop(
+                    &lib,
+                    &cfg,
+                    &mut t,
+                    0.3 + 0.03 * k as f64,
+                    0.3,
+                    0.0,
+                    0.05,
+                    gains,
+                    k,
+                );
+                vols.push((
+                    o.volume * 1e6,
+                    o.achieved_depth * 100.0,
+                    o.max_force,
+                    o.status,
+                    o.closed_angle_deg,
+                ));
             }
             let mean = vols.iter().map(|v| v.0).sum::<f64>() / 10.0;
             let depth = vols.iter().map(|v| v.1).sum::<f64>() / 10.0;
             let jams = vols.iter().filter(|v| v.3 == ScoopStatus::Jammed).count();
-            println!("{name:>16} {g}: mean {mean:6.1} cm3  depth {depth:4.1} cm  jams {jams}  e.g. {:?}", vols[0]);
+            println!(
+                "{name:>16} {g}: mean {mean:6.1} cm3  depth {depth:4.1} cm  jams {jams}  e.g. {:?}",
+                vols[0]
+            );
         }
     }
 }
-
 
 #[test]
 fn berms_come_to_rest_instead_of_growing_towers() {
     let (lib, cfg) = setup();
     let mut t = terrain(&lib, &cfg, "partition", &["sand", "corn"], 17);
-    let start_max = (0..t.ny).flat_map(|j| (0..t.nx).map(move |i| (i, j))).map(|(i, j)| t.surface(i, j)).fold(0.0f32, f32::max);
+    let start_max = (0..t.ny)
+        .flat_map(|j| (0..t.nx).map(move |i| (i, j)))
+        .map(|(i, j)| t.surface(i, j))
+        .fold(0.0f32, f32::max);
     let mut r = rng(5, 5);
     for k in 0..100u64 {
         use rand::Rng;
         let (x, y) = (r.random_range(0.23..0.67), r.random_range(0.18..0.42));
         let yaw = (k % 8) as f64 * std::f64::consts::FRAC_PI_4;
-        scoop(&lib, &cfg, &mut t, x, y, yaw, r.random_range(0.03..0.08), if k % 2 == 0 { SOFT } else { HARD }, k);
+        scoop(
+            &lib,
+            &cfg,
+            &mut t,
+            x,
+            y,
+            yaw,
+            r.random_range(0.03..0.08),
+            if k % 2 == 0 { SOFT } else { HARD },
+            k,
+        );
     }
-    let end_max = (0..t.ny).flat_map(|j| (0..t.nx).map(move |i| (i, j))).map(|(i, j)| t.surface(i, j)).fold(0.0f32, f32::max);
+    let end_max = (0..t.ny)
+        .flat_map(|j| (0..t.nx).map(move |i| (i, j)))
+        .map(|(i, j)| t.surface(i, j))
+        .fold(0.0f32, f32::max);
     // A heap of a few hundred cm^3 rests as a cone ~7 cm tall; before the
     // fix, queued overflow deposits built towers over 1 m.
-    assert!(end_max < start_max + 0.12, "surface max grew from {start_max} to {end_max} m");
+    assert!(
+        end_max < start_max + 0.12,
+        "surface max grew from {start_max} to {end_max} m"
+    );
 }
-

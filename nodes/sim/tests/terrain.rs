@@ -8,20 +8,34 @@ use scoop_sim::relax::relax_region;
 use scoop_sim::terrain::Terrain;
 
 fn setup() -> (MaterialLibrary, SimConfig) {
-    (MaterialLibrary::load(&scoop_sim::config_path("materials.yaml")).unwrap(), SimConfig::shipped().unwrap())
+    (
+        MaterialLibrary::load(&scoop_sim::config_path("materials.yaml")).unwrap(),
+        SimConfig::shipped().unwrap(),
+    )
 }
 
-fn max_excess_slope(t: &Terrain, lib: &MaterialLibrary, (i0, j0, i1, j1): (usize, usize, usize, usize)) -> f32 {
+fn max_excess_slope(
+    t: &Terrain,
+    lib: &MaterialLibrary,
+    (i0, j0, i1, j1): (usize, usize, usize, usize),
+) -> f32 {
     let mut worst = f32::MIN;
     for j in j0..j1 - 1 {
         for i in i0..i1 - 1 {
-            let Some(m) = t.top_material(i, j) else { continue };
+            let Some(m) = t.top_material(i, j) else {
+                continue;
+            };
             if lib.get(m).is_rigid() {
                 continue;
             }
             let tan = t.materials[m as usize].repose_deg.to_radians().tan() as f32;
             let h = t.surface(i, j);
-            for (a, b) in [(i + 1, j), (i, j + 1), (i.wrapping_sub(1), j), (i, j.wrapping_sub(1))] {
+            for (a, b) in [
+                (i + 1, j),
+                (i, j + 1),
+                (i.wrapping_sub(1), j),
+                (i, j.wrapping_sub(1)),
+            ] {
                 if a >= t.nx || b >= t.ny {
                     continue;
                 }
@@ -54,18 +68,32 @@ fn every_shipped_recipe_builds_deterministically() {
         let a = build_terrain(&recipe, &lib, &cfg, 42).unwrap();
         let b = build_terrain(&recipe, &lib, &cfg, 42).unwrap();
         let c = build_terrain(&recipe, &lib, &cfg, 43).unwrap();
-        let heights = |t: &Terrain| (0..t.ny).flat_map(|j| (0..t.nx).map(move |i| (i, j))).map(|(i, j)| t.surface(i, j)).collect::<Vec<_>>();
+        let heights = |t: &Terrain| {
+            (0..t.ny)
+                .flat_map(|j| (0..t.nx).map(move |i| (i, j)))
+                .map(|(i, j)| t.surface(i, j))
+                .collect::<Vec<_>>()
+        };
         assert_eq!(heights(&a), heights(&b), "{name}: same seed, same terrain");
-        assert_ne!(heights(&a), heights(&c), "{name}: other seed, other terrain");
+        assert_ne!(
+            heights(&a),
+            heights(&c),
+            "{name}: other seed, other terrain"
+        );
         let max = heights(&a).into_iter().fold(0.0f32, f32::max);
-        assert!(max <= cfg.tray.wall_height as f32, "{name}: max elevation {max}");
+        assert!(
+            max <= cfg.tray.wall_height as f32,
+            "{name}: max elevation {max}"
+        );
     }
 }
 
 #[test]
 fn layers_hide_the_lower_material() {
     let (lib, cfg) = setup();
-    let recipe = TerrainRecipe::shipped("layers").unwrap().with_materials(&["bedding", "gravel"]);
+    let recipe = TerrainRecipe::shipped("layers")
+        .unwrap()
+        .with_materials(&["bedding", "gravel"]);
     let t = build_terrain(&recipe, &lib, &cfg, 5).unwrap();
     let (bedding, gravel) = (lib.id("bedding").unwrap(), lib.id("gravel").unwrap());
     let mut tops = [0usize; 2];
@@ -78,15 +106,25 @@ fn layers_hide_the_lower_material() {
             }
         }
     }
-    assert!(tops[1] * 100 < tops[0], "gravel visible on {} of {} cells", tops[1], tops[0] + tops[1]);
+    assert!(
+        tops[1] * 100 < tops[0],
+        "gravel visible on {} of {} cells",
+        tops[1],
+        tops[0] + tops[1]
+    );
     let v = t.material_volumes(&lib);
-    assert!(v[gravel as usize] > v[bedding as usize], "the lower layer holds most of the fill");
+    assert!(
+        v[gravel as usize] > v[bedding as usize],
+        "the lower layer holds most of the fill"
+    );
 }
 
 #[test]
 fn slopes_relax_to_the_angle_of_repose_and_conserve_volume() {
     let (lib, cfg) = setup();
-    let recipe = TerrainRecipe::shipped("single").unwrap().with_materials(&["corn"]);
+    let recipe = TerrainRecipe::shipped("single")
+        .unwrap()
+        .with_materials(&["corn"]);
     let mut t = build_terrain(&recipe, &lib, &cfg, 9).unwrap();
     let corn = lib.id("corn").unwrap();
     // Pile a steep column (far above corn's 24 deg) in the middle.
@@ -104,7 +142,10 @@ fn slopes_relax_to_the_angle_of_repose_and_conserve_volume() {
     }
     let after = t.material_volumes(&lib);
     for (b, a) in before.iter().zip(&after) {
-        assert!((b - a).abs() <= 1e-9 + 1e-6 * b, "volume changed: {b} -> {a}");
+        assert!(
+            (b - a).abs() <= 1e-9 + 1e-6 * b,
+            "volume changed: {b} -> {a}"
+        );
     }
     let excess = max_excess_slope(&t, &lib, (170, 100, 280, 200));
     assert!(excess < 0.15, "slope still exceeds tan(repose) by {excess}");

@@ -32,25 +32,44 @@ pub struct KernelTask {
 
 /// Sinkhorn divergences between the tasks of `data` with the paper's cost.
 /// The patch bytes are recovered exactly from the model's RGB scaling.
-pub fn task_distances(data: &ScoopSamples, depth_scale: f64, config: &SinkhornConfig) -> Result<Vec<Vec<f64>>, TrainError> {
+pub fn task_distances(
+    data: &ScoopSamples,
+    depth_scale: f64,
+    config: &SinkhornConfig,
+) -> Result<Vec<Vec<f64>>, TrainError> {
     let p = data.inputs.patches.to_device(tch::Device::Cpu);
     let s = p.size();
     let (rows, cols) = (s[2] as usize, s[3] as usize);
-    let rgb: Vec<f32> = Vec::try_from(((p.narrow(1, 0, 3) + 0.5) * 255.0).round().permute([0, 2, 3, 1]).contiguous().flatten(0, -1))?;
+    let rgb: Vec<f32> = Vec::try_from(
+        ((p.narrow(1, 0, 3) + 0.5) * 255.0)
+            .round()
+            .permute([0, 2, 3, 1])
+            .contiguous()
+            .flatten(0, -1),
+    )?;
     let rgb: Vec<u8> = rgb.into_iter().map(|v| v.clamp(0.0, 255.0) as u8).collect();
-    let depth: Vec<f32> = Vec::try_from((p.select(1, 3) * depth_scale).contiguous().flatten(0, -1))?;
+    let depth: Vec<f32> =
+        Vec::try_from((p.select(1, 3) * depth_scale).contiguous().flatten(0, -1))?;
     let features = TaskFeatures::new(rows, cols, &rgb, &depth, &data.actions, &data.volume_cm3);
     let c = features.normalisers();
     let clouds: Vec<_> = data
         .tasks
         .iter()
-        .map(|t| features.cloud(&t.samples.iter().map(|&i| i as usize).collect::<Vec<_>>(), c))
+        .map(|t| {
+            features.cloud(
+                &t.samples.iter().map(|&i| i as usize).collect::<Vec<_>>(),
+                c,
+            )
+        })
         .collect();
     Ok(pairwise_divergences(&clouds, config))
 }
 
 fn samples_of(data: &ScoopSamples, tasks: &[usize]) -> Vec<i64> {
-    tasks.iter().flat_map(|&t| data.tasks[t].samples.iter().copied()).collect()
+    tasks
+        .iter()
+        .flat_map(|&t| data.tasks[t].samples.iter().copied())
+        .collect()
 }
 
 fn collect_residuals(net: &MeanNet, data: &ScoopSamples, tasks: &[usize]) -> Vec<KernelTask> {
@@ -61,7 +80,12 @@ fn collect_residuals(net: &MeanNet, data: &ScoopSamples, tasks: &[usize]) -> Vec
             let (x, y) = data.task(t);
             let f = net.feature.forward(&x.patches);
             let residual = y - net.mean_from_features(&f, &x.action);
-            KernelTask { features_flipped: net.feature.forward(&x.patches.flip([3])), features: f, action: x.action, residual }
+            KernelTask {
+                features_flipped: net.feature.forward(&x.patches.flip([3])),
+                features: f,
+                action: x.action,
+                residual,
+            }
         })
         .collect()
 }
@@ -76,17 +100,28 @@ pub fn train_kernel(
 ) -> Result<f64, TrainError> {
     // Only the kernel's variables see gradients here: features are precomputed.
     let mut opt = nn::Adam::default().build(&model.vs, setup.training.kernel_lr)?;
-    per_task_epochs("kernel", &model.vs, tasks.len(), setup, rng, curve, |i, _| {
-        let task = &tasks[i];
-        let n = task.residual.size()[0];
-        let flip = Tensor::rand([n, 1], (Kind::Float, task.residual.device())).lt(0.5);
-        let f = task.features_flipped.where_self(&flip, &task.features);
-        let z = model.kernel.embed(&f, &task.action);
-        let loss = model.kernel.nlml_per_point(&z, &task.residual, &task.residual.zeros_like())?;
-        let value = f64::try_from(&loss)?;
-        opt.backward_step(&loss);
-        Ok(value)
-    })
+    per_task_epochs(
+        "kernel",
+        &model.vs,
+        tasks.len(),
+        setup,
+        rng,
+        curve,
+        |i, _| {
+            let task = &tasks[i];
+            let n = task.residual.size()[0];
+            let flip = Tensor::rand([n, 1], (Kind::Float, task.residual.device())).lt(0.5);
+            let f = task.features_flipped.where_self(&flip, &task.features);
+            let z = model.kernel.embed(&f, &task.action);
+            let loss =
+                model
+                    .kernel
+                    .nlml_per_point(&z, &task.residual, &task.residual.zeros_like())?;
+            let value = f64::try_from(&loss)?;
+            opt.backward_step(&loss);
+            Ok(value)
+        },
+    )
 }
 
 pub(super) fn train_kcmd(
@@ -109,17 +144,34 @@ pub(super) fn train_kcmd(
         Some(pre) if pre.method() == Method::Sl => {
             copy_shared(&sl.vs, pre.var_store())?;
         }
-        Some(pre) => return Err(TrainError::Data(format!("pretrained mean must be an sl model, got {}", pre.method()))),
+        Some(pre) => {
+            return Err(TrainError::Data(format!(
+                "pretrained mean must be an sl model, got {}",
+                pre.method()
+            )))
+        }
         None => {
             let all: Vec<i64> = (0..data.len() as i64).collect();
-            let val = train_mean(&sl.mean_net, &sl.vs, data, &all, None, "mean", setup, rng, &mut curve)?;
+            let val = train_mean(
+                &sl.mean_net,
+                &sl.vs,
+                data,
+                &all,
+                None,
+                "mean",
+                setup,
+                rng,
+                &mut curve,
+            )?;
             metrics.insert("mean_validation_mse".into(), val);
         }
     }
     let computed;
     let distances = match (rule, setup.distances) {
         (SplitRule::OptimalTransport, None) => {
-            setup.progress.set_message("Sinkhorn divergences between tasks");
+            setup
+                .progress
+                .set_message("Sinkhorn divergences between tasks");
             computed = task_distances(data, setup.model.depth_scale, &SinkhornConfig::default())?;
             Some(computed.as_slice())
         }
@@ -130,28 +182,54 @@ pub(super) fn train_kcmd(
     let mut splits = Vec::new();
     let mut fold_val = Vec::new();
     for k in 0..setup.training.folds {
-        let split = draw_split(rule, distances, &materials, rng)
-            .ok_or_else(|| TrainError::Data(format!("fold {k}: cannot split {} tasks by {rule:?}", data.tasks.len())))?;
+        let split = draw_split(rule, distances, &materials, rng).ok_or_else(|| {
+            TrainError::Data(format!(
+                "fold {k}: cannot split {} tasks by {rule:?}",
+                data.tasks.len()
+            ))
+        })?;
         let fold = SlModel::new(setup.model, p.rows, p.cols, setup.device);
         let anchor = Anchor::features(&fold.vs, &sl.vs, setup.training.fold_l2);
         let stage = format!("fold{k}-mean");
-        let val = train_mean(&fold.mean_net, &fold.vs, data, &samples_of(data, &split.mean), Some(&anchor), &stage, setup, rng, &mut curve)?;
+        let val = train_mean(
+            &fold.mean_net,
+            &fold.vs,
+            data,
+            &samples_of(data, &split.mean),
+            Some(&anchor),
+            &stage,
+            setup,
+            rng,
+            &mut curve,
+        )?;
         fold_val.push(val);
         let kernel_mse = evaluate_mse(&fold.mean_net, data, &samples_of(data, &split.kernel));
         log::info!("fold {k}: mean split {} tasks (val MSE {val:.4}), kernel split {} tasks (MSE {kernel_mse:.4})", split.mean.len(), split.kernel.len());
         metrics.insert(format!("fold{k}_kernel_split_mse"), kernel_mse);
         residuals.extend(collect_residuals(&fold.mean_net, data, &split.kernel));
         let name = |ts: &[usize]| ts.iter().map(|&t| data.tasks[t].name.clone()).collect();
-        splits.push(FoldSplit { reference: data.tasks[split.reference].name.clone(), mean_tasks: name(&split.mean), kernel_tasks: name(&split.kernel) });
+        splits.push(FoldSplit {
+            reference: data.tasks[split.reference].name.clone(),
+            mean_tasks: name(&split.mean),
+            kernel_tasks: name(&split.kernel),
+        });
     }
     // Lines 10-12: the kernel on all residuals, then theta_f, theta_m back.
     let model = DeepKernelGp::new(method, setup.model, p.rows, p.cols, setup.device);
     copy_shared(&model.vs, &sl.vs)?;
     let nlml = train_kernel(&model, &residuals, setup, rng, &mut curve)?;
     metrics.insert("kernel_nlml_per_point".into(), nlml);
-    metrics.insert("fold_mean_validation_mse".into(), fold_val.iter().sum::<f64>() / fold_val.len().max(1) as f64);
+    metrics.insert(
+        "fold_mean_validation_mse".into(),
+        fold_val.iter().sum::<f64>() / fold_val.len().max(1) as f64,
+    );
     for (name, v) in model.kernel.hyperparameters()? {
         metrics.insert(name.into(), v);
     }
-    Ok(TrainOutcome { model: Box::new(model), curve, splits, metrics })
+    Ok(TrainOutcome {
+        model: Box::new(model),
+        curve,
+        splits,
+        metrics,
+    })
 }

@@ -32,7 +32,10 @@ impl Anchor {
             .filter_map(|(k, v)| r.get(&k).map(|t| (k, v, t.detach().copy())))
             .collect();
         pairs.sort_by(|a, b| a.0.cmp(&b.0));
-        Self { pairs: pairs.into_iter().map(|(_, v, t)| (v, t)).collect(), coefficient }
+        Self {
+            pairs: pairs.into_iter().map(|(_, v, t)| (v, t)).collect(),
+            coefficient,
+        }
     }
 
     fn penalty(&self) -> Tensor {
@@ -75,9 +78,13 @@ pub fn train_mean(
     let t = setup.training;
     let mut shuffled = samples.to_vec();
     shuffled.shuffle(rng);
-    let n_val = ((samples.len() as f64 * t.validation_fraction).round() as usize).clamp(1, samples.len().saturating_sub(1));
+    let n_val = ((samples.len() as f64 * t.validation_fraction).round() as usize)
+        .clamp(1, samples.len().saturating_sub(1));
     if samples.len() < 2 {
-        return Err(TrainError::Data(format!("{stage}: {} samples, need at least 2", samples.len())));
+        return Err(TrainError::Data(format!(
+            "{stage}: {} samples, need at least 2",
+            samples.len()
+        )));
     }
     let (val, train) = shuffled.split_at(n_val);
     let mut train = train.to_vec();
@@ -93,9 +100,15 @@ pub fn train_mean(
             let idx = Tensor::from_slice(chunk).to_device(device);
             let x = data.inputs.select(&idx);
             let flip = Tensor::rand([chunk.len() as i64], (Kind::Float, device)).lt(0.5);
-            let patches = jitter(&flip_where(&x.patches, &flip), t.hue_jitter_deg, depth_sigma);
+            let patches = jitter(
+                &flip_where(&x.patches, &flip),
+                t.hue_jitter_deg,
+                depth_sigma,
+            );
             let y = data.target.index_select(0, &idx);
-            let mse = net.forward(&patches, &x.action).mse_loss(&y, Reduction::Mean);
+            let mse = net
+                .forward(&patches, &x.action)
+                .mse_loss(&y, Reduction::Mean);
             sum += f64::try_from(&mse)? * chunk.len() as f64;
             let loss = match anchor {
                 Some(a) => mse + a.penalty(),
@@ -105,8 +118,15 @@ pub fn train_mean(
         }
         let train_loss = sum / train.len().max(1) as f64;
         let val_loss = evaluate_mse(net, data, val);
-        curve.push(CurvePoint { stage: stage.to_string(), epoch, train_loss, val_loss: Some(val_loss) });
-        setup.progress.set_message(format!("{stage} epoch {epoch}: train {train_loss:.4} val {val_loss:.4}"));
+        curve.push(CurvePoint {
+            stage: stage.to_string(),
+            epoch,
+            train_loss,
+            val_loss: Some(val_loss),
+        });
+        setup.progress.set_message(format!(
+            "{stage} epoch {epoch}: train {train_loss:.4} val {val_loss:.4}"
+        ));
         setup.progress.tick();
         if stop.record(epoch, val_loss) {
             best = snapshot(vs);
@@ -116,18 +136,44 @@ pub fn train_mean(
         }
     }
     restore(vs, &best)?;
-    log::info!("{stage}: best validation MSE {:.4} at epoch {}", stop.best, stop.best_epoch);
+    log::info!(
+        "{stage}: best validation MSE {:.4} at epoch {}",
+        stop.best,
+        stop.best_epoch
+    );
     Ok(stop.best)
 }
 
-pub(super) fn train_sl(data: &ScoopSamples, setup: &TrainSetup<'_>, rng: &mut impl Rng) -> Result<TrainOutcome, TrainError> {
+pub(super) fn train_sl(
+    data: &ScoopSamples,
+    setup: &TrainSetup<'_>,
+    rng: &mut impl Rng,
+) -> Result<TrainOutcome, TrainError> {
     let p = super::patch_size(data);
     let model = SlModel::new(setup.model, p.rows, p.cols, setup.device);
     let all: Vec<i64> = (0..data.len() as i64).collect();
     let mut curve = Vec::new();
-    let val = train_mean(&model.mean_net, &model.vs, data, &all, None, "mean", setup, rng, &mut curve)?;
+    let val = train_mean(
+        &model.mean_net,
+        &model.vs,
+        data,
+        &all,
+        None,
+        "mean",
+        setup,
+        rng,
+        &mut curve,
+    )?;
     let mut metrics = BTreeMap::new();
     metrics.insert("mean_validation_mse".into(), val);
-    metrics.insert("train_mse".into(), evaluate_mse(&model.mean_net, data, &all));
-    Ok(TrainOutcome { model: Box::new(model), curve, splits: vec![], metrics })
+    metrics.insert(
+        "train_mse".into(),
+        evaluate_mse(&model.mean_net, data, &all),
+    );
+    Ok(TrainOutcome {
+        model: Box::new(model),
+        curve,
+        splits: vec![],
+        metrics,
+    })
 }

@@ -61,13 +61,23 @@ pub struct TrainOutcome {
 
 pub fn patch_size(data: &ScoopSamples) -> PatchSize {
     let s = data.inputs.patches.size();
-    PatchSize { rows: s[2], cols: s[3] }
+    PatchSize {
+        rows: s[2],
+        cols: s[3],
+    }
 }
 
 /// Trains `method` on the tasks of `data` (the training split).
-pub fn train(method: Method, data: &ScoopSamples, setup: &TrainSetup<'_>) -> Result<TrainOutcome, TrainError> {
+pub fn train(
+    method: Method,
+    data: &ScoopSamples,
+    setup: &TrainSetup<'_>,
+) -> Result<TrainOutcome, TrainError> {
     if data.tasks.len() < 2 {
-        return Err(TrainError::Data(format!("{} tasks; meta-training needs at least 2", data.tasks.len())));
+        return Err(TrainError::Data(format!(
+            "{} tasks; meta-training needs at least 2",
+            data.tasks.len()
+        )));
     }
     tch::manual_seed(setup.seed as i64);
     let mut rng = ChaCha8Rng::seed_from_u64(setup.seed);
@@ -92,7 +102,10 @@ pub fn train(method: Method, data: &ScoopSamples, setup: &TrainSetup<'_>) -> Res
 /// Copies of every variable, to restore the best epoch.
 pub(crate) fn snapshot(vs: &nn::VarStore) -> Vec<(String, Tensor)> {
     let _guard = tch::no_grad_guard();
-    vs.variables().into_iter().map(|(k, v)| (k, v.copy())).collect()
+    vs.variables()
+        .into_iter()
+        .map(|(k, v)| (k, v.copy()))
+        .collect()
 }
 
 pub(crate) fn restore(vs: &nn::VarStore, snap: &[(String, Tensor)]) -> Result<(), tch::TchError> {
@@ -144,8 +157,15 @@ pub(crate) fn per_task_epochs(
             sum += step(t, rng)?;
         }
         let loss = sum / order.len().max(1) as f64;
-        curve.push(CurvePoint { stage: stage.into(), epoch, train_loss: loss, val_loss: None });
-        setup.progress.set_message(format!("{stage} epoch {epoch}: loss {loss:.4}"));
+        curve.push(CurvePoint {
+            stage: stage.into(),
+            epoch,
+            train_loss: loss,
+            val_loss: None,
+        });
+        setup
+            .progress
+            .set_message(format!("{stage} epoch {epoch}: loss {loss:.4}"));
         setup.progress.tick();
         if stop.record(epoch, loss) {
             best = snapshot(vs);
@@ -168,7 +188,12 @@ pub(crate) struct EarlyStop {
 
 impl EarlyStop {
     pub fn new(patience: usize) -> Self {
-        Self { best: f64::INFINITY, best_epoch: 0, patience, since: 0 }
+        Self {
+            best: f64::INFINITY,
+            best_epoch: 0,
+            patience,
+            since: 0,
+        }
     }
 
     /// Records an epoch's loss; true when it is the best so far.

@@ -34,7 +34,18 @@ pub fn split_by_distance(distances: &[Vec<f64>], reference: usize) -> TaskSplit 
     let mut order: Vec<usize> = (0..n).collect();
     // Stable sort: equal distances keep index order; the reference (0) first.
     order.sort_by(|&a, &b| {
-        let (da, db) = (if a == reference { -1.0 } else { distances[reference][a] }, if b == reference { -1.0 } else { distances[reference][b] });
+        let (da, db) = (
+            if a == reference {
+                -1.0
+            } else {
+                distances[reference][a]
+            },
+            if b == reference {
+                -1.0
+            } else {
+                distances[reference][b]
+            },
+        );
         da.total_cmp(&db)
     });
     let half = n.div_ceil(2);
@@ -42,7 +53,11 @@ pub fn split_by_distance(distances: &[Vec<f64>], reference: usize) -> TaskSplit 
     let mut kernel = order[half..].to_vec();
     mean.sort_unstable();
     kernel.sort_unstable();
-    TaskSplit { reference, mean, kernel }
+    TaskSplit {
+        reference,
+        mean,
+        kernel,
+    }
 }
 
 /// One fold's split under `rule`. `materials[t]` lists task t's materials,
@@ -67,7 +82,11 @@ pub fn draw_split(
             let reference = mean[0];
             mean.sort_unstable();
             kernel.sort_unstable();
-            Some(TaskSplit { reference, mean, kernel })
+            Some(TaskSplit {
+                reference,
+                mean,
+                kernel,
+            })
         }
         SplitRule::Material => {
             let mut all: Vec<&String> = materials.iter().flatten().collect();
@@ -78,11 +97,15 @@ pub fn draw_split(
                 let mut shuffled = all.clone();
                 shuffled.shuffle(rng);
                 let chosen = &shuffled[..all.len().div_ceil(2)];
-                let (mean, kernel): (Vec<usize>, Vec<usize>) =
-                    (0..n).partition(|&t| materials[t].first().is_some_and(|m| chosen.contains(&m)));
+                let (mean, kernel): (Vec<usize>, Vec<usize>) = (0..n)
+                    .partition(|&t| materials[t].first().is_some_and(|m| chosen.contains(&m)));
                 if !mean.is_empty() && !kernel.is_empty() {
                     let reference = mean[rng.random_range(0..mean.len())];
-                    return Some(TaskSplit { reference, mean, kernel });
+                    return Some(TaskSplit {
+                        reference,
+                        mean,
+                        kernel,
+                    });
                 }
             }
             None
@@ -98,7 +121,9 @@ mod tests {
     #[test]
     fn distance_split_puts_the_nearest_half_with_the_reference() {
         // Tasks on a line: distance = |i - j|.
-        let d: Vec<Vec<f64>> = (0..7).map(|i| (0..7).map(|j| (i as f64 - j as f64).abs()).collect()).collect();
+        let d: Vec<Vec<f64>> = (0..7)
+            .map(|i| (0..7).map(|j| (i as f64 - j as f64).abs()).collect())
+            .collect();
         let s = split_by_distance(&d, 0);
         assert_eq!(s.mean, vec![0, 1, 2, 3]);
         assert_eq!(s.kernel, vec![4, 5, 6]);
@@ -115,7 +140,11 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         for _ in 0..20 {
             let s = draw_split(SplitRule::Material, None, &m, &mut rng).unwrap();
-            let primary = |ts: &[usize]| ts.iter().map(|&t| m[t][0].clone()).collect::<std::collections::BTreeSet<_>>();
+            let primary = |ts: &[usize]| {
+                ts.iter()
+                    .map(|&t| m[t][0].clone())
+                    .collect::<std::collections::BTreeSet<_>>()
+            };
             assert!(primary(&s.mean).is_disjoint(&primary(&s.kernel)));
             assert_eq!(s.mean.len() + s.kernel.len(), 6);
         }

@@ -1,0 +1,127 @@
+//! Simple geometry of the arm and the scoop against the tray: the scoop is
+//! the polyline of its links (flange, heel, lip), the arm the polyline of
+//! its link frames from the base to the flange, thickened by a radius. The
+//! tray is its floor and four thin walls. Enough to refuse the motions that
+//! would drive a wrist into a wall or the scoop's back through the floor;
+//! not a mesh collision checker.
+
+use nalgebra::Point3;
+
+use crate::kinematics::KinematicsError;
+use crate::platform::Platform;
+
+/// Largest gap between two checked points of a polyline (m).
+const POINT_SPACING: f64 = 0.03;
+
+/// Arm and scoop as points in the tray frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyPoints {
+    /// Flange to lip, densified.
+    pub scoop: Vec<Point3<f64>>,
+    /// Base to flange, densified.
+    pub arm: Vec<Point3<f64>>,
+}
+
+/// Points along a polyline, at most `POINT_SPACING` apart, ends included.
+fn densify(vertices: &[Point3<f64>]) -> Vec<Point3<f64>> {
+    let mut out = Vec::with_capacity(4 * vertices.len());
+    if let Some(first) = vertices.first() {
+        out.push(*first);
+    }
+    for w in vertices.windows(2) {
+        let n = ((w[1] - w[0]).norm() / POINT_SPACING).ceil().max(1.0) as usize;
+        out.extend((1..=n).map(|k| w[0] + (w[1] - w[0]) * (k as f64 / n as f64)));
+    }
+    out
+}
+
+impl Platform {
+    /// Where the arm and the scoop are at `q`, in the tray frame.
+    pub fn body_points(&self, q: &[f64]) -> Result<BodyPoints, KinematicsError> {
+        let poses = self.arm.link_poses(q)?;
+        let vertex = |i: &usize| Point3::from((self.tray_from_base * poses[*i]).translation.vector);
+        let base = Point3::from(self.tray_from_base.translation.vector);
+        let arm: Vec<Point3<f64>> = std::iter::once(base)
+            .chain(self.arm_links.iter().map(vertex))
+            .collect();
+        let scoop: Vec<Point3<f64>> = self.scoop_links.iter().map(vertex).collect();
+        Ok(BodyPoints {
+            scoop: densify(&scoop),
+            arm: densify(&arm),
+        })
+    }
+
+    /// Distance from `p` to the nearest tray wall (each a vertical
+    /// rectangle along one side of the footprint, floor to wall top).
+    pub fn distance_to_walls(&self, p: &Point3<f64>) -> f64 {
+        let [sx, sy, wall] = self.config.tray.size;
+        let dz = (p.z - wall).max(-p.z).max(0.0);
+        let along = |v: f64, len: f64| (-v).max(v - len).max(0.0);
+        let to_y_wall = |y0: f64| (along(p.x, sx).powi(2) + (p.y - y0).powi(2) + dz * dz).sqrt();
+        let to_x_wall = |x0: f64| (along(p.y, sy).powi(2) + (p.x - x0).powi(2) + dz * dz).sqrt();
+        to_y_wall(0.0)
+            .min(to_y_wall(sy))
+            .min(to_x_wall(0.0))
+            .min(to_x_wall(sx))
+    }
+
+    fn over_footprint(&self, p: &Point3<f64>, margin: f64) -> bool {
+        let [sx, sy, _] = self.config.tray.size;
+        p.x > margin && p.x < sx - margin && p.y > margin && p.y < sy - margin
+    }
+
+    /// Clearance rules: the scoop stays inside the tray's interior (with the
+    /// wall clearance) or above its walls, and never under the floor; the
+    /// arm keeps its radius from the walls and the floor. (The soil is the
+    /// scoop's to touch; the wrist may dip to the surface as a deep scoop
+    /// closes, as a handle does.)
+    pub fn check_clearance(&self, body: &BodyPoints) -> Result<(), String> {
+        let wall = self.config.tray.size[2];
+        let c = self.config.tray.wall_clearance;
+        let r = self.config.collision.arm_radius;
+        for p in &body.scoop {
+            if p.z < wall + c && !self.over_footprint(p, c) {
+                return Err(format!("scoop point ({:.3}, {:.3}, {:.3}) m below the wall top outside the tray interior", p.x, p.y, p.z));
+            }
+            if p.z < 0.0 {
+                return Err(format!(
+                    "scoop point ({:.3}, {:.3}, {:.3}) m below the tray floor",
+                    p.x, p.y, p.z
+                ));
+            }
+        }
+        for p in &body.arm {
+            let d = self.distance_to_walls(p);
+            if d < r {
+                return Err(format!("arm point ({:.3}, {:.3}, {:.3}) m is {d:.3} m from a tray wall (radius {r:.3})", p.x, p.y, p.z));
+            }
+            if self.over_footprint(p, 0.0) && p.z < r {
+                return Err(format!(
+                    "arm point ({:.3}, {:.3}, {:.3}) m within {r:.3} m of the tray floor",
+                    p.x, p.y, p.z
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn densify_keeps_ends_and_spacing() {
+        let pts = densify(&[
+            Point3::origin(),
+            Point3::new(0.1, 0.0, 0.0),
+            Point3::new(0.1, 0.0, 0.01),
+        ]);
+        assert_eq!(pts.first(), Some(&Point3::origin()));
+        assert_eq!(pts.last(), Some(&Point3::new(0.1, 0.0, 0.01)));
+        assert!(pts
+            .windows(2)
+            .all(|w| (w[1] - w[0]).norm() <= POINT_SPACING + 1e-12));
+        assert_eq!(pts.len(), 1 + 4 + 1);
+    }
+}
