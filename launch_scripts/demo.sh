@@ -6,23 +6,26 @@
 #      receives it with `scoop echo` as a separate process over DDS, inside
 #      a private network namespace, as a ROS 2 user would with
 #      `ros2 topic echo`,
-#   3. renders the simulator gallery (reports/gallery/*.png: every terrain
+#   3. starts the controller node and the mock arm driver and runs one
+#      planned scoop through them over DDS (ExecuteScoop, as the planner
+#      will: feedback, result, the arm at the measurement pose),
+#   4. renders the simulator gallery (reports/gallery/*.png: every terrain
 #      composition before and after three scoops),
-#   4. collects a small simulated test set with the paper's protocol
+#   5. collects a small simulated test set with the paper's protocol
 #      (data/demo, 16 novel-material terrains x 10 scoops) and prints its
 #      volume statistics (reports/demo_dataset/),
-#   5. generates the full simulated dataset if data/sim is missing (~90 s),
+#   6. generates the full simulated dataset if data/sim is missing (~90 s),
 #      trains SL and kCMD (seed 0, ~3 min on 2 cores) unless models/ has
 #      them, and runs the paper's simulated deployment with both
 #      (reports/demo_eval/).
-# Pass --host-network to run step 2-3 on this machine's network instead, so
+# Pass --host-network to run steps 2-3 on this machine's network instead, so
 # ROS 2 tools elsewhere can see the topics (respects ROS_DOMAIN_ID and
 # ROS_LOCALHOST_ONLY / ROS_AUTOMATIC_DISCOVERY_RANGE).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 source scripts/env.sh
-cargo build --release --locked -p scoop_cli
+cargo build --release --locked -p scoop_cli -p scoop_controller --bins
 
 if [ "${1:-}" != --host-network ] && [ "${SCOOP_PRIVATE_NETNS:-}" != 1 ]; then
   exec scripts/netns-run "$0" "$@"
@@ -38,6 +41,18 @@ echo "--- scoop echo /scoop/action_grid (from a second process over DDS):"
 echo "--- the suite's interfaces work end to end over DDS"
 kill "$publisher" 2>/dev/null || true
 wait "$publisher" 2>/dev/null || true
+trap - EXIT
+
+echo "--- controller node + mock UR5e driver: one planned scoop over DDS (ExecuteScoop)"
+platform=config/platforms/uiuc_ur5e.yaml
+"$SCOOP_BIN/scoop_mock_arm" --platform "$platform" --soil-surface 0.10 &
+arm=$!
+"$SCOOP_BIN/scoop_controller" --platform "$platform" &
+controller=$!
+trap 'kill "$arm" "$controller" 2>/dev/null || true; wait "$arm" "$controller" 2>/dev/null || true' EXIT
+"$scoop" execute --platform "$platform" --index 5000 --timeout 60
+kill "$arm" "$controller" 2>/dev/null || true
+wait "$arm" "$controller" 2>/dev/null || true
 trap - EXIT
 
 echo "--- simulator gallery"

@@ -11,16 +11,30 @@ platform:
   # on higher decks the closing motion runs out of elbow range (sampled
   # grid: 93 % feasible at 0.20 m, 15 % at 0.35 m, 0 % at 0.50 m).
   base_in_tray: {xyz: [0.45, -0.20, 0.20], rpy_deg: [0.0, 0.0, 90.0]}
-  home: [0.0, 0.9, 0.0, 1.8, 0.0, 0.4, 0.0]
+  # Parked out of the camera's view, scoop beside the base at 0.60 m
+  # (blade down): where scoops start and the IK seed of every scoop.
+  home: [0.751, -0.566, 0.093, 2.931, 0.071, 0.776, -0.792]
   tray: {size: [0.9, 0.6, 0.2], wall_clearance: 0.01}
   nominal_surface: 0.10
-  measurement_pose: {xyz: [0.45, 0.05, 0.5], scoop_angle_deg: 190.0, yaw_deg: 90.0}
+  # Under the camera, blade near level: the scoop's bottom centre at
+  # (0.45, 0.30, 0.40), where the simulator renders it (config/sim.yaml).
+  measurement_pose: {xyz: [0.50, 0.30, 0.40], scoop_angle_deg: 190.0, yaw_deg: 0.0}
   controller:
+    joint_states_topic: /joint_states
+    # Tool force/torque, as ros2_control's force_torque_sensor_broadcaster.
+    wrench_topic: /force_torque_sensor_broadcaster/wrench
     joint_trajectory_topic: /arm_controller/joint_trajectory
     forward_position_topic: /forward_position_controller/commands
     command_interface: joint_trajectory
+    rate_hz: 100.0             # impedance loop and command stream
+    jam_lag: 0.045             # m: tip trailing its reference in soil -> jammed (the simulator's)
+    settle_tolerance: 0.01     # rad: arrived when every joint is this close to the last command
+    settle_timeout: 2.0        # s: then the scoop times out
   safety:
     joint_state_timeout: 0.1   # s: stop when /joint_states is older than this
+    # The box (tray frame) the scoop must stay in: the tray, the space
+    # above it and the parking spot beside the arm.
+    workspace: {min: [-0.05, -0.45, 0.0], max: [0.95, 0.65, 0.80]}
     force_limit: 100.0         # N: stop above this tool force
   collision:
     # The scoop as the polyline of these URDF links (urdf/make_urdf.py):

@@ -67,3 +67,43 @@ pub fn init_logging() {
 
 /// Generous bound for discovery plus delivery on a loaded 2-core machine.
 pub const DELIVERY_TIMEOUT: Duration = Duration::from_secs(30);
+
+/// A binary of this workspace, built beside the test binaries
+/// (`target/<profile>/<name>`; scripts/test.sh builds all targets first).
+pub fn workspace_bin(name: &str) -> PathBuf {
+    let exe = std::env::current_exe().expect("test binary path");
+    // target/<profile>/deps/<test> -> target/<profile>/<name>
+    let dir = exe
+        .parent()
+        .and_then(|d| d.parent())
+        .expect("target/<profile>");
+    let bin = dir.join(name);
+    assert!(
+        bin.exists(),
+        "{} not built: run `cargo build --release --workspace --all-targets` first",
+        bin.display()
+    );
+    bin
+}
+
+/// A child process this test started: stopped with SIGTERM (then killed
+/// after a grace period) when the guard drops, pass or fail.
+pub struct ChildGuard(pub std::process::Child);
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        let pid = self.0.id().to_string();
+        let _ = std::process::Command::new("kill")
+            .args(["-TERM", &pid])
+            .status();
+        let deadline = std::time::Instant::now() + Duration::from_secs(5);
+        while std::time::Instant::now() < deadline {
+            if let Ok(Some(_)) = self.0.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(50));
+        }
+        let _ = self.0.kill();
+        let _ = self.0.wait();
+    }
+}

@@ -2,6 +2,7 @@
 //! configuration and ROS topics to library calls; the logic lives in the
 //! library crates.
 
+mod arm;
 mod learn;
 
 use std::path::PathBuf;
@@ -77,6 +78,9 @@ enum Command {
         #[arg(long)]
         out: Option<PathBuf>,
     },
+    /// Plan one grid action on a platform and run it through the controller
+    /// node (ExecuteScoop), printing feedback and the result.
+    Execute(arm::ExecuteArgs),
     /// Sinkhorn divergences between the training tasks (kCMD's split metric), as CSV.
     Distances {
         #[arg(long, default_value = "data/sim")]
@@ -180,8 +184,8 @@ enum QosChoice {
     Latched,
 }
 
-#[derive(clap::Args)]
-struct ConfigArgs {
+#[derive(clap::Args, Debug)]
+pub(crate) struct ConfigArgs {
     /// ROS 2 parameter file with the `scoop` section.
     #[arg(long, default_value = "config/scoop.yaml")]
     params: PathBuf,
@@ -191,7 +195,7 @@ struct ConfigArgs {
 }
 
 impl ConfigArgs {
-    fn load(&self) -> Result<(ScoopConfig, ActionGrid)> {
+    pub(crate) fn load(&self) -> Result<(ScoopConfig, ActionGrid)> {
         let params = ParamFile::load(&self.params)?;
         let config: ScoopConfig = params.get(&self.node, "scoop")?;
         let grid = ActionGrid::new(&config.action_grid, &config.stiffness)?;
@@ -201,7 +205,7 @@ impl ConfigArgs {
 
 fn main() {
     env_logger::Builder::from_env(
-        env_logger::Env::default().default_filter_or("info,rustdds=error,ros2_client=warn"),
+        env_logger::Env::default().default_filter_or(scoop_ros::DEFAULT_LOG_FILTER),
     )
     .init();
     if let Err(e) = run(Cli::parse()) {
@@ -296,6 +300,7 @@ fn run(cli: Cli) -> Result<()> {
             println!("{md}");
             Ok(())
         }
+        Command::Execute(args) => arm::execute(args),
         Command::Train(args) => learn::train(args),
         Command::Eval(command) => learn::eval(command),
         Command::Distances { data, config, out } => learn::distances(&data, &config, &out),
@@ -322,7 +327,7 @@ pub(crate) fn write_file(path: &std::path::Path, text: &str) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
-fn runtime() -> Result<tokio::runtime::Runtime> {
+pub(crate) fn runtime() -> Result<tokio::runtime::Runtime> {
     tokio::runtime::Builder::new_multi_thread()
         .enable_all()
         .build()

@@ -65,6 +65,28 @@ impl Platform {
             .min(to_x_wall(sx))
     }
 
+    /// Whether the segment a-b passes through one of the walls (points on
+    /// either side of a wall's plane, crossing it inside the wall).
+    pub fn crosses_wall(&self, a: &Point3<f64>, b: &Point3<f64>) -> bool {
+        let [sx, sy, wall] = self.config.tray.size;
+        // (axis of the wall's normal, its coordinate, the other horizontal axis and its length)
+        let walls = [
+            (1, 0.0, 0, sx),
+            (1, sy, 0, sx),
+            (0, 0.0, 1, sy),
+            (0, sx, 1, sy),
+        ];
+        walls.iter().any(|&(n, at, along, len)| {
+            let (da, db) = (a[n] - at, b[n] - at);
+            if da * db >= 0.0 {
+                return false;
+            }
+            let s = da / (da - db);
+            let c = a + (b - a) * s;
+            c[along] >= 0.0 && c[along] <= len && c.z >= 0.0 && c.z <= wall
+        })
+    }
+
     fn over_footprint(&self, p: &Point3<f64>, margin: f64) -> bool {
         let [sx, sy, _] = self.config.tray.size;
         p.x > margin && p.x < sx - margin && p.y > margin && p.y < sy - margin

@@ -99,11 +99,8 @@ impl Platform {
                 got: q.len(),
                 expected: n,
             })?;
-        let [sx, sy, _] = self.config.tray.size;
-        let top = self.config.tray.size[2] + WORKSPACE_HEADROOM;
         for p in &body.scoop {
-            // The workspace: the tray's footprint from its floor to the headroom above the walls.
-            if p.x < 0.0 || p.x > sx || p.y < 0.0 || p.y > sy || p.z < 0.0 || p.z > top {
+            if !self.config.safety.workspace.contains(p) {
                 return Err(SafetyViolation::Workspace {
                     x: p.x,
                     y: p.y,
@@ -115,9 +112,6 @@ impl Platform {
             .map_err(SafetyViolation::Collision)
     }
 }
-
-/// How far above the tray walls the scoop may go during a scoop (m).
-pub const WORKSPACE_HEADROOM: f64 = 0.35;
 
 /// The controller's state across steps of one scoop.
 pub struct ImpedanceController {
@@ -264,6 +258,10 @@ mod tests {
         let mut m = SafetyMonitor::new(&SafetyConfig {
             joint_state_timeout: 0.1,
             force_limit: 150.0,
+            workspace: crate::platform::WorkspaceBox {
+                min: [0.0; 3],
+                max: [1.0; 3],
+            },
         });
         let calm = Vector3::new(0.0, 10.0, -20.0);
         assert_eq!(m.check(0.0, &calm), Err(StopReason::NoJointStates));

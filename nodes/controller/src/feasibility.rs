@@ -90,10 +90,34 @@ impl Platform {
         ik: &IkParams,
     ) -> Result<JointPath, Infeasible> {
         let targets = self.path_targets(action, surface_z, params);
-        let (first, phase0) = (&targets[0].0, targets[0].2);
+        self.solve_targets(
+            &targets,
+            std::iter::once(&self.config.home).chain(self.extra_seeds.iter()),
+            ik,
+        )
+    }
+
+    /// Joint path through `targets` (base frame, with their tool-path
+    /// waypoint and phase): each distinct IK solution of the first target
+    /// found from `seeds` is followed in turn until one carries the whole
+    /// path within limits and clear of the tray.
+    pub fn solve_targets<'a>(
+        &self,
+        targets: &[(Isometry3<f64>, usize, Phase)],
+        seeds: impl Iterator<Item = &'a Vec<f64>>,
+        ik: &IkParams,
+    ) -> Result<JointPath, Infeasible> {
+        let Some((first, _, phase0)) = targets.first() else {
+            return Err(Infeasible::Unreachable {
+                waypoint: 0,
+                phase: Phase::Approach,
+                reason: "empty path".into(),
+            });
+        };
+        let phase0 = *phase0;
         let mut starts: Vec<Vec<f64>> = Vec::new();
         let mut failure = None;
-        for seed in std::iter::once(&self.config.home).chain(self.extra_seeds.iter()) {
+        for seed in seeds {
             let q0 = match self.arm.ik(first, seed, ik) {
                 Ok(q) => q,
                 Err(e) => {
@@ -112,7 +136,7 @@ impl Platform {
                 continue;
             }
             starts.push(q0.clone());
-            match self.follow(&targets, q0, ik) {
+            match self.follow(targets, q0, ik) {
                 Ok(path) => return Ok(path),
                 // Keep the attempt that got furthest along the path: its reason is the telling one.
                 Err(e) => {
@@ -134,7 +158,7 @@ impl Platform {
 
     /// The densified tool path as IK targets in the base frame, with the
     /// tool-path waypoint and phase each belongs to.
-    fn path_targets(
+    pub fn path_targets(
         &self,
         action: &Action,
         surface_z: f64,

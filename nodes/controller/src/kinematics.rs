@@ -94,6 +94,8 @@ pub struct ArmKinematics {
     limits: Vec<JointLimit>,
     /// The child link of every joint of the chain (fixed ones too), root first.
     links: Vec<String>,
+    /// The URDF's root link: the frame of `fk`.
+    base_link: String,
 }
 
 impl std::fmt::Debug for ArmKinematics {
@@ -157,11 +159,21 @@ impl ArmKinematics {
                     .map_or_else(|| node.joint().name.clone(), |l| l.name.clone())
             })
             .collect();
+        let base_link = robot
+            .links
+            .iter()
+            .find(|l| !robot.joints.iter().any(|j| j.child.link == l.name))
+            .map(|l| l.name.clone())
+            .ok_or_else(|| KinematicsError::Urdf {
+                path: p.clone(),
+                error: "no root link".into(),
+            })?;
         Ok(Self {
             chain: serial,
             names,
             limits,
             links,
+            base_link,
         })
     }
 
@@ -199,6 +211,11 @@ impl ArmKinematics {
     pub fn fk(&self, q: &[f64]) -> Result<Isometry3<f64>, KinematicsError> {
         self.set(q)?;
         Ok(self.chain.end_transform())
+    }
+
+    /// The URDF's root link, the frame `fk` answers in.
+    pub fn base_link(&self) -> &str {
+        &self.base_link
     }
 
     /// The chain's links, root first: the order of [`Self::link_poses`].

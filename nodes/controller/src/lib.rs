@@ -5,8 +5,11 @@
 
 pub mod collision;
 pub mod control;
+pub mod execution;
 pub mod feasibility;
+pub mod interfaces;
 pub mod kinematics;
+pub mod mock_arm;
 pub mod platform;
 pub mod reachability;
 pub mod trajectory;

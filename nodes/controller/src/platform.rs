@@ -56,17 +56,42 @@ pub enum CommandInterface {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControllerConfig {
+    pub joint_states_topic: String,
+    pub wrench_topic: String,
     pub joint_trajectory_topic: String,
     pub forward_position_topic: String,
     pub command_interface: CommandInterface,
+    /// Hz of the impedance loop (one joint command per period).
+    pub rate_hz: f64,
+    /// m the tip may trail its reference in soil before the scoop counts as jammed.
+    pub jam_lag: f64,
+    /// rad: the arm has arrived when every joint is this close to the last command.
+    pub settle_tolerance: f64,
+    /// s the arm may take to arrive after the last command before the scoop times out.
+    pub settle_timeout: f64,
 }
 
 /// Limits the controller enforces on its own.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
+pub struct WorkspaceBox {
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+impl WorkspaceBox {
+    pub fn contains(&self, p: &nalgebra::Point3<f64>) -> bool {
+        (0..3).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
+    }
+}
+
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
 pub struct SafetyConfig {
     /// s without a joint state before the scoop is stopped.
     pub joint_state_timeout: f64,
+    /// The box (tray frame) every point of the scoop stays in.
+    pub workspace: WorkspaceBox,
     /// N of tool force magnitude that stops the scoop.
     pub force_limit: f64,
 }

@@ -16,6 +16,9 @@ pub struct GridReachability {
     pub seconds: f64,
     /// Distinct feasibility checks run.
     pub checks: usize,
+    /// s spent on the checks that passed, and on those that failed.
+    pub seconds_feasible: f64,
+    pub seconds_infeasible: f64,
 }
 
 impl GridReachability {
@@ -50,6 +53,15 @@ impl GridReachability {
         for (k, n) in self.by_reason() {
             let _ = writeln!(md, "| {k} | {n} |");
         }
+        let n_stiff = (self.verdicts.len() / self.checks.max(1)).max(1);
+        let passed = self.feasible() / n_stiff;
+        let failed = self.checks - passed.min(self.checks);
+        let _ = writeln!(
+            md,
+            "\nFor the planner, which tests candidates in score order until one passes: a feasible action is confirmed in {:.2} ms on average, an infeasible one refused in {:.2} ms (every distinct IK solution of its first pose is tried).",
+            1e3 * self.seconds_feasible / passed.max(1) as f64,
+            1e3 * self.seconds_infeasible / failed.max(1) as f64
+        );
         md += "\n## Feasible fraction per yaw\n\n| yaw (deg) | feasible |\n|---|---|\n";
         let per_yaw = grid.depth.len() * grid.stiffness.len();
         for (iyaw, yaw) in grid.yaw.iter().enumerate() {
@@ -84,8 +96,10 @@ pub fn grid_reachability(
     let n_stiff = grid.stiffness.len().max(1);
     let mut verdicts = Vec::with_capacity(grid.len());
     let mut checks = 0;
+    let (mut seconds_feasible, mut seconds_infeasible) = (0.0, 0.0);
     for i in (0..grid.len()).step_by(n_stiff) {
         checks += 1;
+        let t = Instant::now();
         let verdict = match grid.action(i) {
             Some(action) => platform
                 .check_action(&action, platform.config.nominal_surface, params, ik)
@@ -93,6 +107,11 @@ pub fn grid_reachability(
                 .map(|e| e.kind()),
             None => Some("not in grid"),
         };
+        if verdict.is_none() {
+            seconds_feasible += t.elapsed().as_secs_f64();
+        } else {
+            seconds_infeasible += t.elapsed().as_secs_f64();
+        }
         verdicts.extend(std::iter::repeat_n(verdict, n_stiff.min(grid.len() - i)));
     }
     GridReachability {
@@ -100,5 +119,7 @@ pub fn grid_reachability(
         verdicts,
         seconds: start.elapsed().as_secs_f64(),
         checks,
+        seconds_feasible,
+        seconds_infeasible,
     }
 }

@@ -203,8 +203,8 @@ fn bad_platform_files_name_the_field() {
     std::fs::write(
         &path,
         text.replace(
-            "home: [0.0, -1.3, 1.6, -1.87, -1.5708, 0.0]",
-            "home: [0.0, -1.3, 1.6]",
+            "home: [-0.896, -2.023, 2.035, 1.56, 1.571, -0.896]",
+            "home: [-0.896, -2.023, 2.035]",
         ),
     )
     .unwrap();

@@ -1,26 +1,31 @@
 //! Safety of the impedance controller's commands: over 100,000 control
-//! steps along random feasible scoops with random wrenches and stiffness,
-//! every command it emits is inside the joint limits, within the velocity
-//! limits and keeps the scoop in the tray workspace (checked here with
-//! independent arithmetic, not with the controller's own guard).
+//! steps along ~200 random feasible scoops with random wrenches and
+//! stiffness, every command it emits is inside the joint limits, within the
+//! velocity limits and keeps the scoop in the workspace and out of the
+//! walls; and over 100,000 random commands, the guard passes none that
+//! break those rules (both checked here with independent arithmetic, not
+//! with the controller's own guard).
 
 use nalgebra::{Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use scoop_controller::control::{ControlError, ImpedanceController, WORKSPACE_HEADROOM};
+use scoop_controller::control::{ControlError, ImpedanceController};
 use scoop_controller::{IkParams, Platform};
 use scoop_core::{ActionGrid, AdmittanceParams, ImpedanceGains, ScoopConfig};
 use std::path::Path;
 
-const SOFT: ImpedanceGains = ImpedanceGains {
-    linear: 250.0,
-    torsional: 6.0,
-};
-const HARD: ImpedanceGains = ImpedanceGains {
-    linear: 750.0,
-    torsional: 20.0,
-};
+const SOFT: ImpedanceGains = ImpedanceGains::PAPER_SOFT;
+const HARD: ImpedanceGains = ImpedanceGains::PAPER_HARD;
 const DT: f64 = 0.002; // 500 Hz
+
+/// Within `t` of one of the four walls (vertical rectangles on the sides
+/// of the footprint, floor to wall top).
+fn inside_wall(p: &Point3<f64>, [sx, sy, wall]: [f64; 3], t: f64) -> bool {
+    let in_height = p.z >= 0.0 && p.z <= wall;
+    let on_y_wall = (p.y.abs() < t || (p.y - sy).abs() < t) && p.x > -t && p.x < sx + t;
+    let on_x_wall = (p.x.abs() < t || (p.x - sx).abs() < t) && p.y > -t && p.y < sy + t;
+    in_height && (on_y_wall || on_x_wall)
+}
 
 #[test]
 fn no_command_leaves_the_limits_or_the_workspace() {
@@ -29,9 +34,9 @@ fn no_command_leaves_the_limits_or_the_workspace() {
     let config = ScoopConfig::paper_defaults();
     let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
     let mut rng = ChaCha8Rng::seed_from_u64(99);
-    // Feasible scoops to follow.
+    // Feasible scoops to follow: a fresh random action for nearly every episode.
     let mut paths = Vec::new();
-    while paths.len() < 40 {
+    while paths.len() < 250 {
         let a = grid.action(rng.random_range(0..grid.len())).unwrap();
         if let Ok(p) =
             platform.check_action(&a, 0.1, &config.trajectory, &IkParams::for_feasibility())
@@ -40,9 +45,10 @@ fn no_command_leaves_the_limits_or_the_workspace() {
         }
     }
     let (mut steps, mut emitted, mut refused) = (0usize, 0usize, 0usize);
-    let [sx, sy, wall] = platform.config.tray.size;
+    let mut episode = 0;
     while steps < 100_000 {
-        let path = &paths[rng.random_range(0..paths.len())];
+        let path = &paths[episode % paths.len()];
+        episode += 1;
         let gains = if rng.random_bool(0.5) { SOFT } else { HARD };
         let mut c = ImpedanceController::new(
             gains,
@@ -82,46 +88,8 @@ fn no_command_leaves_the_limits_or_the_workspace() {
                 match c.step(&platform, &reference, &force, torque) {
                     Ok(q) => {
                         emitted += 1;
-                        for ((v, p), l) in q.iter().zip(&previous).zip(platform.arm.limits()) {
-                            assert!(
-                                *v >= l.lower && *v <= l.upper,
-                                "joint command {v} outside [{}, {}]",
-                                l.lower,
-                                l.upper
-                            );
-                            assert!(
-                                (v - p).abs() <= l.velocity * DT * (1.0 + 1e-9),
-                                "joint step {} over {} rad/s",
-                                (v - p).abs() / DT,
-                                l.velocity
-                            );
-                        }
-                        // The scoop's links straight from the URDF chain, every 1 cm between them.
-                        let poses = platform.arm.link_poses(&q).unwrap();
-                        let link = |name: &str| {
-                            let i = platform
-                                .arm
-                                .link_names()
-                                .iter()
-                                .position(|n| n == name)
-                                .unwrap();
-                            Point3::from((platform.tray_from_base * poses[i]).translation.vector)
-                        };
-                        let (flange, heel, lip) =
-                            (link("tool0"), link("scoop_heel"), link("scoop_tip"));
-                        for (a, b) in [(flange, heel), (heel, lip)] {
-                            for k in 0..=20 {
-                                let p = a + (b - a) * (k as f64 / 20.0);
-                                assert!(
-                                    p.x >= 0.0
-                                        && p.x <= sx
-                                        && p.y >= 0.0
-                                        && p.y <= sy
-                                        && p.z >= 0.0
-                                        && p.z <= wall + WORKSPACE_HEADROOM,
-                                    "scoop point {p} outside the workspace"
-                                );
-                            }
+                        if let Some(v) = independent_violation(&platform, &q, &previous, DT) {
+                            panic!("unsafe command emitted: {v}");
                         }
                     }
                     Err(ControlError::Unsafe(_)) => {
@@ -209,4 +177,103 @@ fn soft_yields_three_times_as_far_as_hard_under_a_steady_push() {
     // F/k: 10/250 = 40 mm soft, 10/750 = 13.3 mm hard.
     assert!((soft - 0.04).abs() < 1e-3, "soft yielded {soft}");
     assert!((hard - 0.04 / 3.0).abs() < 1e-3, "hard yielded {hard}");
+}
+
+/// Independent check of one command: joint limits, velocity against the
+/// previous command, the scoop's URDF links (every 1 cm between them)
+/// inside the workspace box, outside the walls, above the floor.
+fn independent_violation(
+    platform: &Platform,
+    q: &[f64],
+    previous: &[f64],
+    dt: f64,
+) -> Option<String> {
+    for ((v, p), l) in q.iter().zip(previous).zip(platform.arm.limits()) {
+        if *v < l.lower || *v > l.upper {
+            return Some(format!("joint {v} outside [{}, {}]", l.lower, l.upper));
+        }
+        if (v - p).abs() > l.velocity * dt * (1.0 + 1e-9) {
+            return Some(format!(
+                "joint speed {} over {}",
+                (v - p).abs() / dt,
+                l.velocity
+            ));
+        }
+    }
+    let poses = platform.arm.link_poses(q).ok()?;
+    let link = |name: &str| {
+        let i = platform
+            .arm
+            .link_names()
+            .iter()
+            .position(|n| n == name)
+            .unwrap();
+        Point3::from((platform.tray_from_base * poses[i]).translation.vector)
+    };
+    let (flange, heel, lip) = (link("tool0"), link("scoop_heel"), link("scoop_tip"));
+    let size = platform.config.tray.size;
+    let (lo, hi) = (
+        platform.config.safety.workspace.min,
+        platform.config.safety.workspace.max,
+    );
+    for (a, b) in [(flange, heel), (heel, lip)] {
+        for k in 0..=20 {
+            let p = a + (b - a) * (k as f64 / 20.0);
+            if !(0..3).all(|i| p[i] >= lo[i] && p[i] <= hi[i]) {
+                return Some(format!("scoop point {p} outside the workspace"));
+            }
+            if inside_wall(&p, size, platform.config.tray.wall_clearance) {
+                return Some(format!("scoop point {p} inside a wall"));
+            }
+            if p.x >= 0.0 && p.x <= size[0] && p.y >= 0.0 && p.y <= size[1] && p.z < 0.0 {
+                return Some(format!("scoop point {p} under the floor"));
+            }
+        }
+    }
+    None
+}
+
+#[test]
+fn the_guard_passes_no_unsafe_command_among_100k_random_ones_per_arm() {
+    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
+    let config = ScoopConfig::paper_defaults();
+    let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
+    for file in ["uiuc_ur5e.yaml", "owlat_wam.yaml"] {
+        let platform = Platform::load(&root.join("config/platforms").join(file), root).unwrap();
+        let mut rng = ChaCha8Rng::seed_from_u64(7);
+        let mut anchors = Vec::new();
+        while anchors.len() < 100 {
+            let a = grid.action(rng.random_range(0..grid.len())).unwrap();
+            if let Ok(p) =
+                platform.check_action(&a, 0.1, &config.trajectory, &IkParams::for_feasibility())
+            {
+                anchors.extend(p.waypoints);
+            }
+        }
+        let (mut passed, mut refused) = (0usize, 0usize);
+        for _ in 0..100_000 {
+            // Around a real scoop configuration, by a random amount from a
+            // hair to a radian, so both verdicts are common.
+            let previous = &anchors[rng.random_range(0..anchors.len())];
+            let scale = 10f64.powf(rng.random_range(-5.0..0.0));
+            let q: Vec<f64> = previous
+                .iter()
+                .map(|v| v + scale * rng.random_range(-1.0..1.0))
+                .collect();
+            match platform.guard_command(&q, previous, DT) {
+                Ok(()) => {
+                    passed += 1;
+                    if let Some(v) = independent_violation(&platform, &q, previous, DT) {
+                        panic!("{file}: the guard passed an unsafe command: {v}");
+                    }
+                }
+                Err(_) => refused += 1,
+            }
+        }
+        eprintln!("{file}: {passed} passed, {refused} refused");
+        assert!(
+            passed > 10_000 && refused > 10_000,
+            "{file}: {passed} passed, {refused} refused: not a test of both sides"
+        );
+    }
 }

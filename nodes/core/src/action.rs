@@ -14,6 +14,19 @@ pub struct ImpedanceGains {
     pub torsional: f64,
 }
 
+impl ImpedanceGains {
+    /// The paper's soft setting: 250 N/m, 6 N m/rad.
+    pub const PAPER_SOFT: Self = Self {
+        linear: 250.0,
+        torsional: 6.0,
+    };
+    /// The paper's hard setting: 750 N/m, 20 N m/rad.
+    pub const PAPER_HARD: Self = Self {
+        linear: 750.0,
+        torsional: 20.0,
+    };
+}
+
 /// The stiffness options of the action space (paper: soft and hard).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -68,17 +81,11 @@ impl StiffnessConfig {
             levels: vec![
                 StiffnessLevel {
                     name: Stiffness::Soft,
-                    gains: ImpedanceGains {
-                        linear: 250.0,
-                        torsional: 6.0,
-                    },
+                    gains: ImpedanceGains::PAPER_SOFT,
                 },
                 StiffnessLevel {
                     name: Stiffness::Hard,
-                    gains: ImpedanceGains {
-                        linear: 750.0,
-                        torsional: 20.0,
-                    },
+                    gains: ImpedanceGains::PAPER_HARD,
                 },
             ],
         }

@@ -134,14 +134,8 @@ pub fn static_deflection(
 mod tests {
     use super::*;
 
-    const SOFT: ImpedanceGains = ImpedanceGains {
-        linear: 250.0,
-        torsional: 6.0,
-    };
-    const HARD: ImpedanceGains = ImpedanceGains {
-        linear: 750.0,
-        torsional: 20.0,
-    };
+    const SOFT: ImpedanceGains = ImpedanceGains::PAPER_SOFT;
+    const HARD: ImpedanceGains = ImpedanceGains::PAPER_HARD;
 
     fn settle(
         gains: &ImpedanceGains,

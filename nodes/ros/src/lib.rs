@@ -21,6 +21,30 @@ pub mod params {
 pub mod qos;
 pub mod shutdown;
 
+/// The log filter the suite's binaries start with (`RUST_LOG` overrides
+/// it): RustDDS warns on every datagram over 1500 bytes, and ros2-client on
+/// every service request from a RustDDS peer (no related sample identity).
+pub const DEFAULT_LOG_FILTER: &str =
+    "info,rustdds=error,ros2_client=warn,ros2_client::service::wrappers=error";
+
+/// The body of a node binary's `main`: logging with [`DEFAULT_LOG_FILTER`],
+/// a two-worker tokio runtime, `run` on it; on error, the error's chain on
+/// stderr and exit status 1.
+pub fn node_main<E: std::fmt::Display>(run: impl std::future::Future<Output = Result<(), E>>) {
+    env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(DEFAULT_LOG_FILTER))
+        .init();
+    let outcome = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(2)
+        .enable_all()
+        .build()
+        .map_err(|e| format!("tokio runtime: {e}"))
+        .and_then(|runtime| runtime.block_on(run).map_err(|e| format!("{e:#}")));
+    if let Err(e) = outcome {
+        eprintln!("error: {e}");
+        std::process::exit(1);
+    }
+}
+
 pub use context::{DiscoveryRange, RosEnvironment, ServiceMappingChoice};
 pub use node::{RosError, SuiteNode};
 pub use params::{ParamError, ParamFile};

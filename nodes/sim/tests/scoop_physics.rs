@@ -10,14 +10,8 @@ use scoop_sim::recipe::{build_terrain, TerrainRecipe};
 use scoop_sim::scoop::{ScoopExecutor, ScoopOutcome};
 use scoop_sim::terrain::Terrain;
 
-const SOFT: ImpedanceGains = ImpedanceGains {
-    linear: 250.0,
-    torsional: 6.0,
-};
-const HARD: ImpedanceGains = ImpedanceGains {
-    linear: 750.0,
-    torsional: 20.0,
-};
+const SOFT: ImpedanceGains = ImpedanceGains::PAPER_SOFT;
+const HARD: ImpedanceGains = ImpedanceGains::PAPER_HARD;
 
 fn setup() -> (MaterialLibrary, SimConfig) {
     (

@@ -1,0 +1,372 @@
+//! scoop_controller: the ExecuteScoop action server of the suite.
+//!
+//! Reads the arm's joint states and tool wrench, and for each goal runs
+//! `ScoopExecution` (scoop_controller::execution) at the platform's
+//! control rate, streaming joint commands in the platform's ros2_control
+//! interface (JointTrajectory or Float64MultiArray). Feedback: progress,
+//! tool force and the measured tip pose; result: status and reason. One
+//! goal at a time; a cancel request stops the scoop and holds the arm.
+
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result};
+use clap::Parser;
+use futures::{FutureExt, StreamExt};
+use nalgebra::Vector3;
+use ros2_client::action::{AsyncActionServer, ExecutingGoalHandle, GoalEndStatus};
+use ros2_client::Publisher;
+use scoop_controller::execution::{ExecutionResult, Measurement, Outcome, ScoopExecution, Step};
+use scoop_controller::interfaces::{self, JointCommand};
+use scoop_controller::platform::CommandInterface;
+use scoop_controller::Platform;
+use scoop_msgs::action::{
+    ExecuteScoop, ExecuteScoopFeedback, ExecuteScoopGoal, ExecuteScoopResult,
+};
+use scoop_msgs::builtin_interfaces::Time;
+use scoop_msgs::geometry_msgs::WrenchStamped;
+use scoop_msgs::sensor_msgs::JointState;
+use scoop_msgs::std_msgs::{Float64MultiArray, Header};
+use scoop_msgs::trajectory_msgs::JointTrajectory;
+use scoop_ros::names::{actions, frames};
+use scoop_ros::{qos, RosEnvironment, ShutdownSignal, SuiteNode};
+
+#[derive(Parser, Debug)]
+#[command(
+    about = "ExecuteScoop action server: impedance control of a scoop trajectory on a UR5e or WAM (ros2_control interfaces)"
+)]
+struct Args {
+    /// Platform file: arm URDF, base pose, topics, command interface, safety limits.
+    #[arg(long, default_value = "config/platforms/uiuc_ur5e.yaml")]
+    platform: PathBuf,
+    /// Directory the platform's URDF path is relative to (the repository root).
+    #[arg(long, default_value = ".")]
+    root: PathBuf,
+    /// Node namespace.
+    #[arg(long, default_value = "/scoop")]
+    namespace: String,
+    /// Action name.
+    #[arg(long, default_value = actions::EXECUTE_SCOOP)]
+    action: String,
+    /// How often feedback is published (Hz).
+    #[arg(long, default_value_t = 10.0)]
+    feedback_rate: f64,
+}
+
+/// The latest measurements, written by the subscription task.
+#[derive(Default)]
+struct Sensors {
+    /// Joint positions in the platform's order, and when they arrived.
+    joints: Option<(Vec<f64>, Instant)>,
+    wrench: Option<WrenchStamped>,
+}
+
+enum CommandPublisher {
+    Trajectory(Publisher<JointTrajectory>),
+    Forward(Publisher<Float64MultiArray>),
+}
+
+impl CommandPublisher {
+    async fn send(&self, platform: &Platform, q: &[f64]) {
+        let sent = match interfaces::joint_command(platform, q, Header::new(Time::default(), "")) {
+            JointCommand::Trajectory(m) => match self {
+                CommandPublisher::Trajectory(p) => {
+                    p.async_publish(m).await.map_err(|e| format!("{e:?}"))
+                }
+                CommandPublisher::Forward(_) => Err("interface mismatch".into()),
+            },
+            JointCommand::Forward(m) => match self {
+                CommandPublisher::Forward(p) => {
+                    p.async_publish(m).await.map_err(|e| format!("{e:?}"))
+                }
+                CommandPublisher::Trajectory(_) => Err("interface mismatch".into()),
+            },
+        };
+        if let Err(e) = sent {
+            log::warn!("joint command not sent: {e}");
+        }
+    }
+}
+
+fn main() {
+    let args = Args::parse();
+    scoop_ros::node_main(run(args));
+}
+
+async fn run(args: Args) -> Result<()> {
+    anyhow::ensure!(
+        args.feedback_rate > 0.0 && args.feedback_rate.is_finite(),
+        "--feedback-rate {}: must be positive",
+        args.feedback_rate
+    );
+    let platform = Arc::new(
+        Platform::load(&args.platform, &args.root)
+            .with_context(|| format!("loading platform {}", args.platform.display()))?,
+    );
+    let c = platform.config.controller.clone();
+    let env = RosEnvironment::from_env()?;
+    let shutdown = ShutdownSignal::from_os_signals()?;
+    let mut node = SuiteNode::new(&env, &args.namespace, "controller")?;
+    // Sensor-data QoS reads both BEST_EFFORT and RELIABLE publishers.
+    let joint_states =
+        node.subscription::<JointState>(&c.joint_states_topic, qos::sensor_data_qos())?;
+    let wrenches = node.subscription::<WrenchStamped>(&c.wrench_topic, qos::sensor_data_qos())?;
+    let commands = match c.command_interface {
+        CommandInterface::JointTrajectory => CommandPublisher::Trajectory(
+            node.publisher(&c.joint_trajectory_topic, qos::default_qos())?,
+        ),
+        CommandInterface::ForwardPosition => CommandPublisher::Forward(
+            node.publisher(&c.forward_position_topic, qos::default_qos())?,
+        ),
+    };
+    let server = AsyncActionServer::new(node.action_server::<ExecuteScoop>(&args.action)?);
+    log::info!(
+        "{}: {} joints, commands on {} ({:?}) at {} Hz; action {}",
+        platform.config.name,
+        platform.arm.dof(),
+        match c.command_interface {
+            CommandInterface::JointTrajectory => &c.joint_trajectory_topic,
+            CommandInterface::ForwardPosition => &c.forward_position_topic,
+        },
+        c.command_interface,
+        c.rate_hz,
+        args.action
+    );
+
+    let sensors = Arc::new(Mutex::new(Sensors::default()));
+    let reader = tokio::spawn(read_sensors(
+        platform.clone(),
+        joint_states,
+        wrenches,
+        sensors.clone(),
+        shutdown.clone(),
+    ));
+    let feedback_period = Duration::from_secs_f64(1.0 / args.feedback_rate);
+    loop {
+        tokio::select! {
+            _ = shutdown.requested() => break,
+            handle = server.receive_new_goal() => {
+                let handle = match handle {
+                    Ok(h) => h,
+                    Err(e) => {
+                        log::warn!("receiving a goal failed: {e:?}");
+                        continue;
+                    }
+                };
+                let Some(goal) = server.get_new_goal(handle.clone()) else { continue };
+                let accepted = match server.accept_goal(handle).await {
+                    Ok(a) => a,
+                    Err(e) => {
+                        log::warn!("accepting a goal failed: {e:?}");
+                        continue;
+                    }
+                };
+                let executing = match server.start_executing_goal(accepted).await {
+                    Ok(g) => g,
+                    Err(e) => {
+                        log::warn!("starting a goal failed: {e:?}");
+                        continue;
+                    }
+                };
+                let (status, result) = execute(&platform, &server, executing.clone(), goal, &sensors, &commands, &shutdown, feedback_period).await;
+                log::info!("scoop ended: status {} ({}): {}", result.status, status_name(result.status), result.reason);
+                let sending = server.send_result_response(executing, status, result);
+                // The client asks for the result; do not wait forever for one that never does.
+                match tokio::time::timeout(Duration::from_secs(30), sending).await {
+                    Ok(Ok(())) => {}
+                    Ok(Err(e)) => log::warn!("sending the result failed: {e:?}"),
+                    Err(_) => log::warn!("no client asked for the result within 30 s"),
+                }
+            }
+        }
+    }
+    shutdown.request();
+    let _ = reader.await;
+    drop(commands);
+    drop(server);
+    node.shutdown().await;
+    Ok(())
+}
+
+fn status_name(code: u8) -> &'static str {
+    match code {
+        0 => "succeeded",
+        1 => "jammed",
+        2 => "unreachable",
+        3 => "timeout",
+        _ => "aborted",
+    }
+}
+
+async fn read_sensors(
+    platform: Arc<Platform>,
+    joint_states: ros2_client::Subscription<JointState>,
+    wrenches: ros2_client::Subscription<WrenchStamped>,
+    sensors: Arc<Mutex<Sensors>>,
+    shutdown: ShutdownSignal,
+) {
+    let joint_stream = joint_states.async_stream();
+    let wrench_stream = wrenches.async_stream();
+    futures::pin_mut!(joint_stream, wrench_stream);
+    let mut warned = false;
+    loop {
+        tokio::select! {
+            _ = shutdown.requested() => break,
+            Some(msg) = joint_stream.next() => match msg {
+                Ok((state, _)) => match interfaces::joints_in_order(&platform, &state) {
+                    Ok(q) => {
+                        if let Ok(mut s) = sensors.lock() {
+                            s.joints = Some((q, Instant::now()));
+                        }
+                    }
+                    Err(e) if !warned => {
+                        log::warn!("ignoring joint states: {e}");
+                        warned = true;
+                    }
+                    Err(_) => {}
+                },
+                Err(e) => log::warn!("joint state: {e:?}"),
+            },
+            Some(msg) = wrench_stream.next() => match msg {
+                Ok((w, _)) => {
+                    if let Ok(mut s) = sensors.lock() {
+                        s.wrench = Some(w);
+                    }
+                }
+                Err(e) => log::warn!("wrench: {e:?}"),
+            },
+        }
+    }
+}
+
+fn ended(outcome: Outcome, reason: impl Into<String>) -> ExecutionResult {
+    ExecutionResult {
+        outcome,
+        reason: reason.into(),
+        max_force: 0.0,
+        achieved_depth: 0.0,
+    }
+}
+
+/// Runs one goal to its end; returns the action's end status and result.
+#[allow(clippy::too_many_arguments)]
+async fn execute(
+    platform: &Platform,
+    server: &AsyncActionServer<ExecuteScoopGoal, ExecuteScoopResult, ExecuteScoopFeedback>,
+    goal_handle: ExecutingGoalHandle<ExecuteScoopGoal>,
+    goal: ExecuteScoopGoal,
+    sensors: &Mutex<Sensors>,
+    commands: &CommandPublisher,
+    shutdown: &ShutdownSignal,
+    feedback_period: Duration,
+) -> (GoalEndStatus, ExecuteScoopResult) {
+    let epoch = Instant::now();
+    let timeout = platform.config.safety.joint_state_timeout;
+    let snapshot = || {
+        sensors
+            .lock()
+            .map(|s| (s.joints.clone(), s.wrench.clone()))
+            .unwrap_or((None, None))
+    };
+    let start = match snapshot().0 {
+        Some((q, at)) if at.elapsed().as_secs_f64() <= timeout => q,
+        Some((_, at)) => {
+            return aborted(ended(
+                Outcome::Aborted,
+                format!(
+                    "joint states are stale: last one {:.3} s ago",
+                    at.elapsed().as_secs_f64()
+                ),
+            ))
+        }
+        None => {
+            return aborted(ended(
+                Outcome::Aborted,
+                format!(
+                    "no joint state on {} yet",
+                    platform.config.controller.joint_states_topic
+                ),
+            ))
+        }
+    };
+    let request = interfaces::trajectory_request(&goal.trajectory);
+    let mut execution = match ScoopExecution::from_request(platform, &request, frames::TRAY, &start)
+    {
+        Ok(e) => e,
+        Err(result) => return aborted(result),
+    };
+    log::info!(
+        "executing a scoop of {} poses, {:.1} s planned",
+        request.poses.len(),
+        execution.planned_duration()
+    );
+    let mut tick = tokio::time::interval(Duration::from_secs_f64(
+        1.0 / platform.config.controller.rate_hz,
+    ));
+    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut last_feedback: Option<Instant> = None;
+    let mut warned_wrench = false;
+    let mut last_joints = start;
+    let cancel_requests = server.receive_cancel_request().fuse();
+    futures::pin_mut!(cancel_requests);
+    let result = loop {
+        tokio::select! {
+            _ = shutdown.requested() => break ended(Outcome::Aborted, "controller shutting down"),
+            cancel = &mut cancel_requests => {
+                let Ok(cancel) = cancel else { continue };
+                if cancel.contains_goal(&goal_handle.goal_id()) {
+                    let _ = server.respond_to_cancel_requests(&cancel, std::iter::once(goal_handle.goal_id())).await;
+                    commands.send(platform, &last_joints).await;
+                    let result = ended(Outcome::Aborted, "canceled by the client; holding position");
+                    return (GoalEndStatus::Canceled, interfaces::result_msg(&result));
+                }
+                cancel_requests.set(server.receive_cancel_request().fuse());
+            }
+            _ = tick.tick() => {
+                let (joints, wrench) = snapshot();
+                let now = epoch.elapsed().as_secs_f64();
+                let Some((q, arrived)) = joints else { break ended(Outcome::Aborted, "joint states vanished") };
+                execution.joint_state_received(arrived.saturating_duration_since(epoch).as_secs_f64());
+                let (force, torque) = match &wrench {
+                    Some(w) => match interfaces::wrench_in_tray(platform, frames::TRAY, &w.header.frame_id, &w.wrench, &q) {
+                        Ok(ft) => ft,
+                        Err(e) => break ended(Outcome::Aborted, format!("wrench: {e}")),
+                    },
+                    None => {
+                        if !warned_wrench {
+                            log::warn!("no wrench on {}: controlling as if no force acts", platform.config.controller.wrench_topic);
+                            warned_wrench = true;
+                        }
+                        (Vector3::zeros(), Vector3::zeros())
+                    }
+                };
+                last_joints = q.clone();
+                match execution.step(&Measurement { now, joints: &q, force, torque }) {
+                    Step::Command(command) => commands.send(platform, &command).await,
+                    Step::Finished(result) => break result,
+                }
+                if last_feedback.is_none_or(|t| t.elapsed() >= feedback_period) {
+                    if let Some(p) = execution.progress() {
+                        let _ = server.publish_feedback(goal_handle.clone(), interfaces::feedback_msg(p)).await;
+                    }
+                    last_feedback = Some(Instant::now());
+                }
+            }
+        }
+    };
+    if result.outcome != Outcome::Succeeded {
+        // Stop where the arm is rather than leave the last command standing.
+        commands.send(platform, &last_joints).await;
+    }
+    let status = if result.outcome == Outcome::Succeeded {
+        GoalEndStatus::Succeeded
+    } else {
+        GoalEndStatus::Aborted
+    };
+    (status, interfaces::result_msg(&result))
+}
+
+fn aborted(result: ExecutionResult) -> (GoalEndStatus, ExecuteScoopResult) {
+    (GoalEndStatus::Aborted, interfaces::result_msg(&result))
+}

@@ -1,0 +1,581 @@
+//! Executing one scoop trajectory, as the controller node does for an
+//! ExecuteScoop goal: plan (IK along the poses, a joint-space transfer from
+//! where the arm stands, the move to the measurement pose), then one
+//! [`ScoopExecution::step`] per control period with the measured joint
+//! state and wrench, which returns the next joint command or the outcome.
+//! No DDS here: the node moves messages, this decides.
+//!
+//! Stages: transfer (joint-space to the first pose) -> track (the poses in
+//! time under impedance control) -> measure (joint-space to the platform's
+//! measurement pose) -> settle (wait for the arm to arrive).
+
+use nalgebra::{Isometry3, Vector3};
+use scoop_core::{AdmittanceParams, ImpedanceGains, Phase};
+
+use crate::control::{ControlError, ImpedanceController, SafetyMonitor};
+use crate::kinematics::IkParams;
+use crate::platform::{scoop_orientation, Platform};
+use crate::trajectory::{validate_trajectory, TimedTrajectory, TrajectoryRequest, VELOCITY_SHARE};
+
+/// How a scoop ended: the codes of scoop_msgs' `ScoopResult.status`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Outcome {
+    Succeeded,
+    Jammed,
+    Unreachable,
+    Timeout,
+    Aborted,
+}
+
+impl Outcome {
+    pub fn code(self) -> u8 {
+        match self {
+            Outcome::Succeeded => 0,
+            Outcome::Jammed => 1,
+            Outcome::Unreachable => 2,
+            Outcome::Timeout => 3,
+            Outcome::Aborted => 4,
+        }
+    }
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExecutionResult {
+    pub outcome: Outcome,
+    pub reason: String,
+    /// N, largest tool force measured.
+    pub max_force: f64,
+    /// m, deepest measured tip position below the surface the scoop started at.
+    pub achieved_depth: f64,
+}
+
+/// What the node reports while a scoop runs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Progress {
+    /// 0..1 of the planned duration.
+    pub fraction: f64,
+    /// N, current tool force magnitude.
+    pub force: f64,
+    /// Measured scoop tip pose, tray frame.
+    pub tip: Isometry3<f64>,
+}
+
+/// One control period's measurements.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measurement<'a> {
+    /// s since the execution started, on the controller's clock.
+    pub now: f64,
+    /// Joint positions in the platform's joint order.
+    pub joints: &'a [f64],
+    /// Tool force (N) and torque (N m), tray frame.
+    pub force: Vector3<f64>,
+    pub torque: Vector3<f64>,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+pub enum Step {
+    /// Send this joint command (platform joint order).
+    Command(Vec<f64>),
+    /// The scoop is over; send no more commands for it.
+    Finished(ExecutionResult),
+}
+
+/// A joint-space move through a few configurations, each segment straight
+/// with a smoothstep profile (at rest at every vertex), timed so no joint
+/// exceeds its share of the velocity limit at the profile's peak.
+#[derive(Debug, Clone, PartialEq)]
+struct JointMove {
+    vertices: Vec<Vec<f64>>,
+    /// s per segment.
+    durations: Vec<f64>,
+}
+
+impl JointMove {
+    fn new(platform: &Platform, vertices: Vec<Vec<f64>>) -> Self {
+        let durations = vertices
+            .windows(2)
+            .map(|w| {
+                SMOOTHSTEP_PEAK
+                    * w[0]
+                        .iter()
+                        .zip(&w[1])
+                        .zip(platform.arm.limits())
+                        .map(|((a, b), l)| (b - a).abs() / (l.velocity * VELOCITY_SHARE))
+                        .fold(0.0, f64::max)
+            })
+            .collect();
+        Self {
+            vertices,
+            durations,
+        }
+    }
+
+    fn duration(&self) -> f64 {
+        self.durations.iter().sum()
+    }
+
+    fn end(&self) -> &[f64] {
+        self.vertices.last().expect("a move has vertices")
+    }
+
+    fn at(&self, mut t: f64) -> Vec<f64> {
+        for (w, d) in self.vertices.windows(2).zip(&self.durations) {
+            if t < *d {
+                let s = (t / d).clamp(0.0, 1.0);
+                let s = s * s * (3.0 - 2.0 * s);
+                return w[0]
+                    .iter()
+                    .zip(&w[1])
+                    .map(|(a, b)| a + (b - a) * s)
+                    .collect();
+            }
+            t -= d;
+        }
+        self.end().to_vec()
+    }
+}
+
+/// Height above the wall top of the via pose a blocked transfer goes through (m).
+const VIA_HEIGHT: f64 = 0.15;
+
+/// Most control periods of execution time one step may advance.
+const MAX_TICK_PERIODS: f64 = 2.0;
+/// Peak over mean speed of the smoothstep profile.
+const SMOOTHSTEP_PEAK: f64 = 1.5;
+/// Joint-space samples per radian of the largest joint motion when a
+/// transfer is checked for clearance.
+const TRANSFER_CHECKS_PER_RAD: f64 = 10.0;
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Stage {
+    Transfer,
+    Track,
+    Measure,
+    Settle,
+}
+
+pub struct ScoopExecution<'p> {
+    platform: &'p Platform,
+    poses: Vec<Isometry3<f64>>,
+    times: Vec<f64>,
+    phases: Vec<Phase>,
+    transfer: JointMove,
+    to_measure: Option<JointMove>,
+    controller: ImpedanceController,
+    monitor: SafetyMonitor,
+    stage: Stage,
+    /// Execution time (s): advances with the controller's clock but by at
+    /// most `MAX_TICK_PERIODS` control periods per step, so a late tick
+    /// slows the scoop down instead of making the arm jump.
+    clock: f64,
+    last_now: Option<f64>,
+    stage_start: f64,
+    /// Execution time already spent in the stages before this one, for progress.
+    stages_before: f64,
+    surface_z: f64,
+    max_force: f64,
+    achieved_depth: f64,
+    last_command: Vec<f64>,
+    total: f64,
+    last_progress: Option<Progress>,
+}
+
+fn unreachable(reason: String) -> ExecutionResult {
+    ExecutionResult {
+        outcome: Outcome::Unreachable,
+        reason,
+        max_force: 0.0,
+        achieved_depth: 0.0,
+    }
+}
+
+impl<'p> ScoopExecution<'p> {
+    /// Plans the scoop of `poses` (tray frame, at `times` s from the start,
+    /// each in its phase) from the arm's joint state `start`. An error is
+    /// the outcome (unreachable) with its reason; nothing has moved.
+    pub fn plan(
+        platform: &'p Platform,
+        poses: Vec<Isometry3<f64>>,
+        times: Vec<f64>,
+        phases: Vec<Phase>,
+        gains: ImpedanceGains,
+        start: &[f64],
+    ) -> Result<Self, ExecutionResult> {
+        let n = platform.arm.dof();
+        if start.len() != n
+            || start.iter().any(|v| !v.is_finite())
+            || !platform.arm.within_limits(start)
+        {
+            return Err(unreachable(format!(
+                "joint state {start:?} is not a valid {n}-joint configuration within limits"
+            )));
+        }
+        if poses.is_empty() || poses.len() != times.len() || poses.len() != phases.len() {
+            return Err(unreachable("empty or inconsistent trajectory".into()));
+        }
+        let targets: Vec<(Isometry3<f64>, usize, Phase)> = poses
+            .iter()
+            .zip(&phases)
+            .enumerate()
+            .map(|(i, (p, ph))| (platform.tray_from_base.inverse() * p, i, *ph))
+            .collect();
+        let start_vec = start.to_vec();
+        let seeds = std::iter::once(&start_vec)
+            .chain(std::iter::once(&platform.config.home))
+            .chain(platform.extra_seeds.iter());
+        let path = platform
+            .solve_targets(&targets, seeds, &IkParams::for_feasibility())
+            .map_err(|e| unreachable(e.to_string()))?;
+        let transfer = platform
+            .joint_route(start, &path.waypoints[0])
+            .map_err(|e| unreachable(format!("transfer to the first pose: {e}")))?;
+        let transfer = JointMove::new(platform, transfer);
+
+        let m = &platform.config.measurement_pose;
+        let measure_pose = Isometry3::from_parts(
+            Vector3::from(m.xyz).into(),
+            scoop_orientation(m.yaw_deg.to_radians(), m.scoop_angle_deg),
+        );
+        let last = path
+            .waypoints
+            .last()
+            .cloned()
+            .unwrap_or_else(|| start.to_vec());
+        let measure_target = platform.tray_from_base.inverse() * measure_pose;
+        let to_measure = std::iter::once(&last)
+            .chain(std::iter::once(&platform.config.home))
+            .chain(platform.extra_seeds.iter())
+            .filter_map(|s| {
+                platform
+                    .arm
+                    .ik(&measure_target, s, &IkParams::for_feasibility())
+                    .ok()
+            })
+            .find_map(|q| platform.joint_route(&last, &q).ok())
+            .ok_or_else(|| unreachable("no collision-free move to the measurement pose".into()))?;
+        let to_measure = JointMove::new(platform, to_measure);
+
+        let controller = ImpedanceController::new(
+            gains,
+            AdmittanceParams::default(),
+            1.0 / platform.config.controller.rate_hz,
+            path.waypoints[0].clone(),
+        )
+        .map_err(|e| unreachable(format!("impedance gains: {e}")))?;
+        // The surface: where the approach ends and the blade enters the soil.
+        let surface_z = phases
+            .iter()
+            .position(|p| *p != Phase::Approach)
+            .and_then(|i| i.checked_sub(1))
+            .map_or(poses[0].translation.z, |i| poses[i].translation.z);
+        let track = times.last().copied().unwrap_or(0.0) - times[0];
+        let total = transfer.duration() + to_measure.duration() + track;
+        Ok(Self {
+            platform,
+            poses,
+            times,
+            phases,
+            transfer,
+            to_measure: Some(to_measure),
+            controller,
+            monitor: SafetyMonitor::new(&platform.config.safety),
+            stage: Stage::Transfer,
+            clock: 0.0,
+            last_now: None,
+            stage_start: 0.0,
+            stages_before: 0.0,
+            surface_z,
+            max_force: 0.0,
+            achieved_depth: 0.0,
+            last_command: start.to_vec(),
+            total: total.max(1e-6),
+            last_progress: None,
+        })
+    }
+
+    /// An ExecuteScoop goal's trajectory: a malformed one ends at once
+    /// (aborted, with the validator's reason).
+    pub fn from_request(
+        platform: &'p Platform,
+        request: &TrajectoryRequest,
+        tray_frame: &str,
+        start: &[f64],
+    ) -> Result<Self, ExecutionResult> {
+        let (poses, phases) =
+            validate_trajectory(request, tray_frame).map_err(|e| ExecutionResult {
+                outcome: Outcome::Aborted,
+                reason: format!("malformed trajectory: {e}"),
+                max_force: 0.0,
+                achieved_depth: 0.0,
+            })?;
+        let gains = ImpedanceGains {
+            linear: request.linear_stiffness,
+            torsional: request.torsional_stiffness,
+        };
+        Self::plan(
+            platform,
+            poses,
+            request.time_from_start.clone(),
+            phases,
+            gains,
+            start,
+        )
+    }
+
+    /// A trajectory planned in-process (`Platform::timed_trajectory`).
+    pub fn from_timed(
+        platform: &'p Platform,
+        t: &TimedTrajectory,
+        start: &[f64],
+    ) -> Result<Self, ExecutionResult> {
+        let gains = ImpedanceGains {
+            linear: t.linear_stiffness,
+            torsional: t.torsional_stiffness,
+        };
+        Self::plan(
+            platform,
+            t.poses.clone(),
+            t.times.clone(),
+            t.phases.clone(),
+            gains,
+            start,
+        )
+    }
+
+    /// Planned duration (s) of all commanded motion.
+    pub fn planned_duration(&self) -> f64 {
+        self.total
+    }
+
+    /// Tells the watchdog a joint state arrived at `now` (controller clock).
+    pub fn joint_state_received(&mut self, now: f64) {
+        self.monitor.joint_state_received(now);
+    }
+
+    pub fn progress(&self) -> Option<&Progress> {
+        self.last_progress.as_ref()
+    }
+
+    fn finish(&self, outcome: Outcome, reason: String) -> Step {
+        Step::Finished(ExecutionResult {
+            outcome,
+            reason,
+            max_force: self.max_force,
+            achieved_depth: self.achieved_depth,
+        })
+    }
+
+    /// Reference pose and phase `t` s into the tracked poses.
+    fn reference(&self, t: f64) -> (Isometry3<f64>, Phase, bool) {
+        let t = t + self.times[0];
+        let last = self.times.len() - 1;
+        if t >= self.times[last] {
+            return (self.poses[last], self.phases[last], true);
+        }
+        let i = self.times.partition_point(|x| *x <= t).max(1);
+        let s = (t - self.times[i - 1]) / (self.times[i] - self.times[i - 1]);
+        (
+            self.poses[i - 1].lerp_slerp(&self.poses[i], s),
+            self.phases[i],
+            false,
+        )
+    }
+
+    /// One control period.
+    pub fn step(&mut self, m: &Measurement) -> Step {
+        if m.joints.len() != self.platform.arm.dof() || m.joints.iter().any(|v| !v.is_finite()) {
+            return self.finish(
+                Outcome::Aborted,
+                format!(
+                    "joint state has {} values, not {} finite ones",
+                    m.joints.len(),
+                    self.platform.arm.dof()
+                ),
+            );
+        }
+        let force = m.force.norm();
+        if force.is_finite() {
+            self.max_force = self.max_force.max(force);
+        }
+        let tip = match self.platform.arm.fk(m.joints) {
+            Ok(pose) => self.platform.tray_from_base * pose,
+            Err(e) => return self.finish(Outcome::Aborted, format!("joint state: {e}")),
+        };
+        self.achieved_depth = self.achieved_depth.max(self.surface_z - tip.translation.z);
+        if let Err(stop) = self.monitor.check(m.now, &m.force) {
+            return self.finish(Outcome::Aborted, stop.to_string());
+        }
+        let period = 1.0 / self.platform.config.controller.rate_hz;
+        let tick = self.last_now.map_or(0.0, |last| {
+            (m.now - last).clamp(0.0, MAX_TICK_PERIODS * period)
+        });
+        self.last_now = Some(m.now);
+        self.clock += tick;
+        let t = self.clock - self.stage_start;
+        let stage_length = self.stage_length();
+        self.last_progress = Some(Progress {
+            fraction: ((self.stages_before + t.min(stage_length)) / self.total).clamp(0.0, 1.0),
+            force,
+            tip,
+        });
+
+        let command = match self.stage {
+            Stage::Transfer => {
+                let q = self.transfer.at(t);
+                if t >= stage_length {
+                    self.advance(Stage::Track);
+                }
+                q
+            }
+            Stage::Track => {
+                let (reference, phase, done) = self.reference(t);
+                if matches!(
+                    phase,
+                    Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift
+                ) {
+                    let lag = (tip.translation.vector - reference.translation.vector).norm();
+                    if lag > self.platform.config.controller.jam_lag {
+                        return self.finish(
+                            Outcome::Jammed,
+                            format!(
+                                "tip {lag:.3} m from its reference in {phase:?} (limit {:.3} m)",
+                                self.platform.config.controller.jam_lag
+                            ),
+                        );
+                    }
+                }
+                // The torque that pitches the scoop: about its lateral axis.
+                let lateral = reference.rotation * Vector3::x();
+                let q = match self.controller.step(
+                    self.platform,
+                    &reference,
+                    &m.force,
+                    m.torque.dot(&lateral),
+                ) {
+                    Ok(q) => q,
+                    Err(ControlError::Unsafe(v)) => {
+                        return self
+                            .finish(Outcome::Aborted, format!("refused unsafe command: {v}"))
+                    }
+                    Err(e) => return self.finish(Outcome::Aborted, e.to_string()),
+                };
+                if done {
+                    // Re-plan the measurement move from where the compliant track ended.
+                    if let Some(mv) = self.to_measure.take() {
+                        let mut vertices = mv.vertices;
+                        vertices[0] = q.clone();
+                        self.to_measure = Some(JointMove::new(self.platform, vertices));
+                    }
+                    self.advance(Stage::Measure);
+                }
+                q
+            }
+            Stage::Measure => {
+                let mv = self.to_measure.as_ref().expect("planned");
+                let q = mv.at(t);
+                if t >= stage_length {
+                    self.advance(Stage::Settle);
+                }
+                q
+            }
+            Stage::Settle => {
+                let tolerance = self.platform.config.controller.settle_tolerance;
+                let error = m
+                    .joints
+                    .iter()
+                    .zip(&self.last_command)
+                    .map(|(a, b)| (a - b).abs())
+                    .fold(0.0, f64::max);
+                if error <= tolerance {
+                    return self.finish(Outcome::Succeeded, "at the measurement pose".into());
+                }
+                if t > self.platform.config.controller.settle_timeout {
+                    return self.finish(
+                        Outcome::Timeout,
+                        format!("arm {error:.4} rad from the last command {t:.2} s after it (tolerance {tolerance} rad)"),
+                    );
+                }
+                self.last_command.clone()
+            }
+        };
+        // Joint-space moves go through the same guard as the tracked commands.
+        if self.stage != Stage::Track {
+            if let Err(v) =
+                self.platform
+                    .guard_command(&command, &self.last_command, tick.max(period))
+            {
+                return self.finish(Outcome::Aborted, format!("refused unsafe command: {v}"));
+            }
+        }
+        self.last_command = command.clone();
+        if self.stage == Stage::Measure || self.stage == Stage::Transfer {
+            self.controller.last_command = command.clone();
+        }
+        Step::Command(command)
+    }
+
+    fn stage_length(&self) -> f64 {
+        match self.stage {
+            Stage::Transfer => self.transfer.duration(),
+            Stage::Track => self.times[self.times.len() - 1] - self.times[0],
+            Stage::Measure => self.to_measure.as_ref().map_or(0.0, JointMove::duration),
+            Stage::Settle => 0.0,
+        }
+    }
+
+    fn advance(&mut self, stage: Stage) {
+        self.stages_before += self.stage_length();
+        self.stage = stage;
+        self.stage_start = self.clock;
+    }
+}
+
+impl Platform {
+    /// A collision-free joint-space route from `from` to `to`: straight if
+    /// that clears the tray, else through the end (or the start) pose
+    /// raised above the walls.
+    pub fn joint_route(&self, from: &[f64], to: &[f64]) -> Result<Vec<Vec<f64>>, String> {
+        let direct = match self.check_joint_move(from, to) {
+            Ok(()) => return Ok(vec![from.to_vec(), to.to_vec()]),
+            Err(e) => e,
+        };
+        let height = self.config.tray.size[2] + VIA_HEIGHT;
+        for q in [to, from] {
+            let Ok(mut pose) = self.arm.fk(q).map(|p| self.tray_from_base * p) else {
+                continue;
+            };
+            pose.translation.z = pose.translation.z.max(height);
+            let target = self.tray_from_base.inverse() * pose;
+            let seeds = [to, from, &self.config.home];
+            for via in seeds
+                .iter()
+                .filter_map(|s| self.arm.ik(&target, s, &IkParams::for_feasibility()).ok())
+            {
+                if self.check_joint_move(from, &via).is_ok()
+                    && self.check_joint_move(&via, to).is_ok()
+                {
+                    return Ok(vec![from.to_vec(), via, to.to_vec()]);
+                }
+            }
+        }
+        Err(direct)
+    }
+
+    /// A straight joint-space move from `from` to `to` keeps the arm and
+    /// the scoop clear of the tray at every sample.
+    pub fn check_joint_move(&self, from: &[f64], to: &[f64]) -> Result<(), String> {
+        let largest = from
+            .iter()
+            .zip(to)
+            .map(|(a, b)| (b - a).abs())
+            .fold(0.0, f64::max);
+        let n = (largest * TRANSFER_CHECKS_PER_RAD).ceil().max(1.0) as usize;
+        for k in 0..=n {
+            let s = k as f64 / n as f64;
+            let q: Vec<f64> = from.iter().zip(to).map(|(a, b)| a + (b - a) * s).collect();
+            let body = self.body_points(&q).map_err(|e| e.to_string())?;
+            self.check_clearance(&body)?;
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,269 @@
+//! ScoopExecution in-process against the mock arm: what the controller node
+//! does for an ExecuteScoop goal, without DDS. Every outcome is reached
+//! for its reason: success at the measurement pose, compliance in soil
+//! (soft yields more than hard), force limit, jam, stale joint states,
+//! malformed and unreachable trajectories.
+
+use std::path::Path;
+
+use nalgebra::Vector3;
+use scoop_controller::execution::{ExecutionResult, Measurement, Outcome, ScoopExecution, Step};
+use scoop_controller::mock_arm::{MockArm, SoilContact};
+use scoop_controller::trajectory::TrajectoryRequest;
+use scoop_controller::Platform;
+use scoop_core::{Action, ActionGrid, ImpedanceGains, ScoopConfig};
+
+const SURFACE: f64 = 0.10;
+
+fn platform() -> Platform {
+    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
+    Platform::load(&root.join("config/platforms/uiuc_ur5e.yaml"), root).unwrap()
+}
+
+/// A deep scoop in the middle of the tray, dragging along the tray.
+fn action(gains: ImpedanceGains) -> Action {
+    let config = ScoopConfig::paper_defaults();
+    let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
+    let mut a = grid.action(0).unwrap();
+    (a.x, a.y, a.yaw, a.depth, a.gains) = (0.40, 0.30, 0.0, 0.05, gains);
+    a
+}
+
+struct Run {
+    result: ExecutionResult,
+    progress: Vec<f64>,
+    final_joints: Vec<f64>,
+}
+
+/// Steps the execution at the platform's rate; the arm follows unless
+/// `frozen`, joint states stop "arriving" after `stale_after` s.
+fn run(
+    platform: &Platform,
+    mut exec: ScoopExecution,
+    arm: &mut MockArm,
+    frozen: bool,
+    stale_after: Option<f64>,
+) -> Run {
+    let dt = 1.0 / platform.config.controller.rate_hz;
+    let mut now = 0.0;
+    let mut progress = Vec::new();
+    loop {
+        if stale_after.is_none_or(|s| now < s) {
+            exec.joint_state_received(now);
+        }
+        let (force, torque) = arm.wrench();
+        let step = exec.step(&Measurement {
+            now,
+            joints: arm.joints(),
+            force,
+            torque,
+        });
+        if let Some(p) = exec.progress() {
+            progress.push(p.fraction);
+        }
+        match step {
+            Step::Command(q) => assert!(arm.command(&q), "command {q:?} refused by the arm"),
+            Step::Finished(result) => {
+                return Run {
+                    result,
+                    progress,
+                    final_joints: arm.joints().to_vec(),
+                }
+            }
+        }
+        if !frozen {
+            arm.step(platform, dt);
+        }
+        now += dt;
+        assert!(now < 120.0, "execution never finished");
+    }
+}
+
+fn scoop(platform: &Platform, gains: ImpedanceGains, soil: Option<SoilContact>) -> Run {
+    scoop_with(platform, gains, soil, false, None)
+}
+
+/// The test action's planned scoop from home, with the arm `frozen` or its
+/// joint states stopping after `stale_after` s.
+fn scoop_with(
+    platform: &Platform,
+    gains: ImpedanceGains,
+    soil: Option<SoilContact>,
+    frozen: bool,
+    stale_after: Option<f64>,
+) -> Run {
+    let config = ScoopConfig::paper_defaults();
+    let t = platform
+        .timed_trajectory(&action(gains), SURFACE, &config.trajectory)
+        .unwrap();
+    let home = platform.config.home.clone();
+    let exec = ScoopExecution::from_timed(platform, &t, &home).unwrap();
+    let mut arm = MockArm::new(home, 0.01, soil);
+    run(platform, exec, &mut arm, frozen, stale_after)
+}
+
+const SOFT: ImpedanceGains = ImpedanceGains::PAPER_SOFT;
+const HARD: ImpedanceGains = ImpedanceGains::PAPER_HARD;
+
+#[test]
+fn a_scoop_in_air_reaches_its_depth_and_ends_at_the_measurement_pose() {
+    let p = platform();
+    let r = scoop(&p, HARD, None);
+    assert_eq!(r.result.outcome, Outcome::Succeeded, "{}", r.result.reason);
+    // No force: the tip follows its reference to the full depth.
+    assert!(
+        (r.result.achieved_depth - 0.05).abs() < 2e-3,
+        "depth {}",
+        r.result.achieved_depth
+    );
+    assert_eq!(r.result.max_force, 0.0);
+    assert!(
+        r.progress.windows(2).all(|w| w[1] >= w[0]),
+        "progress went back"
+    );
+    assert!((r.progress.last().unwrap() - 1.0).abs() < 1e-9);
+    let tip = p.tray_from_base * p.arm.fk(&r.final_joints).unwrap();
+    let m = &p.config.measurement_pose;
+    assert!(
+        (tip.translation.vector - Vector3::from(m.xyz)).norm() < 0.01,
+        "ended at {}",
+        tip.translation.vector
+    );
+}
+
+#[test]
+fn soil_pushes_back_and_the_soft_scoop_yields_more() {
+    let p = platform();
+    let soil = Some(SoilContact {
+        surface_z: SURFACE,
+        stiffness: 150.0,
+    });
+    let soft = scoop(&p, SOFT, soil);
+    let hard = scoop(&p, HARD, soil);
+    for r in [&soft, &hard] {
+        assert_eq!(r.result.outcome, Outcome::Succeeded, "{}", r.result.reason);
+        assert!(r.result.max_force > 1.0);
+    }
+    // Spring soil against the spring of the impedance: the tip settles
+    // where the two balance, d k_c / (k_c + k_s) (seen: 32.1 and 41.9 mm).
+    for (r, k) in [(&soft, SOFT.linear), (&hard, HARD.linear)] {
+        let expected = 0.05 * k / (k + 150.0);
+        assert!(
+            (r.result.achieved_depth - expected).abs() < 2e-3,
+            "k {k}: depth {} m, expected {expected} m",
+            r.result.achieved_depth
+        );
+    }
+    assert!(soft.result.achieved_depth < hard.result.achieved_depth - 5e-3);
+}
+
+#[test]
+fn stiff_ground_stops_the_scoop_with_a_reason() {
+    let p = platform();
+    // Rock-hard ground: either the force limit or the jam detector ends it.
+    let r = scoop(
+        &p,
+        HARD,
+        Some(SoilContact {
+            surface_z: SURFACE,
+            stiffness: 20_000.0,
+        }),
+    );
+    assert!(
+        matches!(r.result.outcome, Outcome::Aborted | Outcome::Jammed),
+        "{:?}",
+        r.result
+    );
+    assert!(
+        r.result.reason.contains("exceeds the limit")
+            || r.result.reason.contains("from its reference"),
+        "{}",
+        r.result.reason
+    );
+    assert!(
+        r.result.achieved_depth < 0.02,
+        "{}",
+        r.result.achieved_depth
+    );
+}
+
+#[test]
+fn an_arm_that_does_not_follow_is_caught() {
+    let p = platform();
+    let r = scoop_with(&p, HARD, None, true, None);
+    assert_eq!(r.result.outcome, Outcome::Jammed, "{:?}", r.result);
+}
+
+#[test]
+fn stale_joint_states_abort_the_scoop() {
+    let p = platform();
+    let r = scoop_with(&p, HARD, None, false, Some(1.0));
+    assert_eq!(r.result.outcome, Outcome::Aborted);
+    assert!(r.result.reason.contains("stale"), "{}", r.result.reason);
+}
+
+fn request(t: &scoop_controller::trajectory::TimedTrajectory) -> TrajectoryRequest {
+    TrajectoryRequest {
+        frame_id: "tray".into(),
+        poses: t
+            .poses
+            .iter()
+            .map(|p| {
+                let q = p.rotation.into_inner().coords;
+                (p.translation.vector.into(), [q.x, q.y, q.z, q.w])
+            })
+            .collect(),
+        time_from_start: t.times.clone(),
+        phase: t.phases.iter().map(|p| p.code()).collect(),
+        linear_stiffness: t.linear_stiffness,
+        torsional_stiffness: t.torsional_stiffness,
+    }
+}
+
+#[test]
+fn malformed_and_unreachable_trajectories_end_before_anything_moves() {
+    let p = platform();
+    let config = ScoopConfig::paper_defaults();
+    let t = p
+        .timed_trajectory(&action(HARD), SURFACE, &config.trajectory)
+        .unwrap();
+    let home = p.config.home.clone();
+    let good = request(&t);
+    assert!(ScoopExecution::from_request(&p, &good, "tray", &home).is_ok());
+
+    let mut bad = good.clone();
+    bad.time_from_start[3] = bad.time_from_start[2];
+    let err = ScoopExecution::from_request(&p, &bad, "tray", &home)
+        .err()
+        .expect("refused");
+    assert_eq!(err.outcome, Outcome::Aborted);
+    assert!(
+        err.reason.contains("malformed trajectory") && err.reason.contains("strictly increasing"),
+        "{}",
+        err.reason
+    );
+
+    let mut wrong = good.clone();
+    wrong.frame_id = "base_link".into();
+    let err = ScoopExecution::from_request(&p, &wrong, "tray", &home)
+        .err()
+        .expect("refused");
+    assert!(err.reason.contains("`base_link`"), "{}", err.reason);
+
+    // The same scoop 2 m to the side: out of reach.
+    let mut far = good.clone();
+    for (xyz, _) in &mut far.poses {
+        xyz[0] += 2.0;
+    }
+    let err = ScoopExecution::from_request(&p, &far, "tray", &home)
+        .err()
+        .expect("refused");
+    assert_eq!(err.outcome, Outcome::Unreachable);
+    assert!(err.reason.contains("waypoint 0"), "{}", err.reason);
+
+    let err = ScoopExecution::from_request(&p, &good, "tray", &[0.0; 3])
+        .err()
+        .expect("refused");
+    assert_eq!(err.outcome, Outcome::Unreachable);
+    assert!(err.reason.contains("joint state"), "{}", err.reason);
+}
