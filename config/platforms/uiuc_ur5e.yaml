@@ -33,8 +33,9 @@ platform:
   safety:
     joint_state_timeout: 0.1   # s: stop when /joint_states is older than this
     # The box (tray frame) the scoop must stay in: the tray, the space
-    # above it and the parking spot beside the arm.
-    workspace: {min: [-0.05, -0.45, 0.0], max: [0.95, 0.65, 0.80]}
+    # above it up to 0.10 m below the camera (1.05 m), and the parking
+    # spot beside the arm.
+    workspace: {min: [-0.05, -0.45, 0.0], max: [0.95, 0.65, 0.95]}
     force_limit: 150.0         # N: stop above this tool force
   collision:
     # The scoop as the polyline of these URDF links (urdf/make_urdf.py):

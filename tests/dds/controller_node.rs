@@ -1,47 +1,86 @@
 //! The controller node (`scoop_controller`) against the mock arm driver
 //! (`scoop_mock_arm`), each its own process, over DDS in a private network
 //! namespace; this test is the ExecuteScoop client, as the planner will be.
+//! The UR5e streams JointTrajectory commands; the WAM, switched to a
+//! forward_position_controller by its platform file only, Float64MultiArray.
 
-use std::path::Path;
+use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use futures::StreamExt;
 use nalgebra::Vector3;
-use scoop_controller::interfaces;
-use scoop_controller::Platform;
+use scoop_controller::{interfaces, Platform};
 use scoop_core::{ActionGrid, ImpedanceGains, ScoopConfig};
-use scoop_msgs::action::{ExecuteScoop, ExecuteScoopGoal, ExecuteScoopResult};
+use scoop_msgs::action::{
+    ExecuteScoop, ExecuteScoopFeedback, ExecuteScoopGoal, ExecuteScoopResult,
+};
 use scoop_msgs::builtin_interfaces::Time;
 use scoop_msgs::msg::{scoop_status, ScoopTrajectory};
 use scoop_msgs::sensor_msgs::JointState;
-use scoop_msgs::std_msgs::Header;
+use scoop_msgs::std_msgs::{Float64MultiArray, Header};
 use scoop_msgs::trajectory_msgs::JointTrajectory;
 use scoop_ros::context::{DiscoveryRange, RosEnvironment};
 use scoop_ros::names::{actions, frames};
 use scoop_ros::{qos, SuiteNode};
 use scoop_system_tests::{self as support, ChildGuard};
 
-const PLATFORM: &str = "config/platforms/uiuc_ur5e.yaml";
-
-fn spawn(bin: &str, domain: u16, args: &[&str]) -> ChildGuard {
-    let child = Command::new(support::workspace_bin(bin))
-        .current_dir(support::repo_root())
-        .args(["--platform", PLATFORM])
-        .args(args)
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("ROS_LOCALHOST_ONLY", "1")
-        .env("RUST_LOG", "info,rustdds=error,ros2_client=error")
-        .stdout(Stdio::null())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .unwrap_or_else(|e| panic!("start {bin}: {e}"));
-    ChildGuard(child)
+/// A shipped platform file with some text replaced, written to a folder of
+/// its own: the joint-state watchdog relaxed from 0.1 s to 0.5 s, because a
+/// loaded 2-core CI machine can stall a process for more than 0.1 s.
+struct PlatformFile {
+    dir: PathBuf,
+    path: PathBuf,
+    platform: Platform,
 }
 
-fn platform() -> Platform {
-    let root = support::repo_root();
-    Platform::load(&root.join(PLATFORM), Path::new(&root)).unwrap()
+impl PlatformFile {
+    fn new(shipped: &str, domain: u16, edits: &[(&str, &str)]) -> Self {
+        let root = support::repo_root();
+        let mut text = std::fs::read_to_string(root.join(shipped)).unwrap();
+        for (from, to) in [("joint_state_timeout: 0.1 ", "joint_state_timeout: 0.5 ")]
+            .iter()
+            .chain(edits)
+        {
+            assert!(text.contains(from), "{shipped} has no {from:?}");
+            text = text.replace(from, to);
+        }
+        let dir = std::env::temp_dir().join(format!(
+            "scoop_controller_node_{}_{domain}",
+            std::process::id()
+        ));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("platform.yaml");
+        std::fs::write(&path, text).unwrap();
+        let platform = Platform::load(&path, &root).unwrap();
+        Self {
+            dir,
+            path,
+            platform,
+        }
+    }
+
+    fn spawn(&self, bin: &str, domain: u16, args: &[&str]) -> ChildGuard {
+        let child = Command::new(support::workspace_bin(bin))
+            .current_dir(support::repo_root())
+            .arg("--platform")
+            .arg(&self.path)
+            .args(args)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("ROS_LOCALHOST_ONLY", "1")
+            .env("RUST_LOG", "info,rustdds=error,ros2_client=error")
+            .stdout(Stdio::null())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap_or_else(|e| panic!("start {bin}: {e}"));
+        ChildGuard(child)
+    }
+}
+
+impl Drop for PlatformFile {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.dir);
+    }
 }
 
 /// The planned scoop of a deep, hard action in the middle of the tray.
@@ -49,16 +88,7 @@ fn scoop_goal(platform: &Platform) -> ExecuteScoopGoal {
     let config = ScoopConfig::paper_defaults();
     let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
     let mut a = grid.action(0).unwrap();
-    (a.x, a.y, a.yaw, a.depth, a.gains) = (
-        0.40,
-        0.30,
-        0.0,
-        0.05,
-        ImpedanceGains {
-            linear: 750.0,
-            torsional: 20.0,
-        },
-    );
+    (a.x, a.y, a.yaw, a.depth, a.gains) = (0.40, 0.30, 0.0, 0.05, ImpedanceGains::PAPER_HARD);
     let t = platform
         .timed_trajectory(&a, 0.10, &config.trajectory)
         .unwrap();
@@ -73,10 +103,11 @@ struct Client {
     client: ros2_client::action::ActionClient<
         ExecuteScoopGoal,
         ExecuteScoopResult,
-        scoop_msgs::action::ExecuteScoopFeedback,
+        ExecuteScoopFeedback,
     >,
     joint_states: ros2_client::Subscription<JointState>,
-    commands: ros2_client::Subscription<JointTrajectory>,
+    trajectories: ros2_client::Subscription<JointTrajectory>,
+    forwards: ros2_client::Subscription<Float64MultiArray>,
 }
 
 async fn connect(domain: u16, platform: &Platform) -> Client {
@@ -85,21 +116,19 @@ async fn connect(domain: u16, platform: &Platform) -> Client {
         discovery: DiscoveryRange::Localhost,
         ..Default::default()
     };
+    let c = &platform.config.controller;
     let mut node = SuiteNode::new(&env, "/test", "scoop_client").unwrap();
     let client = node
         .action_client::<ExecuteScoop>(actions::EXECUTE_SCOOP)
         .unwrap();
     let joint_states = node
-        .subscription::<JointState>(
-            &platform.config.controller.joint_states_topic,
-            qos::sensor_data_qos(),
-        )
+        .subscription::<JointState>(&c.joint_states_topic, qos::sensor_data_qos())
         .unwrap();
-    let commands = node
-        .subscription::<JointTrajectory>(
-            &platform.config.controller.joint_trajectory_topic,
-            qos::default_qos(),
-        )
+    let trajectories = node
+        .subscription::<JointTrajectory>(&c.joint_trajectory_topic, qos::default_qos())
+        .unwrap();
+    let forwards = node
+        .subscription::<Float64MultiArray>(&c.forward_position_topic, qos::default_qos())
         .unwrap();
     let ready = async {
         futures::join!(
@@ -118,94 +147,62 @@ async fn connect(domain: u16, platform: &Platform) -> Client {
         node,
         client,
         joint_states,
-        commands,
+        trajectories,
+        forwards,
     }
+}
+
+/// What one goal produced, as the client saw it.
+struct Seen {
+    result: ExecuteScoopResult,
+    progress: Vec<f32>,
+    /// Positions of every streamed command, per interface.
+    trajectory_commands: Vec<Vec<f64>>,
+    forward_commands: Vec<Vec<f64>>,
 }
 
 impl Client {
-    async fn shutdown(self) {
-        drop((self.client, self.joint_states, self.commands));
-        self.node.shutdown().await;
-    }
-}
-
-/// Sends a goal; returns the result, the feedback progress seen and every
-/// streamed joint command seen (positions).
-async fn execute(
-    c: &Client,
-    goal: ExecuteScoopGoal,
-) -> (ExecuteScoopResult, Vec<f32>, Vec<Vec<f64>>) {
-    let (goal_id, response) =
-        tokio::time::timeout(support::DELIVERY_TIMEOUT, c.client.async_send_goal(goal))
-            .await
-            .expect("goal response")
-            .expect("goal sent");
-    assert!(response.accepted, "goal rejected");
-    let feedback = c.client.feedback_stream(goal_id);
-    let commands = c.commands.async_stream();
-    let result = c.client.async_request_result(goal_id);
-    futures::pin_mut!(feedback, commands, result);
-    let (mut progress, mut seen) = (Vec::new(), Vec::new());
-    let deadline = tokio::time::sleep(Duration::from_secs(90));
-    tokio::pin!(deadline);
-    loop {
-        tokio::select! {
-            r = &mut result => {
-                let (_status, r) = r.expect("result");
-                return (r, progress, seen);
+    /// Sends a goal and follows it to its result.
+    async fn execute(&self, goal: ExecuteScoopGoal) -> Seen {
+        let (goal_id, response) =
+            tokio::time::timeout(support::DELIVERY_TIMEOUT, self.client.async_send_goal(goal))
+                .await
+                .expect("goal response")
+                .expect("goal sent");
+        assert!(response.accepted, "goal rejected");
+        let feedback = self.client.feedback_stream(goal_id);
+        let trajectories = self.trajectories.async_stream();
+        let forwards = self.forwards.async_stream();
+        let result = self.client.async_request_result(goal_id);
+        futures::pin_mut!(feedback, trajectories, forwards, result);
+        let mut seen = Seen {
+            result: Default::default(),
+            progress: Vec::new(),
+            trajectory_commands: Vec::new(),
+            forward_commands: Vec::new(),
+        };
+        let deadline = tokio::time::sleep(Duration::from_secs(90));
+        tokio::pin!(deadline);
+        loop {
+            tokio::select! {
+                r = &mut result => {
+                    seen.result = r.expect("result").1;
+                    return seen;
+                }
+                Some(Ok(f)) = feedback.next() => seen.progress.push(f.progress),
+                Some(Ok((cmd, _))) = trajectories.next() => {
+                    assert_eq!(cmd.points.len(), 1, "one point per streamed command");
+                    seen.trajectory_commands.push(cmd.points[0].positions.clone());
+                }
+                Some(Ok((cmd, _))) = forwards.next() => seen.forward_commands.push(cmd.data),
+                _ = &mut deadline => panic!("no result within 90 s"),
             }
-            Some(Ok(f)) = feedback.next() => progress.push(f.progress),
-            Some(Ok((cmd, _))) = commands.next() => {
-                assert_eq!(cmd.points.len(), 1, "one point per streamed command");
-                seen.push(cmd.points[0].positions.clone());
-            }
-            _ = &mut deadline => panic!("no result within 90 s"),
         }
     }
-}
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_controller_node_scoops_on_the_mock_arm_and_refuses_a_malformed_goal() {
-    support::require_private_network();
-    support::init_logging();
-    const DOMAIN: u16 = 41;
-    let _arm = spawn(
-        "scoop_mock_arm",
-        DOMAIN,
-        &["--soil-surface", "0.10", "--soil-stiffness", "150"],
-    );
-    let _controller = spawn("scoop_controller", DOMAIN, &[]);
-    let platform = platform();
-    let c = connect(DOMAIN, &platform).await;
-
-    let (result, progress, commands) = execute(&c, scoop_goal(&platform)).await;
-    assert_eq!(result.status, scoop_status::SUCCEEDED, "{result:?}");
-    // Hard impedance (750 N/m) against 150 N/m of soil: the tip settles at
-    // 0.05 * 750 / 900 = 41.7 mm, as in-process (tests/execution.rs).
-    assert!(
-        (result.achieved_depth - 0.0417).abs() < 3e-3,
-        "depth {}",
-        result.achieved_depth
-    );
-    assert!(result.max_force > 1.0, "{result:?}");
-    assert!(progress.len() >= 20, "{} feedback messages", progress.len());
-    assert!(
-        progress.windows(2).all(|w| w[1] >= w[0]),
-        "progress went back: {progress:?}"
-    );
-    assert!(*progress.last().unwrap() > 0.9, "{progress:?}");
-    // Every command that crossed the wire is inside the joint limits.
-    assert!(commands.len() > 500, "{} commands", commands.len());
-    for q in &commands {
-        assert!(
-            platform.arm.within_limits(q),
-            "command {q:?} outside the joint limits"
-        );
-    }
-    // The arm ends at the measurement pose.
-    // The newest joint state: read for half a second past the queued ones.
-    let state = {
-        let stream = c.joint_states.async_stream();
+    /// The newest joint state: read for half a second past the queued ones.
+    async fn newest_joints(&self, platform: &Platform) -> Vec<f64> {
+        let stream = self.joint_states.async_stream();
         futures::pin_mut!(stream);
         let mut newest = None;
         let window = tokio::time::sleep(Duration::from_millis(500));
@@ -216,15 +213,83 @@ async fn the_controller_node_scoops_on_the_mock_arm_and_refuses_a_malformed_goal
                 _ = &mut window => break,
             }
         }
-        newest.expect("joint states keep coming")
-    };
-    let q = interfaces::joints_in_order(&platform, &state).unwrap();
-    let tip = platform.tray_from_base * platform.arm.fk(&q).unwrap();
+        interfaces::joints_in_order(platform, &newest.expect("joint states keep coming")).unwrap()
+    }
+
+    async fn shutdown(self) {
+        drop((
+            self.client,
+            self.joint_states,
+            self.trajectories,
+            self.forwards,
+        ));
+        self.node.shutdown().await;
+    }
+}
+
+/// A scoop against the mock soil succeeds at the depth the impedance and
+/// the soil balance at, every streamed command is within the joint limits,
+/// and the arm ends at the measurement pose.
+fn check_scoop(platform: &Platform, seen: &Seen, commands: &[Vec<f64>], final_joints: &[f64]) {
+    let r = &seen.result;
+    assert_eq!(r.status, scoop_status::SUCCEEDED, "{r:?}");
+    // Hard impedance (750 N/m) against 150 N/m of soil: the tip settles at
+    // 0.05 * 750 / 900 = 41.7 mm, as in-process (nodes/controller/tests/execution.rs).
+    assert!(
+        (r.achieved_depth - 0.0417).abs() < 3e-3,
+        "depth {}",
+        r.achieved_depth
+    );
+    assert!(r.max_force > 1.0, "{r:?}");
+    assert!(
+        seen.progress.len() >= 20,
+        "{} feedback messages",
+        seen.progress.len()
+    );
+    assert!(
+        seen.progress.windows(2).all(|w| w[1] >= w[0]),
+        "progress went back: {:?}",
+        seen.progress
+    );
+    assert!(*seen.progress.last().unwrap() > 0.9, "{:?}", seen.progress);
+    assert!(commands.len() > 500, "{} commands", commands.len());
+    for q in commands {
+        assert!(
+            platform.arm.within_limits(q),
+            "command {q:?} outside the joint limits"
+        );
+    }
+    let tip = platform.tray_from_base * platform.arm.fk(final_joints).unwrap();
     let m = &platform.config.measurement_pose;
     assert!(
         (tip.translation.vector - Vector3::from(m.xyz)).norm() < 0.015,
         "arm ended at {}",
         tip.translation.vector
+    );
+}
+
+const SOIL: [&str; 4] = ["--soil-surface", "0.10", "--soil-stiffness", "150"];
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_controller_node_scoops_on_a_mock_ur5e_and_refuses_a_malformed_goal() {
+    support::require_private_network();
+    support::init_logging();
+    const DOMAIN: u16 = 41;
+    let file = PlatformFile::new("config/platforms/uiuc_ur5e.yaml", DOMAIN, &[]);
+    let _arm = file.spawn("scoop_mock_arm", DOMAIN, &SOIL);
+    let _controller = file.spawn("scoop_controller", DOMAIN, &[]);
+    let c = connect(DOMAIN, &file.platform).await;
+
+    let seen = c.execute(scoop_goal(&file.platform)).await;
+    assert!(
+        seen.forward_commands.is_empty(),
+        "the UR5e platform streams trajectories only"
+    );
+    check_scoop(
+        &file.platform,
+        &seen,
+        &seen.trajectory_commands,
+        &c.newest_joints(&file.platform).await,
     );
 
     // A malformed goal is accepted and ends at once, aborted with the reason.
@@ -234,12 +299,43 @@ async fn the_controller_node_scoops_on_the_mock_arm_and_refuses_a_malformed_goal
             ..Default::default()
         },
     };
-    let (result, _, _) = execute(&c, empty).await;
-    assert_eq!(result.status, scoop_status::ABORTED);
+    let r = c.execute(empty).await.result;
+    assert_eq!(r.status, scoop_status::ABORTED);
     assert!(
-        result.reason.contains("malformed trajectory") && result.reason.contains("no poses"),
+        r.reason.contains("malformed trajectory") && r.reason.contains("no poses"),
         "{}",
-        result.reason
+        r.reason
+    );
+    c.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_controller_node_drives_a_mock_wam_through_a_forward_position_controller() {
+    support::require_private_network();
+    support::init_logging();
+    const DOMAIN: u16 = 43;
+    let file = PlatformFile::new(
+        "config/platforms/owlat_wam.yaml",
+        DOMAIN,
+        &[(
+            "command_interface: joint_trajectory",
+            "command_interface: forward_position",
+        )],
+    );
+    let _arm = file.spawn("scoop_mock_arm", DOMAIN, &SOIL);
+    let _controller = file.spawn("scoop_controller", DOMAIN, &[]);
+    let c = connect(DOMAIN, &file.platform).await;
+    let seen = c.execute(scoop_goal(&file.platform)).await;
+    assert!(
+        seen.trajectory_commands.is_empty(),
+        "forward_position streams Float64MultiArray only"
+    );
+    assert!(seen.forward_commands.iter().all(|q| q.len() == 7));
+    check_scoop(
+        &file.platform,
+        &seen,
+        &seen.forward_commands,
+        &c.newest_joints(&file.platform).await,
     );
     c.shutdown().await;
 }
@@ -249,13 +345,13 @@ async fn the_controller_node_stops_when_the_arm_stops_reporting() {
     support::require_private_network();
     support::init_logging();
     const DOMAIN: u16 = 42;
+    let file = PlatformFile::new("config/platforms/uiuc_ur5e.yaml", DOMAIN, &[]);
     // The driver hangs 4 s after it starts: joint states stop.
-    let _arm = spawn("scoop_mock_arm", DOMAIN, &["--stall-after", "4"]);
-    let _controller = spawn("scoop_controller", DOMAIN, &[]);
-    let platform = platform();
-    let c = connect(DOMAIN, &platform).await;
-    let (result, _, _) = execute(&c, scoop_goal(&platform)).await;
-    assert_eq!(result.status, scoop_status::ABORTED, "{result:?}");
-    assert!(result.reason.contains("stale"), "{}", result.reason);
+    let _arm = file.spawn("scoop_mock_arm", DOMAIN, &["--stall-after", "4"]);
+    let _controller = file.spawn("scoop_controller", DOMAIN, &[]);
+    let c = connect(DOMAIN, &file.platform).await;
+    let r = c.execute(scoop_goal(&file.platform)).await.result;
+    assert_eq!(r.status, scoop_status::ABORTED, "{r:?}");
+    assert!(r.reason.contains("stale"), "{}", r.reason);
     c.shutdown().await;
 }

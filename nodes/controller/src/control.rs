@@ -61,22 +61,13 @@ impl Platform {
         dt: f64,
     ) -> Result<(), SafetyViolation> {
         let n = self.arm.dof();
-        if q.len() != n || previous.len() != n || q.iter().chain(previous).any(|v| !v.is_finite()) {
+        if previous.len() != n || previous.iter().any(|v| !v.is_finite()) {
             return Err(SafetyViolation::Malformed {
-                got: q.len(),
+                got: previous.len(),
                 expected: n,
             });
         }
-        for ((v, l), name) in q.iter().zip(self.arm.limits()).zip(self.arm.joint_names()) {
-            if *v < l.lower || *v > l.upper {
-                return Err(SafetyViolation::JointLimit {
-                    joint: name.clone(),
-                    value: *v,
-                    lower: l.lower,
-                    upper: l.upper,
-                });
-            }
-        }
+        self.guard_configuration(q)?;
         for (((v, p), l), name) in q
             .iter()
             .zip(previous)
@@ -90,6 +81,31 @@ impl Platform {
                     joint: name.clone(),
                     speed,
                     limit: l.velocity,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The checks on a configuration alone: joint limits, the scoop inside
+    /// the workspace box, arm and scoop clear of the tray. Planned moves
+    /// are checked with this before they start, so the guard does not stop
+    /// them halfway.
+    pub fn guard_configuration(&self, q: &[f64]) -> Result<(), SafetyViolation> {
+        let n = self.arm.dof();
+        if q.len() != n || q.iter().any(|v| !v.is_finite()) {
+            return Err(SafetyViolation::Malformed {
+                got: q.len(),
+                expected: n,
+            });
+        }
+        for ((v, l), name) in q.iter().zip(self.arm.limits()).zip(self.arm.joint_names()) {
+            if *v < l.lower || *v > l.upper {
+                return Err(SafetyViolation::JointLimit {
+                    joint: name.clone(),
+                    value: *v,
+                    lower: l.lower,
+                    upper: l.upper,
                 });
             }
         }

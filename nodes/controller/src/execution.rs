@@ -561,8 +561,9 @@ impl Platform {
         Err(direct)
     }
 
-    /// A straight joint-space move from `from` to `to` keeps the arm and
-    /// the scoop clear of the tray at every sample.
+    /// A straight joint-space move from `from` to `to` passes the command
+    /// guard's configuration checks (limits, workspace, clearance) at every
+    /// sample.
     pub fn check_joint_move(&self, from: &[f64], to: &[f64]) -> Result<(), String> {
         let largest = from
             .iter()
@@ -573,8 +574,7 @@ impl Platform {
         for k in 0..=n {
             let s = k as f64 / n as f64;
             let q: Vec<f64> = from.iter().zip(to).map(|(a, b)| a + (b - a) * s).collect();
-            let body = self.body_points(&q).map_err(|e| e.to_string())?;
-            self.check_clearance(&body)?;
+            self.guard_configuration(&q).map_err(|e| e.to_string())?;
         }
         Ok(())
     }

@@ -8,6 +8,7 @@ use nalgebra::{Isometry3, Translation3, Vector3};
 use scoop_core::toolpath::{scoop_tool_path, Phase};
 use scoop_core::{Action, ScoopTrajectoryParams};
 
+use crate::control::SafetyViolation;
 use crate::kinematics::IkParams;
 use crate::platform::{scoop_orientation, Platform};
 
@@ -31,6 +32,12 @@ pub enum Infeasible {
         phase: Phase,
         what: String,
     },
+    #[error("waypoint {waypoint} ({phase:?}): {what}")]
+    Unsafe {
+        waypoint: usize,
+        phase: Phase,
+        what: String,
+    },
 }
 
 impl Infeasible {
@@ -38,7 +45,8 @@ impl Infeasible {
     pub fn waypoint(&self) -> usize {
         match self {
             Infeasible::Unreachable { waypoint, .. }
-            | Infeasible::TrayCollision { waypoint, .. } => *waypoint,
+            | Infeasible::TrayCollision { waypoint, .. }
+            | Infeasible::Unsafe { waypoint, .. } => *waypoint,
         }
     }
 
@@ -47,6 +55,7 @@ impl Infeasible {
         match self {
             Infeasible::Unreachable { .. } => "unreachable",
             Infeasible::TrayCollision { .. } => "tray collision",
+            Infeasible::Unsafe { .. } => "outside the workspace",
         }
     }
 }
@@ -225,17 +234,20 @@ impl Platform {
             for c in 1..=SEGMENT_CHECKS {
                 let s = c as f64 / SEGMENT_CHECKS as f64;
                 let qi: Vec<f64> = from.iter().zip(&q).map(|(a, b)| a + (b - a) * s).collect();
-                let body = self.body_points(&qi).map_err(|e| Infeasible::Unreachable {
-                    waypoint,
-                    phase,
-                    reason: e.to_string(),
-                })?;
-                self.check_clearance(&body)
-                    .map_err(|what| Infeasible::TrayCollision {
+                // The command guard's own configuration checks, so a feasible
+                // path is one the guard will let through.
+                self.guard_configuration(&qi).map_err(|v| match v {
+                    SafetyViolation::Collision(what) => Infeasible::TrayCollision {
                         waypoint,
                         phase,
                         what,
-                    })?;
+                    },
+                    other => Infeasible::Unsafe {
+                        waypoint,
+                        phase,
+                        what: other.to_string(),
+                    },
+                })?;
             }
             out.waypoints.push(q);
             out.phases.push(phase);
