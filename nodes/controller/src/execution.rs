@@ -67,7 +67,8 @@ pub struct Measurement<'a> {
     pub now: f64,
     /// Joint positions in the platform's joint order.
     pub joints: &'a [f64],
-    /// Tool force (N) and torque (N m), tray frame.
+    /// Tool force (N) and torque about the scoop tip (N m), tray frame
+    /// (`interfaces::wrench_in_tray` makes them from a sensor's wrench).
     pub force: Vector3<f64>,
     pub torque: Vector3<f64>,
 }

@@ -140,31 +140,38 @@ pub fn joint_state(platform: &Platform, q: &[f64], velocity: &[f64], header: Hea
     }
 }
 
-/// Rotation tray <- `frame_id` at joint state `q`. Frames: the tray, the
-/// URDF root (arm base) or any link of the arm's chain (a wrist F/T sensor).
-pub fn frame_rotation(
+/// Pose tray <- `frame_id` at joint state `q`. Frames: the tray, the URDF
+/// root (arm base) or any link of the arm's chain (a wrist F/T sensor).
+pub fn frame_pose(
     platform: &Platform,
     tray_frame: &str,
     frame_id: &str,
     q: &[f64],
-) -> Result<UnitQuaternion<f64>, InterfaceError> {
+) -> Result<Isometry3<f64>, InterfaceError> {
     if frame_id == tray_frame {
-        return Ok(UnitQuaternion::identity());
+        return Ok(Isometry3::identity());
     }
     if frame_id == platform.arm.base_link() {
-        return Ok(platform.tray_from_base.rotation);
+        return Ok(platform.tray_from_base);
     }
+    let unknown = || InterfaceError::UnknownFrame(frame_id.into());
     let i = platform
         .arm
         .link_names()
         .iter()
         .position(|n| n == frame_id)
-        .ok_or_else(|| InterfaceError::UnknownFrame(frame_id.into()))?;
-    let poses = platform
+        .ok_or_else(unknown)?;
+    let poses = platform.arm.link_poses(q).map_err(|_| unknown())?;
+    Ok(platform.tray_from_base * poses[i])
+}
+
+/// The scoop tip's position at `q`, tray frame.
+fn tip_position(platform: &Platform, q: &[f64]) -> Result<Vector3<f64>, InterfaceError> {
+    let pose = platform
         .arm
-        .link_poses(q)
-        .map_err(|_| InterfaceError::UnknownFrame(frame_id.into()))?;
-    Ok(platform.tray_from_base.rotation * poses[i].rotation)
+        .fk(q)
+        .map_err(|_| InterfaceError::UnknownFrame(platform.config.tip_link.clone()))?;
+    Ok((platform.tray_from_base * pose).translation.vector)
 }
 
 fn vector(v: &geometry_msgs::Vector3) -> Vector3<f64> {
@@ -179,8 +186,11 @@ fn vector_msg(v: &Vector3<f64>) -> geometry_msgs::Vector3 {
     }
 }
 
-/// A measured wrench in `frame_id` -> force and torque in the tray frame.
-/// Only the axes turn: the torque stays about the sensor's origin.
+/// A measured wrench in `frame_id` (torque about that frame's origin, as
+/// geometry_msgs/WrenchStamped has it) -> force and torque about the scoop
+/// tip, both in the tray frame: what the admittance law takes. A wrist
+/// sensor sees the tip force's moment about itself; that moment is moved
+/// to the tip, so a push at the tip does not pitch the scoop.
 pub fn wrench_in_tray(
     platform: &Platform,
     tray_frame: &str,
@@ -188,11 +198,15 @@ pub fn wrench_in_tray(
     wrench: &Wrench,
     q: &[f64],
 ) -> Result<(Vector3<f64>, Vector3<f64>), InterfaceError> {
-    let r = frame_rotation(platform, tray_frame, frame_id, q)?;
-    Ok((r * vector(&wrench.force), r * vector(&wrench.torque)))
+    let frame = frame_pose(platform, tray_frame, frame_id, q)?;
+    let force = frame.rotation * vector(&wrench.force);
+    let torque_at_origin = frame.rotation * vector(&wrench.torque);
+    let lever = frame.translation.vector - tip_position(platform, q)?;
+    Ok((force, torque_at_origin + lever.cross(&force)))
 }
 
-/// The inverse of [`wrench_in_tray`]: a tray-frame wrench expressed in `frame_id`.
+/// The inverse of [`wrench_in_tray`]: a tray-frame force and torque about
+/// the tip, expressed in `frame_id` about its origin.
 pub fn wrench_from_tray(
     platform: &Platform,
     tray_frame: &str,
@@ -201,10 +215,13 @@ pub fn wrench_from_tray(
     torque: &Vector3<f64>,
     q: &[f64],
 ) -> Result<Wrench, InterfaceError> {
-    let r = frame_rotation(platform, tray_frame, frame_id, q)?.inverse();
+    let frame = frame_pose(platform, tray_frame, frame_id, q)?;
+    let lever = tip_position(platform, q)? - frame.translation.vector;
+    let torque_at_origin = torque + lever.cross(force);
+    let r = frame.rotation.inverse();
     Ok(Wrench {
         force: vector_msg(&(r * force)),
-        torque: vector_msg(&(r * torque)),
+        torque: vector_msg(&(r * torque_at_origin)),
     })
 }
 
@@ -336,9 +353,12 @@ mod tests {
     }
 
     #[test]
-    fn wrenches_turn_into_the_tray_frame_and_back() {
+    fn wrenches_turn_into_the_tray_frame_about_the_tip_and_back() {
         let p = platform();
         let q = p.config.home.clone();
+        let tip = (p.tray_from_base * p.arm.fk(&q).unwrap())
+            .translation
+            .vector;
         let w = Wrench {
             force: geometry_msgs::Vector3 {
                 x: 1.0,
@@ -351,24 +371,40 @@ mod tests {
                 z: 0.0,
             },
         };
-        let (f, _) = wrench_in_tray(&p, "tray", "tray", &w, &q).unwrap();
-        assert_eq!(f, Vector3::new(1.0, 2.0, 3.0));
+        let f_tray = Vector3::new(1.0, 2.0, 3.0);
+        // In the tray frame the torque is about the tray's origin.
+        let (f, t) = wrench_in_tray(&p, "tray", "tray", &w, &q).unwrap();
+        assert_eq!(f, f_tray);
+        assert!(
+            (t - (Vector3::new(-1.0, 0.5, 0.0) + (-tip).cross(&f_tray))).norm() < 1e-12,
+            "{t}"
+        );
         // The base is turned 90 deg about z in the tray: base x is tray y.
         let (f, _) = wrench_in_tray(&p, "tray", "base_link", &w, &q).unwrap();
         assert!((f - Vector3::new(-2.0, 1.0, 3.0)).norm() < 1e-12, "{f}");
-        for frame in ["tool0", "scoop_tip"] {
+        // A pure push at the tip, seen by a wrist sensor: no torque about the tip.
+        let push = Vector3::new(20.0, 5.0, -10.0);
+        for frame in ["tool0", "flange", "scoop_tip"] {
+            let at_sensor =
+                wrench_from_tray(&p, "tray", frame, &push, &Vector3::zeros(), &q).unwrap();
+            if frame != "scoop_tip" {
+                assert!(
+                    vector(&at_sensor.torque).norm() > 1.0,
+                    "{frame}: the sensor sees the push's moment"
+                );
+            }
+            let (f, t) = wrench_in_tray(&p, "tray", frame, &at_sensor, &q).unwrap();
+            assert!(
+                (f - push).norm() < 1e-12 && t.norm() < 1e-12,
+                "{frame}: {f} {t}"
+            );
+            // And any wrench goes there and back unchanged.
             let (f, t) = wrench_in_tray(&p, "tray", frame, &w, &q).unwrap();
-            assert!((f.norm() - 14f64.sqrt()).abs() < 1e-12);
             let back = wrench_from_tray(&p, "tray", frame, &f, &t, &q).unwrap();
             assert!(
-                (back.force.x - 1.0).abs()
-                    + (back.force.y - 2.0).abs()
-                    + (back.force.z - 3.0).abs()
+                (vector(&back.force) - vector(&w.force)).norm()
+                    + (vector(&back.torque) - vector(&w.torque)).norm()
                     < 1e-12,
-                "{back:?}"
-            );
-            assert!(
-                (back.torque.x + 1.0).abs() + (back.torque.y - 0.5).abs() < 1e-12,
                 "{back:?}"
             );
         }

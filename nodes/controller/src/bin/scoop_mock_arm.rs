@@ -70,7 +70,7 @@ async fn run(args: Args) -> Result<()> {
     );
     let platform = Platform::load(&args.platform, &args.root)
         .with_context(|| format!("loading platform {}", args.platform.display()))?;
-    interfaces::frame_rotation(
+    interfaces::frame_pose(
         &platform,
         frames::TRAY,
         &args.wrench_frame,
