@@ -280,7 +280,22 @@ async fn the_controller_node_scoops_on_a_mock_ur5e_and_refuses_a_malformed_goal(
     let _controller = file.spawn("scoop_controller", DOMAIN, &[]);
     let c = connect(DOMAIN, &file.platform).await;
 
-    let seen = c.execute(scoop_goal(&file.platform)).await;
+    // While the scoop runs, a second goal is rejected at once.
+    let (seen, second) = futures::join!(c.execute(scoop_goal(&file.platform)), async {
+        tokio::time::sleep(Duration::from_secs(2)).await;
+        tokio::time::timeout(
+            Duration::from_secs(5),
+            c.client.async_send_goal(scoop_goal(&file.platform)),
+        )
+        .await
+    });
+    let (_, second) = second
+        .expect("a prompt answer to the second goal")
+        .expect("second goal sent");
+    assert!(
+        !second.accepted,
+        "a second goal was accepted while a scoop ran"
+    );
     assert!(
         seen.forward_commands.is_empty(),
         "the UR5e platform streams trajectories only"

@@ -309,12 +309,31 @@ async fn execute(
     let mut warned_wrench = false;
     let mut last_joints = start;
     let cancel_requests = server.receive_cancel_request().fuse();
-    futures::pin_mut!(cancel_requests);
+    // One scoop at a time: goals arriving meanwhile are rejected at once
+    // rather than left waiting for their goal response.
+    let new_goals = server.receive_new_goal().fuse();
+    futures::pin_mut!(cancel_requests, new_goals);
     let result = loop {
         tokio::select! {
             _ = shutdown.requested() => break ended(Outcome::Aborted, "controller shutting down"),
+            handle = &mut new_goals => {
+                if let Ok(handle) = handle {
+                    log::warn!("a scoop is running: rejecting goal {:?}", handle.goal_id());
+                    if let Err(e) = server.reject_goal(handle).await {
+                        log::warn!("rejecting a goal failed: {e:?}");
+                    }
+                }
+                new_goals.set(server.receive_new_goal().fuse());
+            }
             cancel = &mut cancel_requests => {
-                let Ok(cancel) = cancel else { continue };
+                let cancel = match cancel {
+                    Ok(c) => c,
+                    Err(e) => {
+                        log::warn!("receiving a cancel request failed: {e:?}");
+                        cancel_requests.set(server.receive_cancel_request().fuse());
+                        continue;
+                    }
+                };
                 if cancel.contains_goal(&goal_handle.goal_id()) {
                     let _ = server.respond_to_cancel_requests(&cancel, std::iter::once(goal_handle.goal_id())).await;
                     commands.send(platform, &last_joints).await;
