@@ -133,7 +133,8 @@ async fn connect(domain: u16, platform: &Platform) -> Client {
     let ready = async {
         futures::join!(
             client.goal_client().wait_for_service(node.node()),
-            client.result_client().wait_for_service(node.node())
+            client.result_client().wait_for_service(node.node()),
+            client.cancel_client().wait_for_service(node.node())
         );
         // The arm is up once its joint states arrive; give the controller
         // a moment to have them too.
@@ -368,5 +369,55 @@ async fn the_controller_node_stops_when_the_arm_stops_reporting() {
     let r = c.execute(scoop_goal(&file.platform)).await.result;
     assert_eq!(r.status, scoop_status::ABORTED, "{r:?}");
     assert!(r.reason.contains("stale"), "{}", r.reason);
+    c.shutdown().await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_canceled_scoop_stops_and_holds_the_arm() {
+    support::require_private_network();
+    support::init_logging();
+    const DOMAIN: u16 = 44;
+    let file = PlatformFile::new("config/platforms/uiuc_ur5e.yaml", DOMAIN, &[]);
+    let _arm = file.spawn("scoop_mock_arm", DOMAIN, &SOIL);
+    let _controller = file.spawn("scoop_controller", DOMAIN, &[]);
+    let c = connect(DOMAIN, &file.platform).await;
+    let (goal_id, response) = tokio::time::timeout(
+        support::DELIVERY_TIMEOUT,
+        c.client.async_send_goal(scoop_goal(&file.platform)),
+    )
+    .await
+    .expect("goal response")
+    .expect("goal sent");
+    assert!(response.accepted);
+    tokio::time::sleep(Duration::from_secs(3)).await;
+    let cancel = tokio::time::timeout(
+        support::DELIVERY_TIMEOUT,
+        c.client
+            .async_cancel_goal(goal_id, ros2_client::builtin_interfaces::Time::ZERO),
+    )
+    .await
+    .expect("cancel response")
+    .expect("cancel sent");
+    assert_eq!(cancel.goals_canceling.len(), 1, "{cancel:?}");
+    let (status, r) = tokio::time::timeout(
+        support::DELIVERY_TIMEOUT,
+        c.client.async_request_result(goal_id),
+    )
+    .await
+    .expect("result")
+    .expect("result");
+    assert_eq!(status, ros2_client::action_msgs::GoalStatusEnum::Canceled);
+    assert!(r.reason.contains("canceled"), "{}", r.reason);
+    // Held: the arm no longer moves once it has caught up with the hold command.
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let a = c.newest_joints(&file.platform).await;
+    tokio::time::sleep(Duration::from_secs(1)).await;
+    let b = c.newest_joints(&file.platform).await;
+    let moved = a
+        .iter()
+        .zip(&b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(moved < 1e-4, "the arm moved {moved} rad after the cancel");
     c.shutdown().await;
 }
