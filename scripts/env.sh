@@ -13,8 +13,8 @@ export LIBTORCH="$SCOOP_CACHE/libtorch-$SCOOP_TORCH_VERSION/torch"
 export LD_LIBRARY_PATH="$LIBTORCH/lib${LD_LIBRARY_PATH:+:$LD_LIBRARY_PATH}"
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$SCOOP_CACHE/target}"
 export SCOOP_PYTHON="$SCOOP_CACHE/venv/bin/python"
-# RustDDS warns on every datagram over 1500 bytes (each image fragment).
-export RUST_LOG="${RUST_LOG:-info,rustdds=error,ros2_client=warn}"
+# No RUST_LOG default here: the binaries start from
+# scoop_ros::DEFAULT_LOG_FILTER (RustDDS' per-datagram warnings quietened).
 SCOOP_BIN="$CARGO_TARGET_DIR/release"
 export SCOOP_BIN
 # The suite speaks ROS 2 Jazzy; ros2-client warns when ROS_DISTRO is unset.
