@@ -130,20 +130,41 @@ async fn connect(domain: u16, platform: &Platform) -> Client {
     let forwards = node
         .subscription::<Float64MultiArray>(&c.forward_position_topic, qos::default_qos())
         .unwrap();
+    // Which waits finished, for the message if discovery times out.
+    let done = std::sync::Mutex::new(Vec::new());
+    let mark = |what: &'static str| done.lock().unwrap().push(what);
     let ready = async {
         futures::join!(
-            client.goal_client().wait_for_service(node.node()),
-            client.result_client().wait_for_service(node.node()),
-            client.cancel_client().wait_for_service(node.node())
+            async {
+                client.goal_client().wait_for_service(node.node()).await;
+                mark("goal service")
+            },
+            async {
+                client.result_client().wait_for_service(node.node()).await;
+                mark("result service")
+            },
+            async {
+                client.cancel_client().wait_for_service(node.node()).await;
+                mark("cancel service")
+            },
+            // The arm is up once its joint states arrive.
+            async {
+                joint_states.async_take().await.expect("joint state");
+                mark("joint states")
+            },
         );
-        // The arm is up once its joint states arrive; give the controller
-        // a moment to have them too.
-        joint_states.async_take().await.expect("joint state");
+        // Give the controller a moment to have joint states too.
         tokio::time::sleep(Duration::from_millis(500)).await;
     };
-    tokio::time::timeout(support::DELIVERY_TIMEOUT, ready)
+    if tokio::time::timeout(support::DELIVERY_TIMEOUT, ready)
         .await
-        .expect("controller, arm and client discover each other");
+        .is_err()
+    {
+        panic!(
+            "controller, arm and client did not discover each other; done: {:?}",
+            done.lock().unwrap()
+        );
+    }
     Client {
         node,
         client,
