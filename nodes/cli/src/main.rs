@@ -155,6 +155,26 @@ enum BenchCommand {
         #[arg(long)]
         quick: bool,
     },
+    /// Controller timings per platform: goal planning and control steps over
+    /// whole scoops against the mock arm.
+    Controller {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// Platform files, comma separated.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "config/platforms/uiuc_ur5e.yaml,config/platforms/owlat_wam.yaml"
+        )]
+        platforms: Vec<PathBuf>,
+        /// Scoops per platform.
+        #[arg(long, default_value_t = 20)]
+        scoops: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value = "reports/bench_controller.md")]
+        out: PathBuf,
+    },
     /// Prediction latency over the 11,520-action grid; full kCMD training time.
     Model {
         #[arg(long, default_value = "data/sim")]
@@ -304,6 +324,20 @@ fn run(cli: Cli) -> Result<()> {
         Command::Train(args) => learn::train(args),
         Command::Eval(command) => learn::eval(command),
         Command::Distances { data, config, out } => learn::distances(&data, &config, &out),
+        Command::Bench(BenchCommand::Controller { config, platforms, scoops, seed, out }) => {
+            let (scoop, grid) = config.load()?;
+            let mut timings = Vec::new();
+            for path in &platforms {
+                let platform = scoop_controller::Platform::load(path, std::path::Path::new("."))
+                    .with_context(|| format!("loading platform {}", path.display()))?;
+                log::info!("timing {} scoops on {}", scoops, platform.config.name);
+                timings.push(scoop_controller::bench::time_controller(&platform, &grid, &scoop.trajectory, scoops, seed));
+            }
+            let md = scoop_controller::bench::markdown(&timings);
+            write_file(&out, &md)?;
+            println!("{md}");
+            Ok(())
+        }
         Command::Bench(BenchCommand::Model { data, model, config, device, out, quick }) => {
             let config = scoop_model::ModelFile::load(&config)?;
             let device = scoop_eval::training::parse_device(&device)?;

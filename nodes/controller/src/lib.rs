@@ -3,6 +3,7 @@
 //! tables. The scoop trajectory timing, feasibility checks, impedance
 //! controller and its ROS node build on this (issue #5).
 
+pub mod bench;
 pub mod collision;
 pub mod control;
 pub mod execution;

@@ -267,3 +267,18 @@ fn malformed_and_unreachable_trajectories_end_before_anything_moves() {
     assert_eq!(err.outcome, Outcome::Unreachable);
     assert!(err.reason.contains("joint state"), "{}", err.reason);
 }
+
+#[test]
+fn random_feasible_scoops_all_succeed_on_both_arms() {
+    // What `scoop bench controller` runs, as a check: every feasible
+    // action's planned scoop executes to the measurement pose.
+    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
+    let config = ScoopConfig::paper_defaults();
+    let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
+    for file in ["uiuc_ur5e.yaml", "owlat_wam.yaml"] {
+        let platform = Platform::load(&root.join("config/platforms").join(file), root).unwrap();
+        let t = scoop_controller::bench::time_controller(&platform, &grid, &config.trajectory, 15, 3);
+        assert_eq!(t.scoops, 15);
+        assert!(t.failures.is_empty(), "{file}: {:?}", t.failures);
+    }
+}
