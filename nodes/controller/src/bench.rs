@@ -90,7 +90,7 @@ pub fn time_controller(
                     arm.command(&q);
                 }
                 Step::Finished(r) => {
-                    if r.outcome != crate::execution::Outcome::Succeeded {
+                    if r.outcome != scoop_core::ScoopStatus::Succeeded {
                         failures.push(format!(
                             "action ({:.3}, {:.3}, yaw {:.0} deg, depth {:.3}): {:?}: {}",
                             action.x,

@@ -10,43 +10,33 @@
 //! measurement pose) -> settle (wait for the arm to arrive).
 
 use nalgebra::{Isometry3, Vector3};
-use scoop_core::{AdmittanceParams, ImpedanceGains, Phase};
+use scoop_core::{AdmittanceParams, ImpedanceGains, Phase, ScoopStatus};
 
 use crate::control::{ControlError, ImpedanceController, SafetyMonitor};
 use crate::kinematics::IkParams;
 use crate::platform::{scoop_orientation, Platform};
-use crate::trajectory::{validate_trajectory, TimedTrajectory, TrajectoryRequest, VELOCITY_SHARE};
-
-/// How a scoop ended: the codes of scoop_msgs' `ScoopResult.status`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Outcome {
-    Succeeded,
-    Jammed,
-    Unreachable,
-    Timeout,
-    Aborted,
-}
-
-impl Outcome {
-    pub fn code(self) -> u8 {
-        match self {
-            Outcome::Succeeded => 0,
-            Outcome::Jammed => 1,
-            Outcome::Unreachable => 2,
-            Outcome::Timeout => 3,
-            Outcome::Aborted => 4,
-        }
-    }
-}
+use crate::trajectory::{validate_trajectory, TimedTrajectory, TrajectoryRequest};
 
 #[derive(Debug, Clone, PartialEq)]
 pub struct ExecutionResult {
-    pub outcome: Outcome,
+    pub outcome: ScoopStatus,
     pub reason: String,
     /// N, largest tool force measured.
     pub max_force: f64,
     /// m, deepest measured tip position below the surface the scoop started at.
     pub achieved_depth: f64,
+}
+
+impl ExecutionResult {
+    /// An end before anything moved: no force seen, no depth reached.
+    pub fn before_motion(outcome: ScoopStatus, reason: impl Into<String>) -> Self {
+        Self {
+            outcome,
+            reason: reason.into(),
+            max_force: 0.0,
+            achieved_depth: 0.0,
+        }
+    }
 }
 
 /// What the node reports while a scoop runs.
@@ -95,15 +85,7 @@ impl JointMove {
     fn new(platform: &Platform, vertices: Vec<Vec<f64>>) -> Self {
         let durations = vertices
             .windows(2)
-            .map(|w| {
-                SMOOTHSTEP_PEAK
-                    * w[0]
-                        .iter()
-                        .zip(&w[1])
-                        .zip(platform.arm.limits())
-                        .map(|((a, b), l)| (b - a).abs() / (l.velocity * VELOCITY_SHARE))
-                        .fold(0.0, f64::max)
-            })
+            .map(|w| SMOOTHSTEP_PEAK * platform.joint_move_time(&w[0], &w[1]))
             .collect();
         Self {
             vertices,
@@ -161,7 +143,7 @@ pub struct ScoopExecution<'p> {
     times: Vec<f64>,
     phases: Vec<Phase>,
     transfer: JointMove,
-    to_measure: Option<JointMove>,
+    to_measure: JointMove,
     controller: ImpedanceController,
     monitor: SafetyMonitor,
     stage: Stage,
@@ -182,12 +164,7 @@ pub struct ScoopExecution<'p> {
 }
 
 fn unreachable(reason: String) -> ExecutionResult {
-    ExecutionResult {
-        outcome: Outcome::Unreachable,
-        reason,
-        max_force: 0.0,
-        achieved_depth: 0.0,
-    }
+    ExecutionResult::before_motion(ScoopStatus::Unreachable, reason)
 }
 
 impl<'p> ScoopExecution<'p> {
@@ -221,9 +198,7 @@ impl<'p> ScoopExecution<'p> {
             .map(|(i, (p, ph))| (platform.tray_from_base.inverse() * p, i, *ph))
             .collect();
         let start_vec = start.to_vec();
-        let seeds = std::iter::once(&start_vec)
-            .chain(std::iter::once(&platform.config.home))
-            .chain(platform.extra_seeds.iter());
+        let seeds = std::iter::once(&start_vec).chain(platform.ik_seeds());
         let path = platform
             .solve_targets(&targets, seeds, &IkParams::for_feasibility())
             .map_err(|e| unreachable(e.to_string()))?;
@@ -244,8 +219,7 @@ impl<'p> ScoopExecution<'p> {
             .unwrap_or_else(|| start.to_vec());
         let measure_target = platform.tray_from_base.inverse() * measure_pose;
         let to_measure = std::iter::once(&last)
-            .chain(std::iter::once(&platform.config.home))
-            .chain(platform.extra_seeds.iter())
+            .chain(platform.ik_seeds())
             .filter_map(|s| {
                 platform
                     .arm
@@ -277,7 +251,7 @@ impl<'p> ScoopExecution<'p> {
             times,
             phases,
             transfer,
-            to_measure: Some(to_measure),
+            to_measure,
             controller,
             monitor: SafetyMonitor::new(&platform.config.safety),
             stage: Stage::Transfer,
@@ -302,13 +276,12 @@ impl<'p> ScoopExecution<'p> {
         tray_frame: &str,
         start: &[f64],
     ) -> Result<Self, ExecutionResult> {
-        let (poses, phases) =
-            validate_trajectory(request, tray_frame).map_err(|e| ExecutionResult {
-                outcome: Outcome::Aborted,
-                reason: format!("malformed trajectory: {e}"),
-                max_force: 0.0,
-                achieved_depth: 0.0,
-            })?;
+        let (poses, phases) = validate_trajectory(request, tray_frame).map_err(|e| {
+            ExecutionResult::before_motion(
+                ScoopStatus::Aborted,
+                format!("malformed trajectory: {e}"),
+            )
+        })?;
         let gains = ImpedanceGains {
             linear: request.linear_stiffness,
             torsional: request.torsional_stiffness,
@@ -357,13 +330,20 @@ impl<'p> ScoopExecution<'p> {
         self.last_progress.as_ref()
     }
 
-    fn finish(&self, outcome: Outcome, reason: String) -> Step {
-        Step::Finished(ExecutionResult {
+    /// The scoop's end now, for `reason`, with the force and depth seen so
+    /// far: also what the node reports when it stops a scoop from outside
+    /// (a cancel, shutdown, a bad wrench message).
+    pub fn end(&self, outcome: ScoopStatus, reason: impl Into<String>) -> ExecutionResult {
+        ExecutionResult {
             outcome,
-            reason,
+            reason: reason.into(),
             max_force: self.max_force,
             achieved_depth: self.achieved_depth,
-        })
+        }
+    }
+
+    fn finish(&self, outcome: ScoopStatus, reason: String) -> Step {
+        Step::Finished(self.end(outcome, reason))
     }
 
     /// Reference pose and phase `t` s into the tracked poses.
@@ -386,7 +366,7 @@ impl<'p> ScoopExecution<'p> {
     pub fn step(&mut self, m: &Measurement) -> Step {
         if m.joints.len() != self.platform.arm.dof() || m.joints.iter().any(|v| !v.is_finite()) {
             return self.finish(
-                Outcome::Aborted,
+                ScoopStatus::Aborted,
                 format!(
                     "joint state has {} values, not {} finite ones",
                     m.joints.len(),
@@ -400,11 +380,11 @@ impl<'p> ScoopExecution<'p> {
         }
         let tip = match self.platform.arm.fk(m.joints) {
             Ok(pose) => self.platform.tray_from_base * pose,
-            Err(e) => return self.finish(Outcome::Aborted, format!("joint state: {e}")),
+            Err(e) => return self.finish(ScoopStatus::Aborted, format!("joint state: {e}")),
         };
         self.achieved_depth = self.achieved_depth.max(self.surface_z - tip.translation.z);
         if let Err(stop) = self.monitor.check(m.now, &m.force) {
-            return self.finish(Outcome::Aborted, stop.to_string());
+            return self.finish(ScoopStatus::Aborted, stop.to_string());
         }
         let period = 1.0 / self.platform.config.controller.rate_hz;
         let tick = self.last_now.map_or(0.0, |last| {
@@ -420,11 +400,17 @@ impl<'p> ScoopExecution<'p> {
             tip,
         });
 
-        let command = match self.stage {
-            Stage::Transfer => {
-                let q = self.transfer.at(t);
+        let stage = self.stage;
+        let command = match stage {
+            Stage::Transfer | Stage::Measure => {
+                let (q, next) = match stage {
+                    Stage::Transfer => (self.transfer.at(t), Stage::Track),
+                    _ => (self.to_measure.at(t), Stage::Settle),
+                };
+                // Tracking starts from where the transfer left the arm.
+                self.controller.last_command = q.clone();
                 if t >= stage_length {
-                    self.advance(Stage::Track);
+                    self.advance(next);
                 }
                 q
             }
@@ -437,7 +423,7 @@ impl<'p> ScoopExecution<'p> {
                     let lag = (tip.translation.vector - reference.translation.vector).norm();
                     if lag > self.platform.config.controller.jam_lag {
                         return self.finish(
-                            Outcome::Jammed,
+                            ScoopStatus::Jammed,
                             format!(
                                 "tip {lag:.3} m from its reference in {phase:?} (limit {:.3} m)",
                                 self.platform.config.controller.jam_lag
@@ -456,26 +442,16 @@ impl<'p> ScoopExecution<'p> {
                     Ok(q) => q,
                     Err(ControlError::Unsafe(v)) => {
                         return self
-                            .finish(Outcome::Aborted, format!("refused unsafe command: {v}"))
+                            .finish(ScoopStatus::Aborted, format!("refused unsafe command: {v}"))
                     }
-                    Err(e) => return self.finish(Outcome::Aborted, e.to_string()),
+                    Err(e) => return self.finish(ScoopStatus::Aborted, e.to_string()),
                 };
                 if done {
                     // Re-plan the measurement move from where the compliant track ended.
-                    if let Some(mv) = self.to_measure.take() {
-                        let mut vertices = mv.vertices;
-                        vertices[0] = q.clone();
-                        self.to_measure = Some(JointMove::new(self.platform, vertices));
-                    }
+                    let mut vertices = std::mem::take(&mut self.to_measure.vertices);
+                    vertices[0] = q.clone();
+                    self.to_measure = JointMove::new(self.platform, vertices);
                     self.advance(Stage::Measure);
-                }
-                q
-            }
-            Stage::Measure => {
-                let mv = self.to_measure.as_ref().expect("planned");
-                let q = mv.at(t);
-                if t >= stage_length {
-                    self.advance(Stage::Settle);
                 }
                 q
             }
@@ -488,30 +464,28 @@ impl<'p> ScoopExecution<'p> {
                     .map(|(a, b)| (a - b).abs())
                     .fold(0.0, f64::max);
                 if error <= tolerance {
-                    return self.finish(Outcome::Succeeded, "at the measurement pose".into());
+                    return self.finish(ScoopStatus::Succeeded, "at the measurement pose".into());
                 }
                 if t > self.platform.config.controller.settle_timeout {
                     return self.finish(
-                        Outcome::Timeout,
+                        ScoopStatus::Timeout,
                         format!("arm {error:.4} rad from the last command {t:.2} s after it (tolerance {tolerance} rad)"),
                     );
                 }
                 self.last_command.clone()
             }
         };
-        // Joint-space moves go through the same guard as the tracked commands.
-        if self.stage != Stage::Track {
+        // Joint-space moves go through the same guard as the tracked
+        // commands (the stage's last command too, after it advanced).
+        if stage != Stage::Track {
             if let Err(v) =
                 self.platform
                     .guard_command(&command, &self.last_command, tick.max(period))
             {
-                return self.finish(Outcome::Aborted, format!("refused unsafe command: {v}"));
+                return self.finish(ScoopStatus::Aborted, format!("refused unsafe command: {v}"));
             }
         }
         self.last_command = command.clone();
-        if self.stage == Stage::Measure || self.stage == Stage::Transfer {
-            self.controller.last_command = command.clone();
-        }
         Step::Command(command)
     }
 
@@ -519,7 +493,7 @@ impl<'p> ScoopExecution<'p> {
         match self.stage {
             Stage::Transfer => self.transfer.duration(),
             Stage::Track => self.times[self.times.len() - 1] - self.times[0],
-            Stage::Measure => self.to_measure.as_ref().map_or(0.0, JointMove::duration),
+            Stage::Measure => self.to_measure.duration(),
             Stage::Settle => 0.0,
         }
     }

@@ -99,11 +99,7 @@ impl Platform {
         ik: &IkParams,
     ) -> Result<JointPath, Infeasible> {
         let targets = self.path_targets(action, surface_z, params);
-        self.solve_targets(
-            &targets,
-            std::iter::once(&self.config.home).chain(self.extra_seeds.iter()),
-            ik,
-        )
+        self.solve_targets(&targets, self.ik_seeds(), ik)
     }
 
     /// Joint path through `targets` (base frame, with their tool-path

@@ -235,29 +235,41 @@ pub enum JointCommand {
     Forward(Float64MultiArray),
 }
 
+/// The command for the platform's `command_interface`.
 pub fn joint_command(platform: &Platform, q: &[f64], header: Header) -> JointCommand {
-    let c = &platform.config.controller;
-    match c.command_interface {
-        CommandInterface::JointTrajectory => JointCommand::Trajectory(JointTrajectory {
-            header,
-            joint_names: platform.arm.joint_names().to_vec(),
-            points: vec![JointTrajectoryPoint {
-                positions: q.to_vec(),
-                time_from_start: Duration::from_secs_f64(1.0 / c.rate_hz),
-                ..Default::default()
+    match platform.config.controller.command_interface {
+        CommandInterface::JointTrajectory => {
+            JointCommand::Trajectory(trajectory_command(platform, q, header))
+        }
+        CommandInterface::ForwardPosition => JointCommand::Forward(forward_command(q)),
+    }
+}
+
+/// A one-point trajectory reached one control period from now.
+pub fn trajectory_command(platform: &Platform, q: &[f64], header: Header) -> JointTrajectory {
+    JointTrajectory {
+        header,
+        joint_names: platform.arm.joint_names().to_vec(),
+        points: vec![JointTrajectoryPoint {
+            positions: q.to_vec(),
+            time_from_start: Duration::from_secs_f64(1.0 / platform.config.controller.rate_hz),
+            ..Default::default()
+        }],
+    }
+}
+
+/// Positions in the platform's joint order, as a forward_position_controller takes them.
+pub fn forward_command(q: &[f64]) -> Float64MultiArray {
+    Float64MultiArray {
+        layout: MultiArrayLayout {
+            dim: vec![MultiArrayDimension {
+                label: "joints".into(),
+                size: q.len() as u32,
+                stride: q.len() as u32,
             }],
-        }),
-        CommandInterface::ForwardPosition => JointCommand::Forward(Float64MultiArray {
-            layout: MultiArrayLayout {
-                dim: vec![MultiArrayDimension {
-                    label: "joints".into(),
-                    size: q.len() as u32,
-                    stride: q.len() as u32,
-                }],
-                data_offset: 0,
-            },
-            data: q.to_vec(),
-        }),
+            data_offset: 0,
+        },
+        data: q.to_vec(),
     }
 }
 

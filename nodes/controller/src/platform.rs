@@ -71,6 +71,16 @@ pub struct ControllerConfig {
     pub settle_timeout: f64,
 }
 
+impl ControllerConfig {
+    /// The topic joint commands go to under `command_interface`.
+    pub fn command_topic(&self) -> &str {
+        match self.command_interface {
+            CommandInterface::JointTrajectory => &self.joint_trajectory_topic,
+            CommandInterface::ForwardPosition => &self.forward_position_topic,
+        }
+    }
+}
+
 /// Limits the controller enforces on its own.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -290,6 +300,14 @@ impl Platform {
             scoop_links,
             arm_links,
         })
+    }
+}
+
+impl Platform {
+    /// IK seeds for a pose with no nearby solution known: home, then the
+    /// fixed sample of the joint space.
+    pub fn ik_seeds(&self) -> impl Iterator<Item = &Vec<f64>> {
+        std::iter::once(&self.config.home).chain(self.extra_seeds.iter())
     }
 }
 

@@ -37,6 +37,16 @@ impl TimedTrajectory {
 }
 
 impl Platform {
+    /// s a straight joint-space move from `a` to `b` takes with no joint
+    /// above its `VELOCITY_SHARE` of the velocity limit.
+    pub fn joint_move_time(&self, a: &[f64], b: &[f64]) -> f64 {
+        a.iter()
+            .zip(b)
+            .zip(self.arm.limits())
+            .map(|((x, y), l)| (y - x).abs() / (l.velocity * VELOCITY_SHARE))
+            .fold(0.0, f64::max)
+    }
+
     /// Plans and times the scoop of `action` with the surface at `surface_z`.
     pub fn timed_trajectory(
         &self,
@@ -52,12 +62,7 @@ impl Platform {
             .collect();
         let mut times = vec![0.0];
         for i in 1..path.waypoints.len() {
-            let joint_time = path.waypoints[i]
-                .iter()
-                .zip(&path.waypoints[i - 1])
-                .zip(self.arm.limits())
-                .map(|((a, b), l)| (a - b).abs() / (l.velocity * VELOCITY_SHARE))
-                .fold(0.0, f64::max);
+            let joint_time = self.joint_move_time(&path.waypoints[i - 1], &path.waypoints[i]);
             let speed = match path.phases[i] {
                 Phase::Approach | Phase::Retreat | Phase::Measure => AIR_SPEED,
                 _ => SOIL_SPEED,

@@ -7,11 +7,11 @@
 use std::path::Path;
 
 use nalgebra::Vector3;
-use scoop_controller::execution::{ExecutionResult, Measurement, Outcome, ScoopExecution, Step};
+use scoop_controller::execution::{ExecutionResult, Measurement, ScoopExecution, Step};
 use scoop_controller::mock_arm::{MockArm, SoilContact};
 use scoop_controller::trajectory::TrajectoryRequest;
 use scoop_controller::Platform;
-use scoop_core::{Action, ActionGrid, ImpedanceGains, ScoopConfig};
+use scoop_core::{Action, ActionGrid, ImpedanceGains, ScoopConfig, ScoopStatus};
 
 const SURFACE: f64 = 0.10;
 
@@ -109,7 +109,12 @@ const HARD: ImpedanceGains = ImpedanceGains::PAPER_HARD;
 fn a_scoop_in_air_reaches_its_depth_and_ends_at_the_measurement_pose() {
     let p = platform();
     let r = scoop(&p, HARD, None);
-    assert_eq!(r.result.outcome, Outcome::Succeeded, "{}", r.result.reason);
+    assert_eq!(
+        r.result.outcome,
+        ScoopStatus::Succeeded,
+        "{}",
+        r.result.reason
+    );
     // No force: the tip follows its reference to the full depth.
     assert!(
         (r.result.achieved_depth - 0.05).abs() < 2e-3,
@@ -141,7 +146,12 @@ fn soil_pushes_back_and_the_soft_scoop_yields_more() {
     let soft = scoop(&p, SOFT, soil);
     let hard = scoop(&p, HARD, soil);
     for r in [&soft, &hard] {
-        assert_eq!(r.result.outcome, Outcome::Succeeded, "{}", r.result.reason);
+        assert_eq!(
+            r.result.outcome,
+            ScoopStatus::Succeeded,
+            "{}",
+            r.result.reason
+        );
         assert!(r.result.max_force > 1.0);
     }
     // Spring soil against the spring of the impedance: the tip settles
@@ -170,7 +180,7 @@ fn stiff_ground_stops_the_scoop_with_a_reason() {
         }),
     );
     assert!(
-        matches!(r.result.outcome, Outcome::Aborted | Outcome::Jammed),
+        matches!(r.result.outcome, ScoopStatus::Aborted | ScoopStatus::Jammed),
         "{:?}",
         r.result
     );
@@ -191,14 +201,14 @@ fn stiff_ground_stops_the_scoop_with_a_reason() {
 fn an_arm_that_does_not_follow_is_caught() {
     let p = platform();
     let r = scoop_with(&p, HARD, None, true, None);
-    assert_eq!(r.result.outcome, Outcome::Jammed, "{:?}", r.result);
+    assert_eq!(r.result.outcome, ScoopStatus::Jammed, "{:?}", r.result);
 }
 
 #[test]
 fn stale_joint_states_abort_the_scoop() {
     let p = platform();
     let r = scoop_with(&p, HARD, None, false, Some(1.0));
-    assert_eq!(r.result.outcome, Outcome::Aborted);
+    assert_eq!(r.result.outcome, ScoopStatus::Aborted);
     assert!(r.result.reason.contains("stale"), "{}", r.result.reason);
 }
 
@@ -236,7 +246,7 @@ fn malformed_and_unreachable_trajectories_end_before_anything_moves() {
     let err = ScoopExecution::from_request(&p, &bad, "tray", &home)
         .err()
         .expect("refused");
-    assert_eq!(err.outcome, Outcome::Aborted);
+    assert_eq!(err.outcome, ScoopStatus::Aborted);
     assert!(
         err.reason.contains("malformed trajectory") && err.reason.contains("strictly increasing"),
         "{}",
@@ -258,13 +268,13 @@ fn malformed_and_unreachable_trajectories_end_before_anything_moves() {
     let err = ScoopExecution::from_request(&p, &far, "tray", &home)
         .err()
         .expect("refused");
-    assert_eq!(err.outcome, Outcome::Unreachable);
+    assert_eq!(err.outcome, ScoopStatus::Unreachable);
     assert!(err.reason.contains("waypoint 0"), "{}", err.reason);
 
     let err = ScoopExecution::from_request(&p, &good, "tray", &[0.0; 3])
         .err()
         .expect("refused");
-    assert_eq!(err.outcome, Outcome::Unreachable);
+    assert_eq!(err.outcome, ScoopStatus::Unreachable);
     assert!(err.reason.contains("joint state"), "{}", err.reason);
 }
 
@@ -277,7 +287,8 @@ fn random_feasible_scoops_all_succeed_on_both_arms() {
     let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
     for file in ["uiuc_ur5e.yaml", "owlat_wam.yaml"] {
         let platform = Platform::load(&root.join("config/platforms").join(file), root).unwrap();
-        let t = scoop_controller::bench::time_controller(&platform, &grid, &config.trajectory, 15, 3);
+        let t =
+            scoop_controller::bench::time_controller(&platform, &grid, &config.trajectory, 15, 3);
         assert_eq!(t.scoops, 15);
         assert!(t.failures.is_empty(), "{file}: {:?}", t.failures);
     }

@@ -17,10 +17,11 @@ use futures::{FutureExt, StreamExt};
 use nalgebra::Vector3;
 use ros2_client::action::{AsyncActionServer, ExecutingGoalHandle, GoalEndStatus};
 use ros2_client::Publisher;
-use scoop_controller::execution::{ExecutionResult, Measurement, Outcome, ScoopExecution, Step};
-use scoop_controller::interfaces::{self, JointCommand};
+use scoop_controller::execution::{ExecutionResult, Measurement, ScoopExecution, Step};
+use scoop_controller::interfaces;
 use scoop_controller::platform::CommandInterface;
 use scoop_controller::Platform;
+use scoop_core::ScoopStatus;
 use scoop_msgs::action::{
     ExecuteScoop, ExecuteScoopFeedback, ExecuteScoopGoal, ExecuteScoopResult,
 };
@@ -69,19 +70,16 @@ enum CommandPublisher {
 
 impl CommandPublisher {
     async fn send(&self, platform: &Platform, q: &[f64]) {
-        let sent = match interfaces::joint_command(platform, q, Header::new(Time::default(), "")) {
-            JointCommand::Trajectory(m) => match self {
-                CommandPublisher::Trajectory(p) => {
-                    p.async_publish(m).await.map_err(|e| format!("{e:?}"))
-                }
-                CommandPublisher::Forward(_) => Err("interface mismatch".into()),
-            },
-            JointCommand::Forward(m) => match self {
-                CommandPublisher::Forward(p) => {
-                    p.async_publish(m).await.map_err(|e| format!("{e:?}"))
-                }
-                CommandPublisher::Trajectory(_) => Err("interface mismatch".into()),
-            },
+        let sent = match self {
+            CommandPublisher::Trajectory(p) => {
+                let m =
+                    interfaces::trajectory_command(platform, q, Header::new(Time::default(), ""));
+                p.async_publish(m).await.map_err(|e| format!("{e:?}"))
+            }
+            CommandPublisher::Forward(p) => p
+                .async_publish(interfaces::forward_command(q))
+                .await
+                .map_err(|e| format!("{e:?}")),
         };
         if let Err(e) = sent {
             log::warn!("joint command not sent: {e}");
@@ -113,22 +111,19 @@ async fn run(args: Args) -> Result<()> {
         node.subscription::<JointState>(&c.joint_states_topic, qos::sensor_data_qos())?;
     let wrenches = node.subscription::<WrenchStamped>(&c.wrench_topic, qos::sensor_data_qos())?;
     let commands = match c.command_interface {
-        CommandInterface::JointTrajectory => CommandPublisher::Trajectory(
-            node.publisher(&c.joint_trajectory_topic, qos::default_qos())?,
-        ),
-        CommandInterface::ForwardPosition => CommandPublisher::Forward(
-            node.publisher(&c.forward_position_topic, qos::default_qos())?,
-        ),
+        CommandInterface::JointTrajectory => {
+            CommandPublisher::Trajectory(node.publisher(c.command_topic(), qos::default_qos())?)
+        }
+        CommandInterface::ForwardPosition => {
+            CommandPublisher::Forward(node.publisher(c.command_topic(), qos::default_qos())?)
+        }
     };
     let server = AsyncActionServer::new(node.action_server::<ExecuteScoop>(&args.action)?);
     log::info!(
         "{}: {} joints, commands on {} ({:?}) at {} Hz; action {}",
         platform.config.name,
         platform.arm.dof(),
-        match c.command_interface {
-            CommandInterface::JointTrajectory => &c.joint_trajectory_topic,
-            CommandInterface::ForwardPosition => &c.forward_position_topic,
-        },
+        c.command_topic(),
         c.command_interface,
         c.rate_hz,
         args.action
@@ -170,8 +165,8 @@ async fn run(args: Args) -> Result<()> {
                     }
                 };
                 let (status, result) = execute(&platform, &server, executing.clone(), goal, &sensors, &commands, &shutdown, feedback_period).await;
-                log::info!("scoop ended: status {} ({}): {}", result.status, status_name(result.status), result.reason);
-                let sending = server.send_result_response(executing, status, result);
+                log::info!("scoop ended: {:?}: {}", result.outcome, result.reason);
+                let sending = server.send_result_response(executing, status, interfaces::result_msg(&result));
                 // The client asks for the result; do not wait forever for one that never does.
                 match tokio::time::timeout(Duration::from_secs(30), sending).await {
                     Ok(Ok(())) => {}
@@ -187,16 +182,6 @@ async fn run(args: Args) -> Result<()> {
     drop(server);
     node.shutdown().await;
     Ok(())
-}
-
-fn status_name(code: u8) -> &'static str {
-    match code {
-        0 => "succeeded",
-        1 => "jammed",
-        2 => "unreachable",
-        3 => "timeout",
-        _ => "aborted",
-    }
 }
 
 async fn read_sensors(
@@ -240,16 +225,7 @@ async fn read_sensors(
     }
 }
 
-fn ended(outcome: Outcome, reason: impl Into<String>) -> ExecutionResult {
-    ExecutionResult {
-        outcome,
-        reason: reason.into(),
-        max_force: 0.0,
-        achieved_depth: 0.0,
-    }
-}
-
-/// Runs one goal to its end; returns the action's end status and result.
+/// Runs one goal to its end; returns the action's end status and the result.
 #[allow(clippy::too_many_arguments)]
 async fn execute(
     platform: &Platform,
@@ -260,41 +236,31 @@ async fn execute(
     commands: &CommandPublisher,
     shutdown: &ShutdownSignal,
     feedback_period: Duration,
-) -> (GoalEndStatus, ExecuteScoopResult) {
+) -> (GoalEndStatus, ExecutionResult) {
     let epoch = Instant::now();
-    let timeout = platform.config.safety.joint_state_timeout;
     let snapshot = || {
         sensors
             .lock()
             .map(|s| (s.joints.clone(), s.wrench.clone()))
             .unwrap_or((None, None))
     };
-    let start = match snapshot().0 {
-        Some((q, at)) if at.elapsed().as_secs_f64() <= timeout => q,
-        Some((_, at)) => {
-            return aborted(ended(
-                Outcome::Aborted,
-                format!(
-                    "joint states are stale: last one {:.3} s ago",
-                    at.elapsed().as_secs_f64()
-                ),
-            ))
-        }
-        None => {
-            return aborted(ended(
-                Outcome::Aborted,
-                format!(
-                    "no joint state on {} yet",
-                    platform.config.controller.joint_states_topic
-                ),
-            ))
-        }
+    // Planned from the latest joint state; whether it is fresh is the
+    // execution's watchdog's to judge, before its first command.
+    let Some((start, _)) = snapshot().0 else {
+        let reason = format!(
+            "no joint state on {} yet",
+            platform.config.controller.joint_states_topic
+        );
+        return (
+            GoalEndStatus::Aborted,
+            ExecutionResult::before_motion(ScoopStatus::Aborted, reason),
+        );
     };
     let request = interfaces::trajectory_request(&goal.trajectory);
     let mut execution = match ScoopExecution::from_request(platform, &request, frames::TRAY, &start)
     {
         Ok(e) => e,
-        Err(result) => return aborted(result),
+        Err(result) => return (GoalEndStatus::Aborted, result),
     };
     log::info!(
         "executing a scoop of {} poses, {:.1} s planned",
@@ -315,7 +281,7 @@ async fn execute(
     futures::pin_mut!(cancel_requests, new_goals);
     let result = loop {
         tokio::select! {
-            _ = shutdown.requested() => break ended(Outcome::Aborted, "controller shutting down"),
+            _ = shutdown.requested() => break execution.end(ScoopStatus::Aborted, "controller shutting down"),
             handle = &mut new_goals => {
                 if let Ok(handle) = handle {
                     log::warn!("a scoop is running: rejecting goal {:?}", handle.goal_id());
@@ -337,20 +303,24 @@ async fn execute(
                 if cancel.contains_goal(&goal_handle.goal_id()) {
                     let _ = server.respond_to_cancel_requests(&cancel, std::iter::once(goal_handle.goal_id())).await;
                     commands.send(platform, &last_joints).await;
-                    let result = ended(Outcome::Aborted, "canceled by the client; holding position");
-                    return (GoalEndStatus::Canceled, interfaces::result_msg(&result));
+                    return (GoalEndStatus::Canceled, execution.end(ScoopStatus::Aborted, "canceled by the client; holding position"));
                 }
                 cancel_requests.set(server.receive_cancel_request().fuse());
             }
             _ = tick.tick() => {
                 let (joints, wrench) = snapshot();
                 let now = epoch.elapsed().as_secs_f64();
-                let Some((q, arrived)) = joints else { break ended(Outcome::Aborted, "joint states vanished") };
-                execution.joint_state_received(arrived.saturating_duration_since(epoch).as_secs_f64());
+                let Some((q, arrived)) = joints else { break execution.end(ScoopStatus::Aborted, "joint states vanished") };
+                // On the execution's clock; a state older than the goal is negative.
+                let arrived = match arrived.checked_duration_since(epoch) {
+                    Some(after) => after.as_secs_f64(),
+                    None => -epoch.duration_since(arrived).as_secs_f64(),
+                };
+                execution.joint_state_received(arrived);
                 let (force, torque) = match &wrench {
                     Some(w) => match interfaces::wrench_in_tray(platform, frames::TRAY, &w.header.frame_id, &w.wrench, &q) {
                         Ok(ft) => ft,
-                        Err(e) => break ended(Outcome::Aborted, format!("wrench: {e}")),
+                        Err(e) => break execution.end(ScoopStatus::Aborted, format!("wrench: {e}")),
                     },
                     None => {
                         if !warned_wrench {
@@ -374,18 +344,14 @@ async fn execute(
             }
         }
     };
-    if result.outcome != Outcome::Succeeded {
+    if result.outcome != ScoopStatus::Succeeded {
         // Stop where the arm is rather than leave the last command standing.
         commands.send(platform, &last_joints).await;
     }
-    let status = if result.outcome == Outcome::Succeeded {
+    let status = if result.outcome == ScoopStatus::Succeeded {
         GoalEndStatus::Succeeded
     } else {
         GoalEndStatus::Aborted
     };
-    (status, interfaces::result_msg(&result))
-}
-
-fn aborted(result: ExecutionResult) -> (GoalEndStatus, ExecuteScoopResult) {
-    (GoalEndStatus::Aborted, interfaces::result_msg(&result))
+    (status, result)
 }
