@@ -83,6 +83,34 @@ impl Drop for PlatformFile {
     }
 }
 
+/// A mock arm and the controller node, as processes on `file`'s platform,
+/// and a client connected to both.
+struct Suite {
+    c: Client,
+    file: PlatformFile,
+    _processes: [ChildGuard; 2],
+}
+
+impl Suite {
+    async fn start(file: PlatformFile, domain: u16, arm_args: &[&str]) -> Self {
+        let processes = [
+            file.spawn("scoop_mock_arm", domain, arm_args),
+            file.spawn("scoop_controller", domain, &[]),
+        ];
+        let c = connect(domain, &file.platform).await;
+        Self {
+            c,
+            file,
+            _processes: processes,
+        }
+    }
+
+    /// The client leaves first, then the processes are stopped.
+    async fn shutdown(self) {
+        self.c.shutdown().await;
+    }
+}
+
 /// The planned scoop of a deep, hard action in the middle of the tray.
 fn scoop_goal(platform: &Platform) -> ExecuteScoopGoal {
     let config = ScoopConfig::paper_defaults();
@@ -297,17 +325,20 @@ async fn the_controller_node_scoops_on_a_mock_ur5e_and_refuses_a_malformed_goal(
     support::require_private_network();
     support::init_logging();
     const DOMAIN: u16 = 41;
-    let file = PlatformFile::new("config/platforms/uiuc_ur5e.yaml", DOMAIN, &[]);
-    let _arm = file.spawn("scoop_mock_arm", DOMAIN, &SOIL);
-    let _controller = file.spawn("scoop_controller", DOMAIN, &[]);
-    let c = connect(DOMAIN, &file.platform).await;
+    let s = Suite::start(
+        PlatformFile::new("config/platforms/uiuc_ur5e.yaml", DOMAIN, &[]),
+        DOMAIN,
+        &SOIL,
+    )
+    .await;
+    let (c, platform) = (&s.c, &s.file.platform);
 
     // While the scoop runs, a second goal is rejected at once.
-    let (seen, second) = futures::join!(c.execute(scoop_goal(&file.platform)), async {
+    let (seen, second) = futures::join!(c.execute(scoop_goal(platform)), async {
         tokio::time::sleep(Duration::from_secs(2)).await;
         tokio::time::timeout(
             Duration::from_secs(5),
-            c.client.async_send_goal(scoop_goal(&file.platform)),
+            c.client.async_send_goal(scoop_goal(platform)),
         )
         .await
     });
@@ -323,10 +354,10 @@ async fn the_controller_node_scoops_on_a_mock_ur5e_and_refuses_a_malformed_goal(
         "the UR5e platform streams trajectories only"
     );
     check_scoop(
-        &file.platform,
+        platform,
         &seen,
         &seen.trajectory_commands,
-        &c.newest_joints(&file.platform).await,
+        &c.newest_joints(platform).await,
     );
 
     // A malformed goal is accepted and ends at once, aborted with the reason.
@@ -343,7 +374,7 @@ async fn the_controller_node_scoops_on_a_mock_ur5e_and_refuses_a_malformed_goal(
         "{}",
         r.reason
     );
-    c.shutdown().await;
+    s.shutdown().await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -351,30 +382,33 @@ async fn the_controller_node_drives_a_mock_wam_through_a_forward_position_contro
     support::require_private_network();
     support::init_logging();
     const DOMAIN: u16 = 43;
-    let file = PlatformFile::new(
-        "config/platforms/owlat_wam.yaml",
+    let s = Suite::start(
+        PlatformFile::new(
+            "config/platforms/owlat_wam.yaml",
+            DOMAIN,
+            &[(
+                "command_interface: joint_trajectory",
+                "command_interface: forward_position",
+            )],
+        ),
         DOMAIN,
-        &[(
-            "command_interface: joint_trajectory",
-            "command_interface: forward_position",
-        )],
-    );
-    let _arm = file.spawn("scoop_mock_arm", DOMAIN, &SOIL);
-    let _controller = file.spawn("scoop_controller", DOMAIN, &[]);
-    let c = connect(DOMAIN, &file.platform).await;
-    let seen = c.execute(scoop_goal(&file.platform)).await;
+        &SOIL,
+    )
+    .await;
+    let (c, platform) = (&s.c, &s.file.platform);
+    let seen = c.execute(scoop_goal(platform)).await;
     assert!(
         seen.trajectory_commands.is_empty(),
         "forward_position streams Float64MultiArray only"
     );
     assert!(seen.forward_commands.iter().all(|q| q.len() == 7));
     check_scoop(
-        &file.platform,
+        platform,
         &seen,
         &seen.forward_commands,
-        &c.newest_joints(&file.platform).await,
+        &c.newest_joints(platform).await,
     );
-    c.shutdown().await;
+    s.shutdown().await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -382,15 +416,18 @@ async fn the_controller_node_stops_when_the_arm_stops_reporting() {
     support::require_private_network();
     support::init_logging();
     const DOMAIN: u16 = 42;
-    let file = PlatformFile::new("config/platforms/uiuc_ur5e.yaml", DOMAIN, &[]);
     // The driver hangs 4 s after it starts: joint states stop.
-    let _arm = file.spawn("scoop_mock_arm", DOMAIN, &["--stall-after", "4"]);
-    let _controller = file.spawn("scoop_controller", DOMAIN, &[]);
-    let c = connect(DOMAIN, &file.platform).await;
-    let r = c.execute(scoop_goal(&file.platform)).await.result;
+    let s = Suite::start(
+        PlatformFile::new("config/platforms/uiuc_ur5e.yaml", DOMAIN, &[]),
+        DOMAIN,
+        &["--stall-after", "4"],
+    )
+    .await;
+    let (c, platform) = (&s.c, &s.file.platform);
+    let r = c.execute(scoop_goal(platform)).await.result;
     assert_eq!(r.status, scoop_status::ABORTED, "{r:?}");
     assert!(r.reason.contains("stale"), "{}", r.reason);
-    c.shutdown().await;
+    s.shutdown().await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -398,13 +435,16 @@ async fn a_canceled_scoop_stops_and_holds_the_arm() {
     support::require_private_network();
     support::init_logging();
     const DOMAIN: u16 = 44;
-    let file = PlatformFile::new("config/platforms/uiuc_ur5e.yaml", DOMAIN, &[]);
-    let _arm = file.spawn("scoop_mock_arm", DOMAIN, &SOIL);
-    let _controller = file.spawn("scoop_controller", DOMAIN, &[]);
-    let c = connect(DOMAIN, &file.platform).await;
+    let s = Suite::start(
+        PlatformFile::new("config/platforms/uiuc_ur5e.yaml", DOMAIN, &[]),
+        DOMAIN,
+        &SOIL,
+    )
+    .await;
+    let (c, platform) = (&s.c, &s.file.platform);
     let (goal_id, response) = tokio::time::timeout(
         support::DELIVERY_TIMEOUT,
-        c.client.async_send_goal(scoop_goal(&file.platform)),
+        c.client.async_send_goal(scoop_goal(platform)),
     )
     .await
     .expect("goal response")
@@ -431,14 +471,14 @@ async fn a_canceled_scoop_stops_and_holds_the_arm() {
     assert!(r.reason.contains("canceled"), "{}", r.reason);
     // Held: the arm no longer moves once it has caught up with the hold command.
     tokio::time::sleep(Duration::from_millis(300)).await;
-    let a = c.newest_joints(&file.platform).await;
+    let a = c.newest_joints(platform).await;
     tokio::time::sleep(Duration::from_secs(1)).await;
-    let b = c.newest_joints(&file.platform).await;
+    let b = c.newest_joints(platform).await;
     let moved = a
         .iter()
         .zip(&b)
         .map(|(x, y)| (x - y).abs())
         .fold(0.0, f64::max);
     assert!(moved < 1e-4, "the arm moved {moved} rad after the cancel");
-    c.shutdown().await;
+    s.shutdown().await;
 }
