@@ -164,16 +164,8 @@ async fn connect(domain: u16, platform: &Platform) -> Client {
     let ready = async {
         futures::join!(
             async {
-                client.goal_client().wait_for_service(node.node()).await;
-                mark("goal service")
-            },
-            async {
-                client.result_client().wait_for_service(node.node()).await;
-                mark("result service")
-            },
-            async {
-                client.cancel_client().wait_for_service(node.node()).await;
-                mark("cancel service")
+                node.wait_for_action_server(&client).await;
+                mark("action server")
             },
             // The arm is up once its joint states arrive.
             async {

@@ -146,7 +146,7 @@ async fn measure_volume_service_round_trip() {
     let call = async {
         tokio::time::timeout(
             support::DELIVERY_TIMEOUT,
-            client.wait_for_service(client_node.node()),
+            client_node.wait_for_service(&client),
         )
         .await
         .expect("service discovered");

@@ -81,7 +81,7 @@ pub fn execute(args: ExecuteArgs) -> Result<()> {
         let client = node.action_client::<ExecuteScoop>(&args.action)?;
         let shutdown = ShutdownSignal::from_os_signals()?;
         let run = async {
-            futures::join!(client.goal_client().wait_for_service(node.node()), client.result_client().wait_for_service(node.node()));
+            node.wait_for_action_server(&client).await;
             let (goal_id, response) = client.async_send_goal(goal).await.map_err(|e| anyhow::anyhow!("sending the goal: {e:?}"))?;
             anyhow::ensure!(response.accepted, "the controller rejected the goal");
             let feedback = client.feedback_stream(goal_id);

@@ -31,6 +31,10 @@ pub enum RosError {
     Timeout { what: String, seconds: f64 },
 }
 
+/// How often a discovery wait re-reads the match table; see
+/// [`SuiteNode::wait_for_service`].
+pub const DISCOVERY_RECHECK: std::time::Duration = std::time::Duration::from_millis(500);
+
 fn parse_name(name: &str) -> Result<Name, RosError> {
     Name::parse(name).map_err(|e| RosError::Name {
         name: name.to_string(),
@@ -187,6 +191,43 @@ impl SuiteNode {
                 qos::action_client_qos(),
             )
             .map_err(|e| RosError::Create(format!("action client {action}: {e:?}")))
+    }
+
+    /// Resolves once `client`'s service has a server matched.
+    ///
+    /// ros2-client's own wait checks the match table once, then re-checks
+    /// only on discovery events, each delivered through a channel of eight
+    /// that drops on overflow. When a server's endpoints are discovered in a
+    /// burst (a busy two-core machine, a peer with many endpoints), the one
+    /// event the wait needs can be dropped, and it then waits forever for a
+    /// service that is matched. Re-arming the wait re-reads the table, so a
+    /// lost event costs at most [`DISCOVERY_RECHECK`].
+    pub async fn wait_for_service<Q, P>(&self, client: &Client<Q, P>)
+    where
+        Q: ros2_client::Message + 'static,
+        P: ros2_client::Message + 'static,
+    {
+        while tokio::time::timeout(DISCOVERY_RECHECK, client.wait_for_service(self.node()))
+            .await
+            .is_err()
+        {
+            log::debug!("service not matched yet: re-arming the discovery wait");
+        }
+    }
+
+    /// Resolves once an action server answers all three of `client`'s
+    /// services (goal, result, cancel); see [`SuiteNode::wait_for_service`].
+    pub async fn wait_for_action_server<G, R, F>(&self, client: &ActionClient<G, R, F>)
+    where
+        G: ros2_client::Message + Clone + 'static,
+        R: ros2_client::Message + Clone + 'static,
+        F: ros2_client::Message,
+    {
+        futures::join!(
+            self.wait_for_service(client.goal_client()),
+            self.wait_for_service(client.result_client()),
+            self.wait_for_service(client.cancel_client()),
+        );
     }
 
     /// Stops the spinner, waits for it, then drops the context, in the
