@@ -178,3 +178,94 @@ async fn measure_volume_service_round_trip() {
     server_node.shutdown().await;
     client_node.shutdown().await;
 }
+
+/// ros2-client's service wait hears of a match only through a discovery
+/// event on a channel of eight that drops when full. Here both waits are
+/// armed, then left unpolled while twelve publishers match this node's
+/// subscriptions (events the request writer's wait ignores, filling its
+/// channel) and then the server appears: its event is dropped. ros2-client's
+/// wait then never resolves (checked, so the test knows it exercised the
+/// loss); the suite's re-arming wait must.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_service_wait_survives_a_dropped_discovery_event() {
+    use scoop_msgs::std_msgs::Float64MultiArray;
+    support::require_private_network();
+    support::init_logging();
+    let env = RosEnvironment {
+        domain_id: 13,
+        discovery: DiscoveryRange::Localhost,
+        ..Default::default()
+    };
+    let mut client_node = SuiteNode::new(&env, "/test", "flooded_client").unwrap();
+    let mut server_node = SuiteNode::new(&env, "/test", "flooding_server").unwrap();
+    let client = client_node
+        .service_client::<MeasureVolume>("/test/flooded_volume")
+        .unwrap();
+    let topics: Vec<String> = (0..12).map(|i| format!("/test/flood_{i}")).collect();
+    let subscriptions: Vec<Subscription<Float64MultiArray>> = topics
+        .iter()
+        .map(|t| {
+            client_node
+                .subscription::<Float64MultiArray>(t, qos::default_qos())
+                .unwrap()
+        })
+        .collect();
+    // Let the two participants' own discovery settle first, so that nothing
+    // but the flood reaches the armed waits.
+    tokio::time::sleep(Duration::from_secs(2)).await;
+
+    // The waits borrow the node: they end inside this block.
+    let (server, publishers) = {
+        let ours = client_node.wait_for_service(&client);
+        let bare = client.wait_for_service(client_node.node());
+        tokio::pin!(ours, bare);
+        assert!(futures::poll!(&mut ours).is_pending(), "no server yet");
+        assert!(futures::poll!(&mut bare).is_pending(), "no server yet");
+
+        let publishers: Vec<Publisher<Float64MultiArray>> = topics
+            .iter()
+            .map(|t| {
+                server_node
+                    .publisher::<Float64MultiArray>(t, qos::default_qos())
+                    .unwrap()
+            })
+            .collect();
+        let all_matched = async {
+            while subscriptions
+                .iter()
+                .any(|s| s.get_publisher_count(client_node.node()) == 0)
+            {
+                tokio::time::sleep(Duration::from_millis(50)).await;
+            }
+        };
+        tokio::time::timeout(support::DELIVERY_TIMEOUT, all_matched)
+            .await
+            .expect("the flood's publishers matched");
+        let server = server_node
+            .service_server::<MeasureVolume>("/test/flooded_volume")
+            .unwrap();
+        // A fresh wait reads the match table at once: the server is matched.
+        tokio::time::timeout(
+            support::DELIVERY_TIMEOUT,
+            client_node.wait_for_service(&client),
+        )
+        .await
+        .expect("server discovered");
+
+        assert!(
+            tokio::time::timeout(Duration::from_secs(2), &mut bare)
+                .await
+                .is_err(),
+            "ros2-client's wait resolved: the flood did not drop its event, so this \
+             test no longer exercises the loss (if ros2-client now re-checks, the \
+             re-arm in SuiteNode::wait_for_service can go)"
+        );
+        tokio::time::timeout(2 * scoop_ros::node::DISCOVERY_RECHECK, &mut ours)
+            .await
+            .expect("the re-arming wait resolves once the server is matched");
+        (server, publishers)
+    };
+    drop((server, client, publishers, subscriptions));
+    server_node.shutdown().await;
+    client_node.shutdown().await;
+}
