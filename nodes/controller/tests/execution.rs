@@ -4,26 +4,19 @@
 //! (soft yields more than hard), force limit, jam, stale joint states,
 //! malformed and unreachable trajectories.
 
-use std::path::Path;
-
 use nalgebra::Vector3;
 use scoop_controller::execution::{ExecutionResult, Measurement, ScoopExecution, Step};
 use scoop_controller::mock_arm::{MockArm, SoilContact};
 use scoop_controller::trajectory::TrajectoryRequest;
 use scoop_controller::Platform;
-use scoop_core::{Action, ActionGrid, ImpedanceGains, ScoopConfig, ScoopStatus};
+use scoop_core::{Action, ImpedanceGains, ScoopConfig, ScoopStatus};
 
-const SURFACE: f64 = 0.10;
-
-fn platform() -> Platform {
-    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
-    Platform::load(&root.join("config/platforms/uiuc_ur5e.yaml"), root).unwrap()
-}
+mod common;
+use common::{ur5e as platform, SURFACE};
 
 /// A deep scoop in the middle of the tray, dragging along the tray.
 fn action(gains: ImpedanceGains) -> Action {
-    let config = ScoopConfig::paper_defaults();
-    let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
+    let (grid, _) = common::paper_grid();
     let mut a = grid.action(0).unwrap();
     (a.x, a.y, a.yaw, a.depth, a.gains) = (0.40, 0.30, 0.0, 0.05, gains);
     a
@@ -282,11 +275,9 @@ fn malformed_and_unreachable_trajectories_end_before_anything_moves() {
 fn random_feasible_scoops_all_succeed_on_both_arms() {
     // What `scoop bench controller` runs, as a check: every feasible
     // action's planned scoop executes to the measurement pose.
-    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
-    let config = ScoopConfig::paper_defaults();
-    let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
-    for file in ["uiuc_ur5e.yaml", "owlat_wam.yaml"] {
-        let platform = Platform::load(&root.join("config/platforms").join(file), root).unwrap();
+    let (grid, config) = common::paper_grid();
+    for file in common::ARMS {
+        let platform = common::shipped_platform(file);
         let t =
             scoop_controller::bench::time_controller(&platform, &grid, &config.trajectory, 15, 3);
         assert_eq!(t.scoops, 15);

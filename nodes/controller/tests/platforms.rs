@@ -6,27 +6,16 @@ use scoop_controller::feasibility::Infeasible;
 use scoop_controller::platform::scoop_orientation;
 use scoop_controller::reachability::grid_reachability;
 use scoop_controller::{IkParams, Platform};
-use scoop_core::{ActionGrid, ScoopConfig};
-use std::path::Path;
 
-fn root() -> &'static Path {
-    Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."))
-}
-
-fn grid() -> (ActionGrid, ScoopConfig) {
-    let config = ScoopConfig::paper_defaults();
-    (
-        ActionGrid::new(&config.action_grid, &config.stiffness).unwrap(),
-        config,
-    )
-}
+mod common;
+use common::{paper_grid, repo_root as root, shipped_platform, ur5e};
 
 #[test]
 fn every_grid_action_gets_a_verdict_and_most_are_feasible_on_both_arms() {
-    let (grid, config) = grid();
+    let (grid, config) = paper_grid();
     // Seen: UR5e 96.3 %, WAM 93.4 % (reports/reachability_*.md).
-    for (file, least) in [("uiuc_ur5e.yaml", 0.9), ("owlat_wam.yaml", 0.85)] {
-        let platform = Platform::load(&root().join("config/platforms").join(file), root()).unwrap();
+    for (file, least) in common::ARMS.into_iter().zip([0.9, 0.85]) {
+        let platform = shipped_platform(file);
         let r = grid_reachability(
             &platform,
             &grid,
@@ -60,19 +49,9 @@ fn blade_orientation_follows_the_scoop_angle() {
 
 #[test]
 fn a_feasible_action_has_a_joint_path_inside_the_limits() {
-    let (grid, config) = grid();
-    let platform = Platform::load(&root().join("config/platforms/uiuc_ur5e.yaml"), root()).unwrap();
-    // Centre of the grid, dragging away from the arm, shallow.
-    let mut action = grid.action(0).unwrap();
-    (action.x, action.y, action.yaw, action.depth) = (0.45, 0.3, std::f64::consts::FRAC_PI_2, 0.03);
-    let path = platform
-        .check_action(
-            &action,
-            0.1,
-            &config.trajectory,
-            &IkParams::for_feasibility(),
-        )
-        .unwrap();
+    let (grid, config) = paper_grid();
+    let platform = ur5e();
+    let path = common::check(&platform, &config, &common::centre_drag_action(&grid)).unwrap();
     assert!(path.waypoints.len() >= 7 && path.waypoints.len() == path.phases.len());
     for q in &path.waypoints {
         assert!(platform.arm.within_limits(q));
@@ -88,19 +67,12 @@ fn a_feasible_action_has_a_joint_path_inside_the_limits() {
 
 #[test]
 fn an_action_outside_the_tray_is_refused_with_its_waypoint() {
-    let (grid, config) = grid();
-    let platform = Platform::load(&root().join("config/platforms/uiuc_ur5e.yaml"), root()).unwrap();
+    let (grid, config) = paper_grid();
+    let platform = ur5e();
     let mut action = grid.action(0).unwrap();
     action.x = 0.02; // at the wall
     action.yaw = std::f64::consts::PI; // dragging into it
-    let err = platform
-        .check_action(
-            &action,
-            0.1,
-            &config.trajectory,
-            &IkParams::for_feasibility(),
-        )
-        .unwrap_err();
+    let err = common::check(&platform, &config, &action).unwrap_err();
     assert!(
         matches!(
             err,
@@ -115,7 +87,7 @@ fn an_action_outside_the_tray_is_refused_with_its_waypoint() {
 fn clearance_refuses_an_arm_in_a_wall_and_a_scoop_under_the_floor() {
     use nalgebra::Point3;
     use scoop_controller::collision::BodyPoints;
-    let platform = Platform::load(&root().join("config/platforms/uiuc_ur5e.yaml"), root()).unwrap();
+    let platform = ur5e();
     let inside = vec![Point3::new(0.45, 0.3, 0.15), Point3::new(0.45, 0.35, 0.05)];
     let high_arm = vec![Point3::new(0.45, -0.1, 0.4), Point3::new(0.45, 0.2, 0.4)];
     assert_eq!(
@@ -167,7 +139,7 @@ fn clearance_refuses_an_arm_in_a_wall_and_a_scoop_under_the_floor() {
 
 #[test]
 fn body_points_follow_the_urdf_scoop() {
-    let platform = Platform::load(&root().join("config/platforms/uiuc_ur5e.yaml"), root()).unwrap();
+    let platform = ur5e();
     let q = &platform.config.home;
     let body = platform.body_points(q).unwrap();
     let tip = platform.tray_from_base * platform.arm.fk(q).unwrap();
@@ -189,7 +161,7 @@ fn body_points_follow_the_urdf_scoop() {
 
 #[test]
 fn the_wam_platform_loads_with_its_seven_joints() {
-    let platform = Platform::load(&root().join("config/platforms/owlat_wam.yaml"), root()).unwrap();
+    let platform = shipped_platform("owlat_wam.yaml");
     assert_eq!(platform.arm.dof(), 7);
     assert_eq!(platform.arm.joint_names()[0], "base_yaw_joint");
 }

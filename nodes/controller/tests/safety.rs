@@ -10,9 +10,10 @@ use nalgebra::{Point3, Vector3};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use scoop_controller::control::{ControlError, ImpedanceController};
-use scoop_controller::{IkParams, Platform};
-use scoop_core::{ActionGrid, AdmittanceParams, ImpedanceGains, ScoopConfig};
-use std::path::Path;
+use scoop_controller::Platform;
+use scoop_core::{AdmittanceParams, ImpedanceGains};
+
+mod common;
 
 const SOFT: ImpedanceGains = ImpedanceGains::PAPER_SOFT;
 const HARD: ImpedanceGains = ImpedanceGains::PAPER_HARD;
@@ -29,21 +30,13 @@ fn inside_wall(p: &Point3<f64>, [sx, sy, wall]: [f64; 3], t: f64) -> bool {
 
 #[test]
 fn no_command_leaves_the_limits_or_the_workspace() {
-    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
-    let platform = Platform::load(&root.join("config/platforms/uiuc_ur5e.yaml"), root).unwrap();
-    let config = ScoopConfig::paper_defaults();
-    let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
+    let platform = common::ur5e();
+    let (grid, config) = common::paper_grid();
     let mut rng = ChaCha8Rng::seed_from_u64(99);
     // Feasible scoops to follow: a fresh random action for nearly every episode.
-    let mut paths = Vec::new();
-    while paths.len() < 250 {
-        let a = grid.action(rng.random_range(0..grid.len())).unwrap();
-        if let Ok(p) =
-            platform.check_action(&a, 0.1, &config.trajectory, &IkParams::for_feasibility())
-        {
-            paths.push(p);
-        }
-    }
+    let paths: Vec<_> = common::random_feasible_paths(&platform, &grid, &config, &mut rng)
+        .take(250)
+        .collect();
     let (mut steps, mut emitted, mut refused) = (0usize, 0usize, 0usize);
     let mut episode = 0;
     while steps < 100_000 {
@@ -112,8 +105,7 @@ fn no_command_leaves_the_limits_or_the_workspace() {
 
 #[test]
 fn unstable_periods_and_bad_wrenches_are_refused() {
-    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
-    let platform = Platform::load(&root.join("config/platforms/uiuc_ur5e.yaml"), root).unwrap();
+    let platform = common::ur5e();
     let err = ImpedanceController::new(
         HARD,
         AdmittanceParams::default(),
@@ -144,15 +136,9 @@ fn unstable_periods_and_bad_wrenches_are_refused() {
 
 #[test]
 fn soft_yields_three_times_as_far_as_hard_under_a_steady_push() {
-    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
-    let platform = Platform::load(&root.join("config/platforms/uiuc_ur5e.yaml"), root).unwrap();
-    let config = ScoopConfig::paper_defaults();
-    let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
-    let mut a = grid.action(0).unwrap();
-    (a.x, a.y, a.yaw, a.depth) = (0.45, 0.3, std::f64::consts::FRAC_PI_2, 0.03);
-    let path = platform
-        .check_action(&a, 0.1, &config.trajectory, &IkParams::for_feasibility())
-        .unwrap();
+    let platform = common::ur5e();
+    let (grid, config) = common::paper_grid();
+    let path = common::check(&platform, &config, &common::centre_drag_action(&grid)).unwrap();
     // Hold the drag's start point as the reference and push back along -y with 10 N.
     let q0 = path.waypoints[path
         .phases
@@ -235,19 +221,15 @@ fn independent_violation(
 
 #[test]
 fn the_guard_passes_no_unsafe_command_among_100k_random_ones_per_arm() {
-    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
-    let config = ScoopConfig::paper_defaults();
-    let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
-    for file in ["uiuc_ur5e.yaml", "owlat_wam.yaml"] {
-        let platform = Platform::load(&root.join("config/platforms").join(file), root).unwrap();
+    let (grid, config) = common::paper_grid();
+    for file in common::ARMS {
+        let platform = common::shipped_platform(file);
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         let mut anchors = Vec::new();
-        while anchors.len() < 100 {
-            let a = grid.action(rng.random_range(0..grid.len())).unwrap();
-            if let Ok(p) =
-                platform.check_action(&a, 0.1, &config.trajectory, &IkParams::for_feasibility())
-            {
-                anchors.extend(p.waypoints);
+        for p in common::random_feasible_paths(&platform, &grid, &config, &mut rng) {
+            anchors.extend(p.waypoints);
+            if anchors.len() >= 100 {
+                break;
             }
         }
         let (mut passed, mut refused) = (0usize, 0usize);

@@ -4,24 +4,19 @@
 use scoop_controller::trajectory::{
     validate_trajectory, TrajectoryError, TrajectoryRequest, AIR_SPEED, SOIL_SPEED, VELOCITY_SHARE,
 };
-use scoop_controller::Platform;
-use scoop_core::{ActionGrid, Phase, ScoopConfig};
-use std::path::Path;
+use scoop_core::Phase;
 
-fn platform() -> Platform {
-    let root = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
-    Platform::load(&root.join("config/platforms/uiuc_ur5e.yaml"), root).unwrap()
-}
+mod common;
+use common::{paper_grid, ur5e as platform, SURFACE};
 
 #[test]
 fn timing_keeps_joints_and_tip_within_their_speeds() {
     let platform = platform();
-    let config = ScoopConfig::paper_defaults();
-    let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
+    let (grid, config) = paper_grid();
     let mut a = grid.action(1).unwrap(); // hard
     (a.x, a.y, a.yaw, a.depth) = (0.45, 0.3, std::f64::consts::FRAC_PI_2, 0.05);
     let t = platform
-        .timed_trajectory(&a, 0.1, &config.trajectory)
+        .timed_trajectory(&a, SURFACE, &config.trajectory)
         .unwrap();
     assert_eq!(t.linear_stiffness, 750.0);
     assert_eq!(t.times[0], 0.0);
