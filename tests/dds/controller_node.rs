@@ -83,8 +83,8 @@ impl Drop for PlatformFile {
     }
 }
 
-/// A mock arm and the controller node, as processes on `file`'s platform,
-/// and a client connected to both.
+/// A mock arm and the controller node, as processes on a shipped platform
+/// file (with `edits`), and a client connected to both.
 struct Suite {
     c: Client,
     file: PlatformFile,
@@ -92,7 +92,11 @@ struct Suite {
 }
 
 impl Suite {
-    async fn start(file: PlatformFile, domain: u16, arm_args: &[&str]) -> Self {
+    /// Checks first that this runs in the private network namespace.
+    async fn start(shipped: &str, edits: &[(&str, &str)], domain: u16, arm_args: &[&str]) -> Self {
+        support::require_private_network();
+        support::init_logging();
+        let file = PlatformFile::new(shipped, domain, edits);
         let processes = [
             file.spawn("scoop_mock_arm", domain, arm_args),
             file.spawn("scoop_controller", domain, &[]),
@@ -310,19 +314,12 @@ fn check_scoop(platform: &Platform, seen: &Seen, commands: &[Vec<f64>], final_jo
     );
 }
 
+const UR5E: &str = "config/platforms/uiuc_ur5e.yaml";
 const SOIL: [&str; 4] = ["--soil-surface", "0.10", "--soil-stiffness", "150"];
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_controller_node_scoops_on_a_mock_ur5e_and_refuses_a_malformed_goal() {
-    support::require_private_network();
-    support::init_logging();
-    const DOMAIN: u16 = 41;
-    let s = Suite::start(
-        PlatformFile::new("config/platforms/uiuc_ur5e.yaml", DOMAIN, &[]),
-        DOMAIN,
-        &SOIL,
-    )
-    .await;
+    let s = Suite::start(UR5E, &[], 41, &SOIL).await;
     let (c, platform) = (&s.c, &s.file.platform);
 
     // While the scoop runs, a second goal is rejected at once.
@@ -371,19 +368,13 @@ async fn the_controller_node_scoops_on_a_mock_ur5e_and_refuses_a_malformed_goal(
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_controller_node_drives_a_mock_wam_through_a_forward_position_controller() {
-    support::require_private_network();
-    support::init_logging();
-    const DOMAIN: u16 = 43;
     let s = Suite::start(
-        PlatformFile::new(
-            "config/platforms/owlat_wam.yaml",
-            DOMAIN,
-            &[(
-                "command_interface: joint_trajectory",
-                "command_interface: forward_position",
-            )],
-        ),
-        DOMAIN,
+        "config/platforms/owlat_wam.yaml",
+        &[(
+            "command_interface: joint_trajectory",
+            "command_interface: forward_position",
+        )],
+        43,
         &SOIL,
     )
     .await;
@@ -405,16 +396,8 @@ async fn the_controller_node_drives_a_mock_wam_through_a_forward_position_contro
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_controller_node_stops_when_the_arm_stops_reporting() {
-    support::require_private_network();
-    support::init_logging();
-    const DOMAIN: u16 = 42;
     // The driver hangs 4 s after it starts: joint states stop.
-    let s = Suite::start(
-        PlatformFile::new("config/platforms/uiuc_ur5e.yaml", DOMAIN, &[]),
-        DOMAIN,
-        &["--stall-after", "4"],
-    )
-    .await;
+    let s = Suite::start(UR5E, &[], 42, &["--stall-after", "4"]).await;
     let (c, platform) = (&s.c, &s.file.platform);
     let r = c.execute(scoop_goal(platform)).await.result;
     assert_eq!(r.status, scoop_status::ABORTED, "{r:?}");
@@ -424,15 +407,7 @@ async fn the_controller_node_stops_when_the_arm_stops_reporting() {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_canceled_scoop_stops_and_holds_the_arm() {
-    support::require_private_network();
-    support::init_logging();
-    const DOMAIN: u16 = 44;
-    let s = Suite::start(
-        PlatformFile::new("config/platforms/uiuc_ur5e.yaml", DOMAIN, &[]),
-        DOMAIN,
-        &SOIL,
-    )
-    .await;
+    let s = Suite::start(UR5E, &[], 44, &SOIL).await;
     let (c, platform) = (&s.c, &s.file.platform);
     let (goal_id, response) = tokio::time::timeout(
         support::DELIVERY_TIMEOUT,

@@ -280,15 +280,15 @@ mod tests {
             bad, text,
             "the shipped file has the 15 x values this test edits"
         );
-        let f = ParamFile::from_value(
-            Path::new("bad_scoop.yaml"),
-            serde_yaml_ng::from_str(&bad).unwrap(),
-        )
-        .unwrap();
-        let err = f
-            .get::<ScoopConfig>("/scoop/planner", "scoop")
-            .unwrap_err()
-            .to_string();
+        // The error of reading `text`, as if from a file `name`.
+        let scoop_error = |name: &str, text: &str| {
+            ParamFile::from_value(Path::new(name), serde_yaml_ng::from_str(text).unwrap())
+                .unwrap()
+                .get::<ScoopConfig>("/scoop/planner", "scoop")
+                .unwrap_err()
+                .to_string()
+        };
+        let err = scoop_error("bad_scoop.yaml", &bad);
         assert!(
             err.contains("bad_scoop.yaml")
                 && err.contains("scoop.action_grid.x.count")
@@ -297,30 +297,14 @@ mod tests {
         );
 
         let typo = text.replace("drag_length", "drag_lenght");
-        let f = ParamFile::from_value(
-            Path::new("typo.yaml"),
-            serde_yaml_ng::from_str(&typo).unwrap(),
-        )
-        .unwrap();
-        let err = f
-            .get::<ScoopConfig>("/scoop/planner", "scoop")
-            .unwrap_err()
-            .to_string();
+        let err = scoop_error("typo.yaml", &typo);
         assert!(
             err.contains("typo.yaml") && err.contains("drag_lenght"),
             "{err}"
         );
 
         let wrong_type = text.replace("lift_height: 0.02", "lift_height: two centimetres");
-        let f = ParamFile::from_value(
-            Path::new("t.yaml"),
-            serde_yaml_ng::from_str(&wrong_type).unwrap(),
-        )
-        .unwrap();
-        let err = f
-            .get::<ScoopConfig>("/scoop/planner", "scoop")
-            .unwrap_err()
-            .to_string();
+        let err = scoop_error("t.yaml", &wrong_type);
         assert!(
             err.contains("scoop.trajectory.lift_height") && err.contains("two centimetres"),
             "{err}"
