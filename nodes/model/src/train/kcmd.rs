@@ -12,7 +12,7 @@ use rand::Rng;
 use tch::nn::{self, OptimizerConfig};
 use tch::{Kind, Tensor};
 
-use super::mean::{evaluate_mse, train_mean, Anchor};
+use super::mean::{evaluate_mse, train_mean, train_sl_mean, Anchor};
 use super::splits::{draw_split, SplitRule};
 use super::{copy_shared, per_task_epochs, TrainError, TrainOutcome, TrainSetup};
 use crate::checkpoint::{CurvePoint, FoldSplit};
@@ -151,18 +151,7 @@ pub(super) fn train_kcmd(
             )))
         }
         None => {
-            let all: Vec<i64> = (0..data.len() as i64).collect();
-            let val = train_mean(
-                &sl.mean_net,
-                &sl.vs,
-                data,
-                &all,
-                None,
-                "mean",
-                setup,
-                rng,
-                &mut curve,
-            )?;
+            let val = train_sl_mean(&sl, data, setup, rng, &mut curve)?;
             metrics.insert("mean_validation_mse".into(), val);
         }
     }

@@ -144,6 +144,33 @@ pub fn train_mean(
     Ok(stop.best)
 }
 
+/// SL's training, which kCMD's line 2 shares: `model`'s feature extractor
+/// and mean on every sample of every task, unanchored. Returns the
+/// validation MSE.
+pub(super) fn train_sl_mean(
+    model: &SlModel,
+    data: &ScoopSamples,
+    setup: &TrainSetup<'_>,
+    rng: &mut impl Rng,
+    curve: &mut Vec<CurvePoint>,
+) -> Result<f64, TrainError> {
+    train_mean(
+        &model.mean_net,
+        &model.vs,
+        data,
+        &all_samples(data),
+        None,
+        "mean",
+        setup,
+        rng,
+        curve,
+    )
+}
+
+fn all_samples(data: &ScoopSamples) -> Vec<i64> {
+    (0..data.len() as i64).collect()
+}
+
 pub(super) fn train_sl(
     data: &ScoopSamples,
     setup: &TrainSetup<'_>,
@@ -151,24 +178,13 @@ pub(super) fn train_sl(
 ) -> Result<TrainOutcome, TrainError> {
     let p = super::patch_size(data);
     let model = SlModel::new(setup.model, p.rows, p.cols, setup.device);
-    let all: Vec<i64> = (0..data.len() as i64).collect();
     let mut curve = Vec::new();
-    let val = train_mean(
-        &model.mean_net,
-        &model.vs,
-        data,
-        &all,
-        None,
-        "mean",
-        setup,
-        rng,
-        &mut curve,
-    )?;
+    let val = train_sl_mean(&model, data, setup, rng, &mut curve)?;
     let mut metrics = BTreeMap::new();
     metrics.insert("mean_validation_mse".into(), val);
     metrics.insert(
         "train_mse".into(),
-        evaluate_mse(&model.mean_net, data, &all),
+        evaluate_mse(&model.mean_net, data, &all_samples(data)),
     );
     Ok(TrainOutcome {
         model: Box::new(model),

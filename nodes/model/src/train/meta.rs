@@ -14,6 +14,19 @@ use super::{per_task_epochs, TrainError, TrainOutcome, TrainSetup};
 use crate::data::{flip_where, ScoopInputs, ScoopSamples};
 use crate::model::{CnpModel, DeepKernelGp, ImamlModel, Method};
 
+/// Task `t`'s scoops, and their indices in random order (to split into
+/// context / support and query).
+fn shuffled_task(
+    data: &ScoopSamples,
+    t: usize,
+    rng: &mut (impl Rng + ?Sized),
+) -> (ScoopInputs, Tensor, Vec<i64>) {
+    let (x, y) = data.task(t);
+    let mut idx: Vec<i64> = (0..x.len()).collect();
+    idx.shuffle(rng);
+    (x, y, idx)
+}
+
 fn flipped(x: &ScoopInputs) -> Tensor {
     let flip = Tensor::rand([x.len()], (Kind::Float, x.patches.device())).lt(0.5);
     flip_where(&x.patches, &flip)
@@ -80,10 +93,8 @@ pub(super) fn train_cnp(
         rng,
         &mut curve,
         |t, rng| {
-            let (x, y) = data.task(t);
-            let n = x.len() as usize;
-            let mut idx: Vec<i64> = (0..n as i64).collect();
-            idx.shuffle(rng);
+            let (x, y, idx) = shuffled_task(data, t, rng);
+            let n = idx.len();
             let k = rng.random_range(0..=max_ctx.min(n - 1));
             let ctx = Tensor::from_slice(&idx[..k]).to_device(y.device());
             let f = model.feature.forward(&flipped(&x));
@@ -140,10 +151,8 @@ pub(super) fn train_imaml(
         rng,
         &mut curve,
         |task, rng| {
-            let (x, y) = data.task(task);
-            let n = x.len() as usize;
-            let mut idx: Vec<i64> = (0..n as i64).collect();
-            idx.shuffle(rng);
+            let (x, y, idx) = shuffled_task(data, task, rng);
+            let n = idx.len();
             let k = rng.random_range(1..=t.imaml_max_support.min(n - 1));
             let q = t.imaml_query.min(n - k);
             let dev = y.device();
