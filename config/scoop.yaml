@@ -21,8 +21,8 @@
         close_angle_deg: 190.0
         lift_height: 0.02        # m
       stiffness:
+        # Level name -> gains (N/m, N m/rad). A mapping, not a list of
+        # mappings: rcl accepts only scalars and lists of scalars.
         levels:
-          - name: soft
-            gains: {linear: 250.0, torsional: 6.0}    # N/m, N m/rad
-          - name: hard
-            gains: {linear: 750.0, torsional: 20.0}
+          soft: {linear: 250.0, torsional: 6.0}
+          hard: {linear: 750.0, torsional: 20.0}

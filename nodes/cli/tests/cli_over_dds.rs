@@ -118,7 +118,7 @@ fn bad_config_names_file_field_and_value() {
     assert!(!out.status.success());
     assert!(
         stderr.contains("bad.yaml")
-            && stderr.contains("scoop.stiffness.levels[1].gains.linear")
+            && stderr.contains("scoop.stiffness.levels.hard.linear")
             && stderr.contains("-750"),
         "{stderr}"
     );

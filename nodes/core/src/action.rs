@@ -68,10 +68,49 @@ pub struct StiffnessLevel {
     pub gains: ImpedanceGains,
 }
 
+/// The stiffness levels, in the order of the file. On file they map level
+/// names to gains (`levels: {soft: {linear: 250.0, torsional: 6.0}, ...}`),
+/// not a list of mappings: rcl (and so rclpy's `--params-file`) accepts
+/// only scalars and lists of scalars as parameter values.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StiffnessConfig {
+    #[serde(with = "levels_by_name")]
     pub levels: Vec<StiffnessLevel>,
+}
+
+mod levels_by_name {
+    use super::{ImpedanceGains, Stiffness, StiffnessLevel};
+    use serde::de::{MapAccess, Visitor};
+    use serde::ser::SerializeMap;
+    use serde::{Deserializer, Serializer};
+
+    pub fn serialize<S: Serializer>(levels: &[StiffnessLevel], s: S) -> Result<S::Ok, S::Error> {
+        let mut map = s.serialize_map(Some(levels.len()))?;
+        for level in levels {
+            map.serialize_entry(&level.name, &level.gains)?;
+        }
+        map.end()
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<StiffnessLevel>, D::Error> {
+        struct InOrder;
+        impl<'de> Visitor<'de> for InOrder {
+            type Value = Vec<StiffnessLevel>;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a mapping from stiffness level (soft, hard) to {linear, torsional}")
+            }
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
+                let mut levels = Vec::new();
+                while let Some(name) = map.next_key::<Stiffness>()? {
+                    let gains = map.next_value::<ImpedanceGains>()?;
+                    levels.push(StiffnessLevel { name, gains });
+                }
+                Ok(levels)
+            }
+        }
+        d.deserialize_map(InOrder)
+    }
 }
 
 impl StiffnessConfig {
@@ -105,29 +144,30 @@ impl Validate for StiffnessConfig {
             return Err(ConfigError::invalid(
                 source_name,
                 "levels",
-                "[]",
+                "{}",
                 "needs at least one level",
             ));
         }
         for (i, level) in self.levels.iter().enumerate() {
+            let name = level.name.name();
             if self.levels[..i].iter().any(|l| l.name == level.name) {
                 return Err(ConfigError::invalid(
                     source_name,
-                    &format!("levels[{i}].name"),
-                    level.name.name(),
+                    &format!("levels.{name}"),
+                    name,
                     "listed twice",
                 ));
             }
             check_range(
                 source_name,
-                &format!("levels[{i}].gains.linear"),
+                &format!("levels.{name}.linear"),
                 level.gains.linear,
                 1.0,
                 1e5,
             )?;
             check_range(
                 source_name,
-                &format!("levels[{i}].gains.torsional"),
+                &format!("levels.{name}.torsional"),
                 level.gains.torsional,
                 0.01,
                 1e4,

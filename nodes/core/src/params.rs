@@ -8,7 +8,14 @@
 //! ros__parameters:`), or wildcards (`/**` any namespaces, `*` one token).
 //! Every matching entry applies in file order; later values override
 //! earlier ones, nested mappings merge.
+//!
+//! Values follow rcl's rules too: a parameter is a scalar (bool, integer,
+//! double, string) or a list of one scalar type; nested mappings name
+//! parameters with dots (`scoop.action_grid.x.start`). A file rclpy would
+//! refuse (a list of mappings, a list mixing integers and doubles) is
+//! refused at load with the parameter's name.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::config::{from_value, read_yaml_value, ConfigError, Validate};
@@ -60,6 +67,12 @@ impl ParamFile {
                 reason: "no `ros__parameters` section found".into(),
             });
         }
+        for (pattern, params) in &entries {
+            flatten(params).map_err(|reason| ParamError::Structure {
+                file: file.clone(),
+                reason: format!("node `{pattern}`: {reason}"),
+            })?;
+        }
         Ok(Self {
             path: path.to_path_buf(),
             entries,
@@ -80,6 +93,14 @@ impl ParamFile {
             }
         }
         merged
+    }
+
+    /// The parameters `node` has once it loads this file, by their dotted
+    /// ROS names and typed as rcl types them: what `ros2 param dump` shows
+    /// for an rclpy node started with `--params-file`.
+    pub fn declared_parameters(&self, node: &str) -> BTreeMap<String, ParameterValue> {
+        // Every entry was checked at load, and merging keeps values whole.
+        flatten(&self.parameters_for(node)).unwrap_or_default()
     }
 
     /// The raw value at `key` (dots separate nested mappings) for `node`.
@@ -122,6 +143,131 @@ impl ParamFile {
             })
         })
     }
+}
+
+/// A parameter value, typed as rcl types YAML scalars.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ParameterValue {
+    Bool(bool),
+    Integer(i64),
+    Double(f64),
+    String(String),
+    BoolArray(Vec<bool>),
+    IntegerArray(Vec<i64>),
+    DoubleArray(Vec<f64>),
+    StringArray(Vec<String>),
+}
+
+impl ParameterValue {
+    /// The rcl_interfaces/ParameterType name (`PARAMETER_` left off), as
+    /// rclpy's `Parameter.Type` spells it.
+    pub fn type_name(&self) -> &'static str {
+        match self {
+            Self::Bool(_) => "BOOL",
+            Self::Integer(_) => "INTEGER",
+            Self::Double(_) => "DOUBLE",
+            Self::String(_) => "STRING",
+            Self::BoolArray(_) => "BOOL_ARRAY",
+            Self::IntegerArray(_) => "INTEGER_ARRAY",
+            Self::DoubleArray(_) => "DOUBLE_ARRAY",
+            Self::StringArray(_) => "STRING_ARRAY",
+        }
+    }
+
+    fn from_yaml(value: &Value) -> Result<Self, String> {
+        match value {
+            Value::Sequence(items) => {
+                let scalars = items
+                    .iter()
+                    .map(Self::scalar)
+                    .collect::<Result<Vec<_>, _>>()
+                    .map_err(|e| format!("a list item is {e}; lists hold scalars only"))?;
+                let kind = scalars
+                    .first()
+                    .ok_or("an empty list has no parameter type")?
+                    .type_name();
+                if let Some(other) = scalars.iter().find(|v| v.type_name() != kind) {
+                    return Err(format!(
+                        "the list mixes {} and {} items; rcl needs one type",
+                        kind.to_lowercase(),
+                        other.type_name().to_lowercase()
+                    ));
+                }
+                macro_rules! array {
+                    ($array:ident, $scalar:ident) => {
+                        Self::$array(
+                            scalars
+                                .into_iter()
+                                .filter_map(|v| match v {
+                                    Self::$scalar(x) => Some(x),
+                                    _ => None,
+                                })
+                                .collect(),
+                        )
+                    };
+                }
+                Ok(match kind {
+                    "BOOL" => array!(BoolArray, Bool),
+                    "INTEGER" => array!(IntegerArray, Integer),
+                    "DOUBLE" => array!(DoubleArray, Double),
+                    _ => array!(StringArray, String),
+                })
+            }
+            other => Self::scalar(other),
+        }
+    }
+
+    fn scalar(value: &Value) -> Result<Self, String> {
+        match value {
+            Value::Bool(b) => Ok(Self::Bool(*b)),
+            Value::Number(n) => n
+                .as_i64()
+                .map(Self::Integer)
+                .or_else(|| n.is_f64().then(|| n.as_f64().map(Self::Double)).flatten())
+                .ok_or_else(|| format!("{n} is outside rcl's 64-bit integer range")),
+            Value::String(s) => Ok(Self::String(s.clone())),
+            other => Err(describe(other).to_string()),
+        }
+    }
+}
+
+/// Nested mappings -> dotted names, each value typed; the first value rcl
+/// would refuse is an error naming the parameter.
+fn flatten(params: &Mapping) -> Result<BTreeMap<String, ParameterValue>, String> {
+    fn walk(
+        prefix: &str,
+        map: &Mapping,
+        out: &mut BTreeMap<String, ParameterValue>,
+    ) -> Result<(), String> {
+        for (key, value) in map {
+            let key = key
+                .as_str()
+                .ok_or_else(|| format!("parameter name {key:?} under `{prefix}` is not a string"))?;
+            let name = if prefix.is_empty() {
+                key.to_string()
+            } else {
+                format!("{prefix}.{key}")
+            };
+            match value {
+                Value::Mapping(child) => walk(&name, child, out)?,
+                Value::Sequence(items) if items.iter().any(|i| matches!(i, Value::Mapping(_))) => {
+                    return Err(format!(
+                        "`{name}` is a list of mappings, which is not a ROS 2 parameter \
+                         (rcl accepts scalars and lists of one scalar type)"
+                    ))
+                }
+                other => {
+                    let typed = ParameterValue::from_yaml(other)
+                        .map_err(|reason| format!("`{name}`: {reason}"))?;
+                    out.insert(name, typed);
+                }
+            }
+        }
+        Ok(())
+    }
+    let mut out = BTreeMap::new();
+    walk("", params, &mut out)?;
+    Ok(out)
 }
 
 fn deserialize_plain<T: DeserializeOwned>(value: Value) -> Result<T, String> {
@@ -309,6 +455,48 @@ mod tests {
             err.contains("scoop.trajectory.lift_height") && err.contains("two centimetres"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn parameters_are_typed_and_named_as_rcl_does() {
+        let f = file(
+            "/**:\n  ros__parameters:\n    grid: {x: {start: 0.24, count: 15}, names: [soft, hard]}\n    \
+             flags: [true, false]\n    frame: tray\n    ids: [1, 2]\n    xyz: [0.5, -0.1, 0.3]\n",
+        );
+        let p = f.declared_parameters("/scoop/planner");
+        let expect = [
+            ("flags", ParameterValue::BoolArray(vec![true, false])),
+            ("frame", ParameterValue::String("tray".into())),
+            ("grid.names", ParameterValue::StringArray(vec!["soft".into(), "hard".into()])),
+            ("grid.x.count", ParameterValue::Integer(15)),
+            ("grid.x.start", ParameterValue::Double(0.24)),
+            ("ids", ParameterValue::IntegerArray(vec![1, 2])),
+            ("xyz", ParameterValue::DoubleArray(vec![0.5, -0.1, 0.3])),
+        ];
+        assert_eq!(
+            p.into_iter().collect::<Vec<_>>(),
+            expect.map(|(k, v)| (k.to_string(), v))
+        );
+    }
+
+    #[test]
+    fn values_rcl_refuses_are_refused_with_their_name() {
+        for (yaml, expect) in [
+            ("levels: [{name: soft}, {name: hard}]", "`scoop.levels` is a list of mappings"),
+            ("xyz: [0, 0.5]", "`scoop.xyz`: the list mixes integer and double"),
+            ("none: ~", "`scoop.none`: null"),
+            ("empty: []", "`scoop.empty`: an empty list"),
+            ("nested: [[1], [2]]", "`scoop.nested`: a list item is a list"),
+        ] {
+            let text = format!("/**:\n  ros__parameters:\n    scoop:\n      {yaml}\n");
+            let err = ParamFile::from_value(
+                Path::new("p.yaml"),
+                serde_yaml_ng::from_str(&text).unwrap(),
+            )
+            .unwrap_err()
+            .to_string();
+            assert!(err.contains("p.yaml") && err.contains(expect), "{yaml}: {err}");
+        }
     }
 
     #[test]
