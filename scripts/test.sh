@@ -5,7 +5,7 @@
 # no DDS packet leaves the machine.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-scripts/setup.sh
+scripts/setup.sh --with-jazzy
 source scripts/env.sh
 
 # Building fetches crates, so it runs outside the namespace; the tests then

@@ -4,14 +4,11 @@
 //! The UR5e streams JointTrajectory commands; the WAM, switched to a
 //! forward_position_controller by its platform file only, Float64MultiArray.
 
-use std::path::PathBuf;
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use futures::StreamExt;
 use nalgebra::Vector3;
-use scoop_controller::{interfaces, Platform};
-use scoop_core::{ActionGrid, ImpedanceGains, ScoopConfig};
+use scoop_controller::Platform;
 use scoop_msgs::action::{
     ExecuteScoop, ExecuteScoopFeedback, ExecuteScoopGoal, ExecuteScoopResult,
 };
@@ -23,65 +20,10 @@ use scoop_msgs::trajectory_msgs::JointTrajectory;
 use scoop_ros::context::{DiscoveryRange, RosEnvironment};
 use scoop_ros::names::{actions, frames};
 use scoop_ros::{qos, SuiteNode};
+use scoop_system_tests::controller::{
+    joint_motion_over_a_second, newest_joints, scoop_goal, PlatformFile, SOIL, UR5E,
+};
 use scoop_system_tests::{self as support, ChildGuard};
-
-/// A shipped platform file with some text replaced, written to a folder of
-/// its own: the joint-state watchdog relaxed from 0.1 s to 0.5 s, because a
-/// loaded 2-core CI machine can stall a process for more than 0.1 s.
-struct PlatformFile {
-    dir: PathBuf,
-    path: PathBuf,
-    platform: Platform,
-}
-
-impl PlatformFile {
-    fn new(shipped: &str, domain: u16, edits: &[(&str, &str)]) -> Self {
-        let root = support::repo_root();
-        let mut text = std::fs::read_to_string(root.join(shipped)).unwrap();
-        for (from, to) in [("joint_state_timeout: 0.1 ", "joint_state_timeout: 0.5 ")]
-            .iter()
-            .chain(edits)
-        {
-            assert!(text.contains(from), "{shipped} has no {from:?}");
-            text = text.replace(from, to);
-        }
-        let dir = std::env::temp_dir().join(format!(
-            "scoop_controller_node_{}_{domain}",
-            std::process::id()
-        ));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("platform.yaml");
-        std::fs::write(&path, text).unwrap();
-        let platform = Platform::load(&path, &root).unwrap();
-        Self {
-            dir,
-            path,
-            platform,
-        }
-    }
-
-    fn spawn(&self, bin: &str, domain: u16, args: &[&str]) -> ChildGuard {
-        let child = Command::new(support::workspace_bin(bin))
-            .current_dir(support::repo_root())
-            .arg("--platform")
-            .arg(&self.path)
-            .args(args)
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .env("ROS_LOCALHOST_ONLY", "1")
-            .env("RUST_LOG", "info,rustdds=error,ros2_client=error")
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .unwrap_or_else(|e| panic!("start {bin}: {e}"));
-        ChildGuard(child)
-    }
-}
-
-impl Drop for PlatformFile {
-    fn drop(&mut self) {
-        let _ = std::fs::remove_dir_all(&self.dir);
-    }
-}
 
 /// A mock arm and the controller node, as processes on a shipped platform
 /// file (with `edits`), and a client connected to both.
@@ -97,10 +39,7 @@ impl Suite {
         support::require_private_network();
         support::init_logging();
         let file = PlatformFile::new(shipped, domain, edits);
-        let processes = [
-            file.spawn("scoop_mock_arm", domain, arm_args),
-            file.spawn("scoop_controller", domain, &[]),
-        ];
+        let processes = file.spawn_arm_and_controller(domain, arm_args);
         let c = connect(domain, &file.platform).await;
         Self {
             c,
@@ -112,21 +51,6 @@ impl Suite {
     /// The client leaves first, then the processes are stopped.
     async fn shutdown(self) {
         self.c.shutdown().await;
-    }
-}
-
-/// The planned scoop of a deep, hard action in the middle of the tray.
-fn scoop_goal(platform: &Platform) -> ExecuteScoopGoal {
-    let config = ScoopConfig::paper_defaults();
-    let grid = ActionGrid::new(&config.action_grid, &config.stiffness).unwrap();
-    let mut a = grid.action(0).unwrap();
-    (a.x, a.y, a.yaw, a.depth, a.gains) = (0.40, 0.30, 0.0, 0.05, ImpedanceGains::PAPER_HARD);
-    let t = platform
-        .timed_trajectory(&a, 0.10, &config.trajectory)
-        .unwrap();
-    let header = Header::new(Time::now(), frames::TRAY);
-    ExecuteScoopGoal {
-        trajectory: interfaces::trajectory_msg(&t, &scoop_ros::convert::action_to_msg(&a), header),
     }
 }
 
@@ -246,20 +170,8 @@ impl Client {
         }
     }
 
-    /// The newest joint state: read for half a second past the queued ones.
     async fn newest_joints(&self, platform: &Platform) -> Vec<f64> {
-        let stream = self.joint_states.async_stream();
-        futures::pin_mut!(stream);
-        let mut newest = None;
-        let window = tokio::time::sleep(Duration::from_millis(500));
-        tokio::pin!(window);
-        loop {
-            tokio::select! {
-                Some(Ok((s, _))) = stream.next() => newest = Some(s),
-                _ = &mut window => break,
-            }
-        }
-        interfaces::joints_in_order(platform, &newest.expect("joint states keep coming")).unwrap()
+        newest_joints(&self.joint_states, platform).await
     }
 
     async fn shutdown(self) {
@@ -313,9 +225,6 @@ fn check_scoop(platform: &Platform, seen: &Seen, commands: &[Vec<f64>], final_jo
         tip.translation.vector
     );
 }
-
-const UR5E: &str = "config/platforms/uiuc_ur5e.yaml";
-const SOIL: [&str; 4] = ["--soil-surface", "0.10", "--soil-stiffness", "150"];
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_controller_node_scoops_on_a_mock_ur5e_and_refuses_a_malformed_goal() {
@@ -438,14 +347,7 @@ async fn a_canceled_scoop_stops_and_holds_the_arm() {
     assert!(r.reason.contains("canceled"), "{}", r.reason);
     // Held: the arm no longer moves once it has caught up with the hold command.
     tokio::time::sleep(Duration::from_millis(300)).await;
-    let a = c.newest_joints(platform).await;
-    tokio::time::sleep(Duration::from_secs(1)).await;
-    let b = c.newest_joints(platform).await;
-    let moved = a
-        .iter()
-        .zip(&b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max);
+    let moved = joint_motion_over_a_second(&c.joint_states, platform).await;
     assert!(moved < 1e-4, "the arm moved {moved} rad after the cancel");
     s.shutdown().await;
 }

@@ -1,8 +1,12 @@
 //! Support for the cross-crate tests: the private-network guard every DDS
-//! test starts with, the independent Python peers, and sample messages.
+//! test starts with, the independent Python peers (Cyclone DDS, rclpy on
+//! Fast DDS), the controller node as a process, and sample messages.
 
 use std::path::PathBuf;
 use std::time::Duration;
+
+pub mod controller;
+pub mod rclpy;
 
 /// Panics unless this process runs in a network namespace whose only
 /// interface is loopback. DDS tests call this first, so that running them

@@ -1,0 +1,431 @@
+#!/usr/bin/env python3
+"""A real ROS 2 Jazzy peer for the suite's interop tests: rclpy 7.1 on
+rmw_fastrtps_cpp (Jazzy's default middleware), with scoop_msgs colcon-built
+from msgs/ (scripts/setup.sh --with-jazzy). Run it through scripts/jazzy-run,
+inside scripts/netns-run.
+
+Values travel as JSON in the layout of msgs/tests/golden/cdr_golden.json
+(field name -> value; arrays and sequences as lists). Every line the peer
+prints on stdout is one JSON object; the Rust test reads them.
+
+  topics --goldens F
+      publishes both golden samples of every message type on
+      /interop/to_rust/<pkg>/<Name> (rclpy's default QoS), and prints each
+      distinct message received on /interop/to_rclpy/<pkg>/<Name>:
+      {"type": ..., "value": ...}
+  qos-publish --profile P --topic T [--count N] [--period S] [--wait-match]
+  qos-subscribe --profile P --topic T
+      std_msgs/String with profile default | sensor_data | latched; prints
+      {"data": ...} per message and {"event": "incompatible_qos", ...} when
+      rclpy reports a peer whose QoS cannot match
+  service-server --service S --type pkg/srv/Name --response JSON
+  service-client --service S --type pkg/srv/Name --request JSON
+      prints {"request": ...} per request served / {"response": ...}
+  action-server --action A --type pkg/action/Name --feedback JSON --result JSON [--feedback-count N]
+      prints {"goal": ...}; sends N feedback messages, then succeeds
+  action-client --action A --type pkg/action/Name --goal FILE[@S] [--goal ...]
+      sends each goal in turn (with @S: cancels it S seconds after sending); prints {"run": i, "accepted": ...},
+      {"run": i, "feedback": ...}, {"run": i, "cancel": ...},
+      {"run": i, "status": code, "result": ...}
+  params --params-file F --node /ns/name
+      prints {"parameters": {name: {"type": ..., "value": ...}}} as rclpy
+      reads the file for that node
+"""
+import argparse
+import array
+import importlib
+import json
+import os
+import signal
+import sys
+import threading
+import time
+
+import numpy as np
+import rclpy
+from rclpy.action import ActionClient, ActionServer, CancelResponse, GoalResponse
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
+from rclpy.executors import MultiThreadedExecutor
+from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+
+DISCOVERY_TIMEOUT = 30.0
+
+_print_lock = threading.Lock()
+
+
+def emit(obj):
+    with _print_lock:
+        print(json.dumps(obj), flush=True)
+
+
+# --- JSON <-> rclpy messages ----------------------------------------------------
+
+def interface_class(ros_name):
+    """`pkg/msg/Name`, `pkg/srv/Name_Request` or `pkg/action/Name_Goal` (the
+    names rosidl gives the messages of services and actions) -> class."""
+    pkg, kind, name = ros_name.split("/")
+    module = importlib.import_module(f"{pkg}.{kind}")
+    if kind == "msg":
+        return getattr(module, name)
+    base, part = name.rsplit("_", 1)
+    return getattr(getattr(module, base), part)
+
+
+def interface_type(ros_name):
+    """`pkg/srv/Name` or `pkg/action/Name` -> the service or action class."""
+    pkg, kind, name = ros_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+def element_type(field_type):
+    """'sequence<double>' -> 'double'; 'double[9]' -> 'double'; else None."""
+    if field_type.startswith("sequence<"):
+        return field_type[len("sequence<"):-1].split(",")[0].strip()
+    if field_type.endswith("]"):
+        return field_type[: field_type.index("[")]
+    return None
+
+
+def nested_class(type_name):
+    """'std_msgs/Header' (as rclpy names nested types) -> class."""
+    if "/" not in type_name:
+        return None
+    parts = type_name.split("/")
+    pkg, name = parts[0], parts[-1]
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def from_json(cls, value):
+    msg = cls()
+    fields = cls.get_fields_and_field_types()
+    if set(fields) != set(value):
+        raise ValueError(f"{cls.__name__}: fields {sorted(fields)} != JSON keys {sorted(value)}")
+    for field, field_type in fields.items():
+        setattr(msg, field, field_from_json(field_type, value[field]))
+    return msg
+
+
+def field_from_json(field_type, v):
+    element = element_type(field_type)
+    if element is None:
+        return scalar_from_json(field_type, v)
+    return [scalar_from_json(element, x) for x in v]
+
+
+def scalar_from_json(type_name, v):
+    cls = nested_class(type_name)
+    if cls is not None:
+        return from_json(cls, v)
+    if type_name == "octet":
+        return bytes([v])
+    return v
+
+
+def to_json(msg):
+    return {field: field_to_json(field_type, getattr(msg, field))
+            for field, field_type in msg.get_fields_and_field_types().items()}
+
+
+def field_to_json(field_type, v):
+    element = element_type(field_type)
+    if element is None:
+        return scalar_to_json(field_type, v)
+    if isinstance(v, (array.array, np.ndarray)):
+        return v.tolist()
+    return [scalar_to_json(element, x) for x in v]
+
+
+def scalar_to_json(type_name, v):
+    if hasattr(v, "get_fields_and_field_types"):
+        return to_json(v)
+    if type_name == "octet":
+        return v[0]
+    if isinstance(v, np.generic):
+        return v.item()
+    return v
+
+
+def load_goldens(path):
+    """{ROS type name: [sample values]} from cdr_golden.json."""
+    with open(path, encoding="utf-8") as f:
+        doc = json.load(f)
+    out = {}
+    for case in doc["cases"]:
+        out.setdefault(case["type"], []).append(case["value"])
+    return out
+
+
+# --- QoS profiles as rclpy users write them --------------------------------------
+
+def profile(name):
+    if name == "default":
+        return QoSProfile(depth=10)
+    if name == "sensor_data":
+        return qos_profile_sensor_data
+    if name == "latched":
+        return QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL,
+                          reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+    raise SystemExit(f"unknown QoS profile {name!r}")
+
+
+def spin_forever(node, executor=None):
+    """Spins until the test stops the peer (SIGTERM, see main)."""
+    if executor is None:
+        rclpy.spin(node)
+    else:
+        executor.add_node(node)
+        executor.spin()
+
+
+# --- commands --------------------------------------------------------------------
+
+def cmd_topics(args):
+    goldens = load_goldens(args.goldens)
+    node = Node("rclpy_topics_peer")
+    qos = QoSProfile(depth=10)
+    publishers = []
+    seen = set()
+
+    def on_message(type_name):
+        def callback(msg):
+            value = to_json(msg)
+            key = json.dumps(value, sort_keys=True)
+            if (type_name, key) not in seen:
+                seen.add((type_name, key))
+                emit({"type": type_name, "value": value})
+        return callback
+
+    for type_name, samples in sorted(goldens.items()):
+        if type_name.split("/")[1] != "msg":
+            continue  # service and action messages travel in their own tests
+        cls = interface_class(type_name)
+        pkg, _, name = type_name.split("/")
+        pub = node.create_publisher(cls, f"/interop/to_rust/{pkg}/{name}", qos)
+        publishers.append((pub, [from_json(cls, v) for v in samples]))
+        node.create_subscription(cls, f"/interop/to_rclpy/{pkg}/{name}", on_message(type_name), qos)
+
+    tick = [0]
+
+    def publish():
+        for pub, msgs in publishers:
+            pub.publish(msgs[tick[0] % len(msgs)])
+        tick[0] += 1
+
+    node.create_timer(0.25, publish)
+    emit({"ready": len(publishers)})
+    spin_forever(node)
+
+
+def cmd_qos_publish(args):
+    node = Node("rclpy_qos_publisher")
+    from std_msgs.msg import String
+
+    def incompatible(event):
+        emit({"event": "incompatible_qos", "total_count": event.total_count,
+              "policy": str(event.last_policy_kind)})
+
+    pub = node.create_publisher(String, args.topic, profile(args.profile),
+                                event_callbacks=PublisherEventCallbacks(incompatible_qos=incompatible))
+    if args.wait_match:
+        deadline = time.monotonic() + DISCOVERY_TIMEOUT
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+    sent = [0]
+
+    def publish():
+        if sent[0] < args.count:
+            pub.publish(String(data=f"{args.topic}#{sent[0]}"))
+            sent[0] += 1
+            if sent[0] == args.count:
+                emit({"published": sent[0]})
+
+    node.create_timer(args.period, publish)
+    spin_forever(node)
+
+
+def cmd_qos_subscribe(args):
+    node = Node("rclpy_qos_subscriber")
+    from std_msgs.msg import String
+
+    def incompatible(event):
+        emit({"event": "incompatible_qos", "total_count": event.total_count,
+              "policy": str(event.last_policy_kind)})
+
+    node.create_subscription(String, args.topic, lambda m: emit({"data": m.data}), profile(args.profile),
+                             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=incompatible))
+    emit({"ready": True})
+    spin_forever(node)
+
+
+def cmd_service_server(args):
+    srv_type = interface_type(args.type)
+    response = json.loads(args.response)
+    node = Node("rclpy_service_server")
+
+    def serve(request, reply):
+        emit({"request": to_json(request)})
+        filled = from_json(srv_type.Response, response)
+        for field in srv_type.Response.get_fields_and_field_types():
+            setattr(reply, field, getattr(filled, field))
+        return reply
+
+    node.create_service(srv_type, args.service, serve)
+    emit({"ready": True})
+    spin_forever(node)
+
+
+def cmd_service_client(args):
+    srv_type = interface_type(args.type)
+    node = Node("rclpy_service_client")
+    client = node.create_client(srv_type, args.service)
+    if not client.wait_for_service(timeout_sec=DISCOVERY_TIMEOUT):
+        emit({"error": f"no server for {args.service} within {DISCOVERY_TIMEOUT} s"})
+        return 1
+    future = client.call_async(from_json(srv_type.Request, json.loads(args.request)))
+    rclpy.spin_until_future_complete(node, future, timeout_sec=DISCOVERY_TIMEOUT)
+    if not future.done():
+        emit({"error": "no response"})
+        return 1
+    emit({"response": to_json(future.result())})
+    return 0
+
+
+def cmd_action_server(args):
+    action_type = interface_type(args.type)
+    feedback = json.loads(args.feedback)
+    result = json.loads(args.result)
+    node = Node("rclpy_action_server")
+
+    def execute(goal_handle):
+        emit({"goal": to_json(goal_handle.request)})
+        for _ in range(args.feedback_count):
+            goal_handle.publish_feedback(from_json(action_type.Feedback, feedback))
+            time.sleep(0.1)
+        goal_handle.succeed()
+        return from_json(action_type.Result, result)
+
+    ActionServer(node, action_type, args.action, execute_callback=execute,
+                 goal_callback=lambda goal: GoalResponse.ACCEPT,
+                 cancel_callback=lambda handle: CancelResponse.ACCEPT)
+    emit({"ready": True})
+    spin_forever(node, MultiThreadedExecutor(num_threads=2))
+
+
+def cmd_action_client(args):
+    action_type = interface_type(args.type)
+    node = Node("rclpy_action_client")
+    client = ActionClient(node, action_type, args.action)
+    if not client.wait_for_server(timeout_sec=DISCOVERY_TIMEOUT):
+        emit({"error": f"no action server {args.action} within {DISCOVERY_TIMEOUT} s"})
+        return 1
+    for run, spec in enumerate(args.goal):
+        path, _, cancel_s = spec.partition("@")
+        cancel_s = float(cancel_s) if cancel_s else None
+        with open(path, encoding="utf-8") as f:
+            goal = from_json(action_type.Goal, json.load(f))
+        send = client.send_goal_async(
+            goal, feedback_callback=lambda fb, run=run: emit({"run": run, "feedback": to_json(fb.feedback)}))
+        rclpy.spin_until_future_complete(node, send, timeout_sec=DISCOVERY_TIMEOUT)
+        handle = send.result()
+        emit({"run": run, "accepted": bool(handle and handle.accepted)})
+        if not handle or not handle.accepted:
+            continue
+        result = handle.get_result_async()
+        if cancel_s is not None:
+            deadline = time.monotonic() + cancel_s
+            while time.monotonic() < deadline and not result.done():
+                rclpy.spin_once(node, timeout_sec=0.05)
+            cancel = handle.cancel_goal_async()
+            rclpy.spin_until_future_complete(node, cancel, timeout_sec=DISCOVERY_TIMEOUT)
+            answer = cancel.result()
+            emit({"run": run, "cancel": {"return_code": answer.return_code,
+                                         "goals_canceling": len(answer.goals_canceling)}})
+        rclpy.spin_until_future_complete(node, result, timeout_sec=120.0)
+        if not result.done():
+            emit({"run": run, "error": "no result within 120 s"})
+            return 1
+        emit({"run": run, "status": result.result().status, "result": to_json(result.result().result)})
+    return 0
+
+
+def cmd_params(args):
+    namespace, _, name = args.node.rpartition("/")
+    rclpy.init(args=["--ros-args", "--params-file", args.params_file], signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        node = Node(name, namespace=namespace or "/", automatically_declare_parameters_from_overrides=True)
+        names = node.list_parameters([], 0).names
+        out = {}
+        for p in node.get_parameters(names):
+            value = p.value
+            if isinstance(value, (array.array, np.ndarray)):
+                value = value.tolist()
+            elif isinstance(value, tuple):
+                value = list(value)
+            out[p.name] = {"type": p.type_.name, "value": value}
+        emit({"node": node.get_fully_qualified_name(), "parameters": out})
+        node.destroy_node()
+    finally:
+        rclpy.shutdown()
+    return 0
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("topics")
+    p.add_argument("--goldens", required=True)
+    for name in ("qos-publish", "qos-subscribe"):
+        p = sub.add_parser(name)
+        p.add_argument("--profile", required=True, choices=["default", "sensor_data", "latched"])
+        p.add_argument("--topic", required=True)
+        if name == "qos-publish":
+            p.add_argument("--count", type=int, default=1_000_000)
+            p.add_argument("--period", type=float, default=0.1)
+            p.add_argument("--wait-match", action="store_true")
+    for name in ("service-server", "service-client"):
+        p = sub.add_parser(name)
+        p.add_argument("--service", required=True)
+        p.add_argument("--type", required=True)
+        p.add_argument("--response" if name == "service-server" else "--request", required=True)
+    p = sub.add_parser("action-server")
+    p.add_argument("--action", required=True)
+    p.add_argument("--type", required=True)
+    p.add_argument("--feedback", required=True)
+    p.add_argument("--result", required=True)
+    p.add_argument("--feedback-count", type=int, default=3)
+    p = sub.add_parser("action-client")
+    p.add_argument("--action", required=True)
+    p.add_argument("--type", required=True)
+    p.add_argument("--goal", action="append", required=True, help="FILE, or FILE@S to cancel after S seconds")
+    p = sub.add_parser("params")
+    p.add_argument("--params-file", required=True)
+    p.add_argument("--node", required=True)
+    args = ap.parse_args()
+
+    # The test stops a peer with SIGTERM once it has read what it needs;
+    # every line is flushed as written, so leave at once, without rclpy's
+    # own handler shutting the context down under a spinning executor.
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: os._exit(0))
+    if args.command == "params":
+        return cmd_params(args)
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        handler = {
+            "topics": cmd_topics,
+            "qos-publish": cmd_qos_publish,
+            "qos-subscribe": cmd_qos_subscribe,
+            "service-server": cmd_service_server,
+            "service-client": cmd_service_client,
+            "action-server": cmd_action_server,
+            "action-client": cmd_action_client,
+        }[args.command]
+        return handler(args) or 0
+    finally:
+        rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
