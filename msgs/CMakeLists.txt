@@ -17,6 +17,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/EpisodeStatus.msg"
   "srv/CaptureObservation.srv"
   "srv/MeasureVolume.srv"
+  "srv/ResetTerrain.srv"
   "action/ExecuteScoop.action"
   "action/RunEpisode.action"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs

@@ -134,6 +134,8 @@ macro_rules! for_each_message_type {
         $callback!($crate::srv::CaptureObservationResponse);
         $callback!($crate::srv::MeasureVolumeRequest);
         $callback!($crate::srv::MeasureVolumeResponse);
+        $callback!($crate::srv::ResetTerrainRequest);
+        $callback!($crate::srv::ResetTerrainResponse);
         $callback!($crate::action::ExecuteScoopGoal);
         $callback!($crate::action::ExecuteScoopResult);
         $callback!($crate::action::ExecuteScoopFeedback);

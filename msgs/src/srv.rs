@@ -74,3 +74,42 @@ impl RosService for MeasureVolume {
     const PACKAGE: &'static str = "scoop_msgs";
     const NAME: &'static str = "MeasureVolume";
 }
+
+/// scoop_msgs/srv/ResetTerrain: start the simulator on a new terrain.
+pub struct ResetTerrain;
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ResetTerrainRequest {
+    pub split: String,
+    pub name: String,
+    pub dataset_seed: u64,
+    pub recipe: String,
+    pub materials: Vec<String>,
+    pub seed: u64,
+}
+crate::ros_message!(
+    ResetTerrainRequest,
+    "scoop_msgs",
+    "srv",
+    "ResetTerrain_Request"
+);
+
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ResetTerrainResponse {
+    pub success: bool,
+    pub message: String,
+    pub terrain_name: String,
+}
+crate::ros_message!(
+    ResetTerrainResponse,
+    "scoop_msgs",
+    "srv",
+    "ResetTerrain_Response"
+);
+
+impl RosService for ResetTerrain {
+    type Request = ResetTerrainRequest;
+    type Response = ResetTerrainResponse;
+    const PACKAGE: &'static str = "scoop_msgs";
+    const NAME: &'static str = "ResetTerrain";
+}

@@ -16,7 +16,7 @@ use scoop_msgs::action::{ExecuteScoop, ExecuteScoopGoal, RunEpisode};
 use scoop_msgs::builtin_interfaces::Time;
 use scoop_msgs::msg::{scoop_status, ScoopTrajectory};
 use scoop_msgs::sensor_msgs::JointState;
-use scoop_msgs::srv::{CaptureObservation, MeasureVolume};
+use scoop_msgs::srv::{CaptureObservation, MeasureVolume, ResetTerrain};
 use scoop_msgs::std_msgs::{Header, String as StringMsg};
 use scoop_msgs::{RosAction, RosMessage, RosService};
 use scoop_ros::context::RosEnvironment;
@@ -25,7 +25,8 @@ use scoop_ros::{qos, SuiteNode};
 use scoop_system_tests::controller::{
     joint_motion_over_a_second, scoop_goal, PlatformFile, SOIL, UR5E,
 };
-use scoop_system_tests::rclpy::{decode, goldens_of, RclpyPeer};
+use scoop_system_tests::goldens::{decode, golden_samples, goldens_of};
+use scoop_system_tests::rclpy::rclpy_peer;
 use scoop_system_tests::{self as support};
 use serde_json::Value;
 use tokio::sync::mpsc;
@@ -61,7 +62,7 @@ struct Crossing {
 fn cross<T: RosMessage>(node: &mut SuiteNode, arrivals: mpsc::UnboundedSender<Arrival>) -> Crossing {
     let name = T::ros_type_name();
     let topic = |direction: &str| format!("/interop/{direction}/{}/{}", T::PACKAGE, T::NAME);
-    let cases: Vec<T> = goldens_of::<T>().into_iter().map(|(_, t)| t).collect();
+    let cases: Vec<T> = golden_samples::<T>();
     let which = {
         let cases = cases.clone();
         move |msg: &T| {
@@ -125,7 +126,7 @@ async fn every_message_type_crosses_between_rclpy_and_rust_both_ways() {
     assert_eq!(crossings.len(), 35, "message types (project + standard)");
 
     let goldens = support::repo_root().join("msgs/tests/golden/cdr_golden.json");
-    let mut peer = RclpyPeer::spawn(61, &["topics", "--goldens", goldens.to_str().unwrap()]);
+    let mut peer = rclpy_peer(61, &["topics", "--goldens", goldens.to_str().unwrap()]);
     let mut missing: BTreeSet<(String, Direction, usize)> = crossings
         .keys()
         .flat_map(|t| {
@@ -216,15 +217,15 @@ async fn rclpy_default_and_sensor_data_profiles_match_ours_both_ways() {
     // rclpy publishers -> our subscribers.
     let default_in = node.subscription::<StringMsg>("/interop/qos/default_in", qos::default_qos()).unwrap();
     let sensor_in = node.subscription::<StringMsg>("/interop/qos/sensor_in", qos::sensor_data_qos()).unwrap();
-    let _p1 = RclpyPeer::spawn(62, &["qos-publish", "--profile", "default", "--topic", "/interop/qos/default_in"]);
-    let _p2 = RclpyPeer::spawn(62, &["qos-publish", "--profile", "sensor_data", "--topic", "/interop/qos/sensor_in"]);
+    let _p1 = rclpy_peer(62, &["qos-publish", "--profile", "default", "--topic", "/interop/qos/default_in"]);
+    let _p2 = rclpy_peer(62, &["qos-publish", "--profile", "sensor_data", "--topic", "/interop/qos/sensor_in"]);
     let (a, b) = futures::join!(receive_n(&default_in, 3), receive_n(&sensor_in, 3));
     assert!(a.iter().all(|m| m.starts_with("/interop/qos/default_in#")), "{a:?}");
     assert!(b.iter().all(|m| m.starts_with("/interop/qos/sensor_in#")), "{b:?}");
 
     // Our publishers -> rclpy subscribers.
-    let mut s1 = RclpyPeer::spawn(62, &["qos-subscribe", "--profile", "default", "--topic", "/interop/qos/default_out"]);
-    let mut s2 = RclpyPeer::spawn(62, &["qos-subscribe", "--profile", "sensor_data", "--topic", "/interop/qos/sensor_out"]);
+    let mut s1 = rclpy_peer(62, &["qos-subscribe", "--profile", "default", "--topic", "/interop/qos/default_out"]);
+    let mut s2 = rclpy_peer(62, &["qos-subscribe", "--profile", "sensor_data", "--topic", "/interop/qos/sensor_out"]);
     let t1 = keep_publishing(
         node.publisher::<StringMsg>("/interop/qos/default_out", qos::default_qos()).unwrap(),
         "reliable from rust",
@@ -248,7 +249,7 @@ async fn best_effort_writers_never_reach_reliable_readers_either_way() {
     // rclpy's sensor-data publisher vs our reliable subscriber: rclpy sees
     // our reader and reports the incompatible reliability; nothing arrives.
     let reliable_in = node.subscription::<StringMsg>("/interop/qos/mismatch_in", qos::default_qos()).unwrap();
-    let mut publisher = RclpyPeer::spawn(63, &["qos-publish", "--profile", "sensor_data", "--topic", "/interop/qos/mismatch_in"]);
+    let mut publisher = rclpy_peer(63, &["qos-publish", "--profile", "sensor_data", "--topic", "/interop/qos/mismatch_in"]);
     let event = publisher.expect("event").await;
     assert_eq!(event["event"], "incompatible_qos");
     assert!(event["policy"].as_str().unwrap().contains("RELIABILITY"), "{event}");
@@ -256,7 +257,7 @@ async fn best_effort_writers_never_reach_reliable_readers_either_way() {
     assert!(got.is_empty(), "a BEST_EFFORT rclpy writer reached a RELIABLE reader: {got:?}");
 
     // Our sensor-data publisher vs rclpy's default (reliable) subscriber.
-    let mut subscriber = RclpyPeer::spawn(63, &["qos-subscribe", "--profile", "default", "--topic", "/interop/qos/mismatch_out"]);
+    let mut subscriber = rclpy_peer(63, &["qos-subscribe", "--profile", "default", "--topic", "/interop/qos/mismatch_out"]);
     let task = keep_publishing(
         node.publisher::<StringMsg>("/interop/qos/mismatch_out", qos::sensor_data_qos()).unwrap(),
         "must not arrive",
@@ -278,11 +279,11 @@ async fn latched_samples_reach_late_joiners_both_ways_and_volatile_writers_do_no
     let latched_out = node.publisher::<StringMsg>("/interop/qos/latched_out", qos::latched_qos()).unwrap();
     latched_out.async_publish(text("latched from rust")).await.unwrap();
     tokio::time::sleep(Duration::from_secs(1)).await;
-    let mut late = RclpyPeer::spawn(64, &["qos-subscribe", "--profile", "latched", "--topic", "/interop/qos/latched_out"]);
+    let mut late = rclpy_peer(64, &["qos-subscribe", "--profile", "latched", "--topic", "/interop/qos/latched_out"]);
     assert_eq!(late.expect("data").await["data"], "latched from rust");
 
     // rclpy's latched publisher sends once; our latched subscriber joins late.
-    let mut publisher = RclpyPeer::spawn(
+    let mut publisher = rclpy_peer(
         64,
         &["qos-publish", "--profile", "latched", "--topic", "/interop/qos/latched_in", "--count", "1"],
     );
@@ -292,7 +293,7 @@ async fn latched_samples_reach_late_joiners_both_ways_and_volatile_writers_do_no
     assert_eq!(receive_n(&latched_in, 1).await, ["/interop/qos/latched_in#0"]);
 
     // A VOLATILE writer cannot serve a TRANSIENT_LOCAL reader.
-    let mut strict = RclpyPeer::spawn(64, &["qos-subscribe", "--profile", "latched", "--topic", "/interop/qos/volatile_out"]);
+    let mut strict = rclpy_peer(64, &["qos-subscribe", "--profile", "latched", "--topic", "/interop/qos/volatile_out"]);
     let task = keep_publishing(
         node.publisher::<StringMsg>("/interop/qos/volatile_out", qos::default_qos()).unwrap(),
         "must not arrive",
@@ -319,7 +320,7 @@ async fn service_round_trips<S: RosService>(domain: u16, service: &str) {
     let mut node = start(domain, "interop_service");
 
     // rclpy server, our client.
-    let mut server = RclpyPeer::spawn(
+    let mut server = rclpy_peer(
         domain,
         &["service-server", "--service", service, "--type", &type_name, "--response", &responses[0].0.to_string()],
     );
@@ -344,7 +345,7 @@ async fn service_round_trips<S: RosService>(domain: u16, service: &str) {
         ours.async_send_response(id, answer).await.expect("response sent");
         request
     };
-    let mut client = RclpyPeer::spawn(
+    let mut client = rclpy_peer(
         domain,
         &["service-client", "--service", &format!("{service}_rust"), "--type", &type_name, "--request", &requests[1].0.to_string()],
     );
@@ -364,6 +365,11 @@ async fn capture_observation_round_trips_with_rclpy_both_ways() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn measure_volume_round_trips_with_rclpy_both_ways() {
     service_round_trips::<MeasureVolume>(66, services::MEASURE_VOLUME).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn reset_terrain_round_trips_with_rclpy_both_ways() {
+    service_round_trips::<ResetTerrain>(71, services::RESET_TERRAIN).await;
 }
 
 // --- actions -------------------------------------------------------------------------
@@ -406,7 +412,7 @@ async fn an_rclpy_action_client_drives_the_controller_node() {
     );
     // The same scoop again, canceled 3 s after it is sent.
     let canceled = format!("{valid}@3");
-    let mut client = RclpyPeer::spawn(
+    let mut client = rclpy_peer(
         domain,
         &[
             "action-client", "--action", actions::EXECUTE_SCOOP, "--type", "scoop_msgs/action/ExecuteScoop",
@@ -463,7 +469,7 @@ async fn our_action_client_against_rclpy<A: RosAction>(domain: u16, action: &str
     let feedbacks = goldens_of::<A::Feedback>();
     let results = goldens_of::<A::Result>();
     let mut node = start(domain, "interop_action_client");
-    let mut server = RclpyPeer::spawn(
+    let mut server = rclpy_peer(
         domain,
         &[
             "action-server", "--action", action, "--type", &format!("{}/action/{}", A::PACKAGE, A::NAME),
@@ -518,7 +524,7 @@ const RCLPY_NODE_PARAMETERS: [&str; 2] = ["use_sim_time", "start_type_descriptio
 /// What rclpy declares from `file` for `node`, against ours.
 async fn same_parameters_as_rclpy(file: &std::path::Path, node: &str) -> usize {
     let ours = scoop_core::ParamFile::load(file).unwrap().declared_parameters(node);
-    let mut peer = RclpyPeer::spawn(70, &["params", "--params-file", file.to_str().unwrap(), "--node", node]);
+    let mut peer = rclpy_peer(70, &["params", "--params-file", file.to_str().unwrap(), "--node", node]);
     let line = peer.expect("parameters").await;
     let theirs = line["parameters"].as_object().unwrap();
     for (name, value) in &ours {

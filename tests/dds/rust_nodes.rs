@@ -11,21 +11,9 @@ use scoop_msgs::RosMessage;
 use scoop_ros::context::{DiscoveryRange, RosEnvironment};
 use scoop_ros::{qos, SuiteNode};
 use scoop_system_tests as support;
-use serde_json::Value;
+use scoop_system_tests::goldens::golden_samples;
 
 type Exchange = Pin<Box<dyn Future<Output = Result<String, String>> + Send>>;
-
-/// Sample values of `T`: the golden CDR cases, which cover every type.
-fn samples<T: RosMessage>(goldens: &Value) -> Vec<T> {
-    let name = T::ros_type_name();
-    goldens["cases"]
-        .as_array()
-        .expect("cases")
-        .iter()
-        .filter(|c| c["type"] == name.as_str())
-        .map(|c| serde_json::from_value(c["value"].clone()).expect("golden value fits"))
-        .collect()
-}
 
 /// Publishes all samples until each has arrived on the other node.
 async fn exchange<T: RosMessage>(
@@ -73,12 +61,6 @@ async fn every_message_type_crosses_dds_between_two_nodes() {
     let mut talker = SuiteNode::new(&env, "/test", "talker").unwrap();
     let mut listener = SuiteNode::new(&env, "/test", "listener").unwrap();
 
-    let goldens: Value = serde_json::from_str(
-        &std::fs::read_to_string(support::repo_root().join("msgs/tests/golden/cdr_golden.json"))
-            .unwrap(),
-    )
-    .unwrap();
-
     let mut exchanges: Vec<Exchange> = Vec::new();
     macro_rules! add_exchange {
         ($ty:ty) => {{
@@ -93,12 +75,12 @@ async fn every_message_type_crosses_dds_between_two_nodes() {
             exchanges.push(Box::pin(exchange(
                 publisher,
                 subscription,
-                samples::<$ty>(&goldens),
+                golden_samples::<$ty>(),
             )));
         }};
     }
     scoop_msgs::for_each_message_type!(add_exchange);
-    assert_eq!(exchanges.len(), 45);
+    assert_eq!(exchanges.len(), 47);
 
     let results = futures::future::join_all(exchanges).await;
     let failures: Vec<&String> = results.iter().filter_map(|r| r.as_ref().err()).collect();

@@ -6,6 +6,8 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 pub mod controller;
+pub mod goldens;
+pub mod peer;
 pub mod rclpy;
 
 /// Panics unless this process runs in a network namespace whose only

@@ -37,6 +37,8 @@ pub mod topics {
 pub mod services {
     pub const CAPTURE_OBSERVATION: &str = "/scoop/capture_observation";
     pub const MEASURE_VOLUME: &str = "/scoop/measure_volume";
+    /// The simulator's terrain reset (scoop_sim_node).
+    pub const RESET_TERRAIN: &str = "/sim/reset_terrain";
 }
 
 /// Actions.

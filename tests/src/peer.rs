@@ -1,0 +1,88 @@
+//! A peer process whose stdout is one JSON object a line (the Python peers
+//! of tests/peers), read as the test goes.
+
+use std::io::{BufRead, BufReader};
+use std::process::{Command, Stdio};
+use std::time::Duration;
+
+use serde_json::Value;
+use tokio::sync::mpsc;
+
+use crate::{repo_root, ChildGuard, DELIVERY_TIMEOUT};
+
+/// A running peer: its stdout as JSON lines. Stopped (SIGTERM, then
+/// SIGKILL) when dropped.
+pub struct JsonPeer {
+    name: &'static str,
+    lines: mpsc::UnboundedReceiver<Value>,
+    seen: Vec<Value>,
+    _process: ChildGuard,
+}
+
+impl JsonPeer {
+    /// Starts `command` in the repository root, stdout piped.
+    pub fn spawn(mut command: Command, name: &'static str) -> Self {
+        let mut child = command
+            .current_dir(repo_root())
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .unwrap_or_else(|e| panic!("start {name}: {e}"));
+        let stdout = child.stdout.take().expect("piped stdout");
+        let (tx, lines) = mpsc::unbounded_channel();
+        std::thread::spawn(move || {
+            for line in BufReader::new(stdout).lines() {
+                let Ok(line) = line else { break };
+                // A line that is not JSON still reaches the test, for its message.
+                let value = serde_json::from_str(&line).unwrap_or(Value::String(line));
+                if tx.send(value).is_err() {
+                    break;
+                }
+            }
+        });
+        Self {
+            name,
+            lines,
+            seen: Vec::new(),
+            _process: ChildGuard(child),
+        }
+    }
+
+    /// The next line within `timeout`; None when none came or the peer ended.
+    pub async fn next_within(&mut self, timeout: Duration) -> Option<Value> {
+        let line = tokio::time::timeout(timeout, self.lines.recv())
+            .await
+            .ok()
+            .flatten()?;
+        self.seen.push(line.clone());
+        Some(line)
+    }
+
+    /// The first line with a field `key`, within [`DELIVERY_TIMEOUT`]; panics
+    /// with every line seen when none comes (or the peer reports an error).
+    pub async fn expect(&mut self, key: &str) -> Value {
+        let deadline = tokio::time::Instant::now() + DELIVERY_TIMEOUT;
+        loop {
+            let left = deadline.saturating_duration_since(tokio::time::Instant::now());
+            match self.next_within(left).await {
+                Some(line) if line.get(key).is_some() => return line,
+                Some(line) if line.get("error").is_some() => {
+                    panic!("{} failed: {line}; lines so far: {:?}", self.name, self.seen)
+                }
+                Some(_) => continue,
+                None => panic!(
+                    "no line with {key:?} from {} within {DELIVERY_TIMEOUT:?}; lines so far: {:?}",
+                    self.name, self.seen
+                ),
+            }
+        }
+    }
+}
+
+/// `cyclone_peer.py <args>` (Cyclone DDS Python) with the peers' venv.
+pub fn cyclone_peer(args: &[&str]) -> JsonPeer {
+    let mut command = Command::new(crate::peer_python());
+    command.arg(crate::peer_script("cyclone_peer.py")).args(args);
+    JsonPeer::spawn(command, "the Cyclone DDS peer")
+}
