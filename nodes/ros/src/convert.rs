@@ -2,7 +2,9 @@
 //! Messages come from outside, so the message-to-domain direction checks
 //! what it reads.
 
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion};
 use scoop_core::{Action, ActionGrid, ImpedanceGains, ScoopRecord, ScoopStatus, Stiffness};
+use scoop_msgs::geometry_msgs::{self, Transform, TransformStamped};
 use scoop_msgs::msg;
 use scoop_msgs::std_msgs::Header;
 
@@ -16,6 +18,61 @@ pub enum ConvertError {
     },
     #[error("ScoopResult.status = {0}: not a known status code")]
     Status(u8),
+    #[error("transform {parent} -> {child}: {reason}")]
+    Transform {
+        parent: String,
+        child: String,
+        reason: String,
+    },
+}
+
+/// The tf2 transform `parent -> child` for the pose of `child` in `parent`.
+pub fn transform_stamped(
+    parent_from_child: &Isometry3<f64>,
+    header: Header,
+    child: &str,
+) -> TransformStamped {
+    let t = parent_from_child.translation.vector;
+    let q = parent_from_child.rotation.into_inner().coords; // (i, j, k, w)
+    TransformStamped {
+        header,
+        child_frame_id: child.to_string(),
+        transform: Transform {
+            translation: geometry_msgs::Vector3 {
+                x: t.x,
+                y: t.y,
+                z: t.z,
+            },
+            rotation: geometry_msgs::Quaternion {
+                x: q.x,
+                y: q.y,
+                z: q.z,
+                w: q.w,
+            },
+        },
+    }
+}
+
+/// The pose of the child frame in the parent frame; the quaternion must be
+/// finite and near unit length (it is renormalised).
+pub fn transform_from_msg(m: &TransformStamped) -> Result<Isometry3<f64>, ConvertError> {
+    let (t, r) = (m.transform.translation, m.transform.rotation);
+    let err = |reason: String| ConvertError::Transform {
+        parent: m.header.frame_id.clone(),
+        child: m.child_frame_id.clone(),
+        reason,
+    };
+    let q = Quaternion::new(r.w, r.x, r.y, r.z);
+    if ![t.x, t.y, t.z, r.x, r.y, r.z, r.w].iter().all(|v| v.is_finite()) {
+        return Err(err("non-finite translation or rotation".into()));
+    }
+    if (q.norm() - 1.0).abs() > 1e-3 {
+        return Err(err(format!("rotation quaternion has norm {:.4}", q.norm())));
+    }
+    Ok(Isometry3::from_parts(
+        Translation3::new(t.x, t.y, t.z),
+        UnitQuaternion::from_quaternion(q),
+    ))
 }
 
 pub fn action_to_msg(action: &Action) -> msg::ScoopAction {
@@ -138,6 +195,22 @@ mod tests {
     fn grid() -> ActionGrid {
         let c = ScoopConfig::paper_defaults();
         ActionGrid::new(&c.action_grid, &c.stiffness).unwrap()
+    }
+
+    #[test]
+    fn transforms_round_trip_and_bad_quaternions_are_refused() {
+        let pose = Isometry3::from_parts(
+            Translation3::new(0.45, 0.30, 1.05),
+            UnitQuaternion::from_euler_angles(3.1, 0.01, -0.02),
+        );
+        let m = transform_stamped(&pose, Header::default(), "camera_color_optical_frame");
+        let back = transform_from_msg(&m).unwrap();
+        assert!((back.to_homogeneous() - pose.to_homogeneous()).norm() < 1e-12);
+        let mut bad = m.clone();
+        bad.transform.rotation.w = 2.0;
+        assert!(transform_from_msg(&bad).unwrap_err().to_string().contains("norm"));
+        bad.transform.rotation.w = f64::NAN;
+        assert!(transform_from_msg(&bad).is_err());
     }
 
     #[test]

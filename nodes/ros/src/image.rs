@@ -210,6 +210,12 @@ fn packed(header: Header, width: u32, height: u32, encoding: Encoding, data: Vec
     }
 }
 
+/// rgb8 from a row-major interleaved buffer of `width * height * 3` bytes
+/// (the caller guarantees the size).
+pub(crate) fn packed_rgb8(width: u32, height: u32, rgb: Vec<u8>, header: Header) -> Image {
+    packed(header, width, height, Encoding::Rgb8, rgb)
+}
+
 pub fn from_rgb8(image: &RgbImage, header: Header) -> Image {
     packed(
         header,

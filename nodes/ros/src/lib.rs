@@ -2,11 +2,13 @@
 //! the standard ROS environment variables (ros2-client ignores them), QoS
 //! profiles equal to rclpy's, topic / service / frame names, ROS 2 parameter
 //! files, a node handle that shuts down cleanly on SIGINT / SIGTERM, and
-//! validated conversions between `sensor_msgs/Image` and pixel buffers.
+//! validated conversions between `sensor_msgs/Image` and pixel buffers, and
+//! between RGB-D frames and a camera driver's topics.
 //!
 //! Node binaries use this crate and the domain libraries; nothing else in the
 //! workspace talks to DDS.
 
+pub mod camera;
 pub mod context;
 pub mod convert;
 pub mod echo;
