@@ -8,10 +8,15 @@ XCDR1, rclpy's default QoS (RELIABLE, VOLATILE, KEEP_LAST 10).
       publishes rgb8 640x480 frames whose pixels follow image_pattern(seq)
   cyclone_peer.py receive-action --domain D [--topic T] [--seconds S]
       prints the first scoop_msgs/ScoopAction received as one JSON line
+  cyclone_peer.py receive-camera --domain D [--seconds S]
+      subscribes to the colour, depth and colour camera_info topics and
+      prints a JSON summary of each message (stamp, size, encoding, sha256
+      of the data; K of camera_info), as tests/peers/rclpy_peer.py does
 
 Only run it inside scripts/netns-run.
 """
 import argparse
+import hashlib
 import json
 import sys
 import time
@@ -49,6 +54,30 @@ class Image_(IdlStruct, typename="sensor_msgs::msg::dds_::Image_"):
     is_bigendian: t.uint8
     step: t.uint32
     data: t.sequence[t.uint8]
+
+
+@dataclass
+class RegionOfInterest_(IdlStruct, typename="sensor_msgs::msg::dds_::RegionOfInterest_"):
+    x_offset: t.uint32
+    y_offset: t.uint32
+    height: t.uint32
+    width: t.uint32
+    do_rectify: bool
+
+
+@dataclass
+class CameraInfo_(IdlStruct, typename="sensor_msgs::msg::dds_::CameraInfo_"):
+    header: Header_
+    height: t.uint32
+    width: t.uint32
+    distortion_model: str
+    d: t.sequence[t.float64]
+    k: t.array[t.float64, 9]
+    r: t.array[t.float64, 9]
+    p: t.array[t.float64, 12]
+    binning_x: t.uint32
+    binning_y: t.uint32
+    roi: RegionOfInterest_
 
 
 @dataclass
@@ -113,6 +142,37 @@ def receive_action(args):
     return 1
 
 
+CAMERA_TOPICS = [
+    ("/camera/color/image_raw", Image_),
+    ("/camera/aligned_depth_to_color/image_raw", Image_),
+    ("/camera/color/camera_info", CameraInfo_),
+]
+
+
+def summary(topic, msg):
+    stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    out = {"topic": topic, "stamp_ns": stamp_ns, "frame_id": msg.header.frame_id,
+           "width": msg.width, "height": msg.height}
+    if isinstance(msg, Image_):
+        out.update(encoding=msg.encoding, step=msg.step, sha256=hashlib.sha256(bytes(msg.data)).hexdigest())
+    else:
+        out.update(k=[float(v) for v in msg.k], distortion_model=msg.distortion_model)
+    return out
+
+
+def receive_camera(args):
+    dp = DomainParticipant(args.domain)
+    readers = [(name, DataReader(dp, Topic(dp, "rt" + name, cls), qos=qos(False))) for name, cls in CAMERA_TOPICS]
+    print(json.dumps({"ready": True}), flush=True)
+    end = time.monotonic() + args.seconds
+    while time.monotonic() < end:
+        for name, reader in readers:
+            for sample in reader.take(N=4):
+                print(json.dumps(summary(name, sample)), flush=True)
+        time.sleep(0.01)
+    return 0
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -125,7 +185,12 @@ def main():
     r.add_argument("--domain", type=int, required=True)
     r.add_argument("--topic", default="/scoop/chosen_action")
     r.add_argument("--seconds", type=float, default=30.0)
+    c = sub.add_parser("receive-camera")
+    c.add_argument("--domain", type=int, required=True)
+    c.add_argument("--seconds", type=float, default=60.0)
     args = ap.parse_args()
+    if args.command == "receive-camera":
+        return receive_camera(args)
     if args.command == "publish-image":
         publish_image(args)
         return 0

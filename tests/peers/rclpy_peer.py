@@ -27,12 +27,18 @@ prints on stdout is one JSON object; the Rust test reads them.
       sends each goal in turn (with @S: cancels it S seconds after sending); prints {"run": i, "accepted": ...},
       {"run": i, "feedback": ...}, {"run": i, "cancel": ...},
       {"run": i, "status": code, "result": ...}
+  camera [--topic T ...]
+      subscribes to camera topics (sensor_msgs/Image or CameraInfo by name,
+      rclpy's default QoS) and prints a summary of each message:
+      {"topic", "stamp_ns", "width", "height", ...; images: "encoding",
+      "step", "sha256" of the data; infos: "k", "distortion_model"}
   params --params-file F --node /ns/name
       prints {"parameters": {name: {"type": ..., "value": ...}}} as rclpy
       reads the file for that node
 """
 import argparse
 import array
+import hashlib
 import importlib
 import json
 import os
@@ -350,6 +356,27 @@ def cmd_action_client(args):
     return 0
 
 
+def camera_summary(topic, msg):
+    stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    out = {"topic": topic, "stamp_ns": stamp_ns, "frame_id": msg.header.frame_id,
+           "width": msg.width, "height": msg.height}
+    if hasattr(msg, "encoding"):
+        out.update(encoding=msg.encoding, step=msg.step, sha256=hashlib.sha256(bytes(msg.data)).hexdigest())
+    else:
+        out.update(k=[float(v) for v in msg.k], distortion_model=msg.distortion_model)
+    return out
+
+
+def cmd_camera(args):
+    from sensor_msgs.msg import CameraInfo, Image
+    node = Node("rclpy_camera_listener")
+    for topic in args.topic:
+        cls = CameraInfo if topic.endswith("camera_info") else Image
+        node.create_subscription(cls, topic, lambda m, t=topic: emit(camera_summary(t, m)), QoSProfile(depth=10))
+    emit({"ready": True})
+    spin_forever(node)
+
+
 def cmd_params(args):
     namespace, _, name = args.node.rpartition("/")
     rclpy.init(args=["--ros-args", "--params-file", args.params_file], signal_handler_options=SignalHandlerOptions.NO)
@@ -399,6 +426,8 @@ def main():
     p.add_argument("--action", required=True)
     p.add_argument("--type", required=True)
     p.add_argument("--goal", action="append", required=True, help="FILE, or FILE@S to cancel after S seconds")
+    p = sub.add_parser("camera")
+    p.add_argument("--topic", action="append", required=True)
     p = sub.add_parser("params")
     p.add_argument("--params-file", required=True)
     p.add_argument("--node", required=True)
@@ -421,6 +450,7 @@ def main():
             "service-client": cmd_service_client,
             "action-server": cmd_action_server,
             "action-client": cmd_action_client,
+            "camera": cmd_camera,
         }[args.command]
         return handler(args) or 0
     finally:

@@ -116,32 +116,56 @@ impl SimAssets {
     }
 
     pub fn recipe_for(&self, spec: &TerrainSpec) -> Result<TerrainRecipe, GenerateError> {
-        let recipe = TerrainRecipe::load(
+        self.recipe_named(&spec.recipe, &spec.materials)
+    }
+
+    /// config/terrains/<recipe>.yaml, with `materials` when the recipe
+    /// names none. `recipe` is a file stem: letters, digits, `_` and `-`.
+    pub fn recipe_named(
+        &self,
+        recipe: &str,
+        materials: &[String],
+    ) -> Result<TerrainRecipe, GenerateError> {
+        if recipe.is_empty()
+            || !recipe
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return Err(GenerateError::Other(format!(
+                "terrain recipe {recipe:?}: not a recipe name (a file stem of {})",
+                self.config_dir.join("terrains").display()
+            )));
+        }
+        let loaded = TerrainRecipe::load(
             &self
                 .config_dir
                 .join("terrains")
-                .join(format!("{}.yaml", spec.recipe)),
+                .join(format!("{recipe}.yaml")),
         )?;
-        Ok(if recipe.materials.is_empty() {
-            recipe.with_materials(
-                &spec
-                    .materials
-                    .iter()
-                    .map(String::as_str)
-                    .collect::<Vec<_>>(),
-            )
+        Ok(if loaded.materials.is_empty() {
+            loaded.with_materials(&materials.iter().map(String::as_str).collect::<Vec<_>>())
         } else {
-            recipe
+            loaded
         })
     }
 
-    pub fn build(&self, spec: &TerrainSpec) -> Result<Terrain, GenerateError> {
+    /// The terrain `recipe` (see [`SimAssets::recipe_named`]) builds from `seed`.
+    pub fn build_recipe(
+        &self,
+        recipe: &str,
+        materials: &[String],
+        seed: u64,
+    ) -> Result<Terrain, GenerateError> {
         Ok(build_terrain(
-            &self.recipe_for(spec)?,
+            &self.recipe_named(recipe, materials)?,
             &self.library,
             &self.sim,
-            spec.seed,
+            seed,
         )?)
+    }
+
+    pub fn build(&self, spec: &TerrainSpec) -> Result<Terrain, GenerateError> {
+        self.build_recipe(&spec.recipe, &spec.materials, spec.seed)
     }
 
     /// The area dataset actions are drawn from: the action grid's extent

@@ -1,0 +1,194 @@
+//! A terrain, the camera over it, and how to start over on another one.
+
+use rand_chacha::ChaCha8Rng;
+use scoop_core::RgbdFrame;
+use scoop_dataset::generate::GenerateError;
+use scoop_dataset::protocol::terrains;
+use scoop_dataset::{SimAssets, Split};
+use scoop_sim::noise::rng;
+use scoop_sim::render::{render, Camera};
+use scoop_sim::terrain::Terrain;
+
+/// Which terrain the simulator holds.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TerrainChoice {
+    /// A terrain of the paper's protocol, by split and name, drawn as
+    /// `scoop dataset generate --seed dataset_seed` draws it: the same
+    /// terrain and camera as that dataset's.
+    Dataset {
+        split: Split,
+        name: String,
+        dataset_seed: u64,
+    },
+    /// config/terrains/<recipe>.yaml with `materials` (when the recipe names
+    /// none), from a terrain seed.
+    Recipe {
+        recipe: String,
+        materials: Vec<String>,
+        seed: u64,
+    },
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum WorldError {
+    #[error("split {0:?}: expected train, test or owlat")]
+    Split(String),
+    #[error("no terrain {name:?} in the {split} split of dataset seed {dataset_seed}; it has: {available}")]
+    UnknownTerrain {
+        split: &'static str,
+        name: String,
+        dataset_seed: u64,
+        available: String,
+    },
+    #[error(transparent)]
+    Build(#[from] GenerateError),
+}
+
+impl TerrainChoice {
+    /// From the fields of a reset request or parameter file: `split` set
+    /// means a dataset terrain, else `recipe`.
+    pub fn from_fields(
+        split: &str,
+        name: &str,
+        dataset_seed: u64,
+        recipe: &str,
+        materials: &[String],
+        seed: u64,
+    ) -> Result<Self, WorldError> {
+        if split.is_empty() {
+            return Ok(Self::Recipe {
+                recipe: recipe.to_string(),
+                materials: materials.to_vec(),
+                seed,
+            });
+        }
+        Ok(Self::Dataset {
+            split: Split::parse(split).ok_or_else(|| WorldError::Split(split.to_string()))?,
+            name: name.to_string(),
+            dataset_seed,
+        })
+    }
+}
+
+/// A built terrain with its name and seed.
+struct Built {
+    terrain: Terrain,
+    name: String,
+    seed: u64,
+}
+
+fn build(assets: &SimAssets, choice: &TerrainChoice) -> Result<Built, WorldError> {
+    match choice {
+        TerrainChoice::Dataset {
+            split,
+            name,
+            dataset_seed,
+        } => {
+            let specs = terrains(*split, &assets.library, *dataset_seed);
+            let spec = specs.iter().find(|s| &s.name == name).ok_or_else(|| {
+                WorldError::UnknownTerrain {
+                    split: split.name(),
+                    name: name.clone(),
+                    dataset_seed: *dataset_seed,
+                    available: specs
+                        .iter()
+                        .map(|s| s.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(", "),
+                }
+            })?;
+            Ok(Built {
+                terrain: assets.build(spec)?,
+                name: spec.name.clone(),
+                seed: spec.seed,
+            })
+        }
+        TerrainChoice::Recipe {
+            recipe,
+            materials,
+            seed,
+        } => Ok(Built {
+            terrain: assets.build_recipe(recipe, materials, *seed)?,
+            name: format!("{recipe}_{}", materials.join("+")),
+            seed: *seed,
+        }),
+    }
+}
+
+/// The simulated world a node serves: terrain, camera, noise streams.
+pub struct SimWorld {
+    assets: SimAssets,
+    terrain: Terrain,
+    terrain_name: String,
+    camera: Camera,
+    render_rng: ChaCha8Rng,
+    frames: u64,
+}
+
+impl SimWorld {
+    pub fn new(assets: SimAssets, choice: &TerrainChoice) -> Result<Self, WorldError> {
+        let built = build(&assets, choice)?;
+        let (camera, render_rng) = camera_for(&assets, built.seed);
+        Ok(Self {
+            assets,
+            terrain: built.terrain,
+            terrain_name: built.name,
+            camera,
+            render_rng,
+            frames: 0,
+        })
+    }
+
+    /// Starts over on another terrain; on error the current one stays.
+    pub fn reset(&mut self, choice: &TerrainChoice) -> Result<(), WorldError> {
+        let built = build(&self.assets, choice)?;
+        (self.camera, self.render_rng) = camera_for(&self.assets, built.seed);
+        self.terrain = built.terrain;
+        self.terrain_name = built.name;
+        self.frames = 0;
+        Ok(())
+    }
+
+    /// The next camera frame, with fresh sensor noise.
+    pub fn capture(&mut self) -> RgbdFrame {
+        self.frames += 1;
+        render(
+            &self.terrain,
+            &self.assets.library,
+            &self.camera,
+            &self.assets.sim,
+            &mut self.render_rng,
+        )
+    }
+
+    pub fn camera(&self) -> &Camera {
+        &self.camera
+    }
+
+    pub fn terrain(&self) -> &Terrain {
+        &self.terrain
+    }
+
+    pub fn terrain_name(&self) -> &str {
+        &self.terrain_name
+    }
+
+    pub fn assets(&self) -> &SimAssets {
+        &self.assets
+    }
+
+    /// Frames captured since the last reset.
+    pub fn frames(&self) -> u64 {
+        self.frames
+    }
+}
+
+/// Camera and sensor-noise stream as dataset generation draws them for a
+/// terrain seed (scoop_dataset::generate::collect_terrain), so the first
+/// frame on a dataset terrain is that dataset's initial frame.
+fn camera_for(assets: &SimAssets, seed: u64) -> (Camera, ChaCha8Rng) {
+    (
+        Camera::from_config(&assets.sim.camera, &mut rng(seed, 2)),
+        rng(seed, 3),
+    )
+}
