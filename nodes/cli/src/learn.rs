@@ -82,8 +82,14 @@ pub fn train(args: TrainArgs) -> Result<()> {
 
 #[derive(Args)]
 pub struct EvalArgs {
+    /// The dataset the checkpoints train on (when trained here).
     #[arg(long, default_value = "data/sim")]
     data: PathBuf,
+    /// Evaluate trained checkpoints on the test split of another dataset
+    /// (your own terrains: `scoop dataset generate --config DIR`), without
+    /// retraining. Default: the test split of --data.
+    #[arg(long)]
+    test_data: Option<PathBuf>,
     /// Checkpoints, one folder per <method>-seed<seed>.
     #[arg(long, default_value = "models")]
     models: PathBuf,
@@ -146,6 +152,7 @@ pub fn eval(command: EvalCommand) -> Result<()> {
     };
     let options = scoop_eval::suite::SuiteOptions {
         data: args.data,
+        test_data: args.test_data,
         models: args.models,
         config: ModelFile::load(&args.config)?,
         methods: if args.methods.is_empty() {

@@ -110,9 +110,11 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
     let attempts = attempt_summary(r);
     if !attempts.is_empty() {
         let mut md = format!(
-            "## Simulated deployment\n\nAttempts until the recorded reward reaches B (each test terrain's 5th-largest reward), choosing only among the terrain's 100 dataset scoops; UCB gamma = {} for adaptive methods, greedy for SL. {} scoopable test terrains (Single Cardboard Sheet excluded), seeds {seeds}.\n\n",
+            "## Simulated deployment\n\nAttempts until the recorded reward reaches B (each test terrain's 5th-largest reward), choosing only among the terrain's {} dataset scoops; UCB gamma = {} for adaptive methods, greedy for SL. {} scoopable test terrains of `{}` (Single Cardboard Sheet excluded), seeds {seeds}.\n\n",
+            r.scoops_per_terrain,
             r.gamma,
-            r.reference.len()
+            r.reference.len(),
+            r.test_data.display()
         );
         md += "| method | average attempts | max attempts | std of seed averages | trials |\n|---|---|---|---|---|\n";
         for a in &attempts {
@@ -176,8 +178,16 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
     let maes = mae_summary(r);
     if !maes.is_empty() {
         let mut md = format!(
-            "\n## Prediction accuracy\n\nMAE (cm^3) on 80 query scoops per test terrain, conditioned on k support scoops drawn from the other 20; {} draws per terrain and model, all 16 test terrains, seeds {seeds}. In brackets: std of the per-seed means.\n\n| method |",
-            r.draws
+            "\n## Prediction accuracy\n\nMAE (cm^3) on {} query scoops per test terrain, conditioned on k support scoops drawn from the other {}; {} draws per terrain and model, all {} test terrains of `{}`, seeds {seeds}. In brackets: std of the per-seed means.\n\n| method |",
+            r.query_size,
+            r.scoops_per_terrain.saturating_sub(r.query_size),
+            r.draws,
+            r.accuracy
+                .iter()
+                .map(|a| a.terrain.as_str())
+                .collect::<std::collections::BTreeSet<_>>()
+                .len(),
+            r.test_data.display()
         );
         for s in &r.shots {
             let _ = write!(md, " {s}-shot |");

@@ -16,7 +16,12 @@ use crate::training::{checkpoint_dir, train_on_split, TrainRequest};
 use crate::EvalError;
 
 pub struct SuiteOptions {
+    /// The dataset checkpoints train on; its test split is evaluated unless
+    /// `test_data` names another dataset.
     pub data: PathBuf,
+    /// Evaluate on this dataset's test split instead (a user's own
+    /// terrains); checkpoints are used as they are.
+    pub test_data: Option<PathBuf>,
     pub models: PathBuf,
     pub config: ModelFile,
     pub methods: Vec<Method>,
@@ -62,6 +67,12 @@ pub struct ReferenceRow {
 
 #[derive(Debug, Default, Serialize)]
 pub struct SuiteResults {
+    /// The dataset whose test split was evaluated.
+    pub test_data: PathBuf,
+    /// Scoops per test terrain (the candidates deployment chooses among).
+    pub scoops_per_terrain: usize,
+    /// Query scoops per accuracy draw.
+    pub query_size: usize,
     pub deployment: Vec<DeploymentRow>,
     pub accuracy: Vec<AccuracyRow>,
     pub reference: Vec<ReferenceRow>,
@@ -154,9 +165,13 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
     if o.train_missing {
         ensure_checkpoints(o)?;
     }
-    let test = load_split(&o.data, Split::Test, &o.config.model)?;
+    let test_data = o.test_data.clone().unwrap_or_else(|| o.data.clone());
+    let test = load_split(&test_data, Split::Test, &o.config.model)?;
     let terrains = test_terrains(&test, o.device);
     let mut results = SuiteResults {
+        scoops_per_terrain: terrains.iter().map(|t| t.volume_cm3.len()).max().unwrap_or(0),
+        query_size: o.query_size,
+        test_data,
         gamma: o.gamma,
         shots: o.shots.clone(),
         draws: o.draws,
