@@ -177,6 +177,13 @@ impl<'a> ScoopExecutor<'a> {
 
     /// Executes the reference `path` with impedance `gains` on `terrain`,
     /// changing it; randomness (force noise, wedging, spill) from `rng`.
+    ///
+    /// The tool follows the path under the shared admittance law: each
+    /// physics step takes the tip where reference + offset puts it, a
+    /// [`ScoopSession`] answers with the contact force and torque (changing
+    /// the terrain), and the law moves the offset under them. A driver with
+    /// a real (or simulated) arm runs the same session from the arm's
+    /// measured tip instead.
     pub fn execute<R: Rng>(
         &self,
         terrain: &mut Terrain,
@@ -184,45 +191,10 @@ impl<'a> ScoopExecutor<'a> {
         gains: &ImpedanceGains,
         rng: &mut R,
     ) -> ScoopOutcome {
-        let cfg = self.config;
-        let geo = &cfg.scoop;
-        let phys = &cfg.physics;
-        let n_mat = self.library.materials.len();
+        let phys = &self.config.physics;
+        let mut session = self.begin(path, gains, rng);
         let mut state = AdmittanceState::default();
-        let mut bucket = vec![0.0f64; n_mat];
-        let mut heap = vec![0.0f64; n_mat];
-        let mut forces = Vec::new();
-        let mut max_force: f64 = 0.0;
-        let mut status = ScoopStatus::Succeeded;
-        let mut reason = String::new();
-        let mut achieved_depth: f64 = 0.0;
-        let mut closed_angle = path.last().map_or(180.0, |p| p.scoop_angle_deg);
-        let mut ride_floor: f64 = f64::NEG_INFINITY;
-        let mut ride_until_s = 0.0;
-        let mut path_s = 0.0;
-        let cell_area = terrain.cell * terrain.cell;
-        let drag_capacity = geo.length * geo.wall_height * geo.width;
-        let start_surface = path.get(1).map_or(0.0, |p| p.position.z);
-        let repeat = Vector3::new(
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-            rng.random_range(-1.0..1.0),
-        ) * phys.repeatability;
-        let mut window = (usize::MAX, usize::MAX, 0usize, 0usize);
-        let mut grow_window = |t: &Terrain, x: f64, y: f64, margin: f64| {
-            let i0 = ((x - margin) / t.cell).floor().max(0.0) as usize;
-            let j0 = ((y - margin) / t.cell).floor().max(0.0) as usize;
-            let i1 = (((x + margin) / t.cell).ceil() as usize).min(t.nx);
-            let j1 = (((y + margin) / t.cell).ceil() as usize).min(t.ny);
-            window = (
-                window.0.min(i0),
-                window.1.min(j0),
-                window.2.max(i1),
-                window.3.max(j1),
-            );
-        };
         let control_dt = phys.control_period;
-        let mut visited = Vec::with_capacity(256);
 
         'segments: for seg in path.windows(2) {
             let (a, b) = (&seg[0], &seg[1]);
@@ -246,28 +218,23 @@ impl<'a> ScoopExecutor<'a> {
                 Vector3::zeros()
             };
             let dir = drag_direction(b.yaw);
-            let lateral = Vector3::new(-dir.y, dir.x, 0.0);
             let duration = if phase == Phase::Close {
                 1.0
             } else {
                 length / TOOL_SPEED
             };
             let controls = ((duration / steps as f64 / control_dt).round() as usize).max(1);
-            let mut prev_tip = a.position + state.offset + repeat;
+            session.prev_tip = a.position + state.offset + session.repeat;
             for step in 1..=steps {
                 let f = step as f64 / steps as f64;
-                let reference = a.position + delta * f + repeat;
+                let reference = a.position + delta * f + session.repeat;
                 let angle = a.scoop_angle_deg + (b.scoop_angle_deg - a.scoop_angle_deg) * f;
-                path_s += length / steps as f64;
+                session.advance(length / steps as f64);
                 let mut tip = reference + state.offset;
                 let mut force = Vector3::zeros();
-                let mut torque = 0.0;
 
                 // Rigid floor: tray, Comet, plates, and any obstacle being ridden.
-                let mut floor = terrain.rigid_floor_at(tip.x, tip.y);
-                if path_s <= ride_until_s {
-                    floor = floor.max(ride_floor);
-                }
+                let floor = session.rigid_floor(terrain, tip.x, tip.y);
                 if tip.z < floor {
                     // The arm presses on a rigid surface: the contact takes up
                     // the difference and the spring measures the force.
@@ -276,295 +243,60 @@ impl<'a> ScoopExecutor<'a> {
                     tip.z = floor;
                     force.z += gains.linear * state.offset.z;
                 }
-
-                let surface = terrain.surface_at(tip.x, tip.y);
-                let cut_depth = surface - tip.z;
-                let top = terrain
-                    .cell_of(tip.x, tip.y)
-                    .and_then(|(i, j)| terrain.top_material(i, j));
-                if cut_depth > 0.0 && matches!(phase, Phase::Penetrate | Phase::Drag) {
-                    if let Some(m) =
-                        top.filter(|m| self.library.get(*m).kind == MaterialKind::Granular)
-                    {
-                        let em = &terrain.materials[m as usize];
-                        let heap_volume: f64 = heap.iter().sum();
-                        let heap_height = heap_volume / (geo.width * 0.05);
-                        let soil = fee(&FeeInput {
-                            rake_deg: phys.rake_deg,
-                            friction_deg: em.friction_deg,
-                            wall_friction_deg: em.wall_friction_deg,
-                            density: em.density,
-                            cohesion: em.cohesion,
-                            adhesion: em.cohesion * 0.5,
-                            surcharge: em.density * phys.gravity * heap_height,
-                            depth: cut_depth,
-                            width: geo.width,
-                            gravity: phys.gravity,
-                        });
-                        let compaction = 1.0 + 0.6 * em.compaction;
-                        let grain = self.library.get(m).grain_size;
-                        let noise_sd = (0.1 + 2.0 * grain / geo.width).min(0.8);
-                        let noise = LogNormal::new(-0.5 * noise_sd * noise_sd, noise_sd)
-                            .expect("valid sd")
-                            .sample(rng);
-                        let (draft, vertical) = soil.map_or((0.0, 0.0), |s| (s.draft, s.vertical));
-                        if phase == Phase::Penetrate {
-                            let n_q = edge_bearing_factor(em.friction_deg);
-                            // Prandtl: N_c = (N_q - 1) cot phi.
-                            let n_c = (n_q - 1.0) / em.friction_deg.to_radians().tan().max(1e-3);
-                            let bearing = (em.cohesion * n_c
-                                + em.density * phys.gravity * cut_depth * n_q)
-                                * geo.width
-                                * geo.edge_thickness;
-                            let side = 2.0
-                                * 0.5
-                                * em.density
-                                * phys.gravity
-                                * cut_depth
-                                * cut_depth
-                                * 0.5
-                                * em.wall_friction_deg.to_radians().tan()
-                                * geo.length.min(cut_depth * 1.4);
-                            let resist = (bearing + side) * compaction * noise;
-                            force -= motion * resist;
-                            force -= dir * (draft * compaction * noise);
-                            force.z += vertical * compaction * noise;
-                        } else {
-                            force -= dir * (draft * compaction * noise);
-                            force.z += vertical * compaction * noise;
-                        }
-                        // The inclined bottom is thrust up by the soil it forces
-                        // into the scoop: about half the draft times cot(rake).
-                        force.z +=
-                            0.5 * draft * compaction * noise / phys.rake_deg.to_radians().tan();
-                        torque += draft * compaction * noise * geo.length * 0.5;
-                    }
-                }
-
-                // Carve under the blade: cells swept between the previous and
-                // current tip, across the scoop's width.
-                if matches!(phase, Phase::Penetrate | Phase::Drag) && cut_depth > 0.0 {
-                    let from = prev_tip;
-                    let cut_to = tip.z;
-                    let mut cut = vec![0.0f64; n_mat];
-                    self.for_blade_cells(
-                        terrain,
-                        &mut visited,
-                        from,
-                        tip,
-                        dir,
-                        lateral,
-                        |t, i, j| {
-                            let h = t.surface(i, j) as f64;
-                            if h > cut_to {
-                                let floor_here = t.base[t.idx(i, j)] as f64;
-                                let target = cut_to.max(floor_here);
-                                if h > target {
-                                    t.remove_top(i, j, (h - target) as f32, |m, dz| {
-                                        cut[m as usize] += dz as f64 * cell_area
-                                    });
-                                }
-                            }
-                        },
-                    );
-                    grow_window(terrain, tip.x, tip.y, geo.width + 0.02);
-                    let held: f64 = bucket.iter().sum();
-                    // The open scoop holds what lies inside it below the surface.
-                    let capacity = submerged_volume(geo, angle, cut_depth).min(drag_capacity);
-                    let mut room = (capacity - held).max(0.0);
-                    for (m, v) in cut.iter().enumerate() {
-                        if *v <= 0.0 {
-                            continue;
-                        }
-                        let intake = terrain.materials[m].intake * geo.intake_scale * geo.swell;
-                        let into = (v * intake).min(room);
-                        room -= into;
-                        // Swell is a bulking of what entered: store solid volume.
-                        bucket[m] += into / geo.swell;
-                        heap[m] += v - into / geo.swell;
-                    }
-                }
-
-                // Obstacles in the blade's way: rocks, or wedged coarse grains.
-                if phase == Phase::Drag && path_s > ride_until_s {
-                    if let Some(obstacle) = self.obstacle_at(terrain, tip, dir, lateral, top, rng) {
-                        match self.resolve_obstacle(&obstacle, gains, rng) {
-                            ObstacleOutcome::RideOver(rise) => {
-                                // The tip slides up and over: the obstacle acts as
-                                // a raised rigid floor for its length (the contact
-                                // force then shows as the floor's reaction).
-                                ride_floor = tip.z + rise;
-                                ride_until_s = path_s + obstacle.size.min(0.06);
-                            }
-                            ObstacleOutcome::Pushed => {
-                                force -= dir * obstacle.resistance;
-                                let fits = obstacle.size < geo.width * 0.95;
-                                let room = (drag_capacity - bucket.iter().sum::<f64>()).max(0.0);
-                                // A captured rock instance joins the load; wedged
-                                // grains are part of the cut material already.
-                                if let (true, Some(k)) =
-                                    (fits && obstacle.volume <= room, obstacle.rock)
-                                {
-                                    bucket[obstacle.material as usize] += obstacle.volume;
-                                    terrain.rocks.swap_remove(k);
-                                } else if let Some(k) = obstacle.rock {
-                                    let rock = &mut terrain.rocks[k];
-                                    rock.center[0] += dir.x * 0.03;
-                                    rock.center[1] += dir.y * 0.03;
-                                }
-                            }
-                            ObstacleOutcome::Jammed(why) => {
-                                status = ScoopStatus::Jammed;
-                                reason = why;
-                            }
-                        }
-                    }
-                }
-
-                // Torque of the load while closing and lifting.
-                if matches!(phase, Phase::Close | Phase::Lift) {
-                    let load_mass: f64 = bucket
-                        .iter()
-                        .enumerate()
-                        .map(|(m, v)| v * terrain.materials[m].density)
-                        .sum();
-                    torque += load_mass * phys.gravity * geo.length * 0.5;
-                }
+                let tool = ToolSample {
+                    phase,
+                    tip,
+                    scoop_angle_deg: angle,
+                    yaw: b.yaw,
+                    motion,
+                };
+                let (force, torque) = session.contact(terrain, &tool, force, rng);
 
                 for _ in 0..controls {
                     state.step(gains, &self.admittance, &force, torque, control_dt);
                 }
-                // The arm cannot be pulled below a rigid surface by the law either.
                 let tip_now = reference + state.offset;
-                let depth_now = start_surface - tip_now.z;
-                if matches!(phase, Phase::Penetrate | Phase::Drag) {
-                    achieved_depth = achieved_depth.max(depth_now.min(start_surface - floor));
-                }
-                let magnitude = force.norm();
-                max_force = max_force.max(magnitude);
-                forces.push(ForceSample {
-                    phase,
-                    path_s,
-                    force,
-                    torque,
-                    tip: tip_now,
-                    tip_depth: cut_depth,
-                });
-                if phase == Phase::Close {
-                    closed_angle = angle - state.pitch_offset.to_degrees();
-                }
                 let along_lag = -(state.offset.dot(&dir));
-                if status == ScoopStatus::Succeeded && magnitude > phys.force_limit {
-                    status = ScoopStatus::Jammed;
-                    reason = format!(
-                        "force {magnitude:.1} N exceeded the {:.0} N limit",
-                        phys.force_limit
-                    );
-                }
-                if status == ScoopStatus::Succeeded && along_lag > phys.jam_lag {
-                    status = ScoopStatus::Jammed;
-                    reason = format!(
-                        "tip lagged {:.1} cm behind its reference",
-                        along_lag * 100.0
-                    );
-                }
-                if status == ScoopStatus::Jammed {
+                let reached = angle - state.pitch_offset.to_degrees();
+                if session.record(&tool, tip_now, force, torque, floor, reached, Some(along_lag)) {
                     break 'segments;
                 }
-                prev_tip = tip_now;
             }
         }
+        let planned_close = path.iter().map(|p| p.scoop_angle_deg).fold(0.0, f64::max);
+        let berm_dir = path.get(3).map_or(Vector3::x(), |p| drag_direction(p.yaw));
+        session.finish(terrain, planned_close, berm_dir, rng)
+    }
 
-        // What stays in the scoop.
-        let held: f64 = bucket.iter().sum();
-        let mut spill = vec![0.0f64; n_mat];
-        if status == ScoopStatus::Jammed {
-            // A jammed scoop stops, lifts out and holds next to nothing.
-            for m in 0..n_mat {
-                spill[m] += bucket[m];
-                bucket[m] = 0.0;
-            }
-        } else if held > 0.0 {
-            let repose = bucket
-                .iter()
-                .enumerate()
-                .map(|(m, v)| v * terrain.materials[m].repose_deg)
-                .sum::<f64>()
-                / held;
-            let holdable = holdable_area(geo, closed_angle, repose) * geo.width;
-            let keep = (holdable / held).min(1.0);
-            let shortfall = (path.iter().map(|p| p.scoop_angle_deg).fold(0.0, f64::max)
-                - closed_angle)
-                .max(0.0);
-            for m in 0..n_mat {
-                if bucket[m] <= 0.0 {
-                    continue;
-                }
-                let em = &terrain.materials[m];
-                let mean = (em.lift_loss_mean * (1.0 + shortfall / 30.0)).clamp(1e-4, 0.95);
-                let sd = em
-                    .lift_loss_sd
-                    .max(1e-4)
-                    .min((mean * (1.0 - mean)).sqrt() * 0.95);
-                let nu = mean * (1.0 - mean) / (sd * sd) - 1.0;
-                let lost = Beta::new(mean * nu, (1.0 - mean) * nu).map_or(mean, |b| b.sample(rng));
-                let mut kept = bucket[m] * keep * (1.0 - lost);
-                // Coarse grains come whole.
-                let grain = self.library.get(m as MaterialId).grain_size;
-                if grain >= 0.005 {
-                    let grain_volume = grain.powi(3) * 0.5;
-                    let grains = (kept / grain_volume + rng.random_range(-0.5..0.5))
-                        .round()
-                        .max(0.0);
-                    kept = (grains * grain_volume).min(bucket[m]);
-                }
-                spill[m] += bucket[m] - kept;
-                bucket[m] = kept;
-            }
-        }
-
-        // Heap and spill become a berm ahead of the scoop's end; relax it.
-        if let Some(end) = forces.last().map(|f| f.tip) {
-            let dir = path.get(3).map_or(Vector3::x(), |p| drag_direction(p.yaw));
-            let berm = end + dir * 0.03;
-            let total: Vec<f64> = heap.iter().zip(&spill).map(|(h, s)| h + s).collect();
-            // The heap comes to rest as a cone at the repose angle.
-            let volume: f64 = total.iter().sum();
-            let repose = if volume > 0.0 {
-                total
-                    .iter()
-                    .enumerate()
-                    .map(|(m, v)| v * terrain.materials[m].repose_deg)
-                    .sum::<f64>()
-                    / volume
-            } else {
-                35.0
-            };
-            let cone_radius =
-                (3.0 * volume / (std::f64::consts::PI * repose.to_radians().tan().max(0.1))).cbrt();
-            let cone_radius = cone_radius.max(geo.width * 0.3);
-            self.deposit_berm(terrain, berm, &total, cone_radius);
-            grow_window(terrain, berm.x, berm.y, cone_radius + 0.05);
-        }
-        if window.0 < window.2 && window.1 < window.3 {
-            relax_region(terrain, self.library, window, phys.relax_iterations, rng);
-        } else {
-            window = (0, 0, 0, 0);
-        }
-        let volume = bucket.iter().sum();
-        if status == ScoopStatus::Succeeded && volume <= 0.0 && reason.is_empty() {
-            reason = "nothing was collected".into();
-        }
-        ScoopOutcome {
-            status,
-            reason,
-            contents: bucket,
-            volume,
-            forces,
-            max_force,
-            achieved_depth: achieved_depth.max(0.0),
-            closed_angle_deg: closed_angle,
-            window,
+    /// A scoop about to follow `path` with `gains`; draws the robot's
+    /// repeatability offset from `rng`.
+    pub fn begin<R: Rng>(&self, path: &[ToolPose], gains: &ImpedanceGains, rng: &mut R) -> ScoopSession<'_> {
+        let repeat = Vector3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        ) * self.config.physics.repeatability;
+        let n_mat = self.library.materials.len();
+        ScoopSession {
+            executor: self,
+            gains: *gains,
+            bucket: vec![0.0; n_mat],
+            heap: vec![0.0; n_mat],
+            forces: Vec::new(),
+            max_force: 0.0,
+            status: ScoopStatus::Succeeded,
+            reason: String::new(),
+            achieved_depth: 0.0,
+            closed_angle: path.last().map_or(180.0, |p| p.scoop_angle_deg),
+            ride_floor: f64::NEG_INFINITY,
+            ride_until_s: 0.0,
+            path_s: 0.0,
+            start_surface: path.get(1).map_or(0.0, |p| p.position.z),
+            repeat,
+            window: (usize::MAX, usize::MAX, 0, 0),
+            visited: Vec::with_capacity(256),
+            prev_tip: Vector3::zeros(),
+            cut_depth: 0.0,
         }
     }
 
@@ -764,5 +496,404 @@ impl<'a> ScoopExecutor<'a> {
                 terrain.deposit(i, j, m as MaterialId, (v * w / weight / area) as f32);
             }
         }
+    }
+}
+
+/// Where the tool is at one physics step, and what it is doing.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ToolSample {
+    pub phase: Phase,
+    /// m, tray frame: the scoop tip, on or above any rigid floor.
+    pub tip: Vector3<f64>,
+    pub scoop_angle_deg: f64,
+    /// rad, drag direction.
+    pub yaw: f64,
+    /// Unit direction the tool is moving in (zero when it only turns).
+    pub motion: Vector3<f64>,
+}
+
+/// One scoop in progress on a terrain: what the scoop holds and has pushed
+/// ahead, the force history, and how it ends. A driver advances it one
+/// physics step at a time from the tool's actual tip
+/// ([`ScoopSession::advance`], [`ScoopSession::rigid_floor`],
+/// [`ScoopSession::contact`], [`ScoopSession::record`]) and closes it with
+/// [`ScoopSession::finish`]; [`ScoopExecutor::execute`] is the in-process
+/// driver along a reference path.
+pub struct ScoopSession<'e> {
+    executor: &'e ScoopExecutor<'e>,
+    gains: ImpedanceGains,
+    bucket: Vec<f64>,
+    heap: Vec<f64>,
+    forces: Vec<ForceSample>,
+    max_force: f64,
+    status: ScoopStatus,
+    reason: String,
+    achieved_depth: f64,
+    closed_angle: f64,
+    ride_floor: f64,
+    ride_until_s: f64,
+    path_s: f64,
+    start_surface: f64,
+    /// m, this scoop's robot repeatability offset.
+    pub repeat: Vector3<f64>,
+    window: (usize, usize, usize, usize),
+    visited: Vec<(usize, usize)>,
+    /// The tip at the previous step: the blade sweeps from it to the next.
+    pub prev_tip: Vector3<f64>,
+    /// m, the tip's depth below the surface when the last contact began.
+    cut_depth: f64,
+}
+
+impl ScoopSession<'_> {
+    /// The tool has moved `ds` metres further along its path.
+    pub fn advance(&mut self, ds: f64) {
+        self.path_s += ds;
+    }
+
+    /// m, the height the tip cannot go below at (x, y): tray floor, Comet,
+    /// plates, and an obstacle the blade is riding over.
+    pub fn rigid_floor(&self, terrain: &Terrain, x: f64, y: f64) -> f64 {
+        let floor = terrain.rigid_floor_at(x, y);
+        if self.path_s <= self.ride_until_s {
+            floor.max(self.ride_floor)
+        } else {
+            floor
+        }
+    }
+
+    /// The soil's and obstacles' force (N, on the tool, added to `force`,
+    /// the rigid-contact reaction the driver found) and pitch torque (N m)
+    /// with the tool at `tool`; carves the cells the blade swept since the
+    /// last step and takes the cut into the scoop or the heap ahead.
+    pub fn contact<R: Rng>(
+        &mut self,
+        terrain: &mut Terrain,
+        tool: &ToolSample,
+        mut force: Vector3<f64>,
+        rng: &mut R,
+    ) -> (Vector3<f64>, f64) {
+        let ex = self.executor;
+        let geo = &ex.config.scoop;
+        let phys = &ex.config.physics;
+        let n_mat = ex.library.materials.len();
+        let cell_area = terrain.cell * terrain.cell;
+        let drag_capacity = geo.length * geo.wall_height * geo.width;
+        let (phase, tip, angle, motion) = (tool.phase, tool.tip, tool.scoop_angle_deg, tool.motion);
+        let dir = drag_direction(tool.yaw);
+        let lateral = Vector3::new(-dir.y, dir.x, 0.0);
+        let mut torque = 0.0;
+
+        let surface = terrain.surface_at(tip.x, tip.y);
+        let cut_depth = surface - tip.z;
+        self.cut_depth = cut_depth;
+        let top = terrain
+            .cell_of(tip.x, tip.y)
+            .and_then(|(i, j)| terrain.top_material(i, j));
+        if cut_depth > 0.0 && matches!(phase, Phase::Penetrate | Phase::Drag) {
+            if let Some(m) = top.filter(|m| ex.library.get(*m).kind == MaterialKind::Granular) {
+                let em = &terrain.materials[m as usize];
+                let heap_volume: f64 = self.heap.iter().sum();
+                let heap_height = heap_volume / (geo.width * 0.05);
+                let soil = fee(&FeeInput {
+                    rake_deg: phys.rake_deg,
+                    friction_deg: em.friction_deg,
+                    wall_friction_deg: em.wall_friction_deg,
+                    density: em.density,
+                    cohesion: em.cohesion,
+                    adhesion: em.cohesion * 0.5,
+                    surcharge: em.density * phys.gravity * heap_height,
+                    depth: cut_depth,
+                    width: geo.width,
+                    gravity: phys.gravity,
+                });
+                let compaction = 1.0 + 0.6 * em.compaction;
+                let grain = ex.library.get(m).grain_size;
+                let noise_sd = (0.1 + 2.0 * grain / geo.width).min(0.8);
+                let noise = LogNormal::new(-0.5 * noise_sd * noise_sd, noise_sd)
+                    .expect("valid sd")
+                    .sample(rng);
+                let (draft, vertical) = soil.map_or((0.0, 0.0), |s| (s.draft, s.vertical));
+                if phase == Phase::Penetrate {
+                    let n_q = edge_bearing_factor(em.friction_deg);
+                    // Prandtl: N_c = (N_q - 1) cot phi.
+                    let n_c = (n_q - 1.0) / em.friction_deg.to_radians().tan().max(1e-3);
+                    let bearing = (em.cohesion * n_c + em.density * phys.gravity * cut_depth * n_q)
+                        * geo.width
+                        * geo.edge_thickness;
+                    let side = 2.0
+                        * 0.5
+                        * em.density
+                        * phys.gravity
+                        * cut_depth
+                        * cut_depth
+                        * 0.5
+                        * em.wall_friction_deg.to_radians().tan()
+                        * geo.length.min(cut_depth * 1.4);
+                    let resist = (bearing + side) * compaction * noise;
+                    force -= motion * resist;
+                    force -= dir * (draft * compaction * noise);
+                    force.z += vertical * compaction * noise;
+                } else {
+                    force -= dir * (draft * compaction * noise);
+                    force.z += vertical * compaction * noise;
+                }
+                // The inclined bottom is thrust up by the soil it forces
+                // into the scoop: about half the draft times cot(rake).
+                force.z += 0.5 * draft * compaction * noise / phys.rake_deg.to_radians().tan();
+                torque += draft * compaction * noise * geo.length * 0.5;
+            }
+        }
+
+        // Carve under the blade: cells swept between the previous and
+        // current tip, across the scoop's width.
+        if matches!(phase, Phase::Penetrate | Phase::Drag) && cut_depth > 0.0 {
+            let from = self.prev_tip;
+            let cut_to = tip.z;
+            let mut cut = vec![0.0f64; n_mat];
+            ex.for_blade_cells(terrain, &mut self.visited, from, tip, dir, lateral, |t, i, j| {
+                let h = t.surface(i, j) as f64;
+                if h > cut_to {
+                    let floor_here = t.base[t.idx(i, j)] as f64;
+                    let target = cut_to.max(floor_here);
+                    if h > target {
+                        t.remove_top(i, j, (h - target) as f32, |m, dz| {
+                            cut[m as usize] += dz as f64 * cell_area
+                        });
+                    }
+                }
+            });
+            self.grow_window(terrain, tip.x, tip.y, geo.width + 0.02);
+            let held: f64 = self.bucket.iter().sum();
+            // The open scoop holds what lies inside it below the surface.
+            let capacity = submerged_volume(geo, angle, cut_depth).min(drag_capacity);
+            let mut room = (capacity - held).max(0.0);
+            for (m, v) in cut.iter().enumerate() {
+                if *v <= 0.0 {
+                    continue;
+                }
+                let intake = terrain.materials[m].intake * geo.intake_scale * geo.swell;
+                let into = (v * intake).min(room);
+                room -= into;
+                // Swell is a bulking of what entered: store solid volume.
+                self.bucket[m] += into / geo.swell;
+                self.heap[m] += v - into / geo.swell;
+            }
+        }
+
+        // Obstacles in the blade's way: rocks, or wedged coarse grains.
+        if phase == Phase::Drag && self.path_s > self.ride_until_s {
+            if let Some(obstacle) = ex.obstacle_at(terrain, tip, dir, lateral, top, rng) {
+                match ex.resolve_obstacle(&obstacle, &self.gains, rng) {
+                    ObstacleOutcome::RideOver(rise) => {
+                        // The tip slides up and over: the obstacle acts as
+                        // a raised rigid floor for its length (the contact
+                        // force then shows as the floor's reaction).
+                        self.ride_floor = tip.z + rise;
+                        self.ride_until_s = self.path_s + obstacle.size.min(0.06);
+                    }
+                    ObstacleOutcome::Pushed => {
+                        force -= dir * obstacle.resistance;
+                        let fits = obstacle.size < geo.width * 0.95;
+                        let room = (drag_capacity - self.bucket.iter().sum::<f64>()).max(0.0);
+                        // A captured rock instance joins the load; wedged
+                        // grains are part of the cut material already.
+                        if let (true, Some(k)) = (fits && obstacle.volume <= room, obstacle.rock) {
+                            self.bucket[obstacle.material as usize] += obstacle.volume;
+                            terrain.rocks.swap_remove(k);
+                        } else if let Some(k) = obstacle.rock {
+                            let rock = &mut terrain.rocks[k];
+                            rock.center[0] += dir.x * 0.03;
+                            rock.center[1] += dir.y * 0.03;
+                        }
+                    }
+                    ObstacleOutcome::Jammed(why) => {
+                        self.status = ScoopStatus::Jammed;
+                        self.reason = why;
+                    }
+                }
+            }
+        }
+
+        // Torque of the load while closing and lifting.
+        if matches!(phase, Phase::Close | Phase::Lift) {
+            let load_mass: f64 = self
+                .bucket
+                .iter()
+                .enumerate()
+                .map(|(m, v)| v * terrain.materials[m].density)
+                .sum();
+            torque += load_mass * phys.gravity * geo.length * 0.5;
+        }
+        (force, torque)
+    }
+
+    /// Records the step's outcome: the tip where the arm took it (`tip`),
+    /// the contact force and torque, the rigid floor of the step, the scoop
+    /// angle actually reached, and (where the driver knows the reference)
+    /// how far the tip trails it along the drag. Returns true once the
+    /// scoop has jammed (force limit, lag, or an obstacle).
+    #[allow(clippy::too_many_arguments)]
+    pub fn record(
+        &mut self,
+        tool: &ToolSample,
+        tip: Vector3<f64>,
+        force: Vector3<f64>,
+        torque: f64,
+        floor: f64,
+        reached_angle_deg: f64,
+        along_lag: Option<f64>,
+    ) -> bool {
+        let phys = &self.executor.config.physics;
+        let depth_now = self.start_surface - tip.z;
+        if matches!(tool.phase, Phase::Penetrate | Phase::Drag) {
+            self.achieved_depth = self
+                .achieved_depth
+                .max(depth_now.min(self.start_surface - floor));
+        }
+        let magnitude = force.norm();
+        self.max_force = self.max_force.max(magnitude);
+        self.forces.push(ForceSample {
+            phase: tool.phase,
+            path_s: self.path_s,
+            force,
+            torque,
+            tip,
+            tip_depth: self.cut_depth,
+        });
+        if tool.phase == Phase::Close {
+            self.closed_angle = reached_angle_deg;
+        }
+        if self.status == ScoopStatus::Succeeded && magnitude > phys.force_limit {
+            self.status = ScoopStatus::Jammed;
+            self.reason = format!(
+                "force {magnitude:.1} N exceeded the {:.0} N limit",
+                phys.force_limit
+            );
+        }
+        if let Some(lag) = along_lag {
+            if self.status == ScoopStatus::Succeeded && lag > phys.jam_lag {
+                self.status = ScoopStatus::Jammed;
+                self.reason = format!("tip lagged {:.1} cm behind its reference", lag * 100.0);
+            }
+        }
+        self.prev_tip = tip;
+        self.status == ScoopStatus::Jammed
+    }
+
+    /// Ends the scoop: what lies above the holdable line at the angle
+    /// reached spills, lifting loses a Beta-distributed fraction (more when
+    /// closing fell short of `planned_close_deg`), coarse grains come
+    /// whole; heap and spill become a berm ahead along `berm_dir`, and the
+    /// disturbed region relaxes.
+    pub fn finish<R: Rng>(
+        mut self,
+        terrain: &mut Terrain,
+        planned_close_deg: f64,
+        berm_dir: Vector3<f64>,
+        rng: &mut R,
+    ) -> ScoopOutcome {
+        let ex = self.executor;
+        let geo = &ex.config.scoop;
+        let phys = &ex.config.physics;
+        let n_mat = ex.library.materials.len();
+        // What stays in the scoop.
+        let held: f64 = self.bucket.iter().sum();
+        let mut spill = vec![0.0f64; n_mat];
+        if self.status == ScoopStatus::Jammed {
+            // A jammed scoop stops, lifts out and holds next to nothing.
+            for m in 0..n_mat {
+                spill[m] += self.bucket[m];
+                self.bucket[m] = 0.0;
+            }
+        } else if held > 0.0 {
+            let repose = self.bucket
+                .iter()
+                .enumerate()
+                .map(|(m, v)| v * terrain.materials[m].repose_deg)
+                .sum::<f64>()
+                / held;
+            let holdable = holdable_area(geo, self.closed_angle, repose) * geo.width;
+            let keep = (holdable / held).min(1.0);
+            let shortfall = (planned_close_deg - self.closed_angle).max(0.0);
+            for m in 0..n_mat {
+                if self.bucket[m] <= 0.0 {
+                    continue;
+                }
+                let em = &terrain.materials[m];
+                let mean = (em.lift_loss_mean * (1.0 + shortfall / 30.0)).clamp(1e-4, 0.95);
+                let sd = em
+                    .lift_loss_sd
+                    .max(1e-4)
+                    .min((mean * (1.0 - mean)).sqrt() * 0.95);
+                let nu = mean * (1.0 - mean) / (sd * sd) - 1.0;
+                let lost = Beta::new(mean * nu, (1.0 - mean) * nu).map_or(mean, |b| b.sample(rng));
+                let mut kept = self.bucket[m] * keep * (1.0 - lost);
+                // Coarse grains come whole.
+                let grain = ex.library.get(m as MaterialId).grain_size;
+                if grain >= 0.005 {
+                    let grain_volume = grain.powi(3) * 0.5;
+                    let grains = (kept / grain_volume + rng.random_range(-0.5..0.5))
+                        .round()
+                        .max(0.0);
+                    kept = (grains * grain_volume).min(self.bucket[m]);
+                }
+                spill[m] += self.bucket[m] - kept;
+                self.bucket[m] = kept;
+            }
+        }
+
+        // Heap and spill become a berm ahead of the scoop's end; relax it.
+        if let Some(end) = self.forces.last().map(|f| f.tip) {
+            let berm = end + berm_dir * 0.03;
+            let total: Vec<f64> = self.heap.iter().zip(&spill).map(|(h, s)| h + s).collect();
+            // The heap comes to rest as a cone at the repose angle.
+            let volume: f64 = total.iter().sum();
+            let repose = if volume > 0.0 {
+                total
+                    .iter()
+                    .enumerate()
+                    .map(|(m, v)| v * terrain.materials[m].repose_deg)
+                    .sum::<f64>()
+                    / volume
+            } else {
+                35.0
+            };
+            let cone_radius =
+                (3.0 * volume / (std::f64::consts::PI * repose.to_radians().tan().max(0.1))).cbrt();
+            let cone_radius = cone_radius.max(geo.width * 0.3);
+            ex.deposit_berm(terrain, berm, &total, cone_radius);
+            self.grow_window(terrain, berm.x, berm.y, cone_radius + 0.05);
+        }
+        let mut window = self.window;
+        if window.0 < window.2 && window.1 < window.3 {
+            relax_region(terrain, ex.library, window, phys.relax_iterations, rng);
+        } else {
+            window = (0, 0, 0, 0);
+        }
+        let volume = self.bucket.iter().sum();
+        let mut reason = self.reason;
+        if self.status == ScoopStatus::Succeeded && volume <= 0.0 && reason.is_empty() {
+            reason = "nothing was collected".into();
+        }
+        ScoopOutcome {
+            status: self.status,
+            reason,
+            contents: self.bucket,
+            volume,
+            forces: self.forces,
+            max_force: self.max_force,
+            achieved_depth: self.achieved_depth.max(0.0),
+            closed_angle_deg: self.closed_angle,
+            window,
+        }
+    }
+
+    fn grow_window(&mut self, t: &Terrain, x: f64, y: f64, margin: f64) {
+        let i0 = ((x - margin) / t.cell).floor().max(0.0) as usize;
+        let j0 = ((y - margin) / t.cell).floor().max(0.0) as usize;
+        let i1 = (((x + margin) / t.cell).ceil() as usize).min(t.nx);
+        let j1 = (((y + margin) / t.cell).ceil() as usize).min(t.ny);
+        let w = &mut self.window;
+        *w = (w.0.min(i0), w.1.min(j0), w.2.max(i1), w.3.max(j1));
     }
 }

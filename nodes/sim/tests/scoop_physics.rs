@@ -359,3 +359,76 @@ fn berms_come_to_rest_instead_of_growing_towers() {
         "surface max grew from {start_max} to {end_max} m"
     );
 }
+
+/// A driver other than the executor, as the simulator node will be: a
+/// position-controlled arm that holds the tip on the reference path (no
+/// give), stepping a ScoopSession from the tip it reports. The physics
+/// answers with soil forces, carves, fills the scoop, and conserves mass.
+#[test]
+fn a_session_stepped_from_reported_tip_poses_scoops_and_conserves_mass() {
+    use scoop_core::toolpath::Phase;
+    use scoop_sim::scoop::ToolSample;
+
+    let (lib, cfg) = setup();
+    let mut t = terrain(&lib, &cfg, "single", &["sand"], 5);
+    let before = t.material_volumes(&lib);
+    let (x, y, yaw) = (0.45, 0.30, 0.0);
+    let action = Action {
+        x,
+        y,
+        yaw,
+        depth: 0.05,
+        stiffness: Stiffness::Hard,
+        gains: HARD,
+        grid_index: None,
+    };
+    let path = scoop_tool_path(&action, t.surface_at(x, y), &ScoopTrajectoryParams::paper_defaults());
+    let executor = ScoopExecutor::new(&cfg, &lib);
+    let mut r = rng(9, 7);
+    let mut session = executor.begin(&path, &HARD, &mut r);
+    let mut rigid_contacts = 0;
+    for seg in path.windows(2) {
+        let (a, b) = (&seg[0], &seg[1]);
+        if !matches!(b.phase, Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift) {
+            continue;
+        }
+        let delta = b.position - a.position;
+        let steps = ((delta.norm() / 0.002).ceil() as usize).max(1);
+        session.prev_tip = a.position;
+        for k in 1..=steps {
+            let f = k as f64 / steps as f64;
+            let mut tip = a.position + delta * f;
+            session.advance(delta.norm() / steps as f64);
+            let floor = session.rigid_floor(&t, tip.x, tip.y);
+            if tip.z < floor {
+                tip.z = floor;
+                rigid_contacts += 1;
+            }
+            let tool = ToolSample {
+                phase: b.phase,
+                tip,
+                scoop_angle_deg: a.scoop_angle_deg + (b.scoop_angle_deg - a.scoop_angle_deg) * f,
+                yaw: b.yaw,
+                motion: delta.try_normalize(1e-12).unwrap_or_default(),
+            };
+            let (force, torque) = session.contact(&mut t, &tool, Default::default(), &mut r);
+            // The arm reports where it is; nothing here knows a reference.
+            if session.record(&tool, tip, force, torque, floor, tool.scoop_angle_deg, None) {
+                break;
+            }
+        }
+    }
+    let planned = path.iter().map(|p| p.scoop_angle_deg).fold(0.0, f64::max);
+    let dir = scoop_core::toolpath::drag_direction(yaw);
+    let o = session.finish(&mut t, planned, dir, &mut r);
+    assert_eq!(rigid_contacts, 0, "5 cm into a sand fill does not reach the floor");
+    assert!(o.max_force > 1.0, "soil pushed back: {} N", o.max_force);
+    assert!(o.forces.iter().any(|f| f.tip_depth > 0.04), "the tip reached ~5 cm depth");
+    assert_eq!(o.status, ScoopStatus::Succeeded, "{}", o.reason);
+    assert!(o.volume > 20e-6, "a rigid 5 cm sand scoop holds {} cm^3", o.volume * 1e6);
+    let after = t.material_volumes(&lib);
+    for m in 0..before.len() {
+        let err = (before[m] - after[m] - o.contents[m]).abs();
+        assert!(err < 1e-6 * before[m].max(1e-6) + 1e-8, "{}: mass not conserved", lib.materials[m].name);
+    }
+}
