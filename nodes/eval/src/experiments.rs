@@ -131,17 +131,32 @@ pub fn deploy(
     )))
 }
 
-/// k-shot accuracy: `draws` random splits into 80 query scoops and a pool
-/// of the other 20; the k-shot support is the pool's first k. Returns the
-/// MAE (cm^3) on the query set per entry of `shots`, averaged over draws.
-pub fn prediction_mae(
+/// How well k-shot predictions fit the query scoops, averaged over draws.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PredictionScores {
+    /// cm^3, mean absolute error of the predicted mean.
+    pub mae_cm3: f64,
+    /// Mean negative log-likelihood (nats per scoop, volumes in cm^3) of the
+    /// measured volumes under the Gaussian predictive; None for a point
+    /// estimate (zero predicted variance).
+    pub nll: Option<f64>,
+    /// Share of query scoops within 1 and 2 predicted standard deviations
+    /// of the mean (a calibrated Gaussian: 0.683 and 0.954).
+    pub within_1sd: Option<f64>,
+    pub within_2sd: Option<f64>,
+}
+
+/// k-shot accuracy: `draws` random splits into `query_size` query scoops
+/// and a pool of the rest; the k-shot support is the pool's first k.
+/// Returns the scores on the query set per entry of `shots`.
+pub fn prediction_scores(
     model: &dyn VolumeModel,
     terrain: &TestTerrain,
     shots: &[usize],
     query_size: usize,
     draws: usize,
     seed: u64,
-) -> Result<Vec<f64>, EvalError> {
+) -> Result<Vec<PredictionScores>, EvalError> {
     let n = terrain.volume_cm3.len();
     if query_size + shots.iter().copied().max().unwrap_or(0) > n {
         return Err(EvalError::Data(format!(
@@ -151,7 +166,10 @@ pub fn prediction_mae(
     }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let dev = terrain.inputs.patches.device();
-    let mut totals = vec![0.0; shots.len()];
+    // Sums over draws: MAE, NLL, in 1 sd, in 2 sd; and whether every draw
+    // had a variance to score.
+    let mut sums = vec![[0.0f64; 4]; shots.len()];
+    let mut probabilistic = vec![true; shots.len()];
     for _ in 0..draws {
         let mut order: Vec<i64> = (0..n as i64).collect();
         order.shuffle(&mut rng);
@@ -172,14 +190,34 @@ pub fn prediction_mae(
                     .collect(),
             };
             let pred = model.predict(&query, &support)?;
-            let mae: f64 = query_idx
-                .iter()
-                .zip(&pred.mean_cm3)
-                .map(|(&i, &m)| (m - terrain.volume_cm3[i as usize]).abs() as f64)
-                .sum::<f64>()
-                / query_size as f64;
-            totals[slot] += mae / draws as f64;
+            // Per-draw sums over the queries, then means.
+            let mut draw = [0.0f64; 4];
+            for ((&i, &m), &var) in query_idx.iter().zip(&pred.mean_cm3).zip(&pred.variance_cm6) {
+                let err = (terrain.volume_cm3[i as usize] - m) as f64;
+                draw[0] += err.abs();
+                let var = var as f64;
+                if var > 0.0 && var.is_finite() {
+                    draw[1] += 0.5 * (2.0 * std::f64::consts::PI * var).ln() + err * err / (2.0 * var);
+                    let z = err.abs() / var.sqrt();
+                    draw[2] += f64::from(u8::from(z <= 1.0));
+                    draw[3] += f64::from(u8::from(z <= 2.0));
+                } else {
+                    probabilistic[slot] = false;
+                }
+            }
+            for (total, d) in sums[slot].iter_mut().zip(draw) {
+                *total += d / query_size as f64 / draws as f64;
+            }
         }
     }
-    Ok(totals)
+    Ok(sums
+        .into_iter()
+        .zip(probabilistic)
+        .map(|(t, p)| PredictionScores {
+            mae_cm3: t[0],
+            nll: p.then_some(t[1]),
+            within_1sd: p.then_some(t[2]),
+            within_2sd: p.then_some(t[3]),
+        })
+        .collect())
 }

@@ -86,6 +86,37 @@ pub fn mae_summary(r: &SuiteResults) -> BTreeMap<Method, Vec<(usize, f64, f64)>>
     out
 }
 
+/// Mean predictive NLL and interval coverage at one shot count, over the
+/// terrains and seeds of a method.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CalibrationSummary {
+    pub shots: usize,
+    pub nll: f64,
+    pub within_1sd: f64,
+    pub within_2sd: f64,
+}
+
+/// Per method with a predictive variance, per shot count.
+pub fn calibration_summary(r: &SuiteResults) -> BTreeMap<Method, Vec<CalibrationSummary>> {
+    let mut by: BTreeMap<(Method, usize), Vec<[f64; 3]>> = BTreeMap::new();
+    for row in &r.accuracy {
+        if let (Some(n), Some(c1), Some(c2)) = (row.nll, row.within_1sd, row.within_2sd) {
+            by.entry((row.method, row.shots)).or_default().push([n, c1, c2]);
+        }
+    }
+    let mut out: BTreeMap<Method, Vec<CalibrationSummary>> = BTreeMap::new();
+    for ((method, shots), rows) in by {
+        let col = |k: usize| mean(&rows.iter().map(|r| r[k]).collect::<Vec<_>>());
+        out.entry(method).or_default().push(CalibrationSummary {
+            shots,
+            nll: col(0),
+            within_1sd: col(1),
+            within_2sd: col(2),
+        });
+    }
+    out
+}
+
 fn write(path: &Path, text: &str) -> Result<(), EvalError> {
     std::fs::write(path, text).map_err(|error| EvalError::Io {
         path: path.to_path_buf(),
@@ -202,13 +233,34 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
             }
             md += "\n";
         }
+        let calibration = calibration_summary(r);
+        if !calibration.is_empty() {
+            md += "\n## Predictive calibration\n\nOn the same draws: mean negative log-likelihood of the measured volumes under each method's Gaussian predictive (nats per scoop, volumes in cm^3; lower is better), and the shares of query scoops within 1 and 2 predicted sd (a calibrated predictive: 0.683 and 0.954). SL and iMAML predict a point estimate and have no entry.\n\n| method | shots | NLL | within 1 sd | within 2 sd |\n|---|---|---|---|---|\n";
+            for (m, rows) in &calibration {
+                for c in rows {
+                    let _ = writeln!(
+                        md,
+                        "| {m} | {} | {:.3} | {:.3} | {:.3} |",
+                        c.shots, c.nll, c.within_1sd, c.within_2sd
+                    );
+                }
+            }
+        }
         write(&out.join("accuracy.md"), &md)?;
-        let mut csv = String::from("method,seed,terrain,shots,mae_cm3\n");
+        let mut csv = String::from("method,seed,terrain,shots,mae_cm3,nll,within_1sd,within_2sd\n");
+        let opt = |v: Option<f64>| v.map_or(String::new(), |v| format!("{v:.4}"));
         for a in &r.accuracy {
             let _ = writeln!(
                 csv,
-                "{},{},{},{},{:.4}",
-                a.method, a.seed, a.terrain, a.shots, a.mae_cm3
+                "{},{},{},{},{:.4},{},{},{}",
+                a.method,
+                a.seed,
+                a.terrain,
+                a.shots,
+                a.mae_cm3,
+                opt(a.nll),
+                opt(a.within_1sd),
+                opt(a.within_2sd)
             );
         }
         write(&out.join("accuracy.csv"), &csv)?;

@@ -10,7 +10,7 @@ use scoop_model::{Method, ModelFile};
 use serde::Serialize;
 use tch::Device;
 
-use crate::experiments::{deploy, prediction_mae, test_terrains};
+use crate::experiments::{deploy, prediction_scores, test_terrains};
 use crate::load::load_split;
 use crate::training::{checkpoint_dir, train_on_split, TrainRequest};
 use crate::EvalError;
@@ -55,6 +55,11 @@ pub struct AccuracyRow {
     pub terrain: String,
     pub shots: usize,
     pub mae_cm3: f64,
+    /// Gaussian predictive NLL (nats per scoop) and the shares within 1 and
+    /// 2 sd; empty for point-estimate models (SL, iMAML).
+    pub nll: Option<f64>,
+    pub within_1sd: Option<f64>,
+    pub within_2sd: Option<f64>,
 }
 
 #[derive(Debug, Clone, Serialize)]
@@ -217,7 +222,7 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
             if o.accuracy {
                 for (ti, t) in terrains.iter().enumerate() {
                     // The same draws for every model: seeded by terrain and model seed.
-                    let maes = prediction_mae(
+                    let scores = prediction_scores(
                         model.as_ref(),
                         t,
                         &o.shots,
@@ -225,13 +230,16 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
                         o.draws,
                         1000 * seed + ti as u64,
                     )?;
-                    for (&shots, mae_cm3) in o.shots.iter().zip(maes) {
+                    for (&shots, score) in o.shots.iter().zip(scores) {
                         results.accuracy.push(AccuracyRow {
                             method,
                             seed,
                             terrain: t.name.clone(),
                             shots,
-                            mae_cm3,
+                            mae_cm3: score.mae_cm3,
+                            nll: score.nll,
+                            within_1sd: score.within_1sd,
+                            within_2sd: score.within_2sd,
                         });
                     }
                 }
