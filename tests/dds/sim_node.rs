@@ -5,7 +5,6 @@
 //! (rclpy) and Cyclone DDS receive its camera streams intact.
 
 use std::collections::HashMap;
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use futures::StreamExt;
@@ -27,16 +26,7 @@ use scoop_system_tests::{self as support, ChildGuard};
 use sha2::{Digest, Sha256};
 
 fn spawn_sim(domain: u16) -> ChildGuard {
-    let child = Command::new(support::workspace_bin("scoop_sim_node"))
-        .current_dir(support::repo_root())
-        .env("ROS_DOMAIN_ID", domain.to_string())
-        .env("ROS_LOCALHOST_ONLY", "1")
-        .env("RUST_LOG", "info,rustdds=error,ros2_client=error")
-        .stdout(Stdio::null())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("start scoop_sim_node");
-    ChildGuard(child)
+    support::spawn_node("scoop_sim_node", domain, std::iter::empty::<&str>())
 }
 
 /// Our side: the camera topics and /tf_static, as a perception node reads them.

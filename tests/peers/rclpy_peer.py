@@ -13,7 +13,7 @@ prints on stdout is one JSON object; the Rust test reads them.
       /interop/to_rust/<pkg>/<Name> (rclpy's default QoS), and prints each
       distinct message received on /interop/to_rclpy/<pkg>/<Name>:
       {"type": ..., "value": ...}
-  qos-publish --profile P --topic T [--count N] [--period S] [--wait-match]
+  qos-publish --profile P --topic T [--count N] [--period S]
   qos-subscribe --profile P --topic T
       std_msgs/String with profile default | sensor_data | latched; prints
       {"data": ...} per message and {"event": "incompatible_qos", ...} when
@@ -54,6 +54,7 @@ from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallba
 from rclpy.executors import MultiThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import String
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 
 DISCOVERY_TIMEOUT = 30.0
@@ -224,20 +225,16 @@ def cmd_topics(args):
     spin_forever(node)
 
 
+def emit_incompatible_qos(event):
+    """rclpy saw a peer endpoint whose QoS cannot match ours."""
+    emit({"event": "incompatible_qos", "total_count": event.total_count,
+          "policy": str(event.last_policy_kind)})
+
+
 def cmd_qos_publish(args):
     node = Node("rclpy_qos_publisher")
-    from std_msgs.msg import String
-
-    def incompatible(event):
-        emit({"event": "incompatible_qos", "total_count": event.total_count,
-              "policy": str(event.last_policy_kind)})
-
     pub = node.create_publisher(String, args.topic, profile(args.profile),
-                                event_callbacks=PublisherEventCallbacks(incompatible_qos=incompatible))
-    if args.wait_match:
-        deadline = time.monotonic() + DISCOVERY_TIMEOUT
-        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
-            rclpy.spin_once(node, timeout_sec=0.05)
+                                event_callbacks=PublisherEventCallbacks(incompatible_qos=emit_incompatible_qos))
     sent = [0]
 
     def publish():
@@ -253,14 +250,8 @@ def cmd_qos_publish(args):
 
 def cmd_qos_subscribe(args):
     node = Node("rclpy_qos_subscriber")
-    from std_msgs.msg import String
-
-    def incompatible(event):
-        emit({"event": "incompatible_qos", "total_count": event.total_count,
-              "policy": str(event.last_policy_kind)})
-
     node.create_subscription(String, args.topic, lambda m: emit({"data": m.data}), profile(args.profile),
-                             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=incompatible))
+                             event_callbacks=SubscriptionEventCallbacks(incompatible_qos=emit_incompatible_qos))
     emit({"ready": True})
     spin_forever(node)
 
@@ -410,7 +401,6 @@ def main():
         if name == "qos-publish":
             p.add_argument("--count", type=int, default=1_000_000)
             p.add_argument("--period", type=float, default=0.1)
-            p.add_argument("--wait-match", action="store_true")
     for name in ("service-server", "service-client"):
         p = sub.add_parser(name)
         p.add_argument("--service", required=True)

@@ -3,7 +3,6 @@
 //! dds/rclpy_interop.rs).
 
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use futures::StreamExt;
@@ -15,7 +14,7 @@ use scoop_msgs::sensor_msgs::JointState;
 use scoop_msgs::std_msgs::Header;
 use scoop_ros::names::frames;
 
-use crate::{repo_root, workspace_bin, ChildGuard};
+use crate::{repo_root, spawn_node, ChildGuard};
 
 /// The shipped UIUC UR5e platform file.
 pub const UR5E: &str = "config/platforms/uiuc_ur5e.yaml";
@@ -59,19 +58,9 @@ impl PlatformFile {
 
     /// A node binary of the workspace on this platform file, in `domain`.
     pub fn spawn(&self, bin: &str, domain: u16, args: &[&str]) -> ChildGuard {
-        let child = Command::new(workspace_bin(bin))
-            .current_dir(repo_root())
-            .arg("--platform")
-            .arg(&self.path)
-            .args(args)
-            .env("ROS_DOMAIN_ID", domain.to_string())
-            .env("ROS_LOCALHOST_ONLY", "1")
-            .env("RUST_LOG", "info,rustdds=error,ros2_client=error")
-            .stdout(Stdio::null())
-            .stderr(Stdio::inherit())
-            .spawn()
-            .unwrap_or_else(|e| panic!("start {bin}: {e}"));
-        ChildGuard(child)
+        let mut all = vec![std::ffi::OsString::from("--platform"), self.path.clone().into_os_string()];
+        all.extend(args.iter().map(std::ffi::OsString::from));
+        spawn_node(bin, domain, all)
     }
 
     /// The mock arm (with `arm_args`) and the controller node.

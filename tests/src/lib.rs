@@ -92,6 +92,27 @@ pub fn workspace_bin(name: &str) -> PathBuf {
     bin
 }
 
+/// A node binary of this workspace as its own process in ROS domain
+/// `domain`, localhost-only, from the repository root, its log on the
+/// test's stderr.
+pub fn spawn_node<I, S>(bin: &str, domain: u16, args: I) -> ChildGuard
+where
+    I: IntoIterator<Item = S>,
+    S: AsRef<std::ffi::OsStr>,
+{
+    let child = std::process::Command::new(workspace_bin(bin))
+        .current_dir(repo_root())
+        .args(args)
+        .env("ROS_DOMAIN_ID", domain.to_string())
+        .env("ROS_LOCALHOST_ONLY", "1")
+        .env("RUST_LOG", "info,rustdds=error,ros2_client=error")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::inherit())
+        .spawn()
+        .unwrap_or_else(|e| panic!("start {bin}: {e}"));
+    ChildGuard(child)
+}
+
 /// A child process this test started: stopped with SIGTERM (then killed
 /// after a grace period) when the guard drops, pass or fail.
 pub struct ChildGuard(pub std::process::Child);
