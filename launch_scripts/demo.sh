@@ -9,23 +9,25 @@
 #   3. starts the controller node and the mock arm driver and runs one
 #      planned scoop through them over DDS (ExecuteScoop, as the planner
 #      will: feedback, result, the arm at the measurement pose),
-#   4. renders the simulator gallery (reports/gallery/*.png: every terrain
+#   4. starts the simulator node (the tray as a RealSense camera) and
+#      receives its camera_info and a depth frame over DDS,
+#   5. renders the simulator gallery (reports/gallery/*.png: every terrain
 #      composition before and after three scoops),
-#   5. collects a small simulated test set with the paper's protocol
+#   6. collects a small simulated test set with the paper's protocol
 #      (data/demo, 16 novel-material terrains x 10 scoops) and prints its
 #      volume statistics (reports/demo_dataset/),
-#   6. generates the full simulated dataset if data/sim is missing (~90 s),
+#   7. generates the full simulated dataset if data/sim is missing (~90 s),
 #      trains SL and kCMD (seed 0, ~3 min on 2 cores) unless models/ has
 #      them, and runs the paper's simulated deployment with both
 #      (reports/demo_eval/).
-# Pass --host-network to run steps 2-3 on this machine's network instead, so
+# Pass --host-network to run steps 2-4 on this machine's network instead, so
 # ROS 2 tools elsewhere can see the topics (respects ROS_DOMAIN_ID and
 # ROS_LOCALHOST_ONLY / ROS_AUTOMATIC_DISCOVERY_RANGE).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 source scripts/env.sh
-cargo build --release --locked -p scoop_cli -p scoop_controller --bins
+cargo build --release --locked -p scoop_cli -p scoop_controller -p scoop_sim_node --bins
 
 if [ "${1:-}" != --host-network ] && [ "${SCOOP_PRIVATE_NETNS:-}" != 1 ]; then
   exec scripts/netns-run "$0" "$@"
@@ -53,6 +55,16 @@ trap 'kill "$arm" "$controller" 2>/dev/null || true; wait "$arm" "$controller" 2
 "$scoop" execute --platform "$platform" --index 5000 --timeout 60
 kill "$arm" "$controller" 2>/dev/null || true
 wait "$arm" "$controller" 2>/dev/null || true
+trap - EXIT
+
+echo "--- simulator node: the test terrain layers_rock+paper_balls as a RealSense camera over DDS"
+"$SCOOP_BIN/scoop_sim_node" &
+sim=$!
+trap 'kill "$sim" 2>/dev/null || true; wait "$sim" 2>/dev/null || true' EXIT
+"$scoop" echo /camera/color/camera_info --type sensor_msgs/msg/CameraInfo --count 1 --timeout 30
+"$scoop" echo /camera/aligned_depth_to_color/image_raw --type sensor_msgs/msg/Image --count 1 --timeout 30
+kill "$sim" 2>/dev/null || true
+wait "$sim" 2>/dev/null || true
 trap - EXIT
 
 echo "--- simulator gallery"
