@@ -59,7 +59,10 @@ struct Crossing {
     peer_received: Box<dyn Fn(&Value) -> Result<usize, String> + Send>,
 }
 
-fn cross<T: RosMessage>(node: &mut SuiteNode, arrivals: mpsc::UnboundedSender<Arrival>) -> Crossing {
+fn cross<T: RosMessage>(
+    node: &mut SuiteNode,
+    arrivals: mpsc::UnboundedSender<Arrival>,
+) -> Crossing {
     let name = T::ros_type_name();
     let topic = |direction: &str| format!("/interop/{direction}/{}/{}", T::PACKAGE, T::NAME);
     let cases: Vec<T> = golden_samples::<T>();
@@ -97,7 +100,10 @@ fn cross<T: RosMessage>(node: &mut SuiteNode, arrivals: mpsc::UnboundedSender<Ar
     });
     let send = tokio::spawn(async move {
         for i in 0.. {
-            if let Err(e) = publisher.async_publish(cases[i % cases.len()].clone()).await {
+            if let Err(e) = publisher
+                .async_publish(cases[i % cases.len()].clone())
+                .await
+            {
                 log::warn!("publish {}: {e:?}", T::ros_type_name());
             }
             tokio::time::sleep(Duration::from_millis(250)).await;
@@ -105,7 +111,9 @@ fn cross<T: RosMessage>(node: &mut SuiteNode, arrivals: mpsc::UnboundedSender<Ar
     });
     Crossing {
         tasks: [receive, send],
-        peer_received: Box::new(move |v| which(&serde_json::from_value(v.clone()).map_err(|e| e.to_string())?)),
+        peer_received: Box::new(move |v| {
+            which(&serde_json::from_value(v.clone()).map_err(|e| e.to_string())?)
+        }),
     }
 }
 
@@ -118,7 +126,10 @@ async fn every_message_type_crosses_between_rclpy_and_rust_both_ways() {
         ($ty:ty) => {
             // Service and action messages cross in their own tests.
             if <$ty as RosMessage>::INTERFACE == "msg" {
-                crossings.insert(<$ty as RosMessage>::ros_type_name(), cross::<$ty>(&mut node, tx.clone()));
+                crossings.insert(
+                    <$ty as RosMessage>::ros_type_name(),
+                    cross::<$ty>(&mut node, tx.clone()),
+                );
             }
         };
     }
@@ -163,8 +174,17 @@ async fn every_message_type_crosses_between_rclpy_and_rust_both_ways() {
     }
     drop(arrivals);
     node.shutdown().await;
-    assert!(failures.is_empty(), "{} wrong messages:\n{}", failures.len(), failures.join("\n"));
-    assert!(missing.is_empty(), "{} never arrived: {missing:?}", missing.len());
+    assert!(
+        failures.is_empty(),
+        "{} wrong messages:\n{}",
+        failures.len(),
+        failures.join("\n")
+    );
+    assert!(
+        missing.is_empty(),
+        "{} never arrived: {missing:?}",
+        missing.len()
+    );
 }
 
 // --- QoS profiles ---------------------------------------------------------------
@@ -174,7 +194,10 @@ fn text(data: &str) -> StringMsg {
 }
 
 /// Strings that arrive on `subscription` within `window`.
-async fn receive_for(subscription: &ros2_client::Subscription<StringMsg>, window: Duration) -> Vec<String> {
+async fn receive_for(
+    subscription: &ros2_client::Subscription<StringMsg>,
+    window: Duration,
+) -> Vec<String> {
     let stream = subscription.async_stream();
     futures::pin_mut!(stream);
     let mut got = Vec::new();
@@ -191,13 +214,24 @@ async fn receive_for(subscription: &ros2_client::Subscription<StringMsg>, window
 /// The first `n` strings on `subscription`, within the delivery timeout.
 async fn receive_n(subscription: &ros2_client::Subscription<StringMsg>, n: usize) -> Vec<String> {
     let stream = subscription.async_stream().take(n);
-    tokio::time::timeout(support::DELIVERY_TIMEOUT, stream.map(|r| r.expect("receive").0.data).collect())
-        .await
-        .unwrap_or_else(|_| panic!("fewer than {n} messages within {:?}", support::DELIVERY_TIMEOUT))
+    tokio::time::timeout(
+        support::DELIVERY_TIMEOUT,
+        stream.map(|r| r.expect("receive").0.data).collect(),
+    )
+    .await
+    .unwrap_or_else(|_| {
+        panic!(
+            "fewer than {n} messages within {:?}",
+            support::DELIVERY_TIMEOUT
+        )
+    })
 }
 
 /// Publishes `data` every 100 ms until the returned task is aborted.
-fn keep_publishing(publisher: ros2_client::Publisher<StringMsg>, data: &'static str) -> tokio::task::JoinHandle<()> {
+fn keep_publishing(
+    publisher: ros2_client::Publisher<StringMsg>,
+    data: &'static str,
+) -> tokio::task::JoinHandle<()> {
     tokio::spawn(async move {
         loop {
             let _ = publisher.async_publish(text(data)).await;
@@ -215,23 +249,71 @@ async fn stop(task: tokio::task::JoinHandle<()>) {
 async fn rclpy_default_and_sensor_data_profiles_match_ours_both_ways() {
     let mut node = start(62, "interop_qos");
     // rclpy publishers -> our subscribers.
-    let default_in = node.subscription::<StringMsg>("/interop/qos/default_in", qos::default_qos()).unwrap();
-    let sensor_in = node.subscription::<StringMsg>("/interop/qos/sensor_in", qos::sensor_data_qos()).unwrap();
-    let _p1 = rclpy_peer(62, &["qos-publish", "--profile", "default", "--topic", "/interop/qos/default_in"]);
-    let _p2 = rclpy_peer(62, &["qos-publish", "--profile", "sensor_data", "--topic", "/interop/qos/sensor_in"]);
+    let default_in = node
+        .subscription::<StringMsg>("/interop/qos/default_in", qos::default_qos())
+        .unwrap();
+    let sensor_in = node
+        .subscription::<StringMsg>("/interop/qos/sensor_in", qos::sensor_data_qos())
+        .unwrap();
+    let _p1 = rclpy_peer(
+        62,
+        &[
+            "qos-publish",
+            "--profile",
+            "default",
+            "--topic",
+            "/interop/qos/default_in",
+        ],
+    );
+    let _p2 = rclpy_peer(
+        62,
+        &[
+            "qos-publish",
+            "--profile",
+            "sensor_data",
+            "--topic",
+            "/interop/qos/sensor_in",
+        ],
+    );
     let (a, b) = futures::join!(receive_n(&default_in, 3), receive_n(&sensor_in, 3));
-    assert!(a.iter().all(|m| m.starts_with("/interop/qos/default_in#")), "{a:?}");
-    assert!(b.iter().all(|m| m.starts_with("/interop/qos/sensor_in#")), "{b:?}");
+    assert!(
+        a.iter().all(|m| m.starts_with("/interop/qos/default_in#")),
+        "{a:?}"
+    );
+    assert!(
+        b.iter().all(|m| m.starts_with("/interop/qos/sensor_in#")),
+        "{b:?}"
+    );
 
     // Our publishers -> rclpy subscribers.
-    let mut s1 = rclpy_peer(62, &["qos-subscribe", "--profile", "default", "--topic", "/interop/qos/default_out"]);
-    let mut s2 = rclpy_peer(62, &["qos-subscribe", "--profile", "sensor_data", "--topic", "/interop/qos/sensor_out"]);
+    let mut s1 = rclpy_peer(
+        62,
+        &[
+            "qos-subscribe",
+            "--profile",
+            "default",
+            "--topic",
+            "/interop/qos/default_out",
+        ],
+    );
+    let mut s2 = rclpy_peer(
+        62,
+        &[
+            "qos-subscribe",
+            "--profile",
+            "sensor_data",
+            "--topic",
+            "/interop/qos/sensor_out",
+        ],
+    );
     let t1 = keep_publishing(
-        node.publisher::<StringMsg>("/interop/qos/default_out", qos::default_qos()).unwrap(),
+        node.publisher::<StringMsg>("/interop/qos/default_out", qos::default_qos())
+            .unwrap(),
         "reliable from rust",
     );
     let t2 = keep_publishing(
-        node.publisher::<StringMsg>("/interop/qos/sensor_out", qos::sensor_data_qos()).unwrap(),
+        node.publisher::<StringMsg>("/interop/qos/sensor_out", qos::sensor_data_qos())
+            .unwrap(),
         "best effort from rust",
     );
     let (l1, l2) = futures::join!(s1.expect("data"), s2.expect("data"));
@@ -248,24 +330,57 @@ async fn best_effort_writers_never_reach_reliable_readers_either_way() {
     let mut node = start(63, "interop_qos_mismatch");
     // rclpy's sensor-data publisher vs our reliable subscriber: rclpy sees
     // our reader and reports the incompatible reliability; nothing arrives.
-    let reliable_in = node.subscription::<StringMsg>("/interop/qos/mismatch_in", qos::default_qos()).unwrap();
-    let mut publisher = rclpy_peer(63, &["qos-publish", "--profile", "sensor_data", "--topic", "/interop/qos/mismatch_in"]);
+    let reliable_in = node
+        .subscription::<StringMsg>("/interop/qos/mismatch_in", qos::default_qos())
+        .unwrap();
+    let mut publisher = rclpy_peer(
+        63,
+        &[
+            "qos-publish",
+            "--profile",
+            "sensor_data",
+            "--topic",
+            "/interop/qos/mismatch_in",
+        ],
+    );
     let event = publisher.expect("event").await;
     assert_eq!(event["event"], "incompatible_qos");
-    assert!(event["policy"].as_str().unwrap().contains("RELIABILITY"), "{event}");
+    assert!(
+        event["policy"].as_str().unwrap().contains("RELIABILITY"),
+        "{event}"
+    );
     let got = receive_for(&reliable_in, Duration::from_secs(3)).await;
-    assert!(got.is_empty(), "a BEST_EFFORT rclpy writer reached a RELIABLE reader: {got:?}");
+    assert!(
+        got.is_empty(),
+        "a BEST_EFFORT rclpy writer reached a RELIABLE reader: {got:?}"
+    );
 
     // Our sensor-data publisher vs rclpy's default (reliable) subscriber.
-    let mut subscriber = rclpy_peer(63, &["qos-subscribe", "--profile", "default", "--topic", "/interop/qos/mismatch_out"]);
+    let mut subscriber = rclpy_peer(
+        63,
+        &[
+            "qos-subscribe",
+            "--profile",
+            "default",
+            "--topic",
+            "/interop/qos/mismatch_out",
+        ],
+    );
     let task = keep_publishing(
-        node.publisher::<StringMsg>("/interop/qos/mismatch_out", qos::sensor_data_qos()).unwrap(),
+        node.publisher::<StringMsg>("/interop/qos/mismatch_out", qos::sensor_data_qos())
+            .unwrap(),
         "must not arrive",
     );
     let event = subscriber.expect("event").await;
-    assert!(event["policy"].as_str().unwrap().contains("RELIABILITY"), "{event}");
+    assert!(
+        event["policy"].as_str().unwrap().contains("RELIABILITY"),
+        "{event}"
+    );
     while let Some(line) = subscriber.next_within(Duration::from_secs(3)).await {
-        assert!(line.get("data").is_none(), "our BEST_EFFORT writer reached rclpy's RELIABLE reader: {line}");
+        assert!(
+            line.get("data").is_none(),
+            "our BEST_EFFORT writer reached rclpy's RELIABLE reader: {line}"
+        );
     }
     stop(task).await;
     drop(reliable_in);
@@ -276,32 +391,75 @@ async fn best_effort_writers_never_reach_reliable_readers_either_way() {
 async fn latched_samples_reach_late_joiners_both_ways_and_volatile_writers_do_not_match() {
     let mut node = start(64, "interop_latched");
     // Ours latched, published once; rclpy's TRANSIENT_LOCAL subscriber joins late.
-    let latched_out = node.publisher::<StringMsg>("/interop/qos/latched_out", qos::latched_qos()).unwrap();
-    latched_out.async_publish(text("latched from rust")).await.unwrap();
+    let latched_out = node
+        .publisher::<StringMsg>("/interop/qos/latched_out", qos::latched_qos())
+        .unwrap();
+    latched_out
+        .async_publish(text("latched from rust"))
+        .await
+        .unwrap();
     tokio::time::sleep(Duration::from_secs(1)).await;
-    let mut late = rclpy_peer(64, &["qos-subscribe", "--profile", "latched", "--topic", "/interop/qos/latched_out"]);
+    let mut late = rclpy_peer(
+        64,
+        &[
+            "qos-subscribe",
+            "--profile",
+            "latched",
+            "--topic",
+            "/interop/qos/latched_out",
+        ],
+    );
     assert_eq!(late.expect("data").await["data"], "latched from rust");
 
     // rclpy's latched publisher sends once; our latched subscriber joins late.
     let mut publisher = rclpy_peer(
         64,
-        &["qos-publish", "--profile", "latched", "--topic", "/interop/qos/latched_in", "--count", "1"],
+        &[
+            "qos-publish",
+            "--profile",
+            "latched",
+            "--topic",
+            "/interop/qos/latched_in",
+            "--count",
+            "1",
+        ],
     );
     publisher.expect("published").await;
     tokio::time::sleep(Duration::from_secs(1)).await;
-    let latched_in = node.subscription::<StringMsg>("/interop/qos/latched_in", qos::latched_qos()).unwrap();
-    assert_eq!(receive_n(&latched_in, 1).await, ["/interop/qos/latched_in#0"]);
+    let latched_in = node
+        .subscription::<StringMsg>("/interop/qos/latched_in", qos::latched_qos())
+        .unwrap();
+    assert_eq!(
+        receive_n(&latched_in, 1).await,
+        ["/interop/qos/latched_in#0"]
+    );
 
     // A VOLATILE writer cannot serve a TRANSIENT_LOCAL reader.
-    let mut strict = rclpy_peer(64, &["qos-subscribe", "--profile", "latched", "--topic", "/interop/qos/volatile_out"]);
+    let mut strict = rclpy_peer(
+        64,
+        &[
+            "qos-subscribe",
+            "--profile",
+            "latched",
+            "--topic",
+            "/interop/qos/volatile_out",
+        ],
+    );
     let task = keep_publishing(
-        node.publisher::<StringMsg>("/interop/qos/volatile_out", qos::default_qos()).unwrap(),
+        node.publisher::<StringMsg>("/interop/qos/volatile_out", qos::default_qos())
+            .unwrap(),
         "must not arrive",
     );
     let event = strict.expect("event").await;
-    assert!(event["policy"].as_str().unwrap().contains("DURABILITY"), "{event}");
+    assert!(
+        event["policy"].as_str().unwrap().contains("DURABILITY"),
+        "{event}"
+    );
     while let Some(line) = strict.next_within(Duration::from_secs(2)).await {
-        assert!(line.get("data").is_none(), "a VOLATILE writer reached a TRANSIENT_LOCAL reader: {line}");
+        assert!(
+            line.get("data").is_none(),
+            "a VOLATILE writer reached a TRANSIENT_LOCAL reader: {line}"
+        );
     }
     stop(task).await;
     drop((latched_out, latched_in));
@@ -322,37 +480,70 @@ async fn service_round_trips<S: RosService>(domain: u16, service: &str) {
     // rclpy server, our client.
     let mut server = rclpy_peer(
         domain,
-        &["service-server", "--service", service, "--type", &type_name, "--response", &responses[0].0.to_string()],
+        &[
+            "service-server",
+            "--service",
+            service,
+            "--type",
+            &type_name,
+            "--response",
+            &responses[0].0.to_string(),
+        ],
     );
     let client = node.service_client::<S>(service).unwrap();
     tokio::time::timeout(support::DELIVERY_TIMEOUT, node.wait_for_service(&client))
         .await
         .expect("rclpy's server discovered");
-    let response = tokio::time::timeout(support::DELIVERY_TIMEOUT, client.async_call_service(requests[0].1.clone()))
-        .await
-        .expect("a response in time")
-        .expect("a response");
+    let response = tokio::time::timeout(
+        support::DELIVERY_TIMEOUT,
+        client.async_call_service(requests[0].1.clone()),
+    )
+    .await
+    .expect("a response in time")
+    .expect("a response");
     assert_eq!(response, responses[0].1, "{type_name} response from rclpy");
     let served = server.expect("request").await;
-    assert_eq!(decode::<S::Request>(&served["request"]), requests[0].1, "{type_name} request at rclpy");
+    assert_eq!(
+        decode::<S::Request>(&served["request"]),
+        requests[0].1,
+        "{type_name} request at rclpy"
+    );
     drop((server, client));
 
     // Our server, rclpy client.
-    let ours = node.service_server::<S>(&format!("{service}_rust")).unwrap();
+    let ours = node
+        .service_server::<S>(&format!("{service}_rust"))
+        .unwrap();
     let answer = responses[1].1.clone();
     let serve = async {
         let (id, request) = ours.async_receive_request().await.expect("request");
-        ours.async_send_response(id, answer).await.expect("response sent");
+        ours.async_send_response(id, answer)
+            .await
+            .expect("response sent");
         request
     };
     let mut client = rclpy_peer(
         domain,
-        &["service-client", "--service", &format!("{service}_rust"), "--type", &type_name, "--request", &requests[1].0.to_string()],
+        &[
+            "service-client",
+            "--service",
+            &format!("{service}_rust"),
+            "--type",
+            &type_name,
+            "--request",
+            &requests[1].0.to_string(),
+        ],
     );
-    let request = tokio::time::timeout(support::DELIVERY_TIMEOUT, serve).await.expect("rclpy's request");
+    let request = tokio::time::timeout(support::DELIVERY_TIMEOUT, serve)
+        .await
+        .expect("rclpy's request");
     assert_eq!(request, requests[1].1, "{type_name} request from rclpy");
     let answered = client.expect("response").await;
-    assert_eq!(decode::<S::Response>(&answered["response"]), responses[1].1, "{type_name} response at rclpy");
+    assert_eq!(
+        decode::<S::Response>(&answered["response"]),
+        responses[1].1,
+        "{type_name} response at rclpy"
+    );
     drop(ours);
     node.shutdown().await;
 }
@@ -387,7 +578,10 @@ async fn an_rclpy_action_client_drives_the_controller_node() {
     let _processes = file.spawn_arm_and_controller(domain, &SOIL);
     let platform = &file.platform;
     let joint_states = node
-        .subscription::<JointState>(&platform.config.controller.joint_states_topic, qos::sensor_data_qos())
+        .subscription::<JointState>(
+            &platform.config.controller.joint_states_topic,
+            qos::sensor_data_qos(),
+        )
         .unwrap();
     tokio::time::timeout(support::DELIVERY_TIMEOUT, joint_states.async_take())
         .await
@@ -396,7 +590,8 @@ async fn an_rclpy_action_client_drives_the_controller_node() {
 
     // Goals as rclpy reads them: the JSON of our messages.
     let goal_file = |name: &str, goal: &ExecuteScoopGoal| {
-        let path = std::env::temp_dir().join(format!("rclpy_goal_{}_{name}.json", std::process::id()));
+        let path =
+            std::env::temp_dir().join(format!("rclpy_goal_{}_{name}.json", std::process::id()));
         std::fs::write(&path, serde_json::to_string(goal).unwrap()).unwrap();
         path.to_str().unwrap().to_string()
     };
@@ -415,8 +610,17 @@ async fn an_rclpy_action_client_drives_the_controller_node() {
     let mut client = rclpy_peer(
         domain,
         &[
-            "action-client", "--action", actions::EXECUTE_SCOOP, "--type", "scoop_msgs/action/ExecuteScoop",
-            "--goal", &valid, "--goal", &malformed, "--goal", &canceled,
+            "action-client",
+            "--action",
+            actions::EXECUTE_SCOOP,
+            "--type",
+            "scoop_msgs/action/ExecuteScoop",
+            "--goal",
+            &valid,
+            "--goal",
+            &malformed,
+            "--goal",
+            &canceled,
         ],
     );
 
@@ -437,26 +641,49 @@ async fn an_rclpy_action_client_drives_the_controller_node() {
     let result = &outcome["result"];
     assert_eq!(result["status"], scoop_status::SUCCEEDED, "{result}");
     // Hard impedance against 150 N/m of mock soil: 41.7 mm, as over our own client.
-    assert!((result["achieved_depth"].as_f64().unwrap() - 0.0417).abs() < 3e-3, "{result}");
+    assert!(
+        (result["achieved_depth"].as_f64().unwrap() - 0.0417).abs() < 3e-3,
+        "{result}"
+    );
     assert!(progress.len() >= 20, "{} feedback messages", progress.len());
     assert!(progress.windows(2).all(|w| w[1] >= w[0]), "{progress:?}");
 
     // Run 1: accepted, then aborted with the reason.
     let outcome = client.expect("status").await;
-    assert_eq!((outcome["run"].as_i64(), outcome["status"].as_i64()), (Some(1), Some(GOAL_ABORTED)), "{outcome}");
+    assert_eq!(
+        (outcome["run"].as_i64(), outcome["status"].as_i64()),
+        (Some(1), Some(GOAL_ABORTED)),
+        "{outcome}"
+    );
     let reason = outcome["result"]["reason"].as_str().unwrap();
-    assert!(reason.contains("malformed trajectory") && reason.contains("no poses"), "{reason}");
+    assert!(
+        reason.contains("malformed trajectory") && reason.contains("no poses"),
+        "{reason}"
+    );
 
     // Run 2: the cancel is accepted, the goal ends canceled and the arm holds.
     let cancel = client.expect("cancel").await;
     assert_eq!(cancel["cancel"]["return_code"], 0, "{cancel}");
     assert_eq!(cancel["cancel"]["goals_canceling"], 1, "{cancel}");
     let outcome = client.expect("status").await;
-    assert_eq!((outcome["run"].as_i64(), outcome["status"].as_i64()), (Some(2), Some(GOAL_CANCELED)), "{outcome}");
-    assert!(outcome["result"]["reason"].as_str().unwrap().contains("canceled"), "{outcome}");
+    assert_eq!(
+        (outcome["run"].as_i64(), outcome["status"].as_i64()),
+        (Some(2), Some(GOAL_CANCELED)),
+        "{outcome}"
+    );
+    assert!(
+        outcome["result"]["reason"]
+            .as_str()
+            .unwrap()
+            .contains("canceled"),
+        "{outcome}"
+    );
     tokio::time::sleep(Duration::from_millis(300)).await;
     let moved = joint_motion_over_a_second(&joint_states, platform).await;
-    assert!(moved < 1e-4, "the arm moved {moved} rad after rclpy's cancel");
+    assert!(
+        moved < 1e-4,
+        "the arm moved {moved} rad after rclpy's cancel"
+    );
     drop(joint_states);
     node.shutdown().await;
 }
@@ -472,19 +699,33 @@ async fn our_action_client_against_rclpy<A: RosAction>(domain: u16, action: &str
     let mut server = rclpy_peer(
         domain,
         &[
-            "action-server", "--action", action, "--type", &format!("{}/action/{}", A::PACKAGE, A::NAME),
-            "--feedback", &feedbacks[0].0.to_string(), "--result", &results[0].0.to_string(),
-            "--feedback-count", "20",
+            "action-server",
+            "--action",
+            action,
+            "--type",
+            &format!("{}/action/{}", A::PACKAGE, A::NAME),
+            "--feedback",
+            &feedbacks[0].0.to_string(),
+            "--result",
+            &results[0].0.to_string(),
+            "--feedback-count",
+            "20",
         ],
     );
     let client = node.action_client::<A>(action).unwrap();
-    tokio::time::timeout(support::DELIVERY_TIMEOUT, node.wait_for_action_server(&client))
-        .await
-        .expect("rclpy's action server discovered");
-    let (goal_id, response) = tokio::time::timeout(support::DELIVERY_TIMEOUT, client.async_send_goal(goals[0].1.clone()))
-        .await
-        .expect("goal response in time")
-        .expect("goal sent");
+    tokio::time::timeout(
+        support::DELIVERY_TIMEOUT,
+        node.wait_for_action_server(&client),
+    )
+    .await
+    .expect("rclpy's action server discovered");
+    let (goal_id, response) = tokio::time::timeout(
+        support::DELIVERY_TIMEOUT,
+        client.async_send_goal(goals[0].1.clone()),
+    )
+    .await
+    .expect("goal response in time")
+    .expect("goal sent");
     assert!(response.accepted);
     let feedback: Vec<A::Feedback> = {
         let stream = client.feedback_stream(goal_id);
@@ -503,9 +744,16 @@ async fn our_action_client_against_rclpy<A: RosAction>(domain: u16, action: &str
         got
     };
     assert!(!feedback.is_empty(), "no feedback from rclpy");
-    assert!(feedback.iter().all(|f| *f == feedbacks[0].1), "feedback from rclpy: {feedback:?}");
+    assert!(
+        feedback.iter().all(|f| *f == feedbacks[0].1),
+        "feedback from rclpy: {feedback:?}"
+    );
     let goal = server.expect("goal").await;
-    assert_eq!(decode::<A::Goal>(&goal["goal"]), goals[0].1, "goal at rclpy");
+    assert_eq!(
+        decode::<A::Goal>(&goal["goal"]),
+        goals[0].1,
+        "goal at rclpy"
+    );
     drop(client);
     node.shutdown().await;
 }
@@ -523,13 +771,30 @@ const RCLPY_NODE_PARAMETERS: [&str; 2] = ["use_sim_time", "start_type_descriptio
 
 /// What rclpy declares from `file` for `node`, against ours.
 async fn same_parameters_as_rclpy(file: &std::path::Path, node: &str) -> usize {
-    let ours = scoop_core::ParamFile::load(file).unwrap().declared_parameters(node);
-    let mut peer = rclpy_peer(70, &["params", "--params-file", file.to_str().unwrap(), "--node", node]);
+    let ours = scoop_core::ParamFile::load(file)
+        .unwrap()
+        .declared_parameters(node);
+    let mut peer = rclpy_peer(
+        70,
+        &[
+            "params",
+            "--params-file",
+            file.to_str().unwrap(),
+            "--node",
+            node,
+        ],
+    );
     let line = peer.expect("parameters").await;
     let theirs = line["parameters"].as_object().unwrap();
     for (name, value) in &ours {
-        let expected = serde_json::json!({"type": value.type_name(), "value": parameter_json(value)});
-        assert_eq!(theirs.get(name), Some(&expected), "{} for {node}: {name}", file.display());
+        let expected =
+            serde_json::json!({"type": value.type_name(), "value": parameter_json(value)});
+        assert_eq!(
+            theirs.get(name),
+            Some(&expected),
+            "{} for {node}: {name}",
+            file.display()
+        );
     }
     for name in theirs.keys() {
         assert!(
@@ -579,7 +844,12 @@ async fn rclpy_reads_our_parameter_files_as_our_nodes_do() {
          scoop:\n  perception:\n    ros__parameters:\n      rate: 5.0\n      ids: [1, 2, 3]\n",
     )
     .unwrap();
-    for node in ["/scoop/planner", "/scoop/model", "/scoop/perception", "/other"] {
+    for node in [
+        "/scoop/planner",
+        "/scoop/model",
+        "/scoop/perception",
+        "/other",
+    ] {
         same_parameters_as_rclpy(&file, node).await;
     }
     let _ = std::fs::remove_file(&file);

@@ -50,10 +50,18 @@ impl Listener {
         let mut node = SuiteNode::new(&env, "/test", "camera_listener").unwrap();
         // Best effort, as a perception node reads a camera (it matches the
         // sim's reliable writers).
-        let color = node.subscription(topics::COLOR_IMAGE, qos::sensor_data_qos()).unwrap();
-        let depth = node.subscription(topics::DEPTH_IMAGE, qos::sensor_data_qos()).unwrap();
-        let info = node.subscription(topics::COLOR_CAMERA_INFO, qos::sensor_data_qos()).unwrap();
-        let tf_static = node.subscription(topics::TF_STATIC, qos::latched_qos()).unwrap();
+        let color = node
+            .subscription(topics::COLOR_IMAGE, qos::sensor_data_qos())
+            .unwrap();
+        let depth = node
+            .subscription(topics::DEPTH_IMAGE, qos::sensor_data_qos())
+            .unwrap();
+        let info = node
+            .subscription(topics::COLOR_CAMERA_INFO, qos::sensor_data_qos())
+            .unwrap();
+        let tf_static = node
+            .subscription(topics::TF_STATIC, qos::latched_qos())
+            .unwrap();
         Self {
             node,
             color,
@@ -66,7 +74,11 @@ impl Listener {
     /// The next colour and depth image with one stamp, and a camera info,
     /// all stamped at or after `after_ns`.
     async fn frame(&self, after_ns: i64) -> (Image, Image, CameraInfo) {
-        let (colors, depths, infos) = (self.color.async_stream(), self.depth.async_stream(), self.info.async_stream());
+        let (colors, depths, infos) = (
+            self.color.async_stream(),
+            self.depth.async_stream(),
+            self.info.async_stream(),
+        );
         futures::pin_mut!(colors, depths, infos);
         let mut by_stamp: HashMap<i64, (Option<Image>, Option<Image>)> = HashMap::new();
         let mut info = None;
@@ -84,7 +96,11 @@ impl Listener {
                     continue;
                 }
                 let pair = by_stamp.entry(stamp).or_default();
-                if slot == 0 { pair.0 = Some(image) } else { pair.1 = Some(image) }
+                if slot == 0 {
+                    pair.0 = Some(image)
+                } else {
+                    pair.1 = Some(image)
+                }
                 if let (Some((Some(c), Some(d))), Some(i)) = (by_stamp.get(&stamp), &info) {
                     return (c.clone(), d.clone(), i.clone());
                 }
@@ -118,7 +134,10 @@ impl Listener {
             (frames::TRAY, frames::CAMERA_COLOR_OPTICAL),
             (frames::TRAY, frames::ARM_BASE),
         ] {
-            assert!(children.contains(&pair), "/tf_static lacks {pair:?}: {children:?}");
+            assert!(
+                children.contains(&pair),
+                "/tf_static lacks {pair:?}: {children:?}"
+            );
         }
         let camera = tf
             .transforms
@@ -141,8 +160,13 @@ fn assets() -> SimAssets {
 /// How far the height map from the wire lies from the simulator's true
 /// surface, in metres: (median, 95th percentile) of |error| over the
 /// cells of the action area.
-fn height_errors(frame: (&Image, &Image, &CameraInfo), camera: &Isometry3<f64>, truth: &SimWorld) -> (f64, f64) {
-    let rgbd = frame_from_messages(frame.0, frame.1, frame.2).expect("the frame passes perception's checks");
+fn height_errors(
+    frame: (&Image, &Image, &CameraInfo),
+    camera: &Isometry3<f64>,
+    truth: &SimWorld,
+) -> (f64, f64) {
+    let rgbd = frame_from_messages(frame.0, frame.1, frame.2)
+        .expect("the frame passes perception's checks");
     let a = truth.assets();
     let map = TrayHeightmap::from_rgbd(&rgbd, camera, &a.perception.heightmap);
     let (xs, ys) = a.action_area();
@@ -155,7 +179,9 @@ fn height_errors(frame: (&Image, &Image, &CameraInfo), camera: &Isometry3<f64>, 
             if x < xs[0] || x > xs[1] || y < ys[0] || y > ys[1] {
                 continue;
             }
-            let Some((ci, cj)) = terrain.cell_of(x, y) else { continue };
+            let Some((ci, cj)) = terrain.cell_of(x, y) else {
+                continue;
+            };
             let (truth_h, _) = terrain.visible_height_at_cell(ci, cj);
             errors.push((map.height_at(x, y) as f64 - truth_h).abs());
         }
@@ -181,23 +207,44 @@ async fn the_sim_node_is_a_realsense_camera_over_the_true_terrain() {
     let listener = Listener::new(domain);
     let _sim = spawn_sim(domain);
     let (color, depth, info) = listener.frame(0).await;
-    assert_eq!((color.encoding.as_str(), depth.encoding.as_str()), ("rgb8", "16UC1"));
+    assert_eq!(
+        (color.encoding.as_str(), depth.encoding.as_str()),
+        ("rgb8", "16UC1")
+    );
     assert_eq!((color.width, color.height), (640, 480));
     for header in [&color.header, &depth.header, &info.header] {
         assert_eq!(header.frame_id, frames::CAMERA_COLOR_OPTICAL);
     }
-    assert_eq!(color.header.stamp, depth.header.stamp, "colour and depth share a stamp");
+    assert_eq!(
+        color.header.stamp, depth.header.stamp,
+        "colour and depth share a stamp"
+    );
     let camera = listener.camera_pose().await;
 
     // The truth: the same terrain, built here as the node builds it.
-    let params = SimNodeParams::load(&support::repo_root().join("config/sim_node.yaml"), "/sim/simulator").unwrap();
+    let params = SimNodeParams::load(
+        &support::repo_root().join("config/sim_node.yaml"),
+        "/sim/simulator",
+    )
+    .unwrap();
     let truth = SimWorld::new(assets(), &params.terrain.choice().unwrap()).unwrap();
-    let pose_error = (camera.to_homogeneous() - truth.camera().tray_from_camera.to_homogeneous()).norm();
-    assert!(pose_error < 1e-9, "camera pose on /tf_static differs by {pose_error}");
+    let pose_error =
+        (camera.to_homogeneous() - truth.camera().tray_from_camera.to_homogeneous()).norm();
+    assert!(
+        pose_error < 1e-9,
+        "camera pose on /tf_static differs by {pose_error}"
+    );
     assert_eq!(info.k[0], truth.camera().intrinsics.fx);
     let (median, p95) = height_errors((&color, &depth, &info), &camera, &truth);
-    eprintln!("height map from the wire vs the true surface: median {:.2} mm, 95 % {:.2} mm", median * 1e3, p95 * 1e3);
-    assert!(median <= MEDIAN_ERROR && p95 <= P95_ERROR, "median {median} m, 95th percentile {p95} m");
+    eprintln!(
+        "height map from the wire vs the true surface: median {:.2} mm, 95 % {:.2} mm",
+        median * 1e3,
+        p95 * 1e3
+    );
+    assert!(
+        median <= MEDIAN_ERROR && p95 <= P95_ERROR,
+        "median {median} m, 95th percentile {p95} m"
+    );
     listener.shutdown().await;
 }
 
@@ -206,10 +253,16 @@ async fn terrain_resets_take_effect_and_bad_ones_are_refused() {
     let domain = 82;
     let mut listener = Listener::new(domain);
     let _sim = spawn_sim(domain);
-    let client = listener.node.service_client::<ResetTerrain>(services::RESET_TERRAIN).unwrap();
-    tokio::time::timeout(support::DELIVERY_TIMEOUT, listener.node.wait_for_service(&client))
-        .await
-        .expect("the reset service is up");
+    let client = listener
+        .node
+        .service_client::<ResetTerrain>(services::RESET_TERRAIN)
+        .unwrap();
+    tokio::time::timeout(
+        support::DELIVERY_TIMEOUT,
+        listener.node.wait_for_service(&client),
+    )
+    .await
+    .expect("the reset service is up");
     let first = listener.frame(0).await;
     let call = |r: ResetTerrainRequest| async {
         tokio::time::timeout(support::DELIVERY_TIMEOUT, client.async_call_service(r))
@@ -233,9 +286,15 @@ async fn terrain_resets_take_effect_and_bad_ones_are_refused() {
         ..Default::default()
     })
     .await;
-    assert!(!unknown.success && unknown.message.contains("no terrain"), "{unknown:?}");
+    assert!(
+        !unknown.success && unknown.message.contains("no terrain"),
+        "{unknown:?}"
+    );
     let still = listener.frame(first.0.header.stamp.as_nanos() + 1).await;
-    assert_eq!(still.0.width, 640, "frames keep coming after a refused reset");
+    assert_eq!(
+        still.0.width, 640,
+        "frames keep coming after a refused reset"
+    );
 
     // A recipe terrain: the frames after the reset show it.
     let request = ResetTerrainRequest {
@@ -261,10 +320,17 @@ async fn terrain_resets_take_effect_and_bad_ones_are_refused() {
         },
     )
     .unwrap();
-    let pose_error = (camera.to_homogeneous() - truth.camera().tray_from_camera.to_homogeneous()).norm();
-    assert!(pose_error < 1e-9, "camera pose after the reset differs by {pose_error}");
+    let pose_error =
+        (camera.to_homogeneous() - truth.camera().tray_from_camera.to_homogeneous()).norm();
+    assert!(
+        pose_error < 1e-9,
+        "camera pose after the reset differs by {pose_error}"
+    );
     let (median, p95) = height_errors((&after.0, &after.1, &after.2), &camera, &truth);
-    assert!(median <= MEDIAN_ERROR && p95 <= P95_ERROR, "after the reset: median {median} m, 95th percentile {p95} m");
+    assert!(
+        median <= MEDIAN_ERROR && p95 <= P95_ERROR,
+        "after the reset: median {median} m, 95th percentile {p95} m"
+    );
     drop(client);
     listener.shutdown().await;
 }
@@ -291,7 +357,11 @@ async fn rclpy_and_cyclone_dds_receive_the_camera_streams_intact() {
     let domain = 83;
     let listener = Listener::new(domain);
     let _sim = spawn_sim(domain);
-    let camera_topics = [topics::COLOR_IMAGE, topics::DEPTH_IMAGE, topics::COLOR_CAMERA_INFO];
+    let camera_topics = [
+        topics::COLOR_IMAGE,
+        topics::DEPTH_IMAGE,
+        topics::COLOR_CAMERA_INFO,
+    ];
     let rclpy_args: Vec<&str> = std::iter::once("camera")
         .chain(camera_topics.iter().flat_map(|t| ["--topic", *t]))
         .collect();
@@ -304,40 +374,50 @@ async fn rclpy_and_cyclone_dds_receive_the_camera_streams_intact() {
     // What we receive, by (topic, stamp).
     let mut ours: HashMap<(String, i64), serde_json::Value> = HashMap::new();
     {
-    let (colors, depths, infos) = (listener.color.async_stream(), listener.depth.async_stream(), listener.info.async_stream());
-    futures::pin_mut!(colors, depths, infos);
-    // Per peer: topics for which a message matched one of ours exactly.
-    let mut matched: [Vec<String>; 2] = [Vec::new(), Vec::new()];
-    let deadline = tokio::time::Instant::now() + Duration::from_secs(60);
-    let [rclpy, cyclone] = &mut peers;
-    while matched.iter().any(|m| m.len() < camera_topics.len()) {
-        assert!(tokio::time::Instant::now() < deadline, "peers matched only {matched:?}");
-        let (which, line) = tokio::select! {
-            Some(Ok((m, _))) = colors.next() => { ours.insert((topics::COLOR_IMAGE.into(), m.header.stamp.as_nanos()), summary(topics::COLOR_IMAGE, &m)); continue }
-            Some(Ok((m, _))) = depths.next() => { ours.insert((topics::DEPTH_IMAGE.into(), m.header.stamp.as_nanos()), summary(topics::DEPTH_IMAGE, &m)); continue }
-            Some(Ok((m, _))) = infos.next() => {
-                let v = serde_json::json!({
-                    "topic": topics::COLOR_CAMERA_INFO, "stamp_ns": m.header.stamp.as_nanos(),
-                    "frame_id": m.header.frame_id, "width": m.width, "height": m.height,
-                    "k": m.k.to_vec(), "distortion_model": m.distortion_model,
-                });
-                ours.insert((topics::COLOR_CAMERA_INFO.into(), m.header.stamp.as_nanos()), v);
-                continue
-            }
-            Some(line) = rclpy.next_within(Duration::from_secs(1)) => (0, line),
-            Some(line) = cyclone.next_within(Duration::from_secs(1)) => (1, line),
-            _ = tokio::time::sleep(Duration::from_millis(200)) => continue,
-        };
-        let (Some(topic), Some(stamp)) = (line["topic"].as_str(), line["stamp_ns"].as_i64()) else { continue };
-        // Our own copy may still be on its way; the peers see every frame,
-        // so a later one will match.
-        if let Some(expected) = ours.get(&(topic.to_string(), stamp)) {
-            assert_eq!(&line, expected, "peer {which} received {topic} differently");
-            if !matched[which].iter().any(|t| t == topic) {
-                matched[which].push(topic.to_string());
+        let (colors, depths, infos) = (
+            listener.color.async_stream(),
+            listener.depth.async_stream(),
+            listener.info.async_stream(),
+        );
+        futures::pin_mut!(colors, depths, infos);
+        // Per peer: topics for which a message matched one of ours exactly.
+        let mut matched: [Vec<String>; 2] = [Vec::new(), Vec::new()];
+        let deadline = tokio::time::Instant::now() + Duration::from_secs(60);
+        let [rclpy, cyclone] = &mut peers;
+        while matched.iter().any(|m| m.len() < camera_topics.len()) {
+            assert!(
+                tokio::time::Instant::now() < deadline,
+                "peers matched only {matched:?}"
+            );
+            let (which, line) = tokio::select! {
+                Some(Ok((m, _))) = colors.next() => { ours.insert((topics::COLOR_IMAGE.into(), m.header.stamp.as_nanos()), summary(topics::COLOR_IMAGE, &m)); continue }
+                Some(Ok((m, _))) = depths.next() => { ours.insert((topics::DEPTH_IMAGE.into(), m.header.stamp.as_nanos()), summary(topics::DEPTH_IMAGE, &m)); continue }
+                Some(Ok((m, _))) = infos.next() => {
+                    let v = serde_json::json!({
+                        "topic": topics::COLOR_CAMERA_INFO, "stamp_ns": m.header.stamp.as_nanos(),
+                        "frame_id": m.header.frame_id, "width": m.width, "height": m.height,
+                        "k": m.k.to_vec(), "distortion_model": m.distortion_model,
+                    });
+                    ours.insert((topics::COLOR_CAMERA_INFO.into(), m.header.stamp.as_nanos()), v);
+                    continue
+                }
+                Some(line) = rclpy.next_within(Duration::from_secs(1)) => (0, line),
+                Some(line) = cyclone.next_within(Duration::from_secs(1)) => (1, line),
+                _ = tokio::time::sleep(Duration::from_millis(200)) => continue,
+            };
+            let (Some(topic), Some(stamp)) = (line["topic"].as_str(), line["stamp_ns"].as_i64())
+            else {
+                continue;
+            };
+            // Our own copy may still be on its way; the peers see every frame,
+            // so a later one will match.
+            if let Some(expected) = ours.get(&(topic.to_string(), stamp)) {
+                assert_eq!(&line, expected, "peer {which} received {topic} differently");
+                if !matched[which].iter().any(|t| t == topic) {
+                    matched[which].push(topic.to_string());
+                }
             }
         }
-    }
     }
     drop(peers);
     listener.shutdown().await;

@@ -58,7 +58,10 @@ impl PlatformFile {
 
     /// A node binary of the workspace on this platform file, in `domain`.
     pub fn spawn(&self, bin: &str, domain: u16, args: &[&str]) -> ChildGuard {
-        let mut all = vec![std::ffi::OsString::from("--platform"), self.path.clone().into_os_string()];
+        let mut all = vec![
+            std::ffi::OsString::from("--platform"),
+            self.path.clone().into_os_string(),
+        ];
         all.extend(args.iter().map(std::ffi::OsString::from));
         spawn_node(bin, domain, all)
     }

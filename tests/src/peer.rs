@@ -68,7 +68,10 @@ impl JsonPeer {
             match self.next_within(left).await {
                 Some(line) if line.get(key).is_some() => return line,
                 Some(line) if line.get("error").is_some() => {
-                    panic!("{} failed: {line}; lines so far: {:?}", self.name, self.seen)
+                    panic!(
+                        "{} failed: {line}; lines so far: {:?}",
+                        self.name, self.seen
+                    )
                 }
                 Some(_) => continue,
                 None => panic!(
@@ -83,6 +86,8 @@ impl JsonPeer {
 /// `cyclone_peer.py <args>` (Cyclone DDS Python) with the peers' venv.
 pub fn cyclone_peer(args: &[&str]) -> JsonPeer {
     let mut command = Command::new(crate::peer_python());
-    command.arg(crate::peer_script("cyclone_peer.py")).args(args);
+    command
+        .arg(crate::peer_script("cyclone_peer.py"))
+        .args(args);
     JsonPeer::spawn(command, "the Cyclone DDS peer")
 }

@@ -5,8 +5,7 @@ use std::process::Command;
 
 fn scoop() -> Command {
     let mut cmd = Command::new(env!("CARGO_BIN_EXE_scoop"));
-    cmd.current_dir(support_root())
-        .env("RUST_LOG", "warn");
+    cmd.current_dir(support_root()).env("RUST_LOG", "warn");
     cmd
 }
 
@@ -100,16 +99,27 @@ fn gallery_writes_colour_and_depth_before_and_after() {
 /// another than on the training dataset's own test split.
 #[test]
 fn eval_takes_the_test_split_of_another_dataset() {
-    let (train, other, models, work) = (tmp("eval_train"), tmp("eval_other"), tmp("eval_models"), tmp("eval_work"));
+    let (train, other, models, work) = (
+        tmp("eval_train"),
+        tmp("eval_other"),
+        tmp("eval_models"),
+        tmp("eval_work"),
+    );
     std::fs::create_dir_all(&work).unwrap();
     // A short training: two mean epochs are enough to have a checkpoint.
     let config = work.join("model.yaml");
     let text = std::fs::read_to_string(support_root().join("config/model.yaml")).unwrap();
     assert!(text.contains("max_mean_epochs: 40"));
-    std::fs::write(&config, text.replace("max_mean_epochs: 40", "max_mean_epochs: 2")).unwrap();
+    std::fs::write(
+        &config,
+        text.replace("max_mean_epochs: 40", "max_mean_epochs: 2"),
+    )
+    .unwrap();
     for (dir, splits, seed) in [(&train, "train,test", "3"), (&other, "test", "4")] {
         run(scoop()
-            .args(["dataset", "generate", "--splits", splits, "--scoops", "6", "--seed", seed, "--out"])
+            .args([
+                "dataset", "generate", "--splits", splits, "--scoops", "6", "--seed", seed, "--out",
+            ])
             .arg(dir));
     }
     run(scoop()
@@ -121,14 +131,22 @@ fn eval_takes_the_test_split_of_another_dataset() {
         .arg(models.join("sl-seed0")));
     let eval = |data: &PathBuf, test_data: Option<&PathBuf>, out: &str| {
         let mut cmd = scoop();
-        cmd.args(["eval", "deployment", "--methods", "sl", "--seeds", "0", "--data"])
-            .arg(data)
-            .arg("--models")
-            .arg(&models)
-            .arg("--config")
-            .arg(&config)
-            .arg("--out")
-            .arg(work.join(out));
+        cmd.args([
+            "eval",
+            "deployment",
+            "--methods",
+            "sl",
+            "--seeds",
+            "0",
+            "--data",
+        ])
+        .arg(data)
+        .arg("--models")
+        .arg(&models)
+        .arg("--config")
+        .arg(&config)
+        .arg("--out")
+        .arg(work.join(out));
         if let Some(t) = test_data {
             cmd.arg("--test-data").arg(t);
         }
@@ -136,10 +154,21 @@ fn eval_takes_the_test_split_of_another_dataset() {
         std::fs::read_to_string(work.join(out).join("deployment.csv")).unwrap()
     };
     let elsewhere = eval(&train, Some(&other), "elsewhere");
-    assert_eq!(elsewhere, eval(&other, None, "as_data"), "--test-data X reads X's test split");
-    assert_ne!(elsewhere, eval(&train, None, "own"), "the training dataset's own test split differs");
+    assert_eq!(
+        elsewhere,
+        eval(&other, None, "as_data"),
+        "--test-data X reads X's test split"
+    );
+    assert_ne!(
+        elsewhere,
+        eval(&train, None, "own"),
+        "the training dataset's own test split differs"
+    );
     let md = std::fs::read_to_string(work.join("elsewhere/deployment.md")).unwrap();
-    assert!(md.contains(other.to_str().unwrap()) && md.contains("6 dataset scoops"), "{md}");
+    assert!(
+        md.contains(other.to_str().unwrap()) && md.contains("6 dataset scoops"),
+        "{md}"
+    );
     for d in [train, other, models, work] {
         std::fs::remove_dir_all(d).unwrap();
     }

@@ -240,9 +240,9 @@ fn flatten(params: &Mapping) -> Result<BTreeMap<String, ParameterValue>, String>
         out: &mut BTreeMap<String, ParameterValue>,
     ) -> Result<(), String> {
         for (key, value) in map {
-            let key = key
-                .as_str()
-                .ok_or_else(|| format!("parameter name {key:?} under `{prefix}` is not a string"))?;
+            let key = key.as_str().ok_or_else(|| {
+                format!("parameter name {key:?} under `{prefix}` is not a string")
+            })?;
             let name = if prefix.is_empty() {
                 key.to_string()
             } else {
@@ -467,7 +467,10 @@ mod tests {
         let expect = [
             ("flags", ParameterValue::BoolArray(vec![true, false])),
             ("frame", ParameterValue::String("tray".into())),
-            ("grid.names", ParameterValue::StringArray(vec!["soft".into(), "hard".into()])),
+            (
+                "grid.names",
+                ParameterValue::StringArray(vec!["soft".into(), "hard".into()]),
+            ),
             ("grid.x.count", ParameterValue::Integer(15)),
             ("grid.x.start", ParameterValue::Double(0.24)),
             ("ids", ParameterValue::IntegerArray(vec![1, 2])),
@@ -482,20 +485,30 @@ mod tests {
     #[test]
     fn values_rcl_refuses_are_refused_with_their_name() {
         for (yaml, expect) in [
-            ("levels: [{name: soft}, {name: hard}]", "`scoop.levels` is a list of mappings"),
-            ("xyz: [0, 0.5]", "`scoop.xyz`: the list mixes integer and double"),
+            (
+                "levels: [{name: soft}, {name: hard}]",
+                "`scoop.levels` is a list of mappings",
+            ),
+            (
+                "xyz: [0, 0.5]",
+                "`scoop.xyz`: the list mixes integer and double",
+            ),
             ("none: ~", "`scoop.none`: null"),
             ("empty: []", "`scoop.empty`: an empty list"),
-            ("nested: [[1], [2]]", "`scoop.nested`: a list item is a list"),
+            (
+                "nested: [[1], [2]]",
+                "`scoop.nested`: a list item is a list",
+            ),
         ] {
             let text = format!("/**:\n  ros__parameters:\n    scoop:\n      {yaml}\n");
-            let err = ParamFile::from_value(
-                Path::new("p.yaml"),
-                serde_yaml_ng::from_str(&text).unwrap(),
-            )
-            .unwrap_err()
-            .to_string();
-            assert!(err.contains("p.yaml") && err.contains(expect), "{yaml}: {err}");
+            let err =
+                ParamFile::from_value(Path::new("p.yaml"), serde_yaml_ng::from_str(&text).unwrap())
+                    .unwrap_err()
+                    .to_string();
+            assert!(
+                err.contains("p.yaml") && err.contains(expect),
+                "{yaml}: {err}"
+            );
         }
     }
 

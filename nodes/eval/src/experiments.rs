@@ -197,7 +197,8 @@ pub fn prediction_scores(
                 draw[0] += err.abs();
                 let var = var as f64;
                 if var > 0.0 && var.is_finite() {
-                    draw[1] += 0.5 * (2.0 * std::f64::consts::PI * var).ln() + err * err / (2.0 * var);
+                    draw[1] +=
+                        0.5 * (2.0 * std::f64::consts::PI * var).ln() + err * err / (2.0 * var);
                     let z = err.abs() / var.sqrt();
                     draw[2] += f64::from(u8::from(z <= 1.0));
                     draw[3] += f64::from(u8::from(z <= 2.0));

@@ -101,7 +101,9 @@ pub fn calibration_summary(r: &SuiteResults) -> BTreeMap<Method, Vec<Calibration
     let mut by: BTreeMap<(Method, usize), Vec<[f64; 3]>> = BTreeMap::new();
     for row in &r.accuracy {
         if let (Some(n), Some(c1), Some(c2)) = (row.nll, row.within_1sd, row.within_2sd) {
-            by.entry((row.method, row.shots)).or_default().push([n, c1, c2]);
+            by.entry((row.method, row.shots))
+                .or_default()
+                .push([n, c1, c2]);
         }
     }
     let mut out: BTreeMap<Method, Vec<CalibrationSummary>> = BTreeMap::new();

@@ -174,7 +174,11 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
     let test = load_split(&test_data, Split::Test, &o.config.model)?;
     let terrains = test_terrains(&test, o.device);
     let mut results = SuiteResults {
-        scoops_per_terrain: terrains.iter().map(|t| t.volume_cm3.len()).max().unwrap_or(0),
+        scoops_per_terrain: terrains
+            .iter()
+            .map(|t| t.volume_cm3.len())
+            .max()
+            .unwrap_or(0),
         query_size: o.query_size,
         test_data,
         gamma: o.gamma,

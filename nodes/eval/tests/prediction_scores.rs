@@ -27,7 +27,11 @@ impl VolumeModel for Fixed {
     fn var_store_mut(&mut self) -> &mut nn::VarStore {
         &mut self.vs
     }
-    fn predict(&self, query: &QueryBatch, _: &Support) -> Result<Prediction, scoop_model::model::ModelError> {
+    fn predict(
+        &self,
+        query: &QueryBatch,
+        _: &Support,
+    ) -> Result<Prediction, scoop_model::model::ModelError> {
         let q = query.action.size()[0] as usize;
         Ok(Prediction {
             mean_cm3: vec![0.0; q],
@@ -73,12 +77,23 @@ fn a_calibrated_predictive_scores_as_a_gaussian_should() {
     let t = terrain(4000);
     let s = prediction_scores(&model(1.0), &t, &[0, 5], 3000, 4, 7).unwrap();
     for score in &s {
-        let (nll, c1, c2) = (score.nll.unwrap(), score.within_1sd.unwrap(), score.within_2sd.unwrap());
+        let (nll, c1, c2) = (
+            score.nll.unwrap(),
+            score.within_1sd.unwrap(),
+            score.within_2sd.unwrap(),
+        );
         // N(0,1) under N(0,1): NLL = 0.5 ln(2 pi) + 0.5 = 1.419; 68.3 % / 95.4 %.
         assert!((nll - 1.419).abs() < 0.05, "NLL {nll}");
-        assert!((c1 - 0.683).abs() < 0.02 && (c2 - 0.954).abs() < 0.01, "coverage {c1} {c2}");
+        assert!(
+            (c1 - 0.683).abs() < 0.02 && (c2 - 0.954).abs() < 0.01,
+            "coverage {c1} {c2}"
+        );
         // E|z| = sqrt(2 / pi) = 0.798.
-        assert!((score.mae_cm3 - 0.798).abs() < 0.03, "MAE {}", score.mae_cm3);
+        assert!(
+            (score.mae_cm3 - 0.798).abs() < 0.03,
+            "MAE {}",
+            score.mae_cm3
+        );
     }
 }
 
@@ -90,6 +105,9 @@ fn overconfidence_shows_as_low_coverage_and_high_nll_and_point_estimates_have_no
     assert!(tight.within_1sd.unwrap() < 0.12, "{tight:?}");
     assert!(tight.nll.unwrap() > 10.0, "{tight:?}");
     let point = &prediction_scores(&model(0.0), &t, &[0], 3000, 2, 7).unwrap()[0];
-    assert_eq!((point.nll, point.within_1sd, point.within_2sd), (None, None, None));
+    assert_eq!(
+        (point.nll, point.within_1sd, point.within_2sd),
+        (None, None, None)
+    );
     assert!(point.mae_cm3 > 0.7, "the MAE is still scored");
 }

@@ -105,7 +105,9 @@ pub fn camera_info(k: &CameraIntrinsics, header: Header) -> CameraInfo {
         d: vec![0.0; 5],
         k: [k.fx, 0.0, k.cx, 0.0, k.fy, k.cy, 0.0, 0.0, 1.0],
         r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
-        p: [k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+        p: [
+            k.fx, 0.0, k.cx, 0.0, 0.0, k.fy, k.cy, 0.0, 0.0, 0.0, 1.0, 0.0,
+        ],
         binning_x: 0,
         binning_y: 0,
         roi: RegionOfInterest::default(),
@@ -147,7 +149,11 @@ pub fn intrinsics_from_camera_info(info: &CameraInfo) -> Result<CameraIntrinsics
 
 /// The messages a camera driver would publish for `frame`, all with
 /// `header` (its stamp and the colour optical frame).
-pub fn frame_to_messages(frame: &RgbdFrame, header: Header, depth: DepthEncoding) -> CameraMessages {
+pub fn frame_to_messages(
+    frame: &RgbdFrame,
+    header: Header,
+    depth: DepthEncoding,
+) -> CameraMessages {
     let k = &frame.intrinsics;
     let color = image::packed_rgb8(k.width, k.height, frame.rgb.clone(), header.clone());
     let depth_image = DepthImage::from_raw(k.width, k.height, frame.depth.clone())
@@ -234,7 +240,20 @@ mod tests {
         RgbdFrame {
             intrinsics,
             rgb: (0..36).map(|v| v as u8 * 7).collect(),
-            depth: vec![1.0, 1.001, f32::NAN, 0.999, 0.5, 0.25, 2.0, 1.5, 1.25, 1.125, 0.75, 0.875],
+            depth: vec![
+                1.0,
+                1.001,
+                f32::NAN,
+                0.999,
+                0.5,
+                0.25,
+                2.0,
+                1.5,
+                1.25,
+                1.125,
+                0.75,
+                0.875,
+            ],
         }
     }
 
@@ -248,12 +267,18 @@ mod tests {
         for encoding in [DepthEncoding::Millimetres, DepthEncoding::Metres] {
             let m = frame_to_messages(&f, header(5), encoding);
             assert_eq!(m.depth.encoding, encoding.as_str());
-            assert_eq!((m.color.header.clone(), m.info.header.clone()), (header(5), header(5)));
+            assert_eq!(
+                (m.color.header.clone(), m.info.header.clone()),
+                (header(5), header(5))
+            );
             let back = frame_from_messages(&m.color, &m.depth, &m.info).unwrap();
             assert_eq!((back.intrinsics, &back.rgb), (f.intrinsics, &f.rgb));
             for (a, b) in back.depth.iter().zip(&f.depth) {
                 // 16UC1 keeps whole millimetres; NaN (no return) survives as NaN.
-                assert!(a.is_nan() && b.is_nan() || (a - b).abs() <= 5e-4, "{a} vs {b}");
+                assert!(
+                    a.is_nan() && b.is_nan() || (a - b).abs() <= 5e-4,
+                    "{a} vs {b}"
+                );
             }
         }
     }
@@ -266,7 +291,10 @@ mod tests {
         small.intrinsics.height = 6;
         let other = frame_to_messages(&small, header(5), DepthEncoding::Metres);
         let err = frame_from_messages(&m.color, &other.depth, &m.info).unwrap_err();
-        assert!(matches!(err, CameraError::SizeMismatch { depth_w: 2, .. }), "{err}");
+        assert!(
+            matches!(err, CameraError::SizeMismatch { depth_w: 2, .. }),
+            "{err}"
+        );
         let err = frame_from_messages(&m.color, &m.depth, &other.info).unwrap_err();
         assert!(err.to_string().contains("camera_info is for 2x6"), "{err}");
         let err = frame_from_messages(&m.depth, &m.depth, &m.info).unwrap_err();

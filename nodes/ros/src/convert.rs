@@ -63,7 +63,10 @@ pub fn transform_from_msg(m: &TransformStamped) -> Result<Isometry3<f64>, Conver
         reason,
     };
     let q = Quaternion::new(r.w, r.x, r.y, r.z);
-    if ![t.x, t.y, t.z, r.x, r.y, r.z, r.w].iter().all(|v| v.is_finite()) {
+    if ![t.x, t.y, t.z, r.x, r.y, r.z, r.w]
+        .iter()
+        .all(|v| v.is_finite())
+    {
         return Err(err("non-finite translation or rotation".into()));
     }
     if (q.norm() - 1.0).abs() > 1e-3 {
@@ -208,7 +211,10 @@ mod tests {
         assert!((back.to_homogeneous() - pose.to_homogeneous()).norm() < 1e-12);
         let mut bad = m.clone();
         bad.transform.rotation.w = 2.0;
-        assert!(transform_from_msg(&bad).unwrap_err().to_string().contains("norm"));
+        assert!(transform_from_msg(&bad)
+            .unwrap_err()
+            .to_string()
+            .contains("norm"));
         bad.transform.rotation.w = f64::NAN;
         assert!(transform_from_msg(&bad).is_err());
     }

@@ -258,7 +258,15 @@ impl<'a> ScoopExecutor<'a> {
                 let tip_now = reference + state.offset;
                 let along_lag = -(state.offset.dot(&dir));
                 let reached = angle - state.pitch_offset.to_degrees();
-                if session.record(&tool, tip_now, force, torque, floor, reached, Some(along_lag)) {
+                if session.record(
+                    &tool,
+                    tip_now,
+                    force,
+                    torque,
+                    floor,
+                    reached,
+                    Some(along_lag),
+                ) {
                     break 'segments;
                 }
             }
@@ -270,7 +278,12 @@ impl<'a> ScoopExecutor<'a> {
 
     /// A scoop about to follow `path` with `gains`; draws the robot's
     /// repeatability offset from `rng`.
-    pub fn begin<R: Rng>(&self, path: &[ToolPose], gains: &ImpedanceGains, rng: &mut R) -> ScoopSession<'_> {
+    pub fn begin<R: Rng>(
+        &self,
+        path: &[ToolPose],
+        gains: &ImpedanceGains,
+        rng: &mut R,
+    ) -> ScoopSession<'_> {
         let repeat = Vector3::new(
             rng.random_range(-1.0..1.0),
             rng.random_range(-1.0..1.0),
@@ -650,18 +663,26 @@ impl ScoopSession<'_> {
             let from = self.prev_tip;
             let cut_to = tip.z;
             let mut cut = vec![0.0f64; n_mat];
-            ex.for_blade_cells(terrain, &mut self.visited, from, tip, dir, lateral, |t, i, j| {
-                let h = t.surface(i, j) as f64;
-                if h > cut_to {
-                    let floor_here = t.base[t.idx(i, j)] as f64;
-                    let target = cut_to.max(floor_here);
-                    if h > target {
-                        t.remove_top(i, j, (h - target) as f32, |m, dz| {
-                            cut[m as usize] += dz as f64 * cell_area
-                        });
+            ex.for_blade_cells(
+                terrain,
+                &mut self.visited,
+                from,
+                tip,
+                dir,
+                lateral,
+                |t, i, j| {
+                    let h = t.surface(i, j) as f64;
+                    if h > cut_to {
+                        let floor_here = t.base[t.idx(i, j)] as f64;
+                        let target = cut_to.max(floor_here);
+                        if h > target {
+                            t.remove_top(i, j, (h - target) as f32, |m, dz| {
+                                cut[m as usize] += dz as f64 * cell_area
+                            });
+                        }
                     }
-                }
-            });
+                },
+            );
             self.grow_window(terrain, tip.x, tip.y, geo.width + 0.02);
             let held: f64 = self.bucket.iter().sum();
             // The open scoop holds what lies inside it below the surface.
@@ -806,7 +827,8 @@ impl ScoopSession<'_> {
                 self.bucket[m] = 0.0;
             }
         } else if held > 0.0 {
-            let repose = self.bucket
+            let repose = self
+                .bucket
                 .iter()
                 .enumerate()
                 .map(|(m, v)| v * terrain.materials[m].repose_deg)

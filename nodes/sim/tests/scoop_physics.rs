@@ -382,14 +382,21 @@ fn a_session_stepped_from_reported_tip_poses_scoops_and_conserves_mass() {
         gains: HARD,
         grid_index: None,
     };
-    let path = scoop_tool_path(&action, t.surface_at(x, y), &ScoopTrajectoryParams::paper_defaults());
+    let path = scoop_tool_path(
+        &action,
+        t.surface_at(x, y),
+        &ScoopTrajectoryParams::paper_defaults(),
+    );
     let executor = ScoopExecutor::new(&cfg, &lib);
     let mut r = rng(9, 7);
     let mut session = executor.begin(&path, &HARD, &mut r);
     let mut rigid_contacts = 0;
     for seg in path.windows(2) {
         let (a, b) = (&seg[0], &seg[1]);
-        if !matches!(b.phase, Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift) {
+        if !matches!(
+            b.phase,
+            Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift
+        ) {
             continue;
         }
         let delta = b.position - a.position;
@@ -421,14 +428,28 @@ fn a_session_stepped_from_reported_tip_poses_scoops_and_conserves_mass() {
     let planned = path.iter().map(|p| p.scoop_angle_deg).fold(0.0, f64::max);
     let dir = scoop_core::toolpath::drag_direction(yaw);
     let o = session.finish(&mut t, planned, dir, &mut r);
-    assert_eq!(rigid_contacts, 0, "5 cm into a sand fill does not reach the floor");
+    assert_eq!(
+        rigid_contacts, 0,
+        "5 cm into a sand fill does not reach the floor"
+    );
     assert!(o.max_force > 1.0, "soil pushed back: {} N", o.max_force);
-    assert!(o.forces.iter().any(|f| f.tip_depth > 0.04), "the tip reached ~5 cm depth");
+    assert!(
+        o.forces.iter().any(|f| f.tip_depth > 0.04),
+        "the tip reached ~5 cm depth"
+    );
     assert_eq!(o.status, ScoopStatus::Succeeded, "{}", o.reason);
-    assert!(o.volume > 20e-6, "a rigid 5 cm sand scoop holds {} cm^3", o.volume * 1e6);
+    assert!(
+        o.volume > 20e-6,
+        "a rigid 5 cm sand scoop holds {} cm^3",
+        o.volume * 1e6
+    );
     let after = t.material_volumes(&lib);
     for m in 0..before.len() {
         let err = (before[m] - after[m] - o.contents[m]).abs();
-        assert!(err < 1e-6 * before[m].max(1e-6) + 1e-8, "{}: mass not conserved", lib.materials[m].name);
+        assert!(
+            err < 1e-6 * before[m].max(1e-6) + 1e-8,
+            "{}: mass not conserved",
+            lib.materials[m].name
+        );
     }
 }

@@ -14,7 +14,11 @@ use crate::SimWorld;
 /// Colour, aligned depth and camera info of one frame, stamped `stamp` in
 /// the colour optical frame.
 pub fn camera_messages(frame: &RgbdFrame, stamp: Time, depth: DepthEncoding) -> CameraMessages {
-    frame_to_messages(frame, Header::new(stamp, frames::CAMERA_COLOR_OPTICAL), depth)
+    frame_to_messages(
+        frame,
+        Header::new(stamp, frames::CAMERA_COLOR_OPTICAL),
+        depth,
+    )
 }
 
 /// The fixed frames of the simulated cell, for /tf_static: the world is

@@ -61,10 +61,26 @@ impl Camera {
         let m = camera_messages(&frame, Time::now(), params.depth_encoding);
         let fmt = |r: Result<(), String>| r.err();
         let failures: Vec<String> = [
-            fmt(self.color.async_publish(m.color).await.map_err(|e| format!("colour: {e:?}"))),
-            fmt(self.depth.async_publish(m.depth).await.map_err(|e| format!("depth: {e:?}"))),
-            fmt(self.color_info.async_publish(m.info.clone()).await.map_err(|e| format!("colour info: {e:?}"))),
-            fmt(self.depth_info.async_publish(m.info).await.map_err(|e| format!("depth info: {e:?}"))),
+            fmt(self
+                .color
+                .async_publish(m.color)
+                .await
+                .map_err(|e| format!("colour: {e:?}"))),
+            fmt(self
+                .depth
+                .async_publish(m.depth)
+                .await
+                .map_err(|e| format!("depth: {e:?}"))),
+            fmt(self
+                .color_info
+                .async_publish(m.info.clone())
+                .await
+                .map_err(|e| format!("colour info: {e:?}"))),
+            fmt(self
+                .depth_info
+                .async_publish(m.info)
+                .await
+                .map_err(|e| format!("depth info: {e:?}"))),
         ]
         .into_iter()
         .flatten()
@@ -95,7 +111,10 @@ fn reset(world: &mut SimWorld, r: &ResetTerrainRequest) -> ResetTerrainResponse 
             }
         }
         Err(e) => {
-            log::warn!("terrain reset refused ({r:?}): {e}; keeping {}", world.terrain_name());
+            log::warn!(
+                "terrain reset refused ({r:?}): {e}; keeping {}",
+                world.terrain_name()
+            );
             ResetTerrainResponse {
                 success: false,
                 message: e.to_string(),
@@ -113,8 +132,8 @@ async fn run(args: Args) -> Result<()> {
         .with_context(|| format!("simulator config in {}", args.config_dir.display()))?;
     let platform = Platform::load(&args.platform, &args.root)
         .with_context(|| format!("loading platform {}", args.platform.display()))?;
-    let mut world = SimWorld::new(assets, &params.terrain.choice()?)
-        .context("building the start terrain")?;
+    let mut world =
+        SimWorld::new(assets, &params.terrain.choice()?).context("building the start terrain")?;
 
     let env = RosEnvironment::from_env()?;
     let shutdown = ShutdownSignal::from_os_signals()?;
