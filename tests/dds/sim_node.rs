@@ -303,13 +303,14 @@ async fn terrain_resets_take_effect_and_bad_ones_are_refused() {
         seed: 11,
         ..Default::default()
     };
-    let sent_at = scoop_msgs::builtin_interfaces::Time::now().as_nanos();
     let ok = call(request.clone()).await;
+    let answered_at = scoop_msgs::builtin_interfaces::Time::now().as_nanos();
     assert!(ok.success, "{ok:?}");
     assert_eq!(ok.terrain_name, "single_gravel");
-    // Stamps after the response are frames of the new terrain (the reset
-    // runs between two frames); its camera has its own tilt, republished.
-    let after = listener.frame(sent_at + 500_000_000).await;
+    // The node renders and resets in one loop: a frame stamped after the
+    // response was rendered after the reset; its camera has its own tilt,
+    // republished on /tf_static.
+    let after = listener.frame(answered_at).await;
     let camera = listener.camera_pose().await;
     let truth = SimWorld::new(
         assets(),
