@@ -1,8 +1,6 @@
 //! Interop with an independent ROS 2 peer: Eclipse Cyclone DDS from Python
 //! (tests/peers/cyclone_peer.py), in a private network namespace.
 
-use std::io::{BufRead, BufReader};
-use std::process::{Child, Command, Stdio};
 use std::time::Duration;
 
 use scoop_msgs::msg::ScoopAction;
@@ -11,27 +9,7 @@ use scoop_ros::context::RosEnvironment;
 use scoop_ros::names::topics;
 use scoop_ros::{qos, SuiteNode};
 use scoop_system_tests as support;
-
-/// Kills the peer when the test ends, pass or fail.
-struct Peer(Child);
-
-impl Drop for Peer {
-    fn drop(&mut self) {
-        let _ = self.0.kill();
-        let _ = self.0.wait();
-    }
-}
-
-fn spawn_peer(args: &[&str]) -> Peer {
-    let child = Command::new(support::peer_python())
-        .arg(support::peer_script("cyclone_peer.py"))
-        .args(args)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::inherit())
-        .spawn()
-        .expect("start the Cyclone DDS peer");
-    Peer(child)
-}
+use scoop_system_tests::peer::cyclone_peer;
 
 /// The peer's pixel rule: channel c of (u, v) = (3u + 7v + 11c + seq) mod 256.
 fn expected_pixels(seq: u32) -> Vec<u8> {
@@ -96,7 +74,7 @@ async fn receive_images(
     if best_effort_writer {
         args.push("--best-effort");
     }
-    let _peer = spawn_peer(&args);
+    let _peer = cyclone_peer(&args);
     let mut count = 0;
     let result = {
         let deadline = tokio::time::sleep(window);
@@ -169,22 +147,19 @@ async fn cyclone_receives_chosen_action_field_by_field() {
         grid_index: 11_519,
     };
 
-    let mut peer = spawn_peer(&["receive-action", "--domain", "33", "--seconds", "30"]);
-    let stdout = peer.0.stdout.take().expect("piped stdout");
-    let line = tokio::task::spawn_blocking(move || {
-        let mut line = String::new();
-        BufReader::new(stdout).read_line(&mut line).map(|_| line)
-    });
-    tokio::pin!(line);
-    let mut tick = tokio::time::interval(Duration::from_millis(200));
-    let line = loop {
-        tokio::select! {
-            _ = tick.tick() => publisher.async_publish(action.clone()).await.expect("publish"),
-            l = &mut line => break l.expect("reader thread").expect("peer stdout"),
+    let mut peer = cyclone_peer(&["receive-action", "--domain", "33", "--seconds", "30"]);
+    // Publish until the peer prints what it received.
+    let got = {
+        let received = peer.expect("x");
+        tokio::pin!(received);
+        let mut tick = tokio::time::interval(Duration::from_millis(200));
+        loop {
+            tokio::select! {
+                _ = tick.tick() => publisher.async_publish(action.clone()).await.expect("publish"),
+                line = &mut received => break line,
+            }
         }
     };
-    let got: serde_json::Value =
-        serde_json::from_str(line.trim()).unwrap_or_else(|e| panic!("peer printed {line:?}: {e}"));
     assert_eq!(got["x"].as_f64(), Some(action.x));
     assert_eq!(got["y"].as_f64(), Some(action.y));
     assert_eq!(got["yaw"].as_f64(), Some(action.yaw));

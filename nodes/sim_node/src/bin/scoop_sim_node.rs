@@ -148,8 +148,8 @@ async fn run(args: Args) -> Result<()> {
     };
     let tf_static = node.publisher::<TfMessage>(topics::TF_STATIC, qos::latched_qos())?;
     let resets = node.service_server::<ResetTerrain>(services::RESET_TERRAIN)?;
-    let publish_frames = |world: &SimWorld| static_transforms(world, &platform, Time::now());
-    tf_static.async_publish(publish_frames(&world)).await?;
+    let static_frames = |world: &SimWorld| static_transforms(world, &platform, Time::now());
+    tf_static.async_publish(static_frames(&world)).await?;
     log::info!(
         "{}: {} on {} ({} Hz, depth {}), reset on {}",
         fq_name,
@@ -171,7 +171,7 @@ async fn run(args: Args) -> Result<()> {
                     let response = tokio::task::block_in_place(|| reset(&mut world, &r));
                     if response.success {
                         // The camera of a new terrain has its own small tilt.
-                        if let Err(e) = tf_static.async_publish(publish_frames(&world)).await {
+                        if let Err(e) = tf_static.async_publish(static_frames(&world)).await {
                             log::warn!("/tf_static not republished: {e:?}");
                         }
                     }
