@@ -245,6 +245,40 @@ async fn stop(task: tokio::task::JoinHandle<()>) {
     let _ = task.await;
 }
 
+/// Our writer with `writer_qos` against an rclpy subscriber with
+/// `profile` on `topic`: rclpy reports the incompatible `policy` (so the
+/// endpoints did discover each other) and receives nothing.
+async fn our_writer_never_reaches_rclpy(
+    node: &mut SuiteNode,
+    domain: u16,
+    topic: &str,
+    writer_qos: ros2_client::QosProfile,
+    profile: &str,
+    policy: &str,
+) {
+    let mut subscriber = rclpy_peer(
+        domain,
+        &["qos-subscribe", "--profile", profile, "--topic", topic],
+    );
+    let task = keep_publishing(
+        node.publisher::<StringMsg>(topic, writer_qos).unwrap(),
+        "must not arrive",
+    );
+    let event = subscriber.expect("event").await;
+    assert_eq!(event["event"], "incompatible_qos");
+    assert!(
+        event["policy"].as_str().unwrap().contains(policy),
+        "{event}"
+    );
+    while let Some(line) = subscriber.next_within(Duration::from_secs(3)).await {
+        assert!(
+            line.get("data").is_none(),
+            "our writer reached rclpy's {profile} reader on {topic}: {line}"
+        );
+    }
+    stop(task).await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn rclpy_default_and_sensor_data_profiles_match_ours_both_ways() {
     let mut node = start(62, "interop_qos");
@@ -356,33 +390,15 @@ async fn best_effort_writers_never_reach_reliable_readers_either_way() {
     );
 
     // Our sensor-data publisher vs rclpy's default (reliable) subscriber.
-    let mut subscriber = rclpy_peer(
+    our_writer_never_reaches_rclpy(
+        &mut node,
         63,
-        &[
-            "qos-subscribe",
-            "--profile",
-            "default",
-            "--topic",
-            "/interop/qos/mismatch_out",
-        ],
-    );
-    let task = keep_publishing(
-        node.publisher::<StringMsg>("/interop/qos/mismatch_out", qos::sensor_data_qos())
-            .unwrap(),
-        "must not arrive",
-    );
-    let event = subscriber.expect("event").await;
-    assert!(
-        event["policy"].as_str().unwrap().contains("RELIABILITY"),
-        "{event}"
-    );
-    while let Some(line) = subscriber.next_within(Duration::from_secs(3)).await {
-        assert!(
-            line.get("data").is_none(),
-            "our BEST_EFFORT writer reached rclpy's RELIABLE reader: {line}"
-        );
-    }
-    stop(task).await;
+        "/interop/qos/mismatch_out",
+        qos::sensor_data_qos(),
+        "default",
+        "RELIABILITY",
+    )
+    .await;
     drop(reliable_in);
     node.shutdown().await;
 }
@@ -435,33 +451,15 @@ async fn latched_samples_reach_late_joiners_both_ways_and_volatile_writers_do_no
     );
 
     // A VOLATILE writer cannot serve a TRANSIENT_LOCAL reader.
-    let mut strict = rclpy_peer(
+    our_writer_never_reaches_rclpy(
+        &mut node,
         64,
-        &[
-            "qos-subscribe",
-            "--profile",
-            "latched",
-            "--topic",
-            "/interop/qos/volatile_out",
-        ],
-    );
-    let task = keep_publishing(
-        node.publisher::<StringMsg>("/interop/qos/volatile_out", qos::default_qos())
-            .unwrap(),
-        "must not arrive",
-    );
-    let event = strict.expect("event").await;
-    assert!(
-        event["policy"].as_str().unwrap().contains("DURABILITY"),
-        "{event}"
-    );
-    while let Some(line) = strict.next_within(Duration::from_secs(2)).await {
-        assert!(
-            line.get("data").is_none(),
-            "a VOLATILE writer reached a TRANSIENT_LOCAL reader: {line}"
-        );
-    }
-    stop(task).await;
+        "/interop/qos/volatile_out",
+        qos::default_qos(),
+        "latched",
+        "DURABILITY",
+    )
+    .await;
     drop((latched_out, latched_in));
     node.shutdown().await;
 }
