@@ -34,6 +34,24 @@ MSG
   exit 1
 fi
 
+# rosidl compiles Python bindings: the interpreter's C headers must be there
+# (Debian ships them apart, in python3.11-dev).
+has_headers() {
+  "$1" -c 'import os, sysconfig, sys; sys.exit(not os.path.exists(os.path.join(sysconfig.get_paths()["include"], "Python.h")))'
+}
+if ! has_headers "$python311"; then
+  if command -v apt-get >/dev/null && [ "$(readlink -f "$python311")" = /usr/bin/python3.11 ]; then
+    log "installing python3.11-dev (Python.h, for rosidl's Python bindings)"
+    as_root() { if [ "$(id -u)" -eq 0 ]; then "$@"; else sudo "$@"; fi; }
+    as_root apt-get update -qq
+    as_root env DEBIAN_FRONTEND=noninteractive apt-get install -y -qq python3.11-dev
+  fi
+  has_headers "$python311" || {
+    echo "[setup] $python311 has no C headers (Python.h); rosidl needs them: install the interpreter's -dev package" >&2
+    exit 1
+  }
+fi
+
 # --- the Jazzy wheels ----------------------------------------------------------
 venv="$SCOOP_JAZZY/venv"
 lock=tests/peers/jazzy-requirements.txt
