@@ -122,7 +122,6 @@ pub struct SimWorld {
     terrain_name: String,
     camera: Camera,
     render_rng: ChaCha8Rng,
-    frames: u64,
 }
 
 impl SimWorld {
@@ -135,7 +134,6 @@ impl SimWorld {
             terrain_name: built.name,
             camera,
             render_rng,
-            frames: 0,
         })
     }
 
@@ -145,13 +143,11 @@ impl SimWorld {
         (self.camera, self.render_rng) = camera_for(&self.assets, built.seed);
         self.terrain = built.terrain;
         self.terrain_name = built.name;
-        self.frames = 0;
         Ok(())
     }
 
     /// The next camera frame, with fresh sensor noise.
     pub fn capture(&mut self) -> RgbdFrame {
-        self.frames += 1;
         render(
             &self.terrain,
             &self.assets.library,
@@ -175,11 +171,6 @@ impl SimWorld {
 
     pub fn assets(&self) -> &SimAssets {
         &self.assets
-    }
-
-    /// Frames captured since the last reset.
-    pub fn frames(&self) -> u64 {
-        self.frames
     }
 }
 
