@@ -15,6 +15,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/ScoopTrajectory.msg"
   "msg/ScoopResult.msg"
   "msg/EpisodeStatus.msg"
+  "msg/ScoopTruth.msg"
   "srv/CaptureObservation.srv"
   "srv/MeasureVolume.srv"
   "srv/ResetTerrain.srv"

@@ -129,6 +129,7 @@ macro_rules! for_each_message_type {
         $callback!($crate::msg::ScoopPredictions);
         $callback!($crate::msg::ScoopTrajectory);
         $callback!($crate::msg::ScoopResult);
+        $callback!($crate::msg::ScoopTruth);
         $callback!($crate::msg::EpisodeStatus);
         $callback!($crate::srv::CaptureObservationRequest);
         $callback!($crate::srv::CaptureObservationResponse);

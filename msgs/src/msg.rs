@@ -123,6 +123,23 @@ pub struct ScoopResult {
 }
 crate::ros_message!(ScoopResult, "scoop_msgs", "ScoopResult");
 
+/// scoop_msgs/msg/ScoopTruth: the simulator's ground truth of one scoop.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ScoopTruth {
+    pub header: Header,
+    pub terrain_name: String,
+    pub status: u8,
+    pub reason: String,
+    pub materials: Vec<String>,
+    pub contents_cm3: Vec<f64>,
+    pub volume_cm3: f64,
+    pub terrain_lost_cm3: f64,
+    pub achieved_depth: f64,
+    pub max_force: f64,
+    pub closed_angle_deg: f64,
+}
+crate::ros_message!(ScoopTruth, "scoop_msgs", "ScoopTruth");
+
 /// scoop_msgs/msg/EpisodeStatus: where an episode stands.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct EpisodeStatus {

@@ -347,3 +347,36 @@ pub fn scoop_orientation(yaw: f64, scoop_angle_deg: f64) -> UnitQuaternion<f64> 
     let y = z.cross(&x);
     UnitQuaternion::from_rotation_matrix(&Rotation3::from_basis_unchecked(&[x, y, z]))
 }
+
+/// Yaw (rad, drag direction about tray z) and scoop angle (deg) of a tool
+/// orientation: the inverse of [`scoop_orientation`] for an arm that keeps
+/// the scoop's lateral axis horizontal (read from the blade's axis only,
+/// so a small roll does not change them).
+pub fn scoop_angles(r: &UnitQuaternion<f64>) -> (f64, f64) {
+    let (x, z) = (r * Vector3::x(), r * Vector3::z());
+    let yaw = x.x.atan2(-x.y);
+    let u = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+    let descent = (-z.z).atan2(z.dot(&u));
+    (yaw, 180.0 - descent.to_degrees())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scoop_angles_invert_scoop_orientation() {
+        for yaw_deg in [-170.0f64, -90.0, 0.0, 45.0, 135.0, 180.0] {
+            for angle in [135.0, 160.0, 190.0, 200.0] {
+                let (yaw, a) = scoop_angles(&scoop_orientation(yaw_deg.to_radians(), angle));
+                let dyaw = (yaw - yaw_deg.to_radians() + std::f64::consts::PI)
+                    .rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                assert!(
+                    dyaw.abs() < 1e-9 && (a - angle).abs() < 1e-9,
+                    "{yaw_deg} {angle}: {yaw} {a}"
+                );
+            }
+        }
+    }
+}

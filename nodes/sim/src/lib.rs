@@ -11,6 +11,7 @@ pub mod relax;
 pub mod render;
 pub mod scoop;
 pub mod terrain;
+pub mod tool_contact;
 
 /// Path of a file in the repository's config/ folder (for tests and tools
 /// run from a checkout).

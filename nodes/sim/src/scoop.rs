@@ -249,8 +249,12 @@ impl<'a> ScoopExecutor<'a> {
                     scoop_angle_deg: angle,
                     yaw: b.yaw,
                     motion,
+                    // Nominal: a step is at most one substep of path
+                    // (length / ceil(length / substep)); the dataset was
+                    // generated with the substep itself.
+                    step_length: phys.substep,
                 };
-                let (force, torque) = session.contact(terrain, &tool, force, rng);
+                let (force, torque) = session.contact(self, terrain, &tool, force, rng);
 
                 for _ in 0..controls {
                     state.step(gains, &self.admittance, &force, torque, control_dt);
@@ -259,6 +263,7 @@ impl<'a> ScoopExecutor<'a> {
                 let along_lag = -(state.offset.dot(&dir));
                 let reached = angle - state.pitch_offset.to_degrees();
                 if session.record(
+                    self,
                     &tool,
                     tip_now,
                     force,
@@ -273,7 +278,7 @@ impl<'a> ScoopExecutor<'a> {
         }
         let planned_close = path.iter().map(|p| p.scoop_angle_deg).fold(0.0, f64::max);
         let berm_dir = path.get(3).map_or(Vector3::x(), |p| drag_direction(p.yaw));
-        session.finish(terrain, planned_close, berm_dir, rng)
+        session.finish(self, terrain, planned_close, berm_dir, rng)
     }
 
     /// A scoop about to follow `path` with `gains`; draws the robot's
@@ -283,7 +288,26 @@ impl<'a> ScoopExecutor<'a> {
         path: &[ToolPose],
         gains: &ImpedanceGains,
         rng: &mut R,
-    ) -> ScoopSession<'_> {
+    ) -> ScoopSession {
+        self.begin_at(
+            path.get(1).map_or(0.0, |p| p.position.z),
+            path.last().map_or(180.0, |p| p.scoop_angle_deg),
+            gains,
+            rng,
+        )
+    }
+
+    /// A scoop entering soil whose surface was at `start_surface` (m, the
+    /// height achieved depth is measured from), with `closed_angle_deg` as
+    /// the angle reported until closing is seen, tracked with `gains`;
+    /// draws the robot's repeatability offset from `rng`.
+    pub fn begin_at<R: Rng>(
+        &self,
+        start_surface: f64,
+        closed_angle_deg: f64,
+        gains: &ImpedanceGains,
+        rng: &mut R,
+    ) -> ScoopSession {
         let repeat = Vector3::new(
             rng.random_range(-1.0..1.0),
             rng.random_range(-1.0..1.0),
@@ -291,7 +315,6 @@ impl<'a> ScoopExecutor<'a> {
         ) * self.config.physics.repeatability;
         let n_mat = self.library.materials.len();
         ScoopSession {
-            executor: self,
             gains: *gains,
             bucket: vec![0.0; n_mat],
             heap: vec![0.0; n_mat],
@@ -300,11 +323,11 @@ impl<'a> ScoopExecutor<'a> {
             status: ScoopStatus::Succeeded,
             reason: String::new(),
             achieved_depth: 0.0,
-            closed_angle: path.last().map_or(180.0, |p| p.scoop_angle_deg),
+            closed_angle: closed_angle_deg,
             ride_floor: f64::NEG_INFINITY,
             ride_until_s: 0.0,
             path_s: 0.0,
-            start_surface: path.get(1).map_or(0.0, |p| p.position.z),
+            start_surface,
             repeat,
             window: (usize::MAX, usize::MAX, 0, 0),
             visited: Vec::with_capacity(256),
@@ -361,6 +384,7 @@ impl<'a> ScoopExecutor<'a> {
         dir: Vector3<f64>,
         lateral: Vector3<f64>,
         top: Option<MaterialId>,
+        step_length: f64,
         rng: &mut R,
     ) -> Option<Obstacle> {
         let geo = &self.config.scoop;
@@ -412,8 +436,7 @@ impl<'a> ScoopExecutor<'a> {
         if material.kind != MaterialKind::Granular || em.jam <= 0.0 {
             return None;
         }
-        let per_step =
-            em.jam * self.config.physics.substep / 0.06 * (material.grain_size / 0.02).min(3.0);
+        let per_step = em.jam * step_length / 0.06 * (material.grain_size / 0.02).min(3.0);
         if rng.random::<f64>() >= per_step {
             return None;
         }
@@ -523,6 +546,9 @@ pub struct ToolSample {
     pub yaw: f64,
     /// Unit direction the tool is moving in (zero when it only turns).
     pub motion: Vector3<f64>,
+    /// m the tool moved since the last step: chance events (grains
+    /// wedging) happen per distance, not per step.
+    pub step_length: f64,
 }
 
 /// One scoop in progress on a terrain: what the scoop holds and has pushed
@@ -532,8 +558,7 @@ pub struct ToolSample {
 /// [`ScoopSession::contact`], [`ScoopSession::record`]) and closes it with
 /// [`ScoopSession::finish`]; [`ScoopExecutor::execute`] is the in-process
 /// driver along a reference path.
-pub struct ScoopSession<'e> {
-    executor: &'e ScoopExecutor<'e>,
+pub struct ScoopSession {
     gains: ImpedanceGains,
     bucket: Vec<f64>,
     heap: Vec<f64>,
@@ -557,7 +582,7 @@ pub struct ScoopSession<'e> {
     cut_depth: f64,
 }
 
-impl ScoopSession<'_> {
+impl ScoopSession {
     /// The tool has moved `ds` metres further along its path.
     pub fn advance(&mut self, ds: f64) {
         self.path_s += ds;
@@ -580,12 +605,12 @@ impl ScoopSession<'_> {
     /// last step and takes the cut into the scoop or the heap ahead.
     pub fn contact<R: Rng>(
         &mut self,
+        ex: &ScoopExecutor,
         terrain: &mut Terrain,
         tool: &ToolSample,
         mut force: Vector3<f64>,
         rng: &mut R,
     ) -> (Vector3<f64>, f64) {
-        let ex = self.executor;
         let geo = &ex.config.scoop;
         let phys = &ex.config.physics;
         let n_mat = ex.library.materials.len();
@@ -703,7 +728,9 @@ impl ScoopSession<'_> {
 
         // Obstacles in the blade's way: rocks, or wedged coarse grains.
         if phase == Phase::Drag && self.path_s > self.ride_until_s {
-            if let Some(obstacle) = ex.obstacle_at(terrain, tip, dir, lateral, top, rng) {
+            if let Some(obstacle) =
+                ex.obstacle_at(terrain, tip, dir, lateral, top, tool.step_length, rng)
+            {
                 match ex.resolve_obstacle(&obstacle, &self.gains, rng) {
                     ObstacleOutcome::RideOver(rise) => {
                         // The tip slides up and over: the obstacle acts as
@@ -756,6 +783,7 @@ impl ScoopSession<'_> {
     #[allow(clippy::too_many_arguments)]
     pub fn record(
         &mut self,
+        ex: &ScoopExecutor,
         tool: &ToolSample,
         tip: Vector3<f64>,
         force: Vector3<f64>,
@@ -764,7 +792,7 @@ impl ScoopSession<'_> {
         reached_angle_deg: f64,
         along_lag: Option<f64>,
     ) -> bool {
-        let phys = &self.executor.config.physics;
+        let phys = &ex.config.physics;
         let depth_now = self.start_surface - tip.z;
         if matches!(tool.phase, Phase::Penetrate | Phase::Drag) {
             self.achieved_depth = self
@@ -808,12 +836,12 @@ impl ScoopSession<'_> {
     /// disturbed region relaxes.
     pub fn finish<R: Rng>(
         mut self,
+        ex: &ScoopExecutor,
         terrain: &mut Terrain,
         planned_close_deg: f64,
         berm_dir: Vector3<f64>,
         rng: &mut R,
     ) -> ScoopOutcome {
-        let ex = self.executor;
         let geo = &ex.config.scoop;
         let phys = &ex.config.physics;
         let n_mat = ex.library.materials.len();

@@ -417,17 +417,28 @@ fn a_session_stepped_from_reported_tip_poses_scoops_and_conserves_mass() {
                 scoop_angle_deg: a.scoop_angle_deg + (b.scoop_angle_deg - a.scoop_angle_deg) * f,
                 yaw: b.yaw,
                 motion: delta.try_normalize(1e-12).unwrap_or_default(),
+                step_length: delta.norm() / steps as f64,
             };
-            let (force, torque) = session.contact(&mut t, &tool, Default::default(), &mut r);
+            let (force, torque) =
+                session.contact(&executor, &mut t, &tool, Default::default(), &mut r);
             // The arm reports where it is; nothing here knows a reference.
-            if session.record(&tool, tip, force, torque, floor, tool.scoop_angle_deg, None) {
+            if session.record(
+                &executor,
+                &tool,
+                tip,
+                force,
+                torque,
+                floor,
+                tool.scoop_angle_deg,
+                None,
+            ) {
                 break;
             }
         }
     }
     let planned = path.iter().map(|p| p.scoop_angle_deg).fold(0.0, f64::max);
     let dir = scoop_core::toolpath::drag_direction(yaw);
-    let o = session.finish(&mut t, planned, dir, &mut r);
+    let o = session.finish(&executor, &mut t, planned, dir, &mut r);
     assert_eq!(
         rigid_contacts, 0,
         "5 cm into a sand fill does not reach the floor"

@@ -9,8 +9,10 @@
 //! scoop's contents from stepwise physics) is still in-process only
 //! (`scoop_sim::scoop::ScoopExecutor`).
 
+pub mod arm;
 pub mod messages;
 pub mod params;
+pub mod robot;
 pub mod world;
 
 pub use params::SimNodeParams;

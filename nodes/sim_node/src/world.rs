@@ -7,7 +7,9 @@ use scoop_dataset::protocol::terrains;
 use scoop_dataset::{SimAssets, Split};
 use scoop_sim::noise::rng;
 use scoop_sim::render::{render, Camera};
+use scoop_sim::scoop::ScoopExecutor;
 use scoop_sim::terrain::Terrain;
+use scoop_sim::tool_contact::{ContactStep, ToolContact, ToolPose};
 
 /// Which terrain the simulator holds.
 #[derive(Clone, Debug, PartialEq)]
@@ -122,6 +124,8 @@ pub struct SimWorld {
     terrain_name: String,
     camera: Camera,
     render_rng: ChaCha8Rng,
+    /// Draws of the scoop physics (force noise, wedging, spill).
+    physics_rng: ChaCha8Rng,
 }
 
 impl SimWorld {
@@ -134,6 +138,7 @@ impl SimWorld {
             terrain_name: built.name,
             camera,
             render_rng,
+            physics_rng: rng(built.seed, PHYSICS_STREAM),
         })
     }
 
@@ -141,6 +146,7 @@ impl SimWorld {
     pub fn reset(&mut self, choice: &TerrainChoice) -> Result<(), WorldError> {
         let built = build(&self.assets, choice)?;
         (self.camera, self.render_rng) = camera_for(&self.assets, built.seed);
+        self.physics_rng = rng(built.seed, PHYSICS_STREAM);
         self.terrain = built.terrain;
         self.terrain_name = built.name;
         Ok(())
@@ -157,12 +163,23 @@ impl SimWorld {
         )
     }
 
+    /// One control period of the scoop in the terrain, the tool at `pose`.
+    pub fn step_contact(&mut self, contact: &mut ToolContact, pose: &ToolPose) -> ContactStep {
+        let executor = ScoopExecutor::new(&self.assets.sim, &self.assets.library);
+        contact.step(&executor, &mut self.terrain, pose, &mut self.physics_rng)
+    }
+
     pub fn camera(&self) -> &Camera {
         &self.camera
     }
 
     pub fn terrain(&self) -> &Terrain {
         &self.terrain
+    }
+
+    /// The terrain, to build a scenario by hand (a rock placed, a plate).
+    pub fn terrain_mut(&mut self) -> &mut Terrain {
+        &mut self.terrain
     }
 
     pub fn terrain_name(&self) -> &str {
@@ -173,6 +190,10 @@ impl SimWorld {
         &self.assets
     }
 }
+
+/// The terrain seed's stream for scoop physics, as dataset generation
+/// draws it (the draws per scoop differ: the node steps per control period).
+const PHYSICS_STREAM: u64 = 5;
 
 /// Camera and sensor-noise stream as dataset generation draws them for a
 /// terrain seed (scoop_dataset::generate::collect_terrain), so the first

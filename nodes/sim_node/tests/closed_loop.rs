@@ -1,0 +1,244 @@
+//! The controller library driving the simulated robot in process, as the
+//! two nodes do over DDS: one ScoopExecution step per control period from
+//! the robot's last reported state (a period of delay), the robot stepped
+//! under the command. Against ScoopExecutor::execute on the same terrain.
+
+use std::path::{Path, PathBuf};
+
+use scoop_controller::execution::{Measurement, ScoopExecution, Step};
+use scoop_controller::interfaces::{self, JointCommand};
+use scoop_controller::Platform;
+use scoop_core::{Action, ImpedanceGains, ScoopStatus, ScoopTrajectoryParams, Stiffness};
+use scoop_dataset::SimAssets;
+use scoop_msgs::std_msgs::Header;
+use scoop_sim::noise::rng;
+use scoop_sim::scoop::{ScoopExecutor, ScoopOutcome};
+use scoop_sim::tool_contact::{ToolContact, ToolContactParams};
+use scoop_sim_node::arm::SimArm;
+use scoop_sim_node::robot::SimRobot;
+use scoop_sim_node::{SimWorld, TerrainChoice};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+const CONTACT: ToolContactParams = ToolContactParams {
+    rigid_stiffness: 5000.0,
+    exit_height: 0.01,
+    close_threshold_deg: 3.0,
+};
+
+struct Run {
+    result: scoop_controller::execution::ExecutionResult,
+    outcome: Option<ScoopOutcome>,
+    terrain_lost: f64,
+    held: f64,
+}
+
+fn over_the_loop(world: &mut SimWorld, platform: &Platform, action: &Action) -> Run {
+    let params = ScoopTrajectoryParams::paper_defaults();
+    let surface = world.terrain().surface_at(action.x, action.y);
+    let before: f64 = world
+        .terrain()
+        .material_volumes(&world.assets().library)
+        .iter()
+        .sum();
+    let plan = platform.timed_trajectory(action, surface, &params).unwrap();
+    let n = world.assets().library.materials.len();
+    let mut robot = SimRobot::new(
+        SimArm::new(platform.config.home.clone(), 2.0),
+        ToolContact::new(CONTACT, action.gains, params.close_angle_deg, n),
+    );
+    let dt = 1.0 / platform.config.controller.rate_hz;
+    let (mut state, _) = robot.step(platform, world, dt);
+    let mut execution = ScoopExecution::from_timed(platform, &plan, &state.joints).unwrap();
+    let mut outcome = None;
+    let mut now = 0.0;
+    let result = loop {
+        execution.joint_state_received(now);
+        let step = execution.step(&Measurement {
+            now,
+            joints: &state.joints,
+            force: state.force,
+            torque: state.torque,
+        });
+        match step {
+            Step::Command(q) => {
+                let cmd = interfaces::trajectory_command(platform, &q, Header::default());
+                robot
+                    .command(platform, &JointCommand::Trajectory(cmd), dt)
+                    .unwrap();
+            }
+            Step::Finished(r) => break r,
+        }
+        let (s, ended) = robot.step(platform, world, dt);
+        state = s;
+
+        if ended.is_some() {
+            outcome = ended;
+        }
+        now += dt;
+    };
+    let after: f64 = world
+        .terrain()
+        .material_volumes(&world.assets().library)
+        .iter()
+        .sum();
+    Run {
+        result,
+        outcome,
+        terrain_lost: before - after,
+        held: robot.contact.held().iter().sum(),
+    }
+}
+
+fn in_process(world: &SimWorld, action: &Action, seed: u64) -> ScoopOutcome {
+    let params = ScoopTrajectoryParams::paper_defaults();
+    let mut terrain = world.terrain().clone();
+    let surface = terrain.surface_at(action.x, action.y);
+    let path = scoop_core::toolpath::scoop_tool_path(action, surface, &params);
+    let a = world.assets();
+    ScoopExecutor::new(&a.sim, &a.library).execute(
+        &mut terrain,
+        &path,
+        &action.gains,
+        &mut rng(seed, 11),
+    )
+}
+
+fn action(x: f64, y: f64, yaw: f64, depth: f64, stiffness: Stiffness) -> Action {
+    let gains = match stiffness {
+        Stiffness::Soft => ImpedanceGains::PAPER_SOFT,
+        Stiffness::Hard => ImpedanceGains::PAPER_HARD,
+    };
+    Action {
+        x,
+        y,
+        yaw,
+        depth,
+        stiffness,
+        gains,
+        grid_index: None,
+    }
+}
+
+fn world(recipe: &str, material: &str, seed: u64) -> SimWorld {
+    let assets = SimAssets::load(&root().join("config")).unwrap();
+    let choice = TerrainChoice::Recipe {
+        recipe: recipe.into(),
+        materials: vec![material.into()],
+        seed,
+    };
+    SimWorld::new(assets, &choice).unwrap()
+}
+
+fn ur5e() -> Platform {
+    Platform::load(&root().join("config/platforms/uiuc_ur5e.yaml"), &root()).unwrap()
+}
+
+fn mean(v: impl Iterator<Item = f64>) -> f64 {
+    let v: Vec<f64> = v.collect();
+    v.iter().sum::<f64>() / v.len() as f64
+}
+
+/// The loop and the executor run one physics (ScoopSession) under one
+/// admittance law; what differs is timing: the controller's 100 Hz with a
+/// period of delay and its own path timing (3 cm/s in soil, not 5), the
+/// soil resolved per 2 mm of actual travel rather than of reference path,
+/// the scoop angle the arm really holds (the executor uses the
+/// reference's), and other noise draws. Seen on sand: the loop holds 15 %
+/// less than the executor's mean over five seeds (whose own spread is
+/// 4 %), and reaches the same depth within 2 mm; the bounds are 25 % and
+/// 4 mm.
+#[test]
+fn the_controller_and_simulated_arm_scoop_what_the_executor_scoops_and_conserve_mass() {
+    let platform = ur5e();
+    let mut w = world("single", "sand", 5);
+    let a = action(0.40, 0.30, 0.0, 0.04, Stiffness::Hard);
+    let executor: Vec<ScoopOutcome> = (0..5).map(|s| in_process(&w, &a, s)).collect();
+    let run = over_the_loop(&mut w, &platform, &a);
+    assert_eq!(
+        run.result.outcome,
+        ScoopStatus::Succeeded,
+        "{}",
+        run.result.reason
+    );
+    let o = run.outcome.expect("the scoop ended in the terrain");
+    assert_eq!(o.status, ScoopStatus::Succeeded, "{}", o.reason);
+    let expected = mean(executor.iter().map(|e| e.volume));
+    assert!(
+        (o.volume - expected).abs() < 0.25 * expected,
+        "loop {:.1} cm^3, executor {:.1} cm^3",
+        o.volume * 1e6,
+        expected * 1e6
+    );
+    let depth = mean(executor.iter().map(|e| e.achieved_depth));
+    assert!(
+        (o.achieved_depth - depth).abs() < 0.004,
+        "loop {:.4} m, executor {depth:.4} m",
+        o.achieved_depth
+    );
+    // What left the terrain is in the scoop; the spill went back to it.
+    assert!(run.held > 0.0);
+    assert!(
+        (run.terrain_lost - run.held).abs() < 1e-9,
+        "terrain lost {} m^3, scoop holds {} m^3",
+        run.terrain_lost,
+        run.held
+    );
+}
+
+#[test]
+fn soft_digs_shallower_than_hard_by_roughly_the_executors_ratio() {
+    let platform = ur5e();
+    let depth_of = |stiffness| {
+        let mut w = world("single", "sand", 5);
+        let a = action(0.40, 0.30, 0.0, 0.04, stiffness);
+        let executor = mean((0..5).map(|s| in_process(&w, &a, s).achieved_depth));
+        let run = over_the_loop(&mut w, &platform, &a);
+        (run.outcome.expect("ended").achieved_depth, executor)
+    };
+    let (soft, soft_executor) = depth_of(Stiffness::Soft);
+    let (hard, hard_executor) = depth_of(Stiffness::Hard);
+    assert!(soft < hard, "soft {soft:.4} m, hard {hard:.4} m");
+    let (ratio, expected) = (soft / hard, soft_executor / hard_executor);
+    assert!(
+        (ratio - expected).abs() < 0.15,
+        "soft/hard depth over the loop {ratio:.2}, in the executor {expected:.2}"
+    );
+}
+
+/// A hard scoop into a bed of rocks (the paper's Single Rock terrain):
+/// the executor jams in most draws, on the force of rocks wedged against
+/// the blade (the arm's protective stop); over the loop the blade stops
+/// against them, the controller sees the tip fall behind its reference
+/// and ends the scoop as jammed, with the reason.
+#[test]
+fn a_hard_scoop_into_a_rock_bed_ends_jammed_with_a_reason() {
+    let platform = ur5e();
+    let mut w = world("single", "rock", 5);
+    let a = action(0.40, 0.30, 0.0, 0.04, Stiffness::Hard);
+    let jams = (0..8)
+        .filter(|s| in_process(&w, &a, *s).status == ScoopStatus::Jammed)
+        .count();
+    assert!(jams >= 6, "the executor jams in {jams} of 8 draws");
+    let run = over_the_loop(&mut w, &platform, &a);
+    let o = run.outcome.expect("the scoop met the terrain");
+    assert_eq!(o.status, ScoopStatus::Jammed, "{}", o.reason);
+    assert!(o.reason.contains("exceeded"), "{}", o.reason);
+    assert!(
+        o.volume == 0.0 && run.held == 0.0,
+        "a jammed scoop holds nothing"
+    );
+    assert_eq!(
+        run.result.outcome,
+        ScoopStatus::Jammed,
+        "{}",
+        run.result.reason
+    );
+    assert!(
+        run.result.reason.contains("from its reference"),
+        "{}",
+        run.result.reason
+    );
+}
