@@ -49,6 +49,7 @@ STANDARD_TYPES = [
     "trajectory_msgs/msg/JointTrajectoryPoint",
     "trajectory_msgs/msg/JointTrajectory",
     "tf2_msgs/msg/TFMessage",
+    "rosgraph_msgs/msg/Clock",
     "visualization_msgs/msg/UVCoordinate",
     "visualization_msgs/msg/MeshFile",
     "visualization_msgs/msg/Marker",

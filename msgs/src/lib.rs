@@ -17,6 +17,7 @@ pub mod action;
 pub mod builtin_interfaces;
 pub mod geometry_msgs;
 pub mod msg;
+pub mod rosgraph_msgs;
 pub mod sensor_msgs;
 pub mod srv;
 pub mod std_msgs;
@@ -120,6 +121,7 @@ macro_rules! for_each_message_type {
         $callback!($crate::trajectory_msgs::JointTrajectoryPoint);
         $callback!($crate::trajectory_msgs::JointTrajectory);
         $callback!($crate::tf2_msgs::TfMessage);
+        $callback!($crate::rosgraph_msgs::Clock);
         $callback!($crate::visualization_msgs::UvCoordinate);
         $callback!($crate::visualization_msgs::MeshFile);
         $callback!($crate::visualization_msgs::Marker);

@@ -104,7 +104,7 @@ fn every_message_type_matches_independent_cdr() {
     );
     assert_eq!(
         checked.len(),
-        48,
+        49,
         "type count changed: update this test and the goldens"
     );
 }

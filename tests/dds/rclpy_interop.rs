@@ -134,7 +134,7 @@ async fn every_message_type_crosses_between_rclpy_and_rust_both_ways() {
         };
     }
     scoop_msgs::for_each_message_type!(add);
-    assert_eq!(crossings.len(), 36, "message types (project + standard)");
+    assert_eq!(crossings.len(), 37, "message types (project + standard)");
 
     let goldens = support::repo_root().join("msgs/tests/golden/cdr_golden.json");
     let mut peer = rclpy_peer(61, &["topics", "--goldens", goldens.to_str().unwrap()]);

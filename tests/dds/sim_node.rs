@@ -2,7 +2,8 @@
 //! over the tray, over DDS in a private network namespace: what it
 //! publishes passes the perception library's checks and maps to the
 //! simulator's true heightfield; terrain resets; the real ROS 2 Jazzy
-//! (rclpy) and Cyclone DDS receive its camera streams intact.
+//! (rclpy) and Cyclone DDS receive its camera streams and joint states
+//! intact. The arm in the loop: dds/sim_arm.rs.
 
 use std::collections::HashMap;
 use std::time::Duration;
@@ -10,7 +11,7 @@ use std::time::Duration;
 use futures::StreamExt;
 use nalgebra::Isometry3;
 use scoop_dataset::SimAssets;
-use scoop_msgs::sensor_msgs::{CameraInfo, Image};
+use scoop_msgs::sensor_msgs::{CameraInfo, Image, JointState};
 use scoop_msgs::srv::{ResetTerrain, ResetTerrainRequest};
 use scoop_msgs::tf2_msgs::TfMessage;
 use scoop_perception::TrayHeightmap;
@@ -354,14 +355,19 @@ fn hex_digest(data: &[u8]) -> String {
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn rclpy_and_cyclone_dds_receive_the_camera_streams_intact() {
+async fn rclpy_and_cyclone_dds_receive_the_camera_streams_and_joint_states_intact() {
     let domain = 83;
-    let listener = Listener::new(domain);
+    let mut listener = Listener::new(domain);
+    let joint_states = listener
+        .node
+        .subscription::<JointState>(topics::JOINT_STATES, qos::sensor_data_qos())
+        .unwrap();
     let _sim = spawn_sim(domain);
     let camera_topics = [
         topics::COLOR_IMAGE,
         topics::DEPTH_IMAGE,
         topics::COLOR_CAMERA_INFO,
+        topics::JOINT_STATES,
     ];
     let rclpy_args: Vec<&str> = std::iter::once("camera")
         .chain(camera_topics.iter().flat_map(|t| ["--topic", *t]))
@@ -375,12 +381,13 @@ async fn rclpy_and_cyclone_dds_receive_the_camera_streams_intact() {
     // What we receive, by (topic, stamp).
     let mut ours: HashMap<(String, i64), serde_json::Value> = HashMap::new();
     {
-        let (colors, depths, infos) = (
+        let (colors, depths, infos, joints) = (
             listener.color.async_stream(),
             listener.depth.async_stream(),
             listener.info.async_stream(),
+            joint_states.async_stream(),
         );
-        futures::pin_mut!(colors, depths, infos);
+        futures::pin_mut!(colors, depths, infos, joints);
         // Per peer: topics for which a message matched one of ours exactly.
         let mut matched: [Vec<String>; 2] = [Vec::new(), Vec::new()];
         let deadline = tokio::time::Instant::now() + Duration::from_secs(60);
@@ -402,6 +409,14 @@ async fn rclpy_and_cyclone_dds_receive_the_camera_streams_intact() {
                     ours.insert((topics::COLOR_CAMERA_INFO.into(), m.header.stamp.as_nanos()), v);
                     continue
                 }
+                Some(Ok((m, _))) = joints.next() => {
+                    let v = serde_json::json!({
+                        "topic": topics::JOINT_STATES, "stamp_ns": m.header.stamp.as_nanos(),
+                        "name": m.name, "position": m.position,
+                    });
+                    ours.insert((topics::JOINT_STATES.into(), m.header.stamp.as_nanos()), v);
+                    continue
+                }
                 Some(line) = rclpy.next_within(Duration::from_secs(1)) => (0, line),
                 Some(line) = cyclone.next_within(Duration::from_secs(1)) => (1, line),
                 _ = tokio::time::sleep(Duration::from_millis(200)) => continue,
@@ -421,5 +436,6 @@ async fn rclpy_and_cyclone_dds_receive_the_camera_streams_intact() {
         }
     }
     drop(peers);
+    drop(joint_states);
     listener.shutdown().await;
 }

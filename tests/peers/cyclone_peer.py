@@ -10,8 +10,9 @@ XCDR1, rclpy's default QoS (RELIABLE, VOLATILE, KEEP_LAST 10).
       prints the first scoop_msgs/ScoopAction received as one JSON line
   cyclone_peer.py receive-camera --domain D [--seconds S]
       subscribes to the colour, depth and colour camera_info topics and
-      prints a JSON summary of each message (stamp, size, encoding, sha256
-      of the data; K of camera_info), as tests/peers/rclpy_peer.py does
+      /joint_states, and prints a JSON summary of each message (stamp, size,
+      encoding, sha256 of the data; K of camera_info; joint names and
+      positions), as tests/peers/rclpy_peer.py does
 
 Only run it inside scripts/netns-run.
 """
@@ -142,15 +143,28 @@ def receive_action(args):
     return 1
 
 
+@dataclass
+class JointState_(IdlStruct, typename="sensor_msgs::msg::dds_::JointState_"):
+    header: Header_
+    name: t.sequence[str]
+    position: t.sequence[t.float64]
+    velocity: t.sequence[t.float64]
+    effort: t.sequence[t.float64]
+
+
 CAMERA_TOPICS = [
     ("/camera/color/image_raw", Image_),
     ("/camera/aligned_depth_to_color/image_raw", Image_),
     ("/camera/color/camera_info", CameraInfo_),
+    ("/joint_states", JointState_),
 ]
 
 
 def summary(topic, msg):
     stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    if isinstance(msg, JointState_):
+        return {"topic": topic, "stamp_ns": stamp_ns, "name": list(msg.name),
+                "position": [float(v) for v in msg.position]}
     out = {"topic": topic, "stamp_ns": stamp_ns, "frame_id": msg.header.frame_id,
            "width": msg.width, "height": msg.height}
     if isinstance(msg, Image_):
@@ -167,7 +181,7 @@ def receive_camera(args):
     end = time.monotonic() + args.seconds
     while time.monotonic() < end:
         for name, reader in readers:
-            for sample in reader.take(N=4):
+            for sample in reader.take(N=16):
                 print(json.dumps(summary(name, sample)), flush=True)
         time.sleep(0.01)
     return 0

@@ -28,10 +28,14 @@ prints on stdout is one JSON object; the Rust test reads them.
       {"run": i, "feedback": ...}, {"run": i, "cancel": ...},
       {"run": i, "status": code, "result": ...}
   camera [--topic T ...]
-      subscribes to camera topics (sensor_msgs/Image or CameraInfo by name,
-      rclpy's default QoS) and prints a summary of each message:
-      {"topic", "stamp_ns", "width", "height", ...; images: "encoding",
-      "step", "sha256" of the data; infos: "k", "distortion_model"}
+      subscribes to camera topics and joint states (sensor_msgs/Image,
+      CameraInfo or JointState by name, rclpy's default QoS) and prints a
+      summary of each message: {"topic", "stamp_ns", "width", "height",
+      ...; images: "encoding", "step", "sha256" of the data; infos: "k",
+      "distortion_model"; joint states: "name", "position"}
+  joint-command --topic T --names a,b,.. --start q0,q1,.. --step S --count N [--period P]
+      streams N one-point JointTrajectory commands from --start, joint 0
+      moved by S rad each, P s apart; prints {"sent": N, "final": [...]}
   params --params-file F --node /ns/name
       prints {"parameters": {name: {"type": ..., "value": ...}}} as rclpy
       reads the file for that node
@@ -349,6 +353,9 @@ def cmd_action_client(args):
 
 def camera_summary(topic, msg):
     stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    if hasattr(msg, "position"):
+        return {"topic": topic, "stamp_ns": stamp_ns, "name": list(msg.name),
+                "position": [float(v) for v in msg.position]}
     out = {"topic": topic, "stamp_ns": stamp_ns, "frame_id": msg.header.frame_id,
            "width": msg.width, "height": msg.height}
     if hasattr(msg, "encoding"):
@@ -359,12 +366,33 @@ def camera_summary(topic, msg):
 
 
 def cmd_camera(args):
-    from sensor_msgs.msg import CameraInfo, Image
+    from sensor_msgs.msg import CameraInfo, Image, JointState
     node = Node("rclpy_camera_listener")
     for topic in args.topic:
-        cls = CameraInfo if topic.endswith("camera_info") else Image
+        cls = CameraInfo if topic.endswith("camera_info") else JointState if topic.endswith("joint_states") else Image
         node.create_subscription(cls, topic, lambda m, t=topic: emit(camera_summary(t, m)), QoSProfile(depth=10))
     emit({"ready": True})
+    spin_forever(node)
+
+
+def cmd_joint_command(args):
+    """Streams one-point JointTrajectory commands, as a teleop or servo node
+    drives a joint_trajectory_controller: from --start, joint 0 moves by
+    --step rad per --period s, --count times."""
+    from builtin_interfaces.msg import Duration
+    from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
+    node = Node("rclpy_joint_commander")
+    pub = node.create_publisher(JointTrajectory, args.topic, QoSProfile(depth=10))
+    names = args.names.split(",")
+    q = [float(v) for v in args.start.split(",")]
+    time.sleep(1.0)  # discovery
+    for _ in range(args.count):
+        q[0] += args.step
+        point = JointTrajectoryPoint(positions=list(q), time_from_start=Duration(nanosec=int(args.period * 1e9)))
+        pub.publish(JointTrajectory(joint_names=names, points=[point]))
+        rclpy.spin_once(node, timeout_sec=0)
+        time.sleep(args.period)
+    emit({"sent": args.count, "final": q})
     spin_forever(node)
 
 
@@ -418,6 +446,13 @@ def main():
     p.add_argument("--goal", action="append", required=True, help="FILE, or FILE@S to cancel after S seconds")
     p = sub.add_parser("camera")
     p.add_argument("--topic", action="append", required=True)
+    p = sub.add_parser("joint-command")
+    p.add_argument("--topic", required=True)
+    p.add_argument("--names", required=True)
+    p.add_argument("--start", required=True)
+    p.add_argument("--step", type=float, required=True)
+    p.add_argument("--period", type=float, default=0.01)
+    p.add_argument("--count", type=int, required=True)
     p = sub.add_parser("params")
     p.add_argument("--params-file", required=True)
     p.add_argument("--node", required=True)
@@ -441,6 +476,7 @@ def main():
             "action-server": cmd_action_server,
             "action-client": cmd_action_client,
             "camera": cmd_camera,
+            "joint-command": cmd_joint_command,
         }[args.command]
         return handler(args) or 0
     finally:

@@ -26,7 +26,7 @@ use scoop_core::{scoop_tool_path, Action, ScoopConfig, ScoopStatus, Stiffness};
 use scoop_perception::{crop_patches, start_height, PerceptionConfig, TrayHeightmap};
 use scoop_sim::config::SimConfig;
 use scoop_sim::material::MaterialLibrary;
-use scoop_sim::measure::measure_volume;
+use scoop_sim::measure::{contents_repose, dominant_material, measure_volume};
 use scoop_sim::noise::rng;
 use scoop_sim::recipe::{build_terrain, RecipeError, TerrainRecipe};
 use scoop_sim::render::{render, render_region, Camera};
@@ -271,18 +271,8 @@ pub fn scoop_from_observation<R: Rng>(
     );
     let outcome =
         ScoopExecutor::new(&assets.sim, &assets.library).execute(terrain, &path, &action.gains, r);
-    let dominant = outcome
-        .contents
-        .iter()
-        .enumerate()
-        .filter(|(_, v)| **v > 0.0)
-        .max_by(|a, b| a.1.total_cmp(b.1))
-        .map_or(-1, |(m, _)| m as i32);
-    let repose = if dominant >= 0 {
-        terrain.materials[dominant as usize].repose_deg
-    } else {
-        35.0
-    };
+    let dominant = dominant_material(&outcome.contents).map_or(-1, |m| m as i32);
+    let repose = contents_repose(terrain, &outcome.contents);
     let measured = if outcome.volume > 0.0 {
         measure_volume(&assets.sim, camera, outcome.volume, repose, r).max(0.0)
     } else {

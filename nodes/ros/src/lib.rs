@@ -9,6 +9,7 @@
 //! workspace talks to DDS.
 
 pub mod camera;
+pub mod clock;
 pub mod context;
 pub mod convert;
 pub mod echo;

@@ -21,6 +21,17 @@ pub mod topics {
     pub const EPISODE_STATUS: &str = "/scoop/episode_status";
     pub const ACTION_GRID: &str = "/scoop/action_grid";
     pub const MARKERS: &str = "/scoop/markers";
+    /// The trajectory the controller is executing (latched), with its
+    /// impedance: what the simulator takes the arm's compliance from.
+    pub const EXECUTING_TRAJECTORY: &str = "/scoop/executing_trajectory";
+
+    /// The held scoop as the depth camera sees it at the measurement pose
+    /// (the simulator's; on a robot, the camera's depth image masked to
+    /// the scoop's region), with its camera info.
+    pub const SCOOP_DEPTH_IMAGE: &str = "/scoop_camera/depth/image_raw";
+    pub const SCOOP_DEPTH_CAMERA_INFO: &str = "/scoop_camera/depth/camera_info";
+    /// The simulator's ground truth of each scoop (scoop_msgs/ScoopTruth).
+    pub const SCOOP_TRUTH: &str = "/sim/scoop_truth";
 
     pub const JOINT_STATES: &str = "/joint_states";
     /// Tool force/torque, as ros2_control's force_torque_sensor_broadcaster.

@@ -51,15 +51,43 @@ pub fn contents_heights(
 }
 
 /// A depth view of the scoop at the measurement pose: per pixel of the
-/// region of interest, depth (NaN where the scoop is not seen).
-/// Both views of one pose share the region of interest (it depends on the
-/// pose only), so pixels correspond one to one.
-struct ScoopView {
-    u0: usize,
-    v0: usize,
-    w: usize,
-    h: usize,
-    depth: Vec<f64>,
+/// region of interest (`u0, v0` its corner in the camera image, `w x h`
+/// its size), depth along the optical axis (NaN where the scoop is not
+/// seen). The region depends on the pose only, so views of one pose
+/// correspond pixel for pixel.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ScoopView {
+    pub u0: usize,
+    pub v0: usize,
+    pub w: usize,
+    pub h: usize,
+    pub depth: Vec<f64>,
+}
+
+impl ScoopView {
+    /// The view as a whole camera image (row-major, metres), NaN outside
+    /// the region and where the scoop is not seen: what a depth camera
+    /// looking at the held scoop reports, the background masked.
+    pub fn to_image(&self, width: usize, height: usize) -> Vec<f32> {
+        let mut image = vec![f32::NAN; width * height];
+        for v in 0..self.h.min(height.saturating_sub(self.v0)) {
+            for u in 0..self.w.min(width.saturating_sub(self.u0)) {
+                image[(self.v0 + v) * width + self.u0 + u] = self.depth[v * self.w + u] as f32;
+            }
+        }
+        image
+    }
+
+    /// The same region of a whole camera image (as [`Self::to_image`] lays it out).
+    pub fn from_image(like: &ScoopView, image: &[f32], width: usize) -> Option<ScoopView> {
+        let mut depth = Vec::with_capacity(like.w * like.h);
+        for v in 0..like.h {
+            for u in 0..like.w {
+                depth.push(*image.get((like.v0 + v) * width + like.u0 + u)? as f64);
+            }
+        }
+        Some(ScoopView { depth, ..*like })
+    }
 }
 
 fn view_scoop(
@@ -153,42 +181,60 @@ fn view_scoop(
     }
 }
 
-/// Measures the volume (m^3) of a scoop holding `volume` of a material with
-/// repose angle `repose_deg`: renders the empty scoop (averaged, as
-/// recorded beforehand) and the loaded one with depth noise, back-projects
-/// both and integrates the height difference over the opening.
-pub fn measure_volume<R: Rng>(
+/// The empty scoop at the measurement pose, noise-free (the reference a
+/// measurement subtracts; on the robot, the average of many frames
+/// recorded beforehand).
+pub fn empty_scoop_view(config: &SimConfig, camera: &Camera) -> ScoopView {
+    let cell = MEASURE_CELL;
+    let (nu, nv, empty_h) = contents_heights(config, 0.0, 0.0, cell);
+    view_scoop(config, &Projector::new(camera), &empty_h, nu, nv, cell)
+}
+
+/// The scoop holding `volume` of a material with repose angle
+/// `repose_deg`, as the depth camera measures it: the heap rendered at the
+/// measurement pose, with the camera's axial noise and depth quantum.
+pub fn scoop_depth_view<R: Rng>(
     config: &SimConfig,
     camera: &Camera,
     volume: f64,
     repose_deg: f64,
     rng: &mut R,
-) -> f64 {
-    let cell = 0.002;
-    let (nu, nv, empty_h) = contents_heights(config, 0.0, repose_deg, cell);
-    let (_, _, full_h) = contents_heights(config, volume, repose_deg, cell);
-    let projector = Projector::new(camera);
-    let empty = view_scoop(config, &projector, &empty_h, nu, nv, cell);
-    let full = view_scoop(config, &projector, &full_h, nu, nv, cell);
+) -> ScoopView {
+    let cell = MEASURE_CELL;
+    let (nu, nv, full_h) = contents_heights(config, volume, repose_deg, cell);
+    let mut view = view_scoop(config, &Projector::new(camera), &full_h, nu, nv, cell);
     let c = &config.camera;
     let table = GaussianTable::new(rng);
     let key: u64 = rng.random();
+    for (idx, z) in view.depth.iter_mut().enumerate() {
+        if !z.is_finite() {
+            continue;
+        }
+        let dz = *z - c.depth_noise.z0;
+        let sd = c.depth_noise.a + c.depth_noise.b * dz * dz;
+        let noisy = *z + sd * table.sample(key ^ idx as u64) as f64;
+        *z = (noisy / c.depth_quantum).round() * c.depth_quantum;
+    }
+    view
+}
+
+/// The volume (m^3) between a measured view of the loaded scoop and the
+/// empty scoop's: back-project both per pixel and integrate the height
+/// difference over the pixels' footprints on the scoop floor.
+pub fn volume_between(camera: &Camera, empty: &ScoopView, measured: &ScoopView) -> f64 {
+    let projector = Projector::new(camera);
     let k = camera.intrinsics;
     let mut total = 0.0;
-    for v in 0..empty.h {
-        for u in 0..empty.w {
+    for v in 0..empty.h.min(measured.h) {
+        for u in 0..empty.w.min(measured.w) {
             let idx = v * empty.w + u;
-            let (z_empty, z_full) = (empty.depth[idx], full.depth[idx]);
+            let (z_empty, z_full) = (empty.depth[idx], measured.depth[idx]);
             if !z_empty.is_finite() || !z_full.is_finite() {
                 continue;
             }
-            let dz = z_full - c.depth_noise.z0;
-            let sd = c.depth_noise.a + c.depth_noise.b * dz * dz;
-            let noisy = z_full + sd * table.sample(key ^ idx as u64) as f64;
-            let measured = (noisy / c.depth_quantum).round() * c.depth_quantum;
             let (pu, pv) = ((empty.u0 + u) as f64 + 0.5, (empty.v0 + v) as f64 + 0.5);
             let h_empty = projector.unproject(pu, pv, z_empty).z;
-            let h_full = projector.unproject(pu, pv, measured).z;
+            let h_full = projector.unproject(pu, pv, z_full).z;
             // The pixel's footprint on the scoop floor.
             let area = (z_empty / k.fx) * (z_empty / k.fy);
             // Signed: clipping at zero would turn depth noise into volume.
@@ -196,6 +242,41 @@ pub fn measure_volume<R: Rng>(
         }
     }
     total
+}
+
+/// The material the scoop holds most of (by volume), if it holds any.
+pub fn dominant_material(contents: &[f64]) -> Option<usize> {
+    contents
+        .iter()
+        .enumerate()
+        .filter(|(_, v)| **v > 0.0)
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map(|(m, _)| m)
+}
+
+/// The repose angle (deg) the scoop's heap stands at: its dominant
+/// material's on this terrain (35 deg when empty).
+pub fn contents_repose(terrain: &crate::terrain::Terrain, contents: &[f64]) -> f64 {
+    dominant_material(contents).map_or(35.0, |m| terrain.materials[m].repose_deg)
+}
+
+/// Grid (m) the contents' height field is rendered on.
+const MEASURE_CELL: f64 = 0.002;
+
+/// Measures the volume (m^3) of a scoop holding `volume` of a material with
+/// repose angle `repose_deg`, as on the robot: the loaded scoop's depth
+/// view ([`scoop_depth_view`]) against the empty scoop's
+/// ([`empty_scoop_view`]).
+pub fn measure_volume<R: Rng>(
+    config: &SimConfig,
+    camera: &Camera,
+    volume: f64,
+    repose_deg: f64,
+    rng: &mut R,
+) -> f64 {
+    let empty = empty_scoop_view(config, camera);
+    let measured = scoop_depth_view(config, camera, volume, repose_deg, rng);
+    volume_between(camera, &empty, &measured)
 }
 
 #[cfg(test)]

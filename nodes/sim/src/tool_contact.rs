@@ -39,6 +39,10 @@ pub struct ToolContactParams {
     pub exit_height: f64,
     /// deg the scoop angle must rise past its entry angle to count as closing.
     pub close_threshold_deg: f64,
+    /// m/s the tip must descend at to start a scoop where it is below the
+    /// surface: a blade at rest or turning inside a heap (its own berm,
+    /// just deposited) does not begin one.
+    pub entry_speed: f64,
 }
 
 /// The tool as the arm holds it: tip (tray frame) and orientation in the
@@ -153,12 +157,14 @@ impl ToolContact {
         self.active.is_some()
     }
 
-    /// The tool is at `pose` after a control period; the terrain answers.
+    /// The tool is at `pose` after a control period of `dt` s; the terrain
+    /// answers.
     pub fn step<R: Rng>(
         &mut self,
         ex: &ScoopExecutor,
         terrain: &mut Terrain,
         pose: &ToolPose,
+        dt: f64,
         rng: &mut R,
     ) -> ContactStep {
         let p = self.params;
@@ -179,8 +185,9 @@ impl ToolContact {
         let last_tip = self.last_tip.replace(pose.tip);
         if self.active.is_none() {
             let surface = terrain.surface_at(tip.x, tip.y);
-            let rising = last_tip.is_none_or(|l| pose.tip.z > l.z);
-            if self.wall.is_some() || tip.z >= surface || rising {
+            let descending =
+                last_tip.is_some_and(|l| l.z - pose.tip.z > p.entry_speed * dt.max(1e-6));
+            if self.wall.is_some() || tip.z >= surface || !descending {
                 let floor = terrain.rigid_floor_at(tip.x, tip.y);
                 if tip.z < floor {
                     force.z += p.rigid_stiffness * (floor - tip.z);

@@ -2,8 +2,9 @@
 //! joint moves toward its last accepted command at no more than its
 //! velocity limit; a rigid contact stops the tip where it is (the joints
 //! are moved back along the tip's constraint). A command the hardware
-//! would refuse (wrong joints, not finite, outside the limits, too far for
-//! its time) is refused with a reason and the arm holds still.
+//! would refuse (wrong joints, not finite, outside the limits, a jump from
+//! the previous command too fast for its time) is refused with a reason
+//! and the arm holds still.
 
 use nalgebra::{DMatrix, Vector3};
 use scoop_controller::interfaces::{self, JointCommand};
@@ -37,9 +38,13 @@ pub enum CommandRefused {
 pub struct SimArm {
     q: Vec<f64>,
     velocity: Vec<f64>,
+    /// The last accepted command, the arm's target.
     target: Vec<f64>,
-    /// A command may ask for up to this many times the velocity limit over
-    /// its time (the arm then moves at the limit); more is refused.
+    /// A command may step from the previous one at up to this many times
+    /// the velocity limit over its time (the arm then moves at the limit);
+    /// more is refused. Judged against the previous command, as a joint
+    /// limiter judges the commanded motion, not against where the arm has
+    /// got to: a lagging arm is not a reason to refuse.
     pub speed_tolerance: f64,
 }
 
@@ -106,7 +111,12 @@ impl SimArm {
         }
         .max(period);
         let names = platform.arm.joint_names();
-        for (((v, now), l), joint) in q.iter().zip(&self.q).zip(platform.arm.limits()).zip(names) {
+        for (((v, previous), l), joint) in q
+            .iter()
+            .zip(&self.target)
+            .zip(platform.arm.limits())
+            .zip(names)
+        {
             if !v.is_finite() {
                 return Err(CommandRefused::NotFinite {
                     joint: joint.clone(),
@@ -121,7 +131,7 @@ impl SimArm {
                     upper: l.upper,
                 });
             }
-            let speed = (v - now).abs() / time;
+            let speed = (v - previous).abs() / time;
             if speed > l.velocity * self.speed_tolerance {
                 return Err(CommandRefused::TooFast {
                     joint: joint.clone(),

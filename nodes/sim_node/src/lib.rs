@@ -10,6 +10,7 @@
 //! (`scoop_sim::scoop::ScoopExecutor`).
 
 pub mod arm;
+pub mod clock;
 pub mod messages;
 pub mod params;
 pub mod robot;

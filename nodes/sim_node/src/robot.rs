@@ -70,7 +70,7 @@ impl SimRobot {
             yaw,
             scoop_angle_deg,
         };
-        let answer = world.step_contact(&mut self.contact, &pose);
+        let answer = world.step_contact(&mut self.contact, &pose, dt);
         let shift = answer.tip - pose.tip;
         if shift.norm() > 1e-9 {
             self.arm.yield_tip(platform, &shift, dt);
@@ -88,4 +88,23 @@ impl SimRobot {
         };
         (state, answer.ended)
     }
+}
+
+/// Whether the robot holds the scoop at the platform's measurement pose,
+/// still: the tip within `position_tolerance` (m) and the scoop angle and
+/// yaw within `angle_tolerance_deg`, every joint slower than `still_speed`.
+pub fn at_measurement_pose(
+    platform: &Platform,
+    state: &RobotState,
+    position_tolerance: f64,
+    angle_tolerance_deg: f64,
+    still_speed: f64,
+) -> bool {
+    let m = &platform.config.measurement_pose;
+    let (yaw, angle) = scoop_angles(&state.tip.rotation);
+    let yaw_error = (yaw.to_degrees() - m.yaw_deg + 180.0).rem_euclid(360.0) - 180.0;
+    (state.tip.translation.vector - Vector3::from(m.xyz)).norm() <= position_tolerance
+        && (angle - m.scoop_angle_deg).abs() <= angle_tolerance_deg
+        && yaw_error.abs() <= angle_tolerance_deg
+        && state.velocities.iter().all(|v| v.abs() < still_speed)
 }

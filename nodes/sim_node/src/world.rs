@@ -5,6 +5,7 @@ use scoop_core::RgbdFrame;
 use scoop_dataset::generate::GenerateError;
 use scoop_dataset::protocol::terrains;
 use scoop_dataset::{SimAssets, Split};
+use scoop_sim::measure::{contents_repose, scoop_depth_view, ScoopView};
 use scoop_sim::noise::rng;
 use scoop_sim::render::{render, Camera};
 use scoop_sim::scoop::ScoopExecutor;
@@ -163,10 +164,44 @@ impl SimWorld {
         )
     }
 
-    /// One control period of the scoop in the terrain, the tool at `pose`.
-    pub fn step_contact(&mut self, contact: &mut ToolContact, pose: &ToolPose) -> ContactStep {
+    /// One control period (`dt` s) of the scoop in the terrain, the tool
+    /// at `pose`.
+    pub fn step_contact(
+        &mut self,
+        contact: &mut ToolContact,
+        pose: &ToolPose,
+        dt: f64,
+    ) -> ContactStep {
         let executor = ScoopExecutor::new(&self.assets.sim, &self.assets.library);
-        contact.step(&executor, &mut self.terrain, pose, &mut self.physics_rng)
+        contact.step(
+            &executor,
+            &mut self.terrain,
+            pose,
+            dt,
+            &mut self.physics_rng,
+        )
+    }
+
+    /// The scoop holding `contents` (m^3 per material) at the measurement
+    /// pose, as the camera measures it (fresh noise).
+    pub fn scoop_view(&mut self, contents: &[f64]) -> ScoopView {
+        let volume = contents.iter().sum();
+        let repose = contents_repose(&self.terrain, contents);
+        scoop_depth_view(
+            &self.assets.sim,
+            &self.camera,
+            volume,
+            repose,
+            &mut self.render_rng,
+        )
+    }
+
+    /// Terrain volume (m^3) of every material together.
+    pub fn terrain_volume(&self) -> f64 {
+        self.terrain
+            .material_volumes(&self.assets.library)
+            .iter()
+            .sum()
     }
 
     pub fn camera(&self) -> &Camera {

@@ -26,6 +26,7 @@ const CONTACT: ToolContactParams = ToolContactParams {
     rigid_stiffness: 5000.0,
     exit_height: 0.01,
     close_threshold_deg: 3.0,
+    entry_speed: 0.005,
 };
 
 struct Run {

@@ -6,10 +6,14 @@
 //! interface (JointTrajectory or Float64MultiArray). Feedback: progress,
 //! tool force and the measured tip pose; result: status and reason. One
 //! goal at a time; a cancel request stops the scoop and holds the arm.
+//! Each accepted goal's trajectory is republished (latched) on
+//! /scoop/executing_trajectory, for displays and for the simulator's
+//! model of the arm's compliance. With `--use-sim-time` the loop ticks,
+//! stamps and judges freshness on /clock.
 
 use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Parser;
@@ -27,10 +31,12 @@ use scoop_msgs::action::{
 };
 use scoop_msgs::builtin_interfaces::Time;
 use scoop_msgs::geometry_msgs::WrenchStamped;
+use scoop_msgs::msg::ScoopTrajectory;
 use scoop_msgs::sensor_msgs::JointState;
 use scoop_msgs::std_msgs::{Float64MultiArray, Header};
 use scoop_msgs::trajectory_msgs::JointTrajectory;
-use scoop_ros::names::{actions, frames};
+use scoop_ros::clock::SuiteClock;
+use scoop_ros::names::{actions, frames, topics};
 use scoop_ros::{qos, RosEnvironment, ShutdownSignal, SuiteNode};
 
 #[derive(Parser, Debug)]
@@ -53,13 +59,17 @@ struct Args {
     /// How often feedback is published (Hz).
     #[arg(long, default_value_t = 10.0)]
     feedback_rate: f64,
+    /// Run on /clock (a simulator's time) instead of the wall clock.
+    #[arg(long)]
+    use_sim_time: bool,
 }
 
 /// The latest measurements, written by the subscription task.
 #[derive(Default)]
 struct Sensors {
-    /// Joint positions in the platform's order, and when they arrived.
-    joints: Option<(Vec<f64>, Instant)>,
+    /// Joint positions in the platform's order, and when they arrived
+    /// (ns on the node's clock).
+    joints: Option<(Vec<f64>, i64)>,
     wrench: Option<WrenchStamped>,
 }
 
@@ -119,14 +129,18 @@ async fn run(args: Args) -> Result<()> {
         }
     };
     let server = AsyncActionServer::new(node.action_server::<ExecuteScoop>(&args.action)?);
+    let executing =
+        node.publisher::<ScoopTrajectory>(topics::EXECUTING_TRAJECTORY, qos::latched_qos())?;
+    let clock = SuiteClock::new(&mut node, args.use_sim_time, &shutdown)?;
     log::info!(
-        "{}: {} joints, commands on {} ({:?}) at {} Hz; action {}",
+        "{}: {} joints, commands on {} ({:?}) at {} Hz; action {}; {} time",
         platform.config.name,
         platform.arm.dof(),
         c.command_topic(),
         c.command_interface,
         c.rate_hz,
-        args.action
+        args.action,
+        if clock.is_sim() { "/clock" } else { "wall" }
     );
 
     let sensors = Arc::new(Mutex::new(Sensors::default()));
@@ -135,6 +149,7 @@ async fn run(args: Args) -> Result<()> {
         joint_states,
         wrenches,
         sensors.clone(),
+        clock.clone(),
         shutdown.clone(),
     ));
     let feedback_period = Duration::from_secs_f64(1.0 / args.feedback_rate);
@@ -150,6 +165,9 @@ async fn run(args: Args) -> Result<()> {
                     }
                 };
                 let Some(goal) = server.get_new_goal(handle.clone()) else { continue };
+                if let Err(e) = executing.async_publish(goal.trajectory.clone()).await {
+                    log::warn!("executing trajectory not announced: {e:?}");
+                }
                 let accepted = match server.accept_goal(handle).await {
                     Ok(a) => a,
                     Err(e) => {
@@ -157,16 +175,16 @@ async fn run(args: Args) -> Result<()> {
                         continue;
                     }
                 };
-                let executing = match server.start_executing_goal(accepted).await {
+                let executing_goal = match server.start_executing_goal(accepted).await {
                     Ok(g) => g,
                     Err(e) => {
                         log::warn!("starting a goal failed: {e:?}");
                         continue;
                     }
                 };
-                let (status, result) = execute(&platform, &server, executing.clone(), goal, &sensors, &commands, &shutdown, feedback_period).await;
+                let (status, result) = execute(&platform, &server, executing_goal.clone(), goal, &sensors, &commands, &clock, &shutdown, feedback_period).await;
                 log::info!("scoop ended: {:?}: {}", result.outcome, result.reason);
-                let sending = server.send_result_response(executing, status, interfaces::result_msg(&result));
+                let sending = server.send_result_response(executing_goal, status, interfaces::result_msg(&result));
                 // The client asks for the result; do not wait forever for one that never does.
                 match tokio::time::timeout(Duration::from_secs(30), sending).await {
                     Ok(Ok(())) => {}
@@ -179,6 +197,7 @@ async fn run(args: Args) -> Result<()> {
     shutdown.request();
     let _ = reader.await;
     drop(commands);
+    drop(executing);
     drop(server);
     node.shutdown().await;
     Ok(())
@@ -189,6 +208,7 @@ async fn read_sensors(
     joint_states: ros2_client::Subscription<JointState>,
     wrenches: ros2_client::Subscription<WrenchStamped>,
     sensors: Arc<Mutex<Sensors>>,
+    clock: SuiteClock,
     shutdown: ShutdownSignal,
 ) {
     let joint_stream = joint_states.async_stream();
@@ -202,7 +222,7 @@ async fn read_sensors(
                 Ok((state, _)) => match interfaces::joints_in_order(&platform, &state) {
                     Ok(q) => {
                         if let Ok(mut s) = sensors.lock() {
-                            s.joints = Some((q, Instant::now()));
+                            s.joints = Some((q, clock.now().as_nanos()));
                         }
                     }
                     Err(e) if !warned => {
@@ -234,10 +254,12 @@ async fn execute(
     goal: ExecuteScoopGoal,
     sensors: &Mutex<Sensors>,
     commands: &CommandPublisher,
+    clock: &SuiteClock,
     shutdown: &ShutdownSignal,
     feedback_period: Duration,
 ) -> (GoalEndStatus, ExecutionResult) {
-    let epoch = Instant::now();
+    let epoch = clock.now().as_nanos();
+    let since_epoch = |ns: i64| (ns - epoch) as f64 * 1e-9;
     let snapshot = || {
         sensors
             .lock()
@@ -267,11 +289,10 @@ async fn execute(
         request.poses.len(),
         execution.planned_duration()
     );
-    let mut tick = tokio::time::interval(Duration::from_secs_f64(
+    let mut tick = clock.ticker(Duration::from_secs_f64(
         1.0 / platform.config.controller.rate_hz,
     ));
-    tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
-    let mut last_feedback: Option<Instant> = None;
+    let mut last_feedback: Option<f64> = None;
     let mut warned_wrench = false;
     let mut last_joints = start;
     let cancel_requests = server.receive_cancel_request().fuse();
@@ -307,16 +328,12 @@ async fn execute(
                 }
                 cancel_requests.set(server.receive_cancel_request().fuse());
             }
-            _ = tick.tick() => {
+            ticked = tick.tick() => {
                 let (joints, wrench) = snapshot();
-                let now = epoch.elapsed().as_secs_f64();
+                let now = since_epoch(ticked.as_nanos());
                 let Some((q, arrived)) = joints else { break execution.end(ScoopStatus::Aborted, "joint states vanished") };
                 // On the execution's clock; a state older than the goal is negative.
-                let arrived = match arrived.checked_duration_since(epoch) {
-                    Some(after) => after.as_secs_f64(),
-                    None => -epoch.duration_since(arrived).as_secs_f64(),
-                };
-                execution.joint_state_received(arrived);
+                execution.joint_state_received(since_epoch(arrived));
                 let (force, torque) = match &wrench {
                     Some(w) => match interfaces::wrench_in_tray(platform, frames::TRAY, &w.header.frame_id, &w.wrench, &q) {
                         Ok(ft) => ft,
@@ -335,11 +352,11 @@ async fn execute(
                     Step::Command(command) => commands.send(platform, &command).await,
                     Step::Finished(result) => break result,
                 }
-                if last_feedback.is_none_or(|t| t.elapsed() >= feedback_period) {
+                if last_feedback.is_none_or(|t| now - t >= feedback_period.as_secs_f64()) {
                     if let Some(p) = execution.progress() {
                         let _ = server.publish_feedback(goal_handle.clone(), interfaces::feedback_msg(p)).await;
                     }
-                    last_feedback = Some(Instant::now());
+                    last_feedback = Some(now);
                 }
             }
         }
