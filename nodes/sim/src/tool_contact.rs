@@ -226,7 +226,8 @@ impl ToolContact {
         }
         let a = self.active.as_mut().expect("a scoop is in progress");
         // The arm's repeatability: the blade is off where the joints say.
-        let mut phys_tip = tip + a.session.repeat;
+        let free = tip + a.session.repeat;
+        let mut phys_tip = free;
         let motion = phys_tip - a.prev_tip;
         let step_length = motion.norm();
         let along = motion.dot(&drag_direction(a.yaw));
@@ -261,7 +262,7 @@ impl ToolContact {
         let cutting = matches!(a.phase, Phase::Penetrate | Phase::Drag);
         if cutting && a.phase == before && step_length < ex.config.physics.substep {
             return ContactStep {
-                tip: phys_tip - a.session.repeat,
+                tip: tip + (phys_tip - free),
                 force: force + a.soil_force,
                 torque: a.torque,
                 phase: Some(a.phase),
@@ -290,7 +291,8 @@ impl ToolContact {
         a.prev_tip = phys_tip;
         a.prev_angle = pose.scoop_angle_deg;
         let phase = Some(a.phase);
-        let tip = phys_tip - a.session.repeat;
+        // Exactly the given tip where nothing rigid held it.
+        let tip = tip + (phys_tip - free);
         if jammed {
             let dir = drag_direction(a.yaw);
             self.wall = Some((Wall { point: tip, dir }, a.start_surface));

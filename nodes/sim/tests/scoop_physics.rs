@@ -9,6 +9,8 @@ use scoop_sim::noise::rng;
 use scoop_sim::recipe::{build_terrain, TerrainRecipe};
 use scoop_sim::scoop::{ScoopExecutor, ScoopOutcome};
 use scoop_sim::terrain::Terrain;
+use scoop_sim::tool_contact::{ToolContact, ToolContactParams, ToolPose};
+use scoop_core::toolpath::Phase;
 
 const SOFT: ImpedanceGains = ImpedanceGains::PAPER_SOFT;
 const HARD: ImpedanceGains = ImpedanceGains::PAPER_HARD;
@@ -360,107 +362,128 @@ fn berms_come_to_rest_instead_of_growing_towers() {
     );
 }
 
-/// A driver other than the executor, as the simulator node will be: a
-/// position-controlled arm that holds the tip on the reference path (no
-/// give), stepping a ScoopSession from the tip it reports. The physics
-/// answers with soil forces, carves, fills the scoop, and conserves mass.
-#[test]
-fn a_session_stepped_from_reported_tip_poses_scoops_and_conserves_mass() {
-    use scoop_core::toolpath::Phase;
-    use scoop_sim::scoop::ToolSample;
+/// The tool's path sampled as an arm on a 100 Hz loop reports it: 3 cm/s
+/// of tip travel in soil, closing over a second, no phase attached.
+fn reported_poses(path: &[scoop_core::toolpath::ToolPose]) -> Vec<ToolPose> {
+    let mut poses = Vec::new();
+    for seg in path.windows(2) {
+        let (a, b) = (&seg[0], &seg[1]);
+        let length = (b.position - a.position).norm();
+        let steps = ((length / 0.0003).ceil() as usize)
+            .max(((b.scoop_angle_deg - a.scoop_angle_deg).abs() / 0.55).ceil() as usize)
+            .max(1);
+        for k in 1..=steps {
+            let f = k as f64 / steps as f64;
+            poses.push(ToolPose {
+                tip: a.position + (b.position - a.position) * f,
+                yaw: b.yaw,
+                scoop_angle_deg: a.scoop_angle_deg + (b.scoop_angle_deg - a.scoop_angle_deg) * f,
+            });
+        }
+    }
+    poses
+}
 
+const CONTACT: ToolContactParams = ToolContactParams {
+    rigid_stiffness: 5000.0,
+    exit_height: 0.01,
+    close_threshold_deg: 3.0,
+    entry_speed: 0.005,
+};
+
+/// A driver that knows nothing but where the tool is, as the simulator
+/// node: a rigid arm holding the tip on the paper's path. The physics reads
+/// the phases from the motion, in order; the soil pushes back; the scoop
+/// ends once out of the soil holding what the terrain lost.
+#[test]
+fn a_scoop_driven_by_reported_tool_poses_reads_its_phases_and_conserves_mass() {
     let (lib, cfg) = setup();
     let mut t = terrain(&lib, &cfg, "single", &["sand"], 5);
-    let before = t.material_volumes(&lib);
-    let (x, y, yaw) = (0.45, 0.30, 0.0);
+    let before: f64 = t.material_volumes(&lib).iter().sum();
     let action = Action {
-        x,
-        y,
-        yaw,
-        depth: 0.05,
+        x: 0.45,
+        y: 0.30,
+        yaw: 0.0,
+        depth: 0.03,
         stiffness: Stiffness::Hard,
         gains: HARD,
         grid_index: None,
     };
     let path = scoop_tool_path(
         &action,
-        t.surface_at(x, y),
+        t.surface_at(action.x, action.y),
         &ScoopTrajectoryParams::paper_defaults(),
     );
     let executor = ScoopExecutor::new(&cfg, &lib);
+    let mut contact = ToolContact::new(CONTACT, HARD, 190.0, lib.materials.len());
     let mut r = rng(9, 7);
-    let mut session = executor.begin(&path, &HARD, &mut r);
-    let mut rigid_contacts = 0;
-    for seg in path.windows(2) {
-        let (a, b) = (&seg[0], &seg[1]);
-        if !matches!(
-            b.phase,
-            Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift
-        ) {
-            continue;
-        }
-        let delta = b.position - a.position;
-        let steps = ((delta.norm() / 0.002).ceil() as usize).max(1);
-        session.prev_tip = a.position;
-        for k in 1..=steps {
-            let f = k as f64 / steps as f64;
-            let mut tip = a.position + delta * f;
-            session.advance(delta.norm() / steps as f64);
-            let floor = session.rigid_floor(&t, tip.x, tip.y);
-            if tip.z < floor {
-                tip.z = floor;
-                rigid_contacts += 1;
-            }
-            let tool = ToolSample {
-                phase: b.phase,
-                tip,
-                scoop_angle_deg: a.scoop_angle_deg + (b.scoop_angle_deg - a.scoop_angle_deg) * f,
-                yaw: b.yaw,
-                motion: delta.try_normalize(1e-12).unwrap_or_default(),
-                step_length: delta.norm() / steps as f64,
-            };
-            let (force, torque) =
-                session.contact(&executor, &mut t, &tool, Default::default(), &mut r);
-            // The arm reports where it is; nothing here knows a reference.
-            if session.record(
-                &executor,
-                &tool,
-                tip,
-                force,
-                torque,
-                floor,
-                tool.scoop_angle_deg,
-                None,
-            ) {
-                break;
+    let mut phases: Vec<Phase> = Vec::new();
+    let mut ended = Vec::new();
+    let mut max_force: f64 = 0.0;
+    for pose in reported_poses(&path) {
+        let step = contact.step(&executor, &mut t, &pose, 0.01, &mut r);
+        if let Some(p) = step.phase {
+            if phases.last() != Some(&p) {
+                phases.push(p);
             }
         }
+        max_force = max_force.max(step.force.norm());
+        assert_eq!(step.tip, pose.tip, "3 cm into a sand fill meets nothing rigid");
+        ended.extend(step.ended);
     }
-    let planned = path.iter().map(|p| p.scoop_angle_deg).fold(0.0, f64::max);
-    let dir = scoop_core::toolpath::drag_direction(yaw);
-    let o = session.finish(&executor, &mut t, planned, dir, &mut r);
     assert_eq!(
-        rigid_contacts, 0,
-        "5 cm into a sand fill does not reach the floor"
+        phases,
+        [Phase::Penetrate, Phase::Drag, Phase::Close, Phase::Lift]
     );
-    assert!(o.max_force > 1.0, "soil pushed back: {} N", o.max_force);
-    assert!(
-        o.forces.iter().any(|f| f.tip_depth > 0.04),
-        "the tip reached ~5 cm depth"
-    );
+    assert_eq!(ended.len(), 1, "one scoop, ended out of the soil");
+    let o = &ended[0];
     assert_eq!(o.status, ScoopStatus::Succeeded, "{}", o.reason);
+    assert!(max_force > 1.0 && o.max_force == max_force, "soil pushed back: {max_force} N");
+    assert!(o.achieved_depth > 0.025, "depth {}", o.achieved_depth);
+    assert!((o.closed_angle_deg - 190.0).abs() < 1e-9);
+    assert!(o.volume > 20e-6, "{} cm^3", o.volume * 1e6);
+    assert_eq!(contact.held(), &o.contents[..]);
+    let after: f64 = t.material_volumes(&lib).iter().sum();
     assert!(
-        o.volume > 20e-6,
-        "a rigid 5 cm sand scoop holds {} cm^3",
-        o.volume * 1e6
+        (before - after - o.volume).abs() < 1e-9,
+        "terrain lost {} m^3, the scoop holds {} m^3",
+        before - after,
+        o.volume
     );
-    let after = t.material_volumes(&lib);
-    for m in 0..before.len() {
-        let err = (before[m] - after[m] - o.contents[m]).abs();
-        assert!(
-            err < 1e-6 * before[m].max(1e-6) + 1e-8,
-            "{}: mass not conserved",
-            lib.materials[m].name
-        );
+}
+
+/// Rigid contact pushes back as the penalty spring and holds the tip on
+/// the floor; a blade at rest or rising inside soil starts no scoop.
+#[test]
+fn the_floor_holds_the_tip_and_only_a_descending_blade_starts_a_scoop() {
+    let (lib, cfg) = setup();
+    let mut t = terrain(&lib, &cfg, "single", &["sand"], 5);
+    let executor = ScoopExecutor::new(&cfg, &lib);
+    let mut contact = ToolContact::new(CONTACT, HARD, 190.0, lib.materials.len());
+    let mut r = rng(1, 1);
+    let (x, y) = (0.45, 0.30);
+    let (surface, floor) = (t.surface_at(x, y), t.rigid_floor_at(x, y));
+    let at = |z: f64| ToolPose {
+        tip: nalgebra::Vector3::new(x, y, z),
+        yaw: 0.0,
+        scoop_angle_deg: 135.0,
+    };
+    // Appearing inside the soil, then rising: no scoop.
+    for z in [surface - 0.02, surface - 0.02, surface - 0.019] {
+        let step = contact.step(&executor, &mut t, &at(z), 0.01, &mut r);
+        assert!(step.phase.is_none() && step.force == nalgebra::Vector3::zeros());
     }
+    assert!(!contact.in_soil());
+    // Descending: a scoop.
+    let step = contact.step(&executor, &mut t, &at(surface - 0.021), 0.01, &mut r);
+    assert_eq!(step.phase, Some(Phase::Penetrate));
+    // Pressed 1 cm below the tray floor: held on it, pushed up by the spring.
+    let below = floor - 0.01;
+    let mut step = contact.step(&executor, &mut t, &at(below), 0.01, &mut r);
+    for _ in 0..3 {
+        step = contact.step(&executor, &mut t, &at(below), 0.01, &mut r);
+    }
+    let repeat = step.tip.z - floor;
+    assert!(repeat.abs() <= cfg.physics.repeatability * 1.8, "tip held on the floor: {}", step.tip.z);
+    assert!(step.force.z >= CONTACT.rigid_stiffness * 0.01 * 0.8, "{}", step.force);
 }

@@ -194,3 +194,92 @@ impl SimArm {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use scoop_msgs::builtin_interfaces::Duration;
+    use scoop_msgs::std_msgs::Float64MultiArray;
+    use scoop_msgs::trajectory_msgs::{JointTrajectory, JointTrajectoryPoint};
+    use std::path::Path;
+
+    fn ur5e() -> Platform {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        Platform::load(&root.join("config/platforms/uiuc_ur5e.yaml"), &root).unwrap()
+    }
+
+    fn trajectory(names: &[String], q: &[f64], seconds: f64) -> JointCommand {
+        JointCommand::Trajectory(JointTrajectory {
+            joint_names: names.to_vec(),
+            points: vec![JointTrajectoryPoint {
+                positions: q.to_vec(),
+                time_from_start: Duration::from_secs_f64(seconds),
+                ..Default::default()
+            }],
+            ..Default::default()
+        })
+    }
+
+    #[test]
+    fn tracks_at_the_velocity_limit_and_refuses_what_a_driver_would() {
+        let p = ur5e();
+        let names = p.arm.joint_names().to_vec();
+        let home = p.config.home.clone();
+        let limit = p.arm.limits()[0].velocity;
+        let mut arm = SimArm::new(home.clone(), 2.0);
+        // 0.5 rad over 0.25 s asks for 2 rad/s: taken; the arm moves at
+        // most at its 3.14 rad/s limit whatever a command asks.
+        let mut target = home.clone();
+        target[0] += 0.5;
+        arm.command(&p, &trajectory(&names, &target, 0.25), 0.01).unwrap();
+        arm.step(&p, 0.1);
+        assert!((arm.joints()[0] - home[0] - limit * 0.1).abs() < 1e-12);
+        assert!((arm.velocities()[0] - limit).abs() < 1e-9);
+        arm.step(&p, 0.1);
+        assert_eq!(arm.joints()[0], target[0], "arrived");
+        arm.step(&p, 0.1);
+        assert_eq!((arm.joints()[0], arm.velocities()[0]), (target[0], 0.0), "holds");
+
+        let here = arm.joints().to_vec();
+        let refused = |arm: &mut SimArm, c: JointCommand| {
+            let e = arm.command(&p, &c, 0.01).unwrap_err().to_string();
+            arm.step(&p, 0.1);
+            assert_eq!(arm.joints(), &here[..], "held still after: {e}");
+            e
+        };
+        let mut wrong = names.clone();
+        wrong[2] = "elbow".into();
+        assert!(refused(&mut arm, trajectory(&wrong, &here, 0.01)).contains("elbow_joint"));
+        let mut nan = here.clone();
+        nan[4] = f64::NAN;
+        let e = refused(&mut arm, trajectory(&names, &nan, 0.01));
+        assert!(e.contains("wrist_2_joint") && e.contains("not finite"), "{e}");
+        let mut beyond = here.clone();
+        beyond[1] = p.arm.limits()[1].upper + 0.1;
+        let e = refused(&mut arm, trajectory(&names, &beyond, 0.01));
+        assert!(e.contains("shoulder_lift_joint") && e.contains("outside"), "{e}");
+        let mut jump = here.clone();
+        jump[5] += 0.1; // 10 rad/s over 10 ms
+        let e = refused(&mut arm, trajectory(&names, &jump, 0.01));
+        assert!(e.contains("wrist_3_joint") && e.contains("10.00 rad/s"), "{e}");
+        let short = JointCommand::Forward(Float64MultiArray {
+            data: here[..4].to_vec(),
+            ..Default::default()
+        });
+        assert!(refused(&mut arm, short).contains("4 positions"));
+        // The same jump, given the time it needs, is taken.
+        arm.command(&p, &trajectory(&names, &jump, 0.1), 0.01).unwrap();
+    }
+
+    #[test]
+    fn a_blocked_tip_moves_the_joints_back_by_the_shift() {
+        let p = ur5e();
+        let mut arm = SimArm::new(p.config.home.clone(), 2.0);
+        let tip = |arm: &SimArm| (p.tray_from_base * p.arm.fk(arm.joints()).unwrap()).translation.vector;
+        let before = tip(&arm);
+        let shift = nalgebra::Vector3::new(0.0, 0.0, 0.004);
+        arm.yield_tip(&p, &shift, 0.01);
+        let moved = tip(&arm) - before;
+        assert!((moved - shift).norm() < 1e-4, "moved {moved} for {shift}");
+    }
+}
