@@ -6,11 +6,13 @@
 #      receives it with `scoop echo` as a separate process over DDS, inside
 #      a private network namespace, as a ROS 2 user would with
 #      `ros2 topic echo`,
-#   3. starts the controller node and the mock arm driver and runs one
-#      planned scoop through them over DDS (ExecuteScoop, as the planner
-#      will: feedback, result, the arm at the measurement pose),
-#   4. starts the simulator node (the tray as a RealSense camera) and
-#      receives its camera_info and a depth frame over DDS,
+#   3. starts the simulator node (the tray as a RealSense camera, the UR5e
+#      as ros2_control exposes it) and the controller node, receives the
+#      camera_info and a depth frame over DDS,
+#   4. resets the simulator to a test terrain and runs one grid action
+#      through the controller on it (ExecuteScoop, as the planner will:
+#      the surface from the camera, feedback, result), printing what the
+#      scoop holds and what the terrain lost (the simulator's truth),
 #   5. renders the simulator gallery (reports/gallery/*.png: every terrain
 #      composition before and after three scoops),
 #   6. collects a small simulated test set with the paper's protocol
@@ -45,26 +47,20 @@ kill "$publisher" 2>/dev/null || true
 wait "$publisher" 2>/dev/null || true
 trap - EXIT
 
-echo "--- controller node + mock UR5e driver: one planned scoop over DDS (ExecuteScoop)"
+echo "--- simulator node + controller node: the simulated UR5e and RealSense over DDS"
 platform=config/platforms/uiuc_ur5e.yaml
-"$SCOOP_BIN/scoop_mock_arm" --platform "$platform" --soil-surface 0.10 &
-arm=$!
+"$SCOOP_BIN/scoop_sim_node" --platform "$platform" &
+sim=$!
 "$SCOOP_BIN/scoop_controller" --platform "$platform" &
 controller=$!
-trap 'kill "$arm" "$controller" 2>/dev/null || true; wait "$arm" "$controller" 2>/dev/null || true' EXIT
-"$scoop" execute --platform "$platform" --index 5000 --timeout 60
-kill "$arm" "$controller" 2>/dev/null || true
-wait "$arm" "$controller" 2>/dev/null || true
-trap - EXIT
-
-echo "--- simulator node: the test terrain layers_rock+paper_balls as a RealSense camera over DDS"
-"$SCOOP_BIN/scoop_sim_node" &
-sim=$!
-trap 'kill "$sim" 2>/dev/null || true; wait "$sim" 2>/dev/null || true' EXIT
+trap 'kill "$sim" "$controller" 2>/dev/null || true; wait "$sim" "$controller" 2>/dev/null || true' EXIT
 "$scoop" echo /camera/color/camera_info --type sensor_msgs/msg/CameraInfo --count 1 --timeout 30
 "$scoop" echo /camera/aligned_depth_to_color/image_raw --type sensor_msgs/msg/Image --count 1 --timeout 30
-kill "$sim" 2>/dev/null || true
-wait "$sim" 2>/dev/null || true
+echo "--- one planned grid action on the test terrain layers_bedding+sand (ExecuteScoop, surface from the camera)"
+"$scoop" sim reset --split test --name layers_bedding+sand
+"$scoop" execute --platform "$platform" --index 5698 --surface-from-camera --timeout 60
+kill "$sim" "$controller" 2>/dev/null || true
+wait "$sim" "$controller" 2>/dev/null || true
 trap - EXIT
 
 echo "--- simulator gallery"

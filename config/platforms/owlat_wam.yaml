@@ -27,7 +27,7 @@ platform:
     forward_position_topic: /forward_position_controller/commands
     command_interface: joint_trajectory
     rate_hz: 100.0             # impedance loop and command stream
-    jam_lag: 0.045             # m: tip trailing its reference in soil -> jammed (the simulator's)
+    jam_lag: 0.045             # m: tip trailing its reference along the drag -> jammed (the simulator's rule)
     settle_tolerance: 0.01     # rad: arrived when every joint is this close to the last command
     settle_timeout: 2.0        # s: then the scoop times out
   safety:

@@ -413,11 +413,83 @@ async fn the_controller_scoops_the_simulated_terrain_as_in_process_and_conserves
     let started = Time::now().as_nanos();
     let r = client.execute(goal(p, &rock_world, &hard)).await;
     assert_eq!(r.status, scoop_status::JAMMED, "{r:?}");
-    assert!(r.reason.contains("from its reference"), "{}", r.reason);
+    assert!(
+        r.reason.contains("behind its reference along the drag"),
+        "{}",
+        r.reason
+    );
     let jam = client.truth_after(started).await;
     assert_eq!(jam.status, scoop_status::JAMMED, "{jam:?}");
     assert!(jam.reason.contains("exceeded"), "{}", jam.reason);
     assert_eq!(jam.volume_cm3, 0.0);
+
+    // What the demo runs: `scoop sim reset` and `scoop execute` with the
+    // surface from the camera, printing the simulator's truth.
+    let scoop = |args: &[&str]| {
+        let out = std::process::Command::new(support::workspace_bin("scoop"))
+            .current_dir(support::repo_root())
+            .args(args)
+            .env("ROS_DOMAIN_ID", domain.to_string())
+            .env("ROS_LOCALHOST_ONLY", "1")
+            .env("RUST_LOG", "error")
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&out.stdout).to_string()
+            + &String::from_utf8_lossy(&out.stderr);
+        (out.status.success(), text)
+    };
+    let (ok, text) = scoop(&[
+        "sim",
+        "reset",
+        "--split",
+        "test",
+        "--name",
+        "no_such_terrain",
+    ]);
+    assert!(
+        !ok && text.contains("no terrain \"no_such_terrain\""),
+        "{text}"
+    );
+    let (ok, text) = scoop(&[
+        "sim",
+        "reset",
+        "--recipe",
+        "single",
+        "--materials",
+        "sand",
+        "--seed",
+        "5",
+    ]);
+    assert!(
+        ok && text.contains("the simulator is on single_sand"),
+        "{text}"
+    );
+    let (ok, text) = scoop(&[
+        "execute",
+        "--platform",
+        file.path.to_str().unwrap(),
+        "--index",
+        "5698",
+        "--surface-from-camera",
+        "--timeout",
+        "90",
+    ]);
+    assert!(ok, "{text}");
+    let surface = world.terrain().surface_at(0.45, 0.29);
+    let seen: f64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("surface under (0.450, 0.290) from the camera: "))
+        .and_then(|v| v.trim_end_matches(" m").parse().ok())
+        .unwrap_or_else(|| panic!("{text}"));
+    assert!(
+        (seen - surface).abs() < 0.004,
+        "camera {seen} m, true surface {surface} m"
+    );
+    assert!(text.contains("status 0: at the measurement pose"), "{text}");
+    assert!(
+        text.contains("simulator (single_sand): the scoop holds"),
+        "{text}"
+    );
     client.shutdown().await;
 }
 

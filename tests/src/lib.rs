@@ -64,9 +64,9 @@ pub fn peer_script(name: &str) -> PathBuf {
 /// Logging for tests: RustDDS warns on every datagram over 1500 bytes, so
 /// keep it at error unless RUST_LOG says otherwise.
 pub fn init_logging() {
-    let _ = env_logger::Builder::from_env(
-        env_logger::Env::default().default_filter_or("warn,rustdds=error,ros2_client=warn"),
-    )
+    let _ = env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(
+        "warn,rustdds=error,rustdds::discovery::discovery_db=off,ros2_client=warn",
+    ))
     .is_test(true)
     .try_init();
 }
@@ -105,7 +105,10 @@ where
         .args(args)
         .env("ROS_DOMAIN_ID", domain.to_string())
         .env("ROS_LOCALHOST_ONLY", "1")
-        .env("RUST_LOG", "info,rustdds=error,ros2_client=error")
+        .env(
+            "RUST_LOG",
+            "info,rustdds=error,rustdds::discovery::discovery_db=off,ros2_client=error",
+        )
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::inherit())
         .spawn()

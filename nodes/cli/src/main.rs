@@ -141,6 +141,27 @@ enum SimCommand {
         #[arg(long, default_value = "config")]
         config: PathBuf,
     },
+    /// Starts the running simulator node (scoop_sim_node) over on another
+    /// terrain: a dataset terrain by split and name, or a recipe with
+    /// materials and a seed (the /sim/reset_terrain service).
+    Reset {
+        /// train, test or owlat (with --name); empty for a recipe.
+        #[arg(long, default_value = "")]
+        split: String,
+        #[arg(long, default_value = "")]
+        name: String,
+        #[arg(long, default_value_t = 0)]
+        dataset_seed: u64,
+        /// config/terrains/<recipe>.yaml (without --split).
+        #[arg(long, default_value = "")]
+        recipe: String,
+        #[arg(long, value_delimiter = ',')]
+        materials: Vec<String>,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value_t = 30.0)]
+        timeout: f64,
+    },
 }
 
 #[derive(Subcommand)]
@@ -173,6 +194,23 @@ enum BenchCommand {
         #[arg(long, default_value_t = 0)]
         seed: u64,
         #[arg(long, default_value = "reports/bench_controller.md")]
+        out: PathBuf,
+    },
+    /// The simulator node's work per control step and camera frame, and
+    /// the real-time factor it allows, over whole scoops in process.
+    SimNode {
+        #[command(flatten)]
+        config: ConfigArgs,
+        /// The node's parameter file (terrain, camera rate, arm and contact).
+        #[arg(long, default_value = "config/sim_node.yaml")]
+        sim_params: PathBuf,
+        #[arg(long, default_value = "config/platforms/uiuc_ur5e.yaml")]
+        platform: PathBuf,
+        #[arg(long, default_value_t = 10)]
+        scoops: usize,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[arg(long, default_value = "reports/bench_sim_node.md")]
         out: PathBuf,
     },
     /// Prediction latency over the 11,520-action grid; full kCMD training time.
@@ -296,6 +334,10 @@ fn run(cli: Cli) -> Result<()> {
             println!("{report}");
             Ok(())
         }
+        Command::Sim(SimCommand::Reset { split, name, dataset_seed, recipe, materials, seed, timeout }) => {
+            let request = scoop_msgs::srv::ResetTerrainRequest { split, name, dataset_seed, recipe, materials, seed };
+            arm::reset_terrain(request, timeout)
+        }
         Command::Sim(SimCommand::Gallery { out, seed, config }) => {
             let assets = scoop_dataset::SimAssets::load(&config)?;
             let files = scoop_dataset::gallery::write_gallery(&assets, &out, seed)?;
@@ -334,6 +376,21 @@ fn run(cli: Cli) -> Result<()> {
                 timings.push(scoop_controller::bench::time_controller(&platform, &grid, &scoop.trajectory, scoops, seed));
             }
             let md = scoop_controller::bench::markdown(&timings);
+            write_file(&out, &md)?;
+            println!("{md}");
+            Ok(())
+        }
+        Command::Bench(BenchCommand::SimNode { config, sim_params, platform, scoops, seed, out }) => {
+            let (scoop, grid) = config.load()?;
+            let params = scoop_sim_node::SimNodeParams::load(&sim_params, "/sim/simulator")
+                .with_context(|| format!("parameters of /sim/simulator in {}", sim_params.display()))?;
+            let platform = scoop_controller::Platform::load(&platform, std::path::Path::new("."))
+                .with_context(|| format!("loading platform {}", platform.display()))?;
+            let assets = scoop_dataset::SimAssets::load(std::path::Path::new("config"))?;
+            let mut world = scoop_sim_node::SimWorld::new(assets, &params.terrain.choice()?)?;
+            log::info!("timing {scoops} scoops of the simulator node on {}", world.terrain_name());
+            let timings = scoop_sim_node::bench::time_sim_node(&mut world, &platform, &params, &grid, &scoop.trajectory, scoops, seed);
+            let md = scoop_sim_node::bench::markdown(&timings);
             write_file(&out, &md)?;
             println!("{md}");
             Ok(())

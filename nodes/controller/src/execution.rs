@@ -14,7 +14,7 @@ use scoop_core::{AdmittanceParams, ImpedanceGains, Phase, ScoopStatus};
 
 use crate::control::{ControlError, ImpedanceController, SafetyMonitor};
 use crate::kinematics::IkParams;
-use crate::platform::{scoop_orientation, Platform};
+use crate::platform::{scoop_angles, scoop_orientation, Platform};
 use crate::trajectory::{validate_trajectory, TimedTrajectory, TrajectoryRequest};
 
 #[derive(Debug, Clone, PartialEq)]
@@ -420,12 +420,17 @@ impl<'p> ScoopExecution<'p> {
                     phase,
                     Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift
                 ) {
-                    let lag = (tip.translation.vector - reference.translation.vector).norm();
+                    // Trailing along the drag, as the simulator judges a
+                    // stall: the yield the impedance is for (up, out of
+                    // dense soil; soft far more than hard) is not a jam.
+                    let (yaw, _) = scoop_angles(&reference.rotation);
+                    let drag = Vector3::new(yaw.cos(), yaw.sin(), 0.0);
+                    let lag = (reference.translation.vector - tip.translation.vector).dot(&drag);
                     if lag > self.platform.config.controller.jam_lag {
                         return self.finish(
                             ScoopStatus::Jammed,
                             format!(
-                                "tip {lag:.3} m from its reference in {phase:?} (limit {:.3} m)",
+                                "tip {lag:.3} m behind its reference along the drag in {phase:?} (limit {:.3} m)",
                                 self.platform.config.controller.jam_lag
                             ),
                         );

@@ -160,10 +160,14 @@ fn soil_pushes_back_and_the_soft_scoop_yields_more() {
     assert!(soft.result.achieved_depth < hard.result.achieved_depth - 5e-3);
 }
 
+/// Rock-hard ground (a 20 kN/m spring): the impedance yields up and the
+/// blade skims the surface instead of digging. The yield is not a jam (a
+/// jam is the tip trailing along the drag, as the simulator judges it: see
+/// nodes/sim_node/tests/closed_loop.rs for one); the force stays below the
+/// safety limit.
 #[test]
-fn stiff_ground_stops_the_scoop_with_a_reason() {
+fn stiff_ground_is_skimmed_not_dug_into() {
     let p = platform();
-    // Rock-hard ground: either the force limit or the jam detector ends it.
     let r = scoop(
         &p,
         HARD,
@@ -172,21 +176,16 @@ fn stiff_ground_stops_the_scoop_with_a_reason() {
             stiffness: 20_000.0,
         }),
     );
+    assert_eq!(r.result.outcome, ScoopStatus::Succeeded, "{:?}", r.result);
     assert!(
-        matches!(r.result.outcome, ScoopStatus::Aborted | ScoopStatus::Jammed),
-        "{:?}",
-        r.result
-    );
-    assert!(
-        r.result.reason.contains("exceeds the limit")
-            || r.result.reason.contains("from its reference"),
-        "{}",
-        r.result.reason
-    );
-    assert!(
-        r.result.achieved_depth < 0.02,
+        r.result.achieved_depth < 0.005,
         "{}",
         r.result.achieved_depth
+    );
+    assert!(
+        r.result.max_force > 30.0 && r.result.max_force < p.config.safety.force_limit,
+        "the impedance presses with ~k d: {} N",
+        r.result.max_force
     );
 }
 

@@ -27,8 +27,12 @@ pub mod shutdown;
 /// The log filter the suite's binaries start with (`RUST_LOG` overrides
 /// it): RustDDS warns on every datagram over 1500 bytes, and ros2-client on
 /// every service request from a RustDDS peer (no related sample identity).
-pub const DEFAULT_LOG_FILTER: &str =
-    "info,rustdds=error,ros2_client=warn,ros2_client::service::wrappers=error";
+/// RustDDS's discovery database logs an error for a topic seen with two
+/// types, which every ros2-client node causes once a real /clock exists:
+/// ros2-client 0.12's spinner declares /clock as builtin_interfaces/Time,
+/// ROS 2 (and the simulator) as rosgraph_msgs/Clock, the same bytes on the
+/// wire; endpoints of each type still match their own.
+pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=error,rustdds::discovery::discovery_db=off,ros2_client=warn,ros2_client::service::wrappers=error";
 
 /// The body of a node binary's `main`: logging with [`DEFAULT_LOG_FILTER`],
 /// a two-worker tokio runtime, `run` on it; on error, the error's chain on

@@ -339,6 +339,47 @@ pub fn render_region<R: Rng>(
     region: Option<TrayBox>,
     rng: &mut R,
 ) -> RgbdFrame {
+    render_clean(terrain, library, camera, config, region).with_noise(&config.camera, rng)
+}
+
+/// What the camera would see without sensor noise: depth along the
+/// optical axis and linear colour per pixel, and the pixel box they fill.
+/// It changes only with the terrain (and camera), so a node that renders
+/// frame after frame of a still terrain keeps it and draws noise alone.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CleanImage {
+    zbuf: Vec<f32>,
+    color: Vec<[f32; 3]>,
+    width: usize,
+    height: usize,
+    roi: (usize, usize, usize, usize),
+}
+
+impl CleanImage {
+    /// A frame of it with fresh sensor noise (exposure, white balance,
+    /// shot and read noise, axial depth noise, dropouts) from `rng`.
+    pub fn with_noise<R: Rng>(&self, c: &CameraConfig, rng: &mut R) -> RgbdFrame {
+        apply_noise(
+            &self.zbuf,
+            &self.color,
+            self.width,
+            self.height,
+            self.roi,
+            c,
+            rng,
+        )
+    }
+}
+
+/// The noise-free image of the terrain (or of `region` of it) as `camera`
+/// sees it.
+pub fn render_clean(
+    terrain: &Terrain,
+    library: &MaterialLibrary,
+    camera: &Camera,
+    config: &SimConfig,
+    region: Option<TrayBox>,
+) -> CleanImage {
     let k = camera.intrinsics;
     let (w, h) = (k.width as usize, k.height as usize);
     let light = Vector3::new(0.3, 0.2, 1.0).normalize();
@@ -517,7 +558,13 @@ pub fn render_region<R: Rng>(
         }
     }
 
-    apply_noise(&zbuf, &color, w, h, roi, &config.camera, rng)
+    CleanImage {
+        zbuf,
+        color,
+        width: w,
+        height: h,
+        roi,
+    }
 }
 
 fn apply_noise<R: Rng>(

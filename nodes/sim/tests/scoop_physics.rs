@@ -1,5 +1,6 @@
 //! Physical effects the paper depends on, produced by the physics.
 
+use scoop_core::toolpath::Phase;
 use scoop_core::{
     scoop_tool_path, Action, ImpedanceGains, ScoopStatus, ScoopTrajectoryParams, Stiffness,
 };
@@ -10,7 +11,6 @@ use scoop_sim::recipe::{build_terrain, TerrainRecipe};
 use scoop_sim::scoop::{ScoopExecutor, ScoopOutcome};
 use scoop_sim::terrain::Terrain;
 use scoop_sim::tool_contact::{ToolContact, ToolContactParams, ToolPose};
-use scoop_core::toolpath::Phase;
 
 const SOFT: ImpedanceGains = ImpedanceGains::PAPER_SOFT;
 const HARD: ImpedanceGains = ImpedanceGains::PAPER_HARD;
@@ -428,7 +428,10 @@ fn a_scoop_driven_by_reported_tool_poses_reads_its_phases_and_conserves_mass() {
             }
         }
         max_force = max_force.max(step.force.norm());
-        assert_eq!(step.tip, pose.tip, "3 cm into a sand fill meets nothing rigid");
+        assert_eq!(
+            step.tip, pose.tip,
+            "3 cm into a sand fill meets nothing rigid"
+        );
         ended.extend(step.ended);
     }
     assert_eq!(
@@ -438,7 +441,10 @@ fn a_scoop_driven_by_reported_tool_poses_reads_its_phases_and_conserves_mass() {
     assert_eq!(ended.len(), 1, "one scoop, ended out of the soil");
     let o = &ended[0];
     assert_eq!(o.status, ScoopStatus::Succeeded, "{}", o.reason);
-    assert!(max_force > 1.0 && o.max_force == max_force, "soil pushed back: {max_force} N");
+    assert!(
+        max_force > 1.0 && o.max_force == max_force,
+        "soil pushed back: {max_force} N"
+    );
     assert!(o.achieved_depth > 0.025, "depth {}", o.achieved_depth);
     assert!((o.closed_angle_deg - 190.0).abs() < 1e-9);
     assert!(o.volume > 20e-6, "{} cm^3", o.volume * 1e6);
@@ -484,6 +490,14 @@ fn the_floor_holds_the_tip_and_only_a_descending_blade_starts_a_scoop() {
         step = contact.step(&executor, &mut t, &at(below), 0.01, &mut r);
     }
     let repeat = step.tip.z - floor;
-    assert!(repeat.abs() <= cfg.physics.repeatability * 1.8, "tip held on the floor: {}", step.tip.z);
-    assert!(step.force.z >= CONTACT.rigid_stiffness * 0.01 * 0.8, "{}", step.force);
+    assert!(
+        repeat.abs() <= cfg.physics.repeatability * 1.8,
+        "tip held on the floor: {}",
+        step.tip.z
+    );
+    assert!(
+        step.force.z >= CONTACT.rigid_stiffness * 0.01 * 0.8,
+        "{}",
+        step.force
+    );
 }

@@ -231,14 +231,19 @@ mod tests {
         // most at its 3.14 rad/s limit whatever a command asks.
         let mut target = home.clone();
         target[0] += 0.5;
-        arm.command(&p, &trajectory(&names, &target, 0.25), 0.01).unwrap();
+        arm.command(&p, &trajectory(&names, &target, 0.25), 0.01)
+            .unwrap();
         arm.step(&p, 0.1);
         assert!((arm.joints()[0] - home[0] - limit * 0.1).abs() < 1e-12);
         assert!((arm.velocities()[0] - limit).abs() < 1e-9);
         arm.step(&p, 0.1);
         assert_eq!(arm.joints()[0], target[0], "arrived");
         arm.step(&p, 0.1);
-        assert_eq!((arm.joints()[0], arm.velocities()[0]), (target[0], 0.0), "holds");
+        assert_eq!(
+            (arm.joints()[0], arm.velocities()[0]),
+            (target[0], 0.0),
+            "holds"
+        );
 
         let here = arm.joints().to_vec();
         let refused = |arm: &mut SimArm, c: JointCommand| {
@@ -253,29 +258,43 @@ mod tests {
         let mut nan = here.clone();
         nan[4] = f64::NAN;
         let e = refused(&mut arm, trajectory(&names, &nan, 0.01));
-        assert!(e.contains("wrist_2_joint") && e.contains("not finite"), "{e}");
+        assert!(
+            e.contains("wrist_2_joint") && e.contains("not finite"),
+            "{e}"
+        );
         let mut beyond = here.clone();
         beyond[1] = p.arm.limits()[1].upper + 0.1;
         let e = refused(&mut arm, trajectory(&names, &beyond, 0.01));
-        assert!(e.contains("shoulder_lift_joint") && e.contains("outside"), "{e}");
+        assert!(
+            e.contains("shoulder_lift_joint") && e.contains("outside"),
+            "{e}"
+        );
         let mut jump = here.clone();
         jump[5] += 0.1; // 10 rad/s over 10 ms
         let e = refused(&mut arm, trajectory(&names, &jump, 0.01));
-        assert!(e.contains("wrist_3_joint") && e.contains("10.00 rad/s"), "{e}");
+        assert!(
+            e.contains("wrist_3_joint") && e.contains("10.00 rad/s"),
+            "{e}"
+        );
         let short = JointCommand::Forward(Float64MultiArray {
             data: here[..4].to_vec(),
             ..Default::default()
         });
         assert!(refused(&mut arm, short).contains("4 positions"));
         // The same jump, given the time it needs, is taken.
-        arm.command(&p, &trajectory(&names, &jump, 0.1), 0.01).unwrap();
+        arm.command(&p, &trajectory(&names, &jump, 0.1), 0.01)
+            .unwrap();
     }
 
     #[test]
     fn a_blocked_tip_moves_the_joints_back_by_the_shift() {
         let p = ur5e();
         let mut arm = SimArm::new(p.config.home.clone(), 2.0);
-        let tip = |arm: &SimArm| (p.tray_from_base * p.arm.fk(arm.joints()).unwrap()).translation.vector;
+        let tip = |arm: &SimArm| {
+            (p.tray_from_base * p.arm.fk(arm.joints()).unwrap())
+                .translation
+                .vector
+        };
         let before = tip(&arm);
         let shift = nalgebra::Vector3::new(0.0, 0.0, 0.004);
         arm.yield_tip(&p, &shift, 0.01);

@@ -10,7 +10,9 @@
 //! (`scoop_sim::scoop::ScoopExecutor`).
 
 pub mod arm;
+pub mod bench;
 pub mod clock;
+pub mod in_process;
 pub mod messages;
 pub mod params;
 pub mod robot;

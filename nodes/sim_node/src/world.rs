@@ -7,7 +7,7 @@ use scoop_dataset::protocol::terrains;
 use scoop_dataset::{SimAssets, Split};
 use scoop_sim::measure::{contents_repose, scoop_depth_view, ScoopView};
 use scoop_sim::noise::rng;
-use scoop_sim::render::{render, Camera};
+use scoop_sim::render::{render_clean, Camera, CleanImage};
 use scoop_sim::scoop::ScoopExecutor;
 use scoop_sim::terrain::Terrain;
 use scoop_sim::tool_contact::{ContactStep, ToolContact, ToolPose};
@@ -127,6 +127,9 @@ pub struct SimWorld {
     render_rng: ChaCha8Rng,
     /// Draws of the scoop physics (force noise, wedging, spill).
     physics_rng: ChaCha8Rng,
+    /// The camera's noise-free view of the terrain as it is (None once the
+    /// terrain changed): frames of a still terrain only draw noise.
+    clean: Option<CleanImage>,
 }
 
 impl SimWorld {
@@ -140,6 +143,7 @@ impl SimWorld {
             camera,
             render_rng,
             physics_rng: rng(built.seed, PHYSICS_STREAM),
+            clean: None,
         })
     }
 
@@ -149,19 +153,19 @@ impl SimWorld {
         (self.camera, self.render_rng) = camera_for(&self.assets, built.seed);
         self.physics_rng = rng(built.seed, PHYSICS_STREAM);
         self.terrain = built.terrain;
+        self.clean = None;
         self.terrain_name = built.name;
         Ok(())
     }
 
-    /// The next camera frame, with fresh sensor noise.
+    /// The next camera frame, with fresh sensor noise (as
+    /// scoop_sim::render::render draws it).
     pub fn capture(&mut self) -> RgbdFrame {
-        render(
-            &self.terrain,
-            &self.assets.library,
-            &self.camera,
-            &self.assets.sim,
-            &mut self.render_rng,
-        )
+        let (terrain, assets, camera) = (&self.terrain, &self.assets, &self.camera);
+        let clean = self.clean.get_or_insert_with(|| {
+            render_clean(terrain, &assets.library, camera, &assets.sim, None)
+        });
+        clean.with_noise(&self.assets.sim.camera, &mut self.render_rng)
     }
 
     /// One control period (`dt` s) of the scoop in the terrain, the tool
@@ -173,13 +177,18 @@ impl SimWorld {
         dt: f64,
     ) -> ContactStep {
         let executor = ScoopExecutor::new(&self.assets.sim, &self.assets.library);
-        contact.step(
+        let step = contact.step(
             &executor,
             &mut self.terrain,
             pose,
             dt,
             &mut self.physics_rng,
-        )
+        );
+        // A scoop in progress carves; one that ended left a berm.
+        if step.phase.is_some() || step.ended.is_some() {
+            self.clean = None;
+        }
+        step
     }
 
     /// The scoop holding `contents` (m^3 per material) at the measurement
@@ -214,6 +223,7 @@ impl SimWorld {
 
     /// The terrain, to build a scenario by hand (a rock placed, a plate).
     pub fn terrain_mut(&mut self) -> &mut Terrain {
+        self.clean = None;
         &mut self.terrain
     }
 

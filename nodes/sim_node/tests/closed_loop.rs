@@ -5,16 +5,14 @@
 
 use std::path::{Path, PathBuf};
 
-use scoop_controller::execution::{Measurement, ScoopExecution, Step};
-use scoop_controller::interfaces::{self, JointCommand};
 use scoop_controller::Platform;
 use scoop_core::{Action, ImpedanceGains, ScoopStatus, ScoopTrajectoryParams, Stiffness};
 use scoop_dataset::SimAssets;
-use scoop_msgs::std_msgs::Header;
 use scoop_sim::noise::rng;
 use scoop_sim::scoop::{ScoopExecutor, ScoopOutcome};
 use scoop_sim::tool_contact::{ToolContact, ToolContactParams};
 use scoop_sim_node::arm::SimArm;
+use scoop_sim_node::in_process;
 use scoop_sim_node::robot::SimRobot;
 use scoop_sim_node::{SimWorld, TerrainChoice};
 
@@ -39,56 +37,18 @@ struct Run {
 fn over_the_loop(world: &mut SimWorld, platform: &Platform, action: &Action) -> Run {
     let params = ScoopTrajectoryParams::paper_defaults();
     let surface = world.terrain().surface_at(action.x, action.y);
-    let before: f64 = world
-        .terrain()
-        .material_volumes(&world.assets().library)
-        .iter()
-        .sum();
+    let before = world.terrain_volume();
     let plan = platform.timed_trajectory(action, surface, &params).unwrap();
     let n = world.assets().library.materials.len();
     let mut robot = SimRobot::new(
         SimArm::new(platform.config.home.clone(), 2.0),
         ToolContact::new(CONTACT, action.gains, params.close_angle_deg, n),
     );
-    let dt = 1.0 / platform.config.controller.rate_hz;
-    let (mut state, _) = robot.step(platform, world, dt);
-    let mut execution = ScoopExecution::from_timed(platform, &plan, &state.joints).unwrap();
-    let mut outcome = None;
-    let mut now = 0.0;
-    let result = loop {
-        execution.joint_state_received(now);
-        let step = execution.step(&Measurement {
-            now,
-            joints: &state.joints,
-            force: state.force,
-            torque: state.torque,
-        });
-        match step {
-            Step::Command(q) => {
-                let cmd = interfaces::trajectory_command(platform, &q, Header::default());
-                robot
-                    .command(platform, &JointCommand::Trajectory(cmd), dt)
-                    .unwrap();
-            }
-            Step::Finished(r) => break r,
-        }
-        let (s, ended) = robot.step(platform, world, dt);
-        state = s;
-
-        if ended.is_some() {
-            outcome = ended;
-        }
-        now += dt;
-    };
-    let after: f64 = world
-        .terrain()
-        .material_volumes(&world.assets().library)
-        .iter()
-        .sum();
+    let run = in_process::execute(platform, world, &mut robot, &plan, |_, _, _, _, _| {});
     Run {
-        result,
-        outcome,
-        terrain_lost: before - after,
+        result: run.result,
+        outcome: run.ended.last().cloned(),
+        terrain_lost: before - world.terrain_volume(),
         held: robot.contact.held().iter().sum(),
     }
 }
@@ -157,7 +117,18 @@ fn the_controller_and_simulated_arm_scoop_what_the_executor_scoops_and_conserve_
     let mut w = world("single", "sand", 5);
     let a = action(0.40, 0.30, 0.0, 0.04, Stiffness::Hard);
     let executor: Vec<ScoopOutcome> = (0..5).map(|s| in_process(&w, &a, s)).collect();
+    let before = w.capture();
     let run = over_the_loop(&mut w, &platform, &a);
+    // The camera sees the scoop's trench (its noise-free view is rendered
+    // afresh once the terrain changed).
+    let after = w.capture();
+    let deeper = before
+        .depth
+        .iter()
+        .zip(&after.depth)
+        .filter(|(b, a)| **a - **b > 0.01)
+        .count();
+    assert!(deeper > 200, "{deeper} pixels see the trench");
     assert_eq!(
         run.result.outcome,
         ScoopStatus::Succeeded,
@@ -238,7 +209,9 @@ fn a_hard_scoop_into_a_rock_bed_ends_jammed_with_a_reason() {
         run.result.reason
     );
     assert!(
-        run.result.reason.contains("from its reference"),
+        run.result
+            .reason
+            .contains("behind its reference along the drag"),
         "{}",
         run.result.reason
     );

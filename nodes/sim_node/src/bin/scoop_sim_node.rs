@@ -308,6 +308,7 @@ async fn run(args: Args) -> Result<()> {
     let mut next_frame = 0.0;
     let mut terrain_before = world.terrain_volume();
     let mut last_report = (std::time::Instant::now(), 0.0);
+    let mut last_behind = None;
     {
         let trajectory_stream = trajectories.async_stream();
         let forward_stream = forwards.async_stream();
@@ -315,11 +316,15 @@ async fn run(args: Args) -> Result<()> {
         futures::pin_mut!(trajectory_stream, forward_stream, executing_stream);
         loop {
             let (deadline, rebased) = clock.next_deadline(Duration::from_secs(1));
-            if rebased {
+            if rebased
+                && last_behind
+                    .is_none_or(|t: std::time::Instant| t.elapsed() > Duration::from_secs(30))
+            {
                 log::warn!(
-                    "more than 1 s behind the {}x pace: the machine cannot keep it; pacing afresh",
+                    "more than 1 s behind the {}x pace: the machine cannot keep it; pacing afresh (said at most every 30 s)",
                     params.real_time_factor
                 );
+                last_behind = Some(std::time::Instant::now());
             }
             let command = tokio::select! {
                 biased;
