@@ -134,6 +134,26 @@ fn bad_parameters_name_the_field_and_value() {
             "camera_rate_hz",
         ),
         ("depth_encoding: 16UC1", "depth_encoding: 8UC1", "8UC1"),
+        (
+            "real_time_factor: 1.0",
+            "real_time_factor: -2.0",
+            "real_time_factor",
+        ),
+        (
+            "speed_tolerance: 2.0",
+            "speed_tolerance: 0.5",
+            "arm.speed_tolerance",
+        ),
+        (
+            "rigid_stiffness: 5000.0",
+            "rigid_stiffness: 5.0",
+            "arm.contact.rigid_stiffness",
+        ),
+        (
+            "default_stiffness: hard",
+            "default_stiffness: medium",
+            "medium",
+        ),
     ] {
         assert!(text.contains(from));
         let path = dir.join("p.yaml");
