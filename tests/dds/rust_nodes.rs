@@ -80,7 +80,7 @@ async fn every_message_type_crosses_dds_between_two_nodes() {
         }};
     }
     scoop_msgs::for_each_message_type!(add_exchange);
-    assert_eq!(exchanges.len(), 47);
+    assert_eq!(exchanges.len(), 49);
 
     let results = futures::future::join_all(exchanges).await;
     let failures: Vec<&String> = results.iter().filter_map(|r| r.as_ref().err()).collect();

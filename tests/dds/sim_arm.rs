@@ -12,7 +12,7 @@ use std::time::Duration;
 
 use futures::StreamExt;
 use scoop_controller::{interfaces, Platform};
-use scoop_core::{scoop_tool_path, Action, ImpedanceGains, ScoopTrajectoryParams, Stiffness};
+use scoop_core::{scoop_tool_path, Action, ScoopTrajectoryParams, Stiffness};
 use scoop_dataset::protocol::terrains;
 use scoop_dataset::{SimAssets, Split};
 use scoop_msgs::action::{
@@ -225,19 +225,7 @@ impl Client {
 }
 
 fn action(x: f64, y: f64, yaw: f64, depth: f64, stiffness: Stiffness) -> Action {
-    let gains = match stiffness {
-        Stiffness::Soft => ImpedanceGains::PAPER_SOFT,
-        Stiffness::Hard => ImpedanceGains::PAPER_HARD,
-    };
-    Action {
-        x,
-        y,
-        yaw,
-        depth,
-        stiffness,
-        gains,
-        grid_index: None,
-    }
+    Action::with_paper_gains(x, y, yaw, depth, stiffness)
 }
 
 /// The goal for `a` planned on the true surface of `world`.

@@ -58,6 +58,14 @@ impl Stiffness {
             _ => None,
         }
     }
+
+    /// The paper's gains for this level (config/scoop.yaml ships the same).
+    pub fn paper_gains(self) -> ImpedanceGains {
+        match self {
+            Self::Soft => ImpedanceGains::PAPER_SOFT,
+            Self::Hard => ImpedanceGains::PAPER_HARD,
+        }
+    }
 }
 
 /// One stiffness level with its gains.
@@ -193,4 +201,19 @@ pub struct Action {
     pub gains: ImpedanceGains,
     /// Position in the action grid, if the action is on it.
     pub grid_index: Option<usize>,
+}
+
+impl Action {
+    /// An action off the grid at the paper's gains for `stiffness`.
+    pub fn with_paper_gains(x: f64, y: f64, yaw: f64, depth: f64, stiffness: Stiffness) -> Self {
+        Self {
+            x,
+            y,
+            yaw,
+            depth,
+            stiffness,
+            gains: stiffness.paper_gains(),
+            grid_index: None,
+        }
+    }
 }

@@ -115,7 +115,7 @@ mod tests {
     #[test]
     fn every_type_is_listed() {
         let types = known_types();
-        assert_eq!(types.len(), 47);
+        assert_eq!(types.len(), 49);
         assert!(types.contains(&"scoop_msgs/msg/ScoopAction".to_string()));
         assert!(types.contains(&"scoop_msgs/action/ExecuteScoop_Goal".to_string()));
     }

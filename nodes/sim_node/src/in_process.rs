@@ -62,7 +62,10 @@ pub fn execute(
         match step {
             Step::Command(q) => {
                 let command = interfaces::trajectory_command(platform, &q, Header::default());
-                if let Err(e) = robot.command(platform, &JointCommand::Trajectory(command), dt) {
+                if let Err(e) = robot
+                    .arm
+                    .command(platform, &JointCommand::Trajectory(command), dt)
+                {
                     log::warn!("the simulated arm refused the controller's command: {e}");
                 }
             }

@@ -4,13 +4,12 @@
 //! tests drive it in process with the controller library the same way.
 
 use nalgebra::{Isometry3, Vector3};
-use scoop_controller::interfaces::JointCommand;
 use scoop_controller::platform::scoop_angles;
 use scoop_controller::Platform;
 use scoop_sim::scoop::ScoopOutcome;
 use scoop_sim::tool_contact::{ToolContact, ToolPose};
 
-use crate::arm::{CommandRefused, SimArm};
+use crate::arm::SimArm;
 use crate::SimWorld;
 
 /// The robot's state after a step, as its drivers report it.
@@ -34,15 +33,6 @@ pub struct SimRobot {
 impl SimRobot {
     pub fn new(arm: SimArm, contact: ToolContact) -> Self {
         Self { arm, contact }
-    }
-
-    pub fn command(
-        &mut self,
-        platform: &Platform,
-        command: &JointCommand,
-        period: f64,
-    ) -> Result<(), CommandRefused> {
-        self.arm.command(platform, command, period)
     }
 
     /// The scoop tip where the joints put it.

@@ -6,7 +6,7 @@
 use std::path::{Path, PathBuf};
 
 use scoop_controller::Platform;
-use scoop_core::{Action, ImpedanceGains, ScoopStatus, ScoopTrajectoryParams, Stiffness};
+use scoop_core::{Action, ScoopStatus, ScoopTrajectoryParams, Stiffness};
 use scoop_dataset::SimAssets;
 use scoop_sim::noise::rng;
 use scoop_sim::scoop::{ScoopExecutor, ScoopOutcome};
@@ -68,19 +68,7 @@ fn in_process(world: &SimWorld, action: &Action, seed: u64) -> ScoopOutcome {
 }
 
 fn action(x: f64, y: f64, yaw: f64, depth: f64, stiffness: Stiffness) -> Action {
-    let gains = match stiffness {
-        Stiffness::Soft => ImpedanceGains::PAPER_SOFT,
-        Stiffness::Hard => ImpedanceGains::PAPER_HARD,
-    };
-    Action {
-        x,
-        y,
-        yaw,
-        depth,
-        stiffness,
-        gains,
-        grid_index: None,
-    }
+    Action::with_paper_gains(x, y, yaw, depth, stiffness)
 }
 
 fn world(recipe: &str, material: &str, seed: u64) -> SimWorld {

@@ -20,7 +20,7 @@ use ros2_client::Publisher;
 use scoop_controller::interfaces::{self, JointCommand};
 use scoop_controller::platform::scoop_angles;
 use scoop_controller::Platform;
-use scoop_core::{ImpedanceGains, ScoopTrajectoryParams, Stiffness};
+use scoop_core::{ImpedanceGains, ScoopTrajectoryParams};
 use scoop_dataset::SimAssets;
 use scoop_msgs::builtin_interfaces::Time;
 use scoop_msgs::geometry_msgs::WrenchStamped;
@@ -220,13 +220,6 @@ fn announced(t: &ScoopTrajectory) -> Option<(ImpedanceGains, f64)> {
     close.is_finite().then_some((gains, close))
 }
 
-fn default_gains(stiffness: Stiffness) -> ImpedanceGains {
-    match stiffness {
-        Stiffness::Soft => ImpedanceGains::PAPER_SOFT,
-        Stiffness::Hard => ImpedanceGains::PAPER_HARD,
-    }
-}
-
 async fn run(args: Args) -> Result<()> {
     let fq_name = format!("{}/{}", args.namespace.trim_end_matches('/'), args.name);
     let params = SimNodeParams::load(&args.params, &fq_name)
@@ -250,7 +243,7 @@ async fn run(args: Args) -> Result<()> {
     let new_contact = |gains| ToolContact::new(arm_params.contact, gains, close_deg, materials);
     let mut robot = SimRobot::new(
         SimArm::new(platform.config.home.clone(), arm_params.speed_tolerance),
-        new_contact(default_gains(arm_params.default_stiffness)),
+        new_contact(arm_params.default_stiffness.paper_gains()),
     );
 
     let env = RosEnvironment::from_env()?;
@@ -382,7 +375,7 @@ async fn run(args: Args) -> Result<()> {
             };
             match command {
                 Ok(command) => {
-                    if let Err(e) = robot.command(&platform, &command, period) {
+                    if let Err(e) = robot.arm.command(&platform, &command, period) {
                         log::warn!("joint command refused, holding still: {e}");
                     }
                 }
