@@ -5,6 +5,8 @@
 //! The ROS node calls exactly these functions; so do dataset generation and
 //! the simulated deployment.
 
+pub mod volmax;
+
 use std::path::Path;
 
 use nalgebra::Isometry3;
