@@ -30,6 +30,7 @@ platform:
     jam_lag: 0.045             # m: tip trailing its reference along the drag -> jammed (the simulator's rule)
     settle_tolerance: 0.01     # rad: arrived when every joint is this close to the last command
     settle_timeout: 2.0        # s: then the scoop times out
+    protective_stop_topic: /arm/protective_stop   # std_msgs/String from the driver: the reason
   safety:
     joint_state_timeout: 0.1   # s: stop when /joint_states is older than this
     # The box (tray frame) the scoop must stay in: the tray, the space

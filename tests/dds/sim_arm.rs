@@ -394,15 +394,19 @@ async fn the_controller_scoops_the_simulated_terrain_as_in_process_and_conserves
         "soft/hard depth over DDS {ratio:.2}, in process {expected:.2}"
     );
 
-    // Hard into a bed of rocks: the blade stops, the controller reports a jam.
+    // Hard and deep into a bed of rocks (the executor jams in 15 of 16
+    // draws, closed_loop.rs): the blade stops, the controller reports a jam.
     let rocks = recipe("single", "rock", 5);
     client.reset(reset_request(&rocks)).await;
     let rock_world = SimWorld::new(assets(), &rocks).unwrap();
     let started = Time::now().as_nanos();
-    let r = client.execute(goal(p, &rock_world, &hard)).await;
+    let deep_hard = action(0.40, 0.30, 0.0, 0.06, Stiffness::Hard);
+    let r = client.execute(goal(p, &rock_world, &deep_hard)).await;
     assert_eq!(r.status, scoop_status::JAMMED, "{r:?}");
+    // The simulated arm's protective stop, or the blade trailing its reference.
     assert!(
-        r.reason.contains("behind its reference along the drag"),
+        r.reason.contains("protective stop: force")
+            || r.reason.contains("behind its reference along the drag"),
         "{}",
         r.reason
     );

@@ -69,6 +69,11 @@ pub struct ControllerConfig {
     pub settle_tolerance: f64,
     /// s the arm may take to arrive after the last command before the scoop times out.
     pub settle_timeout: f64,
+    /// Where the arm's driver reports a protective stop (std_msgs/String,
+    /// the reason): the scoop then ends as jammed. The simulator publishes
+    /// it when the blade jams; for a real arm, bridge the driver's safety
+    /// mode (ur_robot_driver: io_and_status_controller/safety_mode) to it.
+    pub protective_stop_topic: String,
 }
 
 impl ControllerConfig {

@@ -177,11 +177,11 @@ fn soft_digs_shallower_than_hard_by_roughly_the_executors_ratio() {
 fn a_hard_scoop_into_a_rock_bed_ends_jammed_with_a_reason() {
     let platform = ur5e();
     let mut w = world("single", "rock", 5);
-    let a = action(0.40, 0.30, 0.0, 0.04, Stiffness::Hard);
-    let jams = (0..8)
+    let a = action(0.40, 0.30, 0.0, 0.06, Stiffness::Hard);
+    let jams = (0..16)
         .filter(|s| in_process(&w, &a, *s).status == ScoopStatus::Jammed)
         .count();
-    assert!(jams >= 6, "the executor jams in {jams} of 8 draws");
+    assert!(jams >= 15, "the executor jams in {jams} of 16 draws");
     let run = over_the_loop(&mut w, &platform, &a);
     let o = run.outcome.expect("the scoop met the terrain");
     assert_eq!(o.status, ScoopStatus::Jammed, "{}", o.reason);

@@ -33,7 +33,7 @@ use scoop_msgs::builtin_interfaces::Time;
 use scoop_msgs::geometry_msgs::WrenchStamped;
 use scoop_msgs::msg::ScoopTrajectory;
 use scoop_msgs::sensor_msgs::JointState;
-use scoop_msgs::std_msgs::{Float64MultiArray, Header};
+use scoop_msgs::std_msgs::{Float64MultiArray, Header, String as StringMsg};
 use scoop_msgs::trajectory_msgs::JointTrajectory;
 use scoop_ros::clock::SuiteClock;
 use scoop_ros::names::{actions, frames, topics};
@@ -71,6 +71,8 @@ struct Sensors {
     /// (ns on the node's clock).
     joints: Option<(Vec<f64>, i64)>,
     wrench: Option<WrenchStamped>,
+    /// The driver's last protective stop: its reason and arrival (ns).
+    protective_stop: Option<(String, i64)>,
 }
 
 enum CommandPublisher {
@@ -120,6 +122,7 @@ async fn run(args: Args) -> Result<()> {
     let joint_states =
         node.subscription::<JointState>(&c.joint_states_topic, qos::sensor_data_qos())?;
     let wrenches = node.subscription::<WrenchStamped>(&c.wrench_topic, qos::sensor_data_qos())?;
+    let stops = node.subscription::<StringMsg>(&c.protective_stop_topic, qos::default_qos())?;
     let commands = match c.command_interface {
         CommandInterface::JointTrajectory => {
             CommandPublisher::Trajectory(node.publisher(c.command_topic(), qos::default_qos())?)
@@ -148,6 +151,7 @@ async fn run(args: Args) -> Result<()> {
         platform.clone(),
         joint_states,
         wrenches,
+        stops,
         sensors.clone(),
         clock.clone(),
         shutdown.clone(),
@@ -207,13 +211,15 @@ async fn read_sensors(
     platform: Arc<Platform>,
     joint_states: ros2_client::Subscription<JointState>,
     wrenches: ros2_client::Subscription<WrenchStamped>,
+    stops: ros2_client::Subscription<StringMsg>,
     sensors: Arc<Mutex<Sensors>>,
     clock: SuiteClock,
     shutdown: ShutdownSignal,
 ) {
     let joint_stream = joint_states.async_stream();
     let wrench_stream = wrenches.async_stream();
-    futures::pin_mut!(joint_stream, wrench_stream);
+    let stop_stream = stops.async_stream();
+    futures::pin_mut!(joint_stream, wrench_stream, stop_stream);
     let mut warned = false;
     loop {
         tokio::select! {
@@ -232,6 +238,15 @@ async fn read_sensors(
                     Err(_) => {}
                 },
                 Err(e) => log::warn!("joint state: {e:?}"),
+            },
+            Some(msg) = stop_stream.next() => match msg {
+                Ok((m, _)) => {
+                    log::warn!("the arm reports a protective stop: {}", m.data);
+                    if let Ok(mut s) = sensors.lock() {
+                        s.protective_stop = Some((m.data, clock.now().as_nanos()));
+                    }
+                }
+                Err(e) => log::warn!("protective stop: {e:?}"),
             },
             Some(msg) = wrench_stream.next() => match msg {
                 Ok((w, _)) => {
@@ -265,6 +280,15 @@ async fn execute(
             .lock()
             .map(|s| (s.joints.clone(), s.wrench.clone()))
             .unwrap_or((None, None))
+    };
+    // A protective stop during this goal ends it: the arm will not move on.
+    let stopped = || {
+        sensors.lock().ok().and_then(|s| {
+            s.protective_stop
+                .as_ref()
+                .filter(|(_, at)| *at >= epoch)
+                .map(|(why, _)| why.clone())
+        })
     };
     // Planned from the latest joint state; whether it is fresh is the
     // execution's watchdog's to judge, before its first command.
@@ -329,6 +353,9 @@ async fn execute(
                 cancel_requests.set(server.receive_cancel_request().fuse());
             }
             ticked = tick.tick() => {
+                if let Some(why) = stopped() {
+                    break execution.end(ScoopStatus::Jammed, format!("the arm's protective stop: {why}"));
+                }
                 let (joints, wrench) = snapshot();
                 let now = since_epoch(ticked.as_nanos());
                 let Some((q, arrived)) = joints else { break execution.end(ScoopStatus::Aborted, "joint states vanished") };

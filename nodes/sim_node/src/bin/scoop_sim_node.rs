@@ -28,7 +28,7 @@ use scoop_msgs::msg::{ScoopTrajectory, ScoopTruth};
 use scoop_msgs::rosgraph_msgs::Clock;
 use scoop_msgs::sensor_msgs::{CameraInfo, Image, JointState};
 use scoop_msgs::srv::{ResetTerrain, ResetTerrainRequest, ResetTerrainResponse};
-use scoop_msgs::std_msgs::{Float64MultiArray, Header};
+use scoop_msgs::std_msgs::{Float64MultiArray, Header, String as StringMsg};
 use scoop_msgs::tf2_msgs::TfMessage;
 use scoop_msgs::trajectory_msgs::JointTrajectory;
 use scoop_ros::camera::DepthEncoding;
@@ -155,6 +155,8 @@ struct ArmOutputs {
     tf: Publisher<TfMessage>,
     clock: Publisher<Clock>,
     truth: Publisher<ScoopTruth>,
+    /// The arm's protective stop when the blade jams, with the reason.
+    protective_stop: Publisher<StringMsg>,
     scoop_depth: Publisher<Image>,
     scoop_info: Publisher<CameraInfo>,
 }
@@ -264,6 +266,7 @@ async fn run(args: Args) -> Result<()> {
         tf: node.publisher(topics::TF, qos::default_qos())?,
         clock: node.publisher(topics::CLOCK, qos::default_qos())?,
         truth: node.publisher(topics::SCOOP_TRUTH, qos::latched_qos())?,
+        protective_stop: node.publisher(&c.protective_stop_topic, qos::default_qos())?,
         scoop_depth: node.publisher(topics::SCOOP_DEPTH_IMAGE, qos::default_qos())?,
         scoop_info: node.publisher(topics::SCOOP_DEPTH_CAMERA_INFO, qos::default_qos())?,
     };
@@ -430,6 +433,17 @@ async fn step(
             outcome.achieved_depth * 1e3,
             outcome.max_force
         );
+        if outcome.status == scoop_core::ScoopStatus::Jammed {
+            // What a real arm's safety system does when the blade jams; the
+            // controller ends the scoop on it.
+            let stop = StringMsg {
+                data: outcome.reason.clone(),
+            };
+            warn_unsent(
+                "protective stop",
+                outputs.protective_stop.async_publish(stop).await,
+            );
+        }
         let truth = scoop_truth(&outcome, world, lost, stamp);
         warn_unsent("scoop truth", outputs.truth.async_publish(truth).await);
         // The terrain only changes in a scoop (and a reset): as the next finds it.
