@@ -12,7 +12,7 @@ use std::time::Duration;
 
 use futures::StreamExt;
 use scoop_controller::{interfaces, Platform};
-use scoop_core::{scoop_tool_path, Action, ScoopTrajectoryParams, Stiffness};
+use scoop_core::{Action, ScoopTrajectoryParams, Stiffness};
 use scoop_dataset::protocol::terrains;
 use scoop_dataset::{SimAssets, Split};
 use scoop_msgs::action::{
@@ -31,7 +31,7 @@ use scoop_ros::names::{actions, frames, services, topics};
 use scoop_ros::{qos, SuiteNode};
 use scoop_sim::measure::{empty_scoop_view, volume_between, ScoopView};
 use scoop_sim::noise::rng;
-use scoop_sim::scoop::ScoopExecutor;
+use scoop_sim_node::messages::reset_request;
 use scoop_sim_node::{SimWorld, TerrainChoice};
 use scoop_system_tests as support;
 use scoop_system_tests::controller::{
@@ -244,46 +244,13 @@ fn goal(platform: &Platform, world: &SimWorld, a: &Action) -> ExecuteScoopGoal {
 /// `world`'s terrain over five draws.
 fn executor_means(world: &SimWorld, a: &Action) -> (f64, f64) {
     let params = ScoopTrajectoryParams::paper_defaults();
-    let assets = world.assets();
     let (mut volume, mut depth) = (0.0, 0.0);
     for seed in 0..5 {
-        let mut terrain = world.terrain().clone();
-        let path = scoop_tool_path(a, terrain.surface_at(a.x, a.y), &params);
-        let o = ScoopExecutor::new(&assets.sim, &assets.library).execute(
-            &mut terrain,
-            &path,
-            &a.gains,
-            &mut rng(seed, 11),
-        );
+        let o = world.executor_outcome(a, &params, &mut rng(seed, 11));
         volume += o.volume / 5.0;
         depth += o.achieved_depth / 5.0;
     }
     (volume, depth)
-}
-
-fn reset_request(choice: &TerrainChoice) -> ResetTerrainRequest {
-    match choice {
-        TerrainChoice::Recipe {
-            recipe,
-            materials,
-            seed,
-        } => ResetTerrainRequest {
-            recipe: recipe.clone(),
-            materials: materials.clone(),
-            seed: *seed,
-            ..Default::default()
-        },
-        TerrainChoice::Dataset {
-            split,
-            name,
-            dataset_seed,
-        } => ResetTerrainRequest {
-            split: split.name().into(),
-            name: name.clone(),
-            dataset_seed: *dataset_seed,
-            ..Default::default()
-        },
-    }
 }
 
 /// One grid-sized scoop over DDS against the in-process executor, the

@@ -15,7 +15,7 @@ use scoop_msgs::sensor_msgs::{CameraInfo, Image, JointState};
 use scoop_msgs::srv::{ResetTerrain, ResetTerrainRequest};
 use scoop_msgs::tf2_msgs::TfMessage;
 use scoop_perception::TrayHeightmap;
-use scoop_ros::camera::frame_from_messages;
+use scoop_ros::camera::{frame_from_messages, next_frame};
 use scoop_ros::context::{DiscoveryRange, RosEnvironment};
 use scoop_ros::convert::transform_from_msg;
 use scoop_ros::names::{frames, services, topics};
@@ -75,38 +75,7 @@ impl Listener {
     /// The next colour and depth image with one stamp, and a camera info,
     /// all stamped at or after `after_ns`.
     async fn frame(&self, after_ns: i64) -> (Image, Image, CameraInfo) {
-        let (colors, depths, infos) = (
-            self.color.async_stream(),
-            self.depth.async_stream(),
-            self.info.async_stream(),
-        );
-        futures::pin_mut!(colors, depths, infos);
-        let mut by_stamp: HashMap<i64, (Option<Image>, Option<Image>)> = HashMap::new();
-        let mut info = None;
-        let found = async {
-            loop {
-                let (stamp, slot, image) = tokio::select! {
-                    Some(Ok((m, _))) = colors.next() => (m.header.stamp.as_nanos(), 0, m),
-                    Some(Ok((m, _))) = depths.next() => (m.header.stamp.as_nanos(), 1, m),
-                    Some(Ok((m, _))) = infos.next() => {
-                        if m.header.stamp.as_nanos() >= after_ns { info = Some(m); }
-                        continue;
-                    }
-                };
-                if stamp < after_ns {
-                    continue;
-                }
-                let pair = by_stamp.entry(stamp).or_default();
-                if slot == 0 {
-                    pair.0 = Some(image)
-                } else {
-                    pair.1 = Some(image)
-                }
-                if let (Some((Some(c), Some(d))), Some(i)) = (by_stamp.get(&stamp), &info) {
-                    return (c.clone(), d.clone(), i.clone());
-                }
-            }
-        };
+        let found = next_frame(&self.color, &self.depth, &self.info, after_ns);
         tokio::time::timeout(support::DELIVERY_TIMEOUT, found)
             .await
             .expect("a colour + depth pair with one stamp, and camera_info")

@@ -209,30 +209,7 @@ async fn camera_heightmap(
             break convert::transform_from_msg(t)?;
         }
     };
-    let (color_stream, depth_stream) = (colors.async_stream(), depths.async_stream());
-    futures::pin_mut!(color_stream, depth_stream);
-    let mut pending: std::collections::HashMap<i64, (Option<Image>, Option<Image>)> =
-        Default::default();
-    let (color, depth) = loop {
-        let (stamp, slot, image) = tokio::select! {
-            Some(Ok((m, _))) = color_stream.next() => (m.header.stamp.as_nanos(), 0, m),
-            Some(Ok((m, _))) = depth_stream.next() => (m.header.stamp.as_nanos(), 1, m),
-        };
-        let pair = pending.entry(stamp).or_default();
-        if slot == 0 {
-            pair.0 = Some(image)
-        } else {
-            pair.1 = Some(image)
-        }
-        if let Some((Some(_), Some(_))) = pending.get(&stamp) {
-            let (c, d) = pending.remove(&stamp).expect("just seen");
-            break (c.expect("colour"), d.expect("depth"));
-        }
-    };
-    let (info, _) = infos
-        .async_take()
-        .await
-        .map_err(|e| anyhow::anyhow!("camera_info: {e:?}"))?;
+    let (color, depth, info) = scoop_ros::camera::next_frame(&colors, &depths, &infos, 0).await;
     let frame = scoop_ros::camera::frame_from_messages(&color, &depth, &info)?;
     Ok(scoop_perception::TrayHeightmap::from_rgbd(
         &frame,

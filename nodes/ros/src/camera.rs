@@ -39,6 +39,14 @@ impl DepthEncoding {
             Self::Metres => "32FC1",
         }
     }
+
+    /// `depth` (m, NaN = no return) as an Image in this encoding.
+    pub fn image(self, depth: &DepthImage, header: Header) -> Image {
+        match self {
+            Self::Millimetres => image::from_depth_m_as_mm(depth, header),
+            Self::Metres => image::from_depth_m(depth, header),
+        }
+    }
 }
 
 impl TryFrom<String> for DepthEncoding {
@@ -158,10 +166,7 @@ pub fn frame_to_messages(
     let color = image::packed_rgb8(k.width, k.height, frame.rgb.clone(), header.clone());
     let depth_image = DepthImage::from_raw(k.width, k.height, frame.depth.clone())
         .expect("an RgbdFrame holds width x height depths");
-    let depth = match depth {
-        DepthEncoding::Millimetres => image::from_depth_m_as_mm(&depth_image, header.clone()),
-        DepthEncoding::Metres => image::from_depth_m(&depth_image, header.clone()),
-    };
+    let depth = depth.image(&depth_image, header.clone());
     CameraMessages {
         color,
         depth,
@@ -306,5 +311,52 @@ mod tests {
         assert!(check_paired(&header(0), &header(2_000_000), 1_000_000).is_err());
         assert!(check_paired(&header(0), &header(500_000), 1_000_000).is_ok());
         assert!(DepthEncoding::parse("8UC1").is_err());
+    }
+}
+
+/// The next colour and aligned depth image with one stamp, and a
+/// camera_info, all stamped at or after `after_ns` (0: any), from a
+/// camera's three subscriptions. Unreadable samples are skipped; a pair is
+/// matched by exact stamp, as a RealSense driver stamps both images.
+pub async fn next_frame(
+    colors: &ros2_client::Subscription<Image>,
+    depths: &ros2_client::Subscription<Image>,
+    infos: &ros2_client::Subscription<CameraInfo>,
+    after_ns: i64,
+) -> (Image, Image, CameraInfo) {
+    use futures::StreamExt;
+    let (colors, depths, infos) = (
+        colors.async_stream(),
+        depths.async_stream(),
+        infos.async_stream(),
+    );
+    futures::pin_mut!(colors, depths, infos);
+    let mut by_stamp: std::collections::HashMap<i64, (Option<Image>, Option<Image>)> =
+        Default::default();
+    let mut info: Option<CameraInfo> = None;
+    loop {
+        let (stamp, is_color, image) = tokio::select! {
+            Some(Ok((m, _))) = colors.next() => (m.header.stamp.as_nanos(), true, m),
+            Some(Ok((m, _))) = depths.next() => (m.header.stamp.as_nanos(), false, m),
+            Some(Ok((m, _))) = infos.next() => {
+                if m.header.stamp.as_nanos() >= after_ns {
+                    info = Some(m);
+                }
+                continue;
+            }
+            else => continue,
+        };
+        if stamp < after_ns {
+            continue;
+        }
+        let pair = by_stamp.entry(stamp).or_default();
+        if is_color {
+            pair.0 = Some(image)
+        } else {
+            pair.1 = Some(image)
+        }
+        if let (Some((Some(c), Some(d))), Some(i)) = (by_stamp.get(&stamp), &info) {
+            return (c.clone(), d.clone(), i.clone());
+        }
     }
 }

@@ -84,8 +84,7 @@ struct Active {
     start_surface: f64,
     entry_angle: f64,
     yaw: f64,
-    /// The previous step's physical tip, for the motion.
-    prev_tip: Vector3<f64>,
+    /// deg, the scoop angle at the last physics step (the session keeps its tip).
     prev_angle: f64,
     /// Largest scoop angle seen while closing.
     reached: f64,
@@ -215,7 +214,6 @@ impl ToolContact {
                 start_surface: surface,
                 entry_angle: pose.scoop_angle_deg,
                 yaw: pose.yaw,
-                prev_tip: tip + session.repeat,
                 prev_angle: pose.scoop_angle_deg,
                 reached: pose.scoop_angle_deg,
                 soil_force: Vector3::zeros(),
@@ -228,7 +226,7 @@ impl ToolContact {
         // The arm's repeatability: the blade is off where the joints say.
         let free = tip + a.session.repeat;
         let mut phys_tip = free;
-        let motion = phys_tip - a.prev_tip;
+        let motion = phys_tip - a.session.prev_tip;
         let step_length = motion.norm();
         let along = motion.dot(&drag_direction(a.yaw));
         let rising = pose.scoop_angle_deg - a.prev_angle;
@@ -279,7 +277,6 @@ impl ToolContact {
             motion: motion.try_normalize(1e-12).unwrap_or_default(),
             step_length,
         };
-        a.session.prev_tip = a.prev_tip;
         let (force, torque) = a.session.contact(ex, terrain, &tool, force, rng);
         (a.soil_force, a.torque) = (force - rigid, torque);
         if a.phase == Phase::Close {
@@ -288,7 +285,6 @@ impl ToolContact {
         let jammed = a
             .session
             .record(ex, &tool, phys_tip, force, torque, floor, a.reached, None);
-        a.prev_tip = phys_tip;
         a.prev_angle = pose.scoop_angle_deg;
         let phase = Some(a.phase);
         // Exactly the given tip where nothing rigid held it.

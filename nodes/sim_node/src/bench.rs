@@ -13,16 +13,13 @@ use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use scoop_controller::{interfaces, Platform};
+use scoop_controller::Platform;
 use scoop_core::{ActionGrid, ScoopTrajectoryParams};
 use scoop_msgs::builtin_interfaces::Time;
-use scoop_msgs::std_msgs::Header;
-use scoop_ros::camera::DepthEncoding;
-use scoop_ros::names::frames;
 use scoop_sim::tool_contact::{ToolContact, ToolContactParams};
 
 use crate::arm::SimArm;
-use crate::messages::{camera_messages, scoop_depth_messages, tip_transform};
+use crate::messages::{arm_messages, camera_messages, scoop_depth_messages};
 use crate::robot::{at_measurement_pose, SimRobot};
 use crate::{in_process, SimNodeParams, SimWorld};
 
@@ -113,21 +110,7 @@ pub fn time_sim_node(
                 // The step just taken, with the state messages the node builds.
                 let start = Instant::now();
                 let stamp = Time::from_nanos((now * 1e9) as i64);
-                let _ = interfaces::joint_state(
-                    platform,
-                    &state.joints,
-                    &state.velocities,
-                    Header::new(stamp, ""),
-                );
-                let _ = interfaces::wrench_from_tray(
-                    platform,
-                    frames::TRAY,
-                    &params.arm.wrench_frame,
-                    &state.force,
-                    &state.torque,
-                    &state.joints,
-                );
-                let _ = tip_transform(&state.tip, stamp);
+                let _ = arm_messages(platform, &params.arm.wrench_frame, state, stamp);
                 let step = took + start.elapsed().as_secs_f64();
                 t.steps.push(step);
                 if robot.contact.in_soil() {
@@ -149,7 +132,7 @@ pub fn time_sim_node(
                         let start = Instant::now();
                         let view = world.scoop_view(robot.contact.held());
                         let k = world.camera().intrinsics;
-                        let _ = scoop_depth_messages(&view, &k, stamp, DepthEncoding::Millimetres);
+                        let _ = scoop_depth_messages(&view, &k, stamp, params.depth_encoding);
                         t.scoop_views.push(start.elapsed().as_secs_f64());
                     }
                 }
@@ -178,7 +161,7 @@ pub fn markdown(t: &SimNodeTimings) -> String {
     let _ = writeln!(s, "# Simulator node benchmark\n");
     let _ = writeln!(
         s,
-        "The node's work in process (`scoop_sim_node::bench`): {} random feasible grid scoops of the {} on `{}`, driven by the controller library at its control rate through the simulated robot; every control step of the robot (arm, stepwise physics, the joint-state, wrench and /tf messages) timed, a camera frame rendered and packed every {:.0} ms of simulated time, the scoop camera's image at the measurement pose. One thread; DDS delivery not included (the node logs the factor it achieves).\n",
+        "The node's work in process (`scoop_sim_node::bench`): {} random feasible grid scoops of the {} on `{}`, driven by the controller library at its control rate through the simulated robot; every control step of the robot (arm, stepwise physics, the joint-state, wrench and /tf messages) timed, a camera frame rendered and packed every {:.0} ms of simulated time, the scoop camera's image at the measurement pose. Physics on one thread, rendering on the machine's cores (rayon), as in the node; DDS delivery not included (the node logs the factor it achieves).\n",
         t.scoops,
         t.platform,
         t.terrain,

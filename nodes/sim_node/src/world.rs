@@ -2,13 +2,14 @@
 
 use rand_chacha::ChaCha8Rng;
 use scoop_core::RgbdFrame;
+use scoop_core::{scoop_tool_path, Action, ScoopTrajectoryParams};
 use scoop_dataset::generate::GenerateError;
 use scoop_dataset::protocol::terrains;
 use scoop_dataset::{SimAssets, Split};
 use scoop_sim::measure::{contents_repose, scoop_depth_view, ScoopView};
 use scoop_sim::noise::rng;
 use scoop_sim::render::{render_clean, Camera, CleanImage};
-use scoop_sim::scoop::ScoopExecutor;
+use scoop_sim::scoop::{ScoopExecutor, ScoopOutcome};
 use scoop_sim::terrain::Terrain;
 use scoop_sim::tool_contact::{ContactStep, ToolContact, ToolPose};
 
@@ -202,6 +203,26 @@ impl SimWorld {
             volume,
             repose,
             &mut self.render_rng,
+        )
+    }
+
+    /// What the in-process executor (dataset generation's physics along
+    /// the reference path) makes of `action` on a copy of this terrain,
+    /// the surface under it taken from the terrain; the world is unchanged.
+    pub fn executor_outcome<R: rand::Rng>(
+        &self,
+        action: &Action,
+        params: &ScoopTrajectoryParams,
+        rng: &mut R,
+    ) -> ScoopOutcome {
+        let mut terrain = self.terrain.clone();
+        let surface = terrain.surface_at(action.x, action.y);
+        let path = scoop_tool_path(action, surface, params);
+        ScoopExecutor::new(&self.assets.sim, &self.assets.library).execute(
+            &mut terrain,
+            &path,
+            &action.gains,
+            rng,
         )
     }
 

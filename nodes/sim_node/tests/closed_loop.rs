@@ -9,7 +9,7 @@ use scoop_controller::Platform;
 use scoop_core::{Action, ScoopStatus, ScoopTrajectoryParams, Stiffness};
 use scoop_dataset::SimAssets;
 use scoop_sim::noise::rng;
-use scoop_sim::scoop::{ScoopExecutor, ScoopOutcome};
+use scoop_sim::scoop::ScoopOutcome;
 use scoop_sim::tool_contact::{ToolContact, ToolContactParams};
 use scoop_sim_node::arm::SimArm;
 use scoop_sim_node::in_process;
@@ -54,15 +54,9 @@ fn over_the_loop(world: &mut SimWorld, platform: &Platform, action: &Action) -> 
 }
 
 fn in_process(world: &SimWorld, action: &Action, seed: u64) -> ScoopOutcome {
-    let params = ScoopTrajectoryParams::paper_defaults();
-    let mut terrain = world.terrain().clone();
-    let surface = terrain.surface_at(action.x, action.y);
-    let path = scoop_core::toolpath::scoop_tool_path(action, surface, &params);
-    let a = world.assets();
-    ScoopExecutor::new(&a.sim, &a.library).execute(
-        &mut terrain,
-        &path,
-        &action.gains,
+    world.executor_outcome(
+        action,
+        &ScoopTrajectoryParams::paper_defaults(),
         &mut rng(seed, 11),
     )
 }

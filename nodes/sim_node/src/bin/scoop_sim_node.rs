@@ -28,7 +28,7 @@ use scoop_msgs::msg::{ScoopTrajectory, ScoopTruth};
 use scoop_msgs::rosgraph_msgs::Clock;
 use scoop_msgs::sensor_msgs::{CameraInfo, Image, JointState};
 use scoop_msgs::srv::{ResetTerrain, ResetTerrainRequest, ResetTerrainResponse};
-use scoop_msgs::std_msgs::{Float64MultiArray, Header, String as StringMsg};
+use scoop_msgs::std_msgs::{Float64MultiArray, String as StringMsg};
 use scoop_msgs::tf2_msgs::TfMessage;
 use scoop_msgs::trajectory_msgs::JointTrajectory;
 use scoop_ros::camera::DepthEncoding;
@@ -38,10 +38,11 @@ use scoop_sim::tool_contact::ToolContact;
 use scoop_sim_node::arm::SimArm;
 use scoop_sim_node::clock::SimClock;
 use scoop_sim_node::messages::{
-    camera_messages, scoop_depth_messages, scoop_truth, static_transforms, tip_transform,
+    arm_messages, camera_messages, choice_from_request, scoop_depth_messages, scoop_truth,
+    static_transforms,
 };
 use scoop_sim_node::robot::{at_measurement_pose, RobotState, SimRobot};
-use scoop_sim_node::{SimNodeParams, SimWorld, TerrainChoice};
+use scoop_sim_node::{SimNodeParams, SimWorld};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -116,15 +117,7 @@ impl Camera {
 }
 
 fn reset(world: &mut SimWorld, r: &ResetTerrainRequest) -> ResetTerrainResponse {
-    let outcome = TerrainChoice::from_fields(
-        &r.split,
-        &r.name,
-        r.dataset_seed,
-        &r.recipe,
-        &r.materials,
-        r.seed,
-    )
-    .and_then(|choice| world.reset(&choice));
+    let outcome = choice_from_request(r).and_then(|choice| world.reset(&choice));
     match outcome {
         Ok(()) => {
             log::info!("terrain reset: {}", world.terrain_name());
@@ -175,32 +168,16 @@ impl ArmOutputs {
         state: &RobotState,
         stamp: Time,
     ) {
-        let header = Header::new(stamp, "");
-        let joints = interfaces::joint_state(platform, &state.joints, &state.velocities, header);
-        warn_unsent("joint state", self.joint_states.async_publish(joints).await);
-        match interfaces::wrench_from_tray(
-            platform,
-            frames::TRAY,
-            wrench_frame,
-            &state.force,
-            &state.torque,
-            &state.joints,
-        ) {
-            Ok(wrench) => {
-                let stamped = WrenchStamped {
-                    header: Header::new(stamp, wrench_frame),
-                    wrench,
-                };
-                warn_unsent("wrench", self.wrench.async_publish(stamped).await);
-            }
+        let m = arm_messages(platform, wrench_frame, state, stamp);
+        warn_unsent(
+            "joint state",
+            self.joint_states.async_publish(m.joint_state).await,
+        );
+        match m.wrench {
+            Ok(wrench) => warn_unsent("wrench", self.wrench.async_publish(wrench).await),
             Err(e) => log::warn!("wrench not computed: {e}"),
         }
-        warn_unsent(
-            "/tf",
-            self.tf
-                .async_publish(tip_transform(&state.tip, stamp))
-                .await,
-        );
+        warn_unsent("/tf", self.tf.async_publish(m.tip).await);
     }
 }
 
