@@ -208,7 +208,9 @@ impl ToolContact {
                 );
                 self.empty();
             }
-            let session = ex.begin_at(surface, pose.scoop_angle_deg, &self.gains, rng);
+            let mut session = ex.begin_at(surface, pose.scoop_angle_deg, &self.gains, rng);
+            // The blade sweeps from the session's previous tip: here, at entry.
+            session.prev_tip = tip + session.repeat;
             self.active = Some(Active {
                 phase: Phase::Penetrate,
                 start_surface: surface,
