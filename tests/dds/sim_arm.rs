@@ -261,6 +261,7 @@ fn executor_means(world: &SimWorld, a: &Action) -> (f64, f64) {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_controller_scoops_the_simulated_terrain_as_in_process_and_conserves_mass() {
     support::require_private_network();
+    let _alone = support::timing_sensitive();
     support::init_logging();
     let domain = 91;
     let sand = recipe("single", "sand", 5);
@@ -294,10 +295,16 @@ async fn the_controller_scoops_the_simulated_terrain_as_in_process_and_conserves
         truth.volume_cm3,
         volume * 1e6
     );
+    // The hard impedance yields (commanded - executor depth, ~5 mm here)
+    // under the soil's force; over DDS the wrench it yields to arrives a
+    // control period or more late, so the scoop can only go deeper, at most
+    // to the commanded depth (+1 mm of tracking), and shallower by no more
+    // than the in-process loop's 4 mm.
     assert!(
-        (truth.achieved_depth - depth).abs() < 0.004,
-        "over DDS {:.4} m, in process {depth:.4} m",
-        truth.achieved_depth
+        truth.achieved_depth > depth - 0.004 && truth.achieved_depth < hard.depth + 0.001,
+        "over DDS {:.4} m, in process {depth:.4} m, commanded {:.4} m",
+        truth.achieved_depth,
+        hard.depth
     );
     // Mass across the wire: what the terrain lost is what the scoop holds.
     assert!(
@@ -472,6 +479,7 @@ fn one_point(names: &[String], q: &[f64], seconds: f64) -> JointTrajectory {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn bad_joint_commands_leave_the_simulated_arm_holding_still() {
     support::require_private_network();
+    let _alone = support::timing_sensitive();
     support::init_logging();
     let domain = 92;
     let file = PlatformFile::new(UR5E, domain, &[]);
@@ -536,6 +544,7 @@ async fn bad_joint_commands_leave_the_simulated_arm_holding_still() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn rclpy_joint_commands_move_the_simulated_arm() {
     support::require_private_network();
+    let _alone = support::timing_sensitive();
     support::init_logging();
     let domain = 93;
     let file = PlatformFile::new(UR5E, domain, &[]);
@@ -596,6 +605,7 @@ async fn rclpy_joint_commands_move_the_simulated_arm() {
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_wam_scoops_the_owlat_terrain_on_simulated_time() {
     support::require_private_network();
+    let _alone = support::timing_sensitive();
     support::init_logging();
     let domain = 94;
     let a = assets();

@@ -71,6 +71,17 @@ pub fn init_logging() {
     .try_init();
 }
 
+/// Held by tests whose assertions compare timings (a node's control loop
+/// against the in-process executor): cargo runs a binary's tests in
+/// parallel, and two simulator + controller pairs on 2 cores starve each
+/// other's 100 Hz loops (seen in CI: a hard scoop 4.5 mm deeper than in
+/// process while the WAM test ran beside it).
+pub fn timing_sensitive() -> std::sync::MutexGuard<'static, ()> {
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    // A failed test poisons the lock; the next one still runs alone.
+    LOCK.lock().unwrap_or_else(|poisoned| poisoned.into_inner())
+}
+
 /// Generous bound for discovery plus delivery on a loaded 2-core machine.
 pub const DELIVERY_TIMEOUT: Duration = Duration::from_secs(30);
 
