@@ -10,7 +10,10 @@ uint8 STATUS_MEASUREMENT_FAILED=5
 std_msgs/Header header
 string episode_id
 uint32 attempt                      # 1-based within the episode
+uint64 observation_id               # the observation the action was chosen on
 ScoopAction action
+float64 predicted_mean_cm3          # the model's prediction when it was chosen
+float64 predicted_std_cm3
 float64 volume_cm3                  # measured scooped volume
 uint8 status                        # STATUS_*
 string reason                       # human-readable detail, empty on success

@@ -65,6 +65,7 @@ pub struct RunEpisodeGoal {
     pub episode_id: String,
     pub threshold_cm3: f64,
     pub max_attempts: u32,
+    pub policy: String,
     pub ucb_gamma: f64,
 }
 crate::ros_message!(RunEpisodeGoal, "scoop_msgs", "action", "RunEpisode_Goal");
@@ -86,6 +87,7 @@ crate::ros_message!(
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct RunEpisodeFeedback {
     pub status: EpisodeStatus,
+    pub last_result: ScoopResult,
 }
 crate::ros_message!(
     RunEpisodeFeedback,

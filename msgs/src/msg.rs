@@ -69,6 +69,7 @@ impl PatchBatch {
 pub struct ScoopPredictions {
     pub header: Header,
     pub observation_id: u64,
+    pub episode_id: String,
     pub model_id: String,
     pub support_size: u32,
     pub mean: Vec<f32>,
@@ -116,7 +117,10 @@ pub struct ScoopResult {
     pub header: Header,
     pub episode_id: String,
     pub attempt: u32,
+    pub observation_id: u64,
     pub action: ScoopAction,
+    pub predicted_mean_cm3: f64,
+    pub predicted_std_cm3: f64,
     pub volume_cm3: f64,
     pub status: u8,
     pub reason: String,

@@ -33,6 +33,14 @@ impl ScoopStatus {
     pub fn from_code(code: u8) -> Option<Self> {
         Self::ALL.get(code as usize).copied()
     }
+
+    /// Whether a scoop that ended so is an observation of the terrain a
+    /// model conditions on: a measured scoop, or a jam (the blade stopped
+    /// in the soil and lifted nothing: 0 cm^3). Unreachable, timed-out,
+    /// aborted and unmeasured scoops say nothing about the terrain.
+    pub fn is_observation(self) -> bool {
+        matches!(self, Self::Succeeded | Self::Jammed)
+    }
 }
 
 /// One executed scoop: the action, its measured volume and how it ended.
@@ -42,7 +50,13 @@ pub struct ScoopRecord {
     pub episode_id: String,
     /// 1-based attempt number within the episode.
     pub attempt: u32,
+    /// The observation the action was chosen on (0 where none).
+    pub observation_id: u64,
     pub action: Action,
+    /// What the model predicted for the action when it was chosen (cm^3;
+    /// NaN where the policy used no model).
+    pub predicted_mean_cm3: f64,
+    pub predicted_std_cm3: f64,
     /// cm^3.
     pub volume_cm3: f64,
     pub status: ScoopStatus,

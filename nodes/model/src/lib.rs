@@ -12,6 +12,7 @@ pub mod data;
 pub mod gp;
 pub mod model;
 pub mod net;
+pub mod serving;
 pub mod train;
 pub mod transport;
 

@@ -5,7 +5,9 @@
 //! The ROS node calls exactly these functions; so do dataset generation and
 //! the simulated deployment.
 
+pub mod observation;
 pub mod volmax;
+pub mod volume;
 
 use std::path::Path;
 

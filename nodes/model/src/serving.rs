@@ -1,0 +1,457 @@
+//! Serving a trained model during an episode: predictions for every
+//! action of the grid on each new observation, conditioned on the
+//! episode's scoop results so far. The model node wraps exactly this; so
+//! does the in-process episode.
+//!
+//! The support set is journaled (one JSON line per result, flushed and
+//! synced before `condition` returns), with the patch each result's action
+//! was chosen on: a restarted server resumes the episode from the journal
+//! alone, whatever observations it has forgotten.
+
+use std::collections::VecDeque;
+use std::fs::{File, OpenOptions};
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use tch::{Device, Tensor};
+
+use crate::data::{action_features, patch_tensor, ScoopInputs};
+use crate::model::{ModelError, Prediction, QueryBatch, Support, VolumeModel};
+use crate::ModelConfig;
+
+#[derive(Debug, thiserror::Error)]
+pub enum ServingError {
+    #[error("journal {path}: {reason}")]
+    Journal { path: PathBuf, reason: String },
+    #[error("observation {0} is not among the recent ones kept")]
+    UnknownObservation(u64),
+    #[error("observation {id}: {reason}")]
+    Observation { id: u64, reason: String },
+    #[error("grid index {index} is off the grid of {actions} actions")]
+    GridIndex { index: usize, actions: usize },
+    #[error(transparent)]
+    Model(#[from] ModelError),
+}
+
+/// What the grid looks like to the model: per patch, the (depth,
+/// stiffness code) of each action, in grid order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GridActions {
+    pub depths_m: Vec<f32>,
+    /// Stiffness codes (0 soft, 1 hard) per level.
+    pub stiffness: Vec<f32>,
+    pub patches: usize,
+}
+
+impl GridActions {
+    pub fn per_patch(&self) -> usize {
+        self.depths_m.len() * self.stiffness.len()
+    }
+
+    pub fn len(&self) -> usize {
+        self.patches * self.per_patch()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// (depth, stiffness code) of grid action `index` (stiffness fastest).
+    fn action(&self, index: usize) -> (f32, f32) {
+        let within = index % self.per_patch();
+        let ns = self.stiffness.len();
+        (self.depths_m[within / ns], self.stiffness[within % ns])
+    }
+}
+
+/// One result the model is conditioned on, with the patch it was scooped
+/// from (rows x cols RGB bytes and depths in m).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SupportEntry {
+    pub attempt: u32,
+    pub observation_id: u64,
+    pub grid_index: usize,
+    pub volume_cm3: f32,
+    pub patch_rgb: Vec<u8>,
+    pub patch_depth: Vec<f32>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct JournalHeader {
+    episode_id: String,
+}
+
+/// A patch set of one observation, as the server keeps it.
+struct Observed {
+    id: u64,
+    rgb: Vec<u8>,
+    depth: Vec<f32>,
+    tensor: Tensor,
+}
+
+/// The model, the recent observations and the episode's support set.
+pub struct GridPredictor {
+    model: Box<dyn VolumeModel>,
+    grid: GridActions,
+    rows: usize,
+    cols: usize,
+    keep: usize,
+    recent: VecDeque<Observed>,
+    episode_id: String,
+    support: Vec<SupportEntry>,
+    journal: Option<PathBuf>,
+    device: Device,
+}
+
+impl GridPredictor {
+    /// `keep` recent observations are remembered (a result names the one
+    /// its action was chosen on). With `journal`, the episode in it is
+    /// resumed.
+    pub fn new(
+        model: Box<dyn VolumeModel>,
+        grid: GridActions,
+        patch: (usize, usize),
+        keep: usize,
+        journal: Option<PathBuf>,
+        device: Device,
+    ) -> Result<Self, ServingError> {
+        let mut p = Self {
+            model,
+            grid,
+            rows: patch.0,
+            cols: patch.1,
+            keep: keep.max(1),
+            recent: VecDeque::new(),
+            episode_id: String::new(),
+            support: vec![],
+            journal,
+            device,
+        };
+        if let Some(path) = p.journal.clone() {
+            if path.exists() {
+                let (episode, entries) = read_journal(&path)?;
+                p.episode_id = episode;
+                p.support = entries;
+            }
+        }
+        Ok(p)
+    }
+
+    pub fn model(&self) -> &dyn VolumeModel {
+        self.model.as_ref()
+    }
+
+    pub fn episode_id(&self) -> &str {
+        &self.episode_id
+    }
+
+    pub fn support(&self) -> &[SupportEntry] {
+        &self.support
+    }
+
+    /// The latest observation kept, if any.
+    pub fn latest_observation(&self) -> Option<u64> {
+        self.recent.back().map(|o| o.id)
+    }
+
+    /// Starts `episode_id` with an empty support set (a no-op if it is the
+    /// current one, so a restarted server keeps what it journaled).
+    pub fn start_episode(&mut self, episode_id: &str) -> Result<bool, ServingError> {
+        if episode_id == self.episode_id {
+            return Ok(false);
+        }
+        self.episode_id = episode_id.to_string();
+        self.support.clear();
+        if let Some(path) = &self.journal {
+            let mut f = create(path)?;
+            let header = serde_json::to_string(&JournalHeader {
+                episode_id: episode_id.to_string(),
+            })
+            .map_err(|e| journal_error(path, e))?;
+            writeln!(f, "{header}").map_err(|e| journal_error(path, e))?;
+            f.sync_all().map_err(|e| journal_error(path, e))?;
+        }
+        Ok(true)
+    }
+
+    /// Keeps the patches of observation `id` (`count` patches of the
+    /// grid, in grid order).
+    pub fn observe(&mut self, id: u64, rgb: Vec<u8>, depth: Vec<f32>) -> Result<(), ServingError> {
+        let px = self.rows * self.cols;
+        if depth.len() != self.grid.patches * px {
+            return Err(ServingError::Observation {
+                id,
+                reason: format!(
+                    "{} patches of {}x{}, the grid has {}",
+                    depth.len() / px.max(1),
+                    self.rows,
+                    self.cols,
+                    self.grid.patches
+                ),
+            });
+        }
+        let tensor = patch_tensor(self.rows, self.cols, &rgb, &depth, self.model.config())
+            .map_err(|e| ServingError::Observation {
+                id,
+                reason: e.to_string(),
+            })?
+            .to_device(self.device);
+        self.recent.retain(|o| o.id != id);
+        self.recent.push_back(Observed {
+            id,
+            rgb,
+            depth,
+            tensor,
+        });
+        while self.recent.len() > self.keep {
+            self.recent.pop_front();
+        }
+        Ok(())
+    }
+
+    /// Mean and variance of every grid action on observation `id`, given
+    /// the support set.
+    pub fn predict(&self, id: u64) -> Result<Prediction, ServingError> {
+        let o = self
+            .recent
+            .iter()
+            .find(|o| o.id == id)
+            .ok_or(ServingError::UnknownObservation(id))?;
+        let query = QueryBatch::for_grid(
+            o.tensor.shallow_clone(),
+            &self.grid.depths_m,
+            &self.grid.stiffness,
+            self.model.config(),
+        );
+        Ok(self.model.predict(&query, &self.support_set()?)?)
+    }
+
+    /// Adds one result of the current episode (attempt numbers are unique:
+    /// a result seen again is ignored, as after a restart). Journaled
+    /// before it returns. Returns whether the support set grew.
+    pub fn condition(
+        &mut self,
+        attempt: u32,
+        observation_id: u64,
+        grid_index: usize,
+        volume_cm3: f32,
+    ) -> Result<bool, ServingError> {
+        if self.support.iter().any(|e| e.attempt == attempt) {
+            return Ok(false);
+        }
+        if grid_index >= self.grid.len() {
+            return Err(ServingError::GridIndex {
+                index: grid_index,
+                actions: self.grid.len(),
+            });
+        }
+        let o = self
+            .recent
+            .iter()
+            .find(|o| o.id == observation_id)
+            .ok_or(ServingError::UnknownObservation(observation_id))?;
+        let px = self.rows * self.cols;
+        let p = grid_index / self.grid.per_patch();
+        let entry = SupportEntry {
+            attempt,
+            observation_id,
+            grid_index,
+            volume_cm3,
+            patch_rgb: o.rgb[p * px * 3..(p + 1) * px * 3].to_vec(),
+            patch_depth: o.depth[p * px..(p + 1) * px].to_vec(),
+        };
+        if let Some(path) = &self.journal {
+            let line = serde_json::to_string(&entry).map_err(|e| journal_error(path, e))?;
+            let mut f = OpenOptions::new()
+                .append(true)
+                .open(path)
+                .map_err(|e| journal_error(path, e))?;
+            writeln!(f, "{line}").map_err(|e| journal_error(path, e))?;
+            f.sync_all().map_err(|e| journal_error(path, e))?;
+        }
+        self.support.push(entry);
+        Ok(true)
+    }
+
+    fn support_set(&self) -> Result<Support, ServingError> {
+        let config: &ModelConfig = self.model.config();
+        let rgb: Vec<u8> = self
+            .support
+            .iter()
+            .flat_map(|e| e.patch_rgb.clone())
+            .collect();
+        let depth: Vec<f32> = self
+            .support
+            .iter()
+            .flat_map(|e| e.patch_depth.clone())
+            .collect();
+        let (d, s): (Vec<f32>, Vec<f32>) = self
+            .support
+            .iter()
+            .map(|e| self.grid.action(e.grid_index))
+            .unzip();
+        let patches = if self.support.is_empty() {
+            Tensor::zeros(
+                [0, 4, self.rows as i64, self.cols as i64],
+                (tch::Kind::Float, self.device),
+            )
+        } else {
+            patch_tensor(self.rows, self.cols, &rgb, &depth, config)
+                .map_err(|e| ModelError::Support(e.to_string()))?
+                .to_device(self.device)
+        };
+        let action = if self.support.is_empty() {
+            Tensor::zeros([0, 2], (tch::Kind::Float, self.device))
+        } else {
+            action_features(&d, &s, config).to_device(self.device)
+        };
+        Ok(Support {
+            inputs: ScoopInputs { patches, action },
+            volume_cm3: self.support.iter().map(|e| e.volume_cm3).collect(),
+        })
+    }
+}
+
+fn journal_error(path: &Path, e: impl std::fmt::Display) -> ServingError {
+    ServingError::Journal {
+        path: path.to_path_buf(),
+        reason: e.to_string(),
+    }
+}
+
+fn create(path: &Path) -> Result<File, ServingError> {
+    if let Some(dir) = path.parent() {
+        std::fs::create_dir_all(dir).map_err(|e| journal_error(path, e))?;
+    }
+    File::create(path).map_err(|e| journal_error(path, e))
+}
+
+/// The episode and support set of a journal; a torn last line (the writer
+/// killed mid-write, before the sync that acknowledges it) is dropped.
+pub fn read_journal(path: &Path) -> Result<(String, Vec<SupportEntry>), ServingError> {
+    let f = File::open(path).map_err(|e| journal_error(path, e))?;
+    let mut lines = BufReader::new(f).lines();
+    let header: JournalHeader = match lines.next() {
+        Some(line) => {
+            let line = line.map_err(|e| journal_error(path, e))?;
+            serde_json::from_str(&line).map_err(|e| journal_error(path, format!("line 1: {e}")))?
+        }
+        None => return Ok((String::new(), vec![])),
+    };
+    let mut entries = vec![];
+    let lines: Vec<String> = lines
+        .collect::<Result<_, _>>()
+        .map_err(|e| journal_error(path, e))?;
+    for (i, line) in lines.iter().enumerate() {
+        match serde_json::from_str::<SupportEntry>(line) {
+            Ok(e) => entries.push(e),
+            Err(_) if i + 1 == lines.len() => {
+                log::warn!("{}: dropping a torn last line", path.display())
+            }
+            Err(e) => return Err(journal_error(path, format!("line {}: {e}", i + 2))),
+        }
+    }
+    Ok((header.episode_id, entries))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::checkpoint::{build_model, PatchSize};
+    use crate::model::Method;
+    use crate::ModelFile;
+
+    const N: usize = 3;
+
+    fn predictor(journal: Option<PathBuf>) -> GridPredictor {
+        let file =
+            ModelFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/model.yaml"))
+                .unwrap();
+        tch::manual_seed(3);
+        let model = build_model(
+            Method::Kcmd,
+            &file.model,
+            &file.training,
+            &PatchSize { rows: 32, cols: 32 },
+            Device::Cpu,
+        );
+        let grid = GridActions {
+            depths_m: vec![0.03, 0.06],
+            stiffness: vec![0.0, 1.0],
+            patches: N,
+        };
+        GridPredictor::new(model, grid, (32, 32), 2, journal, Device::Cpu).unwrap()
+    }
+
+    fn patches(seed: u8) -> (Vec<u8>, Vec<f32>) {
+        let px = 32 * 32;
+        let rgb = (0..N * px * 3)
+            .map(|i| (i as u8).wrapping_mul(seed))
+            .collect();
+        let depth = (0..N * px)
+            .map(|i| ((i * seed as usize) % 97) as f32 * 1e-4)
+            .collect();
+        (rgb, depth)
+    }
+
+    #[test]
+    fn conditioning_is_journaled_and_a_restarted_predictor_resumes_it() {
+        let dir = std::env::temp_dir().join(format!("scoop_serving_{}", std::process::id()));
+        let journal = dir.join("support.jsonl");
+        let mut p = predictor(Some(journal.clone()));
+        assert!(p.start_episode("e1").unwrap());
+        let (rgb, depth) = patches(7);
+        p.observe(10, rgb, depth).unwrap();
+        let prior = p.predict(10).unwrap();
+        assert_eq!(prior.mean_cm3.len(), N * 4);
+        assert!(p.condition(1, 10, 5, 42.0).unwrap());
+        assert!(
+            !p.condition(1, 10, 5, 42.0).unwrap(),
+            "a repeated attempt is ignored"
+        );
+        let posterior = p.predict(10).unwrap();
+        assert_ne!(prior, posterior);
+        // Action 5 uses patch 1 (4 actions per patch): its prediction moved toward 42.
+        assert!((posterior.mean_cm3[5] - 42.0).abs() < (prior.mean_cm3[5] - 42.0).abs());
+
+        // A new process: only the journal survives.
+        let mut q = predictor(Some(journal.clone()));
+        assert_eq!((q.episode_id(), q.support().len()), ("e1", 1));
+        assert!(matches!(
+            q.predict(10),
+            Err(ServingError::UnknownObservation(10))
+        ));
+        let (rgb, depth) = patches(7);
+        q.observe(10, rgb, depth).unwrap();
+        assert_eq!(q.predict(10).unwrap(), posterior);
+        assert!(!q.start_episode("e1").unwrap(), "the same episode goes on");
+        // A torn last line is what a kill mid-write leaves: dropped.
+        let mut f = OpenOptions::new().append(true).open(&journal).unwrap();
+        write!(f, "{{\"attempt\": 2, \"observ").unwrap();
+        drop(f);
+        assert_eq!(read_journal(&journal).unwrap().1.len(), 1);
+        // A new episode starts empty.
+        assert!(q.start_episode("e2").unwrap());
+        assert_eq!(q.predict(10).unwrap(), prior);
+        assert_eq!(read_journal(&journal).unwrap(), ("e2".to_string(), vec![]));
+        // Errors name what is wrong.
+        assert!(matches!(
+            q.condition(1, 99, 5, 1.0),
+            Err(ServingError::UnknownObservation(99))
+        ));
+        assert!(matches!(
+            q.condition(1, 10, 12, 1.0),
+            Err(ServingError::GridIndex {
+                index: 12,
+                actions: 12
+            })
+        ));
+        let e = q
+            .observe(11, vec![0; 3], vec![0.0; 1])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("observation 11"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
