@@ -8,6 +8,7 @@ pub mod bench;
 pub mod experiments;
 pub mod load;
 pub mod report;
+pub mod rollout;
 pub mod suite;
 pub mod training;
 

@@ -1,0 +1,24 @@
+# The adaptive loop's nodes: perception, model, planner, volume (config
+# shared by the nodes and the in-process episode; the grid, trajectory
+# shape and stiffness levels are in scoop.yaml, patch sizes in
+# perception.yaml, the arm in platforms/).
+perception:
+  max_invalid_depth: 0.5   # share of depth pixels that may be NaN/0 before a frame is skipped
+  pair_tolerance_s: 0.02   # colour and depth stamps pair within this
+  capture_timeout_s: 20.0  # a CaptureObservation waits this long for a fresh frame
+  settle_s: 0.0            # a captured frame is stamped at least this long after the request
+model:
+  keep_observations: 8     # recent observations whose patches are kept for conditioning
+planner:
+  policy: ucb              # ucb | greedy | volmax | random, when a goal names none
+  ucb_gamma: 2.0           # the paper's gamma
+  max_attempts: 20         # budget when a goal gives 0
+  max_plan_checks: 200     # candidates tried in score order before an attempt gives up
+  random_seed: 0           # the random policy's draws (with the episode id)
+  scoop_shape: {width: 0.08, height: 0.035}  # what Vol-Max sweeps (sim.yaml's scoop)
+  prediction_timeout_s: 30.0  # then the observation is captured anew
+volume:
+  limits:
+    min_valid_fraction: 0.8  # of the empty scoop's pixels that must have depth
+    negative_floor_cm3: 5.0  # depth noise may read this far below empty
+  image_timeout_s: 10.0    # a measurement waits this long for a scoop image

@@ -1,0 +1,205 @@
+//! The adaptive loop in one process, on the simulator: the same
+//! perception, model serving, planner and controller libraries as the
+//! nodes, the same PatchBatch and height-map encodings between them, the
+//! robot stepped by the controller library (scoop_sim_node::in_process).
+//! The nodes' episode and this one differ only in transport and timing.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use scoop_controller::Platform;
+use scoop_core::{ActionGrid, ScoopRecord, ScoopStatus, ScoopTrajectoryParams};
+use scoop_model::serving::GridPredictor;
+use scoop_perception::observation::{
+    check_frame, grid_poses, heightmap_from_image, observe, patch_batch, patches_from_batch,
+    tray_map_images,
+};
+use scoop_perception::volume::{measure_volume, EmptyScoop, VolumeLimits};
+use scoop_perception::PerceptionConfig;
+use scoop_planner::episode::{Observed, Predicted};
+use scoop_planner::{LoopConfig, LoopError, PlannedScoop, ScoopLoop};
+use scoop_sim::measure::empty_scoop_view;
+use scoop_sim::tool_contact::ToolContact;
+use scoop_sim_node::arm::SimArm;
+use scoop_sim_node::params::SimNodeParams;
+use scoop_sim_node::robot::SimRobot;
+use scoop_sim_node::{in_process, SimWorld};
+
+/// The simulator, the robot on it and the served model.
+pub struct SimLoop {
+    pub world: SimWorld,
+    pub robot: SimRobot,
+    pub platform: Arc<Platform>,
+    pub predictor: Option<GridPredictor>,
+    perception: PerceptionConfig,
+    max_invalid_depth: f64,
+    poses: Vec<(f64, f64, f64)>,
+    empty: EmptyScoop,
+    limits: VolumeLimits,
+    next_observation: u64,
+}
+
+impl SimLoop {
+    /// `sim` gives the arm's contact model (config/sim_node.yaml).
+    pub fn new(
+        world: SimWorld,
+        platform: Arc<Platform>,
+        grid: &ActionGrid,
+        predictor: Option<GridPredictor>,
+        sim: &SimNodeParams,
+        config: &LoopConfig,
+    ) -> Result<Self, LoopError> {
+        let perception = world.assets().perception;
+        let k = world.camera().intrinsics;
+        let empty_view = empty_scoop_view(&world.assets().sim, world.camera());
+        let empty = EmptyScoop::new(
+            &k,
+            &empty_view.to_image(k.width as usize, k.height as usize),
+        )
+        .map_err(|e| LoopError::step("calibrating the empty scoop", e))?;
+        let robot = Self::robot(&world, &platform, sim);
+        Ok(Self {
+            world,
+            robot,
+            platform,
+            predictor,
+            perception,
+            max_invalid_depth: config.perception.max_invalid_depth,
+            poses: grid_poses(grid),
+            empty,
+            limits: config.volume.limits,
+            next_observation: 1,
+        })
+    }
+
+    fn robot(world: &SimWorld, platform: &Platform, sim: &SimNodeParams) -> SimRobot {
+        let materials = world.assets().library.materials.len();
+        let close = ScoopTrajectoryParams::paper_defaults().close_angle_deg;
+        SimRobot::new(
+            SimArm::new(platform.config.home.clone(), sim.arm.speed_tolerance),
+            ToolContact::new(
+                sim.arm.contact,
+                sim.arm.default_stiffness.paper_gains(),
+                close,
+                materials,
+            ),
+        )
+    }
+
+    pub fn load_sim_params(path: &Path) -> Result<SimNodeParams, LoopError> {
+        SimNodeParams::load(path, "/sim/simulator")
+            .map_err(|e| LoopError::step("simulator parameters", e))
+    }
+}
+
+impl ScoopLoop for SimLoop {
+    async fn start(&mut self, episode_id: &str) -> Result<(), LoopError> {
+        if let Some(p) = &mut self.predictor {
+            p.start_episode(episode_id)
+                .map_err(|e| LoopError::step("model", e))?;
+        }
+        Ok(())
+    }
+
+    async fn capture(&mut self) -> Result<Observed, LoopError> {
+        let frame = self.world.capture();
+        check_frame(&frame, self.max_invalid_depth)
+            .map_err(|e| LoopError::step("perception", e))?;
+        let pose = self.world.camera().tray_from_camera;
+        let observation = observe(&frame, &pose, &self.perception, &self.poses);
+        let id = self.next_observation;
+        self.next_observation += 1;
+        // Through the messages the nodes exchange, so both see the same bytes.
+        let header = scoop_msgs::std_msgs::Header::default();
+        let batch = patch_batch(&observation, &self.poses, header.clone(), id);
+        let (heights, _) = tray_map_images(&observation.map, header);
+        let map = heightmap_from_image(&heights, self.perception.heightmap.cell)
+            .map_err(|e| LoopError::step("perception", e))?;
+        if let Some(p) = &mut self.predictor {
+            let patches = patches_from_batch(&batch).map_err(|e| LoopError::step("model", e))?;
+            p.observe(id, patches.rgb, patches.depth)
+                .map_err(|e| LoopError::step("model", e))?;
+        }
+        Ok(Observed {
+            observation_id: id,
+            map,
+        })
+    }
+
+    async fn predict(
+        &mut self,
+        _episode_id: &str,
+        observation_id: u64,
+        support_size: usize,
+    ) -> Result<Predicted, LoopError> {
+        let p = self
+            .predictor
+            .as_ref()
+            .ok_or_else(|| LoopError::step("model", "this policy needs a model; none is loaded"))?;
+        if p.support().len() != support_size {
+            return Err(LoopError::step(
+                "model",
+                format!(
+                    "conditioned on {} results, the episode has {support_size}",
+                    p.support().len()
+                ),
+            ));
+        }
+        let prediction = p
+            .predict(observation_id)
+            .map_err(|e| LoopError::step("model", e))?;
+        Ok(Predicted {
+            std: prediction.std_cm3(),
+            mean: prediction.mean_cm3,
+        })
+    }
+
+    async fn execute(
+        &mut self,
+        planned: &PlannedScoop,
+    ) -> Result<(ScoopStatus, String), LoopError> {
+        // What the controller announces on /scoop/executing_trajectory.
+        self.robot.contact.gains = planned.action.gains;
+        let run = in_process::execute(
+            &self.platform,
+            &mut self.world,
+            &mut self.robot,
+            &planned.trajectory,
+            |_, _, _, _, _| {},
+        );
+        Ok((run.result.outcome, run.result.reason))
+    }
+
+    async fn measure(
+        &mut self,
+        _episode_id: &str,
+        _attempt: u32,
+    ) -> Result<Result<f64, String>, LoopError> {
+        let k = self.world.camera().intrinsics;
+        let view = self.world.scoop_view(self.robot.contact.held());
+        let image = view.to_image(k.width as usize, k.height as usize);
+        let pose = self.world.camera().tray_from_camera;
+        Ok(measure_volume(&self.empty, &k, &pose, &image, &self.limits)
+            .map(|m| m.volume_cm3)
+            .map_err(|e| e.to_string()))
+    }
+
+    async fn record(&mut self, record: &ScoopRecord) -> Result<(), LoopError> {
+        if let (Some(p), true) = (&mut self.predictor, record.status.is_observation()) {
+            let index = record.action.grid_index.ok_or_else(|| {
+                LoopError::step(
+                    "model",
+                    format!("attempt {}: an action off the grid", record.attempt),
+                )
+            })?;
+            p.condition(
+                record.attempt,
+                record.observation_id,
+                index,
+                record.volume_cm3 as f32,
+            )
+            .map_err(|e| LoopError::step("model", e))?;
+        }
+        Ok(())
+    }
+}

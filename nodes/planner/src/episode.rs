@@ -1,0 +1,268 @@
+//! One episode: capture, predict, score, plan, execute, measure, record,
+//! until a scoop reaches B or the budget runs out. The steps that touch
+//! the world are a `ScoopLoop`: over DDS in the planner node (services,
+//! actions, topics), on the simulator in process for the experiments.
+
+use rand_chacha::ChaCha8Rng;
+use scoop_controller::Platform;
+use scoop_core::{ActionGrid, ScoopRecord, ScoopStatus, ScoopTrajectoryParams};
+use scoop_perception::TrayHeightmap;
+
+use crate::config::PlannerConfig;
+use crate::scoring::{
+    episode_rng, plan_best, scores, PlanError, PlannedScoop, Policy, ScoreInputs,
+};
+
+/// Something the loop could not do at all (transport, a node missing);
+/// a scoop that fails is a result, not an error.
+#[derive(Debug, thiserror::Error)]
+pub enum LoopError {
+    #[error("{step}: {reason}")]
+    Step { step: &'static str, reason: String },
+    #[error(transparent)]
+    Plan(#[from] PlanError),
+    #[error("cancelled")]
+    Cancelled,
+}
+
+impl LoopError {
+    pub fn step(step: &'static str, reason: impl std::fmt::Display) -> Self {
+        Self::Step {
+            step,
+            reason: reason.to_string(),
+        }
+    }
+}
+
+/// An observation as the planner needs it: its id (the model's patches
+/// carry the same) and the tray's height map.
+pub struct Observed {
+    pub observation_id: u64,
+    pub map: TrayHeightmap,
+}
+
+/// The model's predictive distribution over the grid.
+pub struct Predicted {
+    pub mean: Vec<f32>,
+    pub std: Vec<f32>,
+}
+
+/// The world side of an episode.
+#[allow(async_fn_in_trait)]
+pub trait ScoopLoop {
+    /// A new episode: the model's support set starts empty.
+    async fn start(&mut self, episode_id: &str) -> Result<(), LoopError>;
+    /// A fresh observation, taken with the arm out of the camera's view.
+    async fn capture(&mut self) -> Result<Observed, LoopError>;
+    /// Predictions for `observation_id` conditioned on exactly
+    /// `support_size` results of `episode_id`.
+    async fn predict(
+        &mut self,
+        episode_id: &str,
+        observation_id: u64,
+        support_size: usize,
+    ) -> Result<Predicted, LoopError>;
+    /// Executes the planned scoop; how it ended and why.
+    async fn execute(&mut self, planned: &PlannedScoop)
+        -> Result<(ScoopStatus, String), LoopError>;
+    /// cm^3 the scoop holds, or why it could not be measured.
+    async fn measure(
+        &mut self,
+        episode_id: &str,
+        attempt: u32,
+    ) -> Result<Result<f64, String>, LoopError>;
+    /// The attempt's result, for the model (and anyone listening).
+    async fn record(&mut self, record: &ScoopRecord) -> Result<(), LoopError>;
+}
+
+/// What an episode is asked to do.
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeGoal {
+    pub episode_id: String,
+    pub threshold_cm3: f64,
+    pub max_attempts: u32,
+    pub policy: Policy,
+    pub ucb_gamma: f64,
+}
+
+/// One attempt as it happened, for feedback, maps and reports.
+pub struct AttemptReport<'a> {
+    pub record: &'a ScoopRecord,
+    pub scores: &'a [f64],
+    pub planned: Option<&'a PlannedScoop>,
+    pub map: &'a TrayHeightmap,
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct EpisodeOutcome {
+    pub success: bool,
+    pub records: Vec<ScoopRecord>,
+    pub message: String,
+}
+
+impl EpisodeOutcome {
+    pub fn best_volume_cm3(&self) -> f64 {
+        self.records
+            .iter()
+            .map(|r| r.volume_cm3)
+            .fold(0.0, f64::max)
+    }
+}
+
+/// Results the model conditions on.
+pub fn support_size(records: &[ScoopRecord]) -> usize {
+    records.iter().filter(|r| r.status.is_observation()).count()
+}
+
+/// Runs `goal` to its end over `world`; `on_attempt` sees every attempt.
+#[allow(clippy::too_many_arguments)]
+pub async fn run_episode<L: ScoopLoop>(
+    world: &mut L,
+    platform: &Platform,
+    grid: &ActionGrid,
+    params: &ScoopTrajectoryParams,
+    config: &PlannerConfig,
+    goal: &EpisodeGoal,
+    mut on_attempt: impl FnMut(&AttemptReport<'_>),
+) -> Result<EpisodeOutcome, LoopError> {
+    let mut rng: ChaCha8Rng = episode_rng(config.random_seed, &goal.episode_id);
+    world.start(&goal.episode_id).await?;
+    let mut records: Vec<ScoopRecord> = Vec::new();
+    for attempt in 1..=goal.max_attempts {
+        let observed = world.capture().await?;
+        let predicted = if goal.policy.uses_model() {
+            Some(
+                world
+                    .predict(
+                        &goal.episode_id,
+                        observed.observation_id,
+                        support_size(&records),
+                    )
+                    .await?,
+            )
+        } else {
+            None
+        };
+        let inputs = match (&predicted, goal.policy) {
+            (Some(p), _) => ScoreInputs::Model {
+                mean: &p.mean,
+                std: &p.std,
+            },
+            (None, Policy::VolMax) => ScoreInputs::Map(&observed.map),
+            (None, _) => ScoreInputs::None,
+        };
+        let s = scores(
+            goal.policy,
+            goal.ucb_gamma,
+            &inputs,
+            grid,
+            params,
+            &config.scoop_shape,
+            &mut rng,
+        )?;
+        let planned = match plan_best(
+            platform,
+            grid,
+            &s,
+            &observed.map,
+            params,
+            config.max_plan_checks,
+        ) {
+            Ok(p) => p,
+            Err(e) => {
+                // The same terrain and scores would fail the same way again.
+                return Ok(EpisodeOutcome {
+                    success: false,
+                    records,
+                    message: format!("attempt {attempt}: {e}"),
+                });
+            }
+        };
+        let (status, reason) = world.execute(&planned).await?;
+        let (status, volume_cm3, reason) = match status {
+            ScoopStatus::Succeeded => match world.measure(&goal.episode_id, attempt).await? {
+                Ok(v) => (ScoopStatus::Succeeded, v, reason),
+                Err(why) => (ScoopStatus::MeasurementFailed, 0.0, why),
+            },
+            // A jammed blade lifted nothing; the rest scooped nothing.
+            other => (other, 0.0, reason),
+        };
+        let (mean, std) = match &predicted {
+            Some(p) => (p.mean[planned.index] as f64, p.std[planned.index] as f64),
+            None => (f64::NAN, f64::NAN),
+        };
+        let record = ScoopRecord {
+            episode_id: goal.episode_id.clone(),
+            attempt,
+            observation_id: observed.observation_id,
+            action: planned.action.clone(),
+            predicted_mean_cm3: mean,
+            predicted_std_cm3: std,
+            volume_cm3,
+            status,
+            reason,
+        };
+        world.record(&record).await?;
+        on_attempt(&AttemptReport {
+            record: &record,
+            scores: &s,
+            planned: Some(&planned),
+            map: &observed.map,
+        });
+        let reached = status == ScoopStatus::Succeeded && volume_cm3 >= goal.threshold_cm3;
+        records.push(record);
+        if reached {
+            return Ok(EpisodeOutcome {
+                success: true,
+                message: format!(
+                    "attempt {attempt} scooped {volume_cm3:.1} cm^3 >= B = {:.1} cm^3",
+                    goal.threshold_cm3
+                ),
+                records,
+            });
+        }
+    }
+    let best = records.iter().map(|r| r.volume_cm3).fold(0.0, f64::max);
+    Ok(EpisodeOutcome {
+        success: false,
+        message: format!(
+            "{} attempts without reaching B = {:.1} cm^3 (best {best:.1} cm^3)",
+            records.len(),
+            goal.threshold_cm3
+        ),
+        records,
+    })
+}
+
+/// The per-attempt table, as Markdown.
+pub fn attempts_markdown(records: &[ScoopRecord]) -> String {
+    let mut s = String::from(
+        "| attempt | x (m) | y (m) | yaw (deg) | depth (m) | stiffness | predicted (cm^3) | measured (cm^3) | status |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for r in records {
+        let a = &r.action;
+        let predicted = if r.predicted_mean_cm3.is_finite() {
+            format!("{:.1} +- {:.1}", r.predicted_mean_cm3, r.predicted_std_cm3)
+        } else {
+            "-".into()
+        };
+        let status = if r.reason.is_empty() {
+            format!("{:?}", r.status)
+        } else {
+            format!("{:?}: {}", r.status, r.reason)
+        };
+        s.push_str(&format!(
+            "| {} | {:.2} | {:.2} | {:.0} | {:.3} | {} | {} | {:.1} | {} |\n",
+            r.attempt,
+            a.x,
+            a.y,
+            a.yaw.to_degrees(),
+            a.depth,
+            a.stiffness.name(),
+            predicted,
+            r.volume_cm3,
+            status
+        ));
+    }
+    s
+}

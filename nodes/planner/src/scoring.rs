@@ -1,0 +1,345 @@
+//! Scores over the grid and the best feasible action.
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use scoop_controller::feasibility::Infeasible;
+use scoop_controller::trajectory::TimedTrajectory;
+use scoop_controller::Platform;
+use scoop_core::{Action, ActionGrid, ScoopTrajectoryParams};
+use scoop_perception::volmax::{swept_intersection, ScoopShape};
+use scoop_perception::{start_height, TrayHeightmap};
+use serde::Deserialize;
+
+/// How an episode picks its next scoop (the paper's methods at deployment).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Policy {
+    /// mean + gamma std (kCMD and the adaptive baselines).
+    Ucb,
+    /// The mean alone (SL).
+    Greedy,
+    /// The swept volume's intersection with the terrain (no model).
+    #[serde(rename = "volmax")]
+    VolMax,
+    /// Uniform over the grid (no model).
+    Random,
+}
+
+impl Policy {
+    pub const ALL: [Policy; 4] = [Policy::Ucb, Policy::Greedy, Policy::VolMax, Policy::Random];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Policy::Ucb => "ucb",
+            Policy::Greedy => "greedy",
+            Policy::VolMax => "volmax",
+            Policy::Random => "random",
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Policy> {
+        Self::ALL.into_iter().find(|p| p.name() == s)
+    }
+
+    /// Whether the policy scores with the model's predictions.
+    pub fn uses_model(self) -> bool {
+        matches!(self, Policy::Ucb | Policy::Greedy)
+    }
+}
+
+impl std::fmt::Display for Policy {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// What a policy scores from.
+pub enum ScoreInputs<'a> {
+    Model { mean: &'a [f32], std: &'a [f32] },
+    Map(&'a TrayHeightmap),
+    None,
+}
+
+/// A score for every grid action (higher is better). Vol-Max scores in
+/// cm^3 of swept terrain; random draws from `rng`.
+pub fn scores(
+    policy: Policy,
+    gamma: f64,
+    inputs: &ScoreInputs<'_>,
+    grid: &ActionGrid,
+    params: &ScoopTrajectoryParams,
+    shape: &ScoopShape,
+    rng: &mut ChaCha8Rng,
+) -> Result<Vec<f64>, PlanError> {
+    let n = grid.len();
+    match (policy, inputs) {
+        (Policy::Ucb | Policy::Greedy, ScoreInputs::Model { mean, std }) => {
+            if mean.len() != n || std.len() != n {
+                return Err(PlanError::Predictions {
+                    mean: mean.len(),
+                    std: std.len(),
+                    actions: n,
+                });
+            }
+            let g = if policy == Policy::Ucb { gamma } else { 0.0 };
+            Ok(mean
+                .iter()
+                .zip(*std)
+                .map(|(&m, &s)| m as f64 + g * s as f64)
+                .collect())
+        }
+        (Policy::VolMax, ScoreInputs::Map(map)) => Ok(grid
+            .actions()
+            .map(|a| swept_intersection(map, &a, params, shape) * 1e6)
+            .collect()),
+        (Policy::Random, _) => Ok((0..n).map(|_| rng.random::<f64>()).collect()),
+        (p, _) => Err(PlanError::MissingInputs(p)),
+    }
+}
+
+/// The random policy's generator for an episode: the configured seed and
+/// the episode's id, so reruns repeat and episodes differ.
+pub fn episode_rng(seed: u64, episode_id: &str) -> ChaCha8Rng {
+    // FNV-1a: stable across platforms and Rust versions, unlike DefaultHasher.
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in episode_id.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    ChaCha8Rng::seed_from_u64(seed ^ h)
+}
+
+/// Action indices from the best score down; equal scores in grid order.
+pub fn ranked(scores: &[f64]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..scores.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (sa, sb) = (scores[a], scores[b]);
+        // NaN ranks last.
+        let key = |s: f64| if s.is_nan() { f64::NEG_INFINITY } else { s };
+        key(sb).total_cmp(&key(sa)).then(a.cmp(&b))
+    });
+    order
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum PlanError {
+    #[error("predictions have {mean} means and {std} stds for {actions} actions")]
+    Predictions {
+        mean: usize,
+        std: usize,
+        actions: usize,
+    },
+    #[error("policy {0} has nothing to score with")]
+    MissingInputs(Policy),
+    #[error("none of the {tried} best-scoring actions can be planned (first: {first})")]
+    NothingFeasible { tried: usize, first: String },
+}
+
+/// The action to execute, its trajectory and what was passed over.
+#[derive(Debug, Clone)]
+pub struct PlannedScoop {
+    pub index: usize,
+    pub action: Action,
+    pub score: f64,
+    /// The surface under the start point, from the observation's map.
+    pub surface_z: f64,
+    pub trajectory: TimedTrajectory,
+    /// Better-scoring actions the arm could not carry out, and why.
+    pub rejected: Vec<(usize, Infeasible)>,
+}
+
+/// The best-scoring action whose trajectory the platform can carry out,
+/// trying at most `max_checks` in score order.
+pub fn plan_best(
+    platform: &Platform,
+    grid: &ActionGrid,
+    scores: &[f64],
+    map: &TrayHeightmap,
+    params: &ScoopTrajectoryParams,
+    max_checks: usize,
+) -> Result<PlannedScoop, PlanError> {
+    let mut rejected = Vec::new();
+    for &index in ranked(scores).iter().take(max_checks) {
+        let Some(action) = grid.action(index) else {
+            continue;
+        };
+        let surface_z = start_height(map, action.x, action.y);
+        match platform.timed_trajectory(&action, surface_z, params) {
+            Ok(trajectory) => {
+                return Ok(PlannedScoop {
+                    index,
+                    action,
+                    score: scores[index],
+                    surface_z,
+                    trajectory,
+                    rejected,
+                })
+            }
+            Err(why) => rejected.push((index, why)),
+        }
+    }
+    Err(PlanError::NothingFeasible {
+        tried: rejected.len(),
+        first: rejected
+            .first()
+            .map(|(i, why)| format!("action {i}: {why}"))
+            .unwrap_or_else(|| "no action on the grid".into()),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use scoop_core::ScoopConfig;
+
+    fn grid() -> ActionGrid {
+        let c = ScoopConfig::paper_defaults();
+        ActionGrid::new(&c.action_grid, &c.stiffness).unwrap()
+    }
+
+    const SHAPE: ScoopShape = ScoopShape {
+        width: 0.08,
+        height: 0.035,
+    };
+
+    #[test]
+    fn ucb_adds_gamma_std_greedy_ignores_it_and_ranks_break_ties_by_index() {
+        let g = grid();
+        let n = g.len();
+        let mean: Vec<f32> = (0..n).map(|i| (i % 7) as f32).collect();
+        let std: Vec<f32> = (0..n).map(|i| (i % 3) as f32).collect();
+        let params = ScoopConfig::paper_defaults().trajectory;
+        let mut rng = episode_rng(0, "e");
+        let inputs = ScoreInputs::Model {
+            mean: &mean,
+            std: &std,
+        };
+        let ucb = scores(Policy::Ucb, 2.0, &inputs, &g, &params, &SHAPE, &mut rng).unwrap();
+        let greedy = scores(Policy::Greedy, 2.0, &inputs, &g, &params, &SHAPE, &mut rng).unwrap();
+        assert_eq!((ucb[5], greedy[5]), (5.0 + 2.0 * 2.0, 5.0));
+        assert_eq!(ranked(&[1.0, 3.0, 3.0, f64::NAN, 2.0]), vec![1, 2, 4, 0, 3]);
+        let e = scores(
+            Policy::Ucb,
+            2.0,
+            &ScoreInputs::Model {
+                mean: &mean[1..],
+                std: &std,
+            },
+            &g,
+            &params,
+            &SHAPE,
+            &mut rng,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("11519 means"), "{e}");
+        let e = scores(
+            Policy::VolMax,
+            2.0,
+            &ScoreInputs::None,
+            &g,
+            &params,
+            &SHAPE,
+            &mut rng,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("volmax"), "{e}");
+    }
+
+    #[test]
+    fn the_random_policy_repeats_per_episode_and_differs_between_episodes() {
+        let g = grid();
+        let params = ScoopConfig::paper_defaults().trajectory;
+        let draw = |id: &str| {
+            let mut rng = episode_rng(7, id);
+            scores(
+                Policy::Random,
+                0.0,
+                &ScoreInputs::None,
+                &g,
+                &params,
+                &SHAPE,
+                &mut rng,
+            )
+            .unwrap()
+        };
+        assert_eq!(draw("a"), draw("a"));
+        assert_ne!(draw("a"), draw("b"));
+    }
+
+    #[test]
+    fn vol_max_prefers_the_mound() {
+        let g = grid();
+        let params = ScoopConfig::paper_defaults().trajectory;
+        let (nx, ny, cell) = (225, 150, 0.004);
+        let mut height = vec![0.1f32; nx * ny];
+        // A 4 cm mound around (0.45, 0.30).
+        for j in 0..ny {
+            for i in 0..nx {
+                let (x, y) = ((i as f64 + 0.5) * cell, (j as f64 + 0.5) * cell);
+                let r2 = (x - 0.45).powi(2) + (y - 0.30).powi(2);
+                height[j * nx + i] += (0.04 * (-r2 / 0.003).exp()) as f32;
+            }
+        }
+        let map = TrayHeightmap {
+            origin: [0.0, 0.0],
+            nx,
+            ny,
+            cell,
+            height,
+            rgb: vec![[0; 3]; nx * ny],
+        };
+        let mut rng = episode_rng(0, "e");
+        let s = scores(
+            Policy::VolMax,
+            0.0,
+            &ScoreInputs::Map(&map),
+            &g,
+            &params,
+            &SHAPE,
+            &mut rng,
+        )
+        .unwrap();
+        let best = g.action(ranked(&s)[0]).unwrap();
+        assert!(
+            ((best.x - 0.45).powi(2) + (best.y - 0.30).powi(2)).sqrt() < 0.1,
+            "{best:?}"
+        );
+    }
+
+    #[test]
+    fn planning_skips_what_the_arm_cannot_do() {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let platform =
+            Platform::load(&root.join("config/platforms/uiuc_ur5e.yaml"), &root).unwrap();
+        let g = grid();
+        let params = ScoopConfig::paper_defaults().trajectory;
+        let map = TrayHeightmap {
+            origin: [0.0, 0.0],
+            nx: 225,
+            ny: 150,
+            cell: 0.004,
+            height: vec![0.1; 225 * 150],
+            rgb: vec![[0; 3]; 225 * 150],
+        };
+        let mut s: Vec<f64> = (0..g.len()).map(|i| -(i as f64)).collect();
+        let planned = plan_best(&platform, &g, &s, &map, &params, 200).unwrap();
+        assert!((planned.surface_z - 0.1).abs() < 1e-6);
+        // Scores fall with the index: what was passed over is exactly 0..index.
+        assert_eq!(planned.index, planned.rejected.len());
+        // A surface far above the tray is out of the arm's reach everywhere.
+        let high = TrayHeightmap {
+            height: vec![2.0; 225 * 150],
+            ..map
+        };
+        s[0] = 1.0;
+        let e = plan_best(&platform, &g, &s, &high, &params, 5)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("none of the 5 best-scoring actions") && e.contains("action 0"),
+            "{e}"
+        );
+    }
+}
