@@ -4,7 +4,6 @@
 # perception.yaml, the arm in platforms/).
 perception:
   max_invalid_depth: 0.5   # share of depth pixels that may be NaN/0 before a frame is skipped
-  pair_tolerance_s: 0.02   # colour and depth stamps pair within this
   capture_timeout_s: 20.0  # a CaptureObservation waits this long for a fresh frame
   settle_s: 0.0            # a captured frame is stamped at least this long after the request
 model:

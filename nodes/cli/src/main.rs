@@ -3,6 +3,7 @@
 //! library crates.
 
 mod arm;
+mod episode;
 mod learn;
 
 use std::path::PathBuf;
@@ -81,6 +82,12 @@ enum Command {
     /// Plan one grid action on a platform and run it through the controller
     /// node (ExecuteScoop), printing feedback and the result.
     Execute(arm::ExecuteArgs),
+    /// Run one adaptive episode through the planner node (RunEpisode),
+    /// printing each attempt and the per-attempt table.
+    Episode(episode::EpisodeArgs),
+    /// The volume node's calibration.
+    #[command(subcommand)]
+    Volume(VolumeCommand),
     /// Sinkhorn divergences between the training tasks (kCMD's split metric), as CSV.
     Distances {
         #[arg(long, default_value = "data/sim")]
@@ -98,6 +105,13 @@ enum Command {
         #[arg(long)]
         seconds: Option<f64>,
     },
+}
+
+#[derive(Subcommand)]
+enum VolumeCommand {
+    /// Move the arm, scoop empty, to the measurement pose and record the
+    /// scoop camera's image of it (the volume node measures against it).
+    Calibrate(episode::CalibrateArgs),
 }
 
 #[derive(Subcommand)]
@@ -363,6 +377,8 @@ fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Execute(args) => arm::execute(args),
+        Command::Episode(args) => episode::episode(args),
+        Command::Volume(VolumeCommand::Calibrate(args)) => episode::calibrate(args),
         Command::Train(args) => learn::train(args),
         Command::Eval(command) => learn::eval(command),
         Command::Distances { data, config, out } => learn::distances(&data, &config, &out),

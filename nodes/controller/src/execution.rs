@@ -207,27 +207,14 @@ impl<'p> ScoopExecution<'p> {
             .map_err(|e| unreachable(format!("transfer to the first pose: {e}")))?;
         let transfer = JointMove::new(platform, transfer);
 
-        let m = &platform.config.measurement_pose;
-        let measure_pose = Isometry3::from_parts(
-            Vector3::from(m.xyz).into(),
-            scoop_orientation(m.yaw_deg.to_radians(), m.scoop_angle_deg),
-        );
         let last = path
             .waypoints
             .last()
             .cloned()
             .unwrap_or_else(|| start.to_vec());
-        let measure_target = platform.tray_from_base.inverse() * measure_pose;
-        let to_measure = std::iter::once(&last)
-            .chain(platform.ik_seeds())
-            .filter_map(|s| {
-                platform
-                    .arm
-                    .ik(&measure_target, s, &IkParams::for_feasibility())
-                    .ok()
-            })
-            .find_map(|q| platform.joint_route(&last, &q).ok())
-            .ok_or_else(|| unreachable("no collision-free move to the measurement pose".into()))?;
+        let to_measure = platform
+            .route_to_measurement(&last)
+            .map_err(|e| unreachable(e.into()))?;
         let to_measure = JointMove::new(platform, to_measure);
 
         let controller = ImpedanceController::new(
@@ -511,6 +498,24 @@ impl<'p> ScoopExecution<'p> {
 }
 
 impl Platform {
+    /// A collision-free joint-space route from `from` to the measurement
+    /// pose (the scoop held before the depth camera), its IK solved from
+    /// `from` first, then from the platform's seeds.
+    pub fn route_to_measurement(&self, from: &[f64]) -> Result<Vec<Vec<f64>>, &'static str> {
+        let m = &self.config.measurement_pose;
+        let measure_pose = Isometry3::from_parts(
+            Vector3::from(m.xyz).into(),
+            scoop_orientation(m.yaw_deg.to_radians(), m.scoop_angle_deg),
+        );
+        let target = self.tray_from_base.inverse() * measure_pose;
+        let from_vec = from.to_vec();
+        let route = std::iter::once(&from_vec)
+            .chain(self.ik_seeds())
+            .filter_map(|s| self.arm.ik(&target, s, &IkParams::for_feasibility()).ok())
+            .find_map(|q| self.joint_route(from, &q).ok());
+        route.ok_or("no collision-free move to the measurement pose")
+    }
+
     /// A collision-free joint-space route from `from` to `to`: straight if
     /// that clears the tray, else through the end (or the start) pose
     /// raised above the walls.

@@ -126,6 +126,22 @@ pub fn load_yaml_file<T: DeserializeOwned + Validate>(path: &Path) -> Result<T, 
     from_value(read_yaml_value(path)?, &path.display().to_string())
 }
 
+/// Loads and validates the section `key` of a YAML file (one node's part
+/// of a file several nodes share); errors name `key.field`.
+pub fn load_yaml_section<T: DeserializeOwned + Validate>(
+    path: &Path,
+    key: &str,
+) -> Result<T, ConfigError> {
+    let source_name = path.display().to_string();
+    let value = read_yaml_value(path)?;
+    let section = value.get(key).cloned().ok_or_else(|| ConfigError::Field {
+        source_name: source_name.clone(),
+        field: key.to_string(),
+        message: "missing section".into(),
+    })?;
+    from_value(section, &source_name).map_err(|e| e.within(key))
+}
+
 /// The scooping parameters every component shares: the action grid, the
 /// fixed trajectory shape and the stiffness levels (config/scoop.yaml).
 #[derive(Clone, Debug, PartialEq, Deserialize)]

@@ -8,8 +8,11 @@ use std::path::Path;
 use std::sync::Arc;
 
 use scoop_controller::Platform;
+use scoop_core::config::{load_yaml_section, ConfigError};
 use scoop_core::{ActionGrid, ScoopRecord, ScoopStatus, ScoopTrajectoryParams};
 use scoop_model::serving::GridPredictor;
+use scoop_model::serving::ModelNodeConfig;
+use scoop_perception::node_config::{PerceptionNodeConfig, VolumeNodeConfig};
 use scoop_perception::observation::{
     check_frame, grid_poses, heightmap_from_image, observe, patch_batch, patches_from_batch,
     tray_map_images,
@@ -17,7 +20,28 @@ use scoop_perception::observation::{
 use scoop_perception::volume::{measure_volume, EmptyScoop, VolumeLimits};
 use scoop_perception::PerceptionConfig;
 use scoop_planner::episode::{Observed, Predicted};
-use scoop_planner::{LoopConfig, LoopError, PlannedScoop, ScoopLoop};
+use scoop_planner::{LoopError, PlannedScoop, PlannerConfig, ScoopLoop};
+
+/// config/loop.yaml as a whole: each node loads its own section, the
+/// in-process episode needs them all.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LoopConfig {
+    pub perception: PerceptionNodeConfig,
+    pub model: ModelNodeConfig,
+    pub planner: PlannerConfig,
+    pub volume: VolumeNodeConfig,
+}
+
+impl LoopConfig {
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        Ok(Self {
+            perception: load_yaml_section(path, "perception")?,
+            model: load_yaml_section(path, "model")?,
+            planner: load_yaml_section(path, "planner")?,
+            volume: load_yaml_section(path, "volume")?,
+        })
+    }
+}
 use scoop_sim::measure::empty_scoop_view;
 use scoop_sim::tool_contact::ToolContact;
 use scoop_sim_node::arm::SimArm;

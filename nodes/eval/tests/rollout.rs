@@ -9,10 +9,10 @@ use futures::executor::block_on;
 use scoop_controller::Platform;
 use scoop_core::{ActionGrid, ParamFile, ScoopConfig};
 use scoop_dataset::SimAssets;
-use scoop_eval::rollout::SimLoop;
+use scoop_eval::rollout::{LoopConfig, SimLoop};
 use scoop_model::checkpoint;
 use scoop_model::serving::{GridActions, GridPredictor};
-use scoop_planner::{run_episode, EpisodeGoal, LoopConfig, Policy};
+use scoop_planner::{run_episode, EpisodeGoal, Policy};
 use scoop_sim_node::{SimWorld, TerrainChoice};
 use tch::Device;
 
@@ -90,7 +90,6 @@ fn a_kcmd_episode_on_the_simulator_reaches_the_threshold() {
         policy: Policy::Ucb,
         ucb_gamma: 2.0,
     };
-    let mut seen = vec![];
     let outcome = block_on(run_episode(
         &mut lp,
         &s.platform,
@@ -98,13 +97,6 @@ fn a_kcmd_episode_on_the_simulator_reaches_the_threshold() {
         &s.scoop.trajectory,
         &s.config.planner,
         &goal,
-        |a| {
-            seen.push((
-                a.record.attempt,
-                a.record.volume_cm3,
-                a.record.predicted_mean_cm3,
-            ))
-        },
     ))
     .unwrap();
     println!(

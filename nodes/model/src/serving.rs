@@ -34,6 +34,28 @@ pub enum ServingError {
     Model(#[from] ModelError),
 }
 
+/// The model node's section of config/loop.yaml.
+#[derive(Clone, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelNodeConfig {
+    /// Observations whose patches are kept (a result names one of them).
+    pub keep_observations: usize,
+}
+
+impl scoop_core::config::Validate for ModelNodeConfig {
+    fn validate(&self, s: &str) -> Result<(), scoop_core::config::ConfigError> {
+        if !(1..=1000).contains(&self.keep_observations) {
+            return Err(scoop_core::config::ConfigError::invalid(
+                s,
+                "keep_observations",
+                self.keep_observations,
+                "must be within [1, 1000]",
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// What the grid looks like to the model: per patch, the (depth,
 /// stiffness code) of each action, in grid order.
 #[derive(Clone, Debug, PartialEq)]

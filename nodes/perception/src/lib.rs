@@ -5,6 +5,7 @@
 //! The ROS node calls exactly these functions; so do dataset generation and
 //! the simulated deployment.
 
+pub mod node_config;
 pub mod observation;
 pub mod volmax;
 pub mod volume;

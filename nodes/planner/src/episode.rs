@@ -73,6 +73,9 @@ pub trait ScoopLoop {
     ) -> Result<Result<f64, String>, LoopError>;
     /// The attempt's result, for the model (and anyone listening).
     async fn record(&mut self, record: &ScoopRecord) -> Result<(), LoopError>;
+    /// Called after every attempt with what was decided and why (feedback,
+    /// score maps, reports).
+    async fn attempted(&mut self, _report: &AttemptReport<'_>) {}
 }
 
 /// What an episode is asked to do.
@@ -114,8 +117,7 @@ pub fn support_size(records: &[ScoopRecord]) -> usize {
     records.iter().filter(|r| r.status.is_observation()).count()
 }
 
-/// Runs `goal` to its end over `world`; `on_attempt` sees every attempt.
-#[allow(clippy::too_many_arguments)]
+/// Runs `goal` to its end over `world`.
 pub async fn run_episode<L: ScoopLoop>(
     world: &mut L,
     platform: &Platform,
@@ -123,7 +125,6 @@ pub async fn run_episode<L: ScoopLoop>(
     params: &ScoopTrajectoryParams,
     config: &PlannerConfig,
     goal: &EpisodeGoal,
-    mut on_attempt: impl FnMut(&AttemptReport<'_>),
 ) -> Result<EpisodeOutcome, LoopError> {
     let mut rng: ChaCha8Rng = episode_rng(config.random_seed, &goal.episode_id);
     world.start(&goal.episode_id).await?;
@@ -203,12 +204,14 @@ pub async fn run_episode<L: ScoopLoop>(
             reason,
         };
         world.record(&record).await?;
-        on_attempt(&AttemptReport {
-            record: &record,
-            scores: &s,
-            planned: Some(&planned),
-            map: &observed.map,
-        });
+        world
+            .attempted(&AttemptReport {
+                record: &record,
+                scores: &s,
+                planned: Some(&planned),
+                map: &observed.map,
+            })
+            .await;
         let reached = status == ScoopStatus::Succeeded && volume_cm3 >= goal.threshold_cm3;
         records.push(record);
         if reached {

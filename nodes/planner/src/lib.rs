@@ -12,6 +12,6 @@ pub mod episode;
 pub mod score_map;
 pub mod scoring;
 
-pub use config::{LoopConfig, PlannerConfig};
+pub use config::PlannerConfig;
 pub use episode::{run_episode, EpisodeGoal, EpisodeOutcome, LoopError, Observed, ScoopLoop};
 pub use scoring::{plan_best, scores, PlanError, PlannedScoop, Policy};

@@ -22,6 +22,7 @@ pub mod params {
     pub use scoop_core::params::*;
 }
 pub mod qos;
+pub mod runner;
 pub mod shutdown;
 
 /// The log filter the suite's binaries start with (`RUST_LOG` overrides

@@ -17,6 +17,10 @@ pub mod topics {
     pub const CHOSEN_POSE: &str = "/scoop/chosen_pose";
     pub const TRAJECTORY: &str = "/scoop/trajectory";
     pub const SCORE_MAP: &str = "/scoop/score_map";
+    /// The tray map of the latest observation, tray frame, one pixel per
+    /// map cell: heights (32FC1, m) and colour (rgb8).
+    pub const TRAY_HEIGHT_MAP: &str = "/scoop/tray_map/height";
+    pub const TRAY_COLOR_MAP: &str = "/scoop/tray_map/color";
     pub const RESULT: &str = "/scoop/result";
     pub const EPISODE_STATUS: &str = "/scoop/episode_status";
     pub const ACTION_GRID: &str = "/scoop/action_grid";

@@ -27,6 +27,8 @@ pub enum RosError {
     Publish { topic: String, reason: String },
     #[error("receiving on {topic} failed: {reason}")]
     Receive { topic: String, reason: String },
+    #[error("{0}")]
+    Call(String),
     #[error("timed out after {seconds} s waiting for {what}")]
     Timeout { what: String, seconds: f64 },
 }

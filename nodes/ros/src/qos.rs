@@ -40,6 +40,15 @@ pub fn latched_qos() -> QosProfile {
         .history(History::KeepLast { depth: 1 })
 }
 
+/// Latched with a history: a late or restarted reader gets the last
+/// `depth` samples (the loop's patches and results, so a restarted model
+/// node catches up on its own).
+pub fn latched_history_qos(depth: usize) -> QosProfile {
+    default_qos()
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth })
+}
+
 /// rclpy's `qos_profile_services_default`: RELIABLE, VOLATILE, KEEP_LAST 10.
 pub fn services_qos() -> QosProfile {
     default_qos()

@@ -1,0 +1,190 @@
+//! scoop_perception_node: RGB-D frames in, the grid's patches out.
+//!
+//! Subscribes the camera as realsense2_camera publishes it (colour, aligned
+//! depth, camera_info; rgb8/bgr8, 16UC1/32FC1) and takes the camera's pose
+//! in the tray frame from /tf_static. Each `CaptureObservation` takes the
+//! first good frame stamped after the request (plus `settle_s`, so the arm
+//! has left the view), builds the tray map, crops the patch of every
+//! (x, y, yaw) of the grid and publishes the PatchBatch (latched, the last
+//! two: a restarted model node catches up) and the tray map as images
+//! (heights 32FC1 and colour rgb8, tray frame, one pixel per map cell).
+//! A bad frame is skipped with its reason logged; the node never stops
+//! on one.
+
+use std::path::PathBuf;
+use std::time::Duration;
+
+use anyhow::Result;
+use clap::Parser;
+use scoop_core::config::load_yaml_section;
+use scoop_core::{ActionGrid, ParamFile, ScoopConfig};
+use scoop_msgs::msg::PatchBatch;
+use scoop_msgs::sensor_msgs::{CameraInfo, Image};
+use scoop_msgs::srv::{CaptureObservation, CaptureObservationResponse};
+use scoop_msgs::std_msgs::Header;
+use scoop_msgs::tf2_msgs::TfMessage;
+use scoop_perception::node_config::PerceptionNodeConfig;
+use scoop_perception::observation::{
+    check_frame, grid_poses, observe, patch_batch, tray_map_images,
+};
+use scoop_perception::PerceptionConfig;
+use scoop_ros::names::{frames, services, topics};
+use scoop_ros::runner::{next_request, respond, static_transform, NodeRuntime};
+use scoop_ros::{camera, qos};
+
+#[derive(Parser, Debug)]
+#[command(
+    about = "Perception node: RGB-D frames to the action grid's patches (CaptureObservation)"
+)]
+struct Args {
+    /// Folder with scoop.yaml, perception.yaml and loop.yaml.
+    #[arg(long, default_value = "config")]
+    config_dir: PathBuf,
+    #[arg(long, default_value = "/scoop")]
+    namespace: String,
+    #[arg(long, default_value = "perception")]
+    name: String,
+    /// Run on /clock (a simulator's time).
+    #[arg(long)]
+    use_sim_time: bool,
+}
+
+fn main() {
+    scoop_ros::node_main(run(Args::parse()));
+}
+
+async fn run(args: Args) -> Result<()> {
+    let dir = &args.config_dir;
+    let perception = PerceptionConfig::load(&dir.join("perception.yaml"))?;
+    let node_config: PerceptionNodeConfig =
+        load_yaml_section(&dir.join("loop.yaml"), "perception")?;
+    let params = ParamFile::load(&dir.join("scoop.yaml"))?;
+    let fq_name = format!("{}/{}", args.namespace.trim_end_matches('/'), args.name);
+    let scoop: ScoopConfig = params.get(&fq_name, "scoop")?;
+    let grid = ActionGrid::new(&scoop.action_grid, &scoop.stiffness)?;
+    let poses = grid_poses(&grid);
+
+    let mut rt = NodeRuntime::start(&args.namespace, &args.name, args.use_sim_time)?;
+    let node = &mut rt.node;
+    let colors = node.subscription::<Image>(topics::COLOR_IMAGE, qos::sensor_data_qos())?;
+    let depths = node.subscription::<Image>(topics::DEPTH_IMAGE, qos::sensor_data_qos())?;
+    let infos =
+        node.subscription::<CameraInfo>(topics::COLOR_CAMERA_INFO, qos::sensor_data_qos())?;
+    let statics = node.subscription::<TfMessage>(topics::TF_STATIC, qos::latched_qos())?;
+    let patches_out = node.publisher::<PatchBatch>(topics::PATCHES, qos::latched_history_qos(2))?;
+    let heights_out = node.publisher::<Image>(topics::TRAY_HEIGHT_MAP, qos::latched_qos())?;
+    let colour_out = node.publisher::<Image>(topics::TRAY_COLOR_MAP, qos::latched_qos())?;
+    let server = node.service_server::<CaptureObservation>(services::CAPTURE_OBSERVATION)?;
+    log::info!(
+        "{} patches of {}x{} per observation; CaptureObservation on {}",
+        poses.len(),
+        perception.patch.rows,
+        perception.patch.cols,
+        services::CAPTURE_OBSERVATION
+    );
+
+    let mut camera_pose = None;
+    while let Some((id, _request)) = next_request(&server, &rt.shutdown).await {
+        let requested = rt.clock.now().as_nanos();
+        let after = requested + (node_config.settle_s * 1e9) as i64;
+        let deadline = Duration::from_secs_f64(node_config.capture_timeout_s);
+        let attempt = async {
+            if camera_pose.is_none() {
+                camera_pose = Some(
+                    static_transform(
+                        &statics,
+                        frames::TRAY,
+                        frames::CAMERA_COLOR_OPTICAL,
+                        deadline,
+                    )
+                    .await?,
+                );
+            }
+            let pose = camera_pose.expect("set above");
+            loop {
+                let (color, depth, info) =
+                    camera::next_frame(&colors, &depths, &infos, after).await;
+                let frame = match camera::frame_from_messages(&color, &depth, &info) {
+                    Ok(f) => f,
+                    Err(e) => {
+                        log::warn!("skipping a frame: {e}");
+                        continue;
+                    }
+                };
+                if let Err(e) = check_frame(&frame, node_config.max_invalid_depth) {
+                    log::warn!("skipping a frame: {e}");
+                    continue;
+                }
+                return anyhow::Ok((frame, pose, color.header.stamp));
+            }
+        };
+        let response = match tokio::time::timeout(deadline, attempt).await {
+            Ok(Ok((frame, pose, stamp))) => {
+                let observation =
+                    tokio::task::block_in_place(|| observe(&frame, &pose, &perception, &poses));
+                // The stamp names the observation: unique per frame, and
+                // the same on the patches and the maps.
+                let observation_id = stamp.as_nanos() as u64;
+                let header = Header::new(stamp, frames::TRAY);
+                let batch = patch_batch(&observation, &poses, header.clone(), observation_id);
+                let (heights, colour) = tray_map_images(&observation.map, header);
+                // The maps first: the planner reads them once it has the id.
+                let sent = [
+                    heights_out
+                        .async_publish(heights)
+                        .await
+                        .map_err(|e| format!("{e:?}")),
+                    colour_out
+                        .async_publish(colour)
+                        .await
+                        .map_err(|e| format!("{e:?}")),
+                    patches_out
+                        .async_publish(batch)
+                        .await
+                        .map_err(|e| format!("{e:?}")),
+                ];
+                for e in sent.into_iter().filter_map(Result::err) {
+                    log::warn!("observation {observation_id} not fully published: {e}");
+                }
+                log::info!("observation {observation_id}: {} patches", poses.len());
+                CaptureObservationResponse {
+                    success: true,
+                    message: String::new(),
+                    observation_id,
+                    stamp,
+                }
+            }
+            Ok(Err(e)) => failure(format!("{e:#}")),
+            Err(_) => failure(format!(
+                "no good frame on {} stamped after the request within {:.1} s",
+                topics::COLOR_IMAGE,
+                node_config.capture_timeout_s
+            )),
+        };
+        if !response.success {
+            log::warn!("capture failed: {}", response.message);
+        }
+        respond(&server, id, response).await;
+    }
+    drop((
+        server,
+        colors,
+        depths,
+        infos,
+        statics,
+        patches_out,
+        heights_out,
+        colour_out,
+    ));
+    rt.finish().await;
+    Ok(())
+}
+
+fn failure(message: String) -> CaptureObservationResponse {
+    CaptureObservationResponse {
+        success: false,
+        message,
+        observation_id: 0,
+        stamp: Default::default(),
+    }
+}

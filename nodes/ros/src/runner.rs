@@ -1,0 +1,140 @@
+//! What every node of the suite does the same way: start (environment,
+//! signals, the node, its clock), answer a service, call one, read a
+//! static transform, stop in order. A node's main wires its topics to
+//! library calls between `NodeRuntime::start` and `finish`.
+
+use std::time::Duration;
+
+use nalgebra::Isometry3;
+use ros2_client::service::{Client, Server};
+use ros2_client::Subscription;
+use scoop_msgs::tf2_msgs::TfMessage;
+
+use crate::clock::SuiteClock;
+use crate::{convert, RosEnvironment, RosError, ShutdownSignal, SuiteNode};
+
+/// A started node: its handle, the shutdown signal (SIGINT / SIGTERM) and
+/// its clock (wall, or /clock under use_sim_time).
+pub struct NodeRuntime {
+    pub node: SuiteNode,
+    pub shutdown: ShutdownSignal,
+    pub clock: SuiteClock,
+}
+
+impl NodeRuntime {
+    pub fn start(namespace: &str, name: &str, use_sim_time: bool) -> Result<Self, RosError> {
+        let env = RosEnvironment::from_env()?;
+        let shutdown = ShutdownSignal::from_os_signals()
+            .map_err(|e| RosError::Create(format!("signal handlers: {e}")))?;
+        let mut node = SuiteNode::new(&env, namespace, name)?;
+        let clock = SuiteClock::new(&mut node, use_sim_time, &shutdown)?;
+        Ok(Self {
+            node,
+            shutdown,
+            clock,
+        })
+    }
+
+    /// Stops the node; drop its endpoints first.
+    pub async fn finish(self) {
+        self.shutdown.request();
+        self.node.shutdown().await;
+    }
+}
+
+/// The next request of `server`, or None at shutdown. Unreadable requests
+/// are logged and skipped.
+pub async fn next_request<Q, P>(
+    server: &Server<Q, P>,
+    shutdown: &ShutdownSignal,
+) -> Option<(ros2_client::service::RmwRequestId, Q)>
+where
+    Q: ros2_client::Message + 'static,
+    P: ros2_client::Message + 'static,
+{
+    loop {
+        tokio::select! {
+            _ = shutdown.requested() => return None,
+            r = server.async_receive_request() => match r {
+                Ok(request) => return Some(request),
+                Err(e) => log::warn!("unreadable service request: {e:?}"),
+            },
+        }
+    }
+}
+
+/// Answers a request; a lost client is logged, not fatal.
+pub async fn respond<Q, P>(
+    server: &Server<Q, P>,
+    id: ros2_client::service::RmwRequestId,
+    response: P,
+) where
+    Q: ros2_client::Message + 'static,
+    P: ros2_client::Message + 'static,
+{
+    if let Err(e) = server.async_send_response(id, response).await {
+        log::warn!("service response not sent: {e:?}");
+    }
+}
+
+/// Calls a service once it is matched, within `timeout` (discovery
+/// included).
+pub async fn call<Q, P>(
+    node: &SuiteNode,
+    client: &Client<Q, P>,
+    request: Q,
+    timeout: Duration,
+    what: &str,
+) -> Result<P, RosError>
+where
+    Q: ros2_client::Message + 'static,
+    P: ros2_client::Message + 'static,
+{
+    let exchange = async {
+        node.wait_for_service(client).await;
+        let id = client
+            .async_send_request(request)
+            .await
+            .map_err(|e| RosError::Call(format!("{what}: sending: {e:?}")))?;
+        client
+            .async_receive_response(id)
+            .await
+            .map_err(|e| RosError::Call(format!("{what}: response: {e:?}")))
+    };
+    tokio::time::timeout(timeout, exchange)
+        .await
+        .map_err(|_| RosError::Call(format!("{what}: no response within {timeout:?}")))?
+}
+
+/// The transform `parent` -> `child` from a /tf_static subscription
+/// (latched), within `timeout`.
+pub async fn static_transform(
+    statics: &Subscription<TfMessage>,
+    parent: &str,
+    child: &str,
+    timeout: Duration,
+) -> Result<Isometry3<f64>, RosError> {
+    let find = async {
+        loop {
+            match statics.async_take().await {
+                Ok((m, _)) => {
+                    if let Some(t) = m
+                        .transforms
+                        .iter()
+                        .find(|t| t.header.frame_id == parent && t.child_frame_id == child)
+                    {
+                        return convert::transform_from_msg(t).map_err(|e| {
+                            RosError::Call(format!("/tf_static {parent} -> {child}: {e}"))
+                        });
+                    }
+                }
+                Err(e) => log::warn!("/tf_static unreadable: {e:?}"),
+            }
+        }
+    };
+    tokio::time::timeout(timeout, find).await.map_err(|_| {
+        RosError::Call(format!(
+            "no transform {parent} -> {child} on /tf_static within {timeout:?}"
+        ))
+    })?
+}
