@@ -29,9 +29,19 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 scripts/setup.sh
 source scripts/env.sh
-cargo build --release --locked -p scoop_cli -p scoop_controller -p scoop_sim_node --bins
+cargo build --release --locked -p scoop_cli -p scoop_controller -p scoop_sim_node \
+  -p scoop_perception -p scoop_model -p scoop_planner --bins
 
-if [ "${1:-}" != --host-network ] && [ "${SCOOP_PRIVATE_NETNS:-}" != 1 ]; then
+# --platform owlat: the same episode with the WAM on an OWLAT terrain.
+demo_terrain=layers_bedding+sand
+demo_threshold=100
+for arg in "$@"; do
+  if [ "$arg" = owlat ]; then demo_terrain=owlat_regolith; demo_threshold=60; fi
+done
+
+host_network=0
+for arg in "$@"; do [ "$arg" = --host-network ] && host_network=1; done
+if [ "$host_network" != 1 ] && [ "${SCOOP_PRIVATE_NETNS:-}" != 1 ]; then
   exec scripts/netns-run "$0" "$@"
 fi
 
@@ -47,20 +57,23 @@ kill "$publisher" 2>/dev/null || true
 wait "$publisher" 2>/dev/null || true
 trap - EXIT
 
-echo "--- simulator node + controller node: the simulated UR5e and RealSense over DDS"
-platform=config/platforms/uiuc_ur5e.yaml
-"$SCOOP_BIN/scoop_sim_node" --platform "$platform" &
-sim=$!
-"$SCOOP_BIN/scoop_controller" --platform "$platform" &
-controller=$!
-trap 'kill "$sim" "$controller" 2>/dev/null || true; wait "$sim" "$controller" 2>/dev/null || true' EXIT
-"$scoop" echo /camera/color/camera_info --type sensor_msgs/msg/CameraInfo --count 1 --timeout 30
-"$scoop" echo /camera/aligned_depth_to_color/image_raw --type sensor_msgs/msg/Image --count 1 --timeout 30
-echo "--- one planned grid action on the test terrain layers_bedding+sand (ExecuteScoop, surface from the camera)"
-"$scoop" sim reset --split test --name layers_bedding+sand
-"$scoop" execute --platform "$platform" --index 5698 --surface-from-camera --timeout 60
-kill "$sim" "$controller" 2>/dev/null || true
-wait "$sim" "$controller" 2>/dev/null || true
+echo "--- the node suite: simulator (UR5e + RealSense), controller, perception, model (kCMD), volume, planner"
+source launch_scripts/suite.sh
+suite_parse "$@"
+suite_out=out/demo
+trap suite_stop EXIT
+suite_start
+"$scoop" echo /camera/color/camera_info --type sensor_msgs/msg/CameraInfo --count 1 --timeout 30 | head -3
+echo "--- an adaptive episode on the out-of-distribution test terrain $demo_terrain (kCMD, UCB gamma 2, B = $demo_threshold cm^3)"
+"$scoop" sim reset --split test --name "$demo_terrain"
+if "$scoop" episode --episode-id "demo-$(date +%s)" --threshold "$demo_threshold" --max-attempts 10 \
+    --summary "$suite_out/summary.md"; then
+  echo "--- the episode reached B"
+else
+  echo "--- the episode ended without reaching B (see $suite_out/summary.md)"
+fi
+echo "--- score maps per attempt: $suite_out/episodes/*/score_map_*.png; node logs: $suite_out/logs"
+suite_stop
 trap - EXIT
 
 echo "--- simulator gallery"

@@ -178,6 +178,10 @@ impl ScoopLoop for SimLoop {
         })
     }
 
+    async fn arm_joints(&mut self) -> Result<Option<Vec<f64>>, LoopError> {
+        Ok(Some(self.robot.arm.joints().to_vec()))
+    }
+
     async fn execute(
         &mut self,
         planned: &PlannedScoop,

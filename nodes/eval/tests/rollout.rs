@@ -105,3 +105,69 @@ fn a_kcmd_episode_on_the_simulator_reaches_the_threshold() {
     );
     assert!(outcome.success, "{}", outcome.message);
 }
+
+/// Eight training-like terrains, B = 40 cm^3, budget 10: deterministic
+/// in process (seeded terrain, camera and physics; one thread). Seen: all
+/// eight reach B, in 1-5 attempts (2.5 on average), the misses being jams
+/// of deep hard scoops and skims.
+#[test]
+fn kcmd_reaches_b_on_every_training_like_terrain_in_process() {
+    let s = setup();
+    let sim = SimLoop::load_sim_params(&root().join("config/sim_node.yaml")).unwrap();
+    let terrains = [
+        ("sand", 1),
+        ("sand", 2),
+        ("sand", 3),
+        ("gravel", 4),
+        ("sand", 5),
+        ("sand", 6),
+        ("pebbles", 7),
+        ("mulch", 8),
+    ];
+    let mut attempts = vec![];
+    for (material, seed) in terrains {
+        let mut lp = SimLoop::new(
+            world("single", &[material], seed),
+            s.platform.clone(),
+            &s.grid,
+            Some(predictor(&s.grid, None)),
+            &sim,
+            &s.config,
+        )
+        .unwrap();
+        let goal = EpisodeGoal {
+            episode_id: format!("{material}-{seed}"),
+            threshold_cm3: 40.0,
+            max_attempts: 10,
+            policy: Policy::Ucb,
+            ucb_gamma: 2.0,
+        };
+        let o = block_on(run_episode(
+            &mut lp,
+            &s.platform,
+            &s.grid,
+            &s.scoop.trajectory,
+            &s.config.planner,
+            &goal,
+        ))
+        .unwrap();
+        let trace: Vec<String> = o
+            .records
+            .iter()
+            .map(|r| format!("{:?} {:.0}", r.status, r.volume_cm3))
+            .collect();
+        eprintln!("{material} {seed}: {}", trace.join(", "));
+        assert!(o.success, "{material} {seed}: {}", o.message);
+        // Every result the model conditions on is in its support set.
+        let p = lp.predictor.as_ref().unwrap();
+        let observed = o
+            .records
+            .iter()
+            .filter(|r| r.status.is_observation())
+            .count();
+        assert_eq!(p.support().len(), observed);
+        attempts.push(o.records.len());
+    }
+    let mean = attempts.iter().sum::<usize>() as f64 / attempts.len() as f64;
+    assert!(mean <= 4.0, "{attempts:?}");
+}

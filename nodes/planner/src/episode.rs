@@ -62,6 +62,9 @@ pub trait ScoopLoop {
         observation_id: u64,
         support_size: usize,
     ) -> Result<Predicted, LoopError>;
+    /// The arm's joints now (the controller plans its transfer from them),
+    /// if known.
+    async fn arm_joints(&mut self) -> Result<Option<Vec<f64>>, LoopError>;
     /// Executes the planned scoop; how it ended and why.
     async fn execute(&mut self, planned: &PlannedScoop)
         -> Result<(ScoopStatus, String), LoopError>;
@@ -129,6 +132,9 @@ pub async fn run_episode<L: ScoopLoop>(
     let mut rng: ChaCha8Rng = episode_rng(config.random_seed, &goal.episode_id);
     world.start(&goal.episode_id).await?;
     let mut records: Vec<ScoopRecord> = Vec::new();
+    // What the controller could not carry out from where the arm was:
+    // choosing it again would fail the same way.
+    let mut unreachable = std::collections::BTreeSet::new();
     for attempt in 1..=goal.max_attempts {
         let observed = world.capture().await?;
         let predicted = if goal.policy.uses_model() {
@@ -161,13 +167,16 @@ pub async fn run_episode<L: ScoopLoop>(
             &config.scoop_shape,
             &mut rng,
         )?;
+        let joints = world.arm_joints().await?;
         let planned = match plan_best(
             platform,
             grid,
             &s,
+            &unreachable,
             &observed.map,
             params,
             config.max_plan_checks,
+            joints.as_deref(),
         ) {
             Ok(p) => p,
             Err(e) => {
@@ -180,6 +189,9 @@ pub async fn run_episode<L: ScoopLoop>(
             }
         };
         let (status, reason) = world.execute(&planned).await?;
+        if status == ScoopStatus::Unreachable {
+            unreachable.insert(planned.index);
+        }
         let (status, volume_cm3, reason) = match status {
             ScoopStatus::Succeeded => match world.measure(&goal.episode_id, attempt).await? {
                 Ok(v) => (ScoopStatus::Succeeded, v, reason),

@@ -2,7 +2,7 @@
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
-use scoop_controller::feasibility::Infeasible;
+use scoop_controller::execution::ScoopExecution;
 use scoop_controller::trajectory::TimedTrajectory;
 use scoop_controller::Platform;
 use scoop_core::{Action, ActionGrid, ScoopTrajectoryParams};
@@ -145,26 +145,42 @@ pub struct PlannedScoop {
     pub surface_z: f64,
     pub trajectory: TimedTrajectory,
     /// Better-scoring actions the arm could not carry out, and why.
-    pub rejected: Vec<(usize, Infeasible)>,
+    pub rejected: Vec<(usize, String)>,
 }
 
 /// The best-scoring action whose trajectory the platform can carry out,
-/// trying at most `max_checks` in score order.
+/// trying at most `max_checks` in score order; `excluded` actions (the
+/// controller could not carry them out this episode) are passed over.
+/// With the arm's joints `start`, the check is the controller's own: the
+/// transfer from there, the scoop, the move to the measurement pose.
+#[allow(clippy::too_many_arguments)]
 pub fn plan_best(
     platform: &Platform,
     grid: &ActionGrid,
     scores: &[f64],
+    excluded: &std::collections::BTreeSet<usize>,
     map: &TrayHeightmap,
     params: &ScoopTrajectoryParams,
     max_checks: usize,
+    start: Option<&[f64]>,
 ) -> Result<PlannedScoop, PlanError> {
     let mut rejected = Vec::new();
-    for &index in ranked(scores).iter().take(max_checks) {
+    let candidates = ranked(scores).into_iter().filter(|i| !excluded.contains(i));
+    for index in candidates.take(max_checks) {
         let Some(action) = grid.action(index) else {
             continue;
         };
         let surface_z = start_height(map, action.x, action.y);
-        match platform.timed_trajectory(&action, surface_z, params) {
+        let planned = platform
+            .timed_trajectory(&action, surface_z, params)
+            .map_err(|e| e.to_string())
+            .and_then(|t| match start {
+                Some(q) => ScoopExecution::from_timed(platform, &t, q)
+                    .map(|_| t)
+                    .map_err(|r| r.reason),
+                None => Ok(t),
+            });
+        match planned {
             Ok(trajectory) => {
                 return Ok(PlannedScoop {
                     index,
@@ -324,7 +340,17 @@ mod tests {
             rgb: vec![[0; 3]; 225 * 150],
         };
         let mut s: Vec<f64> = (0..g.len()).map(|i| -(i as f64)).collect();
-        let planned = plan_best(&platform, &g, &s, &map, &params, 200).unwrap();
+        let planned = plan_best(
+            &platform,
+            &g,
+            &s,
+            &Default::default(),
+            &map,
+            &params,
+            200,
+            Some(&platform.config.home),
+        )
+        .unwrap();
         assert!((planned.surface_z - 0.1).abs() < 1e-6);
         // Scores fall with the index: what was passed over is exactly 0..index.
         assert_eq!(planned.index, planned.rejected.len());
@@ -334,9 +360,18 @@ mod tests {
             ..map
         };
         s[0] = 1.0;
-        let e = plan_best(&platform, &g, &s, &high, &params, 5)
-            .unwrap_err()
-            .to_string();
+        let e = plan_best(
+            &platform,
+            &g,
+            &s,
+            &Default::default(),
+            &high,
+            &params,
+            5,
+            None,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(
             e.contains("none of the 5 best-scoring actions") && e.contains("action 0"),
             "{e}"

@@ -84,7 +84,18 @@ async fn run(args: Args) -> Result<()> {
     );
 
     let mut camera_pose = None;
+    // Why the last frame was skipped: a failed capture says it.
+    let skipped = std::sync::Mutex::new(None::<String>);
     while let Some((id, _request)) = next_request(&server, &rt.shutdown).await {
+        if let Ok(mut s) = skipped.lock() {
+            *s = None;
+        }
+        let skip = |why: String| {
+            log::warn!("skipping a frame: {why}");
+            if let Ok(mut s) = skipped.lock() {
+                *s = Some(why);
+            }
+        };
         let requested = rt.clock.now().as_nanos();
         let after = requested + (node_config.settle_s * 1e9) as i64;
         let deadline = Duration::from_secs_f64(node_config.capture_timeout_s);
@@ -107,12 +118,12 @@ async fn run(args: Args) -> Result<()> {
                 let frame = match camera::frame_from_messages(&color, &depth, &info) {
                     Ok(f) => f,
                     Err(e) => {
-                        log::warn!("skipping a frame: {e}");
+                        skip(e.to_string());
                         continue;
                     }
                 };
                 if let Err(e) = check_frame(&frame, node_config.max_invalid_depth) {
-                    log::warn!("skipping a frame: {e}");
+                    skip(e.to_string());
                     continue;
                 }
                 return anyhow::Ok((frame, pose, color.header.stamp));
@@ -156,9 +167,13 @@ async fn run(args: Args) -> Result<()> {
             }
             Ok(Err(e)) => failure(format!("{e:#}")),
             Err(_) => failure(format!(
-                "no good frame on {} stamped after the request within {:.1} s",
+                "no good frame on {} stamped after the request within {:.1} s{}",
                 topics::COLOR_IMAGE,
-                node_config.capture_timeout_s
+                node_config.capture_timeout_s,
+                match skipped.lock().ok().and_then(|s| s.clone()) {
+                    Some(why) => format!(" (the last one skipped: {why})"),
+                    None => String::new(),
+                }
             )),
         };
         if !response.success {

@@ -32,7 +32,7 @@ use scoop_msgs::action::{
 use scoop_msgs::builtin_interfaces::Time;
 use scoop_msgs::geometry_msgs::{Point, Pose, Quaternion, Vector3};
 use scoop_msgs::msg::{EpisodeStatus, ScoopAction, ScoopPredictions, ScoopResult, ScoopTrajectory};
-use scoop_msgs::sensor_msgs::Image;
+use scoop_msgs::sensor_msgs::{Image, JointState};
 use scoop_msgs::srv::{
     CaptureObservation, CaptureObservationRequest, CaptureObservationResponse, MeasureVolume,
     MeasureVolumeRequest, MeasureVolumeResponse,
@@ -93,6 +93,7 @@ struct Wire {
     measure: Client<MeasureVolumeRequest, MeasureVolumeResponse>,
     execute: ActionClient<ExecuteScoopGoal, ExecuteScoopResult, ExecuteScoopFeedback>,
     heights: watch::Receiver<Option<Image>>,
+    joints: watch::Receiver<Option<JointState>>,
     predictions: watch::Receiver<Option<ScoopPredictions>>,
     results: Publisher<ScoopResult>,
     status: Publisher<EpisodeStatus>,
@@ -112,6 +113,7 @@ struct DdsLoop<'a> {
     goal: EpisodeGoal,
     cell: f64,
     grid: &'a ActionGrid,
+    platform: &'a Platform,
     args: &'a Args,
     config: &'a PlannerConfig,
     attempt: u32,
@@ -214,6 +216,11 @@ impl ScoopLoop for DdsLoop<'_> {
             mean: p.mean,
             std: p.std,
         })
+    }
+
+    async fn arm_joints(&mut self) -> Result<Option<Vec<f64>>, LoopError> {
+        let latest = self.wire.joints.borrow().clone();
+        Ok(latest.and_then(|m| interfaces::joints_in_order(self.platform, &m).ok()))
     }
 
     async fn execute(
@@ -480,6 +487,12 @@ async fn run(args: Args) -> Result<()> {
     let mut rt = NodeRuntime::start(&args.namespace, &args.name, args.use_sim_time)?;
     let node = &mut rt.node;
     let heights = node.subscription::<Image>(topics::TRAY_HEIGHT_MAP, qos::latched_qos())?;
+    // The controller plans its transfer from the arm's joints: so does the
+    // feasibility check.
+    let joint_states = node.subscription::<JointState>(
+        &platform.config.controller.joint_states_topic,
+        qos::sensor_data_qos(),
+    )?;
     let predictions =
         node.subscription::<ScoopPredictions>(topics::PREDICTIONS, qos::latched_qos())?;
     let mut wire = Wire {
@@ -487,6 +500,7 @@ async fn run(args: Args) -> Result<()> {
         measure: node.service_client::<MeasureVolume>(services::MEASURE_VOLUME)?,
         execute: node.action_client::<ExecuteScoop>(actions::EXECUTE_SCOOP)?,
         heights: latest(heights, rt.shutdown.clone()),
+        joints: latest(joint_states, rt.shutdown.clone()),
         predictions: latest(predictions, rt.shutdown.clone()),
         results: node.publisher(topics::RESULT, qos::latched_history_qos(100))?,
         status: node.publisher(topics::EPISODE_STATUS, qos::latched_qos())?,
@@ -556,6 +570,7 @@ async fn run(args: Args) -> Result<()> {
             goal: episode.clone(),
             cell: perception.heightmap.cell,
             grid: &grid,
+            platform: &platform,
             args: &args,
             config: &config,
             attempt: 0,
