@@ -180,6 +180,18 @@ enum SimCommand {
 
 #[derive(Subcommand)]
 enum BenchCommand {
+    /// The adaptive loop in one process: where each attempt's decision
+    /// time goes (capture, predict, plan); writes a Markdown report.
+    Loop {
+        #[command(flatten)]
+        config: ConfigArgs,
+        #[arg(long, default_value = "config/platforms/uiuc_ur5e.yaml")]
+        platform: PathBuf,
+        #[arg(long, default_value = "checkpoints/kcmd-seed0")]
+        checkpoint: PathBuf,
+        #[arg(long, default_value = "reports/bench_loop.md")]
+        out: PathBuf,
+    },
     /// Physics scoops/s, rendered frames/s, patch cropping, full dataset time.
     Sim {
         #[arg(long, default_value = "reports/bench_sim.md")]
@@ -409,6 +421,26 @@ fn run(cli: Cli) -> Result<()> {
             let md = scoop_sim_node::bench::markdown(&timings);
             write_file(&out, &md)?;
             println!("{md}");
+            Ok(())
+        }
+        Command::Bench(BenchCommand::Loop { config, platform, checkpoint, out }) => {
+            let (scoop, grid) = config.load()?;
+            let platform = std::sync::Arc::new(scoop_controller::Platform::load(&platform, std::path::Path::new("."))?);
+            let sim = scoop_eval::rollout::SimLoop::load_sim_params(std::path::Path::new("config/sim_node.yaml"))?;
+            let loop_config = scoop_eval::rollout::LoopConfig::load(std::path::Path::new("config/loop.yaml"))?;
+            let terrains = [("sand", 1), ("sand", 2), ("gravel", 4), ("pebbles", 7), ("mulch", 8)];
+            let report = scoop_eval::rollout::bench(
+                std::path::Path::new("config"),
+                &checkpoint,
+                platform,
+                &grid,
+                &scoop.trajectory,
+                &sim,
+                &loop_config,
+                &terrains,
+            )?;
+            write_file(&out, &report)?;
+            println!("{report}");
             Ok(())
         }
         Command::Bench(BenchCommand::Model { data, model, config, device, out, quick }) => {

@@ -10,8 +10,9 @@ use std::sync::Arc;
 use scoop_controller::Platform;
 use scoop_core::config::{load_yaml_section, ConfigError};
 use scoop_core::{ActionGrid, ScoopRecord, ScoopStatus, ScoopTrajectoryParams};
-use scoop_model::serving::GridPredictor;
+use scoop_model::checkpoint;
 use scoop_model::serving::ModelNodeConfig;
+use scoop_model::serving::{GridActions, GridPredictor};
 use scoop_perception::node_config::{PerceptionNodeConfig, VolumeNodeConfig};
 use scoop_perception::observation::{
     check_frame, grid_poses, heightmap_from_image, observe, patch_batch, patches_from_batch,
@@ -230,4 +231,97 @@ impl ScoopLoop for SimLoop {
         }
         Ok(())
     }
+}
+
+/// A checkpoint served over `grid`, as the model node serves it.
+pub fn predictor_from_checkpoint(
+    dir: &Path,
+    grid: &ActionGrid,
+    keep: usize,
+    journal: Option<std::path::PathBuf>,
+) -> Result<GridPredictor, LoopError> {
+    let (model, card) =
+        checkpoint::load(dir, None, tch::Device::Cpu).map_err(|e| LoopError::step("model", e))?;
+    GridPredictor::new(
+        model,
+        GridActions::from_grid(grid),
+        (card.patch.rows as usize, card.patch.cols as usize),
+        keep,
+        journal,
+        tch::Device::Cpu,
+    )
+    .map_err(|e| LoopError::step("model", e))
+}
+
+/// `scoop bench loop`: in-process episodes (kCMD, UCB) on training-like
+/// terrains; where each attempt's decision time goes. Markdown.
+#[allow(clippy::too_many_arguments)]
+pub fn bench(
+    assets_dir: &Path,
+    checkpoint_dir: &Path,
+    platform: Arc<Platform>,
+    grid: &ActionGrid,
+    trajectory: &ScoopTrajectoryParams,
+    sim: &SimNodeParams,
+    config: &LoopConfig,
+    terrains: &[(&str, u64)],
+) -> Result<String, LoopError> {
+    use scoop_planner::episode::{timings_markdown, AttemptTimings};
+    use scoop_planner::{run_episode, EpisodeGoal, Policy};
+    let mut all: Vec<AttemptTimings> = vec![];
+    let mut lines = String::new();
+    for &(material, seed) in terrains {
+        let assets = scoop_dataset::SimAssets::load(assets_dir)
+            .map_err(|e| LoopError::step("simulator config", e))?;
+        let choice = scoop_sim_node::TerrainChoice::Recipe {
+            recipe: "single".into(),
+            materials: vec![material.into()],
+            seed,
+        };
+        let world = SimWorld::new(assets, &choice).map_err(|e| LoopError::step("terrain", e))?;
+        let predictor =
+            predictor_from_checkpoint(checkpoint_dir, grid, config.model.keep_observations, None)?;
+        let mut lp = SimLoop::new(world, platform.clone(), grid, Some(predictor), sim, config)?;
+        let goal = EpisodeGoal {
+            episode_id: format!("bench-{material}-{seed}"),
+            threshold_cm3: 40.0,
+            max_attempts: 10,
+            policy: Policy::Ucb,
+            ucb_gamma: config.planner.ucb_gamma,
+        };
+        let o = futures::executor::block_on(run_episode(
+            &mut lp,
+            &platform,
+            grid,
+            trajectory,
+            &config.planner,
+            &goal,
+        ))?;
+        lines.push_str(&format!(
+            "- single {material} (seed {seed}): {} attempts, {}\n",
+            o.records.len(),
+            o.message
+        ));
+        all.extend(o.timings);
+    }
+    let median = |f: &dyn Fn(&AttemptTimings) -> f64| {
+        let mut v: Vec<f64> = all.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN) * 1e3
+    };
+    let mut md = format!(
+        "# The adaptive loop in one process\n\n`scoop bench loop`: kCMD (UCB, gamma {}) episodes on the simulator, B = 40 cm^3, budget 10; {} attempts. The same libraries and encodings as the nodes (PatchBatch and height map through their messages), no transport.\n\n",
+        config.planner.ucb_gamma,
+        all.len()
+    );
+    md.push_str(&lines);
+    md.push_str(&format!(
+        "\nMedian per attempt: capture {:.1} ms (render a frame, tray map, crop 1,440 patches, encode + decode), predict {:.1} ms (11,520 actions), plan {:.1} ms (scores + feasibility), decision {:.1} ms (target <= 40 ms).\n\n",
+        median(&|t| t.capture_s),
+        median(&|t| t.predict_s),
+        median(&|t| t.plan_s),
+        median(&|t| t.decision_s()),
+    ));
+    md.push_str(&timings_markdown(&all));
+    Ok(md)
 }

@@ -9,12 +9,10 @@ use futures::executor::block_on;
 use scoop_controller::Platform;
 use scoop_core::{ActionGrid, ParamFile, ScoopConfig};
 use scoop_dataset::SimAssets;
-use scoop_eval::rollout::{LoopConfig, SimLoop};
-use scoop_model::checkpoint;
-use scoop_model::serving::{GridActions, GridPredictor};
+use scoop_eval::rollout::{predictor_from_checkpoint, LoopConfig, SimLoop};
+use scoop_model::serving::GridPredictor;
 use scoop_planner::{run_episode, EpisodeGoal, Policy};
 use scoop_sim_node::{SimWorld, TerrainChoice};
-use tch::Device;
 
 fn root() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
@@ -42,22 +40,7 @@ fn setup() -> Setup {
 }
 
 fn predictor(grid: &ActionGrid, journal: Option<PathBuf>) -> GridPredictor {
-    let (model, card) =
-        checkpoint::load(&root().join("checkpoints/kcmd-seed0"), None, Device::Cpu).unwrap();
-    let actions = GridActions {
-        depths_m: grid.depth.iter().map(|&d| d as f32).collect(),
-        stiffness: grid.stiffness.iter().map(|s| s.code() as f32).collect(),
-        patches: grid.patch_count(),
-    };
-    GridPredictor::new(
-        model,
-        actions,
-        (card.patch.rows as usize, card.patch.cols as usize),
-        8,
-        journal,
-        Device::Cpu,
-    )
-    .unwrap()
+    predictor_from_checkpoint(&root().join("checkpoints/kcmd-seed0"), grid, 8, journal).unwrap()
 }
 
 fn world(recipe: &str, materials: &[&str], seed: u64) -> SimWorld {

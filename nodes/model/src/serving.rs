@@ -67,6 +67,15 @@ pub struct GridActions {
 }
 
 impl GridActions {
+    /// The grid's depths and stiffness levels, per patch.
+    pub fn from_grid(grid: &scoop_core::ActionGrid) -> Self {
+        Self {
+            depths_m: grid.depth.iter().map(|&d| d as f32).collect(),
+            stiffness: grid.stiffness.iter().map(|s| s.code() as f32).collect(),
+            patches: grid.patch_count(),
+        }
+    }
+
     pub fn per_patch(&self) -> usize {
         self.depths_m.len() * self.stiffness.len()
     }

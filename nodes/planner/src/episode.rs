@@ -97,12 +97,39 @@ pub struct AttemptReport<'a> {
     pub scores: &'a [f64],
     pub planned: Option<&'a PlannedScoop>,
     pub map: &'a TrayHeightmap,
+    pub timings: &'a AttemptTimings,
+}
+
+/// Seconds each step of an attempt took (wall clock). Capture to the end
+/// of planning is the decision latency: frame to chosen action.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AttemptTimings {
+    /// The observation: a fresh frame, tray map, patches (and, over DDS,
+    /// the service round trip and the height map's delivery).
+    pub capture_s: f64,
+    /// The predictions (over DDS: the PatchBatch to the model node, its
+    /// grid prediction, the predictions back).
+    pub predict_s: f64,
+    /// Scores and feasibility in score order.
+    pub plan_s: f64,
+    pub execute_s: f64,
+    pub measure_s: f64,
+    /// Candidates checked before one passed.
+    pub plan_checks: usize,
+}
+
+impl AttemptTimings {
+    pub fn decision_s(&self) -> f64 {
+        self.capture_s + self.predict_s + self.plan_s
+    }
 }
 
 #[derive(Clone, Debug, PartialEq)]
 pub struct EpisodeOutcome {
     pub success: bool,
     pub records: Vec<ScoopRecord>,
+    /// Per attempt, in the order of `records`.
+    pub timings: Vec<AttemptTimings>,
     pub message: String,
 }
 
@@ -135,8 +162,13 @@ pub async fn run_episode<L: ScoopLoop>(
     // What the controller could not carry out from where the arm was:
     // choosing it again would fail the same way.
     let mut unreachable = std::collections::BTreeSet::new();
+    let mut timings: Vec<AttemptTimings> = Vec::new();
     for attempt in 1..=goal.max_attempts {
+        let mut t = AttemptTimings::default();
+        let clock = std::time::Instant::now();
         let observed = world.capture().await?;
+        t.capture_s = clock.elapsed().as_secs_f64();
+        let clock = std::time::Instant::now();
         let predicted = if goal.policy.uses_model() {
             Some(
                 world
@@ -150,6 +182,8 @@ pub async fn run_episode<L: ScoopLoop>(
         } else {
             None
         };
+        t.predict_s = clock.elapsed().as_secs_f64();
+        let clock = std::time::Instant::now();
         let inputs = match (&predicted, goal.policy) {
             (Some(p), _) => ScoreInputs::Model {
                 mean: &p.mean,
@@ -184,11 +218,17 @@ pub async fn run_episode<L: ScoopLoop>(
                 return Ok(EpisodeOutcome {
                     success: false,
                     records,
+                    timings,
                     message: format!("attempt {attempt}: {e}"),
                 });
             }
         };
+        t.plan_s = clock.elapsed().as_secs_f64();
+        t.plan_checks = planned.rejected.len() + 1;
+        let clock = std::time::Instant::now();
         let (status, reason) = world.execute(&planned).await?;
+        t.execute_s = clock.elapsed().as_secs_f64();
+        let clock = std::time::Instant::now();
         if status == ScoopStatus::Unreachable {
             unreachable.insert(planned.index);
         }
@@ -200,6 +240,7 @@ pub async fn run_episode<L: ScoopLoop>(
             // A jammed blade lifted nothing; the rest scooped nothing.
             other => (other, 0.0, reason),
         };
+        t.measure_s = clock.elapsed().as_secs_f64();
         let (mean, std) = match &predicted {
             Some(p) => (p.mean[planned.index] as f64, p.std[planned.index] as f64),
             None => (f64::NAN, f64::NAN),
@@ -222,13 +263,16 @@ pub async fn run_episode<L: ScoopLoop>(
                 scores: &s,
                 planned: Some(&planned),
                 map: &observed.map,
+                timings: &t,
             })
             .await;
+        timings.push(t);
         let reached = status == ScoopStatus::Succeeded && volume_cm3 >= goal.threshold_cm3;
         records.push(record);
         if reached {
             return Ok(EpisodeOutcome {
                 success: true,
+                timings,
                 message: format!(
                     "attempt {attempt} scooped {volume_cm3:.1} cm^3 >= B = {:.1} cm^3",
                     goal.threshold_cm3
@@ -240,6 +284,7 @@ pub async fn run_episode<L: ScoopLoop>(
     let best = records.iter().map(|r| r.volume_cm3).fold(0.0, f64::max);
     Ok(EpisodeOutcome {
         success: false,
+        timings,
         message: format!(
             "{} attempts without reaching B = {:.1} cm^3 (best {best:.1} cm^3)",
             records.len(),
@@ -247,6 +292,27 @@ pub async fn run_episode<L: ScoopLoop>(
         ),
         records,
     })
+}
+
+/// Where each attempt's time went, as Markdown (ms).
+pub fn timings_markdown(timings: &[AttemptTimings]) -> String {
+    let mut s = String::from(
+        "| attempt | capture (ms) | predict (ms) | plan (ms) | checks | decision (ms) | execute (s) | measure (ms) |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for (i, t) in timings.iter().enumerate() {
+        s.push_str(&format!(
+            "| {} | {:.0} | {:.0} | {:.0} | {} | {:.0} | {:.1} | {:.0} |\n",
+            i + 1,
+            1e3 * t.capture_s,
+            1e3 * t.predict_s,
+            1e3 * t.plan_s,
+            t.plan_checks,
+            1e3 * t.decision_s(),
+            t.execute_s,
+            1e3 * t.measure_s
+        ));
+    }
+    s
 }
 
 /// The per-attempt table, as Markdown.

@@ -80,11 +80,7 @@ async fn run(args: Args) -> Result<()> {
         .map_err(|e: CheckpointError| anyhow::anyhow!(e))
         .with_context(|| format!("checkpoint {}", args.checkpoint.display()))?;
     let model_id = format!("{}@{}", card.method, args.checkpoint.display());
-    let actions = GridActions {
-        depths_m: grid.depth.iter().map(|&d| d as f32).collect(),
-        stiffness: grid.stiffness.iter().map(|s| s.code() as f32).collect(),
-        patches: grid.patch_count(),
-    };
+    let actions = GridActions::from_grid(&grid);
     let mut predictor = GridPredictor::new(
         model,
         actions,

@@ -41,7 +41,9 @@ use scoop_msgs::std_msgs::{ColorRgba, Header};
 use scoop_msgs::visualization_msgs::Marker;
 use scoop_perception::observation::heightmap_from_image;
 use scoop_perception::PerceptionConfig;
-use scoop_planner::episode::{attempts_markdown, AttemptReport, Observed, Predicted};
+use scoop_planner::episode::{
+    attempts_markdown, timings_markdown, AttemptReport, Observed, Predicted,
+};
 use scoop_planner::score_map::score_map;
 use scoop_planner::{
     run_episode, EpisodeGoal, LoopError, PlannedScoop, PlannerConfig, Policy, ScoopLoop,
@@ -323,6 +325,15 @@ impl ScoopLoop for DdsLoop<'_> {
 
     async fn attempted(&mut self, report: &AttemptReport<'_>) {
         let r = report.record;
+        log::info!(
+            "attempt {}: decided in {:.0} ms (capture {:.0}, predict {:.0}, plan {:.0} over {} checks)",
+            r.attempt,
+            1e3 * report.timings.decision_s(),
+            1e3 * report.timings.capture_s,
+            1e3 * report.timings.predict_s,
+            1e3 * report.timings.plan_s,
+            report.timings.plan_checks
+        );
         log::info!(
             "attempt {}: action {:?} predicted {:.1} +- {:.1}, measured {:.1} cm^3 ({:?}{}{})",
             r.attempt,
@@ -609,7 +620,8 @@ async fn run(args: Args) -> Result<()> {
                         episode.max_attempts,
                         o.message,
                         attempts_markdown(&o.records)
-                    );
+                    ) + "\n## Time per attempt (wall clock, over DDS)\n\n"
+                        + &timings_markdown(&o.timings);
                     if let Err(e) = std::fs::create_dir_all(path.parent().expect("has a parent"))
                         .and_then(|_| std::fs::write(&path, text))
                     {
