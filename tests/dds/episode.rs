@@ -170,6 +170,10 @@ fn is_observation(status: &str) -> bool {
     status.starts_with("Succeeded") || status.starts_with("Jammed")
 }
 
+/// The last `depth` samples a latched topic delivers to a new reader.
+/// RustDDS's writer may hand a late joiner more than its history depth
+/// (samples not yet dropped from its cache), oldest first: everything that
+/// arrives until the topic falls quiet is read, the newest kept.
 async fn latched<T: scoop_msgs::RosMessage + 'static>(
     node: &mut SuiteNode,
     topic: &str,
@@ -179,15 +183,24 @@ async fn latched<T: scoop_msgs::RosMessage + 'static>(
         .subscription::<T>(topic, qos::latched_history_qos(depth))
         .unwrap();
     let mut got = vec![];
-    let _ = tokio::time::timeout(Duration::from_secs(10), async {
-        while got.len() < depth {
-            if let Ok((m, _)) = sub.async_take().await {
-                got.push(m);
-            }
+    let started = Instant::now();
+    loop {
+        let quiet = if got.is_empty() {
+            support::DELIVERY_TIMEOUT
+        } else {
+            Duration::from_millis(1500)
+        };
+        match tokio::time::timeout(quiet, sub.async_take()).await {
+            Ok(Ok((m, _))) => got.push(m),
+            Ok(Err(_)) => continue,
+            Err(_) => break,
         }
-    })
-    .await;
-    got
+        if started.elapsed() > support::DELIVERY_TIMEOUT {
+            break;
+        }
+    }
+    let skip = got.len().saturating_sub(depth);
+    got.into_iter().skip(skip).collect()
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -364,13 +377,14 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         })
         .map(|r| r.action.grid_index as usize)
         .collect();
-    // The planner checked feasibility from the arm's joints then: home
-    // before the first attempt, the measurement pose after a scoop that
-    // reached it (where the arm still is). After a jam the arm was
-    // elsewhere: then only the predictions are compared.
+    // The planner checked feasibility from the arm's joints then: at the
+    // measurement pose, where the calibration left it before the first
+    // attempt and a scoop that succeeded leaves it (and where it is now).
+    // After a jam the arm was elsewhere: then only the predictions are
+    // compared.
     let previous = rows.iter().find(|(a, _)| *a + 1 == last.attempt);
     let start = match previous {
-        None => Some(platform.config.home.clone()),
+        None => Some(arm_now.clone()),
         Some((_, status)) if status.starts_with("Succeeded") => Some(arm_now.clone()),
         Some(_) => None,
     };
@@ -722,4 +736,88 @@ async fn the_perception_node_skips_bad_frames_and_says_why() {
     drop((colors, depths, infos, statics, capture));
     node.shutdown().await;
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// An rclpy tool on the real Jazzy stack runs an episode through
+/// RunEpisode, follows its feedback and receives the loop's topics.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_rclpy_tool_runs_an_episode_and_sees_the_loop() {
+    support::require_private_network();
+    support::init_logging();
+    let _alone = support::timing_sensitive();
+    let suite = Suite::start(98, "single", "gravel", 4);
+    let mut peer = scoop_system_tests::rclpy::rclpy_peer(
+        suite.domain,
+        &[
+            "episode",
+            "--episode-id",
+            "rclpy-1",
+            "--threshold",
+            "40",
+            "--max-attempts",
+            "10",
+        ],
+    );
+    let deadline = Instant::now() + Duration::from_secs(420);
+    let mut lines = vec![];
+    let episode = loop {
+        assert!(
+            Instant::now() < deadline,
+            "no episode result; lines: {lines:?}"
+        );
+        let Some(line) = peer.next_within(Duration::from_secs(30)).await else {
+            continue;
+        };
+        assert!(line.get("error").is_none(), "{line}; lines: {lines:?}");
+        if let Some(e) = line.get("episode") {
+            break e.clone();
+        }
+        lines.push(line);
+    };
+    assert_eq!(episode["success"], true, "{episode}");
+    let attempts = episode["attempts"].as_u64().unwrap();
+    let results = episode["results"].as_array().unwrap();
+    assert_eq!(results.len() as u64, attempts);
+    let of = |key: &str| {
+        lines
+            .iter()
+            .filter_map(|l| l.get(key))
+            .cloned()
+            .collect::<Vec<_>>()
+    };
+    // Feedback after every attempt, matching the result table.
+    let feedback = of("feedback");
+    assert!(!feedback.is_empty(), "{lines:?}");
+    for f in &feedback {
+        let a = f["attempt"].as_u64().unwrap();
+        assert!((1..=attempts).contains(&a));
+        assert_eq!(f["grid_index"], results[a as usize - 1]["grid_index"]);
+    }
+    // The chosen action of the last attempt, predictions for every action,
+    // each result of the episode.
+    let chosen = of("chosen_action");
+    assert_eq!(
+        chosen.last().unwrap()["grid_index"],
+        results.last().unwrap()["grid_index"]
+    );
+    let predictions = of("predictions");
+    assert!(
+        predictions
+            .iter()
+            .any(|p| p["episode_id"] == "rclpy-1" && p["n"] == 11520 && p["n_std"] == 11520),
+        "{predictions:?}"
+    );
+    let scoop_results: Vec<_> = of("scoop_result")
+        .into_iter()
+        .filter(|r| r["episode_id"] == "rclpy-1")
+        .collect();
+    let seen: Vec<u64> = scoop_results
+        .iter()
+        .map(|r| r["attempt"].as_u64().unwrap())
+        .collect();
+    assert_eq!(
+        seen,
+        (1..=attempts).collect::<Vec<_>>(),
+        "{scoop_results:?}"
+    );
 }

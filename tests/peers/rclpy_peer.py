@@ -351,6 +351,55 @@ def cmd_action_client(args):
     return 0
 
 
+def cmd_episode(args):
+    """An rclpy tool running one adaptive episode: RunEpisode to the
+    planner node, its feedback followed, and the loop's topics watched
+    (/scoop/chosen_action, /scoop/predictions, /scoop/result)."""
+    from scoop_msgs.action import RunEpisode
+    from scoop_msgs.msg import ScoopAction, ScoopPredictions, ScoopResult
+    node = Node("rclpy_episode")
+    qos = QoSProfile(depth=10)
+    node.create_subscription(ScoopAction, "/scoop/chosen_action",
+                             lambda m: emit({"chosen_action": {"grid_index": m.grid_index, "x": m.x, "y": m.y}}), qos)
+    node.create_subscription(ScoopPredictions, "/scoop/predictions",
+                             lambda m: emit({"predictions": {"observation_id": m.observation_id, "episode_id": m.episode_id,
+                                                             "support_size": m.support_size, "n": len(m.mean),
+                                                             "n_std": len(m.std)}}), qos)
+    node.create_subscription(ScoopResult, "/scoop/result",
+                             lambda m: emit({"scoop_result": {"episode_id": m.episode_id, "attempt": m.attempt,
+                                                              "volume_cm3": m.volume_cm3, "status": m.status,
+                                                              "grid_index": m.action.grid_index}}), qos)
+    client = ActionClient(node, RunEpisode, "/scoop/run_episode")
+    if not client.wait_for_server(timeout_sec=DISCOVERY_TIMEOUT):
+        emit({"error": f"no RunEpisode server within {DISCOVERY_TIMEOUT} s"})
+        return 1
+    goal = RunEpisode.Goal(episode_id=args.episode_id, threshold_cm3=args.threshold,
+                           max_attempts=args.max_attempts, policy=args.policy, ucb_gamma=-1.0)
+    send = client.send_goal_async(goal, feedback_callback=lambda fb: emit({"feedback": {
+        "attempt": fb.feedback.last_result.attempt, "volume_cm3": fb.feedback.last_result.volume_cm3,
+        "predicted_mean_cm3": fb.feedback.last_result.predicted_mean_cm3,
+        "grid_index": fb.feedback.last_result.action.grid_index}}))
+    rclpy.spin_until_future_complete(node, send, timeout_sec=DISCOVERY_TIMEOUT)
+    handle = send.result()
+    emit({"accepted": bool(handle and handle.accepted)})
+    if not handle or not handle.accepted:
+        return 1
+    result = handle.get_result_async()
+    rclpy.spin_until_future_complete(node, result, timeout_sec=args.timeout)
+    if not result.done():
+        emit({"error": f"no result within {args.timeout} s"})
+        return 1
+    r = result.result().result
+    # Let the last result and predictions arrive too.
+    deadline = time.monotonic() + 2.0
+    while time.monotonic() < deadline:
+        rclpy.spin_once(node, timeout_sec=0.05)
+    emit({"episode": {"success": r.success, "attempts": r.attempts, "message": r.message,
+                      "results": [{"attempt": s.attempt, "volume_cm3": s.volume_cm3, "status": s.status,
+                                   "grid_index": s.action.grid_index} for s in r.results]}})
+    return 0
+
+
 def camera_summary(topic, msg):
     stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
     if hasattr(msg, "position"):
@@ -444,6 +493,12 @@ def main():
     p.add_argument("--action", required=True)
     p.add_argument("--type", required=True)
     p.add_argument("--goal", action="append", required=True, help="FILE, or FILE@S to cancel after S seconds")
+    p = sub.add_parser("episode")
+    p.add_argument("--episode-id", required=True)
+    p.add_argument("--threshold", type=float, required=True)
+    p.add_argument("--max-attempts", type=int, default=10)
+    p.add_argument("--policy", default="")
+    p.add_argument("--timeout", type=float, default=400.0)
     p = sub.add_parser("camera")
     p.add_argument("--topic", action="append", required=True)
     p = sub.add_parser("joint-command")
@@ -476,6 +531,7 @@ def main():
             "action-server": cmd_action_server,
             "action-client": cmd_action_client,
             "camera": cmd_camera,
+            "episode": cmd_episode,
             "joint-command": cmd_joint_command,
         }[args.command]
         return handler(args) or 0
