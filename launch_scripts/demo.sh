@@ -1,28 +1,26 @@
 #!/usr/bin/env bash
-# The main job. Until the closed-loop adaptive-scooping demo exists (planner
-# and controller issues), this runs what the suite can do today:
+# The main job:
 #   1. validates config/scoop.yaml and prints the 11,520-action grid,
 #   2. starts a node publishing the grid (latched) on /scoop/action_grid and
 #      receives it with `scoop echo` as a separate process over DDS, inside
 #      a private network namespace, as a ROS 2 user would with
 #      `ros2 topic echo`,
-#   3. starts the simulator node (the tray as a RealSense camera, the UR5e
-#      as ros2_control exposes it) and the controller node, receives the
-#      camera_info and a depth frame over DDS,
-#   4. resets the simulator to a test terrain and runs one grid action
-#      through the controller on it (ExecuteScoop, as the planner will:
-#      the surface from the camera, feedback, result), printing what the
-#      scoop holds and what the terrain lost (the simulator's truth),
-#   5. renders the simulator gallery (reports/gallery/*.png: every terrain
-#      composition before and after three scoops),
-#   6. collects a small simulated test set with the paper's protocol
-#      (data/demo, 16 novel-material terrains x 10 scoops) and prints its
-#      volume statistics (reports/demo_dataset/),
-#   7. generates the full simulated dataset if data/sim is missing (~90 s),
+#   3. starts the node suite, one process per node (launch_scripts/suite.sh:
+#      simulator as camera + arm, controller, perception, model with the
+#      shipped kCMD checkpoint, volume, planner), records the empty scoop,
+#      resets the simulator to an out-of-distribution test terrain and runs
+#      one adaptive episode through RunEpisode (`scoop episode`), printing
+#      every attempt and the per-attempt table; score maps per attempt as
+#      PNG and a summary in out/demo/,
+#   4. renders the simulator gallery (reports/gallery/*.png),
+#   5. collects a small simulated test set with the paper's protocol
+#      (data/demo) and prints its volume statistics (reports/demo_dataset/),
+#   6. generates the full simulated dataset if data/sim is missing (~90 s),
 #      trains SL and kCMD (seed 0, ~3 min on 2 cores) unless models/ has
 #      them, and runs the paper's simulated deployment with both
 #      (reports/demo_eval/).
-# Pass --host-network to run steps 2-4 on this machine's network instead, so
+# --platform owlat runs step 3 with the Barrett WAM on the OWLAT terrain.
+# Pass --host-network to run steps 2-3 on this machine's network instead, so
 # ROS 2 tools elsewhere can see the topics (respects ROS_DOMAIN_ID and
 # ROS_LOCALHOST_ONLY / ROS_AUTOMATIC_DISCOVERY_RANGE).
 set -euo pipefail
@@ -33,10 +31,11 @@ cargo build --release --locked -p scoop_cli -p scoop_controller -p scoop_sim_nod
   -p scoop_perception -p scoop_model -p scoop_planner --bins
 
 # --platform owlat: the same episode with the WAM on an OWLAT terrain.
+demo_split=test
 demo_terrain=layers_bedding+sand
 demo_threshold=100
 for arg in "$@"; do
-  if [ "$arg" = owlat ]; then demo_terrain=owlat_regolith; demo_threshold=60; fi
+  if [ "$arg" = owlat ]; then demo_split=owlat; demo_terrain=single_regolith+comet; demo_threshold=30; fi
 done
 
 host_network=0
@@ -64,8 +63,8 @@ suite_out=out/demo
 trap suite_stop EXIT
 suite_start
 "$scoop" echo /camera/color/camera_info --type sensor_msgs/msg/CameraInfo --count 1 --timeout 30 | head -3
-echo "--- an adaptive episode on the out-of-distribution test terrain $demo_terrain (kCMD, UCB gamma 2, B = $demo_threshold cm^3)"
-"$scoop" sim reset --split test --name "$demo_terrain"
+echo "--- an adaptive episode on the out-of-distribution $demo_split terrain $demo_terrain (kCMD, UCB gamma 2, B = $demo_threshold cm^3)"
+"$scoop" sim reset --split "$demo_split" --name "$demo_terrain"
 if "$scoop" episode --episode-id "demo-$(date +%s)" --threshold "$demo_threshold" --max-attempts 10 \
     --summary "$suite_out/summary.md"; then
   echo "--- the episode reached B"

@@ -170,6 +170,29 @@ fn is_observation(status: &str) -> bool {
     status.starts_with("Succeeded") || status.starts_with("Jammed")
 }
 
+/// The model's journal is of `episode` and holds exactly the attempts of
+/// `rows` the model conditions on; returns its support set.
+fn journal_holds_the_observations(
+    journal: &Path,
+    episode: &str,
+    rows: &[(u32, String)],
+    text: &str,
+) -> Vec<scoop_model::serving::SupportEntry> {
+    let (id, support_set) = read_journal(journal).unwrap();
+    assert_eq!(id, episode);
+    let observed: Vec<u32> = rows
+        .iter()
+        .filter(|(_, s)| is_observation(s))
+        .map(|(a, _)| *a)
+        .collect();
+    assert_eq!(
+        support_set.iter().map(|e| e.attempt).collect::<Vec<_>>(),
+        observed,
+        "{text}"
+    );
+    support_set
+}
+
 /// The last `depth` samples a latched topic delivers to a new reader.
 /// RustDDS's writer may hand a late joiner more than its history depth
 /// (samples not yet dropped from its cache), oldest first: everything that
@@ -240,17 +263,7 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
             .exists());
     }
     // The journal holds every result the model conditions on.
-    let (episode, support_set) = read_journal(&suite.journal()).unwrap();
-    assert_eq!(episode, "gravel-4");
-    let observed: Vec<u32> = rows
-        .iter()
-        .filter(|(_, s)| is_observation(s))
-        .map(|(a, _)| *a)
-        .collect();
-    assert_eq!(
-        support_set.iter().map(|e| e.attempt).collect::<Vec<_>>(),
-        observed
-    );
+    let support_set = journal_holds_the_observations(&suite.journal(), "gravel-4", &rows, &text);
 
     // The same observation and support set in process: the same
     // predictions, and the same choice for the last attempt.
@@ -549,18 +562,7 @@ async fn the_model_node_killed_and_restarted_mid_episode_loses_nothing() {
         vec![1, 2, 3],
         "{text}"
     );
-    let (episode_id, support_set) = read_journal(&suite.journal()).unwrap();
-    assert_eq!(episode_id, "kill-1");
-    let observed: Vec<u32> = rows
-        .iter()
-        .filter(|(_, s)| is_observation(s))
-        .map(|(a, _)| *a)
-        .collect();
-    assert_eq!(
-        support_set.iter().map(|e| e.attempt).collect::<Vec<_>>(),
-        observed,
-        "{text}"
-    );
+    journal_holds_the_observations(&suite.journal(), "kill-1", &rows, &text);
 }
 
 /// A camera driver (this test) publishing bad frames: the perception node

@@ -10,7 +10,6 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use anyhow::{Context, Result};
-use futures::StreamExt;
 use scoop_controller::{interfaces, Platform};
 use scoop_msgs::action::{ExecuteScoop, ExecuteScoopGoal};
 use scoop_msgs::builtin_interfaces::Time;
@@ -110,32 +109,21 @@ pub fn execute(args: ExecuteArgs) -> Result<()> {
                 Header::new(Time::now(), frames::TRAY),
             ),
         };
+        // What the simulator said of earlier scoops (latched) is not this one's.
         let run = async {
             node.wait_for_action_server(&client).await;
-            // What the simulator said of earlier scoops (latched) is not this one's.
             while let Ok(Some(_)) = truths.take() {}
-            let (goal_id, response) = client.async_send_goal(goal).await.map_err(|e| anyhow::anyhow!("sending the goal: {e:?}"))?;
-            anyhow::ensure!(response.accepted, "the controller rejected the goal");
-            let feedback = client.feedback_stream(goal_id);
-            let result = client.async_request_result(goal_id);
-            futures::pin_mut!(feedback, result);
             let mut last_decile = -1;
-            loop {
-                tokio::select! {
-                    r = &mut result => {
-                        let (_, r) = r.map_err(|e| anyhow::anyhow!("result: {e:?}"))?;
-                        return Ok(r);
-                    }
-                    Some(Ok(f)) = feedback.next() => {
-                        let decile = (f.progress * 10.0).floor() as i32;
-                        if decile > last_decile {
-                            last_decile = decile;
-                            let p = f.tip_pose.position;
-                            println!("  {:3.0} %  force {:5.1} N  tip ({:.3}, {:.3}, {:.3}) m", 100.0 * f.progress, f.force, p.x, p.y, p.z);
-                        }
-                    }
+            scoop_ros::runner::run_action(&node, &client, goal, |f| {
+                let decile = (f.progress * 10.0).floor() as i32;
+                if decile > last_decile {
+                    last_decile = decile;
+                    let p = f.tip_pose.position;
+                    println!("  {:3.0} %  force {:5.1} N  tip ({:.3}, {:.3}, {:.3}) m", 100.0 * f.progress, f.force, p.x, p.y, p.z);
                 }
-            }
+            })
+            .await
+            .map_err(|e| anyhow::anyhow!("{e}"))
         };
         let outcome = tokio::select! {
             r = run => r,

@@ -76,37 +76,18 @@ pub fn episode(args: EpisodeArgs) -> Result<()> {
         };
         let limit = Duration::from_secs_f64(args.timeout.max(0.0));
         println!("episode {episode_id}: B = {:.1} cm^3", args.threshold);
-        let run = async {
-            node.wait_for_action_server(&client).await;
-            let (goal_id, response) = client
-                .async_send_goal(goal)
-                .await
-                .map_err(|e| anyhow::anyhow!("sending the goal: {e:?}"))?;
-            anyhow::ensure!(response.accepted, "the planner rejected the episode (its log says why)");
-            let feedback = client.feedback_stream(goal_id);
-            let result = client.async_request_result(goal_id);
-            futures::pin_mut!(feedback, result);
-            loop {
-                tokio::select! {
-                    r = &mut result => {
-                        let (_, r) = r.map_err(|e| anyhow::anyhow!("result: {e:?}"))?;
-                        return Ok(r);
-                    }
-                    Some(Ok(f)) = feedback.next() => {
-                        let r = &f.last_result;
-                        let a = &r.action;
-                        println!(
-                            "  attempt {:2}: x {:.2} y {:.2} yaw {:3.0} deg depth {:.3} m {}  predicted {:6.1} +- {:5.1}  measured {:6.1} cm^3  {}",
-                            r.attempt, a.x, a.y, a.yaw.to_degrees(), a.depth,
-                            if a.stiffness == 0 { "soft" } else { "hard" },
-                            r.predicted_mean_cm3, r.predicted_std_cm3, r.volume_cm3, r.reason
-                        );
-                    }
-                }
-            }
-        };
+        let run = scoop_ros::runner::run_action(&node, &client, goal, |f| {
+            let r = &f.last_result;
+            let a = &r.action;
+            println!(
+                "  attempt {:2}: x {:.2} y {:.2} yaw {:3.0} deg depth {:.3} m {}  predicted {:6.1} +- {:5.1}  measured {:6.1} cm^3  {}",
+                r.attempt, a.x, a.y, a.yaw.to_degrees(), a.depth,
+                if a.stiffness == 0 { "soft" } else { "hard" },
+                r.predicted_mean_cm3, r.predicted_std_cm3, r.volume_cm3, r.reason
+            );
+        });
         let outcome = tokio::select! {
-            r = run => r,
+            r = run => r.map_err(|e| anyhow::anyhow!("{e} (the planner's log says why)")),
             _ = shutdown.requested() => Err(anyhow::anyhow!("interrupted")),
             _ = tokio::time::sleep(limit) => Err(anyhow::anyhow!("no result within {limit:?}: are the suite's nodes running on this ROS domain?")),
         };

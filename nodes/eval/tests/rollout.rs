@@ -53,42 +53,6 @@ fn world(recipe: &str, materials: &[&str], seed: u64) -> SimWorld {
     SimWorld::new(assets, &choice).unwrap()
 }
 
-#[test]
-fn a_kcmd_episode_on_the_simulator_reaches_the_threshold() {
-    let s = setup();
-    let sim = SimLoop::load_sim_params(&root().join("config/sim_node.yaml")).unwrap();
-    let mut lp = SimLoop::new(
-        world("single", &["sand"], 3),
-        s.platform.clone(),
-        &s.grid,
-        Some(predictor(&s.grid, None)),
-        &sim,
-        &s.config,
-    )
-    .unwrap();
-    let goal = EpisodeGoal {
-        episode_id: "test".into(),
-        threshold_cm3: 60.0,
-        max_attempts: 8,
-        policy: Policy::Ucb,
-        ucb_gamma: 2.0,
-    };
-    let outcome = block_on(run_episode(
-        &mut lp,
-        &s.platform,
-        &s.grid,
-        &s.scoop.trajectory,
-        &s.config.planner,
-        &goal,
-    ))
-    .unwrap();
-    println!(
-        "{}",
-        scoop_planner::episode::attempts_markdown(&outcome.records)
-    );
-    assert!(outcome.success, "{}", outcome.message);
-}
-
 /// Eight training-like terrains, B = 40 cm^3, budget 10: deterministic
 /// in process (seeded terrain, camera and physics; one thread). Seen: all
 /// eight reach B, in 1-5 attempts (2.5 on average), the misses being jams

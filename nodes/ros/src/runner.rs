@@ -106,6 +106,76 @@ where
         .map_err(|_| RosError::Call(format!("{what}: no response within {timeout:?}")))?
 }
 
+/// Sends `goal` once the action server is matched, hands each feedback to
+/// `on_feedback`, and returns the result (no timeout: wrap the call).
+pub async fn run_action<G, R, F>(
+    node: &SuiteNode,
+    client: &ros2_client::action::ActionClient<G, R, F>,
+    goal: G,
+    mut on_feedback: impl FnMut(F),
+) -> Result<R, RosError>
+where
+    G: ros2_client::Message + Clone + 'static,
+    R: ros2_client::Message + Clone + 'static,
+    F: ros2_client::Message + 'static,
+{
+    use futures::StreamExt;
+    node.wait_for_action_server(client).await;
+    let (goal_id, response) = client
+        .async_send_goal(goal)
+        .await
+        .map_err(|e| RosError::Call(format!("sending the goal: {e:?}")))?;
+    if !response.accepted {
+        return Err(RosError::Call("the goal was rejected".into()));
+    }
+    let feedback = client.feedback_stream(goal_id);
+    let result = client.async_request_result(goal_id);
+    futures::pin_mut!(feedback, result);
+    loop {
+        tokio::select! {
+            r = &mut result => {
+                let (_, r) = r.map_err(|e| RosError::Call(format!("result: {e:?}")))?;
+                return Ok(r);
+            }
+            Some(Ok(f)) = feedback.next() => on_feedback(f),
+        }
+    }
+}
+
+/// One static transform, read from /tf_static the first time it is asked
+/// for and kept (the camera on its mount).
+pub struct StaticPose {
+    statics: Subscription<TfMessage>,
+    parent: &'static str,
+    child: &'static str,
+    pose: Option<Isometry3<f64>>,
+}
+
+impl StaticPose {
+    pub fn new(
+        statics: Subscription<TfMessage>,
+        parent: &'static str,
+        child: &'static str,
+    ) -> Self {
+        Self {
+            statics,
+            parent,
+            child,
+            pose: None,
+        }
+    }
+
+    /// The transform, waiting up to `timeout` for it the first time.
+    pub async fn get(&mut self, timeout: Duration) -> Result<Isometry3<f64>, RosError> {
+        if let Some(p) = self.pose {
+            return Ok(p);
+        }
+        let p = static_transform(&self.statics, self.parent, self.child, timeout).await?;
+        self.pose = Some(p);
+        Ok(p)
+    }
+}
+
 /// The transform `parent` -> `child` from a /tf_static subscription
 /// (latched), within `timeout`.
 pub async fn static_transform(

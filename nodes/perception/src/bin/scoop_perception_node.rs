@@ -29,7 +29,7 @@ use scoop_perception::observation::{
 };
 use scoop_perception::PerceptionConfig;
 use scoop_ros::names::{frames, services, topics};
-use scoop_ros::runner::{next_request, respond, static_transform, NodeRuntime};
+use scoop_ros::runner::{next_request, respond, NodeRuntime, StaticPose};
 use scoop_ros::{camera, qos};
 
 #[derive(Parser, Debug)]
@@ -83,7 +83,7 @@ async fn run(args: Args) -> Result<()> {
         services::CAPTURE_OBSERVATION
     );
 
-    let mut camera_pose = None;
+    let mut camera_pose = StaticPose::new(statics, frames::TRAY, frames::CAMERA_COLOR_OPTICAL);
     // Why the last frame was skipped: a failed capture says it.
     let skipped = std::sync::Mutex::new(None::<String>);
     while let Some((id, _request)) = next_request(&server, &rt.shutdown).await {
@@ -100,18 +100,7 @@ async fn run(args: Args) -> Result<()> {
         let after = requested + (node_config.settle_s * 1e9) as i64;
         let deadline = Duration::from_secs_f64(node_config.capture_timeout_s);
         let attempt = async {
-            if camera_pose.is_none() {
-                camera_pose = Some(
-                    static_transform(
-                        &statics,
-                        frames::TRAY,
-                        frames::CAMERA_COLOR_OPTICAL,
-                        deadline,
-                    )
-                    .await?,
-                );
-            }
-            let pose = camera_pose.expect("set above");
+            let pose = camera_pose.get(deadline).await?;
             loop {
                 let (color, depth, info) =
                     camera::next_frame(&colors, &depths, &infos, after).await;
@@ -186,7 +175,7 @@ async fn run(args: Args) -> Result<()> {
         colors,
         depths,
         infos,
-        statics,
+        camera_pose,
         patches_out,
         heights_out,
         colour_out,

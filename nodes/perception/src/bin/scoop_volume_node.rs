@@ -24,7 +24,7 @@ use scoop_ros::camera::intrinsics_from_camera_info;
 use scoop_ros::image::to_depth_m;
 use scoop_ros::names::{frames, services, topics};
 use scoop_ros::qos;
-use scoop_ros::runner::{next_request, respond, static_transform, NodeRuntime};
+use scoop_ros::runner::{next_request, respond, NodeRuntime, StaticPose};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -67,22 +67,11 @@ async fn run(args: Args) -> Result<()> {
         services::MEASURE_VOLUME
     );
     let timeout = Duration::from_secs_f64(config.image_timeout_s);
-    let mut camera_pose = None;
+    let mut camera_pose = StaticPose::new(statics, frames::TRAY, frames::CAMERA_COLOR_OPTICAL);
     while let Some((id, request)) = next_request(&server, &rt.shutdown).await {
         let after = rt.clock.now().as_nanos();
         let measured = async {
-            if camera_pose.is_none() {
-                camera_pose = Some(
-                    static_transform(
-                        &statics,
-                        frames::TRAY,
-                        frames::CAMERA_COLOR_OPTICAL,
-                        timeout,
-                    )
-                    .await?,
-                );
-            }
-            let pose = camera_pose.expect("set above");
+            let pose = camera_pose.get(timeout).await?;
             let (image, info) = next_scoop_image(&images, &infos, after).await;
             let k = intrinsics_from_camera_info(&info)?;
             let depth = to_depth_m(&image)?;
@@ -116,7 +105,7 @@ async fn run(args: Args) -> Result<()> {
         }
         respond(&server, id, response).await;
     }
-    drop((server, images, infos, statics));
+    drop((server, images, infos, camera_pose));
     rt.finish().await;
     Ok(())
 }
