@@ -12,7 +12,7 @@ planner:
   policy: ucb              # ucb | greedy | volmax | random, when a goal names none
   ucb_gamma: 2.0           # the paper's gamma
   max_attempts: 20         # budget when a goal gives 0
-  max_plan_checks: 3000    # candidates tried in score order before an attempt gives up (~2 ms each)
+  max_plan_checks: 11520   # candidates tried in score order before an attempt gives up: the whole grid (~2 ms each)
   random_seed: 0           # the random policy's draws (with the episode id)
   scoop_shape: {width: 0.08, height: 0.035}  # what Vol-Max sweeps (sim.yaml's scoop)
   prediction_timeout_s: 30.0  # then the observation is captured anew
