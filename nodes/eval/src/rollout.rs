@@ -15,11 +15,10 @@ use scoop_model::serving::ModelNodeConfig;
 use scoop_model::serving::{GridActions, GridPredictor};
 use scoop_perception::node_config::{PerceptionNodeConfig, VolumeNodeConfig};
 use scoop_perception::observation::{
-    check_frame, grid_poses, heightmap_from_image, observe, patch_batch, patches_from_batch,
-    tray_map_images,
+    check_frame, grid_poses, heightmap_from_image, observe, patches_from_batch, tray_map_images,
 };
 use scoop_perception::volume::{measure_volume, EmptyScoop, VolumeLimits};
-use scoop_perception::PerceptionConfig;
+use scoop_perception::{to_patch_batch, PerceptionConfig};
 use scoop_planner::episode::{Observed, Predicted};
 use scoop_planner::{LoopError, PlannedScoop, PlannerConfig, ScoopLoop};
 
@@ -136,7 +135,7 @@ impl ScoopLoop for SimLoop {
         self.next_observation += 1;
         // Through the messages the nodes exchange, so both see the same bytes.
         let header = scoop_msgs::std_msgs::Header::default();
-        let batch = patch_batch(&observation, &self.poses, header.clone(), id);
+        let batch = to_patch_batch(&observation.patches, &self.poses, header.clone(), id);
         let (heights, _) = tray_map_images(&observation.map, header);
         let map = heightmap_from_image(&heights, self.perception.heightmap.cell)
             .map_err(|e| LoopError::step("perception", e))?;

@@ -9,9 +9,7 @@ use scoop_msgs::msg::PatchBatch;
 use scoop_msgs::sensor_msgs::Image;
 use scoop_msgs::std_msgs::Header;
 
-use crate::{
-    crop_patches, to_patch_batch, PatchGeometry, Patches, PerceptionConfig, TrayHeightmap,
-};
+use crate::{crop_patches, PatchGeometry, Patches, PerceptionConfig, TrayHeightmap};
 
 /// Why a frame or a message was not used.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -159,16 +157,6 @@ pub fn patches_from_batch(batch: &PatchBatch) -> Result<Patches, ObservationErro
     })
 }
 
-/// The PatchBatch of an observation, as the perception node publishes it.
-pub fn patch_batch(
-    observation: &TrayObservation,
-    poses: &[(f64, f64, f64)],
-    header: Header,
-    observation_id: u64,
-) -> PatchBatch {
-    to_patch_batch(&observation.patches, poses, header, observation_id)
-}
-
 /// The tray map as two images in the tray frame, one pixel per map cell
 /// (column = x, row = y, from the tray corner): heights in metres
 /// (32FC1) and colour (rgb8). For rviz, and for the planner, which plans
@@ -235,6 +223,7 @@ pub fn heightmap_from_image(heights: &Image, cell: f64) -> Result<TrayHeightmap,
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::to_patch_batch;
     use scoop_core::CameraIntrinsics;
 
     fn frame(depth: f32) -> RgbdFrame {

@@ -24,10 +24,8 @@ use scoop_msgs::srv::{CaptureObservation, CaptureObservationResponse};
 use scoop_msgs::std_msgs::Header;
 use scoop_msgs::tf2_msgs::TfMessage;
 use scoop_perception::node_config::PerceptionNodeConfig;
-use scoop_perception::observation::{
-    check_frame, grid_poses, observe, patch_batch, tray_map_images,
-};
-use scoop_perception::PerceptionConfig;
+use scoop_perception::observation::{check_frame, grid_poses, observe, tray_map_images};
+use scoop_perception::{to_patch_batch, PerceptionConfig};
 use scoop_ros::names::{frames, services, topics};
 use scoop_ros::runner::{next_request, respond, NodeRuntime, StaticPose};
 use scoop_ros::{camera, qos};
@@ -126,7 +124,8 @@ async fn run(args: Args) -> Result<()> {
                 // the same on the patches and the maps.
                 let observation_id = stamp.as_nanos() as u64;
                 let header = Header::new(stamp, frames::TRAY);
-                let batch = patch_batch(&observation, &poses, header.clone(), observation_id);
+                let batch =
+                    to_patch_batch(&observation.patches, &poses, header.clone(), observation_id);
                 let (heights, colour) = tray_map_images(&observation.map, header);
                 // The maps first: the planner reads them once it has the id.
                 let sent = [
