@@ -6,6 +6,14 @@ perception:
   max_invalid_depth: 0.5   # share of depth pixels that may be NaN/0 before a frame is skipped
   capture_timeout_s: 20.0  # a CaptureObservation waits this long for a fresh frame
   settle_s: 0.0            # a captured frame is stamped at least this long after the request
+  # Within an episode a patch is cropped again only where the tray map moved
+  # since its crop (the rest keep their crop byte for byte, and the model
+  # their CNN features). Changes are averaged over `window` x `window` cells
+  # (2 cm: less than any scoop's width); height: signed mean, over 10x the
+  # averaged per-cell depth noise at 0.8 m (~0.25 mm); colour: mean largest
+  # channel change after matching the frame's exposure (noise ~8).
+  # height_m: 0 crops every patch every time.
+  recrop: {height_m: 0.003, colour: 30, window: 5}
 model:
   keep_observations: 8     # recent observations whose patches are kept for conditioning
 planner:

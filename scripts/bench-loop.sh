@@ -32,7 +32,7 @@ suite_start
   echo
   echo "## Over DDS: six processes, one episode on single gravel (seed 4), 5 attempts"
   echo
-  echo "Capture: CaptureObservation round trip (a frame stamped after the request, tray map, 1,440 patches, PatchBatch + maps published) and the height map's delivery; predict: the PatchBatch (7.4 MB) to the model node, its prediction of 11,520 actions, the predictions back; plan: scores and feasibility from the arm's joints."
+  echo "Frame: from the CaptureObservation request to the stamp of the first frame after it (the camera's rate, not the decision's); capture: the rest of the round trip (tray map, the patches over moved ground cropped again, PatchBatch + maps published) and the height map's delivery; predict: the PatchBatch (7.4 MB) to the model node, its CNN on the changed patches and prediction of 11,520 actions, the predictions back; plan: scores and feasibility from the arm's joints. Decision = capture + predict + plan."
   echo
   sed -n '/## Time per attempt/,$p' "$suite_out/episodes/bench/summary.md" | tail -n +3
 } >> "$report"

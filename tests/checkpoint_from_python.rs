@@ -42,6 +42,7 @@ fn python_reads_the_checkpoint_and_reproduces_the_mean() {
                 patches: patches.shallow_clone(),
                 patch_of: Tensor::arange(6, (Kind::Int64, Device::Cpu)),
                 action: action.shallow_clone(),
+                features: None,
             },
             &Support::empty(&scoop_model::ScoopInputs {
                 patches: patches.shallow_clone(),

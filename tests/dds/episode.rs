@@ -3,7 +3,8 @@
 //! it: an episode reaches B on a training-like terrain; the DDS nodes and
 //! the in-process pipeline predict the same and choose the same action;
 //! the model node killed (SIGKILL) and restarted mid-episode loses
-//! nothing; bad requests get their reasons.
+//! nothing; an rclpy tool runs an episode and a Cyclone DDS peer hears the
+//! chosen actions. The nodes one at a time: tests/dds/loop_nodes.rs.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -193,39 +194,6 @@ fn journal_holds_the_observations(
     support_set
 }
 
-/// The last `depth` samples a latched topic delivers to a new reader.
-/// RustDDS's writer may hand a late joiner more than its history depth
-/// (samples not yet dropped from its cache), oldest first: everything that
-/// arrives until the topic falls quiet is read, the newest kept.
-async fn latched<T: scoop_msgs::RosMessage + 'static>(
-    node: &mut SuiteNode,
-    topic: &str,
-    depth: usize,
-) -> Vec<T> {
-    let sub = node
-        .subscription::<T>(topic, qos::latched_history_qos(depth))
-        .unwrap();
-    let mut got = vec![];
-    let started = Instant::now();
-    loop {
-        let quiet = if got.is_empty() {
-            support::DELIVERY_TIMEOUT
-        } else {
-            Duration::from_millis(1500)
-        };
-        match tokio::time::timeout(quiet, sub.async_take()).await {
-            Ok(Ok((m, _))) => got.push(m),
-            Ok(Err(_)) => continue,
-            Err(_) => break,
-        }
-        if started.elapsed() > support::DELIVERY_TIMEOUT {
-            break;
-        }
-    }
-    let skip = got.len().saturating_sub(depth);
-    got.into_iter().skip(skip).collect()
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipeline() {
     support::require_private_network();
@@ -233,6 +201,18 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
     let _alone = support::timing_sensitive();
     let suite = Suite::start(95, "single", "gravel", 4);
     let summary = suite.dir.join("summary.md");
+    // An independent DDS (Cyclone, as under rmw_cyclonedds) listens for the
+    // chosen actions; its reader is volatile, so the first it hears is attempt 1's.
+    let mut cyclone = scoop_system_tests::peer::cyclone_peer(&[
+        "receive-action",
+        "--domain",
+        "95",
+        "--topic",
+        topics::CHOSEN_ACTION,
+        "--seconds",
+        "600",
+    ]);
+    tokio::time::sleep(Duration::from_secs(2)).await;
     let (ok, text) = suite.scoop(&[
         "episode",
         "--episode-id",
@@ -273,7 +253,7 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         ..Default::default()
     };
     let mut node = SuiteNode::new(&env, "/test", "episode_check").unwrap();
-    let batches: Vec<PatchBatch> = latched(&mut node, topics::PATCHES, 2).await;
+    let batches: Vec<PatchBatch> = support::latched(&mut node, topics::PATCHES, 2).await;
     // The model conditions on the last result after the episode ends,
     // then predicts its observation again.
     let served: ScoopPredictions = {
@@ -292,8 +272,8 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         .await
         .expect("predictions on the whole support set")
     };
-    let heights: Vec<Image> = latched(&mut node, topics::TRAY_HEIGHT_MAP, 1).await;
-    let chosen: Vec<ScoopAction> = latched(&mut node, topics::CHOSEN_ACTION, 1).await;
+    let heights: Vec<Image> = support::latched(&mut node, topics::TRAY_HEIGHT_MAP, 1).await;
+    let chosen: Vec<ScoopAction> = support::latched(&mut node, topics::CHOSEN_ACTION, 1).await;
     let arm_now: Vec<f64> = {
         let sub = node
             .subscription::<scoop_msgs::sensor_msgs::JointState>(
@@ -308,7 +288,7 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         scoop_controller::interfaces::joints_in_order(&suite.file.platform, &m).unwrap()
     };
     let results: Vec<scoop_msgs::msg::ScoopResult> =
-        latched(&mut node, topics::RESULT, rows.len()).await;
+        support::latched(&mut node, topics::RESULT, rows.len()).await;
     assert_eq!(
         results.len(),
         rows.len(),
@@ -316,6 +296,24 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         topics::RESULT
     );
     node.shutdown().await;
+    let first = results
+        .iter()
+        .find(|r| r.attempt == 1)
+        .expect("attempt 1's result");
+    let heard = cyclone.expect("grid_index").await;
+    assert_eq!(
+        (
+            heard["grid_index"].as_i64(),
+            heard["x"].as_f64(),
+            heard["depth"].as_f64()
+        ),
+        (
+            Some(first.action.grid_index as i64),
+            Some(first.action.x),
+            Some(first.action.depth)
+        ),
+        "the Cyclone peer's /scoop/chosen_action"
+    );
     let (grid, scoop, planner) = grid_and_config();
     let last = support_set.last().expect("a result").clone();
     let batch = batches
@@ -563,181 +561,6 @@ async fn the_model_node_killed_and_restarted_mid_episode_loses_nothing() {
         "{text}"
     );
     journal_holds_the_observations(&suite.journal(), "kill-1", &rows, &text);
-}
-
-/// A camera driver (this test) publishing bad frames: the perception node
-/// skips each with its reason, never crashes, and a capture that finds no
-/// good frame says why; then a good frame is captured.
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
-async fn the_perception_node_skips_bad_frames_and_says_why() {
-    use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
-    use scoop_core::{CameraIntrinsics, RgbdFrame};
-    use scoop_msgs::sensor_msgs::CameraInfo;
-    use scoop_msgs::std_msgs::Header;
-    use scoop_msgs::tf2_msgs::TfMessage;
-    use scoop_ros::camera::{frame_to_messages, DepthEncoding};
-    use scoop_ros::names::frames;
-
-    support::require_private_network();
-    support::init_logging();
-    let domain = 97;
-    // The node's configuration with a short capture timeout.
-    let dir = std::env::temp_dir().join(format!("scoop_perception_bad_{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    for f in ["scoop.yaml", "perception.yaml"] {
-        std::fs::copy(support::repo_root().join("config").join(f), dir.join(f)).unwrap();
-    }
-    let loop_yaml = std::fs::read_to_string(support::repo_root().join("config/loop.yaml")).unwrap();
-    let short = loop_yaml.replace("capture_timeout_s: 20.0", "capture_timeout_s: 3.0");
-    assert_ne!(short, loop_yaml);
-    std::fs::write(dir.join("loop.yaml"), short).unwrap();
-    let _perception = support::spawn_node(
-        "scoop_perception_node",
-        domain,
-        ["--config-dir", dir.to_str().unwrap()],
-    );
-
-    let env = RosEnvironment {
-        domain_id: domain,
-        discovery: DiscoveryRange::Localhost,
-        ..Default::default()
-    };
-    let mut node = SuiteNode::new(&env, "/test", "bad_camera").unwrap();
-    let colors = node
-        .publisher::<Image>(topics::COLOR_IMAGE, qos::default_qos())
-        .unwrap();
-    let depths = node
-        .publisher::<Image>(topics::DEPTH_IMAGE, qos::default_qos())
-        .unwrap();
-    let infos = node
-        .publisher::<CameraInfo>(topics::COLOR_CAMERA_INFO, qos::default_qos())
-        .unwrap();
-    let statics = node
-        .publisher::<TfMessage>(topics::TF_STATIC, qos::latched_qos())
-        .unwrap();
-    let capture = node
-        .service_client::<CaptureObservation>(services::CAPTURE_OBSERVATION)
-        .unwrap();
-    // A camera 1 m above the tray's centre looking down, a flat floor at 0.05 m.
-    let down = Rotation3::from_matrix_unchecked(Matrix3::new(
-        1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0,
-    ));
-    let pose = Isometry3::from_parts(
-        Translation3::new(0.45, 0.3, 1.0),
-        UnitQuaternion::from_rotation_matrix(&down),
-    );
-    statics
-        .async_publish(TfMessage {
-            transforms: vec![scoop_ros::convert::transform_stamped(
-                &pose,
-                Header::new(scoop_msgs::builtin_interfaces::Time::now(), frames::TRAY),
-                frames::CAMERA_COLOR_OPTICAL,
-            )],
-        })
-        .await
-        .unwrap();
-    let k = CameraIntrinsics {
-        width: 160,
-        height: 120,
-        fx: 150.0,
-        fy: 150.0,
-        cx: 79.5,
-        cy: 59.5,
-    };
-    let frame = |depth: f32| RgbdFrame {
-        intrinsics: k,
-        rgb: vec![120; 160 * 120 * 3],
-        depth: vec![depth; 160 * 120],
-    };
-
-    // Publishes `make()`'s frames at 10 Hz while a capture runs.
-    async fn capture_during(
-        node: &SuiteNode,
-        capture: &ros2_client::service::Client<
-            CaptureObservationRequest,
-            scoop_msgs::srv::CaptureObservationResponse,
-        >,
-        publish: impl Fn(scoop_msgs::builtin_interfaces::Time) -> (Image, Image, CameraInfo),
-        colors: &ros2_client::Publisher<Image>,
-        depths: &ros2_client::Publisher<Image>,
-        infos: &ros2_client::Publisher<CameraInfo>,
-    ) -> scoop_msgs::srv::CaptureObservationResponse {
-        let call = scoop_ros::runner::call(
-            node,
-            capture,
-            CaptureObservationRequest::default(),
-            support::DELIVERY_TIMEOUT,
-            "capture",
-        );
-        futures::pin_mut!(call);
-        loop {
-            tokio::select! {
-                r = &mut call => return r.unwrap(),
-                _ = tokio::time::sleep(Duration::from_millis(100)) => {
-                    let (c, d, i) = publish(scoop_msgs::builtin_interfaces::Time::now());
-                    let _ = colors.async_publish(c).await;
-                    let _ = depths.async_publish(d).await;
-                    let _ = infos.async_publish(i).await;
-                }
-            }
-        }
-    }
-    let messages = |f: RgbdFrame| {
-        move |stamp| {
-            let m = frame_to_messages(
-                &f,
-                Header::new(stamp, frames::CAMERA_COLOR_OPTICAL),
-                DepthEncoding::Millimetres,
-            );
-            (m.color, m.depth, m.info)
-        }
-    };
-    // No depth at all (a covered lens).
-    let r = capture_during(
-        &node,
-        &capture,
-        messages(frame(f32::NAN)),
-        &colors,
-        &depths,
-        &infos,
-    )
-    .await;
-    assert!(
-        !r.success && r.message.contains("19200 of 19200 depth pixels"),
-        "{r:?}"
-    );
-    // Depth of another size than the colour image.
-    let mismatched = |stamp| {
-        let m = frame_to_messages(
-            &frame(0.95),
-            Header::new(stamp, frames::CAMERA_COLOR_OPTICAL),
-            DepthEncoding::Millimetres,
-        );
-        let mut depth = m.depth.clone();
-        depth.width = 80;
-        depth.step = 160;
-        depth.data.truncate(80 * 120 * 2);
-        (m.color, depth, m.info)
-    };
-    let r = capture_during(&node, &capture, mismatched, &colors, &depths, &infos).await;
-    assert!(
-        !r.success && r.message.contains("the last one skipped"),
-        "{r:?}"
-    );
-    // A good frame: captured, its patches published.
-    let r = capture_during(
-        &node,
-        &capture,
-        messages(frame(0.95)),
-        &colors,
-        &depths,
-        &infos,
-    )
-    .await;
-    assert!(r.success && r.observation_id > 0, "{r:?}");
-    drop((colors, depths, infos, statics, capture));
-    node.shutdown().await;
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 /// An rclpy tool on the real Jazzy stack runs an episode through

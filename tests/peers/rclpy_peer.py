@@ -33,6 +33,12 @@ prints on stdout is one JSON object; the Rust test reads them.
       summary of each message: {"topic", "stamp_ns", "width", "height",
       ...; images: "encoding", "step", "sha256" of the data; infos: "k",
       "distortion_model"; joint states: "name", "position"}
+  camera-driver [--seconds S]
+      a camera driver as realsense2_camera publishes: bgr8 colour, 16UC1
+      aligned depth (mm) and camera_info at 10 Hz (sensor-data QoS), and
+      the camera's pose in the tray frame on /tf_static; 160x120 frames of
+      a tilted floor whose pixels follow camera_pattern(); prints
+      {"published": n, "stamp_ns": ...} per frame
   joint-command --topic T --names a,b,.. --start q0,q1,.. --step S --count N [--period P]
       streams N one-point JointTrajectory commands from --start, joint 0
       moved by S rad each, P s apart; prints {"sent": N, "final": [...]}
@@ -424,6 +430,62 @@ def cmd_camera(args):
     spin_forever(node)
 
 
+CAMERA_W, CAMERA_H, CAMERA_F = 160, 120, 150.0
+
+
+def camera_pattern(seq):
+    """Colour (bgr8) and depth (mm) of frame `seq`: a floor tilted along
+    the image's u axis under a camera 1 m above the tray looking down,
+    colour varying with u, v and the frame (as exposure would)."""
+    u = np.arange(CAMERA_W, dtype=np.int64)[None, :]
+    v = np.arange(CAMERA_H, dtype=np.int64)[:, None]
+    depth = (950 - (u // 4) + 0 * v).astype(np.uint16)
+    c = np.arange(3, dtype=np.int64)[None, None, :]
+    bgr = ((2 * u[..., None] + 3 * v[..., None] + 40 * c + seq) % 200 + 20).astype(np.uint8)
+    return bgr, depth
+
+
+def cmd_camera_driver(args):
+    from builtin_interfaces.msg import Time
+    from geometry_msgs.msg import TransformStamped
+    from sensor_msgs.msg import CameraInfo, Image
+    from std_msgs.msg import Header
+    from tf2_msgs.msg import TFMessage
+    node = Node("rclpy_camera_driver", namespace="/camera")
+    color = node.create_publisher(Image, "/camera/color/image_raw", qos_profile_sensor_data)
+    depth = node.create_publisher(Image, "/camera/aligned_depth_to_color/image_raw", qos_profile_sensor_data)
+    info = node.create_publisher(CameraInfo, "/camera/color/camera_info", qos_profile_sensor_data)
+    latched = QoSProfile(depth=1, durability=DurabilityPolicy.TRANSIENT_LOCAL, reliability=ReliabilityPolicy.RELIABLE)
+    tf_static = node.create_publisher(TFMessage, "/tf_static", latched)
+    frame_id = "camera_color_optical_frame"
+    # Looking straight down from 1 m over the tray's centre: optical z
+    # down, x along the tray's x (a half turn about x).
+    pose = TransformStamped()
+    pose.header = Header(stamp=node.get_clock().now().to_msg(), frame_id="tray")
+    pose.child_frame_id = frame_id
+    pose.transform.translation.x, pose.transform.translation.y, pose.transform.translation.z = 0.45, 0.3, 1.0
+    pose.transform.rotation.x, pose.transform.rotation.w = 1.0, 0.0
+    tf_static.publish(TFMessage(transforms=[pose]))
+    k = [CAMERA_F, 0.0, (CAMERA_W - 1) / 2, 0.0, CAMERA_F, (CAMERA_H - 1) / 2, 0.0, 0.0, 1.0]
+    end = time.monotonic() + args.seconds
+    seq = 0
+    while time.monotonic() < end:
+        header = Header(stamp=node.get_clock().now().to_msg(), frame_id=frame_id)
+        bgr, mm = camera_pattern(seq)
+        color.publish(Image(header=header, height=CAMERA_H, width=CAMERA_W, encoding="bgr8",
+                            is_bigendian=0, step=CAMERA_W * 3, data=bgr.tobytes()))
+        depth.publish(Image(header=header, height=CAMERA_H, width=CAMERA_W, encoding="16UC1",
+                            is_bigendian=0, step=CAMERA_W * 2, data=mm.astype("<u2").tobytes()))
+        info.publish(CameraInfo(header=header, height=CAMERA_H, width=CAMERA_W, distortion_model="plumb_bob",
+                                d=[0.0] * 5, k=k, r=[1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0],
+                                p=[k[0], 0.0, k[2], 0.0, 0.0, k[4], k[5], 0.0, 0.0, 0.0, 1.0, 0.0]))
+        emit({"published": seq + 1, "stamp_ns": header.stamp.sec * 1_000_000_000 + header.stamp.nanosec})
+        seq += 1
+        rclpy.spin_once(node, timeout_sec=0)
+        time.sleep(0.1)
+    spin_forever(node)
+
+
 def cmd_joint_command(args):
     """Streams one-point JointTrajectory commands, as a teleop or servo node
     drives a joint_trajectory_controller: from --start, joint 0 moves by
@@ -501,6 +563,8 @@ def main():
     p.add_argument("--timeout", type=float, default=400.0)
     p = sub.add_parser("camera")
     p.add_argument("--topic", action="append", required=True)
+    p = sub.add_parser("camera-driver")
+    p.add_argument("--seconds", type=float, default=120.0)
     p = sub.add_parser("joint-command")
     p.add_argument("--topic", required=True)
     p.add_argument("--names", required=True)
@@ -531,6 +595,7 @@ def main():
             "action-server": cmd_action_server,
             "action-client": cmd_action_client,
             "camera": cmd_camera,
+            "camera-driver": cmd_camera_driver,
             "episode": cmd_episode,
             "joint-command": cmd_joint_command,
         }[args.command]

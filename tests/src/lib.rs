@@ -148,3 +148,36 @@ impl Drop for ChildGuard {
         let _ = self.0.wait();
     }
 }
+
+/// The last `depth` samples a latched topic delivers to a new reader.
+/// RustDDS's writer may hand a late joiner more than its history depth
+/// (samples not yet dropped from its cache), oldest first: everything that
+/// arrives until the topic falls quiet is read, the newest kept.
+pub async fn latched<T: scoop_msgs::RosMessage + 'static>(
+    node: &mut scoop_ros::SuiteNode,
+    topic: &str,
+    depth: usize,
+) -> Vec<T> {
+    let sub = node
+        .subscription::<T>(topic, scoop_ros::qos::latched_history_qos(depth))
+        .unwrap();
+    let mut got = vec![];
+    let started = std::time::Instant::now();
+    loop {
+        let quiet = if got.is_empty() {
+            DELIVERY_TIMEOUT
+        } else {
+            Duration::from_millis(1500)
+        };
+        match tokio::time::timeout(quiet, sub.async_take()).await {
+            Ok(Ok((m, _))) => got.push(m),
+            Ok(Err(_)) => continue,
+            Err(_) => break,
+        }
+        if started.elapsed() > DELIVERY_TIMEOUT {
+            break;
+        }
+    }
+    let skip = got.len().saturating_sub(depth);
+    got.into_iter().skip(skip).collect()
+}

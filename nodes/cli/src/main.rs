@@ -438,6 +438,7 @@ fn run(cli: Cli) -> Result<()> {
                 &sim,
                 &loop_config,
                 &terrains,
+                6,
             )?;
             write_file(&out, &report)?;
             println!("{report}");

@@ -15,10 +15,11 @@ use scoop_model::serving::ModelNodeConfig;
 use scoop_model::serving::{GridActions, GridPredictor};
 use scoop_perception::node_config::{PerceptionNodeConfig, VolumeNodeConfig};
 use scoop_perception::observation::{
-    check_frame, grid_poses, heightmap_from_image, observe, patches_from_batch, tray_map_images,
+    check_frame, grid_poses, heightmap_from_image, patches_from_batch, tray_map_images,
+    TrayObserver,
 };
+use scoop_perception::to_patch_batch;
 use scoop_perception::volume::{measure_volume, EmptyScoop, VolumeLimits};
-use scoop_perception::{to_patch_batch, PerceptionConfig};
 use scoop_planner::episode::{Observed, Predicted};
 use scoop_planner::{LoopError, PlannedScoop, PlannerConfig, ScoopLoop};
 
@@ -55,9 +56,9 @@ pub struct SimLoop {
     pub robot: SimRobot,
     pub platform: Arc<Platform>,
     pub predictor: Option<GridPredictor>,
-    perception: PerceptionConfig,
+    cell: f64,
+    observer: TrayObserver,
     max_invalid_depth: f64,
-    poses: Vec<(f64, f64, f64)>,
     empty: EmptyScoop,
     limits: VolumeLimits,
     next_observation: u64,
@@ -87,9 +88,9 @@ impl SimLoop {
             robot,
             platform,
             predictor,
-            perception,
+            cell: perception.heightmap.cell,
+            observer: TrayObserver::new(perception, grid_poses(grid), config.perception.recrop),
             max_invalid_depth: config.perception.max_invalid_depth,
-            poses: grid_poses(grid),
             empty,
             limits: config.volume.limits,
             next_observation: 1,
@@ -118,6 +119,7 @@ impl SimLoop {
 
 impl ScoopLoop for SimLoop {
     async fn start(&mut self, episode_id: &str) -> Result<(), LoopError> {
+        self.observer.reset();
         if let Some(p) = &mut self.predictor {
             p.start_episode(episode_id)
                 .map_err(|e| LoopError::step("model", e))?;
@@ -126,18 +128,25 @@ impl ScoopLoop for SimLoop {
     }
 
     async fn capture(&mut self) -> Result<Observed, LoopError> {
+        let clock = std::time::Instant::now();
         let frame = self.world.capture();
+        let frame_s = clock.elapsed().as_secs_f64();
         check_frame(&frame, self.max_invalid_depth)
             .map_err(|e| LoopError::step("perception", e))?;
         let pose = self.world.camera().tray_from_camera;
-        let observation = observe(&frame, &pose, &self.perception, &self.poses);
+        let (observation, _) = self.observer.observe(&frame, &pose);
         let id = self.next_observation;
         self.next_observation += 1;
         // Through the messages the nodes exchange, so both see the same bytes.
         let header = scoop_msgs::std_msgs::Header::default();
-        let batch = to_patch_batch(&observation.patches, &self.poses, header.clone(), id);
+        let batch = to_patch_batch(
+            &observation.patches,
+            self.observer.poses(),
+            header.clone(),
+            id,
+        );
         let (heights, _) = tray_map_images(&observation.map, header);
-        let map = heightmap_from_image(&heights, self.perception.heightmap.cell)
+        let map = heightmap_from_image(&heights, self.cell)
             .map_err(|e| LoopError::step("perception", e))?;
         if let Some(p) = &mut self.predictor {
             let patches = patches_from_batch(&batch).map_err(|e| LoopError::step("model", e))?;
@@ -147,6 +156,7 @@ impl ScoopLoop for SimLoop {
         Ok(Observed {
             observation_id: id,
             map,
+            frame_s,
         })
     }
 
@@ -253,7 +263,10 @@ pub fn predictor_from_checkpoint(
 }
 
 /// `scoop bench loop`: in-process episodes (kCMD, UCB) on training-like
-/// terrains; where each attempt's decision time goes. Markdown.
+/// terrains, `attempts` each (B out of reach); where each attempt's
+/// decision time goes, the first attempt on a terrain (every patch new)
+/// apart from the later ones (only the patches over moved ground).
+/// Markdown.
 #[allow(clippy::too_many_arguments)]
 pub fn bench(
     assets_dir: &Path,
@@ -264,10 +277,13 @@ pub fn bench(
     sim: &SimNodeParams,
     config: &LoopConfig,
     terrains: &[(&str, u64)],
+    attempts: u32,
 ) -> Result<String, LoopError> {
     use scoop_planner::episode::{timings_markdown, AttemptTimings};
     use scoop_planner::{run_episode, EpisodeGoal, Policy};
     let mut all: Vec<AttemptTimings> = vec![];
+    let mut first: Vec<AttemptTimings> = vec![];
+    let mut later: Vec<AttemptTimings> = vec![];
     let mut lines = String::new();
     for &(material, seed) in terrains {
         let assets = scoop_dataset::SimAssets::load(assets_dir)
@@ -283,8 +299,8 @@ pub fn bench(
         let mut lp = SimLoop::new(world, platform.clone(), grid, Some(predictor), sim, config)?;
         let goal = EpisodeGoal {
             episode_id: format!("bench-{material}-{seed}"),
-            threshold_cm3: 40.0,
-            max_attempts: 10,
+            threshold_cm3: 1e9,
+            max_attempts: attempts,
             policy: Policy::Ucb,
             ucb_gamma: config.planner.ucb_gamma,
         };
@@ -296,31 +312,50 @@ pub fn bench(
             &config.planner,
             &goal,
         ))?;
+        let volumes: Vec<String> = o
+            .records
+            .iter()
+            .map(|r| format!("{:.1}", r.volume_cm3))
+            .collect();
         lines.push_str(&format!(
-            "- single {material} (seed {seed}): {} attempts, {}\n",
+            "- single {material} (seed {seed}): {} attempts, {} cm^3\n",
             o.records.len(),
-            o.message
+            volumes.join(", ")
         ));
+        if let Some((one, rest)) = o.timings.split_first() {
+            first.push(one.clone());
+            later.extend(rest.iter().cloned());
+        }
         all.extend(o.timings);
     }
-    let median = |f: &dyn Fn(&AttemptTimings) -> f64| {
-        let mut v: Vec<f64> = all.iter().map(f).collect();
+    let median = |of: &[AttemptTimings], f: &dyn Fn(&AttemptTimings) -> f64| {
+        let mut v: Vec<f64> = of.iter().map(f).collect();
         v.sort_by(f64::total_cmp);
         v.get(v.len() / 2).copied().unwrap_or(f64::NAN) * 1e3
     };
     let mut md = format!(
-        "# The adaptive loop in one process\n\n`scoop bench loop`: kCMD (UCB, gamma {}) episodes on the simulator, B = 40 cm^3, budget 10; {} attempts. The same libraries and encodings as the nodes (PatchBatch and height map through their messages), no transport.\n\n",
+        "# The adaptive loop in one process\n\n`scoop bench loop`: kCMD (UCB, gamma {}) episodes on the simulator, {attempts} attempts each (B out of reach); {} attempts. The same libraries and encodings as the nodes (PatchBatch and height map through their messages), no transport.\n\n",
         config.planner.ucb_gamma,
         all.len()
     );
     md.push_str(&lines);
-    md.push_str(&format!(
-        "\nMedian per attempt: capture {:.1} ms (render a frame, tray map, crop 1,440 patches, encode + decode), predict {:.1} ms (11,520 actions), plan {:.1} ms (scores + feasibility), decision {:.1} ms (target <= 40 ms).\n\n",
-        median(&|t| t.capture_s),
-        median(&|t| t.predict_s),
-        median(&|t| t.plan_s),
-        median(&|t| t.decision_s()),
-    ));
+    md.push_str("\nMedian per attempt, ms. Frame: rendering it (the camera's time, not the decision's). From the frame: capture (tray map, the patches over moved ground cropped again, PatchBatch encode + decode, the model's tensors and CNN features of the changed patches), predict (11,520 actions), plan (scores + feasibility); decision = capture + predict + plan (target <= 40 ms).\n\n| attempts | n | frame | capture | predict | plan | decision |\n|---|---|---|---|---|---|---|\n");
+    for (name, of) in [
+        ("first on a terrain", &first),
+        ("later", &later),
+        ("all", &all),
+    ] {
+        md.push_str(&format!(
+            "| {name} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.1} |\n",
+            of.len(),
+            median(of, &|t| t.frame_s),
+            median(of, &|t| t.capture_s),
+            median(of, &|t| t.predict_s),
+            median(of, &|t| t.plan_s),
+            median(of, &|t| t.decision_s()),
+        ));
+    }
+    md.push('\n');
     md.push_str(&timings_markdown(&all));
     Ok(md)
 }

@@ -38,6 +38,9 @@ impl VolumeModel for Fixed {
             variance_cm6: vec![self.variance; q],
         })
     }
+    fn patch_features(&self, _: &Tensor) -> Option<Tensor> {
+        None
+    }
 }
 
 fn terrain(n: usize) -> TestTerrain {

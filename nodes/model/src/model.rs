@@ -91,6 +91,10 @@ pub struct QueryBatch {
     pub patch_of: Tensor,
     /// [Q, 2] action features (see `data::action_features`).
     pub action: Tensor,
+    /// [P, F] the patches' features where the caller has them already
+    /// (`VolumeModel::patch_features` of this model, e.g. cached for the
+    /// patches a scoop left alone); the CNN runs on `patches` otherwise.
+    pub features: Option<Tensor>,
 }
 
 impl QueryBatch {
@@ -101,6 +105,7 @@ impl QueryBatch {
             patches: inputs.patches.shallow_clone(),
             patch_of: Tensor::arange(n, (Kind::Int64, inputs.patches.device())),
             action: inputs.action.shallow_clone(),
+            features: None,
         }
     }
 
@@ -133,7 +138,36 @@ impl QueryBatch {
             patches,
             patch_of,
             action,
+            features: None,
         }
+    }
+
+    /// An action grid over patches whose features (`[P, F]`, from this
+    /// model's `VolumeModel::patch_features`) are known: no CNN pass, and
+    /// no patches (`patches` is empty; a model without fixed features,
+    /// iMAML, needs `for_grid`).
+    pub fn for_grid_features(
+        features: Tensor,
+        depths_m: &[f32],
+        stiffness: &[f32],
+        config: &ModelConfig,
+    ) -> Self {
+        let device = features.device();
+        let mut q = Self::for_grid(features, depths_m, stiffness, config);
+        q.features = Some(std::mem::replace(
+            &mut q.patches,
+            Tensor::zeros([0], (Kind::Float, device)),
+        ));
+        q
+    }
+
+    /// Per-row features: the given ones, or `extractor` on the patches.
+    fn row_features(&self, extractor: &FeatureExtractor) -> Tensor {
+        match &self.features {
+            Some(f) => f.shallow_clone(),
+            None => extractor.forward(&self.patches),
+        }
+        .index_select(0, &self.patch_of)
     }
 
     pub fn len(&self) -> i64 {
@@ -243,6 +277,10 @@ pub trait VolumeModel {
     fn var_store_mut(&mut self) -> &mut nn::VarStore;
     /// Condition on `support` (may be empty) and predict `query`.
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError>;
+    /// Features of `patches` ([P, 4, rows, cols] -> [P, F]) that no
+    /// support set changes, for `QueryBatch::with_features`; None where
+    /// adaptation changes the feature extractor itself (iMAML).
+    fn patch_features(&self, patches: &Tensor) -> Option<Tensor>;
 }
 
 /// GP hyperparameters and the deep kernel's head (`kernel.*`).
@@ -381,11 +419,7 @@ impl VolumeModel for DeepKernelGp {
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;
         let _guard = tch::no_grad_guard();
-        let fq = self
-            .mean_net
-            .feature
-            .forward(&query.patches)
-            .index_select(0, &query.patch_of);
+        let fq = query.row_features(&self.mean_net.feature);
         let mq = self.mean_net.mean_from_features(&fq, &query.action);
         let zq = self.kernel.embed(&fq, &query.action);
         let (zs, rs) = if support.is_empty() {
@@ -402,6 +436,11 @@ impl VolumeModel for DeepKernelGp {
         };
         let (resid, var) = self.kernel.posterior(&zs, &rs, &zq)?;
         Prediction::from_scaled(&(mq.to_kind(Kind::Double) + resid), &var, &self.config)
+    }
+
+    fn patch_features(&self, patches: &Tensor) -> Option<Tensor> {
+        let _guard = tch::no_grad_guard();
+        Some(self.mean_net.feature.forward(patches))
     }
 }
 
@@ -433,13 +472,14 @@ impl VolumeModel for SlModel {
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;
         let _guard = tch::no_grad_guard();
-        let f = self
-            .mean_net
-            .feature
-            .forward(&query.patches)
-            .index_select(0, &query.patch_of);
+        let f = query.row_features(&self.mean_net.feature);
         let m = self.mean_net.mean_from_features(&f, &query.action);
         Prediction::from_scaled(&m, &m.zeros_like(), &self.config)
+    }
+
+    fn patch_features(&self, patches: &Tensor) -> Option<Tensor> {
+        let _guard = tch::no_grad_guard();
+        Some(self.mean_net.feature.forward(patches))
     }
 }
 
@@ -519,10 +559,7 @@ impl VolumeModel for CnpModel {
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;
         let _guard = tch::no_grad_guard();
-        let fq = self
-            .feature
-            .forward(&query.patches)
-            .index_select(0, &query.patch_of);
+        let fq = query.row_features(&self.feature);
         let fs = self.feature.forward(&support.inputs.patches);
         let (mean, var) = self.forward(
             &fs,
@@ -532,6 +569,11 @@ impl VolumeModel for CnpModel {
             &query.action,
         );
         Prediction::from_scaled(&mean, &var, &self.config)
+    }
+
+    fn patch_features(&self, patches: &Tensor) -> Option<Tensor> {
+        let _guard = tch::no_grad_guard();
+        Some(self.feature.forward(patches))
     }
 }
 
@@ -634,6 +676,7 @@ impl VolumeModel for ImamlModel {
     }
     store_accessors!();
 
+    /// Ignores `query.features`: the adapted copy has its own extractor.
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;
         let predict_with = |net: &MeanNet| -> Result<Prediction, ModelError> {
@@ -656,5 +699,9 @@ impl VolumeModel for ImamlModel {
             &support.target(&self.config),
         )?;
         predict_with(&phi)
+    }
+
+    fn patch_features(&self, _patches: &Tensor) -> Option<Tensor> {
+        None
     }
 }

@@ -28,6 +28,8 @@ pub enum ServingError {
     UnknownObservation(u64),
     #[error("observation {id}: {reason}")]
     Observation { id: u64, reason: String },
+    #[error("attempt {attempt}: volume {volume_cm3} cm^3 is not a measurement")]
+    Volume { attempt: u32, volume_cm3: f32 },
     #[error("grid index {index} is off the grid of {actions} actions")]
     GridIndex { index: usize, actions: usize },
     #[error(transparent)]
@@ -118,7 +120,16 @@ struct Observed {
     id: u64,
     rgb: Vec<u8>,
     depth: Vec<f32>,
-    tensor: Tensor,
+    inputs: PatchInputs,
+}
+
+/// What the model needs of an observation's patches.
+enum PatchInputs {
+    /// [P, F] the features of a model with a fixed feature extractor.
+    Features(Tensor),
+    /// [P, 4, rows, cols] the patches, for a model that adapts its
+    /// extractor (iMAML).
+    Patches(Tensor),
 }
 
 /// The model, the recent observations and the episode's support set.
@@ -207,38 +218,104 @@ impl GridPredictor {
     }
 
     /// Keeps the patches of observation `id` (`count` patches of the
-    /// grid, in grid order).
-    pub fn observe(&mut self, id: u64, rgb: Vec<u8>, depth: Vec<f32>) -> Result<(), ServingError> {
+    /// grid, in grid order) and their features. A patch identical to the
+    /// same patch of the latest observation (perception keeps the crop of
+    /// ground no scoop touched) keeps its tensor rows and features: only
+    /// the rest are converted and go through the CNN. Returns how many.
+    pub fn observe(
+        &mut self,
+        id: u64,
+        rgb: Vec<u8>,
+        depth: Vec<f32>,
+    ) -> Result<usize, ServingError> {
         let px = self.rows * self.cols;
-        if depth.len() != self.grid.patches * px {
+        if depth.len() != self.grid.patches * px || rgb.len() != depth.len() * 3 {
             return Err(ServingError::Observation {
                 id,
                 reason: format!(
-                    "{} patches of {}x{}, the grid has {}",
-                    depth.len() / px.max(1),
+                    "{} depth and {} colour values: the grid's {} patches of {}x{} need {} and {}",
+                    depth.len(),
+                    rgb.len(),
+                    self.grid.patches,
                     self.rows,
                     self.cols,
-                    self.grid.patches
+                    self.grid.patches * px,
+                    self.grid.patches * px * 3
                 ),
             });
         }
-        let tensor = patch_tensor(self.rows, self.cols, &rgb, &depth, self.model.config())
-            .map_err(|e| ServingError::Observation {
-                id,
-                reason: e.to_string(),
-            })?
-            .to_device(self.device);
+        let bad = |e: crate::data::DataError| ServingError::Observation {
+            id,
+            reason: e.to_string(),
+        };
+        let latest = self.recent.back();
+        let changed: Vec<usize> = match latest {
+            Some(o) => (0..self.grid.patches)
+                .filter(|&p| {
+                    rgb[p * px * 3..(p + 1) * px * 3] != o.rgb[p * px * 3..(p + 1) * px * 3]
+                        || depth[p * px..(p + 1) * px]
+                            .iter()
+                            .zip(&o.depth[p * px..(p + 1) * px])
+                            .any(|(a, b)| a.to_bits() != b.to_bits())
+                })
+                .collect(),
+            None => (0..self.grid.patches).collect(),
+        };
+        let config = self.model.config();
+        let convert = |which: &[usize]| -> Result<Tensor, ServingError> {
+            let sub_rgb: Vec<u8> = which
+                .iter()
+                .flat_map(|&p| rgb[p * px * 3..(p + 1) * px * 3].iter().copied())
+                .collect();
+            let sub_depth: Vec<f32> = which
+                .iter()
+                .flat_map(|&p| depth[p * px..(p + 1) * px].iter().copied())
+                .collect();
+            Ok(
+                patch_tensor(self.rows, self.cols, &sub_rgb, &sub_depth, config)
+                    .map_err(bad)?
+                    .to_device(self.device),
+            )
+        };
+        let (inputs, computed) = match latest.map(|o| &o.inputs) {
+            Some(PatchInputs::Features(f)) if changed.is_empty() => {
+                (PatchInputs::Features(f.shallow_clone()), 0)
+            }
+            Some(PatchInputs::Features(f)) if changed.len() < self.grid.patches => {
+                let fresh = convert(&changed)?;
+                let index =
+                    Tensor::from_slice(&changed.iter().map(|&p| p as i64).collect::<Vec<_>>())
+                        .to_device(self.device);
+                match self.model.patch_features(&fresh) {
+                    Some(new) => (
+                        PatchInputs::Features(f.copy().index_copy(0, &index, &new)),
+                        changed.len(),
+                    ),
+                    None => (
+                        PatchInputs::Patches(convert(&(0..self.grid.patches).collect::<Vec<_>>())?),
+                        0,
+                    ),
+                }
+            }
+            _ => {
+                let tensor = convert(&(0..self.grid.patches).collect::<Vec<_>>())?;
+                match self.model.patch_features(&tensor) {
+                    Some(f) => (PatchInputs::Features(f), self.grid.patches),
+                    None => (PatchInputs::Patches(tensor), 0),
+                }
+            }
+        };
         self.recent.retain(|o| o.id != id);
         self.recent.push_back(Observed {
             id,
             rgb,
             depth,
-            tensor,
+            inputs,
         });
         while self.recent.len() > self.keep {
             self.recent.pop_front();
         }
-        Ok(())
+        Ok(computed)
     }
 
     /// Mean and variance of every grid action on observation `id`, given
@@ -249,12 +326,17 @@ impl GridPredictor {
             .iter()
             .find(|o| o.id == id)
             .ok_or(ServingError::UnknownObservation(id))?;
-        let query = QueryBatch::for_grid(
-            o.tensor.shallow_clone(),
+        let (d, s, config) = (
             &self.grid.depths_m,
             &self.grid.stiffness,
             self.model.config(),
         );
+        let query = match &o.inputs {
+            PatchInputs::Features(f) => {
+                QueryBatch::for_grid_features(f.shallow_clone(), d, s, config)
+            }
+            PatchInputs::Patches(p) => QueryBatch::for_grid(p.shallow_clone(), d, s, config),
+        };
         Ok(self.model.predict(&query, &self.support_set()?)?)
     }
 
@@ -270,6 +352,12 @@ impl GridPredictor {
     ) -> Result<bool, ServingError> {
         if self.support.iter().any(|e| e.attempt == attempt) {
             return Ok(false);
+        }
+        if !volume_cm3.is_finite() {
+            return Err(ServingError::Volume {
+                attempt,
+                volume_cm3,
+            });
         }
         if grid_index >= self.grid.len() {
             return Err(ServingError::GridIndex {
@@ -399,6 +487,10 @@ mod tests {
         let file =
             ModelFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/model.yaml"))
                 .unwrap();
+        // The seed is global to the process and tests run in parallel:
+        // seeding and building go together.
+        static SEEDING: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _seeding = SEEDING.lock().unwrap_or_else(|e| e.into_inner());
         tch::manual_seed(3);
         let model = build_model(
             Method::Kcmd,
@@ -424,6 +516,32 @@ mod tests {
             .map(|i| ((i * seed as usize) % 97) as f32 * 1e-4)
             .collect();
         (rgb, depth)
+    }
+
+    #[test]
+    fn unchanged_patches_keep_their_features_and_the_predictions_are_the_same() {
+        let mut p = predictor(None);
+        let (rgb, depth) = patches(7);
+        assert_eq!(p.observe(1, rgb.clone(), depth.clone()).unwrap(), N);
+        // The scoop disturbed patch 1 only.
+        let (mut rgb2, mut depth2) = (rgb.clone(), depth.clone());
+        let px = 32 * 32;
+        rgb2[px * 3 + 5] ^= 0x55;
+        depth2[px + 17] += 0.01;
+        assert_eq!(p.observe(2, rgb2.clone(), depth2.clone()).unwrap(), 1);
+        assert_eq!(p.observe(3, rgb2.clone(), depth2.clone()).unwrap(), 0);
+        let mut fresh = predictor(None);
+        assert_eq!(fresh.observe(2, rgb2, depth2).unwrap(), N);
+        let (a, b) = (p.predict(2).unwrap(), fresh.predict(2).unwrap());
+        for (x, y) in a
+            .mean_cm3
+            .iter()
+            .zip(&b.mean_cm3)
+            .chain(a.variance_cm6.iter().zip(&b.variance_cm6))
+        {
+            assert!((x - y).abs() <= 1e-4 * (1.0 + y.abs()), "{x} vs {y}");
+        }
+        assert_eq!(p.predict(3).unwrap(), a);
     }
 
     #[test]
@@ -470,6 +588,10 @@ mod tests {
         assert!(matches!(
             q.condition(1, 99, 5, 1.0),
             Err(ServingError::UnknownObservation(99))
+        ));
+        assert!(matches!(
+            q.condition(1, 10, 5, f32::NAN),
+            Err(ServingError::Volume { attempt: 1, .. })
         ));
         assert!(matches!(
             q.condition(1, 10, 12, 1.0),

@@ -309,32 +309,96 @@ pub fn crop_patches(
     geometry: &PatchGeometry,
 ) -> Patches {
     let px = geometry.rows * geometry.cols;
-    let mut rgb = Vec::with_capacity(poses.len() * px * 3);
-    let mut depth = Vec::with_capacity(poses.len() * px);
-    let along: Vec<f64> = (0..geometry.rows)
-        .map(|r| (r as f64 + 0.5) * geometry.length / geometry.rows as f64)
-        .collect();
-    let across: Vec<f64> = (0..geometry.cols)
-        .map(|c| (c as f64 + 0.5) * geometry.width / geometry.cols as f64 - geometry.width / 2.0)
-        .collect();
-    for &(x, y, yaw) in poses {
-        let (cy, sy) = (yaw.cos(), yaw.sin());
-        let origin = map.height_at(x, y);
-        for a in &along {
-            for b in &across {
-                // Columns run to the left of the drag direction.
-                let (qx, qy) = (x + a * cy - b * sy, y + a * sy + b * cy);
-                let (h, c) = map.sample_all(qx, qy);
-                rgb.extend(c.map(|v| (v.clamp(0.0, 255.0) + 0.5) as u8));
-                depth.push(h - origin);
-            }
-        }
-    }
-    Patches {
+    let mut patches = Patches {
         geometry: Some(*geometry),
         count: poses.len(),
-        rgb,
-        depth,
+        rgb: vec![0; poses.len() * px * 3],
+        depth: vec![0.0; poses.len() * px],
+    };
+    let sampler = PatchSampler::new(geometry);
+    for (n, &pose) in poses.iter().enumerate() {
+        sampler.crop_into(map, pose, &mut patches, n);
+    }
+    patches
+}
+
+/// The sample offsets of a patch, in its own frame (rows along the drag,
+/// columns to the left of it).
+pub(crate) struct PatchSampler {
+    along: Vec<f64>,
+    across: Vec<f64>,
+}
+
+impl PatchSampler {
+    pub(crate) fn new(geometry: &PatchGeometry) -> Self {
+        Self {
+            along: (0..geometry.rows)
+                .map(|r| (r as f64 + 0.5) * geometry.length / geometry.rows as f64)
+                .collect(),
+            across: (0..geometry.cols)
+                .map(|c| {
+                    (c as f64 + 0.5) * geometry.width / geometry.cols as f64 - geometry.width / 2.0
+                })
+                .collect(),
+        }
+    }
+
+    /// Whether any sample of the patch at `(x, y, yaw)` falls in a map
+    /// cell where `set(i, j)` holds (the cell below and left of the sample,
+    /// so `set` should cover the bilinear neighbour too).
+    pub(crate) fn touches(
+        &self,
+        map: &TrayHeightmap,
+        (x, y, yaw): (f64, f64, f64),
+        set: impl Fn(usize, usize) -> bool,
+    ) -> bool {
+        let (cy, sy) = (yaw.cos(), yaw.sin());
+        let cell = |v: f64, origin: f64, n: usize| {
+            ((v - origin) / map.cell - 0.5)
+                .floor()
+                .clamp(0.0, (n - 1) as f64) as usize
+        };
+        let start = (
+            cell(x, map.origin[0], map.nx),
+            cell(y, map.origin[1], map.ny),
+        );
+        set(start.0, start.1)
+            || self.along.iter().any(|a| {
+                self.across.iter().any(|b| {
+                    let (qx, qy) = (x + a * cy - b * sy, y + a * sy + b * cy);
+                    set(
+                        cell(qx, map.origin[0], map.nx),
+                        cell(qy, map.origin[1], map.ny),
+                    )
+                })
+            })
+    }
+
+    /// Crops the patch at `(x, y, yaw)` into slot `n` of `patches`.
+    pub(crate) fn crop_into(
+        &self,
+        map: &TrayHeightmap,
+        (x, y, yaw): (f64, f64, f64),
+        patches: &mut Patches,
+        n: usize,
+    ) {
+        let px = self.along.len() * self.across.len();
+        let rgb = &mut patches.rgb[n * px * 3..(n + 1) * px * 3];
+        let depth = &mut patches.depth[n * px..(n + 1) * px];
+        let (cy, sy) = (yaw.cos(), yaw.sin());
+        let origin = map.height_at(x, y);
+        let mut k = 0;
+        for a in &self.along {
+            for b in &self.across {
+                let (qx, qy) = (x + a * cy - b * sy, y + a * sy + b * cy);
+                let (h, c) = map.sample_all(qx, qy);
+                for ch in 0..3 {
+                    rgb[k * 3 + ch] = (c[ch].clamp(0.0, 255.0) + 0.5) as u8;
+                }
+                depth[k] = h - origin;
+                k += 1;
+            }
+        }
     }
 }
 

@@ -9,7 +9,7 @@ use scoop_msgs::msg::PatchBatch;
 use scoop_msgs::sensor_msgs::Image;
 use scoop_msgs::std_msgs::Header;
 
-use crate::{crop_patches, PatchGeometry, Patches, PerceptionConfig, TrayHeightmap};
+use crate::{crop_patches, PatchGeometry, PatchSampler, Patches, PerceptionConfig, TrayHeightmap};
 
 /// Why a frame or a message was not used.
 #[derive(Debug, thiserror::Error, PartialEq)]
@@ -97,6 +97,216 @@ pub fn observe(
     let map = TrayHeightmap::from_rgbd(frame, tray_from_camera, &config.heightmap);
     let patches = crop_patches(&map, poses, &config.patch);
     TrayObservation { map, patches }
+}
+
+/// Observations of one tray over an episode, cropping again only the
+/// patches whose ground moved: a scoop disturbs a few of the 1,440
+/// patches, and the rest keep their crop byte for byte, so the model
+/// keeps their features too (GridPredictor::observe). Ground that has
+/// not moved is the same ground; what a new crop of it would add is
+/// sensor noise.
+pub struct TrayObserver {
+    config: PerceptionConfig,
+    poses: Vec<(f64, f64, f64)>,
+    change: ChangeThresholds,
+    /// Each cell as it was when it last moved (or first seen), and the patches.
+    reference: Option<(TrayHeightmap, Patches)>,
+}
+
+/// When a map cell counts as moved since its reference.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ChangeThresholds {
+    /// m of height, signed mean over the window; 0 crops every patch
+    /// every time.
+    pub height_m: f64,
+    /// Colour levels (0-255), the mean over the window of each cell's
+    /// largest channel change, after the frame's overall exposure and
+    /// white balance are matched to the reference's: disturbed grains
+    /// look rearranged.
+    pub colour: f64,
+    /// Cells (odd) of the square a change is averaged over.
+    pub window: usize,
+}
+
+/// What one observation cost.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ObserveStats {
+    pub patches: usize,
+    /// Patches cropped from this frame; the rest kept their earlier crop.
+    pub cropped: usize,
+}
+
+impl TrayObserver {
+    /// `change`: how far a map cell must move before the patches over it
+    /// are cropped again.
+    pub fn new(
+        config: PerceptionConfig,
+        poses: Vec<(f64, f64, f64)>,
+        change: ChangeThresholds,
+    ) -> Self {
+        Self {
+            config,
+            poses,
+            change,
+            reference: None,
+        }
+    }
+
+    pub fn poses(&self) -> &[(f64, f64, f64)] {
+        &self.poses
+    }
+
+    /// Forgets the earlier crops (a new terrain).
+    pub fn reset(&mut self) {
+        self.reference = None;
+    }
+
+    pub fn observe(
+        &mut self,
+        frame: &RgbdFrame,
+        tray_from_camera: &Isometry3<f64>,
+    ) -> (TrayObservation, ObserveStats) {
+        let map = TrayHeightmap::from_rgbd(frame, tray_from_camera, &self.config.heightmap);
+        let sampler = PatchSampler::new(&self.config.patch);
+        let total = self.poses.len();
+        let earlier = self.reference.take().filter(|(cells, patches)| {
+            self.change.height_m > 0.0
+                && (cells.nx, cells.ny) == (map.nx, map.ny)
+                && patches.count == total
+        });
+        let Some((mut cells, mut patches)) = earlier else {
+            let patches = crop_patches(&map, &self.poses, &self.config.patch);
+            self.reference = Some((map.clone(), patches.clone()));
+            let stats = ObserveStats {
+                patches: total,
+                cropped: total,
+            };
+            return (TrayObservation { map, patches }, stats);
+        };
+        let moved = moved_cells(&map, &cells, &self.change);
+        // A sample reads its cell and the next one (bilinear), and a moved
+        // cell stands for the averaging window around it: a patch is
+        // cropped again when a sample is within that reach of one.
+        let (nx, ny) = (map.nx, map.ny);
+        let reach = self.change.window / 2 + 1;
+        let mask: Vec<f64> = moved.iter().map(|&m| m as u8 as f64).collect();
+        let sums = CellSums::new(&mask, nx, ny);
+        let near: Vec<bool> = (0..nx * ny)
+            .map(|k| {
+                let (i, j) = (k % nx, k / nx);
+                sums.sum(
+                    i.saturating_sub(reach),
+                    j.saturating_sub(reach),
+                    (i + reach).min(nx - 1),
+                    (j + reach).min(ny - 1),
+                ) > 0.5
+            })
+            .collect();
+        let mut cropped = 0;
+        for (n, &pose) in self.poses.iter().enumerate() {
+            if sampler.touches(&map, pose, |i, j| near[j * nx + i]) {
+                sampler.crop_into(&map, pose, &mut patches, n);
+                cropped += 1;
+            }
+        }
+        for (k, _) in moved.iter().enumerate().filter(|(_, m)| **m) {
+            cells.height[k] = map.height[k];
+            cells.rgb[k] = map.rgb[k];
+        }
+        self.reference = Some((cells, patches.clone()));
+        let stats = ObserveStats {
+            patches: total,
+            cropped,
+        };
+        (TrayObservation { map, patches }, stats)
+    }
+}
+
+/// Cells of `map` that moved from `reference` by more than `change`, as
+/// averages over the `change.window` square around each cell: a scoop
+/// moves a patch of ground many cells wide, depth noise moves single
+/// cells (averaging 5x5 cells divides its spread by 5).
+fn moved_cells(
+    map: &TrayHeightmap,
+    reference: &TrayHeightmap,
+    change: &ChangeThresholds,
+) -> Vec<bool> {
+    let mean = |cells: &[[u8; 3]], ch: usize| {
+        cells.iter().map(|c| c[ch] as f64).sum::<f64>() / cells.len().max(1) as f64
+    };
+    // Exposure and white balance: one gain per channel over the frame,
+    // within what a camera's drift between two frames of one scene gives
+    // (a bigger shift is another scene, which a free gain would absorb).
+    let gain: [f64; 3] = std::array::from_fn(|ch| {
+        (mean(&map.rgb, ch) / mean(&reference.rgb, ch).max(1.0)).clamp(0.8, 1.25)
+    });
+    // Height signed (dug or piled), colour as the largest channel change
+    // (rearranged grains average out in a signed mean).
+    let height: Vec<f64> = map
+        .height
+        .iter()
+        .zip(&reference.height)
+        .map(|(h, r)| (h - r) as f64)
+        .collect();
+    let colour: Vec<f64> = map
+        .rgb
+        .iter()
+        .zip(&reference.rgb)
+        .map(|(c, r)| {
+            (0..3)
+                .map(|ch| (c[ch] as f64 - gain[ch] * r[ch] as f64).abs())
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    let (nx, ny) = (map.nx, map.ny);
+    let (height, colour) = (
+        CellSums::new(&height, nx, ny),
+        CellSums::new(&colour, nx, ny),
+    );
+    let r = change.window / 2;
+    (0..nx * ny)
+        .map(|k| {
+            let (i, j) = (k % nx, k / nx);
+            let (i0, j0, i1, j1) = (
+                i.saturating_sub(r),
+                j.saturating_sub(r),
+                (i + r).min(nx - 1),
+                (j + r).min(ny - 1),
+            );
+            let n = ((i1 - i0 + 1) * (j1 - j0 + 1)) as f64;
+            (height.sum(i0, j0, i1, j1) / n).abs() > change.height_m
+                || colour.sum(i0, j0, i1, j1) / n > change.colour
+        })
+        .collect()
+}
+
+/// Summed-area table of per-cell values: the sum over a box in O(1).
+struct CellSums {
+    nx: usize,
+    sums: Vec<f64>,
+}
+
+impl CellSums {
+    fn new(values: &[f64], nx: usize, ny: usize) -> Self {
+        let w = nx + 1;
+        let mut sums = vec![0.0; w * (ny + 1)];
+        for j in 0..ny {
+            for i in 0..nx {
+                sums[(j + 1) * w + i + 1] =
+                    values[j * nx + i] + sums[j * w + i + 1] + sums[(j + 1) * w + i]
+                        - sums[j * w + i];
+            }
+        }
+        Self { nx, sums }
+    }
+
+    /// Over cells i0..=i1, j0..=j1.
+    fn sum(&self, i0: usize, j0: usize, i1: usize, j1: usize) -> f64 {
+        let w = self.nx + 1;
+        let at = |i: usize, j: usize| self.sums[j * w + i];
+        at(i1 + 1, j1 + 1) + at(i0, j0) - at(i0, j1 + 1) - at(i1 + 1, j0)
+    }
 }
 
 /// The patches of a PatchBatch, checked against its own header fields.
@@ -240,6 +450,134 @@ mod tests {
             rgb: vec![0; 8 * 4 * 3],
             depth: vec![depth; 32],
         }
+    }
+
+    /// A straight-down camera 1 m over the tray centre seeing heights
+    /// `h(x, y)` and colours `c(x, y)`.
+    fn tray_frame(
+        h: impl Fn(f64, f64) -> f64,
+        c: impl Fn(f64, f64) -> [u8; 3],
+    ) -> (RgbdFrame, Isometry3<f64>) {
+        use nalgebra::{Matrix3, Rotation3, Translation3, UnitQuaternion};
+        let k = CameraIntrinsics {
+            width: 320,
+            height: 240,
+            fx: 300.0,
+            fy: 300.0,
+            cx: 159.5,
+            cy: 119.5,
+        };
+        let down = Rotation3::from_matrix_unchecked(Matrix3::new(
+            1.0, 0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, -1.0,
+        ));
+        let pose = Isometry3::from_parts(
+            Translation3::new(0.45, 0.3, 1.0),
+            UnitQuaternion::from_rotation_matrix(&down),
+        );
+        let (mut rgb, mut depth) = (vec![], vec![]);
+        for v in 0..k.height {
+            for u in 0..k.width {
+                let (xn, yn) = ((u as f64 - k.cx) / k.fx, (v as f64 - k.cy) / k.fy);
+                let mut z = 0.95;
+                for _ in 0..20 {
+                    z = 1.0 - h(0.45 + xn * z, 0.3 - yn * z);
+                }
+                depth.push(z as f32);
+                rgb.extend(c(0.45 + xn * z, 0.3 - yn * z));
+            }
+        }
+        let frame = RgbdFrame {
+            intrinsics: k,
+            rgb,
+            depth,
+        };
+        (frame, pose)
+    }
+
+    #[test]
+    fn only_patches_over_moved_ground_are_cropped_again() {
+        let config = PerceptionConfig::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/perception.yaml"),
+        )
+        .unwrap();
+        let poses: Vec<_> = (1..8)
+            .flat_map(|i| (1..5).map(move |j| (i as f64 * 0.1, j as f64 * 0.1)))
+            .flat_map(|(x, y)| [(x, y, 0.0), (x, y, 2.0)])
+            .collect();
+        let change = ChangeThresholds {
+            height_m: 0.003,
+            colour: 30.0,
+            window: 5,
+        };
+        let ground = |x: f64, y: f64| 0.05 + 0.01 * (20.0 * x).sin() * (15.0 * y).cos();
+        let sand = |x: f64, y: f64| {
+            [
+                (150.0 + 60.0 * (40.0 * x).sin()) as u8,
+                120,
+                (90.0 + 30.0 * y) as u8,
+            ]
+        };
+        let mut observer = TrayObserver::new(config, poses.clone(), change);
+        let (frame, pose) = tray_frame(ground, sand);
+        let (first, stats) = observer.observe(&frame, &pose);
+        assert_eq!((stats.patches, stats.cropped), (56, 56));
+        let (again, stats) = observer.observe(&frame, &pose);
+        assert_eq!(stats.cropped, 0);
+        assert_eq!(again.patches, first.patches);
+
+        // Brighter exposure over the whole frame: the same ground.
+        let mut bright = frame.clone();
+        bright
+            .rgb
+            .iter_mut()
+            .for_each(|c| *c = (*c as f32 * 1.1).min(255.0) as u8);
+        assert_eq!(observer.observe(&bright, &pose).1.cropped, 0);
+
+        // A scoop dug 2 cm out around (0.3, 0.2).
+        let dug = |x: f64, y: f64| {
+            let inside = (x - 0.3).abs() < 0.04 && (y - 0.2).abs() < 0.03;
+            ground(x, y) - if inside { 0.02 } else { 0.0 }
+        };
+        let (frame, pose) = tray_frame(dug, sand);
+        let (after, stats) = observer.observe(&frame, &pose);
+        assert!(stats.cropped > 0 && stats.cropped < 30, "{stats:?}");
+        let fresh = crop_patches(&after.map, &poses, &config.patch);
+        let px = config.patch.rows * config.patch.cols;
+        let patch = |p: &Patches, n: usize| p.depth[n * px..(n + 1) * px].to_vec();
+        for n in 0..poses.len() {
+            let (x, y, _) = poses[n];
+            let near = (x - 0.3).abs() < 0.25 && (y - 0.2).abs() < 0.25;
+            if patch(&after.patches, n) == patch(&first.patches, n) {
+                assert!(
+                    !((x - 0.3).abs() < 0.01 && (y - 0.2).abs() < 0.01),
+                    "patch {n} on the hole kept"
+                );
+            } else {
+                assert!(
+                    near,
+                    "patch {n} at {:?} far from the hole cropped again",
+                    poses[n]
+                );
+                assert_eq!(patch(&after.patches, n), patch(&fresh, n));
+            }
+        }
+
+        // A new terrain of the same height that looks different.
+        let gravel = |_: f64, y: f64| [60, (200.0 - 100.0 * y) as u8, 200];
+        let (frame, pose) = tray_frame(dug, gravel);
+        assert_eq!(observer.observe(&frame, &pose).1.cropped, 56);
+
+        // Height threshold 0: every patch every time.
+        let mut always = TrayObserver::new(
+            config,
+            poses,
+            ChangeThresholds {
+                height_m: 0.0,
+                ..change
+            },
+        );
+        always.observe(&frame, &pose);
+        assert_eq!(always.observe(&frame, &pose).1.cropped, 56);
     }
 
     #[test]

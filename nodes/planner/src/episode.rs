@@ -39,6 +39,10 @@ impl LoopError {
 pub struct Observed {
     pub observation_id: u64,
     pub map: TrayHeightmap,
+    /// s of the capture spent before the frame existed (rendering it in
+    /// process; over DDS the wait for a frame stamped after the request):
+    /// the camera's, not the decision's.
+    pub frame_s: f64,
 }
 
 /// The model's predictive distribution over the grid.
@@ -104,8 +108,10 @@ pub struct AttemptReport<'a> {
 /// of planning is the decision latency: frame to chosen action.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct AttemptTimings {
-    /// The observation: a fresh frame, tray map, patches (and, over DDS,
-    /// the service round trip and the height map's delivery).
+    /// Until the fresh frame existed (see `Observed::frame_s`).
+    pub frame_s: f64,
+    /// From the frame to the observation: tray map, patches (and, over
+    /// DDS, the service reply and the height map's delivery).
     pub capture_s: f64,
     /// The predictions (over DDS: the PatchBatch to the model node, its
     /// grid prediction, the predictions back).
@@ -119,6 +125,7 @@ pub struct AttemptTimings {
 }
 
 impl AttemptTimings {
+    /// Camera frame to chosen action.
     pub fn decision_s(&self) -> f64 {
         self.capture_s + self.predict_s + self.plan_s
     }
@@ -167,7 +174,8 @@ pub async fn run_episode<L: ScoopLoop>(
         let mut t = AttemptTimings::default();
         let clock = std::time::Instant::now();
         let observed = world.capture().await?;
-        t.capture_s = clock.elapsed().as_secs_f64();
+        t.frame_s = observed.frame_s;
+        t.capture_s = (clock.elapsed().as_secs_f64() - observed.frame_s).max(0.0);
         let clock = std::time::Instant::now();
         let predicted = if goal.policy.uses_model() {
             Some(
@@ -297,12 +305,13 @@ pub async fn run_episode<L: ScoopLoop>(
 /// Where each attempt's time went, as Markdown (ms).
 pub fn timings_markdown(timings: &[AttemptTimings]) -> String {
     let mut s = String::from(
-        "| attempt | capture (ms) | predict (ms) | plan (ms) | checks | decision (ms) | execute (s) | measure (ms) |\n|---|---|---|---|---|---|---|---|\n",
+        "| attempt | frame (ms) | capture (ms) | predict (ms) | plan (ms) | checks | decision (ms) | execute (s) | measure (ms) |\n|---|---|---|---|---|---|---|---|---|\n",
     );
     for (i, t) in timings.iter().enumerate() {
         s.push_str(&format!(
-            "| {} | {:.0} | {:.0} | {:.0} | {} | {:.0} | {:.1} | {:.0} |\n",
+            "| {} | {:.0} | {:.0} | {:.0} | {:.0} | {} | {:.0} | {:.1} | {:.0} |\n",
             i + 1,
+            1e3 * t.frame_s,
             1e3 * t.capture_s,
             1e3 * t.predict_s,
             1e3 * t.plan_s,

@@ -133,7 +133,10 @@ async fn run(args: Args) -> Result<()> {
                 Some(m) = patches.next() => match m {
                     Ok((batch, _)) => match patches_from_batch(&batch) {
                         Ok(p) => match predictor.observe(batch.observation_id, p.rgb, p.depth) {
-                            Ok(()) => true,
+                            Ok(computed) => {
+                                log::debug!("observation {}: CNN on {computed} of {} patches", batch.observation_id, p.count);
+                                true
+                            }
                             Err(e) => { log::warn!("skipping patches: {e}"); false }
                         },
                         Err(e) => { log::warn!("skipping patches: {e}"); false }

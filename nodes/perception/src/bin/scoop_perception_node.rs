@@ -18,13 +18,13 @@ use anyhow::Result;
 use clap::Parser;
 use scoop_core::config::load_yaml_section;
 use scoop_core::{ActionGrid, ParamFile, ScoopConfig};
-use scoop_msgs::msg::PatchBatch;
+use scoop_msgs::msg::{EpisodeStatus, PatchBatch};
 use scoop_msgs::sensor_msgs::{CameraInfo, Image};
 use scoop_msgs::srv::{CaptureObservation, CaptureObservationResponse};
 use scoop_msgs::std_msgs::Header;
 use scoop_msgs::tf2_msgs::TfMessage;
 use scoop_perception::node_config::PerceptionNodeConfig;
-use scoop_perception::observation::{check_frame, grid_poses, observe, tray_map_images};
+use scoop_perception::observation::{check_frame, grid_poses, tray_map_images, TrayObserver};
 use scoop_perception::{to_patch_batch, PerceptionConfig};
 use scoop_ros::names::{frames, services, topics};
 use scoop_ros::runner::{next_request, respond, NodeRuntime, StaticPose};
@@ -60,7 +60,7 @@ async fn run(args: Args) -> Result<()> {
     let fq_name = format!("{}/{}", args.namespace.trim_end_matches('/'), args.name);
     let scoop: ScoopConfig = params.get(&fq_name, "scoop")?;
     let grid = ActionGrid::new(&scoop.action_grid, &scoop.stiffness)?;
-    let poses = grid_poses(&grid);
+    let mut observer = TrayObserver::new(perception, grid_poses(&grid), node_config.recrop);
 
     let mut rt = NodeRuntime::start(&args.namespace, &args.name, args.use_sim_time)?;
     let node = &mut rt.node;
@@ -69,13 +69,16 @@ async fn run(args: Args) -> Result<()> {
     let infos =
         node.subscription::<CameraInfo>(topics::COLOR_CAMERA_INFO, qos::sensor_data_qos())?;
     let statics = node.subscription::<TfMessage>(topics::TF_STATIC, qos::latched_qos())?;
+    let episodes =
+        node.subscription::<EpisodeStatus>(topics::EPISODE_STATUS, qos::latched_qos())?;
+    let mut episode_id = String::new();
     let patches_out = node.publisher::<PatchBatch>(topics::PATCHES, qos::latched_history_qos(2))?;
     let heights_out = node.publisher::<Image>(topics::TRAY_HEIGHT_MAP, qos::latched_qos())?;
     let colour_out = node.publisher::<Image>(topics::TRAY_COLOR_MAP, qos::latched_qos())?;
     let server = node.service_server::<CaptureObservation>(services::CAPTURE_OBSERVATION)?;
     log::info!(
         "{} patches of {}x{} per observation; CaptureObservation on {}",
-        poses.len(),
+        observer.poses().len(),
         perception.patch.rows,
         perception.patch.cols,
         services::CAPTURE_OBSERVATION
@@ -87,6 +90,17 @@ async fn run(args: Args) -> Result<()> {
     while let Some((id, _request)) = next_request(&server, &rt.shutdown).await {
         if let Ok(mut s) = skipped.lock() {
             *s = None;
+        }
+        // Crops are kept within an episode: a new one may be on a new terrain.
+        while let Ok(Some((status, _))) = episodes.take() {
+            if !status.episode_id.is_empty() && status.episode_id != episode_id {
+                log::info!(
+                    "episode {:?}: every patch cropped afresh",
+                    status.episode_id
+                );
+                episode_id = status.episode_id;
+                observer.reset();
+            }
         }
         let skip = |why: String| {
             log::warn!("skipping a frame: {why}");
@@ -118,14 +132,18 @@ async fn run(args: Args) -> Result<()> {
         };
         let response = match tokio::time::timeout(deadline, attempt).await {
             Ok(Ok((frame, pose, stamp))) => {
-                let observation =
-                    tokio::task::block_in_place(|| observe(&frame, &pose, &perception, &poses));
+                let (observation, stats) =
+                    tokio::task::block_in_place(|| observer.observe(&frame, &pose));
                 // The stamp names the observation: unique per frame, and
                 // the same on the patches and the maps.
                 let observation_id = stamp.as_nanos() as u64;
                 let header = Header::new(stamp, frames::TRAY);
-                let batch =
-                    to_patch_batch(&observation.patches, &poses, header.clone(), observation_id);
+                let batch = to_patch_batch(
+                    &observation.patches,
+                    observer.poses(),
+                    header.clone(),
+                    observation_id,
+                );
                 let (heights, colour) = tray_map_images(&observation.map, header);
                 // The maps first: the planner reads them once it has the id.
                 let sent = [
@@ -145,7 +163,11 @@ async fn run(args: Args) -> Result<()> {
                 for e in sent.into_iter().filter_map(Result::err) {
                     log::warn!("observation {observation_id} not fully published: {e}");
                 }
-                log::info!("observation {observation_id}: {} patches", poses.len());
+                log::info!(
+                    "observation {observation_id}: {} patches, {} cropped from this frame",
+                    stats.patches,
+                    stats.cropped
+                );
                 CaptureObservationResponse {
                     success: true,
                     message: String::new(),
@@ -171,6 +193,7 @@ async fn run(args: Args) -> Result<()> {
     }
     drop((
         server,
+        episodes,
         colors,
         depths,
         infos,

@@ -159,6 +159,7 @@ impl ScoopLoop for DdsLoop<'_> {
         self.attempt += 1;
         self.status(EpisodeStatus::STATE_CAPTURING, "capturing")
             .await;
+        let requested = self.clock.now().as_nanos();
         let r = call(
             self.node,
             &self.wire.capture,
@@ -192,6 +193,8 @@ impl ScoopLoop for DdsLoop<'_> {
         Ok(Observed {
             observation_id: r.observation_id,
             map,
+            // On the suite's clock (the simulator's, which runs at wall speed).
+            frame_s: ((stamp - requested) as f64 * 1e-9).max(0.0),
         })
     }
 
@@ -326,9 +329,10 @@ impl ScoopLoop for DdsLoop<'_> {
     async fn attempted(&mut self, report: &AttemptReport<'_>) {
         let r = report.record;
         log::info!(
-            "attempt {}: decided in {:.0} ms (capture {:.0}, predict {:.0}, plan {:.0} over {} checks)",
+            "attempt {}: decided in {:.0} ms from the frame ({:.0} ms after the request; capture {:.0}, predict {:.0}, plan {:.0} over {} checks)",
             r.attempt,
             1e3 * report.timings.decision_s(),
+            1e3 * report.timings.frame_s,
             1e3 * report.timings.capture_s,
             1e3 * report.timings.predict_s,
             1e3 * report.timings.plan_s,
