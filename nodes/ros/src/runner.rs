@@ -1,11 +1,13 @@
 //! What every node of the suite does the same way: start (environment,
-//! signals, the node, its clock), answer a service, call one, read a
-//! static transform, stop in order. A node's main wires its topics to
+//! signals, the node, its clock), answer a service, call one, take an
+//! action goal and send its result, run one as a client, read a static
+//! transform, stop in order. A node's main wires its topics to
 //! library calls between `NodeRuntime::start` and `finish`.
 
 use std::time::Duration;
 
 use nalgebra::Isometry3;
+use ros2_client::action::{AsyncActionServer, ExecutingGoalHandle, GoalEndStatus};
 use ros2_client::service::{Client, Server};
 use ros2_client::Subscription;
 use scoop_msgs::tf2_msgs::TfMessage;
@@ -141,6 +143,81 @@ where
         }
     }
 }
+
+/// The next goal of an action server, accepted and started, as `check`
+/// makes it into the node's own form; None at shutdown. `check` may
+/// refuse a goal with a reason (logged, the goal rejected). Failures of
+/// the goal protocol are logged and the next goal is waited for.
+pub async fn next_goal<G, R, F, T>(
+    server: &AsyncActionServer<G, R, F>,
+    shutdown: &ShutdownSignal,
+    mut check: impl FnMut(G) -> Result<T, String>,
+) -> Option<(T, ExecutingGoalHandle<G>)>
+where
+    G: ros2_client::Message + Clone + 'static,
+    R: ros2_client::Message + Clone + 'static,
+    F: ros2_client::Message + 'static,
+{
+    loop {
+        let handle = tokio::select! {
+            _ = shutdown.requested() => return None,
+            h = server.receive_new_goal() => match h {
+                Ok(h) => h,
+                Err(e) => {
+                    log::warn!("receiving a goal failed: {e:?}");
+                    continue;
+                }
+            },
+        };
+        let Some(goal) = server.get_new_goal(handle.clone()) else {
+            continue;
+        };
+        let goal = match check(goal) {
+            Ok(g) => g,
+            Err(why) => {
+                log::warn!("rejecting goal {:?}: {why}", handle.goal_id());
+                if let Err(e) = server.reject_goal(handle).await {
+                    log::warn!("rejecting a goal failed: {e:?}");
+                }
+                continue;
+            }
+        };
+        let accepted = match server.accept_goal(handle).await {
+            Ok(a) => a,
+            Err(e) => {
+                log::warn!("accepting a goal failed: {e:?}");
+                continue;
+            }
+        };
+        match server.start_executing_goal(accepted).await {
+            Ok(executing) => return Some((goal, executing)),
+            Err(e) => log::warn!("starting a goal failed: {e:?}"),
+        }
+    }
+}
+
+/// Sends a goal's result when its client asks, waiting at most
+/// `RESULT_WAIT` for a client that never does.
+pub async fn send_result<G, R, F>(
+    server: &AsyncActionServer<G, R, F>,
+    handle: ExecutingGoalHandle<G>,
+    status: GoalEndStatus,
+    result: R,
+) where
+    G: ros2_client::Message + Clone + 'static,
+    R: ros2_client::Message + Clone + 'static,
+    F: ros2_client::Message + 'static,
+{
+    let sending = server.send_result_response(handle, status, result);
+    match tokio::time::timeout(RESULT_WAIT, sending).await {
+        Ok(Ok(())) => {}
+        Ok(Err(e)) => log::warn!("sending the result failed: {e:?}"),
+        Err(_) => log::warn!("no client asked for the result within {RESULT_WAIT:?}"),
+    }
+}
+
+/// How long a finished goal's result waits for its client to ask.
+pub const RESULT_WAIT: Duration = Duration::from_secs(30);
 
 /// One static transform, read from /tf_static the first time it is asked
 /// for and kept (the camera on its mount).

@@ -37,7 +37,8 @@ use scoop_msgs::std_msgs::{Float64MultiArray, Header, String as StringMsg};
 use scoop_msgs::trajectory_msgs::JointTrajectory;
 use scoop_ros::clock::SuiteClock;
 use scoop_ros::names::{actions, frames, topics};
-use scoop_ros::{qos, RosEnvironment, ShutdownSignal, SuiteNode};
+use scoop_ros::runner::{next_goal, send_result, NodeRuntime};
+use scoop_ros::{qos, ShutdownSignal};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -115,9 +116,9 @@ async fn run(args: Args) -> Result<()> {
             .with_context(|| format!("loading platform {}", args.platform.display()))?,
     );
     let c = platform.config.controller.clone();
-    let env = RosEnvironment::from_env()?;
-    let shutdown = ShutdownSignal::from_os_signals()?;
-    let mut node = SuiteNode::new(&env, &args.namespace, "controller")?;
+    let mut rt = NodeRuntime::start(&args.namespace, "controller", args.use_sim_time)?;
+    let (shutdown, clock) = (rt.shutdown.clone(), rt.clock.clone());
+    let node = &mut rt.node;
     // Sensor-data QoS reads both BEST_EFFORT and RELIABLE publishers.
     let joint_states =
         node.subscription::<JointState>(&c.joint_states_topic, qos::sensor_data_qos())?;
@@ -134,7 +135,6 @@ async fn run(args: Args) -> Result<()> {
     let server = AsyncActionServer::new(node.action_server::<ExecuteScoop>(&args.action)?);
     let executing =
         node.publisher::<ScoopTrajectory>(topics::EXECUTING_TRAJECTORY, qos::latched_qos())?;
-    let clock = SuiteClock::new(&mut node, args.use_sim_time, &shutdown)?;
     log::info!(
         "{}: {} joints, commands on {} ({:?}) at {} Hz; action {}; {} time",
         platform.config.name,
@@ -157,53 +157,31 @@ async fn run(args: Args) -> Result<()> {
         shutdown.clone(),
     ));
     let feedback_period = Duration::from_secs_f64(1.0 / args.feedback_rate);
-    loop {
-        tokio::select! {
-            _ = shutdown.requested() => break,
-            handle = server.receive_new_goal() => {
-                let handle = match handle {
-                    Ok(h) => h,
-                    Err(e) => {
-                        log::warn!("receiving a goal failed: {e:?}");
-                        continue;
-                    }
-                };
-                let Some(goal) = server.get_new_goal(handle.clone()) else { continue };
-                if let Err(e) = executing.async_publish(goal.trajectory.clone()).await {
-                    log::warn!("executing trajectory not announced: {e:?}");
-                }
-                let accepted = match server.accept_goal(handle).await {
-                    Ok(a) => a,
-                    Err(e) => {
-                        log::warn!("accepting a goal failed: {e:?}");
-                        continue;
-                    }
-                };
-                let executing_goal = match server.start_executing_goal(accepted).await {
-                    Ok(g) => g,
-                    Err(e) => {
-                        log::warn!("starting a goal failed: {e:?}");
-                        continue;
-                    }
-                };
-                let (status, result) = execute(&platform, &server, executing_goal.clone(), goal, &sensors, &commands, &clock, &shutdown, feedback_period).await;
-                log::info!("scoop ended: {:?}: {}", result.outcome, result.reason);
-                let sending = server.send_result_response(executing_goal, status, interfaces::result_msg(&result));
-                // The client asks for the result; do not wait forever for one that never does.
-                match tokio::time::timeout(Duration::from_secs(30), sending).await {
-                    Ok(Ok(())) => {}
-                    Ok(Err(e)) => log::warn!("sending the result failed: {e:?}"),
-                    Err(_) => log::warn!("no client asked for the result within 30 s"),
-                }
-            }
+    while let Some((goal, handle)) = next_goal(&server, &shutdown, Ok).await {
+        // Before the first command: the simulator models the arm's
+        // compliance from it.
+        if let Err(e) = executing.async_publish(goal.trajectory.clone()).await {
+            log::warn!("executing trajectory not announced: {e:?}");
         }
+        let (status, result) = execute(
+            &platform,
+            &server,
+            handle.clone(),
+            goal,
+            &sensors,
+            &commands,
+            &clock,
+            &shutdown,
+            feedback_period,
+        )
+        .await;
+        log::info!("scoop ended: {:?}: {}", result.outcome, result.reason);
+        send_result(&server, handle, status, interfaces::result_msg(&result)).await;
     }
     shutdown.request();
     let _ = reader.await;
-    drop(commands);
-    drop(executing);
-    drop(server);
-    node.shutdown().await;
+    drop((commands, executing, server));
+    rt.finish().await;
     Ok(())
 }
 

@@ -50,7 +50,7 @@ use scoop_planner::{
 };
 use scoop_ros::clock::SuiteClock;
 use scoop_ros::names::{actions, frames, services, topics};
-use scoop_ros::runner::{call, NodeRuntime};
+use scoop_ros::runner::{call, next_goal, send_result, NodeRuntime};
 use scoop_ros::{convert, qos, SuiteNode};
 use tokio::sync::watch;
 
@@ -533,41 +533,8 @@ async fn run(args: Args) -> Result<()> {
         config.policy,
         config.ucb_gamma
     );
-    loop {
-        let handle = tokio::select! {
-            _ = rt.shutdown.requested() => break,
-            h = server.receive_new_goal() => match h {
-                Ok(h) => h,
-                Err(e) => { log::warn!("receiving a goal failed: {e:?}"); continue; }
-            },
-        };
-        let Some(goal) = server.get_new_goal(handle.clone()) else {
-            continue;
-        };
-        let episode = match episode_goal(&goal, &config) {
-            Ok(g) => g,
-            Err(why) => {
-                log::warn!("rejecting episode {:?}: {why}", goal.episode_id);
-                if let Err(e) = server.reject_goal(handle).await {
-                    log::warn!("rejecting a goal failed: {e:?}");
-                }
-                continue;
-            }
-        };
-        let accepted = match server.accept_goal(handle).await {
-            Ok(a) => a,
-            Err(e) => {
-                log::warn!("accepting a goal failed: {e:?}");
-                continue;
-            }
-        };
-        let executing = match server.start_executing_goal(accepted).await {
-            Ok(g) => g,
-            Err(e) => {
-                log::warn!("starting a goal failed: {e:?}");
-                continue;
-            }
-        };
+    let check = |g: RunEpisodeGoal| episode_goal(&g, &config);
+    while let Some((episode, executing)) = next_goal(&server, &rt.shutdown, check).await {
         log::info!(
             "episode {:?}: B = {:.1} cm^3, at most {} attempts, {} (gamma {})",
             episode.episode_id,
@@ -673,12 +640,7 @@ async fn run(args: Args) -> Result<()> {
                 )
             }
         };
-        let sending = server.send_result_response(executing, status, result);
-        match tokio::time::timeout(Duration::from_secs(30), sending).await {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => log::warn!("sending the result failed: {e:?}"),
-            Err(_) => log::warn!("no client asked for the result within 30 s"),
-        }
+        send_result(&server, executing, status, result).await;
     }
     drop(server);
     drop(wire);

@@ -33,7 +33,8 @@ use scoop_msgs::tf2_msgs::TfMessage;
 use scoop_msgs::trajectory_msgs::JointTrajectory;
 use scoop_ros::camera::DepthEncoding;
 use scoop_ros::names::{frames, services, topics};
-use scoop_ros::{qos, RosEnvironment, ShutdownSignal, SuiteNode};
+use scoop_ros::qos;
+use scoop_ros::runner::{respond, NodeRuntime};
 use scoop_sim::tool_contact::ToolContact;
 use scoop_sim_node::arm::SimArm;
 use scoop_sim_node::clock::SimClock;
@@ -225,9 +226,10 @@ async fn run(args: Args) -> Result<()> {
         new_contact(arm_params.default_stiffness.paper_gains()),
     );
 
-    let env = RosEnvironment::from_env()?;
-    let shutdown = ShutdownSignal::from_os_signals()?;
-    let mut node = SuiteNode::new(&env, &args.namespace, &args.name)?;
+    // The simulator is the suite's clock (/clock): it runs on the wall's.
+    let mut rt = NodeRuntime::start(&args.namespace, &args.name, false)?;
+    let shutdown = rt.shutdown.clone();
+    let node = &mut rt.node;
     // RELIABLE, as realsense2_camera's default: reliable and best-effort
     // subscribers both match.
     let camera = Camera {
@@ -330,7 +332,7 @@ async fn run(args: Args) -> Result<()> {
                                 // The camera of a new terrain has its own small tilt.
                                 warn_unsent("/tf_static", tf_static.async_publish(static_frames(&world, clock.now())).await);
                             }
-                            warn_unsent("reset response", resets.async_send_response(id, response).await);
+                            respond(&resets, id, response).await;
                         }
                         Err(e) => log::warn!("reset request unreadable: {e:?}"),
                     }
@@ -372,7 +374,7 @@ async fn run(args: Args) -> Result<()> {
         forwards,
         executing,
     ));
-    node.shutdown().await;
+    rt.finish().await;
     Ok(())
 }
 
