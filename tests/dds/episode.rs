@@ -253,7 +253,13 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         ..Default::default()
     };
     let mut node = SuiteNode::new(&env, "/test", "episode_check").unwrap();
-    let batches: Vec<PatchBatch> = support::latched(&mut node, topics::PATCHES, 2).await;
+    let last = support_set.last().expect("a result").clone();
+    let batch: PatchBatch =
+        support::latched_find(&mut node, topics::PATCHES, 2, |b: &PatchBatch| {
+            b.observation_id == last.observation_id
+        })
+        .await
+        .expect("the last observation's patches");
     // The model conditions on the last result after the episode ends,
     // then predicts its observation again.
     let served: ScoopPredictions = {
@@ -315,11 +321,6 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         "the Cyclone peer's /scoop/chosen_action"
     );
     let (grid, scoop, planner) = grid_and_config();
-    let last = support_set.last().expect("a result").clone();
-    let batch = batches
-        .iter()
-        .find(|b| b.observation_id == last.observation_id)
-        .expect("the last observation's patches");
     assert_eq!(
         (served.observation_id, served.support_size as usize),
         (last.observation_id, support_set.len())
@@ -358,7 +359,7 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
             .condition(e.attempt, e.observation_id, e.grid_index, e.volume_cm3)
             .unwrap();
     }
-    let patches = patches_from_batch(batch).unwrap();
+    let patches = patches_from_batch(&batch).unwrap();
     local
         .observe(batch.observation_id, patches.rgb, patches.depth)
         .unwrap();

@@ -295,10 +295,11 @@ async fn an_rclpy_camera_driver_feeds_the_perception_node() {
         .find(|(s, _)| *s == stamp)
         .unwrap_or_else(|| panic!("the captured frame {stamp} among those seen here"))
         .1;
-    let batches: Vec<PatchBatch> = support::latched(&mut node, topics::PATCHES, 1).await;
-    let batch = batches
-        .iter()
-        .find(|b| b.observation_id == response.observation_id)
+    let batch: PatchBatch =
+        support::latched_find(&mut node, topics::PATCHES, 1, |b: &PatchBatch| {
+            b.observation_id == response.observation_id
+        })
+        .await
         .expect("the captured observation's PatchBatch");
 
     // The driver's pose (rclpy_peer.py camera-driver).

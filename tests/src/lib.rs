@@ -181,3 +181,29 @@ pub async fn latched<T: scoop_msgs::RosMessage + 'static>(
     let skip = got.len().saturating_sub(depth);
     got.into_iter().skip(skip).collect()
 }
+
+/// The first sample a latched topic hands a new reader that `wanted`
+/// accepts, within [`DELIVERY_TIMEOUT`]: for large samples (a 7.4 MB
+/// PatchBatch) that may arrive seconds apart on a loaded machine, where
+/// waiting for the topic to fall quiet would stop early.
+pub async fn latched_find<T: scoop_msgs::RosMessage + 'static>(
+    node: &mut scoop_ros::SuiteNode,
+    topic: &str,
+    depth: usize,
+    wanted: impl Fn(&T) -> bool,
+) -> Option<T> {
+    let sub = node
+        .subscription::<T>(topic, scoop_ros::qos::latched_history_qos(depth))
+        .unwrap();
+    tokio::time::timeout(DELIVERY_TIMEOUT, async {
+        loop {
+            if let Ok((m, _)) = sub.async_take().await {
+                if wanted(&m) {
+                    return m;
+                }
+            }
+        }
+    })
+    .await
+    .ok()
+}
