@@ -278,7 +278,7 @@ pub trait VolumeModel {
     /// Condition on `support` (may be empty) and predict `query`.
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError>;
     /// Features of `patches` ([P, 4, rows, cols] -> [P, F]) that no
-    /// support set changes, for `QueryBatch::with_features`; None where
+    /// support set changes, for `QueryBatch::for_grid_features`; None where
     /// adaptation changes the feature extractor itself (iMAML).
     fn patch_features(&self, patches: &Tensor) -> Option<Tensor>;
 }

@@ -220,8 +220,8 @@ impl GridPredictor {
     /// Keeps the patches of observation `id` (`count` patches of the
     /// grid, in grid order) and their features. A patch identical to the
     /// same patch of the latest observation (perception keeps the crop of
-    /// ground no scoop touched) keeps its tensor rows and features: only
-    /// the rest are converted and go through the CNN. Returns how many.
+    /// ground no scoop touched) keeps its features: only the rest are
+    /// converted and go through the CNN. Returns how many did.
     pub fn observe(
         &mut self,
         id: u64,
@@ -248,19 +248,7 @@ impl GridPredictor {
             id,
             reason: e.to_string(),
         };
-        let latest = self.recent.back();
-        let changed: Vec<usize> = match latest {
-            Some(o) => (0..self.grid.patches)
-                .filter(|&p| {
-                    rgb[p * px * 3..(p + 1) * px * 3] != o.rgb[p * px * 3..(p + 1) * px * 3]
-                        || depth[p * px..(p + 1) * px]
-                            .iter()
-                            .zip(&o.depth[p * px..(p + 1) * px])
-                            .any(|(a, b)| a.to_bits() != b.to_bits())
-                })
-                .collect(),
-            None => (0..self.grid.patches).collect(),
-        };
+        let all: Vec<usize> = (0..self.grid.patches).collect();
         let config = self.model.config();
         let convert = |which: &[usize]| -> Result<Tensor, ServingError> {
             let sub_rgb: Vec<u8> = which
@@ -277,30 +265,48 @@ impl GridPredictor {
                     .to_device(self.device),
             )
         };
-        let (inputs, computed) = match latest.map(|o| &o.inputs) {
-            Some(PatchInputs::Features(f)) if changed.is_empty() => {
-                (PatchInputs::Features(f.shallow_clone()), 0)
-            }
-            Some(PatchInputs::Features(f)) if changed.len() < self.grid.patches => {
-                let fresh = convert(&changed)?;
-                let index =
-                    Tensor::from_slice(&changed.iter().map(|&p| p as i64).collect::<Vec<_>>())
-                        .to_device(self.device);
-                match self.model.patch_features(&fresh) {
-                    Some(new) => (
-                        PatchInputs::Features(f.copy().index_copy(0, &index, &new)),
+        let (inputs, computed) = match self.recent.back() {
+            // A model with fixed features: only the changed patches' are new.
+            Some(Observed {
+                rgb: old_rgb,
+                depth: old_depth,
+                inputs: PatchInputs::Features(f),
+                ..
+            }) => {
+                let changed: Vec<usize> = all
+                    .iter()
+                    .copied()
+                    .filter(|&p| {
+                        rgb[p * px * 3..(p + 1) * px * 3] != old_rgb[p * px * 3..(p + 1) * px * 3]
+                            || depth[p * px..(p + 1) * px]
+                                .iter()
+                                .zip(&old_depth[p * px..(p + 1) * px])
+                                .any(|(a, b)| a.to_bits() != b.to_bits())
+                    })
+                    .collect();
+                if changed.is_empty() {
+                    (PatchInputs::Features(f.shallow_clone()), 0)
+                } else {
+                    let fresh =
+                        self.model
+                            .patch_features(&convert(&changed)?)
+                            .ok_or_else(|| ServingError::Observation {
+                                id,
+                                reason: "the model gave features before and none now".into(),
+                            })?;
+                    let index =
+                        Tensor::from_slice(&changed.iter().map(|&p| p as i64).collect::<Vec<_>>())
+                            .to_device(self.device);
+                    (
+                        PatchInputs::Features(f.copy().index_copy(0, &index, &fresh)),
                         changed.len(),
-                    ),
-                    None => (
-                        PatchInputs::Patches(convert(&(0..self.grid.patches).collect::<Vec<_>>())?),
-                        0,
-                    ),
+                    )
                 }
             }
             _ => {
-                let tensor = convert(&(0..self.grid.patches).collect::<Vec<_>>())?;
+                let tensor = convert(&all)?;
                 match self.model.patch_features(&tensor) {
-                    Some(f) => (PatchInputs::Features(f), self.grid.patches),
+                    Some(f) => (PatchInputs::Features(f), all.len()),
                     None => (PatchInputs::Patches(tensor), 0),
                 }
             }

@@ -87,18 +87,6 @@ pub struct TrayObservation {
     pub patches: Patches,
 }
 
-/// Builds the tray map from `frame` and crops a patch at each of `poses`.
-pub fn observe(
-    frame: &RgbdFrame,
-    tray_from_camera: &Isometry3<f64>,
-    config: &PerceptionConfig,
-    poses: &[(f64, f64, f64)],
-) -> TrayObservation {
-    let map = TrayHeightmap::from_rgbd(frame, tray_from_camera, &config.heightmap);
-    let patches = crop_patches(&map, poses, &config.patch);
-    TrayObservation { map, patches }
-}
-
 /// Observations of one tray over an episode, cropping again only the
 /// patches whose ground moved: a scoop disturbs a few of the 1,440
 /// patches, and the rest keep their crop byte for byte, so the model
