@@ -23,7 +23,11 @@ planner:
   max_plan_checks: 11520   # candidates tried in score order before an attempt gives up: the whole grid (~2 ms each)
   random_seed: 0           # the random policy's draws (with the episode id)
   scoop_shape: {width: 0.08, height: 0.035}  # what Vol-Max sweeps (sim.yaml's scoop)
-  prediction_timeout_s: 30.0  # then the observation is captured anew
+  # A model node restarted mid-episode never predicts the observation it was
+  # down for: after this wait the attempt captures anew, at most
+  # prediction_captures observations in all.
+  prediction_timeout_s: 20.0
+  prediction_captures: 3
 volume:
   limits:
     min_valid_fraction: 0.8  # of the empty scoop's pixels that must have depth

@@ -212,6 +212,14 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         "--seconds",
         "600",
     ]);
+    let env = RosEnvironment {
+        domain_id: suite.domain,
+        discovery: DiscoveryRange::Localhost,
+        ..Default::default()
+    };
+    let mut node = SuiteNode::new(&env, "/test", "episode_check").unwrap();
+    // Heard live from before the episode: see support::Heard.
+    let patches = support::Heard::<PatchBatch>::listen(&mut node, topics::PATCHES, 4);
     tokio::time::sleep(Duration::from_secs(2)).await;
     let (ok, text) = suite.scoop(&[
         "episode",
@@ -247,17 +255,9 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
 
     // The same observation and support set in process: the same
     // predictions, and the same choice for the last attempt.
-    let env = RosEnvironment {
-        domain_id: suite.domain,
-        discovery: DiscoveryRange::Localhost,
-        ..Default::default()
-    };
-    let mut node = SuiteNode::new(&env, "/test", "episode_check").unwrap();
     let last = support_set.last().expect("a result").clone();
-    let batch: PatchBatch =
-        support::latched_find(&mut node, topics::PATCHES, 2, |b: &PatchBatch| {
-            b.observation_id == last.observation_id
-        })
+    let batch: PatchBatch = patches
+        .find(|b| b.observation_id == last.observation_id)
         .await
         .expect("the last observation's patches");
     // The model conditions on the last result after the episode ends,

@@ -249,6 +249,7 @@ async fn an_rclpy_camera_driver_feeds_the_perception_node() {
     let capture = node
         .service_client::<CaptureObservation>(services::CAPTURE_OBSERVATION)
         .unwrap();
+    let patches = support::Heard::<PatchBatch>::listen(&mut node, topics::PATCHES, 2);
     // The frames the perception node may take, seen here too, until the
     // captured one (the stamp in the reply).
     let captured = std::sync::atomic::AtomicI64::new(i64::MAX);
@@ -295,10 +296,8 @@ async fn an_rclpy_camera_driver_feeds_the_perception_node() {
         .find(|(s, _)| *s == stamp)
         .unwrap_or_else(|| panic!("the captured frame {stamp} among those seen here"))
         .1;
-    let batch: PatchBatch =
-        support::latched_find(&mut node, topics::PATCHES, 1, |b: &PatchBatch| {
-            b.observation_id == response.observation_id
-        })
+    let batch: PatchBatch = patches
+        .find(|b| b.observation_id == response.observation_id)
         .await
         .expect("the captured observation's PatchBatch");
 
@@ -381,7 +380,7 @@ async fn the_model_node_skips_bad_patches_and_results() {
     );
     let mut node = SuiteNode::new(&env(domain), "/test", "model_feeder").unwrap();
     let patches = node
-        .publisher::<PatchBatch>(topics::PATCHES, qos::latched_history_qos(2))
+        .publisher::<PatchBatch>(topics::PATCHES, qos::latched_qos())
         .unwrap();
     let results = node
         .publisher::<ScoopResult>(topics::RESULT, qos::latched_history_qos(100))

@@ -182,28 +182,62 @@ pub async fn latched<T: scoop_msgs::RosMessage + 'static>(
     got.into_iter().skip(skip).collect()
 }
 
-/// The first sample a latched topic hands a new reader that `wanted`
-/// accepts, within [`DELIVERY_TIMEOUT`]: for large samples (a 7.4 MB
-/// PatchBatch) that may arrive seconds apart on a loaded machine, where
-/// waiting for the topic to fall quiet would stop early.
-pub async fn latched_find<T: scoop_msgs::RosMessage + 'static>(
-    node: &mut scoop_ros::SuiteNode,
-    topic: &str,
-    depth: usize,
-    wanted: impl Fn(&T) -> bool,
-) -> Option<T> {
-    let sub = node
-        .subscription::<T>(topic, scoop_ros::qos::latched_history_qos(depth))
-        .unwrap();
-    tokio::time::timeout(DELIVERY_TIMEOUT, async {
-        loop {
-            if let Ok((m, _)) = sub.async_take().await {
-                if wanted(&m) {
-                    return m;
+/// The samples of a topic heard live from now on, the `keep` most recent.
+///
+/// For large samples (a 7.4 MB PatchBatch) a reader should be there before
+/// they are published: a reader that joins later gets them from the
+/// writer's history, in 256-byte fragments, and what a burst loses is
+/// repaired at most 256 fragments a heartbeat: on a loaded 2-core machine,
+/// longer than a test should wait.
+pub struct Heard<T> {
+    heard: std::sync::Arc<std::sync::Mutex<std::collections::VecDeque<T>>>,
+    task: tokio::task::JoinHandle<()>,
+}
+
+impl<T: scoop_msgs::RosMessage + Send + 'static> Heard<T> {
+    /// Starts listening (reliable, volatile: no history) on the caller's
+    /// tokio runtime.
+    pub fn listen(node: &mut scoop_ros::SuiteNode, topic: &str, keep: usize) -> Self {
+        let sub = node
+            .subscription::<T>(topic, scoop_ros::qos::default_qos())
+            .unwrap();
+        let heard = std::sync::Arc::new(std::sync::Mutex::new(std::collections::VecDeque::new()));
+        let into = heard.clone();
+        let task = tokio::spawn(async move {
+            loop {
+                if let Ok((m, _)) = sub.async_take().await {
+                    let mut kept = into.lock().unwrap();
+                    kept.push_back(m);
+                    if kept.len() > keep.max(1) {
+                        kept.pop_front();
+                    }
                 }
             }
+        });
+        Self { heard, task }
+    }
+
+    /// The first kept sample `wanted` accepts, taken out, once heard
+    /// (within [`DELIVERY_TIMEOUT`]).
+    pub async fn find(&self, wanted: impl Fn(&T) -> bool) -> Option<T> {
+        let started = std::time::Instant::now();
+        loop {
+            {
+                let mut kept = self.heard.lock().unwrap();
+                if let Some(at) = kept.iter().position(&wanted) {
+                    return kept.remove(at);
+                }
+            }
+            if started.elapsed() > DELIVERY_TIMEOUT {
+                return None;
+            }
+            tokio::time::sleep(Duration::from_millis(50)).await;
         }
-    })
-    .await
-    .ok()
+    }
+}
+
+impl<T> Drop for Heard<T> {
+    fn drop(&mut self) {
+        self.task.abort();
+    }
 }

@@ -127,7 +127,7 @@ impl ScoopLoop for SimLoop {
         Ok(())
     }
 
-    async fn capture(&mut self) -> Result<Observed, LoopError> {
+    async fn capture(&mut self, _attempt: u32) -> Result<Observed, LoopError> {
         let clock = std::time::Instant::now();
         let frame = self.world.capture();
         let frame_s = clock.elapsed().as_secs_f64();
@@ -165,7 +165,7 @@ impl ScoopLoop for SimLoop {
         _episode_id: &str,
         observation_id: u64,
         support_size: usize,
-    ) -> Result<Predicted, LoopError> {
+    ) -> Result<Option<Predicted>, LoopError> {
         let p = self
             .predictor
             .as_ref()
@@ -182,10 +182,10 @@ impl ScoopLoop for SimLoop {
         let prediction = p
             .predict(observation_id)
             .map_err(|e| LoopError::step("model", e))?;
-        Ok(Predicted {
+        Ok(Some(Predicted {
             std: prediction.std_cm3(),
             mean: prediction.mean_cm3,
-        })
+        }))
     }
 
     async fn arm_joints(&mut self) -> Result<Option<Vec<f64>>, LoopError> {

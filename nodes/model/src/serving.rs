@@ -6,7 +6,12 @@
 //! The support set is journaled (one JSON line per result, flushed and
 //! synced before `condition` returns), with the patch each result's action
 //! was chosen on: a restarted server resumes the episode from the journal
-//! alone, whatever observations it has forgotten.
+//! alone, whatever observations it has forgotten. Beside the journal the
+//! latest observations are spooled (`<journal>.observations/`, written
+//! before their predictions are served): a result of one of them that
+//! arrives while the server is down can still be conditioned on when it
+//! comes back, without the observation's patches (7.4 MB) having to come
+//! again over DDS.
 
 use std::collections::VecDeque;
 use std::fs::{File, OpenOptions};
@@ -176,6 +181,12 @@ impl GridPredictor {
                 p.episode_id = episode;
                 p.support = entries;
             }
+            for (id, rgb, depth) in read_spool(&spool_dir(&path))? {
+                match p.remember(id, rgb, depth) {
+                    Ok(_) => log::info!("observation {id}: resumed from the spool"),
+                    Err(e) => log::warn!("spooled observation {id} not resumed: {e}"),
+                }
+            }
         }
         Ok(p)
     }
@@ -221,13 +232,28 @@ impl GridPredictor {
     /// grid, in grid order) and their features. A patch identical to the
     /// same patch of the latest observation (perception keeps the crop of
     /// ground no scoop touched) keeps its features: only the rest are
-    /// converted and go through the CNN. Returns how many did.
+    /// converted and go through the CNN. Returns how many did. With a
+    /// journal, the observation is spooled before this returns.
     pub fn observe(
         &mut self,
         id: u64,
         rgb: Vec<u8>,
         depth: Vec<f32>,
     ) -> Result<usize, ServingError> {
+        let computed = self.remember(id, rgb, depth)?;
+        if let (Some(journal), Some(o)) = (&self.journal, self.recent.back()) {
+            spool(
+                &spool_dir(journal),
+                id,
+                (self.rows, self.cols),
+                &o.rgb,
+                &o.depth,
+            )?;
+        }
+        Ok(computed)
+    }
+
+    fn remember(&mut self, id: u64, rgb: Vec<u8>, depth: Vec<f32>) -> Result<usize, ServingError> {
         let px = self.rows * self.cols;
         if depth.len() != self.grid.patches * px || rgb.len() != depth.len() * 3 {
             return Err(ServingError::Observation {
@@ -452,6 +478,123 @@ fn create(path: &Path) -> Result<File, ServingError> {
     File::create(path).map_err(|e| journal_error(path, e))
 }
 
+/// Observations spooled beside a journal: a result names the observation
+/// its action was chosen on, the latest or, if the next capture came
+/// first, the one before.
+pub const SPOOLED_OBSERVATIONS: usize = 2;
+
+const SPOOL_MAGIC: &[u8; 8] = b"SCOOPOB1";
+
+/// Where the observations of `journal` are spooled.
+pub fn spool_dir(journal: &Path) -> PathBuf {
+    let mut name = journal.file_name().unwrap_or_default().to_os_string();
+    name.push(".observations");
+    journal.with_file_name(name)
+}
+
+/// Spools observation `id` as the newest (written whole, then renamed in:
+/// a crash leaves the previous file set) and drops all but the newest
+/// [`SPOOLED_OBSERVATIONS`]. Not synced: it outlives the process, which is
+/// what a restart needs, not the machine.
+fn spool(
+    dir: &Path,
+    id: u64,
+    (rows, cols): (usize, usize),
+    rgb: &[u8],
+    depth: &[f32],
+) -> Result<(), ServingError> {
+    let err = |e: std::io::Error| journal_error(dir, e);
+    std::fs::create_dir_all(dir).map_err(err)?;
+    let mut names = spool_files(dir)?;
+    let next = names
+        .last()
+        .and_then(|n| n.split('-').nth(1).and_then(|s| s.parse::<u64>().ok()))
+        .map_or(0, |n| n + 1);
+    let mut bytes = Vec::with_capacity(32 + rgb.len() + depth.len() * 4);
+    bytes.extend_from_slice(SPOOL_MAGIC);
+    bytes.extend_from_slice(&id.to_le_bytes());
+    bytes.extend_from_slice(&(rows as u32).to_le_bytes());
+    bytes.extend_from_slice(&(cols as u32).to_le_bytes());
+    bytes.extend_from_slice(&(depth.len() as u64).to_le_bytes());
+    bytes.extend_from_slice(rgb);
+    for d in depth {
+        bytes.extend_from_slice(&d.to_le_bytes());
+    }
+    let name = format!("obs-{next:012}-{id}.bin");
+    let partial = dir.join(format!(".{name}.partial"));
+    std::fs::write(&partial, &bytes).map_err(err)?;
+    std::fs::rename(&partial, dir.join(&name)).map_err(err)?;
+    names.push(name);
+    // An observation spooled again (the same id) keeps only its newest file.
+    let tail = format!("-{id}.bin");
+    let keep: Vec<&String> = names
+        .iter()
+        .rev()
+        .filter(|n| n.ends_with(&tail))
+        .take(1)
+        .chain(names.iter().rev().filter(|n| !n.ends_with(&tail)))
+        .take(SPOOLED_OBSERVATIONS)
+        .collect();
+    for n in &names {
+        if !keep.contains(&n) {
+            std::fs::remove_file(dir.join(n)).map_err(err)?;
+        }
+    }
+    Ok(())
+}
+
+/// The spool's file names, oldest first.
+fn spool_files(dir: &Path) -> Result<Vec<String>, ServingError> {
+    if !dir.exists() {
+        return Ok(vec![]);
+    }
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .map_err(|e| journal_error(dir, e))?
+        .filter_map(|e| e.ok()?.file_name().into_string().ok())
+        .filter(|n| n.starts_with("obs-") && n.ends_with(".bin"))
+        .collect();
+    names.sort();
+    Ok(names)
+}
+
+/// The spooled observations, oldest first, as (id, rgb, depth); a file
+/// that does not read back whole is skipped with a warning (the journal,
+/// not the spool, is what the server acknowledged).
+pub fn read_spool(dir: &Path) -> Result<Vec<(u64, Vec<u8>, Vec<f32>)>, ServingError> {
+    let mut out = vec![];
+    for name in spool_files(dir)? {
+        let path = dir.join(&name);
+        let bytes = std::fs::read(&path).map_err(|e| journal_error(&path, e))?;
+        match parse_spooled(&bytes) {
+            Some(o) => out.push(o),
+            None => log::warn!(
+                "{}: not a whole spooled observation; skipped",
+                path.display()
+            ),
+        }
+    }
+    Ok(out)
+}
+
+fn parse_spooled(b: &[u8]) -> Option<(u64, Vec<u8>, Vec<f32>)> {
+    let word = |at: usize, n: usize| b.get(at..at + n);
+    if word(0, 8)? != SPOOL_MAGIC {
+        return None;
+    }
+    let id = u64::from_le_bytes(word(8, 8)?.try_into().ok()?);
+    let n = usize::try_from(u64::from_le_bytes(word(24, 8)?.try_into().ok()?)).ok()?;
+    let rgb = word(32, n.checked_mul(3)?)?.to_vec();
+    let depth_bytes = b.get(32 + 3 * n..)?;
+    if depth_bytes.len() != n.checked_mul(4)? {
+        return None;
+    }
+    let depth = depth_bytes
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    Some((id, rgb, depth))
+}
+
 /// The episode and support set of a journal; a torn last line (the writer
 /// killed mid-write, before the sync that acknowledges it) is dropped.
 pub fn read_journal(path: &Path) -> Result<(String, Vec<SupportEntry>), ServingError> {
@@ -525,6 +668,51 @@ mod tests {
     }
 
     #[test]
+    fn a_result_that_arrives_while_the_server_is_down_is_conditioned_on_the_spooled_observation() {
+        let dir = std::env::temp_dir().join(format!("scoop_spool_{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let journal = dir.join("support.jsonl");
+        let spooled = spool_dir(&journal);
+        let mut p = predictor(Some(journal.clone()));
+        p.start_episode("e1").unwrap();
+        for (id, seed) in [(10, 3), (11, 5), (12, 7)] {
+            let (rgb, depth) = patches(seed);
+            p.observe(id, rgb, depth).unwrap();
+        }
+        // Observing 11 again keeps one file of it, the newest.
+        let (rgb, depth) = patches(5);
+        p.observe(11, rgb, depth).unwrap();
+        let ids: Vec<u64> = read_spool(&spooled).unwrap().iter().map(|o| o.0).collect();
+        assert_eq!(
+            ids,
+            vec![12, 11],
+            "the newest {SPOOLED_OBSERVATIONS}, oldest first"
+        );
+        let expected = {
+            let mut live = predictor(None);
+            live.start_episode("e1").unwrap();
+            let (rgb, depth) = patches(7);
+            live.observe(12, rgb, depth).unwrap();
+            live.condition(1, 12, 5, 42.0).unwrap();
+            live.predict(12).unwrap()
+        };
+        drop(p);
+        // Restarted: the result of observation 12 comes in now.
+        let mut q = predictor(Some(journal.clone()));
+        assert_eq!(q.latest_observation(), Some(11));
+        assert!(q.condition(1, 12, 5, 42.0).unwrap());
+        assert_eq!(q.predict(12).unwrap(), expected);
+        // A file that does not read back whole is skipped, not fatal.
+        let names = spool_files(&spooled).unwrap();
+        let first = spooled.join(&names[0]);
+        let bytes = std::fs::read(&first).unwrap();
+        std::fs::write(&first, &bytes[..bytes.len() - 1]).unwrap();
+        let ids: Vec<u64> = read_spool(&spooled).unwrap().iter().map(|o| o.0).collect();
+        assert_eq!(ids, vec![11]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
     fn unchanged_patches_keep_their_features_and_the_predictions_are_the_same() {
         let mut p = predictor(None);
         let (rgb, depth) = patches(7);
@@ -570,13 +758,10 @@ mod tests {
         // Action 5 uses patch 1 (4 actions per patch): its prediction moved toward 42.
         assert!((posterior.mean_cm3[5] - 42.0).abs() < (prior.mean_cm3[5] - 42.0).abs());
 
-        // A new process: only the journal survives.
+        // A new process: the journal and the spooled observation survive.
         let mut q = predictor(Some(journal.clone()));
         assert_eq!((q.episode_id(), q.support().len()), ("e1", 1));
-        assert!(matches!(
-            q.predict(10),
-            Err(ServingError::UnknownObservation(10))
-        ));
+        assert_eq!(q.predict(10).unwrap(), posterior);
         let (rgb, depth) = patches(7);
         q.observe(10, rgb, depth).unwrap();
         assert_eq!(q.predict(10).unwrap(), posterior);

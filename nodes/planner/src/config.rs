@@ -23,6 +23,8 @@ pub struct PlannerConfig {
     pub scoop_shape: ScoopShape,
     /// s to wait for predictions of an observation before capturing anew.
     pub prediction_timeout_s: f64,
+    /// Observations an attempt captures before it gives up on predictions.
+    pub prediction_captures: u32,
 }
 
 impl Validate for PlannerConfig {
@@ -54,6 +56,14 @@ impl Validate for PlannerConfig {
             0.1,
             600.0,
         )?;
+        if p.prediction_captures == 0 || p.prediction_captures > 100 {
+            return Err(ConfigError::invalid(
+                s,
+                "prediction_captures",
+                p.prediction_captures,
+                "must be within [1, 100]",
+            ));
+        }
         Ok(())
     }
 }

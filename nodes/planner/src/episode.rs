@@ -56,16 +56,19 @@ pub struct Predicted {
 pub trait ScoopLoop {
     /// A new episode: the model's support set starts empty.
     async fn start(&mut self, episode_id: &str) -> Result<(), LoopError>;
-    /// A fresh observation, taken with the arm out of the camera's view.
-    async fn capture(&mut self) -> Result<Observed, LoopError>;
+    /// A fresh observation for `attempt`, taken with the arm out of the
+    /// camera's view.
+    async fn capture(&mut self, attempt: u32) -> Result<Observed, LoopError>;
     /// Predictions for `observation_id` conditioned on exactly
-    /// `support_size` results of `episode_id`.
+    /// `support_size` results of `episode_id`; `None` if none came within
+    /// the loop's wait (a model node that was down when the observation
+    /// was published never predicts it: the episode captures anew).
     async fn predict(
         &mut self,
         episode_id: &str,
         observation_id: u64,
         support_size: usize,
-    ) -> Result<Predicted, LoopError>;
+    ) -> Result<Option<Predicted>, LoopError>;
     /// The arm's joints now (the controller plans its transfer from them),
     /// if known.
     async fn arm_joints(&mut self) -> Result<Option<Vec<f64>>, LoopError>;
@@ -172,25 +175,43 @@ pub async fn run_episode<L: ScoopLoop>(
     let mut timings: Vec<AttemptTimings> = Vec::new();
     for attempt in 1..=goal.max_attempts {
         let mut t = AttemptTimings::default();
-        let clock = std::time::Instant::now();
-        let observed = world.capture().await?;
-        t.frame_s = observed.frame_s;
-        t.capture_s = (clock.elapsed().as_secs_f64() - observed.frame_s).max(0.0);
-        let clock = std::time::Instant::now();
-        let predicted = if goal.policy.uses_model() {
-            Some(
-                world
-                    .predict(
-                        &goal.episode_id,
-                        observed.observation_id,
-                        support_size(&records),
-                    )
-                    .await?,
-            )
-        } else {
-            None
+        let mut captures = 0;
+        let (observed, predicted) = loop {
+            captures += 1;
+            let clock = std::time::Instant::now();
+            let observed = world.capture(attempt).await?;
+            t.frame_s = observed.frame_s;
+            t.capture_s = (clock.elapsed().as_secs_f64() - observed.frame_s).max(0.0);
+            if !goal.policy.uses_model() {
+                break (observed, None);
+            }
+            let clock = std::time::Instant::now();
+            let predicted = world
+                .predict(
+                    &goal.episode_id,
+                    observed.observation_id,
+                    support_size(&records),
+                )
+                .await?;
+            t.predict_s += clock.elapsed().as_secs_f64();
+            match predicted {
+                Some(p) => break (observed, Some(p)),
+                None if captures < config.prediction_captures => log::warn!(
+                    "attempt {attempt}: no predictions for observation {}; capturing anew",
+                    observed.observation_id
+                ),
+                None => {
+                    return Err(LoopError::step(
+                        "predict",
+                        format!(
+                            "no predictions on {} results of {:?} for {captures} observations in a row: is the model node running?",
+                            support_size(&records),
+                            goal.episode_id
+                        ),
+                    ))
+                }
+            }
         };
-        t.predict_s = clock.elapsed().as_secs_f64();
         let clock = std::time::Instant::now();
         let inputs = match (&predicted, goal.policy) {
             (Some(p), _) => ScoreInputs::Model {
@@ -355,4 +376,121 @@ pub fn attempts_markdown(records: &[ScoopRecord]) -> String {
         ));
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use scoop_core::config::load_yaml_section;
+    use scoop_core::ScoopConfig;
+
+    /// A flat tray whose model answers only some observations.
+    struct Flaky {
+        answered: Box<dyn Fn(u64) -> bool>,
+        next_observation: u64,
+        captured: Vec<(u32, u64)>,
+        recorded: Vec<(u32, u64)>,
+        actions: usize,
+    }
+
+    impl ScoopLoop for Flaky {
+        async fn start(&mut self, _: &str) -> Result<(), LoopError> {
+            Ok(())
+        }
+        async fn capture(&mut self, attempt: u32) -> Result<Observed, LoopError> {
+            self.next_observation += 1;
+            self.captured.push((attempt, self.next_observation));
+            Ok(Observed {
+                observation_id: self.next_observation,
+                map: TrayHeightmap {
+                    origin: [0.0, 0.0],
+                    nx: 225,
+                    ny: 150,
+                    cell: 0.004,
+                    height: vec![0.1; 225 * 150],
+                    rgb: vec![[0; 3]; 225 * 150],
+                },
+                frame_s: 0.0,
+            })
+        }
+        async fn predict(
+            &mut self,
+            _: &str,
+            observation_id: u64,
+            _: usize,
+        ) -> Result<Option<Predicted>, LoopError> {
+            Ok((self.answered)(observation_id).then(|| Predicted {
+                mean: vec![10.0; self.actions],
+                std: vec![1.0; self.actions],
+            }))
+        }
+        async fn arm_joints(&mut self) -> Result<Option<Vec<f64>>, LoopError> {
+            Ok(None)
+        }
+        async fn execute(&mut self, _: &PlannedScoop) -> Result<(ScoopStatus, String), LoopError> {
+            Ok((ScoopStatus::Succeeded, String::new()))
+        }
+        async fn measure(&mut self, _: &str, _: u32) -> Result<Result<f64, String>, LoopError> {
+            Ok(Ok(5.0))
+        }
+        async fn record(&mut self, r: &ScoopRecord) -> Result<(), LoopError> {
+            self.recorded.push((r.attempt, r.observation_id));
+            Ok(())
+        }
+    }
+
+    fn run(answered: impl Fn(u64) -> bool + 'static) -> (Result<EpisodeOutcome, LoopError>, Flaky) {
+        let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let platform =
+            Platform::load(&root.join("config/platforms/uiuc_ur5e.yaml"), &root).unwrap();
+        let scoop = ScoopConfig::paper_defaults();
+        let grid = ActionGrid::new(&scoop.action_grid, &scoop.stiffness).unwrap();
+        let config: PlannerConfig =
+            load_yaml_section(&root.join("config/loop.yaml"), "planner").unwrap();
+        assert_eq!(config.prediction_captures, 3);
+        let mut world = Flaky {
+            answered: Box::new(answered),
+            next_observation: 0,
+            captured: vec![],
+            recorded: vec![],
+            actions: grid.len(),
+        };
+        let goal = EpisodeGoal {
+            episode_id: "flaky".into(),
+            threshold_cm3: 100.0,
+            max_attempts: 2,
+            policy: Policy::Ucb,
+            ucb_gamma: 2.0,
+        };
+        let outcome = futures::executor::block_on(run_episode(
+            &mut world,
+            &platform,
+            &grid,
+            &scoop.trajectory,
+            &config,
+            &goal,
+        ));
+        (outcome, world)
+    }
+
+    #[test]
+    fn an_observation_the_model_never_predicts_is_captured_anew_within_the_budget() {
+        // Observations 1 and 2 go unanswered (a model node restarting).
+        let (outcome, world) = run(|id| id > 2);
+        let outcome = outcome.unwrap();
+        assert_eq!(outcome.records.len(), 2, "{}", outcome.message);
+        assert_eq!(world.captured, vec![(1, 1), (1, 2), (1, 3), (2, 4)]);
+        // Each result names the observation its action was chosen on.
+        assert_eq!(world.recorded, vec![(1, 3), (2, 4)]);
+
+        // Never answered: the attempt gives up after three captures.
+        let (outcome, world) = run(|_| false);
+        let e = outcome
+            .err()
+            .expect("no predictions is an error")
+            .to_string();
+        assert!(e.contains("for 3 observations in a row"), "{e}");
+        assert_eq!(world.captured.len(), 3);
+        assert!(world.recorded.is_empty());
+    }
 }

@@ -137,6 +137,7 @@ impl RosEnvironment {
 
     /// Creates the DDS context this environment asks for.
     pub fn create_context(&self) -> Result<Context, RosError> {
+        warn_if_receive_buffers_are_small();
         let mut builder = DomainParticipantBuilder::new(self.domain_id);
         if self.discovery == DiscoveryRange::Localhost {
             builder = builder.with_only_networks([Ipv4Addr::LOCALHOST]);
@@ -147,6 +148,35 @@ impl RosEnvironment {
         Context::from_domain_participant(participant)
             .map_err(|e| RosError::Create(format!("ROS context: {e:?}")))
     }
+}
+
+/// Bytes one socket must queue for the suite's largest sample to arrive in
+/// one burst: a PatchBatch (1,440 RGB-D patches, 7.4 MB) goes out as ~29,000
+/// 256-byte fragments, and what the receive buffer drops is repaired at
+/// most 256 fragments a heartbeat (seconds to tens of seconds). RustDDS
+/// asks 8 MiB; Linux grants at most net.core.rmem_max, doubled.
+const LARGEST_BURST_BYTES: u64 = 8 << 20;
+
+/// Warns (once per process) where the kernel caps receive buffers below
+/// [`LARGEST_BURST_BYTES`]: measured here, with 2 MiB buffers the model node
+/// never receives a whole PatchBatch.
+fn warn_if_receive_buffers_are_small() {
+    static CHECKED: std::sync::Once = std::sync::Once::new();
+    CHECKED.call_once(|| {
+        let Ok(text) = std::fs::read_to_string("/proc/sys/net/core/rmem_max") else {
+            return;
+        };
+        if let Ok(max) = text.trim().parse::<u64>() {
+            if max.saturating_mul(2) < LARGEST_BURST_BYTES {
+                log::warn!(
+                    "net.core.rmem_max is {max} bytes: DDS sockets get {} of the {} a PatchBatch needs to arrive whole, and the loop will stall; raise it: sysctl -w net.core.rmem_max={}",
+                    max * 2,
+                    LARGEST_BURST_BYTES,
+                    LARGEST_BURST_BYTES / 2
+                );
+            }
+        }
+    });
 }
 
 #[cfg(test)]

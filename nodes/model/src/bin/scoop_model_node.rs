@@ -5,9 +5,9 @@
 //! every action of the grid, conditioned on the current episode's results
 //! (/scoop/result). The episode is the one /scoop/episode_status names (a
 //! new one starts with an empty support set). The support set is journaled
-//! (synced before it is used); started again after a crash, the node
-//! resumes the episode from the journal, and the latched patches and
-//! results bring it up to date. Whenever the support set changes, the
+//! (synced before it is used) and the latest observations spooled beside
+//! it; started again after a crash, the node resumes the episode from
+//! them, and the latched results and latest patches bring it up to date. Whenever the support set changes, the
 //! latest observation is predicted again, so whichever of a result and
 //! the next patches arrives first, the planner gets predictions that
 //! include the result.
@@ -100,7 +100,9 @@ async fn run(args: Args) -> Result<()> {
 
     let mut rt = NodeRuntime::start(&args.namespace, &args.name, args.use_sim_time)?;
     let node = &mut rt.node;
-    let patches = node.subscription::<PatchBatch>(topics::PATCHES, qos::latched_history_qos(2))?;
+    // The latest batch only: older ones a restart needs are in the spool,
+    // and each is 7.4 MB a late reader takes from the writer's history.
+    let patches = node.subscription::<PatchBatch>(topics::PATCHES, qos::latched_qos())?;
     let results =
         node.subscription::<ScoopResult>(topics::RESULT, qos::latched_history_qos(RESULT_HISTORY))?;
     let episodes =

@@ -72,7 +72,9 @@ async fn run(args: Args) -> Result<()> {
     let episodes =
         node.subscription::<EpisodeStatus>(topics::EPISODE_STATUS, qos::latched_qos())?;
     let mut episode_id = String::new();
-    let patches_out = node.publisher::<PatchBatch>(topics::PATCHES, qos::latched_history_qos(2))?;
+    // Latched, the latest only: a late reader takes it from the history
+    // (7.4 MB); the model node spools what it needs of older ones.
+    let patches_out = node.publisher::<PatchBatch>(topics::PATCHES, qos::latched_qos())?;
     let heights_out = node.publisher::<Image>(topics::TRAY_HEIGHT_MAP, qos::latched_qos())?;
     let colour_out = node.publisher::<Image>(topics::TRAY_COLOR_MAP, qos::latched_qos())?;
     let server = node.service_server::<CaptureObservation>(services::CAPTURE_OBSERVATION)?;

@@ -155,8 +155,8 @@ impl ScoopLoop for DdsLoop<'_> {
         Ok(())
     }
 
-    async fn capture(&mut self) -> Result<Observed, LoopError> {
-        self.attempt += 1;
+    async fn capture(&mut self, attempt: u32) -> Result<Observed, LoopError> {
+        self.attempt = attempt;
         self.status(EpisodeStatus::STATE_CAPTURING, "capturing")
             .await;
         let requested = self.clock.now().as_nanos();
@@ -203,24 +203,20 @@ impl ScoopLoop for DdsLoop<'_> {
         episode_id: &str,
         observation_id: u64,
         support_size: usize,
-    ) -> Result<Predicted, LoopError> {
+    ) -> Result<Option<Predicted>, LoopError> {
         self.status(EpisodeStatus::STATE_PREDICTING, "waiting for predictions")
             .await;
         let wait = Duration::from_secs_f64(self.config.prediction_timeout_s);
         let p = wait_for(&mut self.wire.predictions, wait, |p| {
-            p.observation_id == observation_id && p.episode_id == episode_id && p.support_size as usize == support_size
+            p.observation_id == observation_id
+                && p.episode_id == episode_id
+                && p.support_size as usize == support_size
         })
-        .await
-        .ok_or_else(|| {
-            LoopError::step(
-                "predict",
-                format!("no predictions for observation {observation_id} on {support_size} results of {episode_id:?} within {wait:?}: is scoop_model_node running?"),
-            )
-        })?;
-        Ok(Predicted {
+        .await;
+        Ok(p.map(|p| Predicted {
             mean: p.mean,
             std: p.std,
-        })
+        }))
     }
 
     async fn arm_joints(&mut self) -> Result<Option<Vec<f64>>, LoopError> {
