@@ -80,9 +80,12 @@ pub fn train(args: TrainArgs) -> Result<()> {
     Ok(())
 }
 
+/// Where every `scoop eval` command finds its data and checkpoints and
+/// writes its reports.
 #[derive(Args)]
-pub struct EvalArgs {
-    /// The dataset the checkpoints train on (when trained here).
+pub struct EvalPaths {
+    /// The dataset the checkpoints train on (when trained here); its test
+    /// split is evaluated.
     #[arg(long, default_value = "data/sim")]
     data: PathBuf,
     /// Evaluate trained checkpoints on the test split of another dataset
@@ -96,6 +99,12 @@ pub struct EvalArgs {
     /// Report folder.
     #[arg(long, default_value = "reports/eval")]
     out: PathBuf,
+}
+
+#[derive(Args)]
+pub struct EvalArgs {
+    #[command(flatten)]
+    paths: EvalPaths,
     #[arg(long, default_value = "config/model.yaml")]
     config: PathBuf,
     /// Methods (default: those of the experiment).
@@ -128,6 +137,72 @@ pub enum EvalCommand {
     Ablation(EvalArgs),
     /// Every method, both experiments and the ablation; trains what is missing.
     All(EvalArgs),
+    /// Closed-loop rollouts in simulation: the adaptive loop per method on
+    /// every scoopable test terrain, the terrain evolving (the paper's
+    /// physical trials).
+    Rollouts(RolloutArgs),
+}
+
+#[derive(Args)]
+pub struct RolloutArgs {
+    /// The test split gives the terrains and their B.
+    #[command(flatten)]
+    paths: EvalPaths,
+    /// Folder with the simulator's assets and scoop, loop, sim_node and model YAML.
+    #[arg(long, default_value = "config")]
+    config_dir: PathBuf,
+    #[arg(long, default_value = "config/platforms/uiuc_ur5e.yaml")]
+    platform: PathBuf,
+    /// Methods and policies (sl, kcmd, kcmd-random, kcmd-manual, dkmt, cnp,
+    /// imaml, volmax, random; default: all).
+    #[arg(long, value_delimiter = ',', value_parser = parse_contender)]
+    methods: Vec<scoop_eval::rollouts::Contender>,
+    #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
+    seeds: Vec<u64>,
+    /// Attempts before an episode counts as a failure.
+    #[arg(long, default_value_t = 20)]
+    budget: u32,
+    #[arg(long, default_value_t = 2.0)]
+    gamma: f64,
+    /// Only the first N scoopable test terrains.
+    #[arg(long)]
+    terrains: Option<usize>,
+}
+
+fn parse_contender(s: &str) -> Result<scoop_eval::rollouts::Contender, String> {
+    scoop_eval::rollouts::Contender::parse(s).ok_or_else(|| {
+        format!("--methods {s:?}: one of sl, kcmd, kcmd-random, kcmd-manual, dkmt, cnp, imaml, volmax, random")
+    })
+}
+
+fn rollouts(args: RolloutArgs) -> Result<()> {
+    let options = scoop_eval::rollouts::RolloutOptions {
+        data: args.paths.test_data.unwrap_or(args.paths.data),
+        models: args.paths.models,
+        config_dir: args.config_dir,
+        platform: args.platform,
+        contenders: if args.methods.is_empty() {
+            scoop_eval::rollouts::Contender::PAPER.to_vec()
+        } else {
+            args.methods
+        },
+        seeds: args.seeds,
+        budget: args.budget,
+        gamma: args.gamma,
+        terrain_limit: args.terrains,
+        progress: true,
+    };
+    if options.budget == 0 {
+        anyhow::bail!("--budget 0: at least one attempt");
+    }
+    let rows = scoop_eval::rollouts::run(&options)?;
+    let md = scoop_eval::rollouts::write_reports(&rows, options.budget, &args.paths.out)?;
+    println!("{}", md.split("\n## Episodes").next().unwrap_or(&md));
+    log::info!(
+        "rollouts in {}",
+        args.paths.out.join("rollouts.md").display()
+    );
+    Ok(())
 }
 
 pub fn eval(command: EvalCommand) -> Result<()> {
@@ -149,11 +224,12 @@ pub fn eval(command: EvalCommand) -> Result<()> {
             false,
         ),
         EvalCommand::All(a) => (a, true, true, Method::ALL.to_vec(), true),
+        EvalCommand::Rollouts(a) => return rollouts(a),
     };
     let options = scoop_eval::suite::SuiteOptions {
-        data: args.data,
-        test_data: args.test_data,
-        models: args.models,
+        data: args.paths.data,
+        test_data: args.paths.test_data,
+        models: args.paths.models,
         config: ModelFile::load(&args.config)?,
         methods: if args.methods.is_empty() {
             default_methods
@@ -172,9 +248,9 @@ pub fn eval(command: EvalCommand) -> Result<()> {
         progress: true,
     };
     let results = scoop_eval::suite::run(&options)?;
-    let summary = scoop_eval::report::write_reports(&results, &args.out)?;
+    let summary = scoop_eval::report::write_reports(&results, &args.paths.out)?;
     println!("{summary}");
-    log::info!("reports in {}", args.out.display());
+    log::info!("reports in {}", args.paths.out.display());
     Ok(())
 }
 

@@ -9,6 +9,7 @@ pub mod experiments;
 pub mod load;
 pub mod report;
 pub mod rollout;
+pub mod rollouts;
 pub mod suite;
 pub mod training;
 

@@ -119,7 +119,7 @@ pub fn calibration_summary(r: &SuiteResults) -> BTreeMap<Method, Vec<Calibration
     out
 }
 
-fn write(path: &Path, text: &str) -> Result<(), EvalError> {
+pub(crate) fn write(path: &Path, text: &str) -> Result<(), EvalError> {
     std::fs::write(path, text).map_err(|error| EvalError::Io {
         path: path.to_path_buf(),
         error,
@@ -334,17 +334,38 @@ fn plot_err(path: &Path) -> impl Fn(String) -> EvalError + '_ {
 }
 
 fn plot_attempts(rows: &[AttemptSummary], random: f64, path: &Path) -> Result<(), EvalError> {
+    let bars: Vec<(String, f64, f64)> = rows
+        .iter()
+        .map(|r| (r.method.to_string(), r.average, r.max as f64))
+        .collect();
+    plot_attempt_bars(
+        &bars,
+        "Simulated deployment: attempts until reward >= B",
+        (
+            random,
+            &format!("random policy, expected average {random:.1}"),
+        ),
+        path,
+    )
+}
+
+/// Average and max attempts per method (name, average, max) as pairs of
+/// bars, with a reference line (value, legend).
+pub fn plot_attempt_bars(
+    rows: &[(String, f64, f64)],
+    caption: &str,
+    (reference, reference_label): (f64, &str),
+    path: &Path,
+) -> Result<(), EvalError> {
     let err = plot_err(path);
     scoop_dataset::stats::register_font().map_err(&err)?;
     let root = BitMapBackend::new(path, (900, 500)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| err(e.to_string()))?;
-    let top = rows.iter().map(|r| r.max as f64).fold(random, f64::max) * 1.25;
+    let random = reference;
+    let top = rows.iter().map(|r| r.2).fold(random, f64::max) * 1.25;
     let n = rows.len();
     let mut chart = ChartBuilder::on(&root)
-        .caption(
-            "Simulated deployment: attempts until reward >= B",
-            ("sans-serif", 22),
-        )
+        .caption(caption, ("sans-serif", 22))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(50)
@@ -357,22 +378,19 @@ fn plot_attempts(rows: &[AttemptSummary], random: f64, path: &Path) -> Result<()
         .y_desc("attempts")
         .draw()
         .map_err(|e| err(e.to_string()))?;
-    for (i, r) in rows.iter().enumerate() {
+    for (i, (name, average, max)) in rows.iter().enumerate() {
         let x = i as f64;
         chart
             .draw_series([
-                Rectangle::new([(x + 0.1, 0.0), (x + 0.45, r.average)], BLUE.filled()),
-                Rectangle::new(
-                    [(x + 0.5, 0.0), (x + 0.85, r.max as f64)],
-                    RED.mix(0.6).filled(),
-                ),
+                Rectangle::new([(x + 0.1, 0.0), (x + 0.45, *average)], BLUE.filled()),
+                Rectangle::new([(x + 0.5, 0.0), (x + 0.85, *max)], RED.mix(0.6).filled()),
             ])
             .map_err(|e| err(e.to_string()))?;
         // Method names above each pair of bars (axis labels would skip some).
         chart
             .draw_series([Text::new(
-                r.method.to_string(),
-                (x + 0.1, r.max as f64 + top * 0.02),
+                name.clone(),
+                (x + 0.1, *max + top * 0.02),
                 ("sans-serif", 15),
             )])
             .map_err(|e| err(e.to_string()))?;
@@ -383,7 +401,7 @@ fn plot_attempts(rows: &[AttemptSummary], random: f64, path: &Path) -> Result<()
             BLACK.stroke_width(1),
         ))
         .map_err(|e| err(e.to_string()))?
-        .label(format!("random policy, expected average {random:.1}"))
+        .label(reference_label.to_string())
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], BLACK));
     chart
         .draw_series([Rectangle::new([(0.0, 0.0), (0.0, 0.0)], BLUE.filled())])

@@ -118,3 +118,49 @@ fn kcmd_reaches_b_on_every_training_like_terrain_in_process() {
     let mean = attempts.iter().sum::<usize>() as f64 / attempts.len() as f64;
     assert!(mean <= 4.0, "{attempts:?}");
 }
+
+/// `scoop eval rollouts` on one test terrain: Vol-Max once (it has no
+/// seed) and random per seed, B the test database's, the reports written;
+/// a method without its checkpoint is refused by name.
+#[test]
+fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
+    use scoop_eval::rollouts::{run, write_reports, Contender, RolloutOptions};
+    let out = std::env::temp_dir().join(format!("scoop_rollouts_{}", std::process::id()));
+    let mut options = RolloutOptions {
+        data: root().join("data/sim"),
+        models: out.join("no-models"),
+        config_dir: root().join("config"),
+        platform: root().join("config/platforms/uiuc_ur5e.yaml"),
+        contenders: vec![Contender::VolMax, Contender::Random],
+        seeds: vec![0, 1],
+        budget: 2,
+        gamma: 2.0,
+        terrain_limit: Some(1),
+        progress: false,
+    };
+    let rows = run(&options).unwrap();
+    let runs: Vec<(String, u64)> = rows.iter().map(|r| (r.contender.clone(), r.seed)).collect();
+    assert_eq!(
+        runs,
+        vec![
+            ("volmax".into(), 0),
+            ("random".into(), 0),
+            ("random".into(), 1)
+        ]
+    );
+    for r in &rows {
+        assert!(r.attempts >= 1 && r.attempts <= 2, "{r:?}");
+        assert_eq!(r.volumes_cm3.len() as u32, r.attempts);
+        assert_eq!(r.success, r.best_cm3 >= r.threshold_cm3, "{r:?}");
+        assert!(r.threshold_cm3 > 0.0 && r.terrain == rows[0].terrain);
+    }
+    let md = write_reports(&rows, 2, &out).unwrap();
+    assert!(md.contains("| volmax |"), "{md}");
+    for f in ["rollouts.md", "rollouts.csv", "rollouts.png"] {
+        assert!(out.join(f).exists(), "{f}");
+    }
+    options.contenders = vec![Contender::Model(scoop_model::Method::Sl)];
+    let e = run(&options).err().expect("no checkpoint").to_string();
+    assert!(e.contains("no checkpoint of sl seed 0"), "{e}");
+    std::fs::remove_dir_all(&out).unwrap();
+}

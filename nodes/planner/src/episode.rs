@@ -402,14 +402,7 @@ mod tests {
             self.captured.push((attempt, self.next_observation));
             Ok(Observed {
                 observation_id: self.next_observation,
-                map: TrayHeightmap {
-                    origin: [0.0, 0.0],
-                    nx: 225,
-                    ny: 150,
-                    cell: 0.004,
-                    height: vec![0.1; 225 * 150],
-                    rgb: vec![[0; 3]; 225 * 150],
-                },
+                map: crate::scoring::flat_tray_map(0.1),
                 frame_s: 0.0,
             })
         }

@@ -203,6 +203,19 @@ pub fn plan_best(
     })
 }
 
+/// The paper's tray (0.9 x 0.6 m at 4 mm), flat at `z`.
+#[cfg(test)]
+pub(crate) fn flat_tray_map(z: f32) -> TrayHeightmap {
+    TrayHeightmap {
+        origin: [0.0, 0.0],
+        nx: 225,
+        ny: 150,
+        cell: 0.004,
+        height: vec![z; 225 * 150],
+        rgb: vec![[0; 3]; 225 * 150],
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -331,14 +344,7 @@ mod tests {
             Platform::load(&root.join("config/platforms/uiuc_ur5e.yaml"), &root).unwrap();
         let g = grid();
         let params = ScoopConfig::paper_defaults().trajectory;
-        let map = TrayHeightmap {
-            origin: [0.0, 0.0],
-            nx: 225,
-            ny: 150,
-            cell: 0.004,
-            height: vec![0.1; 225 * 150],
-            rgb: vec![[0; 3]; 225 * 150],
-        };
+        let map = flat_tray_map(0.1);
         let mut s: Vec<f64> = (0..g.len()).map(|i| -(i as f64)).collect();
         let planned = plan_best(
             &platform,

@@ -1,0 +1,412 @@
+//! The paper's closed-loop experiment (its physical trials; panel C of the
+//! quantitative results) in simulation: every method runs the real loop on
+//! each scoopable test terrain, through the same code the nodes call
+//! (`SimLoop` + `run_episode`: capture, perception, predictions for all
+//! 11,520 grid actions, UCB or greedy, feasibility in score order,
+//! execution on the terrain as it evolves, volume from the scoop camera's
+//! depth, conditioning), until a scoop holds B or the budget is spent.
+//!
+//! B is the test database's for the terrain (its 5th largest of 100
+//! recorded scoops on the untouched terrain), as in the simulated
+//! deployment; unlike there, each scoop changes the terrain the next one
+//! is chosen on, and what a scoop holds is measured, not looked up.
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use indicatif::{ProgressBar, ProgressStyle};
+use scoop_controller::Platform;
+use scoop_core::{ActionGrid, ParamFile, ScoopConfig};
+use scoop_dataset::{SimAssets, Split};
+use scoop_model::{Method, ModelFile};
+use scoop_planner::{run_episode, EpisodeGoal, Policy};
+use scoop_sim_node::{SimWorld, TerrainChoice};
+use serde::Serialize;
+
+use crate::experiments::test_terrains;
+use crate::load::load_split;
+use crate::rollout::{predictor_from_checkpoint, LoopConfig, SimLoop};
+use crate::training::checkpoint_dir;
+use crate::EvalError;
+
+/// What chooses the scoops: a trained method (UCB if it adapts, greedy
+/// for SL), or a policy without a model.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+pub enum Contender {
+    Model(Method),
+    VolMax,
+    Random,
+}
+
+impl Contender {
+    /// The paper's closed-loop line-up.
+    pub const PAPER: [Contender; 9] = [
+        Contender::Model(Method::Sl),
+        Contender::Model(Method::Kcmd),
+        Contender::Model(Method::KcmdRandom),
+        Contender::Model(Method::KcmdManual),
+        Contender::Model(Method::Dkmt),
+        Contender::Model(Method::Cnp),
+        Contender::Model(Method::Imaml),
+        Contender::VolMax,
+        Contender::Random,
+    ];
+
+    pub fn name(self) -> String {
+        match self {
+            Contender::Model(m) => m.name().to_string(),
+            Contender::VolMax => "volmax".into(),
+            Contender::Random => "random".into(),
+        }
+    }
+
+    pub fn parse(s: &str) -> Option<Contender> {
+        match s {
+            "volmax" => Some(Contender::VolMax),
+            "random" => Some(Contender::Random),
+            other => Method::parse(other).map(Contender::Model),
+        }
+    }
+
+    pub fn policy(self) -> Policy {
+        match self {
+            Contender::Model(m) if m.adapts() => Policy::Ucb,
+            Contender::Model(_) => Policy::Greedy,
+            Contender::VolMax => Policy::VolMax,
+            Contender::Random => Policy::Random,
+        }
+    }
+
+    /// Vol-Max has no seed to vary (no model, no draws): one run stands
+    /// for all.
+    fn varies_with_seed(self) -> bool {
+        self != Contender::VolMax
+    }
+}
+
+pub struct RolloutOptions {
+    /// The dataset whose test split gives the terrains and their B.
+    pub data: PathBuf,
+    /// Checkpoints as `scoop eval` keeps them (`<method>-seed<N>`).
+    pub models: PathBuf,
+    /// config/: the simulator's assets, scoop.yaml, loop.yaml,
+    /// sim_node.yaml, model.yaml.
+    pub config_dir: PathBuf,
+    /// The arm (config/platforms/uiuc_ur5e.yaml for the paper's).
+    pub platform: PathBuf,
+    pub contenders: Vec<Contender>,
+    pub seeds: Vec<u64>,
+    /// Attempts before an episode counts as a failure (the paper's 20).
+    pub budget: u32,
+    pub gamma: f64,
+    /// Only the first N scoopable test terrains (all when None).
+    pub terrain_limit: Option<usize>,
+    pub progress: bool,
+}
+
+/// One closed-loop episode.
+#[derive(Clone, Debug, Serialize)]
+pub struct RolloutRow {
+    pub contender: String,
+    pub seed: u64,
+    pub terrain: String,
+    pub threshold_cm3: f64,
+    /// Attempts made: to the first that reached B, else the whole budget
+    /// (or fewer where no feasible scoop was left).
+    pub attempts: u32,
+    pub success: bool,
+    pub best_cm3: f64,
+    pub volumes_cm3: Vec<f64>,
+    pub message: String,
+}
+
+/// Runs every contender x seed x terrain; a contender whose checkpoint is
+/// missing is an error naming it (`scoop eval all` trains them).
+pub fn run(o: &RolloutOptions) -> Result<Vec<RolloutRow>, EvalError> {
+    let config_error =
+        |what: &str, e: &dyn std::fmt::Display| EvalError::Data(format!("{what}: {e}"));
+    let model_file = ModelFile::load(&o.config_dir.join("model.yaml"))
+        .map_err(|e| config_error("model.yaml", &e))?;
+    let split = load_split(&o.data, Split::Test, &model_file.model)?;
+    let dataset_seed = split.provenance.seed;
+    let mut terrains: Vec<(String, f64)> = test_terrains(&split, tch::Device::Cpu)
+        .into_iter()
+        .filter(|t| t.scoopable)
+        .map(|t| (t.name, t.threshold_cm3 as f64))
+        .collect();
+    if let Some(n) = o.terrain_limit {
+        terrains.truncate(n);
+    }
+    let scoop: ScoopConfig = ParamFile::load(&o.config_dir.join("scoop.yaml"))
+        .and_then(|p| p.get("/scoop/planner", "scoop"))
+        .map_err(|e| config_error("scoop.yaml", &e))?;
+    let grid = ActionGrid::new(&scoop.action_grid, &scoop.stiffness)
+        .map_err(|e| config_error("scoop.yaml", &e))?;
+    let config = LoopConfig::load(&o.config_dir.join("loop.yaml"))
+        .map_err(|e| config_error("loop.yaml", &e))?;
+    let sim = SimLoop::load_sim_params(&o.config_dir.join("sim_node.yaml"))
+        .map_err(|e| config_error("sim_node.yaml", &e))?;
+    let root = o.config_dir.parent().unwrap_or(Path::new("."));
+    let platform =
+        Arc::new(Platform::load(&o.platform, root).map_err(|e| config_error("platform", &e))?);
+    let mut runs: Vec<(Contender, u64)> = vec![];
+    for &c in &o.contenders {
+        let seeds = if c.varies_with_seed() {
+            o.seeds.clone()
+        } else {
+            o.seeds.iter().take(1).copied().collect()
+        };
+        for seed in seeds {
+            if let Contender::Model(m) = c {
+                let dir = checkpoint_dir(&o.models, m, seed);
+                if !dir.join("model.json").exists() {
+                    return Err(EvalError::Data(format!(
+                        "{}: no checkpoint of {m} seed {seed} (scoop eval all --seeds {seed} trains it)",
+                        dir.display()
+                    )));
+                }
+            }
+            runs.push((c, seed));
+        }
+    }
+    let bar = if o.progress {
+        ProgressBar::new((runs.len() * terrains.len()) as u64)
+    } else {
+        ProgressBar::hidden()
+    };
+    bar.set_style(
+        ProgressStyle::with_template("rollouts {bar:30} {pos}/{len} {msg} [{elapsed} / {eta}]")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut rows = vec![];
+    for &(contender, seed) in &runs {
+        for (terrain, threshold_cm3) in &terrains {
+            bar.set_message(format!("{} seed {seed} on {terrain}", contender.name()));
+            let assets =
+                SimAssets::load(&o.config_dir).map_err(|e| config_error("simulator assets", &e))?;
+            let choice = TerrainChoice::Dataset {
+                split: Split::Test,
+                name: terrain.clone(),
+                dataset_seed,
+            };
+            let world = SimWorld::new(assets, &choice)
+                .map_err(|e| config_error(&format!("terrain {terrain}"), &e))?;
+            let predictor = match contender {
+                Contender::Model(m) => Some(
+                    predictor_from_checkpoint(
+                        &checkpoint_dir(&o.models, m, seed),
+                        &grid,
+                        config.model.keep_observations,
+                        None,
+                    )
+                    .map_err(|e| config_error(&m.to_string(), &e))?,
+                ),
+                _ => None,
+            };
+            let mut lp = SimLoop::new(world, platform.clone(), &grid, predictor, &sim, &config)
+                .map_err(|e| config_error(terrain, &e))?;
+            let goal = EpisodeGoal {
+                // The random policy's draws follow the episode id.
+                episode_id: format!("rollout-{}-seed{seed}-{terrain}", contender.name()),
+                threshold_cm3: *threshold_cm3,
+                max_attempts: o.budget,
+                policy: contender.policy(),
+                ucb_gamma: o.gamma,
+            };
+            let outcome = futures::executor::block_on(run_episode(
+                &mut lp,
+                &platform,
+                &grid,
+                &scoop.trajectory,
+                &config.planner,
+                &goal,
+            ))
+            .map_err(|e| EvalError::Data(format!("{}: {e}", goal.episode_id)))?;
+            let volumes_cm3: Vec<f64> = outcome.records.iter().map(|r| r.volume_cm3).collect();
+            log::info!(
+                "{}: {} in {} attempts ({:?} cm^3, B = {threshold_cm3:.1})",
+                goal.episode_id,
+                if outcome.success {
+                    "reached B"
+                } else {
+                    "failed"
+                },
+                volumes_cm3.len(),
+                volumes_cm3
+            );
+            rows.push(RolloutRow {
+                contender: contender.name(),
+                seed,
+                terrain: terrain.clone(),
+                threshold_cm3: *threshold_cm3,
+                attempts: outcome.records.len() as u32,
+                success: outcome.success,
+                best_cm3: outcome.best_volume_cm3(),
+                volumes_cm3,
+                message: outcome.message,
+            });
+            bar.inc(1);
+        }
+    }
+    bar.finish_and_clear();
+    Ok(rows)
+}
+
+/// Per contender: episodes, average and max attempts (a failure counts as
+/// the whole budget and is marked, as the paper marks them), failures.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RolloutSummary {
+    pub contender: String,
+    pub episodes: usize,
+    pub average_attempts: f64,
+    pub max_attempts: u32,
+    pub failures: usize,
+}
+
+pub fn summarize(rows: &[RolloutRow], budget: u32) -> Vec<RolloutSummary> {
+    let mut names: Vec<&str> = vec![];
+    for r in rows {
+        if !names.contains(&r.contender.as_str()) {
+            names.push(&r.contender);
+        }
+    }
+    names
+        .into_iter()
+        .map(|name| {
+            let mine: Vec<&RolloutRow> = rows.iter().filter(|r| r.contender == name).collect();
+            let counted: Vec<u32> = mine
+                .iter()
+                .map(|r| if r.success { r.attempts } else { budget })
+                .collect();
+            RolloutSummary {
+                contender: name.to_string(),
+                episodes: mine.len(),
+                average_attempts: counted.iter().map(|&a| a as f64).sum::<f64>()
+                    / counted.len().max(1) as f64,
+                max_attempts: counted.iter().copied().max().unwrap_or(0),
+                failures: mine.iter().filter(|r| !r.success).count(),
+            }
+        })
+        .collect()
+}
+
+/// reports/eval/rollouts.md: the summary laid out like deployment.md, then
+/// every episode.
+pub fn markdown(rows: &[RolloutRow], budget: u32) -> String {
+    let mut md = format!(
+        "# Closed-loop rollouts in simulation\n\n`scoop eval rollouts`: each method runs the adaptive loop (capture, perception, predictions for all 11,520 grid actions, UCB gamma or greedy for SL, feasibility in score order on the UIUC UR5e, execution on the evolving terrain, volume measured from depth, conditioning) on each scoopable test terrain until a scoop holds B (the test database's, 5th largest of the untouched terrain's 100 scoops) or {budget} attempts are spent. A failure counts as {budget} attempts and is marked *.\n\n| method | average attempts | max attempts | episodes | failures |\n|---|---|---|---|---|\n"
+    );
+    for s in summarize(rows, budget) {
+        let star = if s.failures > 0 { "*" } else { "" };
+        md.push_str(&format!(
+            "| {} | {:.2}{star} | {}{star} | {} | {} |\n",
+            s.contender, s.average_attempts, s.max_attempts, s.episodes, s.failures
+        ));
+    }
+    md.push_str("\n## Episodes\n\n| method | seed | terrain | B (cm^3) | attempts | best (cm^3) | volumes (cm^3) | how it ended |\n|---|---|---|---|---|---|---|---|\n");
+    for r in rows {
+        let volumes: Vec<String> = r.volumes_cm3.iter().map(|v| format!("{v:.0}")).collect();
+        md.push_str(&format!(
+            "| {} | {} | {} | {:.1} | {}{} | {:.1} | {} | {} |\n",
+            r.contender,
+            r.seed,
+            r.terrain,
+            r.threshold_cm3,
+            r.attempts,
+            if r.success { "" } else { "*" },
+            r.best_cm3,
+            volumes.join(" "),
+            r.message.replace('|', "/")
+        ));
+    }
+    md
+}
+
+pub fn csv(rows: &[RolloutRow]) -> String {
+    let mut out = String::from(
+        "method,seed,terrain,threshold_cm3,attempts,success,best_cm3,volumes_cm3,message\n",
+    );
+    for r in rows {
+        let volumes: Vec<String> = r.volumes_cm3.iter().map(|v| format!("{v:.2}")).collect();
+        out.push_str(&format!(
+            "{},{},{},{:.2},{},{},{:.2},{},\"{}\"\n",
+            r.contender,
+            r.seed,
+            r.terrain,
+            r.threshold_cm3,
+            r.attempts,
+            r.success,
+            r.best_cm3,
+            volumes.join(";"),
+            r.message.replace('"', "'")
+        ));
+    }
+    out
+}
+
+/// Writes rollouts.md, rollouts.csv and rollouts.png under `out`;
+/// returns the Markdown.
+pub fn write_reports(rows: &[RolloutRow], budget: u32, out: &Path) -> Result<String, EvalError> {
+    std::fs::create_dir_all(out).map_err(|error| EvalError::Io {
+        path: out.to_path_buf(),
+        error,
+    })?;
+    let md = markdown(rows, budget);
+    crate::report::write(&out.join("rollouts.md"), &md)?;
+    crate::report::write(&out.join("rollouts.csv"), &csv(rows))?;
+    let bars: Vec<(String, f64, f64)> = summarize(rows, budget)
+        .into_iter()
+        .map(|s| (s.contender, s.average_attempts, s.max_attempts as f64))
+        .collect();
+    crate::report::plot_attempt_bars(
+        &bars,
+        "Closed-loop rollouts: attempts until a scoop holds B",
+        (
+            budget as f64,
+            &format!("budget ({budget}): a failure counts as this"),
+        ),
+        &out.join("rollouts.png"),
+    )?;
+    Ok(md)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(contender: &str, attempts: u32, success: bool) -> RolloutRow {
+        RolloutRow {
+            contender: contender.into(),
+            seed: 0,
+            terrain: "t".into(),
+            threshold_cm3: 50.0,
+            attempts,
+            success,
+            best_cm3: 0.0,
+            volumes_cm3: vec![],
+            message: String::new(),
+        }
+    }
+
+    #[test]
+    fn a_failure_counts_as_the_budget_and_is_marked() {
+        let rows = [
+            row("kcmd", 2, true),
+            row("kcmd", 7, false),
+            row("sl", 4, true),
+        ];
+        let s = summarize(&rows, 20);
+        assert_eq!(s[0].average_attempts, 11.0);
+        assert_eq!((s[0].max_attempts, s[0].failures), (20, 1));
+        assert_eq!((s[1].average_attempts, s[1].failures), (4.0, 0));
+        let md = markdown(&rows, 20);
+        assert!(md.contains("| kcmd | 11.00* | 20* | 2 | 1 |"), "{md}");
+        assert!(md.contains("| sl | 4.00 | 4 | 1 | 0 |"), "{md}");
+        assert_eq!(
+            Contender::parse("kcmd-random"),
+            Some(Contender::Model(Method::KcmdRandom))
+        );
+        assert_eq!(Contender::Model(Method::Sl).policy(), Policy::Greedy);
+        assert_eq!(Contender::parse("nope"), None);
+    }
+}
