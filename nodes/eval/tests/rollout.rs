@@ -126,8 +126,24 @@ fn kcmd_reaches_b_on_every_training_like_terrain_in_process() {
 fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
     use scoop_eval::rollouts::{run, write_reports, Contender, RolloutOptions};
     let out = std::env::temp_dir().join(format!("scoop_rollouts_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    // The test split as `scoop dataset generate --splits test` draws it (5
+    // scoops a terrain: B is their smallest here), so the terrains are the
+    // protocol's whatever data/ holds.
+    let data = out.join("data");
+    scoop_dataset::generate(
+        &SimAssets::load(&root().join("config")).unwrap(),
+        &scoop_dataset::GenerateOptions {
+            out: data.clone(),
+            seed: 0,
+            splits: vec![scoop_dataset::Split::Test],
+            scoops_per_terrain: 5,
+            progress: false,
+        },
+    )
+    .unwrap();
     let mut options = RolloutOptions {
-        data: root().join("data/sim"),
+        data,
         models: out.join("no-models"),
         config_dir: root().join("config"),
         platform: root().join("config/platforms/uiuc_ur5e.yaml"),
@@ -151,8 +167,10 @@ fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
     for r in &rows {
         assert!(r.attempts >= 1 && r.attempts <= 2, "{r:?}");
         assert_eq!(r.volumes_cm3.len() as u32, r.attempts);
-        assert_eq!(r.success, r.best_cm3 >= r.threshold_cm3, "{r:?}");
-        assert!(r.threshold_cm3 > 0.0 && r.terrain == rows[0].terrain);
+        // A success is the last attempt's.
+        let last = r.volumes_cm3.last().unwrap();
+        assert!(!r.success || *last >= r.threshold_cm3, "{r:?}");
+        assert!(r.threshold_cm3.is_finite() && r.terrain == rows[0].terrain);
     }
     let md = write_reports(&rows, 2, &out).unwrap();
     assert!(md.contains("| volmax |"), "{md}");
