@@ -7,7 +7,8 @@
 //! new one starts with an empty support set). The support set is journaled
 //! (synced before it is used) and the latest observations spooled beside
 //! it; started again after a crash, the node resumes the episode from
-//! them, and the latched results and latest patches bring it up to date. Whenever the support set changes, the
+//! them and the latched results, and predicts the next PatchBatch
+//! published (the planner captures anew when one goes unanswered). Whenever the support set changes, the
 //! latest observation is predicted again, so whichever of a result and
 //! the next patches arrives first, the planner gets predictions that
 //! include the result.
@@ -100,9 +101,16 @@ async fn run(args: Args) -> Result<()> {
 
     let mut rt = NodeRuntime::start(&args.namespace, &args.name, args.use_sim_time)?;
     let node = &mut rt.node;
-    // The latest batch only: older ones a restart needs are in the spool,
-    // and each is 7.4 MB a late reader takes from the writer's history.
-    let patches = node.subscription::<PatchBatch>(topics::PATCHES, qos::latched_qos())?;
+    // Live batches only (volatile, the latest kept): a reader that joins a
+    // 7.4 MB sample's stream late repairs it through RustDDS at a few KB/s
+    // and is handed nothing newer until it is whole (seen in CI: a
+    // restarted node stuck for minutes). What a restart needs of earlier
+    // observations is in the spool; the observation it missed, the
+    // planner captures anew.
+    let patches = node.subscription::<PatchBatch>(
+        topics::PATCHES,
+        qos::default_qos().history(ros2_client::qos::History::KeepLast { depth: 1 }),
+    )?;
     let results =
         node.subscription::<ScoopResult>(topics::RESULT, qos::latched_history_qos(RESULT_HISTORY))?;
     let episodes =
