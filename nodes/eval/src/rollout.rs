@@ -18,8 +18,8 @@ use scoop_perception::observation::{
     check_frame, grid_poses, heightmap_from_image, patches_from_batch, tray_map_images,
     TrayObserver,
 };
-use scoop_perception::to_patch_batch;
 use scoop_perception::volume::{measure_volume, EmptyScoop, VolumeLimits};
+use scoop_perception::{to_patch_batch, HeightmapConfig, TrayHeightmap};
 use scoop_planner::episode::{Observed, Predicted};
 use scoop_planner::{LoopError, PlannedScoop, PlannerConfig, ScoopLoop};
 
@@ -62,6 +62,32 @@ pub struct SimLoop {
     empty: EmptyScoop,
     limits: VolumeLimits,
     next_observation: u64,
+    heightmap: HeightmapConfig,
+    /// Every capture's parts, in order.
+    pub capture_parts: Vec<CaptureParts>,
+}
+
+/// Where one in-process capture's time went, in seconds: what the
+/// perception node and the model node each do with a frame.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct CaptureParts {
+    /// Rendering the frame (the camera's time, not the decision's).
+    pub frame_s: f64,
+    /// The frame's sizes and depth checked.
+    pub check_s: f64,
+    /// The tray map from the depth pixels.
+    pub map_s: f64,
+    /// Which patches the last scoop moved, and their new crops.
+    pub crop_s: f64,
+    /// PatchBatch and height-map image encoded.
+    pub encode_s: f64,
+    /// Both decoded (the model's and the planner's side).
+    pub decode_s: f64,
+    /// The model's tensors and CNN features of the changed patches.
+    pub features_s: f64,
+    pub cropped: usize,
+    /// Patches through the CNN.
+    pub featured: usize,
 }
 
 impl SimLoop {
@@ -94,6 +120,8 @@ impl SimLoop {
             empty,
             limits: config.volume.limits,
             next_observation: 1,
+            heightmap: perception.heightmap,
+            capture_parts: vec![],
         })
     }
 
@@ -128,13 +156,23 @@ impl ScoopLoop for SimLoop {
     }
 
     async fn capture(&mut self, _attempt: u32) -> Result<Observed, LoopError> {
-        let clock = std::time::Instant::now();
+        let mut parts = CaptureParts::default();
+        let mut clock = std::time::Instant::now();
+        let mut lap = |into: &mut f64| {
+            *into = clock.elapsed().as_secs_f64();
+            clock = std::time::Instant::now();
+        };
         let frame = self.world.capture();
-        let frame_s = clock.elapsed().as_secs_f64();
+        lap(&mut parts.frame_s);
         check_frame(&frame, self.max_invalid_depth)
             .map_err(|e| LoopError::step("perception", e))?;
+        lap(&mut parts.check_s);
         let pose = self.world.camera().tray_from_camera;
-        let (observation, _) = self.observer.observe(&frame, &pose);
+        let map = TrayHeightmap::from_rgbd(&frame, &pose, &self.heightmap);
+        lap(&mut parts.map_s);
+        let (observation, stats) = self.observer.observe_map(map);
+        parts.cropped = stats.cropped;
+        lap(&mut parts.crop_s);
         let id = self.next_observation;
         self.next_observation += 1;
         // Through the messages the nodes exchange, so both see the same bytes.
@@ -146,17 +184,22 @@ impl ScoopLoop for SimLoop {
             id,
         );
         let (heights, _) = tray_map_images(&observation.map, header);
+        lap(&mut parts.encode_s);
         let map = heightmap_from_image(&heights, self.cell)
             .map_err(|e| LoopError::step("perception", e))?;
         if let Some(p) = &mut self.predictor {
             let patches = patches_from_batch(&batch).map_err(|e| LoopError::step("model", e))?;
-            p.observe(id, patches.rgb, patches.depth)
+            lap(&mut parts.decode_s);
+            parts.featured = p
+                .observe(id, patches.rgb, patches.depth)
                 .map_err(|e| LoopError::step("model", e))?;
+            lap(&mut parts.features_s);
         }
+        self.capture_parts.push(parts);
         Ok(Observed {
             observation_id: id,
             map,
-            frame_s,
+            frame_s: parts.frame_s,
         })
     }
 
@@ -284,6 +327,7 @@ pub fn bench(
     let mut all: Vec<AttemptTimings> = vec![];
     let mut first: Vec<AttemptTimings> = vec![];
     let mut later: Vec<AttemptTimings> = vec![];
+    let (mut first_parts, mut later_parts) = (vec![], vec![]);
     let mut lines = String::new();
     for &(material, seed) in terrains {
         let assets = scoop_dataset::SimAssets::load(assets_dir)
@@ -326,6 +370,10 @@ pub fn bench(
             first.push(one.clone());
             later.extend(rest.iter().cloned());
         }
+        if let Some((one, rest)) = lp.capture_parts.split_first() {
+            first_parts.push(*one);
+            later_parts.extend_from_slice(rest);
+        }
         all.extend(o.timings);
     }
     let median = |of: &[AttemptTimings], f: &dyn Fn(&AttemptTimings) -> f64| {
@@ -356,6 +404,57 @@ pub fn bench(
         ));
     }
     md.push('\n');
+    md.push_str(&parts_markdown(&first_parts, &later_parts));
+    md.push('\n');
     md.push_str(&timings_markdown(&all));
     Ok(md)
+}
+
+/// The capture's parts, medians in ms, the first attempt on a terrain and
+/// the later ones in columns.
+fn parts_markdown(first: &[CaptureParts], later: &[CaptureParts]) -> String {
+    let median = |of: &[CaptureParts], f: &dyn Fn(&CaptureParts) -> f64| {
+        let mut v: Vec<f64> = of.iter().map(f).collect();
+        v.sort_by(f64::total_cmp);
+        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+    };
+    let rows: [(&str, &dyn Fn(&CaptureParts) -> f64, f64); 8] = [
+        ("frame checked (sizes, invalid depth)", &|p| p.check_s, 1e3),
+        ("tray map from the depth pixels", &|p| p.map_s, 1e3),
+        (
+            "moved ground found, its patches cropped again",
+            &|p| p.crop_s,
+            1e3,
+        ),
+        (
+            "PatchBatch and height-map image encoded",
+            &|p| p.encode_s,
+            1e3,
+        ),
+        ("both decoded", &|p| p.decode_s, 1e3),
+        (
+            "model: tensors and CNN features of changed patches",
+            &|p| p.features_s,
+            1e3,
+        ),
+        ("patches cropped (count)", &|p| p.cropped as f64, 1.0),
+        (
+            "patches through the CNN (count)",
+            &|p| p.featured as f64,
+            1.0,
+        ),
+    ];
+    let mut md = format!(
+        "The capture's parts (median, ms unless a count; first attempts: {}, later: {}):\n\n| part | first on a terrain | later |\n|---|---|---|\n",
+        first.len(),
+        later.len()
+    );
+    for (name, f, scale) in rows {
+        md.push_str(&format!(
+            "| {name} | {:.1} | {:.1} |\n",
+            median(first, f) * scale,
+            median(later, f) * scale
+        ));
+    }
+    md
 }

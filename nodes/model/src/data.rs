@@ -130,19 +130,43 @@ pub fn patch_tensor(
             expected: n * px * 3,
         });
     }
-    let mut out = vec![0f32; n * 4 * px];
-    let inv = (1.0 / config.depth_scale) as f32;
-    for s in 0..n {
-        let o = &mut out[s * 4 * px..(s + 1) * 4 * px];
-        for p in 0..px {
-            for c in 0..3 {
-                o[c * px + p] = rgb[(s * px + p) * 3 + c] as f32 / 255.0 - 0.5;
-            }
-            let d = depth[s * px + p];
-            o[3 * px + p] = if d.is_finite() { d * inv } else { 0.0 };
-        }
+    let all: Vec<usize> = (0..n).collect();
+    Ok(patch_tensor_of(rows, cols, rgb, depth, &all, config))
+}
+
+/// The same for patches `which` (indices, each below the patch count) of
+/// a checked patch array: the model node converts only the patches a
+/// scoop moved. The bytes are gathered as they come (colour as u8) and
+/// converted by libtorch, which moves a quarter of the memory a float
+/// buffer built here would.
+pub(crate) fn patch_tensor_of(
+    rows: usize,
+    cols: usize,
+    rgb: &[u8],
+    depth: &[f32],
+    which: &[usize],
+    config: &ModelConfig,
+) -> Tensor {
+    let px = rows * cols;
+    let mut colour = Vec::with_capacity(which.len() * px * 3);
+    let mut heights = Vec::with_capacity(which.len() * px);
+    for &s in which {
+        colour.extend_from_slice(&rgb[s * px * 3..(s + 1) * px * 3]);
+        heights.extend_from_slice(&depth[s * px..(s + 1) * px]);
     }
-    Ok(Tensor::from_slice(&out).view([n as i64, 4, rows as i64, cols as i64]))
+    let (n, px_i, rows, cols) = (which.len() as i64, px as i64, rows as i64, cols as i64);
+    let _guard = tch::no_grad_guard();
+    let colour = Tensor::from_slice(&colour)
+        .view([n, px_i, 3])
+        .permute([0, 2, 1])
+        .to_kind(tch::Kind::Float)
+        / 255.0
+        - 0.5;
+    let heights = Tensor::from_slice(&heights).view([n, 1, px_i]);
+    // NaN depth (unseen ground) reads as the surface: 0.
+    // Times the f32 inverse, as the float path before gave: the same bits.
+    let heights = heights.nan_to_num(0.0, 0.0, 0.0) * f64::from((1.0 / config.depth_scale) as f32);
+    Tensor::cat(&[colour, heights], 1).view([n, 4, rows, cols])
 }
 
 /// Every sample of a split as tensors, with its task grouping.
@@ -282,4 +306,57 @@ pub fn jitter(patches: &Tensor, max_deg: f64, depth_sigma: f64) -> Tensor {
     let rotated = r.bmm(&rgb.reshape([n, 3, h * w])).view([n, 3, h, w]);
     let noisy = &depth + Tensor::randn_like(&depth) * depth_sigma;
     Tensor::cat(&[rotated, noisy], 1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::Path;
+
+    fn config() -> ModelConfig {
+        crate::ModelFile::load(
+            &Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/model.yaml"),
+        )
+        .unwrap()
+        .model
+    }
+
+    #[test]
+    fn a_subset_of_patches_converts_as_the_whole_array_does() {
+        let config = config();
+        let (rows, cols, n) = (3, 2, 4);
+        let px = rows * cols;
+        let rgb: Vec<u8> = (0..n * px * 3).map(|i| (i * 37 % 256) as u8).collect();
+        let mut depth: Vec<f32> = (0..n * px).map(|i| i as f32 * 1e-3 - 0.01).collect();
+        depth[px + 1] = f32::NAN;
+        depth[2 * px] = f32::INFINITY;
+        let all = patch_tensor(rows, cols, &rgb, &depth, &config).unwrap();
+        assert_eq!(all.size(), [n as i64, 4, rows as i64, cols as i64]);
+        // Channel-first, colour centred, depth scaled, unseen depth 0.
+        let at = |t: &Tensor, s: i64, c: i64, p: i64| {
+            t.double_value(&[s, c, p / cols as i64, p % cols as i64]) as f32
+        };
+        let inv = (1.0 / config.depth_scale) as f32;
+        for s in 0..n {
+            for p in 0..px {
+                for c in 0..3 {
+                    let want = rgb[(s * px + p) * 3 + c] as f32 / 255.0 - 0.5;
+                    assert_eq!(at(&all, s as i64, c as i64, p as i64), want);
+                }
+                let d = depth[s * px + p];
+                let want = if d.is_finite() { d * inv } else { 0.0 };
+                assert_eq!(
+                    at(&all, s as i64, 3, p as i64),
+                    want,
+                    "patch {s}, pixel {p}"
+                );
+            }
+        }
+        let some = patch_tensor_of(rows, cols, &rgb, &depth, &[2, 0], &config);
+        assert!(some.get(0).equal(&all.get(2)) && some.get(1).equal(&all.get(0)));
+        assert_eq!(
+            patch_tensor_of(rows, cols, &rgb, &depth, &[], &config).size()[0],
+            0
+        );
+    }
 }

@@ -439,8 +439,7 @@ impl VolumeModel for DeepKernelGp {
     }
 
     fn patch_features(&self, patches: &Tensor) -> Option<Tensor> {
-        let _guard = tch::no_grad_guard();
-        Some(self.mean_net.feature.forward(patches))
+        Some(self.mean_net.feature.features(patches))
     }
 }
 
@@ -478,8 +477,7 @@ impl VolumeModel for SlModel {
     }
 
     fn patch_features(&self, patches: &Tensor) -> Option<Tensor> {
-        let _guard = tch::no_grad_guard();
-        Some(self.mean_net.feature.forward(patches))
+        Some(self.mean_net.feature.features(patches))
     }
 }
 
@@ -572,8 +570,7 @@ impl VolumeModel for CnpModel {
     }
 
     fn patch_features(&self, patches: &Tensor) -> Option<Tensor> {
-        let _guard = tch::no_grad_guard();
-        Some(self.feature.forward(patches))
+        Some(self.feature.features(patches))
     }
 }
 

@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use tch::{Device, Tensor};
 
-use crate::data::{action_features, patch_tensor, ScoopInputs};
+use crate::data::{action_features, patch_tensor, patch_tensor_of, ScoopInputs};
 use crate::model::{ModelError, Prediction, QueryBatch, Support, VolumeModel};
 use crate::ModelConfig;
 
@@ -270,26 +270,12 @@ impl GridPredictor {
                 ),
             });
         }
-        let bad = |e: crate::data::DataError| ServingError::Observation {
-            id,
-            reason: e.to_string(),
-        };
         let all: Vec<usize> = (0..self.grid.patches).collect();
         let config = self.model.config();
-        let convert = |which: &[usize]| -> Result<Tensor, ServingError> {
-            let sub_rgb: Vec<u8> = which
-                .iter()
-                .flat_map(|&p| rgb[p * px * 3..(p + 1) * px * 3].iter().copied())
-                .collect();
-            let sub_depth: Vec<f32> = which
-                .iter()
-                .flat_map(|&p| depth[p * px..(p + 1) * px].iter().copied())
-                .collect();
-            Ok(
-                patch_tensor(self.rows, self.cols, &sub_rgb, &sub_depth, config)
-                    .map_err(bad)?
-                    .to_device(self.device),
-            )
+        // The lengths are checked above.
+        let convert = |which: &[usize]| {
+            patch_tensor_of(self.rows, self.cols, &rgb, &depth, which, config)
+                .to_device(self.device)
         };
         let (inputs, computed) = match self.recent.back() {
             // A model with fixed features: only the changed patches' are new.
@@ -313,13 +299,13 @@ impl GridPredictor {
                 if changed.is_empty() {
                     (PatchInputs::Features(f.shallow_clone()), 0)
                 } else {
-                    let fresh =
-                        self.model
-                            .patch_features(&convert(&changed)?)
-                            .ok_or_else(|| ServingError::Observation {
-                                id,
-                                reason: "the model gave features before and none now".into(),
-                            })?;
+                    let fresh = self
+                        .model
+                        .patch_features(&convert(&changed))
+                        .ok_or_else(|| ServingError::Observation {
+                            id,
+                            reason: "the model gave features before and none now".into(),
+                        })?;
                     let index =
                         Tensor::from_slice(&changed.iter().map(|&p| p as i64).collect::<Vec<_>>())
                             .to_device(self.device);
@@ -330,7 +316,7 @@ impl GridPredictor {
                 }
             }
             _ => {
-                let tensor = convert(&all)?;
+                let tensor = convert(&all);
                 match self.model.patch_features(&tensor) {
                     Some(f) => (PatchInputs::Features(f), all.len()),
                     None => (PatchInputs::Patches(tensor), 0),

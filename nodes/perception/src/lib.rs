@@ -130,42 +130,68 @@ impl TrayHeightmap {
         let ny = (((window.3.min(config.extent[1]) - origin[1]) / config.cell)
             .ceil()
             .max(1.0)) as usize;
-        let mut sum_h = vec![0f32; nx * ny];
-        let mut sum_c = vec![[0f32; 3]; nx * ny];
-        let mut count = vec![0u16; nx * ny];
         let k = frame.intrinsics;
         let (w, h) = (k.width as usize, k.height as usize);
         let r = tray_from_camera.rotation.to_rotation_matrix();
         let m = r.matrix();
         let t = tray_from_camera.translation.vector;
         let inv_cell = 1.0 / config.cell;
-        for v in 0..h {
-            let yn = (v as f64 - k.cy) / k.fy;
-            for u in 0..w {
-                let z = frame.depth[v * w + u];
-                if !z.is_finite() || z <= 0.0 {
-                    continue;
+        // Rows in a fixed number of bands, summed band by band in order:
+        // the same sums on any number of threads.
+        const BANDS: usize = 4;
+        let band_rows = h.div_ceil(BANDS).max(1);
+        let band = |rows: std::ops::Range<usize>| {
+            let mut sum_h = vec![0f32; nx * ny];
+            let mut sum_c = vec![[0f32; 3]; nx * ny];
+            let mut count = vec![0u16; nx * ny];
+            for v in rows {
+                let yn = (v as f64 - k.cy) / k.fy;
+                for u in 0..w {
+                    let z = frame.depth[v * w + u];
+                    if !z.is_finite() || z <= 0.0 {
+                        continue;
+                    }
+                    let z = z as f64;
+                    let (xc, yc) = ((u as f64 - k.cx) / k.fx * z, yn * z);
+                    let px = m[(0, 0)] * xc + m[(0, 1)] * yc + m[(0, 2)] * z + t.x;
+                    let py = m[(1, 0)] * xc + m[(1, 1)] * yc + m[(1, 2)] * z + t.y;
+                    let pz = m[(2, 0)] * xc + m[(2, 1)] * yc + m[(2, 2)] * z + t.z;
+                    let (px, py) = (px - origin[0], py - origin[1]);
+                    if px < 0.0 || py < 0.0 {
+                        continue;
+                    }
+                    let (i, j) = ((px * inv_cell) as usize, (py * inv_cell) as usize);
+                    if i >= nx || j >= ny {
+                        continue;
+                    }
+                    let c = j * nx + i;
+                    sum_h[c] += pz as f32;
+                    let p = (v * w + u) * 3;
+                    for ch in 0..3 {
+                        sum_c[c][ch] += frame.rgb[p + ch] as f32;
+                    }
+                    count[c] = count[c].saturating_add(1);
                 }
-                let z = z as f64;
-                let (xc, yc) = ((u as f64 - k.cx) / k.fx * z, yn * z);
-                let px = m[(0, 0)] * xc + m[(0, 1)] * yc + m[(0, 2)] * z + t.x;
-                let py = m[(1, 0)] * xc + m[(1, 1)] * yc + m[(1, 2)] * z + t.y;
-                let pz = m[(2, 0)] * xc + m[(2, 1)] * yc + m[(2, 2)] * z + t.z;
-                let (px, py) = (px - origin[0], py - origin[1]);
-                if px < 0.0 || py < 0.0 {
-                    continue;
-                }
-                let (i, j) = ((px * inv_cell) as usize, (py * inv_cell) as usize);
-                if i >= nx || j >= ny {
-                    continue;
-                }
-                let c = j * nx + i;
-                sum_h[c] += pz as f32;
-                let p = (v * w + u) * 3;
+            }
+            (sum_h, sum_c, count)
+        };
+        let bands: Vec<_> = {
+            use rayon::prelude::*;
+            (0..BANDS)
+                .into_par_iter()
+                .map(|b| band(b * band_rows..((b + 1) * band_rows).min(h)))
+                .collect()
+        };
+        let mut sum_h = vec![0f32; nx * ny];
+        let mut sum_c = vec![[0f32; 3]; nx * ny];
+        let mut count = vec![0u16; nx * ny];
+        for (bh, bc, bn) in &bands {
+            for c in 0..nx * ny {
+                sum_h[c] += bh[c];
                 for ch in 0..3 {
-                    sum_c[c][ch] += frame.rgb[p + ch] as f32;
+                    sum_c[c][ch] += bc[c][ch];
                 }
-                count[c] = count[c].saturating_add(1);
+                count[c] = count[c].saturating_add(bn[c]);
             }
         }
         let mut height = vec![f32::NAN; nx * ny];
@@ -281,6 +307,21 @@ impl TrayHeightmap {
         (h, c)
     }
 
+    /// The cell whose centre is the nearest below and left of a tray
+    /// point (the first of the four a bilinear sample reads), clamped to
+    /// the map.
+    pub fn cell_of(&self, x: f64, y: f64) -> (usize, usize) {
+        let cell = |v: f64, origin: f64, n: usize| {
+            ((v - origin) / self.cell - 0.5)
+                .floor()
+                .clamp(0.0, (n - 1) as f64) as usize
+        };
+        (
+            cell(x, self.origin[0], self.nx),
+            cell(y, self.origin[1], self.ny),
+        )
+    }
+
     /// Height at a tray point, bilinear; clamps to the map.
     pub fn height_at(&self, x: f64, y: f64) -> f32 {
         self.sample_all(x, y).0
@@ -315,10 +356,7 @@ pub fn crop_patches(
         rgb: vec![0; poses.len() * px * 3],
         depth: vec![0.0; poses.len() * px],
     };
-    let sampler = PatchSampler::new(geometry);
-    for (n, &pose) in poses.iter().enumerate() {
-        sampler.crop_into(map, pose, &mut patches, n);
-    }
+    PatchSampler::new(geometry).crop_where(map, poses, &mut patches, &vec![true; poses.len()]);
     patches
 }
 
@@ -343,62 +381,113 @@ impl PatchSampler {
         }
     }
 
-    /// Whether any sample of the patch at `(x, y, yaw)` falls in a map
-    /// cell where `set(i, j)` holds (the cell below and left of the sample,
-    /// so `set` should cover the bilinear neighbour too).
+    /// The tray points the patch at `(x, y, yaw)` samples, row by row.
+    fn points(&self, (x, y, yaw): (f64, f64, f64)) -> impl Iterator<Item = (f64, f64)> + '_ {
+        let (cy, sy) = (yaw.cos(), yaw.sin());
+        self.along.iter().flat_map(move |a| {
+            self.across
+                .iter()
+                .map(move |b| (x + a * cy - b * sy, y + a * sy + b * cy))
+        })
+    }
+
+    /// The map cells (i0, j0, i1, j1) that hold every sample of the patch
+    /// and its start point: the cells of the corner samples bound the rest,
+    /// the samples being an affine grid and the cell index monotone.
+    fn cell_bounds(
+        &self,
+        map: &TrayHeightmap,
+        pose: (f64, f64, f64),
+    ) -> (usize, usize, usize, usize) {
+        let (x, y, yaw) = pose;
+        let (cy, sy) = (yaw.cos(), yaw.sin());
+        let ends = |v: &[f64]| {
+            [
+                v.first().copied().unwrap_or(0.0),
+                v.last().copied().unwrap_or(0.0),
+            ]
+        };
+        let mut bounds = {
+            let (i, j) = map.cell_of(x, y);
+            (i, j, i, j)
+        };
+        for a in ends(&self.along) {
+            for b in ends(&self.across) {
+                let (i, j) = map.cell_of(x + a * cy - b * sy, y + a * sy + b * cy);
+                bounds = (
+                    bounds.0.min(i),
+                    bounds.1.min(j),
+                    bounds.2.max(i),
+                    bounds.3.max(j),
+                );
+            }
+        }
+        bounds
+    }
+
+    /// Whether any sample of the patch at `pose` (or its start point)
+    /// falls in a map cell where `set(i, j)` holds (the cell below and
+    /// left of the sample, so `set` should cover the bilinear neighbour
+    /// too). `any_in(i0, j0, i1, j1)` says whether the box of cells may
+    /// hold one, so a patch far from every set cell is ruled out at once.
     pub(crate) fn touches(
         &self,
         map: &TrayHeightmap,
-        (x, y, yaw): (f64, f64, f64),
+        pose: (f64, f64, f64),
+        any_in: impl Fn(usize, usize, usize, usize) -> bool,
         set: impl Fn(usize, usize) -> bool,
     ) -> bool {
-        let (cy, sy) = (yaw.cos(), yaw.sin());
-        let cell = |v: f64, origin: f64, n: usize| {
-            ((v - origin) / map.cell - 0.5)
-                .floor()
-                .clamp(0.0, (n - 1) as f64) as usize
-        };
-        let start = (
-            cell(x, map.origin[0], map.nx),
-            cell(y, map.origin[1], map.ny),
-        );
-        set(start.0, start.1)
-            || self.along.iter().any(|a| {
-                self.across.iter().any(|b| {
-                    let (qx, qy) = (x + a * cy - b * sy, y + a * sy + b * cy);
-                    set(
-                        cell(qx, map.origin[0], map.nx),
-                        cell(qy, map.origin[1], map.ny),
-                    )
-                })
+        let (i0, j0, i1, j1) = self.cell_bounds(map, pose);
+        if !any_in(i0, j0, i1, j1) {
+            return false;
+        }
+        let (i, j) = map.cell_of(pose.0, pose.1);
+        set(i, j)
+            || self.points(pose).any(|(qx, qy)| {
+                let (i, j) = map.cell_of(qx, qy);
+                set(i, j)
             })
     }
 
-    /// Crops the patch at `(x, y, yaw)` into slot `n` of `patches`.
-    pub(crate) fn crop_into(
+    /// Crops the patch at `pose` into one patch's slices.
+    fn crop_one(
         &self,
         map: &TrayHeightmap,
-        (x, y, yaw): (f64, f64, f64),
-        patches: &mut Patches,
-        n: usize,
+        pose: (f64, f64, f64),
+        rgb: &mut [u8],
+        depth: &mut [f32],
     ) {
-        let px = self.along.len() * self.across.len();
-        let rgb = &mut patches.rgb[n * px * 3..(n + 1) * px * 3];
-        let depth = &mut patches.depth[n * px..(n + 1) * px];
-        let (cy, sy) = (yaw.cos(), yaw.sin());
-        let origin = map.height_at(x, y);
-        let mut k = 0;
-        for a in &self.along {
-            for b in &self.across {
-                let (qx, qy) = (x + a * cy - b * sy, y + a * sy + b * cy);
-                let (h, c) = map.sample_all(qx, qy);
-                for ch in 0..3 {
-                    rgb[k * 3 + ch] = (c[ch].clamp(0.0, 255.0) + 0.5) as u8;
-                }
-                depth[k] = h - origin;
-                k += 1;
+        let origin = map.height_at(pose.0, pose.1);
+        for (k, (qx, qy)) in self.points(pose).enumerate() {
+            let (h, c) = map.sample_all(qx, qy);
+            for ch in 0..3 {
+                rgb[k * 3 + ch] = (c[ch].clamp(0.0, 255.0) + 0.5) as u8;
             }
+            depth[k] = h - origin;
         }
+    }
+
+    /// Crops the patch of `poses[n]` into slot `n` of `patches` wherever
+    /// `crop[n]`, on every thread of rayon's pool (patches are independent).
+    pub(crate) fn crop_where(
+        &self,
+        map: &TrayHeightmap,
+        poses: &[(f64, f64, f64)],
+        patches: &mut Patches,
+        crop: &[bool],
+    ) {
+        use rayon::prelude::*;
+        let px = self.along.len() * self.across.len();
+        patches
+            .rgb
+            .par_chunks_mut(px * 3)
+            .zip(patches.depth.par_chunks_mut(px))
+            .zip(poses.par_iter().zip(crop.par_iter()))
+            .for_each(|((rgb, depth), (&pose, &crop))| {
+                if crop {
+                    self.crop_one(map, pose, rgb, depth);
+                }
+            });
     }
 }
 
@@ -423,15 +512,22 @@ pub fn to_patch_batch(
         width: 0.0,
     });
     let px = g.rows * g.cols;
-    let mut data = Vec::with_capacity(patches.count * px * 5);
-    for n in 0..patches.count {
-        data.extend_from_slice(&patches.rgb[n * px * 3..(n + 1) * px * 3]);
-        for d in &patches.depth[n * px..(n + 1) * px] {
-            let q = (d / DEPTH_SCALE)
-                .round()
-                .clamp(i16::MIN as f32, i16::MAX as f32) as i16;
-            data.extend_from_slice(&q.to_le_bytes());
-        }
+    let mut data = vec![0u8; patches.count * px * 5];
+    {
+        use rayon::prelude::*;
+        data.par_chunks_exact_mut((px * 5).max(1))
+            .zip(patches.rgb.par_chunks_exact((px * 3).max(1)))
+            .zip(patches.depth.par_chunks_exact(px.max(1)))
+            .for_each(|((out, rgb), depth)| {
+                let (rgb_out, depth_out) = out.split_at_mut(px * 3);
+                rgb_out.copy_from_slice(rgb);
+                for (o, d) in depth_out.chunks_exact_mut(2).zip(depth) {
+                    let q = (d / DEPTH_SCALE)
+                        .round()
+                        .clamp(i16::MIN as f32, i16::MAX as f32) as i16;
+                    o.copy_from_slice(&q.to_le_bytes());
+                }
+            });
     }
     scoop_msgs::msg::PatchBatch {
         header,
@@ -560,6 +656,43 @@ mod tests {
             (msg.rows as usize, msg.cols as usize, msg.observation_id),
             (g.rows, g.cols, 7)
         );
+    }
+
+    #[test]
+    fn maps_patches_and_batches_do_not_depend_on_the_thread_count() {
+        let (frame, pose) = synthetic();
+        let cfg = config();
+        let poses: Vec<(f64, f64, f64)> = (0..40)
+            .map(|i| {
+                (
+                    0.1 + 0.018 * i as f64,
+                    0.15 + 0.007 * i as f64,
+                    0.4 * i as f64,
+                )
+            })
+            .collect();
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let map = TrayHeightmap::from_rgbd(&frame, &pose, &cfg.heightmap);
+                    let patches = crop_patches(&map, &poses, &cfg.patch);
+                    let batch = to_patch_batch(&patches, &poses, Default::default(), 1);
+                    (map.height, map.rgb, patches, batch.data)
+                })
+        };
+        let one = run(1);
+        assert!(one == run(3), "one thread and three disagree");
+        // Each slot holds its own pose's crop, as a crop of that pose alone.
+        let alone = crop_patches(
+            &TrayHeightmap::from_rgbd(&frame, &pose, &cfg.heightmap),
+            &poses[17..18],
+            &cfg.patch,
+        );
+        let px = cfg.patch.rows * cfg.patch.cols;
+        assert_eq!(&one.2.depth[17 * px..18 * px], &alone.depth[..]);
     }
 
     #[test]

@@ -3,6 +3,8 @@
 //! in-process episode and the tests call these; the model and planner
 //! read back what the node publishes with the inverse functions here.
 
+use std::sync::Arc;
+
 use nalgebra::Isometry3;
 use scoop_core::{ActionGrid, RgbdFrame};
 use scoop_msgs::msg::PatchBatch;
@@ -84,7 +86,9 @@ pub fn check_frame(frame: &RgbdFrame, max_invalid: f64) -> Result<(), Observatio
 /// patch of every pose.
 pub struct TrayObservation {
     pub map: TrayHeightmap,
-    pub patches: Patches,
+    /// Shared with the observer, which crops the next observation into
+    /// them in place (copying them first only if this is still held).
+    pub patches: Arc<Patches>,
 }
 
 /// Observations of one tray over an episode, cropping again only the
@@ -98,7 +102,7 @@ pub struct TrayObserver {
     poses: Vec<(f64, f64, f64)>,
     change: ChangeThresholds,
     /// Each cell as it was when it last moved (or first seen), and the patches.
-    reference: Option<(TrayHeightmap, Patches)>,
+    reference: Option<(TrayHeightmap, Arc<Patches>)>,
 }
 
 /// When a map cell counts as moved since its reference.
@@ -155,7 +159,16 @@ impl TrayObserver {
         frame: &RgbdFrame,
         tray_from_camera: &Isometry3<f64>,
     ) -> (TrayObservation, ObserveStats) {
-        let map = TrayHeightmap::from_rgbd(frame, tray_from_camera, &self.config.heightmap);
+        self.observe_map(TrayHeightmap::from_rgbd(
+            frame,
+            tray_from_camera,
+            &self.config.heightmap,
+        ))
+    }
+
+    /// The same from the tray map of the frame (`TrayHeightmap::from_rgbd`
+    /// with this observer's config), so a caller can time the two apart.
+    pub fn observe_map(&mut self, map: TrayHeightmap) -> (TrayObservation, ObserveStats) {
         let sampler = PatchSampler::new(&self.config.patch);
         let total = self.poses.len();
         let earlier = self.reference.take().filter(|(cells, patches)| {
@@ -164,7 +177,7 @@ impl TrayObserver {
                 && patches.count == total
         });
         let Some((mut cells, mut patches)) = earlier else {
-            let patches = crop_patches(&map, &self.poses, &self.config.patch);
+            let patches = Arc::new(crop_patches(&map, &self.poses, &self.config.patch));
             self.reference = Some((map.clone(), patches.clone()));
             let stats = ObserveStats {
                 patches: total,
@@ -173,6 +186,27 @@ impl TrayObserver {
             return (TrayObservation { map, patches }, stats);
         };
         let moved = moved_cells(&map, &cells, &self.change);
+        if log::log_enabled!(log::Level::Debug) {
+            let at: Vec<(usize, usize)> = moved
+                .iter()
+                .enumerate()
+                .filter(|(_, m)| **m)
+                .map(|(k, _)| (k % map.nx, k / map.nx))
+                .collect();
+            let span = |f: fn(&(usize, usize)) -> usize| {
+                (
+                    at.iter().map(f).min().unwrap_or(0),
+                    at.iter().map(f).max().unwrap_or(0),
+                )
+            };
+            log::debug!(
+                "moved cells: {} of {}, x cells {:?}, y cells {:?}",
+                at.len(),
+                moved.len(),
+                span(|c| c.0),
+                span(|c| c.1)
+            );
+        }
         // A sample reads its cell and the next one (bilinear), and a moved
         // cell stands for the averaging window around it: a patch is
         // cropped again when a sample is within that reach of one.
@@ -180,24 +214,26 @@ impl TrayObserver {
         let reach = self.change.window / 2 + 1;
         let mask: Vec<f64> = moved.iter().map(|&m| m as u8 as f64).collect();
         let sums = CellSums::new(&mask, nx, ny);
+        let moved_near = |i0: usize, j0: usize, i1: usize, j1: usize| {
+            sums.sum(
+                i0.saturating_sub(reach),
+                j0.saturating_sub(reach),
+                (i1 + reach).min(nx - 1),
+                (j1 + reach).min(ny - 1),
+            ) > 0.5
+        };
         let near: Vec<bool> = (0..nx * ny)
-            .map(|k| {
-                let (i, j) = (k % nx, k / nx);
-                sums.sum(
-                    i.saturating_sub(reach),
-                    j.saturating_sub(reach),
-                    (i + reach).min(nx - 1),
-                    (j + reach).min(ny - 1),
-                ) > 0.5
-            })
+            .map(|k| moved_near(k % nx, k / nx, k % nx, k / nx))
             .collect();
-        let mut cropped = 0;
-        for (n, &pose) in self.poses.iter().enumerate() {
-            if sampler.touches(&map, pose, |i, j| near[j * nx + i]) {
-                sampler.crop_into(&map, pose, &mut patches, n);
-                cropped += 1;
-            }
-        }
+        let crop: Vec<bool> = {
+            use rayon::prelude::*;
+            self.poses
+                .par_iter()
+                .map(|&pose| sampler.touches(&map, pose, moved_near, |i, j| near[j * nx + i]))
+                .collect()
+        };
+        sampler.crop_where(&map, &self.poses, Arc::make_mut(&mut patches), &crop);
+        let cropped = crop.iter().filter(|c| **c).count();
         for (k, _) in moved.iter().enumerate().filter(|(_, m)| **m) {
             cells.height[k] = map.height[k];
             cells.rgb[k] = map.rgb[k];

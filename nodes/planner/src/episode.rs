@@ -253,7 +253,7 @@ pub async fn run_episode<L: ScoopLoop>(
             }
         };
         t.plan_s = clock.elapsed().as_secs_f64();
-        t.plan_checks = planned.rejected.len() + 1;
+        t.plan_checks = planned.checks;
         let clock = std::time::Instant::now();
         let (status, reason) = world.execute(&planned).await?;
         t.execute_s = clock.elapsed().as_secs_f64();

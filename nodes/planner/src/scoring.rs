@@ -146,6 +146,10 @@ pub struct PlannedScoop {
     pub trajectory: TimedTrajectory,
     /// Better-scoring actions the arm could not carry out, and why.
     pub rejected: Vec<(usize, String)>,
+    /// Trajectories planned to find it (this one included): an action
+    /// whose path was already rejected at another stiffness is not planned
+    /// again.
+    pub checks: usize,
 }
 
 /// The best-scoring action whose trajectory the platform can carry out,
@@ -165,11 +169,23 @@ pub fn plan_best(
     start: Option<&[f64]>,
 ) -> Result<PlannedScoop, PlanError> {
     let mut rejected = Vec::new();
+    // The stiffness sets the controller's gains, not the path: an action
+    // whose path failed at one stiffness fails at every other. Grid
+    // indices run over the stiffness levels fastest.
+    let levels = grid.stiffness.len().max(1);
+    let mut failed_paths: std::collections::HashMap<usize, usize> = Default::default();
+    let mut checks = 0;
     let candidates = ranked(scores).into_iter().filter(|i| !excluded.contains(i));
     for index in candidates.take(max_checks) {
         let Some(action) = grid.action(index) else {
             continue;
         };
+        if let Some(&first) = failed_paths.get(&(index / levels)) {
+            let why = format!("the path of action {first} (another stiffness), rejected");
+            rejected.push((index, why));
+            continue;
+        }
+        checks += 1;
         let surface_z = start_height(map, action.x, action.y);
         let planned = platform
             .timed_trajectory(&action, surface_z, params)
@@ -189,9 +205,13 @@ pub fn plan_best(
                     surface_z,
                     trajectory,
                     rejected,
+                    checks,
                 })
             }
-            Err(why) => rejected.push((index, why)),
+            Err(why) => {
+                failed_paths.insert(index / levels, index);
+                rejected.push((index, why))
+            }
         }
     }
     Err(PlanError::NothingFeasible {
@@ -360,6 +380,45 @@ mod tests {
         assert!((planned.surface_z - 0.1).abs() < 1e-6);
         // Scores fall with the index: what was passed over is exactly 0..index.
         assert_eq!(planned.index, planned.rejected.len());
+        // Ranked first, the actions of three patches the arm cannot scoop:
+        // each of their paths is planned once, whatever its stiffness.
+        let per_patch = g.actions_per_patch();
+        let unreachable: Vec<usize> = (0..g.patch_count())
+            .filter(|p| {
+                (p * per_patch..(p + 1) * per_patch).all(|i| {
+                    let a = g.action(i).unwrap();
+                    platform.timed_trajectory(&a, 0.1, &params).is_err()
+                })
+            })
+            .take(3)
+            .collect();
+        assert_eq!(unreachable.len(), 3, "the tray has unreachable patches");
+        let mut ranked_first = s.clone();
+        for (k, p) in unreachable.iter().enumerate() {
+            for i in p * per_patch..(p + 1) * per_patch {
+                ranked_first[i] = 1e6 - (k * per_patch + i % per_patch) as f64;
+            }
+        }
+        let planned = plan_best(
+            &platform,
+            &g,
+            &ranked_first,
+            &Default::default(),
+            &map,
+            &params,
+            200,
+            Some(&platform.config.home),
+        )
+        .unwrap();
+        let levels = g.stiffness.len();
+        let paths = 3 * per_patch / levels;
+        assert_eq!(planned.rejected.len(), 3 * per_patch);
+        assert_eq!(planned.checks, paths + 1);
+        for (i, why) in &planned.rejected {
+            if i % levels != 0 {
+                assert!(why.contains(&format!("action {}", i - i % levels)), "{i}: {why}");
+            }
+        }
         // A surface far above the tray is out of the arm's reach everywhere.
         let high = TrayHeightmap {
             height: vec![2.0; 225 * 150],
