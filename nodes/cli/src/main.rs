@@ -133,6 +133,33 @@ enum DatasetCommand {
         #[arg(long, default_value = "config")]
         config: PathBuf,
     },
+    /// How repeatable a simulated scoop is: the same action on fresh
+    /// copies of each test terrain, and moved by growing distances
+    /// (repeatability.md + .csv).
+    Repeatability {
+        #[arg(long, default_value = "config")]
+        config: PathBuf,
+        #[arg(long, default_value = "reports/repeatability")]
+        out: PathBuf,
+        /// Random actions per terrain.
+        #[arg(long, default_value_t = 8)]
+        anchors: usize,
+        /// Fresh-copy repeats of each.
+        #[arg(long, default_value_t = 6)]
+        repeats: usize,
+        /// m, comma-separated.
+        #[arg(
+            long,
+            default_value = "0.01,0.02,0.03,0.05,0.1,0.2",
+            value_delimiter = ','
+        )]
+        distances: Vec<f64>,
+        /// The dataset seed whose test terrains are studied.
+        #[arg(long, default_value_t = 0)]
+        dataset_seed: u64,
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
     /// Volume distributions per material and composition vs the paper's targets.
     Stats {
         #[arg(long, default_value = "data/sim")]
@@ -352,6 +379,17 @@ fn run(cli: Cli) -> Result<()> {
             let manifest = scoop_dataset::generate(&assets, &options)?;
             let n: usize = manifest.splits.values().map(|s| s.scoops).sum();
             log::info!("wrote {n} scoops to {} in {:.1} s", out.display(), start.elapsed().as_secs_f64());
+            Ok(())
+        }
+        Command::Dataset(DatasetCommand::Repeatability { config, out, anchors, repeats, distances, dataset_seed, seed }) => {
+            use scoop_dataset::repeatability as rep;
+            let assets = scoop_dataset::SimAssets::load(&config).with_context(|| format!("loading {}", config.display()))?;
+            let options = rep::RepeatabilityOptions { anchors, repeats, distances_m: distances, dataset_seed, seed };
+            let progress = indicatif::ProgressBar::new(0).with_message("terrains");
+            let results = rep::study(&assets, &options, &progress)?;
+            progress.finish_and_clear();
+            let md = rep::write_reports(&results, &options, &out)?;
+            println!("{md}");
             Ok(())
         }
         Command::Dataset(DatasetCommand::Stats { data, out }) => {

@@ -8,6 +8,7 @@ pub mod format;
 pub mod gallery;
 pub mod generate;
 pub mod protocol;
+pub mod repeatability;
 pub mod stats;
 
 pub use format::{Dataset, DatasetError, Manifest, SplitData};
