@@ -416,7 +416,10 @@ mod tests {
         assert_eq!(planned.checks, paths + 1);
         for (i, why) in &planned.rejected {
             if i % levels != 0 {
-                assert!(why.contains(&format!("action {}", i - i % levels)), "{i}: {why}");
+                assert!(
+                    why.contains(&format!("action {}", i - i % levels)),
+                    "{i}: {why}"
+                );
             }
         }
         // A surface far above the tray is out of the arm's reach everywhere.

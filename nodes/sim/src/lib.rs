@@ -3,6 +3,7 @@
 
 pub mod config;
 pub mod fee;
+pub mod hidden;
 pub mod material;
 pub mod measure;
 pub mod noise;

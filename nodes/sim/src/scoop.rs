@@ -21,7 +21,7 @@
 
 use nalgebra::Vector3;
 use rand::Rng;
-use rand_distr::{Beta, Distribution, LogNormal};
+use rand_distr::{Beta, Distribution};
 use scoop_core::impedance::{AdmittanceParams, AdmittanceState};
 use scoop_core::toolpath::{drag_direction, Phase, ToolPose};
 use scoop_core::{ImpedanceGains, ScoopStatus};
@@ -29,6 +29,7 @@ use scoop_core::{ImpedanceGains, ScoopStatus};
 use crate::config::SimConfig;
 use crate::fee::{edge_bearing_factor, fee, FeeInput};
 use crate::material::{MaterialId, MaterialKind, MaterialLibrary};
+use crate::hidden::{rock_face_draw, BuriedClusters, GrainForceField};
 use crate::relax::relax_region;
 use crate::terrain::Terrain;
 
@@ -82,6 +83,8 @@ struct Obstacle {
     volume: f64,
     material: MaterialId,
     rock: Option<usize>,
+    /// rad, the inclination of the face the blade meets (30-80 deg).
+    face: f64,
 }
 
 enum ObstacleOutcome {
@@ -254,7 +257,7 @@ impl<'a> ScoopExecutor<'a> {
                     // generated with the substep itself.
                     step_length: phys.substep,
                 };
-                let (force, torque) = session.contact(self, terrain, &tool, force, rng);
+                let (force, torque) = session.contact(self, terrain, &tool, force);
 
                 for _ in 0..controls {
                     state.step(gains, &self.admittance, &force, torque, control_dt);
@@ -333,6 +336,7 @@ impl<'a> ScoopExecutor<'a> {
             visited: Vec::with_capacity(256),
             prev_tip: Vector3::zeros(),
             cut_depth: 0.0,
+            met_clusters: Vec::new(),
         }
     }
 
@@ -377,15 +381,20 @@ impl<'a> ScoopExecutor<'a> {
         }
     }
 
-    fn obstacle_at<R: Rng>(
+    /// The obstacle the blade meets moving from `from` to `tip`: a rock,
+    /// or a buried cluster of coarse grains not met before in this scoop
+    /// (`met`). Nothing here is drawn per scoop: the rocks and clusters
+    /// are where the terrain has them (crate::hidden).
+    #[allow(clippy::too_many_arguments)]
+    fn obstacle_at(
         &self,
         terrain: &Terrain,
+        from: Vector3<f64>,
         tip: Vector3<f64>,
         dir: Vector3<f64>,
         lateral: Vector3<f64>,
         top: Option<MaterialId>,
-        step_length: f64,
-        rng: &mut R,
+        met: &mut Vec<u64>,
     ) -> Option<Obstacle> {
         let geo = &self.config.scoop;
         let g = self.config.physics.gravity;
@@ -426,6 +435,7 @@ impl<'a> ScoopExecutor<'a> {
                     volume: rock.volume(),
                     material: rock.material,
                     rock: Some(k),
+                    face: face_angle(rock_face_draw(terrain.seed, rock.center, dir.y.atan2(dir.x))),
                 });
             }
         }
@@ -436,21 +446,27 @@ impl<'a> ScoopExecutor<'a> {
         if material.kind != MaterialKind::Granular || em.jam <= 0.0 {
             return None;
         }
-        let per_step = em.jam * step_length / 0.06 * (material.grain_size / 0.02).min(3.0);
-        if rng.random::<f64>() >= per_step {
-            return None;
-        }
-        let size = material.grain_size * rng.random_range(0.7..1.5);
-        let cluster = rng.random_range(1.0..4.0);
-        let mass = size.powi(3) * 0.5 * em.density * cluster;
+        // Clusters met per metre of blade path (jam 1: one per 6 cm for
+        // grains of 2 cm and more).
+        let per_metre = em.jam / 0.06 * (material.grain_size / 0.02).min(3.0);
+        let cluster = BuriedClusters::new(terrain.seed, m, material.grain_size, per_metre)
+            .along(from, tip)
+            .into_iter()
+            .find(|c| !met.contains(&c.key))?;
+        met.push(cluster.key);
+        let [u_size, u_count, u_rise, u_resist, u_face] = cluster.draws;
+        let size = material.grain_size * (0.7 + 0.8 * u_size);
+        let grains = 1.0 + 3.0 * u_count;
+        let mass = size.powi(3) * 0.5 * em.density * grains;
         Some(Obstacle {
-            rise: size * rng.random_range(0.3..1.0),
+            rise: size * (0.3 + 0.7 * u_rise),
             resistance: mass * g * em.friction_deg.to_radians().tan()
-                + rng.random_range(1.0..10.0) * em.jam * (1.0 + em.compaction),
+                + (1.0 + 9.0 * u_resist) * em.jam * (1.0 + em.compaction),
             size,
             volume: size.powi(3) * 0.5,
             material: m,
             rock: None,
+            face: face_angle(u_face),
         })
     }
 
@@ -461,14 +477,9 @@ impl<'a> ScoopExecutor<'a> {
     /// than for soft. The force builds until the obstacle moves (`F_h` =
     /// its resistance) or the tip rides over; past the arm's force limit the
     /// protective stop jams the scoop. Soft rides over, hard pushes and jams.
-    fn resolve_obstacle<R: Rng>(
-        &self,
-        o: &Obstacle,
-        gains: &ImpedanceGains,
-        rng: &mut R,
-    ) -> ObstacleOutcome {
+    fn resolve_obstacle(&self, o: &Obstacle, gains: &ImpedanceGains) -> ObstacleOutcome {
         let limit = self.config.physics.force_limit;
-        let theta = rng.random_range(30f64..80.0).to_radians();
+        let theta = o.face;
         let ride = gains.linear * o.rise / theta.tan();
         let first = o.resistance.min(ride);
         if first > limit {
@@ -580,6 +591,8 @@ pub struct ScoopSession {
     pub prev_tip: Vector3<f64>,
     /// m, the tip's depth below the surface when the last contact began.
     cut_depth: f64,
+    /// Buried clusters this scoop has met (each resists once).
+    met_clusters: Vec<u64>,
 }
 
 impl ScoopSession {
@@ -603,13 +616,14 @@ impl ScoopSession {
     /// the rigid-contact reaction the driver found) and pitch torque (N m)
     /// with the tool at `tool`; carves the cells the blade swept since the
     /// last step and takes the cut into the scoop or the heap ahead.
-    pub fn contact<R: Rng>(
+    /// Nothing here is drawn per scoop: what the blade meets is where the
+    /// terrain has it (crate::hidden).
+    pub fn contact(
         &mut self,
         ex: &ScoopExecutor,
         terrain: &mut Terrain,
         tool: &ToolSample,
         mut force: Vector3<f64>,
-        rng: &mut R,
     ) -> (Vector3<f64>, f64) {
         let geo = &ex.config.scoop;
         let phys = &ex.config.physics;
@@ -647,9 +661,10 @@ impl ScoopSession {
                 let compaction = 1.0 + 0.6 * em.compaction;
                 let grain = ex.library.get(m).grain_size;
                 let noise_sd = (0.1 + 2.0 * grain / geo.width).min(0.8);
-                let noise = LogNormal::new(-0.5 * noise_sd * noise_sd, noise_sd)
-                    .expect("valid sd")
-                    .sample(rng);
+                // Log-normal, its normal part set by the grains at the tip.
+                let noise = (noise_sd * GrainForceField::new(terrain.seed, m, grain).at(tip)
+                    - 0.5 * noise_sd * noise_sd)
+                    .exp();
                 let (draft, vertical) = soil.map_or((0.0, 0.0), |s| (s.draft, s.vertical));
                 if phase == Phase::Penetrate {
                     let n_q = edge_bearing_factor(em.friction_deg);
@@ -729,9 +744,9 @@ impl ScoopSession {
         // Obstacles in the blade's way: rocks, or wedged coarse grains.
         if phase == Phase::Drag && self.path_s > self.ride_until_s {
             if let Some(obstacle) =
-                ex.obstacle_at(terrain, tip, dir, lateral, top, tool.step_length, rng)
+                ex.obstacle_at(terrain, self.prev_tip, tip, dir, lateral, top, &mut self.met_clusters)
             {
-                match ex.resolve_obstacle(&obstacle, &self.gains, rng) {
+                match ex.resolve_obstacle(&obstacle, &self.gains) {
                     ObstacleOutcome::RideOver(rise) => {
                         // The tip slides up and over: the obstacle acts as
                         // a raised rigid floor for its length (the contact
@@ -946,4 +961,9 @@ impl ScoopSession {
         let w = &mut self.window;
         *w = (w.0.min(i0), w.1.min(j0), w.2.max(i1), w.3.max(j1));
     }
+}
+
+/// rad: a face inclination of 30-80 deg from a uniform draw in [0, 1).
+fn face_angle(u: f64) -> f64 {
+    (30.0 + 50.0 * u).to_radians()
 }

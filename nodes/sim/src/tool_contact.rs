@@ -279,7 +279,7 @@ impl ToolContact {
             motion: motion.try_normalize(1e-12).unwrap_or_default(),
             step_length,
         };
-        let (force, torque) = a.session.contact(ex, terrain, &tool, force, rng);
+        let (force, torque) = a.session.contact(ex, terrain, &tool, force);
         (a.soil_force, a.torque) = (force - rigid, torque);
         if a.phase == Phase::Close {
             a.reached = a.reached.max(pose.scoop_angle_deg);
