@@ -73,6 +73,7 @@ async fn the_perception_node_skips_bad_frames_and_says_why() {
     use scoop_ros::camera::{frame_to_messages, DepthEncoding};
 
     support::require_private_network();
+    let _alone = support::timing_sensitive();
     support::init_logging();
     let domain = 97;
     // The node's configuration with a short capture timeout.
@@ -229,6 +230,10 @@ async fn an_rclpy_camera_driver_feeds_the_perception_node() {
     use scoop_ros::camera;
 
     support::require_private_network();
+    // The frame the node took must arrive here too, over best effort: with
+    // the other tests' nodes cropping on both cores beside it, this
+    // reader lost it (seen in a full run). The others hold the lock too.
+    let _alone = support::timing_sensitive();
     support::init_logging();
     let domain = 99;
     let _perception = support::spawn_node("scoop_perception_node", domain, Vec::<String>::new());
@@ -362,6 +367,7 @@ async fn predictions_for(
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn the_model_node_skips_bad_patches_and_results() {
     support::require_private_network();
+    let _alone = support::timing_sensitive();
     support::init_logging();
     let domain = 100;
     let dir = config_dir("model_bad", &[]);
@@ -505,6 +511,7 @@ async fn the_volume_node_says_why_a_measurement_fails() {
     use scoop_ros::camera::{camera_info, DepthEncoding};
 
     support::require_private_network();
+    let _alone = support::timing_sensitive();
     support::init_logging();
     let domain = 101;
     let dir = config_dir(

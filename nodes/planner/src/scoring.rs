@@ -366,17 +366,21 @@ mod tests {
         let params = ScoopConfig::paper_defaults().trajectory;
         let map = flat_tray_map(0.1);
         let mut s: Vec<f64> = (0..g.len()).map(|i| -(i as f64)).collect();
-        let planned = plan_best(
-            &platform,
-            &g,
-            &s,
-            &Default::default(),
-            &map,
-            &params,
-            200,
-            Some(&platform.config.home),
-        )
-        .unwrap();
+        let plan = |scores: &[f64]| {
+            let start = Some(platform.config.home.as_slice());
+            plan_best(
+                &platform,
+                &g,
+                scores,
+                &Default::default(),
+                &map,
+                &params,
+                200,
+                start,
+            )
+            .unwrap()
+        };
+        let planned = plan(&s);
         assert!((planned.surface_z - 0.1).abs() < 1e-6);
         // Scores fall with the index: what was passed over is exactly 0..index.
         assert_eq!(planned.index, planned.rejected.len());
@@ -399,17 +403,7 @@ mod tests {
                 ranked_first[i] = 1e6 - (k * per_patch + i % per_patch) as f64;
             }
         }
-        let planned = plan_best(
-            &platform,
-            &g,
-            &ranked_first,
-            &Default::default(),
-            &map,
-            &params,
-            200,
-            Some(&platform.config.home),
-        )
-        .unwrap();
+        let planned = plan(&ranked_first);
         let levels = g.stiffness.len();
         let paths = 3 * per_patch / levels;
         assert_eq!(planned.rejected.len(), 3 * per_patch);

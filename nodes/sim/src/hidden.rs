@@ -54,7 +54,8 @@ impl BuriedClusters {
             seed: hash64(terrain_seed ^ hash64(0xB0_11ED ^ material as u64)),
             radius,
             // density = per_metre / (pi r^2); a cube holds density * side^3.
-            mean_per_cell: per_metre.max(0.0) * side.powi(3) / (std::f64::consts::PI * radius * radius),
+            mean_per_cell: per_metre.max(0.0) * side.powi(3)
+                / (std::f64::consts::PI * radius * radius),
         }
     }
 
@@ -167,7 +168,8 @@ impl GrainForceField {
 /// how steep, is part of the rock, not of the scoop.
 pub fn rock_face_draw(terrain_seed: u64, centre: [f64; 3], yaw: f64) -> f64 {
     let q = |v: f64| (v * 1000.0).round() as i64 as u64;
-    let sector = ((yaw.rem_euclid(std::f64::consts::TAU)) / std::f64::consts::FRAC_PI_4).round() as u64 % 8;
+    let sector =
+        ((yaw.rem_euclid(std::f64::consts::TAU)) / std::f64::consts::FRAC_PI_4).round() as u64 % 8;
     hash_unit(
         hash64(terrain_seed ^ 0x0F_ACE)
             ^ q(centre[0]).wrapping_mul(0x9E37_79B9_7F4A_7C15)
@@ -213,13 +215,18 @@ mod tests {
         // Split in two, the path meets the same clusters.
         let mid = (from + to) / 2.0;
         let mut halves = a.along(from, mid);
-        let second: Vec<BuriedCluster> =
-            a.along(mid, to).into_iter().filter(|c| !halves.contains(c)).collect();
+        let second: Vec<BuriedCluster> = a
+            .along(mid, to)
+            .into_iter()
+            .filter(|c| !halves.contains(c))
+            .collect();
         halves.extend(second);
         assert_eq!(halves, first);
         assert_ne!(BuriedClusters::new(6, 1, 0.03, 10.0).along(from, to), first);
         assert_ne!(BuriedClusters::new(5, 2, 0.03, 10.0).along(from, to), first);
-        assert!(BuriedClusters::new(5, 1, 0.03, 0.0).along(from, to).is_empty());
+        assert!(BuriedClusters::new(5, 1, 0.03, 0.0)
+            .along(from, to)
+            .is_empty());
     }
 
     #[test]
@@ -230,7 +237,10 @@ mod tests {
             .collect();
         let mean = values.iter().sum::<f64>() / values.len() as f64;
         let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / values.len() as f64;
-        assert!(mean.abs() < 0.03 && (var - 1.0).abs() < 0.05, "{mean} {var}");
+        assert!(
+            mean.abs() < 0.03 && (var - 1.0).abs() < 0.05,
+            "{mean} {var}"
+        );
         let p = Vector3::new(0.21, 0.33, 0.05);
         assert_eq!(f.at(p), f.at(p + Vector3::repeat(0.001)));
         assert_eq!(f.at(p), GrainForceField::new(3, 2, 0.01).at(p));

@@ -28,8 +28,8 @@ use scoop_core::{ImpedanceGains, ScoopStatus};
 
 use crate::config::SimConfig;
 use crate::fee::{edge_bearing_factor, fee, FeeInput};
-use crate::material::{MaterialId, MaterialKind, MaterialLibrary};
 use crate::hidden::{rock_face_draw, BuriedClusters, GrainForceField};
+use crate::material::{MaterialId, MaterialKind, MaterialLibrary};
 use crate::relax::relax_region;
 use crate::terrain::Terrain;
 
@@ -435,7 +435,11 @@ impl<'a> ScoopExecutor<'a> {
                     volume: rock.volume(),
                     material: rock.material,
                     rock: Some(k),
-                    face: face_angle(rock_face_draw(terrain.seed, rock.center, dir.y.atan2(dir.x))),
+                    face: face_angle(rock_face_draw(
+                        terrain.seed,
+                        rock.center,
+                        dir.y.atan2(dir.x),
+                    )),
                 });
             }
         }
@@ -743,9 +747,15 @@ impl ScoopSession {
 
         // Obstacles in the blade's way: rocks, or wedged coarse grains.
         if phase == Phase::Drag && self.path_s > self.ride_until_s {
-            if let Some(obstacle) =
-                ex.obstacle_at(terrain, self.prev_tip, tip, dir, lateral, top, &mut self.met_clusters)
-            {
+            if let Some(obstacle) = ex.obstacle_at(
+                terrain,
+                self.prev_tip,
+                tip,
+                dir,
+                lateral,
+                top,
+                &mut self.met_clusters,
+            ) {
                 match ex.resolve_obstacle(&obstacle, &self.gains) {
                     ObstacleOutcome::RideOver(rise) => {
                         // The tip slides up and over: the obstacle acts as
