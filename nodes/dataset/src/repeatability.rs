@@ -47,28 +47,35 @@ pub struct RepeatabilityOptions {
 
 impl RepeatabilityOptions {
     pub fn check(&self) -> Result<(), GenerateError> {
-        let bad = |field: &str, value: String| {
+        let bad = |field: &str, value: String, why: &str| {
             Err(GenerateError::Other(format!(
-                "repeatability: {field} = {value}: {}",
-                match field {
-                    "repeats" => "at least 2 are needed for a variance",
-                    "anchors" => "at least 2 are needed for a variance",
-                    _ => "distances must be positive and finite",
-                }
+                "repeatability: {field} = {value}: {why}"
             )))
         };
         if self.repeats < 2 {
-            return bad("repeats", self.repeats.to_string());
+            return bad(
+                "repeats",
+                self.repeats.to_string(),
+                "at least 2 are needed for a variance",
+            );
         }
         if self.anchors < 2 {
-            return bad("anchors", self.anchors.to_string());
+            return bad(
+                "anchors",
+                self.anchors.to_string(),
+                "at least 2 are needed for a variance",
+            );
         }
         if let Some(d) = self
             .distances_m
             .iter()
             .find(|d| !(d.is_finite() && **d > 0.0))
         {
-            return bad("distances_m", d.to_string());
+            return bad(
+                "distances_m",
+                d.to_string(),
+                "distances must be positive and finite",
+            );
         }
         Ok(())
     }

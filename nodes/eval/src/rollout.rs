@@ -376,11 +376,7 @@ pub fn bench(
         }
         all.extend(o.timings);
     }
-    let median = |of: &[AttemptTimings], f: &dyn Fn(&AttemptTimings) -> f64| {
-        let mut v: Vec<f64> = of.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied().unwrap_or(f64::NAN) * 1e3
-    };
+    let median = |of: &[AttemptTimings], f: &dyn Fn(&AttemptTimings) -> f64| median_of(of, f) * 1e3;
     let mut md = format!(
         "# The adaptive loop in one process\n\n`scoop bench loop`: kCMD (UCB, gamma {}) episodes on the simulator, {attempts} attempts each (B out of reach); {} attempts. The same libraries and encodings as the nodes (PatchBatch and height map through their messages), no transport.\n\n",
         config.planner.ucb_gamma,
@@ -413,11 +409,6 @@ pub fn bench(
 /// The capture's parts, medians in ms, the first attempt on a terrain and
 /// the later ones in columns.
 fn parts_markdown(first: &[CaptureParts], later: &[CaptureParts]) -> String {
-    let median = |of: &[CaptureParts], f: &dyn Fn(&CaptureParts) -> f64| {
-        let mut v: Vec<f64> = of.iter().map(f).collect();
-        v.sort_by(f64::total_cmp);
-        v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
-    };
     let rows: [(&str, &dyn Fn(&CaptureParts) -> f64, f64); 8] = [
         ("frame checked (sizes, invalid depth)", &|p| p.check_s, 1e3),
         ("tray map from the depth pixels", &|p| p.map_s, 1e3),
@@ -452,9 +443,16 @@ fn parts_markdown(first: &[CaptureParts], later: &[CaptureParts]) -> String {
     for (name, f, scale) in rows {
         md.push_str(&format!(
             "| {name} | {:.1} | {:.1} |\n",
-            median(first, f) * scale,
-            median(later, f) * scale
+            median_of(first, f) * scale,
+            median_of(later, f) * scale
         ));
     }
     md
+}
+
+/// The upper median of `f` over `of` (NaN when empty).
+fn median_of<T>(of: &[T], f: &dyn Fn(&T) -> f64) -> f64 {
+    let mut v: Vec<f64> = of.iter().map(f).collect();
+    v.sort_by(f64::total_cmp);
+    v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
 }

@@ -65,12 +65,7 @@ impl BuriedClusters {
 
     /// The centres in lattice cube (i, j, k).
     fn in_cell(&self, i: i64, j: i64, k: i64) -> impl Iterator<Item = BuriedCluster> + '_ {
-        let cell = hash64(
-            self.seed
-                ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-                ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-                ^ (k as u64).wrapping_mul(0x1656_67B1_9E37_79F9),
-        );
+        let cell = hash64(lattice_key(self.seed, [i, j, k]));
         // Poisson count by inversion of its CDF.
         let u = hash_unit(cell);
         let (mut n, mut p) = (0u64, (-self.mean_per_cell).exp());
@@ -151,12 +146,10 @@ impl GrainForceField {
     /// Standard normal at `p` (Box-Muller on two hashed uniforms).
     pub fn at(&self, p: Vector3<f64>) -> f64 {
         let c = p / self.spacing;
-        let cell = hash64(
-            self.seed
-                ^ (c.x.floor() as i64 as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-                ^ (c.y.floor() as i64 as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-                ^ (c.z.floor() as i64 as u64).wrapping_mul(0x1656_67B1_9E37_79F9),
-        );
+        let cell = hash64(lattice_key(
+            self.seed,
+            [c.x.floor() as i64, c.y.floor() as i64, c.z.floor() as i64],
+        ));
         let u1 = hash_unit(cell).max(1e-300);
         let u2 = hash_unit(cell ^ 0x5DEE_CE66);
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
@@ -167,16 +160,21 @@ impl GrainForceField {
 /// direction (one of 8) the blade meets it from: which of its faces, and
 /// how steep, is part of the rock, not of the scoop.
 pub fn rock_face_draw(terrain_seed: u64, centre: [f64; 3], yaw: f64) -> f64 {
-    let q = |v: f64| (v * 1000.0).round() as i64 as u64;
+    let q = |v: f64| (v * 1000.0).round() as i64;
     let sector =
         ((yaw.rem_euclid(std::f64::consts::TAU)) / std::f64::consts::FRAC_PI_4).round() as u64 % 8;
     hash_unit(
-        hash64(terrain_seed ^ 0x0F_ACE)
-            ^ q(centre[0]).wrapping_mul(0x9E37_79B9_7F4A_7C15)
-            ^ q(centre[1]).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
-            ^ q(centre[2]).wrapping_mul(0x1656_67B1_9E37_79F9)
+        lattice_key(hash64(terrain_seed ^ 0x0F_ACE), centre.map(q))
             ^ sector.wrapping_mul(0xA24B_AED4_963E_E407),
     )
+}
+
+/// `seed` mixed with a 3-D lattice cell's indices: the key of one cell of
+/// a field fixed in the tray (hash it before use).
+fn lattice_key(seed: u64, [i, j, k]: [i64; 3]) -> u64 {
+    seed ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+        ^ (j as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+        ^ (k as u64).wrapping_mul(0x1656_67B1_9E37_79F9)
 }
 
 #[cfg(test)]
