@@ -120,6 +120,9 @@ impl Platform {
             });
         };
         let phase0 = *phase0;
+        if let Some(outside) = self.scoop_certainly_outside(targets, ik) {
+            return Err(outside);
+        }
         let mut starts: Vec<Vec<f64>> = Vec::new();
         let mut failure = None;
         for seed in seeds {
@@ -159,6 +162,46 @@ impl Platform {
             phase: phase0,
             reason: "no IK seed".into(),
         }))
+    }
+
+    /// The first target at which the scoop would be outside the workspace
+    /// box whatever IK solution reaches it: the scoop's points follow from
+    /// the tip pose (`scoop_in_tip`), and a solution lies within the IK
+    /// tolerances of its target, so a point further out than they allow
+    /// fails the guard on every path `follow` could find. Such a path
+    /// (a deep scoop where the fill is thin, below the tray floor) is
+    /// refused here in microseconds instead of after IK from every seed.
+    fn scoop_certainly_outside(
+        &self,
+        targets: &[(Isometry3<f64>, usize, Phase)],
+        ik: &IkParams,
+    ) -> Option<Infeasible> {
+        let in_tip = self.scoop_in_tip.as_ref()?;
+        let lever = in_tip
+            .iter()
+            .map(|p| p.translation.vector.norm())
+            .fold(0.0, f64::max);
+        let slack = ik.position_tolerance + ik.orientation_tolerance * lever + 1e-9;
+        let workspace = &self.config.safety.workspace;
+        targets.iter().find_map(|(target, waypoint, phase)| {
+            in_tip.iter().find_map(|link| {
+                let p = nalgebra::Point3::from(
+                    (self.tray_from_base * target * link).translation.vector,
+                );
+                let outside = (0..3)
+                    .any(|i| p[i] < workspace.min[i] - slack || p[i] > workspace.max[i] + slack);
+                outside.then(|| Infeasible::Unsafe {
+                    waypoint: *waypoint,
+                    phase: *phase,
+                    what: SafetyViolation::Workspace {
+                        x: p.x,
+                        y: p.y,
+                        z: p.z,
+                    }
+                    .to_string(),
+                })
+            })
+        })
     }
 
     /// The densified tool path as IK targets in the base frame, with the

@@ -245,6 +245,10 @@ pub struct Platform {
     /// and of the arm's (root to the scoop's first link).
     pub scoop_links: Vec<usize>,
     pub arm_links: Vec<usize>,
+    /// Each scoop link's pose in the tip link's frame, when no joint moves
+    /// between them (the scoop is bolted to the flange): the scoop's
+    /// points then follow from a tip pose alone, before any IK.
+    pub scoop_in_tip: Option<Vec<Isometry3<f64>>>,
 }
 
 impl Platform {
@@ -297,6 +301,7 @@ impl Platform {
         }
         let arm_links = (0..=scoop_links[0]).collect();
         let extra_seeds = seed_set(&arm, EXTRA_SEEDS);
+        let scoop_in_tip = rigid_in_tip(&arm, &config.home, &scoop_links);
         Ok(Self {
             tray_from_base: config.base_in_tray.isometry(),
             config,
@@ -304,6 +309,7 @@ impl Platform {
             extra_seeds,
             scoop_links,
             arm_links,
+            scoop_in_tip,
         })
     }
 }
@@ -314,6 +320,32 @@ impl Platform {
     pub fn ik_seeds(&self) -> impl Iterator<Item = &Vec<f64>> {
         std::iter::once(&self.config.home).chain(self.extra_seeds.iter())
     }
+}
+
+/// The poses of `links` in the tip's frame if they are the same at two
+/// distinct configurations (no joint between them and the tip), else None.
+fn rigid_in_tip(arm: &ArmKinematics, home: &[f64], links: &[usize]) -> Option<Vec<Isometry3<f64>>> {
+    let in_tip = |q: &[f64]| -> Option<Vec<Isometry3<f64>>> {
+        let tip = arm.fk(q).ok()?.inverse();
+        let poses = arm.link_poses(q).ok()?;
+        links
+            .iter()
+            .map(|&i| poses.get(i).map(|p| tip * p))
+            .collect()
+    };
+    let moved: Vec<f64> = home
+        .iter()
+        .zip(arm.limits())
+        .map(|(v, l)| (v + 0.3).min(l.upper).max(l.lower))
+        .collect();
+    let (a, b) = (in_tip(home)?, in_tip(&moved)?);
+    a.iter()
+        .zip(&b)
+        .all(|(a, b)| {
+            (a.inverse() * b).translation.vector.norm() < 1e-9
+                && (a.inverse() * b).rotation.angle() < 1e-9
+        })
+        .then_some(a)
 }
 
 /// How many extra IK seeds a platform keeps.

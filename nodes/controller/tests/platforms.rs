@@ -219,3 +219,49 @@ fn bad_platform_files_name_the_field() {
     assert!(err.contains("chain order"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn paths_refused_before_ik_are_exactly_those_the_full_check_refuses() {
+    // A thin fill (surface 3 cm above the floor) puts the deep scoops
+    // through the floor; the nominal surface keeps most paths feasible.
+    let (grid, config) = paper_grid();
+    let ik = IkParams::for_feasibility();
+    for file in common::ARMS {
+        let fast = shipped_platform(file);
+        assert!(
+            fast.scoop_in_tip.is_some(),
+            "{file}: the scoop is bolted to the flange"
+        );
+        let mut full = shipped_platform(file);
+        full.scoop_in_tip = None;
+        let mut refused_early = 0;
+        for surface in [0.03, fast.config.nominal_surface] {
+            for i in (0..grid.len()).step_by(grid.stiffness.len() * 37) {
+                let action = grid.action(i).unwrap();
+                let (t0, a) = (
+                    std::time::Instant::now(),
+                    fast.check_action(&action, surface, &config.trajectory, &ik),
+                );
+                let quick = t0.elapsed();
+                let b = full.check_action(&action, surface, &config.trajectory, &ik);
+                assert_eq!(
+                    a.is_ok(),
+                    b.is_ok(),
+                    "{file} action {i} at {surface}: {a:?} vs {b:?}"
+                );
+                if let (Ok(a), Ok(b)) = (&a, &b) {
+                    assert_eq!(a, b);
+                }
+                if let Err(Infeasible::Unsafe { what, .. }) = &a {
+                    if what.contains("leaves the tray workspace") && quick.as_secs_f64() < 1e-3 {
+                        refused_early += 1;
+                    }
+                }
+            }
+        }
+        assert!(
+            refused_early > 5,
+            "{file}: {refused_early} paths refused before IK"
+        );
+    }
+}

@@ -209,6 +209,7 @@ pub fn plan_best(
                 })
             }
             Err(why) => {
+                log::debug!("action {index} rejected: {why}");
                 failed_paths.insert(index / levels, index);
                 rejected.push((index, why))
             }
