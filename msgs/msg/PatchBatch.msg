@@ -9,6 +9,10 @@ string ENCODING_RGB8_DEPTH16=rgb8_depth16
 
 std_msgs/Header header       # stamp of the source image; frame_id = tray frame
 uint64 observation_id
+# Within an episode a scoop changes only the patches over the ground it
+# moved; a batch may then carry just those, on top of an earlier one.
+uint64 base_observation_id   # 0: every patch of the grid is here; else the patches not here are those of that observation, byte for byte
+uint32[] patch_index         # grid position of each patch here (and of x, y, yaw), ascending; empty: every patch, in grid order
 float64[] x                  # m
 float64[] y                  # m
 float64[] yaw                # rad

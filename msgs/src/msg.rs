@@ -46,6 +46,11 @@ crate::ros_message!(ActionGrid, "scoop_msgs", "ActionGrid");
 pub struct PatchBatch {
     pub header: Header,
     pub observation_id: u64,
+    /// 0: every patch of the grid; else the patches not here are that
+    /// observation's.
+    pub base_observation_id: u64,
+    /// Grid position of each patch here; empty: every patch in grid order.
+    pub patch_index: Vec<u32>,
     pub x: Vec<f64>,
     pub y: Vec<f64>,
     pub yaw: Vec<f64>,

@@ -11,6 +11,9 @@ pub struct CaptureObservation;
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct CaptureObservationRequest {
     pub camera_name: String,
+    /// Every patch, not only those changed since the last observation
+    /// (a reader that missed the last one asks for this).
+    pub complete: bool,
 }
 crate::ros_message!(
     CaptureObservationRequest,

@@ -19,7 +19,7 @@ use scoop_msgs::sensor_msgs::Image;
 use scoop_msgs::srv::{
     CaptureObservation, CaptureObservationRequest, MeasureVolume, MeasureVolumeRequest,
 };
-use scoop_perception::observation::{heightmap_from_image, patches_from_batch};
+use scoop_perception::observation::heightmap_from_image;
 use scoop_planner::scoring::{episode_rng, plan_best, scores, ScoreInputs};
 use scoop_planner::{PlannerConfig, Policy};
 use scoop_ros::names::{services, topics};
@@ -219,7 +219,8 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
     };
     let mut node = SuiteNode::new(&env, "/test", "episode_check").unwrap();
     // Heard live from before the episode: see support::Heard.
-    let patches = support::Heard::<PatchBatch>::listen(&mut node, topics::PATCHES, 4);
+    // Every batch of the episode: the last may carry only what changed.
+    let patches = support::Heard::<PatchBatch>::listen(&mut node, topics::PATCHES, 64);
     tokio::time::sleep(Duration::from_secs(2)).await;
     let (ok, text) = suite.scoop(&[
         "episode",
@@ -260,8 +261,9 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         .find(|b| b.observation_id == last.observation_id)
         .await
         .expect("the last observation's patches");
-    // The model conditions on the last result after the episode ends,
-    // then predicts its observation again.
+    // The predictions the last attempt was chosen on: its observation on
+    // the results before it (the latest published: a result of the
+    // latest observation is not predicted again, the next capture is).
     let served: ScoopPredictions = {
         let sub = node
             .subscription::<ScoopPredictions>(topics::PREDICTIONS, qos::latched_qos())
@@ -269,14 +271,16 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         tokio::time::timeout(support::DELIVERY_TIMEOUT, async {
             loop {
                 if let Ok((p, _)) = sub.async_take().await {
-                    if p.support_size as usize == support_set.len() {
+                    if p.observation_id == last.observation_id
+                        && p.support_size as usize + 1 == support_set.len()
+                    {
                         return p;
                     }
                 }
             }
         })
         .await
-        .expect("predictions on the whole support set")
+        .expect("predictions of the last observation")
     };
     let heights: Vec<Image> = support::latched(&mut node, topics::TRAY_HEIGHT_MAP, 1).await;
     let chosen: Vec<ScoopAction> = support::latched(&mut node, topics::CHOSEN_ACTION, 1).await;
@@ -321,10 +325,6 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         "the Cyclone peer's /scoop/chosen_action"
     );
     let (grid, scoop, planner) = grid_and_config();
-    assert_eq!(
-        (served.observation_id, served.support_size as usize),
-        (last.observation_id, support_set.len())
-    );
     let (model, card) = checkpoint::load(
         &support::repo_root().join(CHECKPOINT),
         None,
@@ -359,7 +359,9 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
             .condition(e.attempt, e.observation_id, e.grid_index, e.volume_cm3)
             .unwrap();
     }
-    let patches = patches_from_batch(&batch).unwrap();
+    // (find took the last one out of those kept.)
+    let heard = [patches.kept(), vec![batch.clone()]].concat();
+    let patches = support::complete_patches(&heard, batch.observation_id).unwrap();
     local
         .observe(batch.observation_id, patches.rgb, patches.depth)
         .unwrap();
@@ -419,22 +421,13 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         );
         assert_eq!(planned.index, last.grid_index);
     }
-    local
-        .condition(
-            last.attempt,
-            last.observation_id,
-            last.grid_index,
-            last.volume_cm3,
-        )
-        .unwrap();
-    let after = local.predict(last.observation_id).unwrap();
-    let worst = after
+    let worst = before
         .mean_cm3
         .iter()
         .zip(&served.mean)
         .map(|(a, b)| (a - b).abs())
         .fold(0.0f32, f32::max);
-    let worst_std = after
+    let worst_std = before
         .std_cm3()
         .iter()
         .zip(&served.std)

@@ -140,11 +140,15 @@ async fn the_perception_node_skips_bad_frames_and_says_why() {
         colors: &ros2_client::Publisher<Image>,
         depths: &ros2_client::Publisher<Image>,
         infos: &ros2_client::Publisher<CameraInfo>,
+        complete: bool,
     ) -> scoop_msgs::srv::CaptureObservationResponse {
         let call = scoop_ros::runner::call(
             node,
             capture,
-            CaptureObservationRequest::default(),
+            CaptureObservationRequest {
+                complete,
+                ..Default::default()
+            },
             support::DELIVERY_TIMEOUT,
             "capture",
         );
@@ -179,6 +183,7 @@ async fn the_perception_node_skips_bad_frames_and_says_why() {
         &colors,
         &depths,
         &infos,
+        false,
     )
     .await;
     assert!(
@@ -198,22 +203,56 @@ async fn the_perception_node_skips_bad_frames_and_says_why() {
         depth.data.truncate(80 * 120 * 2);
         (m.color, depth, m.info)
     };
-    let r = capture_during(&node, &capture, mismatched, &colors, &depths, &infos).await;
+    let r = capture_during(&node, &capture, mismatched, &colors, &depths, &infos, false).await;
     assert!(
         !r.success && r.message.contains("the last one skipped"),
         "{r:?}"
     );
-    // A good frame: captured, its patches published.
-    let r = capture_during(
-        &node,
-        &capture,
-        messages(frame(0.95)),
-        &colors,
-        &depths,
-        &infos,
-    )
-    .await;
-    assert!(r.success && r.observation_id > 0, "{r:?}");
+    // A good frame: captured, every patch published; the same ground
+    // again: a batch of no changed patches on top of it, unless every
+    // patch is asked for.
+    let patches = support::Heard::<PatchBatch>::listen(&mut node, topics::PATCHES, 4);
+    let mut ids = vec![];
+    for complete in [false, false, true] {
+        let r = capture_during(
+            &node,
+            &capture,
+            messages(frame(0.95)),
+            &colors,
+            &depths,
+            &infos,
+            complete,
+        )
+        .await;
+        assert!(r.success && r.observation_id > 0, "{r:?}");
+        ids.push(r.observation_id);
+    }
+    let batch = |id: u64| {
+        let patches = &patches;
+        async move {
+            patches
+                .find(|b| b.observation_id == id)
+                .await
+                .unwrap_or_else(|| panic!("the PatchBatch of observation {id}"))
+        }
+    };
+    let (first, again, complete) = (
+        batch(ids[0]).await,
+        batch(ids[1]).await,
+        batch(ids[2]).await,
+    );
+    let every = test_grid().patch_count();
+    assert_eq!((first.base_observation_id, first.x.len()), (0, every));
+    assert_eq!(
+        (
+            again.base_observation_id,
+            again.patch_index.len(),
+            again.data.len()
+        ),
+        (ids[0], 0, 0)
+    );
+    assert_eq!((complete.base_observation_id, complete.x.len()), (0, every));
+    assert!(complete.data == first.data);
     drop((colors, depths, infos, statics, capture));
     node.shutdown().await;
     let _ = std::fs::remove_dir_all(&dir);
@@ -481,7 +520,28 @@ async fn the_model_node_skips_bad_patches_and_results() {
         results.async_publish(bad).await.unwrap();
     }
     results.async_publish(result(5, 4, 5, 42.0)).await.unwrap();
-    let posterior = predictions_for(&predictions, 4, 1, support::DELIVERY_TIMEOUT)
+    // The next observation comes with the predictions that include it:
+    // here one of no changed patches on top of observation 4; one on top
+    // of an observation the node never saw is skipped.
+    let on_top = |id: u64, base: u64| {
+        scoop_perception::to_patch_delta(
+            &patch,
+            &poses,
+            Header::new(Default::default(), frames::TRAY),
+            id,
+            base,
+            &[],
+        )
+    };
+    patches.async_publish(on_top(6, 77)).await.unwrap();
+    assert!(
+        predictions_for(&predictions, 6, 1, Duration::from_secs(3))
+            .await
+            .is_none(),
+        "observation 6 on top of an unknown one answered"
+    );
+    patches.async_publish(on_top(7, 4)).await.unwrap();
+    let posterior = predictions_for(&predictions, 7, 1, support::DELIVERY_TIMEOUT)
         .await
         .expect("predictions conditioned on the one good result");
     assert!(

@@ -236,6 +236,33 @@ impl<T: scoop_msgs::RosMessage + Send + 'static> Heard<T> {
     }
 }
 
+impl<T: Clone> Heard<T> {
+    /// The samples kept now, oldest first.
+    pub fn kept(&self) -> Vec<T> {
+        self.heard.lock().unwrap().iter().cloned().collect()
+    }
+}
+
+/// Every patch of observation `id` from the PatchBatches in `batches`: a
+/// batch of changed patches on top of the one it names, down to one with
+/// every patch.
+pub fn complete_patches(
+    batches: &[scoop_msgs::msg::PatchBatch],
+    id: u64,
+) -> Result<scoop_perception::Patches, String> {
+    let batch = batches
+        .iter()
+        .find(|b| b.observation_id == id)
+        .ok_or_else(|| format!("no PatchBatch of observation {id} heard"))?;
+    let decoded =
+        scoop_perception::observation::patches_from_batch(batch).map_err(|e| e.to_string())?;
+    let base = match &decoded.delta {
+        None => return Ok(decoded.patches),
+        Some(d) => complete_patches(batches, d.base)?,
+    };
+    decoded.on_top_of(&base).map_err(|e| e.to_string())
+}
+
 impl<T> Drop for Heard<T> {
     fn drop(&mut self) {
         self.task.abort();

@@ -19,7 +19,7 @@ use scoop_perception::observation::{
     TrayObserver,
 };
 use scoop_perception::volume::{measure_volume, EmptyScoop, VolumeLimits};
-use scoop_perception::{to_patch_batch, HeightmapConfig, TrayHeightmap};
+use scoop_perception::{to_patch_batch, to_patch_delta, HeightmapConfig, TrayHeightmap};
 use scoop_planner::episode::{Observed, Predicted};
 use scoop_planner::{LoopError, PlannedScoop, PlannerConfig, ScoopLoop};
 
@@ -62,6 +62,8 @@ pub struct SimLoop {
     empty: EmptyScoop,
     limits: VolumeLimits,
     next_observation: u64,
+    /// The observation the observer's crops continue from.
+    last_observation: Option<u64>,
     heightmap: HeightmapConfig,
     /// Every capture's parts, in order.
     pub capture_parts: Vec<CaptureParts>,
@@ -120,6 +122,7 @@ impl SimLoop {
             empty,
             limits: config.volume.limits,
             next_observation: 1,
+            last_observation: None,
             heightmap: perception.heightmap,
             capture_parts: vec![],
         })
@@ -148,6 +151,7 @@ impl SimLoop {
 impl ScoopLoop for SimLoop {
     async fn start(&mut self, episode_id: &str) -> Result<(), LoopError> {
         self.observer.reset();
+        self.last_observation = None;
         if let Some(p) = &mut self.predictor {
             p.start_episode(episode_id)
                 .map_err(|e| LoopError::step("model", e))?;
@@ -155,7 +159,7 @@ impl ScoopLoop for SimLoop {
         Ok(())
     }
 
-    async fn capture(&mut self, _attempt: u32) -> Result<Observed, LoopError> {
+    async fn capture(&mut self, _attempt: u32, complete: bool) -> Result<Observed, LoopError> {
         let mut parts = CaptureParts::default();
         let mut clock = std::time::Instant::now();
         let mut lap = |into: &mut f64| {
@@ -177,22 +181,36 @@ impl ScoopLoop for SimLoop {
         self.next_observation += 1;
         // Through the messages the nodes exchange, so both see the same bytes.
         let header = scoop_msgs::std_msgs::Header::default();
-        let batch = to_patch_batch(
-            &observation.patches,
-            self.observer.poses(),
-            header.clone(),
-            id,
-        );
+        let batch = match (&observation.recropped, self.last_observation, complete) {
+            (Some(changed), Some(base), false) => to_patch_delta(
+                &observation.patches,
+                self.observer.poses(),
+                header.clone(),
+                id,
+                base,
+                changed,
+            ),
+            _ => to_patch_batch(
+                &observation.patches,
+                self.observer.poses(),
+                header.clone(),
+                id,
+            ),
+        };
+        self.last_observation = Some(id);
         let (heights, _) = tray_map_images(&observation.map, header);
         lap(&mut parts.encode_s);
         let map = heightmap_from_image(&heights, self.cell)
             .map_err(|e| LoopError::step("perception", e))?;
         if let Some(p) = &mut self.predictor {
-            let patches = patches_from_batch(&batch).map_err(|e| LoopError::step("model", e))?;
+            let decoded = patches_from_batch(&batch).map_err(|e| LoopError::step("model", e))?;
             lap(&mut parts.decode_s);
-            parts.featured = p
-                .observe(id, patches.rgb, patches.depth)
-                .map_err(|e| LoopError::step("model", e))?;
+            let patches = decoded.patches;
+            parts.featured = match &decoded.delta {
+                None => p.observe(id, patches.rgb, patches.depth),
+                Some(d) => p.observe_changed(id, d.base, &d.index, &patches.rgb, &patches.depth),
+            }
+            .map_err(|e| LoopError::step("model", e))?;
             lap(&mut parts.features_s);
         }
         self.capture_parts.push(parts);

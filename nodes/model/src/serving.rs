@@ -33,6 +33,8 @@ pub enum ServingError {
     UnknownObservation(u64),
     #[error("observation {id}: {reason}")]
     Observation { id: u64, reason: String },
+    #[error("observation {id} carries only the patches changed since observation {base}, which is not among the recent ones kept")]
+    UnknownBase { id: u64, base: u64 },
     #[error("attempt {attempt}: volume {volume_cm3} cm^3 is not a measurement")]
     Volume { attempt: u32, volume_cm3: f32 },
     #[error("grid index {index} is off the grid of {actions} actions")]
@@ -182,7 +184,7 @@ impl GridPredictor {
                 p.support = entries;
             }
             for (id, rgb, depth) in read_spool(&spool_dir(&path))? {
-                match p.remember(id, rgb, depth) {
+                match p.remember(id, rgb, depth, None) {
                     Ok(_) => log::info!("observation {id}: resumed from the spool"),
                     Err(e) => log::warn!("spooled observation {id} not resumed: {e}"),
                 }
@@ -232,28 +234,98 @@ impl GridPredictor {
     /// grid, in grid order) and their features. A patch identical to the
     /// same patch of the latest observation (perception keeps the crop of
     /// ground no scoop touched) keeps its features: only the rest are
-    /// converted and go through the CNN. Returns how many did. With a
-    /// journal, the observation is spooled before this returns.
+    /// converted and go through the CNN. Returns how many did. Not
+    /// spooled yet: see [`Self::spool`].
     pub fn observe(
         &mut self,
         id: u64,
         rgb: Vec<u8>,
         depth: Vec<f32>,
     ) -> Result<usize, ServingError> {
-        let computed = self.remember(id, rgb, depth)?;
-        if let (Some(journal), Some(o)) = (&self.journal, self.recent.back()) {
-            spool(
-                &spool_dir(journal),
-                id,
-                (self.rows, self.cols),
-                &o.rgb,
-                &o.depth,
-            )?;
-        }
-        Ok(computed)
+        self.remember(id, rgb, depth, None)
     }
 
-    fn remember(&mut self, id: u64, rgb: Vec<u8>, depth: Vec<f32>) -> Result<usize, ServingError> {
+    /// Observation `id` from the patches at `index` (grid positions,
+    /// ascending) alone: the others are those of observation `base`,
+    /// which must be among the recent ones. As [`Self::observe`] after.
+    pub fn observe_changed(
+        &mut self,
+        id: u64,
+        base: u64,
+        index: &[usize],
+        rgb: &[u8],
+        depth: &[f32],
+    ) -> Result<usize, ServingError> {
+        let px = self.rows * self.cols;
+        let bad = |reason: String| ServingError::Observation { id, reason };
+        if depth.len() != index.len() * px || rgb.len() != depth.len() * 3 {
+            return Err(bad(format!(
+                "{} depth and {} colour values for {} changed patches of {}x{}",
+                depth.len(),
+                rgb.len(),
+                index.len(),
+                self.rows,
+                self.cols
+            )));
+        }
+        if let Some(p) = index.iter().find(|&&p| p >= self.grid.patches) {
+            return Err(bad(format!(
+                "changed patch {p} is off the grid of {} patches",
+                self.grid.patches
+            )));
+        }
+        let on = self
+            .recent
+            .iter()
+            .find(|o| o.id == base)
+            .ok_or(ServingError::UnknownBase { id, base })?;
+        let (mut all_rgb, mut all_depth) = (on.rgb.clone(), on.depth.clone());
+        for (k, &p) in index.iter().enumerate() {
+            all_rgb[p * px * 3..(p + 1) * px * 3]
+                .copy_from_slice(&rgb[k * px * 3..(k + 1) * px * 3]);
+            all_depth[p * px..(p + 1) * px].copy_from_slice(&depth[k * px..(k + 1) * px]);
+        }
+        // Against the latest observation only those can differ if it is the base.
+        let candidates = (self.latest_observation() == Some(base)).then_some(index);
+        self.remember(id, all_rgb, all_depth, candidates)
+    }
+
+    /// Spools observation `id` beside the journal (a no-op without one),
+    /// so a restarted server can still condition on a result that names
+    /// it: done before its predictions go out, as a result can only name
+    /// an observation that was predicted.
+    pub fn spool(&self, id: u64) -> Result<(), ServingError> {
+        self.spool_job(id)?.map_or(Ok(()), SpoolJob::write)
+    }
+
+    /// The same as a job another thread can do while this one predicts.
+    pub fn spool_job(&self, id: u64) -> Result<Option<SpoolJob<'_>>, ServingError> {
+        let Some(journal) = &self.journal else {
+            return Ok(None);
+        };
+        let o = self
+            .recent
+            .iter()
+            .find(|o| o.id == id)
+            .ok_or(ServingError::UnknownObservation(id))?;
+        Ok(Some(SpoolJob {
+            dir: spool_dir(journal),
+            id,
+            patch: (self.rows, self.cols),
+            rgb: &o.rgb,
+            depth: &o.depth,
+        }))
+    }
+
+    /// `candidates`: the only patches that may differ from the latest
+    /// observation's (None: any).
+    fn remember(
+        &mut self,
+        id: u64,
+        rgb: Vec<u8>,
+        depth: Vec<f32>,
+        candidates: Option<&[usize]>,
+    ) -> Result<usize, ServingError> {
         let px = self.rows * self.cols;
         if depth.len() != self.grid.patches * px || rgb.len() != depth.len() * 3 {
             return Err(ServingError::Observation {
@@ -285,7 +357,8 @@ impl GridPredictor {
                 inputs: PatchInputs::Features(f),
                 ..
             }) => {
-                let changed: Vec<usize> = all
+                let changed: Vec<usize> = candidates
+                    .unwrap_or(&all)
                     .iter()
                     .copied()
                     .filter(|&p| {
@@ -472,6 +545,21 @@ pub const SPOOLED_OBSERVATIONS: usize = 2;
 const SPOOL_MAGIC: &[u8; 8] = b"SCOOPOB1";
 
 /// Where the observations of `journal` are spooled.
+/// One observation to spool ([`GridPredictor::spool_job`]).
+pub struct SpoolJob<'a> {
+    dir: PathBuf,
+    id: u64,
+    patch: (usize, usize),
+    rgb: &'a [u8],
+    depth: &'a [f32],
+}
+
+impl SpoolJob<'_> {
+    pub fn write(self) -> Result<(), ServingError> {
+        spool(&self.dir, self.id, self.patch, self.rgb, self.depth)
+    }
+}
+
 pub fn spool_dir(journal: &Path) -> PathBuf {
     let mut name = journal.file_name().unwrap_or_default().to_os_string();
     name.push(".observations");
@@ -503,9 +591,7 @@ fn spool(
     bytes.extend_from_slice(&(cols as u32).to_le_bytes());
     bytes.extend_from_slice(&(depth.len() as u64).to_le_bytes());
     bytes.extend_from_slice(rgb);
-    for d in depth {
-        bytes.extend_from_slice(&d.to_le_bytes());
-    }
+    bytes.extend(depth.iter().flat_map(|d| d.to_le_bytes()));
     let name = format!("obs-{next:012}-{id}.bin");
     let partial = dir.join(format!(".{name}.partial"));
     std::fs::write(&partial, &bytes).map_err(err)?;
@@ -664,10 +750,12 @@ mod tests {
         for (id, seed) in [(10, 3), (11, 5), (12, 7)] {
             let (rgb, depth) = patches(seed);
             p.observe(id, rgb, depth).unwrap();
+            p.spool(id).unwrap();
         }
         // Observing 11 again keeps one file of it, the newest.
         let (rgb, depth) = patches(5);
         p.observe(11, rgb, depth).unwrap();
+        p.spool(11).unwrap();
         let ids: Vec<u64> = read_spool(&spooled).unwrap().iter().map(|o| o.0).collect();
         assert_eq!(
             ids,
@@ -710,17 +798,58 @@ mod tests {
         depth2[px + 17] += 0.01;
         assert_eq!(p.observe(2, rgb2.clone(), depth2.clone()).unwrap(), 1);
         assert_eq!(p.observe(3, rgb2.clone(), depth2.clone()).unwrap(), 0);
+        // The same observation from a batch of its changed patches alone.
+        let px3 = px * 3;
+        let mut delta = predictor(None);
+        delta.observe(1, rgb.clone(), depth.clone()).unwrap();
+        let changed = |from: &[usize]| {
+            let rgb: Vec<u8> = from
+                .iter()
+                .flat_map(|&k| rgb2[k * px3..(k + 1) * px3].to_vec())
+                .collect();
+            let depth: Vec<f32> = from
+                .iter()
+                .flat_map(|&k| depth2[k * px..(k + 1) * px].to_vec())
+                .collect();
+            (rgb, depth)
+        };
+        let (r, d) = changed(&[1]);
+        assert_eq!(delta.observe_changed(2, 1, &[1], &r, &d).unwrap(), 1);
+        // On the latest: patches sent again unchanged keep their features.
+        let (r, d) = changed(&[1, 2]);
+        assert_eq!(delta.observe_changed(4, 2, &[1, 2], &r, &d).unwrap(), 0);
+        assert!(matches!(
+            delta.observe_changed(5, 99, &[1], &r[..px3], &d[..px]),
+            Err(ServingError::UnknownBase { id: 5, base: 99 })
+        ));
+        assert!(delta
+            .observe_changed(5, 1, &[N], &r[..px3], &d[..px])
+            .unwrap_err()
+            .to_string()
+            .contains("off the grid"));
+        assert!(delta
+            .observe_changed(5, 1, &[1, 2], &r[..px3], &d[..px])
+            .unwrap_err()
+            .to_string()
+            .contains("for 2 changed patches"));
         let mut fresh = predictor(None);
-        assert_eq!(fresh.observe(2, rgb2, depth2).unwrap(), N);
-        let (a, b) = (p.predict(2).unwrap(), fresh.predict(2).unwrap());
-        for (x, y) in a
-            .mean_cm3
-            .iter()
-            .zip(&b.mean_cm3)
-            .chain(a.variance_cm6.iter().zip(&b.variance_cm6))
-        {
-            assert!((x - y).abs() <= 1e-4 * (1.0 + y.abs()), "{x} vs {y}");
-        }
+        assert_eq!(fresh.observe(2, rgb2.clone(), depth2.clone()).unwrap(), N);
+        let b = fresh.predict(2).unwrap();
+        // The CNN over fewer patches at a time: float tolerance.
+        let close = |a: &Prediction| {
+            for (x, y) in a
+                .mean_cm3
+                .iter()
+                .zip(&b.mean_cm3)
+                .chain(a.variance_cm6.iter().zip(&b.variance_cm6))
+            {
+                assert!((x - y).abs() <= 1e-4 * (1.0 + y.abs()), "{x} vs {y}");
+            }
+        };
+        let a = p.predict(2).unwrap();
+        close(&a);
+        close(&delta.predict(2).unwrap());
+        assert_eq!(delta.predict(4).unwrap(), delta.predict(2).unwrap());
         assert_eq!(p.predict(3).unwrap(), a);
     }
 
@@ -732,6 +861,7 @@ mod tests {
         assert!(p.start_episode("e1").unwrap());
         let (rgb, depth) = patches(7);
         p.observe(10, rgb, depth).unwrap();
+        p.spool(10).unwrap();
         let prior = p.predict(10).unwrap();
         assert_eq!(prior.mean_cm3.len(), N * 4);
         assert!(p.condition(1, 10, 5, 42.0).unwrap());

@@ -497,12 +497,43 @@ pub fn start_height(map: &TrayHeightmap, x: f64, y: f64) -> f64 {
     map.height_at(x, y) as f64
 }
 
-/// Packs patches into a scoop_msgs/PatchBatch (rgb8_depth16, 0.1 mm units).
+/// Packs every patch into a scoop_msgs/PatchBatch (rgb8_depth16, 0.1 mm
+/// units), in grid order.
 pub fn to_patch_batch(
     patches: &Patches,
     poses: &[(f64, f64, f64)],
     header: scoop_msgs::std_msgs::Header,
     observation_id: u64,
+) -> scoop_msgs::msg::PatchBatch {
+    encode_patches(patches, poses, header, observation_id, None)
+}
+
+/// Packs only the patches at `changed` (grid positions, ascending): the
+/// others are those of observation `base`, byte for byte (a scoop moves
+/// the ground under about half of them; the batch halves with it).
+pub fn to_patch_delta(
+    patches: &Patches,
+    poses: &[(f64, f64, f64)],
+    header: scoop_msgs::std_msgs::Header,
+    observation_id: u64,
+    base: u64,
+    changed: &[usize],
+) -> scoop_msgs::msg::PatchBatch {
+    encode_patches(
+        patches,
+        poses,
+        header,
+        observation_id,
+        Some((base, changed)),
+    )
+}
+
+fn encode_patches(
+    patches: &Patches,
+    poses: &[(f64, f64, f64)],
+    header: scoop_msgs::std_msgs::Header,
+    observation_id: u64,
+    delta: Option<(u64, &[usize])>,
 ) -> scoop_msgs::msg::PatchBatch {
     const DEPTH_SCALE: f32 = 1e-4;
     let g = patches.geometry.unwrap_or(PatchGeometry {
@@ -512,16 +543,26 @@ pub fn to_patch_batch(
         width: 0.0,
     });
     let px = g.rows * g.cols;
-    let mut data = vec![0u8; patches.count * px * 5];
+    let all: Vec<usize>;
+    let which: &[usize] = match delta {
+        Some((_, changed)) => changed,
+        None => {
+            all = (0..patches.count).collect();
+            &all
+        }
+    };
+    let mut data = vec![0u8; which.len() * px * 5];
     {
         use rayon::prelude::*;
         data.par_chunks_exact_mut((px * 5).max(1))
-            .zip(patches.rgb.par_chunks_exact((px * 3).max(1)))
-            .zip(patches.depth.par_chunks_exact(px.max(1)))
-            .for_each(|((out, rgb), depth)| {
+            .zip(which.par_iter())
+            .for_each(|(out, &p)| {
                 let (rgb_out, depth_out) = out.split_at_mut(px * 3);
-                rgb_out.copy_from_slice(rgb);
-                for (o, d) in depth_out.chunks_exact_mut(2).zip(depth) {
+                rgb_out.copy_from_slice(&patches.rgb[p * px * 3..(p + 1) * px * 3]);
+                for (o, d) in depth_out
+                    .chunks_exact_mut(2)
+                    .zip(&patches.depth[p * px..(p + 1) * px])
+                {
                     let q = (d / DEPTH_SCALE)
                         .round()
                         .clamp(i16::MIN as f32, i16::MAX as f32) as i16;
@@ -532,9 +573,11 @@ pub fn to_patch_batch(
     scoop_msgs::msg::PatchBatch {
         header,
         observation_id,
-        x: poses.iter().map(|p| p.0).collect(),
-        y: poses.iter().map(|p| p.1).collect(),
-        yaw: poses.iter().map(|p| p.2).collect(),
+        base_observation_id: delta.map_or(0, |d| d.0),
+        patch_index: delta.map_or(vec![], |d| d.1.iter().map(|&p| p as u32).collect()),
+        x: which.iter().map(|&p| poses[p].0).collect(),
+        y: which.iter().map(|&p| poses[p].1).collect(),
+        yaw: which.iter().map(|&p| poses[p].2).collect(),
         rows: g.rows as u32,
         cols: g.cols as u32,
         length: g.length,

@@ -89,6 +89,9 @@ pub struct TrayObservation {
     /// Shared with the observer, which crops the next observation into
     /// them in place (copying them first only if this is still held).
     pub patches: Arc<Patches>,
+    /// The patches cropped from this frame, ascending, when the rest kept
+    /// their crop of the observation before; None when every patch is new.
+    pub recropped: Option<Vec<usize>>,
 }
 
 /// Observations of one tray over an episode, cropping again only the
@@ -183,7 +186,12 @@ impl TrayObserver {
                 patches: total,
                 cropped: total,
             };
-            return (TrayObservation { map, patches }, stats);
+            let observation = TrayObservation {
+                map,
+                patches,
+                recropped: None,
+            };
+            return (observation, stats);
         };
         let moved = moved_cells(&map, &cells, &self.change);
         if log::log_enabled!(log::Level::Debug) {
@@ -233,7 +241,8 @@ impl TrayObserver {
                 .collect()
         };
         sampler.crop_where(&map, &self.poses, Arc::make_mut(&mut patches), &crop);
-        let cropped = crop.iter().filter(|c| **c).count();
+        let recropped: Vec<usize> = (0..crop.len()).filter(|&p| crop[p]).collect();
+        let cropped = recropped.len();
         for (k, _) in moved.iter().enumerate().filter(|(_, m)| **m) {
             cells.height[k] = map.height[k];
             cells.rgb[k] = map.rgb[k];
@@ -243,7 +252,12 @@ impl TrayObserver {
             patches: total,
             cropped,
         };
-        (TrayObservation { map, patches }, stats)
+        let observation = TrayObservation {
+            map,
+            patches,
+            recropped: Some(recropped),
+        };
+        (observation, stats)
     }
 }
 
@@ -333,8 +347,96 @@ impl CellSums {
     }
 }
 
+/// A batch of changed patches: where each goes in the grid, and the
+/// observation the others are the patches of.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct PatchDelta {
+    pub base: u64,
+    /// Grid position of each patch of the batch, ascending.
+    pub index: Vec<usize>,
+}
+
+/// A PatchBatch decoded: its patches, and for a batch of changed patches
+/// where they go.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DecodedPatches {
+    pub patches: Patches,
+    pub delta: Option<PatchDelta>,
+}
+
+impl DecodedPatches {
+    /// Every patch of the observation, given every patch of the one a
+    /// batch of changed patches is on top of (ignored for a complete one).
+    pub fn on_top_of(self, base: &Patches) -> Result<Patches, ObservationError> {
+        let Some(delta) = self.delta else {
+            return Ok(self.patches);
+        };
+        let bad = |m: String| ObservationError::PatchBatch(m);
+        let (g, b) = (self.patches.geometry, base.geometry);
+        if g.map(|g| (g.rows, g.cols)) != b.map(|b| (b.rows, b.cols)) {
+            return Err(bad(format!(
+                "patches of {:?} on top of observation {} whose patches are {:?}",
+                g, delta.base, b
+            )));
+        }
+        let px = g.map_or(0, |g| g.rows * g.cols);
+        if let Some(p) = delta.index.iter().find(|&&p| p >= base.count) {
+            return Err(bad(format!(
+                "changed patch {p} on top of observation {} of {} patches",
+                delta.base, base.count
+            )));
+        }
+        let mut all = base.clone();
+        for (k, &p) in delta.index.iter().enumerate() {
+            all.rgb[p * px * 3..(p + 1) * px * 3]
+                .copy_from_slice(&self.patches.rgb[k * px * 3..(k + 1) * px * 3]);
+            all.depth[p * px..(p + 1) * px]
+                .copy_from_slice(&self.patches.depth[k * px..(k + 1) * px]);
+        }
+        Ok(all)
+    }
+}
+
 /// The patches of a PatchBatch, checked against its own header fields.
-pub fn patches_from_batch(batch: &PatchBatch) -> Result<Patches, ObservationError> {
+pub fn patches_from_batch(batch: &PatchBatch) -> Result<DecodedPatches, ObservationError> {
+    let bad = |m: String| ObservationError::PatchBatch(m);
+    let delta = match batch.base_observation_id {
+        0 if batch.patch_index.is_empty() => None,
+        0 => {
+            return Err(bad(format!(
+                "patch_index has {} entries but base_observation_id is 0 (a batch of every patch has none)",
+                batch.patch_index.len()
+            )))
+        }
+        base if base == batch.observation_id => {
+            return Err(bad(format!(
+                "base_observation_id {base} is the batch's own observation"
+            )))
+        }
+        base => {
+            if batch.patch_index.len() != batch.x.len() {
+                return Err(bad(format!(
+                    "patch_index has {} entries for {} patches",
+                    batch.patch_index.len(),
+                    batch.x.len()
+                )));
+            }
+            if batch.patch_index.windows(2).any(|w| w[0] >= w[1]) {
+                return Err(bad("patch_index is not strictly ascending".into()));
+            }
+            Some(PatchDelta {
+                base,
+                index: batch.patch_index.iter().map(|&p| p as usize).collect(),
+            })
+        }
+    };
+    Ok(DecodedPatches {
+        patches: batch_patches(batch)?,
+        delta,
+    })
+}
+
+fn batch_patches(batch: &PatchBatch) -> Result<Patches, ObservationError> {
     let bad = |m: String| ObservationError::PatchBatch(m);
     if batch.encoding != PatchBatch::ENCODING_RGB8_DEPTH16 {
         return Err(bad(format!(
@@ -545,8 +647,10 @@ mod tests {
         let (frame, pose) = tray_frame(ground, sand);
         let (first, stats) = observer.observe(&frame, &pose);
         assert_eq!((stats.patches, stats.cropped), (56, 56));
+        assert_eq!(first.recropped, None);
         let (again, stats) = observer.observe(&frame, &pose);
         assert_eq!(stats.cropped, 0);
+        assert_eq!(again.recropped, Some(vec![]));
         assert_eq!(again.patches, first.patches);
 
         // Brighter exposure over the whole frame: the same ground.
@@ -584,6 +688,13 @@ mod tests {
                 );
                 assert_eq!(patch(&after.patches, n), patch(&fresh, n));
             }
+        }
+        // What a batch of the changed patches carries: every patch not in
+        // it is the one before, byte for byte.
+        let recropped = after.recropped.clone().unwrap();
+        assert_eq!(recropped.len(), stats.cropped);
+        for n in (0..poses.len()).filter(|n| !recropped.contains(n)) {
+            assert_eq!(patch(&after.patches, n), patch(&first.patches, n));
         }
 
         // A new terrain of the same height that looks different.
@@ -635,7 +746,9 @@ mod tests {
         };
         let poses = [(0.1, 0.2, 0.0), (0.3, 0.4, 1.0)];
         let msg = to_patch_batch(&patches, &poses, Header::default(), 3);
-        let back = patches_from_batch(&msg).unwrap();
+        let decoded = patches_from_batch(&msg).unwrap();
+        assert_eq!(decoded.delta, None);
+        let back = decoded.patches;
         assert_eq!(
             (back.count, &back.rgb, back.geometry),
             (2, &patches.rgb, patches.geometry)
@@ -653,6 +766,47 @@ mod tests {
             .unwrap_err()
             .to_string()
             .contains("bgr8"));
+
+        // Only patch 1 changed since observation 2.
+        let delta = crate::to_patch_delta(&patches, &poses, Header::default(), 3, 2, &[1]);
+        assert_eq!((delta.x.clone(), delta.yaw.clone()), (vec![0.3], vec![1.0]));
+        assert_eq!(delta.data[..], msg.data[30..]);
+        let back = patches_from_batch(&delta).unwrap();
+        assert_eq!(
+            back.delta,
+            Some(PatchDelta {
+                base: 2,
+                index: vec![1]
+            })
+        );
+        assert_eq!(back.patches.rgb[..], patches.rgb[18..]);
+        let full = patches_from_batch(&msg).unwrap().patches;
+        let mut before = full.clone();
+        before.rgb[18..].fill(0);
+        before.depth[6..].fill(0.0);
+        assert_eq!(back.clone().on_top_of(&before).unwrap(), full);
+        let mut fewer = before.clone();
+        fewer.count = 1;
+        assert!(back
+            .on_top_of(&fewer)
+            .unwrap_err()
+            .to_string()
+            .contains("changed patch 1"));
+        let refused = |m: &PatchBatch| patches_from_batch(m).unwrap_err().to_string();
+        let mut own = delta.clone();
+        own.base_observation_id = 3;
+        assert!(refused(&own).contains("base_observation_id 3"));
+        let mut unplaced = msg.clone();
+        unplaced.patch_index = vec![0, 1];
+        assert!(
+            refused(&unplaced).contains("patch_index has 2 entries but base_observation_id is 0")
+        );
+        let mut short = delta.clone();
+        short.patch_index.push(5);
+        assert!(refused(&short).contains("2 entries for 1 patches"));
+        let mut both = crate::to_patch_delta(&patches, &poses, Header::default(), 3, 2, &[0, 1]);
+        both.patch_index = vec![1, 1];
+        assert!(refused(&both).contains("not strictly ascending"));
 
         let map = TrayHeightmap {
             origin: [0.0, 0.0],

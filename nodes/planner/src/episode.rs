@@ -57,8 +57,9 @@ pub trait ScoopLoop {
     /// A new episode: the model's support set starts empty.
     async fn start(&mut self, episode_id: &str) -> Result<(), LoopError>;
     /// A fresh observation for `attempt`, taken with the arm out of the
-    /// camera's view.
-    async fn capture(&mut self, attempt: u32) -> Result<Observed, LoopError>;
+    /// camera's view. `complete`: the model must be sent every patch, not
+    /// only those changed since the last observation (it missed that one).
+    async fn capture(&mut self, attempt: u32, complete: bool) -> Result<Observed, LoopError>;
     /// Predictions for `observation_id` conditioned on exactly
     /// `support_size` results of `episode_id`; `None` if none came within
     /// the loop's wait (a model node that was down when the observation
@@ -179,7 +180,7 @@ pub async fn run_episode<L: ScoopLoop>(
         let (observed, predicted) = loop {
             captures += 1;
             let clock = std::time::Instant::now();
-            let observed = world.capture(attempt).await?;
+            let observed = world.capture(attempt, captures > 1).await?;
             t.frame_s = observed.frame_s;
             t.capture_s = (clock.elapsed().as_secs_f64() - observed.frame_s).max(0.0);
             if !goal.policy.uses_model() {
@@ -389,6 +390,7 @@ mod tests {
         answered: Box<dyn Fn(u64) -> bool>,
         next_observation: u64,
         captured: Vec<(u32, u64)>,
+        complete: Vec<bool>,
         recorded: Vec<(u32, u64)>,
         actions: usize,
     }
@@ -397,7 +399,8 @@ mod tests {
         async fn start(&mut self, _: &str) -> Result<(), LoopError> {
             Ok(())
         }
-        async fn capture(&mut self, attempt: u32) -> Result<Observed, LoopError> {
+        async fn capture(&mut self, attempt: u32, complete: bool) -> Result<Observed, LoopError> {
+            self.complete.push(complete);
             self.next_observation += 1;
             self.captured.push((attempt, self.next_observation));
             Ok(Observed {
@@ -445,6 +448,7 @@ mod tests {
             answered: Box::new(answered),
             next_observation: 0,
             captured: vec![],
+            complete: vec![],
             recorded: vec![],
             actions: grid.len(),
         };
@@ -473,6 +477,8 @@ mod tests {
         let outcome = outcome.unwrap();
         assert_eq!(outcome.records.len(), 2, "{}", outcome.message);
         assert_eq!(world.captured, vec![(1, 1), (1, 2), (1, 3), (2, 4)]);
+        // A capture after an unanswered one asks for every patch.
+        assert_eq!(world.complete, vec![false, true, true, false]);
         // Each result names the observation its action was chosen on.
         assert_eq!(world.recorded, vec![(1, 3), (2, 4)]);
 

@@ -8,10 +8,12 @@
 //! (synced before it is used) and the latest observations spooled beside
 //! it; started again after a crash, the node resumes the episode from
 //! them and the latched results, and predicts the next PatchBatch
-//! published (the planner captures anew when one goes unanswered). Whenever the support set changes, the
-//! latest observation is predicted again, so whichever of a result and
-//! the next patches arrives first, the planner gets predictions that
-//! include the result.
+//! published (the planner captures anew, asking for every patch, when
+//! one goes unanswered). A batch may carry only the patches changed since
+//! an earlier observation; the node rebuilds the rest from it. When a
+//! result arrives after the next patches, that observation is predicted
+//! again, so whichever of the two comes first, the planner gets
+//! predictions that include the result.
 
 use std::path::PathBuf;
 
@@ -20,7 +22,7 @@ use clap::Parser;
 use futures::StreamExt;
 use scoop_core::config::load_yaml_section;
 use scoop_core::{ActionGrid, ParamFile, ScoopConfig, ScoopStatus};
-use scoop_model::serving::{GridActions, GridPredictor, ModelNodeConfig};
+use scoop_model::serving::{GridActions, GridPredictor, ModelNodeConfig, ServingError};
 use scoop_model::{checkpoint, CheckpointError};
 use scoop_msgs::msg::{EpisodeStatus, PatchBatch, ScoopPredictions, ScoopResult};
 use scoop_msgs::std_msgs::Header;
@@ -130,34 +132,56 @@ async fn run(args: Args) -> Result<()> {
         );
         futures::pin_mut!(patches, results, episodes);
         loop {
-            let changed = tokio::select! {
+            // What to predict now: the latest observation, and which one
+            // is new (spooled once its predictions are out).
+            let (predict, new_observation) = tokio::select! {
                 _ = rt.shutdown.requested() => break,
                 Some(m) = episodes.next() => match m {
-                    Ok((status, _)) => begin(&mut predictor, &status.episode_id)?,
-                    Err(e) => { log::warn!("episode status unreadable: {e:?}"); false }
+                    Ok((status, _)) => (begin(&mut predictor, &status.episode_id)?, None),
+                    Err(e) => { log::warn!("episode status unreadable: {e:?}"); (false, None) }
                 },
+                // A result of the latest observation needs no predictions:
+                // the planner captures the next one, and it comes with them.
                 Some(m) = results.next() => match m {
-                    Ok((result, _)) => condition(&mut predictor, &result)?,
-                    Err(e) => { log::warn!("result unreadable: {e:?}"); false }
+                    Ok((result, _)) => (
+                        condition(&mut predictor, &result)?
+                            && predictor.latest_observation() != Some(result.observation_id),
+                        None,
+                    ),
+                    Err(e) => { log::warn!("result unreadable: {e:?}"); (false, None) }
                 },
                 Some(m) = patches.next() => match m {
-                    Ok((batch, _)) => match patches_from_batch(&batch) {
-                        Ok(p) => match predictor.observe(batch.observation_id, p.rgb, p.depth) {
-                            Ok(computed) => {
-                                log::debug!("observation {}: CNN on {computed} of {} patches", batch.observation_id, p.count);
-                                true
-                            }
-                            Err(e) => { log::warn!("skipping patches: {e}"); false }
-                        },
-                        Err(e) => { log::warn!("skipping patches: {e}"); false }
+                    Ok((batch, _)) => match tokio::task::block_in_place(|| observe(&mut predictor, &batch)) {
+                        Ok(()) => (true, Some(batch.observation_id)),
+                        Err(e) => { log::warn!("skipping patches: {e}"); (false, None) }
                     },
-                    Err(e) => { log::warn!("patches unreadable: {e:?}"); false }
+                    Err(e) => { log::warn!("patches unreadable: {e:?}"); (false, None) }
                 },
             };
-            if changed {
+            if predict {
                 if let Some(id) = predictor.latest_observation() {
                     let started = std::time::Instant::now();
-                    match tokio::task::block_in_place(|| predictor.predict(id)) {
+                    // A new observation is spooled beside the prediction,
+                    // and both are done before the predictions go out.
+                    let predicted = tokio::task::block_in_place(|| {
+                        std::thread::scope(|s| {
+                            let job = match new_observation.map(|n| predictor.spool_job(n)) {
+                                Some(Ok(Some(job))) => Some(s.spawn(move || job.write())),
+                                Some(Err(e)) => return Err(e),
+                                _ => None,
+                            };
+                            let p = predictor.predict(id);
+                            match job.map(|j| j.join()) {
+                                Some(Ok(Err(e))) => Err(e),
+                                Some(Err(_)) => Err(ServingError::Observation {
+                                    id,
+                                    reason: "the spooling thread panicked".into(),
+                                }),
+                                _ => p,
+                            }
+                        })
+                    });
+                    match predicted {
                         Ok(p) => {
                             let msg = ScoopPredictions {
                                 header: Header::new(rt.clock.now(), frames::TRAY),
@@ -185,6 +209,31 @@ async fn run(args: Args) -> Result<()> {
     }
     drop((patches, results, episodes, out));
     rt.finish().await;
+    Ok(())
+}
+
+/// Keeps a PatchBatch's observation: every patch, or the changed ones on
+/// top of the observation they name.
+fn observe(predictor: &mut GridPredictor, batch: &PatchBatch) -> Result<()> {
+    let started = std::time::Instant::now();
+    let decoded = patches_from_batch(batch)?;
+    let decode_s = started.elapsed().as_secs_f64();
+    let id = batch.observation_id;
+    let p = decoded.patches;
+    let computed = match &decoded.delta {
+        None => predictor.observe(id, p.rgb, p.depth)?,
+        Some(d) => predictor.observe_changed(id, d.base, &d.index, &p.rgb, &p.depth)?,
+    };
+    log::info!(
+        "observation {id}: {} patches{}, decoded in {:.0} ms; CNN on {computed} in {:.0} ms",
+        p.count,
+        match &decoded.delta {
+            Some(d) => format!(" changed since {}", d.base),
+            None => String::new(),
+        },
+        decode_s * 1e3,
+        (started.elapsed().as_secs_f64() - decode_s) * 1e3
+    );
     Ok(())
 }
 

@@ -5,9 +5,12 @@
 //! in the tray frame from /tf_static. Each `CaptureObservation` takes the
 //! first good frame stamped after the request (plus `settle_s`, so the arm
 //! has left the view), builds the tray map, crops the patch of every
-//! (x, y, yaw) of the grid and publishes the PatchBatch (latched, the last
-//! two: a restarted model node catches up) and the tray map as images
+//! (x, y, yaw) of the grid and publishes the PatchBatch and the tray map
+//! as images
 //! (heights 32FC1 and colour rgb8, tray frame, one pixel per map cell).
+//! Within an episode a batch carries only the patches cropped again (over
+//! ground the last scoop moved) on top of the observation before, unless
+//! the request asks for every patch (`complete`: a reader missed one).
 //! A bad frame is skipped with its reason logged; the node never stops
 //! on one.
 
@@ -25,7 +28,7 @@ use scoop_msgs::std_msgs::Header;
 use scoop_msgs::tf2_msgs::TfMessage;
 use scoop_perception::node_config::PerceptionNodeConfig;
 use scoop_perception::observation::{check_frame, grid_poses, tray_map_images, TrayObserver};
-use scoop_perception::{to_patch_batch, PerceptionConfig};
+use scoop_perception::{to_patch_batch, to_patch_delta, PerceptionConfig};
 use scoop_ros::names::{frames, services, topics};
 use scoop_ros::runner::{next_request, respond, NodeRuntime, StaticPose};
 use scoop_ros::{camera, qos};
@@ -89,7 +92,10 @@ async fn run(args: Args) -> Result<()> {
     let mut camera_pose = StaticPose::new(statics, frames::TRAY, frames::CAMERA_COLOR_OPTICAL);
     // Why the last frame was skipped: a failed capture says it.
     let skipped = std::sync::Mutex::new(None::<String>);
-    while let Some((id, _request)) = next_request(&server, &rt.shutdown).await {
+    // The observation the observer's crops continue from: the next batch
+    // need carry only what changed since it.
+    let mut last_observation: Option<u64> = None;
+    while let Some((id, request)) = next_request(&server, &rt.shutdown).await {
         if let Ok(mut s) = skipped.lock() {
             *s = None;
         }
@@ -102,6 +108,7 @@ async fn run(args: Args) -> Result<()> {
                 );
                 episode_id = status.episode_id;
                 observer.reset();
+                last_observation = None;
             }
         }
         let skip = |why: String| {
@@ -140,12 +147,23 @@ async fn run(args: Args) -> Result<()> {
                 // the same on the patches and the maps.
                 let observation_id = stamp.as_nanos() as u64;
                 let header = Header::new(stamp, frames::TRAY);
-                let batch = to_patch_batch(
-                    &observation.patches,
-                    observer.poses(),
-                    header.clone(),
-                    observation_id,
-                );
+                let batch = match (&observation.recropped, last_observation, request.complete) {
+                    (Some(changed), Some(base), false) => to_patch_delta(
+                        &observation.patches,
+                        observer.poses(),
+                        header.clone(),
+                        observation_id,
+                        base,
+                        changed,
+                    ),
+                    _ => to_patch_batch(
+                        &observation.patches,
+                        observer.poses(),
+                        header.clone(),
+                        observation_id,
+                    ),
+                };
+                last_observation = Some(observation_id);
                 let (heights, colour) = tray_map_images(&observation.map, header);
                 // The maps first: the planner reads them once it has the id.
                 let sent = [

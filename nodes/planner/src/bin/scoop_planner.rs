@@ -155,7 +155,7 @@ impl ScoopLoop for DdsLoop<'_> {
         Ok(())
     }
 
-    async fn capture(&mut self, attempt: u32) -> Result<Observed, LoopError> {
+    async fn capture(&mut self, attempt: u32, complete: bool) -> Result<Observed, LoopError> {
         self.attempt = attempt;
         self.status(EpisodeStatus::STATE_CAPTURING, "capturing")
             .await;
@@ -163,7 +163,10 @@ impl ScoopLoop for DdsLoop<'_> {
         let r = call(
             self.node,
             &self.wire.capture,
-            CaptureObservationRequest::default(),
+            CaptureObservationRequest {
+                complete,
+                ..Default::default()
+            },
             self.timeout(),
             services::CAPTURE_OBSERVATION,
         )
