@@ -449,21 +449,50 @@ impl PatchSampler {
             })
     }
 
-    /// Crops the patch at `pose` into one patch's slices.
+    /// Crops the patch at `pose` into one patch's slices: the samples of
+    /// `points` read as `TrayHeightmap::sample_all` reads them, bit for
+    /// bit, from `cells` (height and colour of each cell side by side,
+    /// one cache line for the four a sample reads on a row).
     fn crop_one(
         &self,
         map: &TrayHeightmap,
+        cells: &[[f32; 4]],
         pose: (f64, f64, f64),
         rgb: &mut [u8],
         depth: &mut [f32],
     ) {
         let origin = map.height_at(pose.0, pose.1);
-        for (k, (qx, qy)) in self.points(pose).enumerate() {
-            let (h, c) = map.sample_all(qx, qy);
-            for ch in 0..3 {
-                rgb[k * 3 + ch] = (c[ch].clamp(0.0, 255.0) + 0.5) as u8;
+        let (x, y, yaw) = pose;
+        let (cy, sy) = (yaw.cos(), yaw.sin());
+        let (nx, ny) = (map.nx, map.ny);
+        let (umax, vmax) = ((nx - 1) as f64, (ny - 1) as f64);
+        let mut k = 0;
+        for a in &self.along {
+            for b in &self.across {
+                let (qx, qy) = (x + a * cy - b * sy, y + a * sy + b * cy);
+                let u = ((qx - map.origin[0]) / map.cell - 0.5).clamp(0.0, umax);
+                let v = ((qy - map.origin[1]) / map.cell - 0.5).clamp(0.0, vmax);
+                let (i, j) = (u as usize, v as usize);
+                let (i1, j1) = ((i + 1).min(nx - 1), (j + 1).min(ny - 1));
+                let (fu, fv) = ((u - i as f64) as f32, (v - j as f64) as f32);
+                let corners = [
+                    (cells[j * nx + i], (1.0 - fu) * (1.0 - fv)),
+                    (cells[j * nx + i1], fu * (1.0 - fv)),
+                    (cells[j1 * nx + i], (1.0 - fu) * fv),
+                    (cells[j1 * nx + i1], fu * fv),
+                ];
+                let mut s = [0.0f32; 4];
+                for (cell, w) in corners {
+                    for ch in 0..4 {
+                        s[ch] += cell[ch] * w;
+                    }
+                }
+                for ch in 0..3 {
+                    rgb[k * 3 + ch] = (s[ch + 1].clamp(0.0, 255.0) + 0.5) as u8;
+                }
+                depth[k] = s[0] - origin;
+                k += 1;
             }
-            depth[k] = h - origin;
         }
     }
 
@@ -478,6 +507,12 @@ impl PatchSampler {
     ) {
         use rayon::prelude::*;
         let px = self.along.len() * self.across.len();
+        let cells: Vec<[f32; 4]> = map
+            .height
+            .iter()
+            .zip(&map.rgb)
+            .map(|(h, c)| [*h, c[0] as f32, c[1] as f32, c[2] as f32])
+            .collect();
         patches
             .rgb
             .par_chunks_mut(px * 3)
@@ -485,7 +520,7 @@ impl PatchSampler {
             .zip(poses.par_iter().zip(crop.par_iter()))
             .for_each(|((rgb, depth), (&pose, &crop))| {
                 if crop {
-                    self.crop_one(map, pose, rgb, depth);
+                    self.crop_one(map, &cells, pose, rgb, depth);
                 }
             });
     }
@@ -660,6 +695,57 @@ mod tests {
                 "at ({x}, {y}): {}",
                 map.height_at(x, y)
             );
+        }
+    }
+
+    #[test]
+    fn crops_read_the_map_as_sample_all_does_bit_for_bit() {
+        let (nx, ny) = (40, 30);
+        let map = TrayHeightmap {
+            origin: [0.01, -0.02],
+            nx,
+            ny,
+            cell: 0.004,
+            height: (0..nx * ny)
+                .map(|k| ((k * 7919) % 1000) as f32 * 1e-4)
+                .collect(),
+            rgb: (0..nx * ny)
+                .map(|k| [(k % 251) as u8, (k * 3 % 256) as u8, (k * 7 % 253) as u8])
+                .collect(),
+        };
+        let geometry = PatchGeometry {
+            rows: 8,
+            cols: 6,
+            length: 0.05,
+            width: 0.03,
+        };
+        // Inside, across the edges (clamped) and at odd yaws.
+        let poses = [
+            (0.05, 0.03, 0.0),
+            (0.0, -0.05, 2.3),
+            (0.16, 0.1, -0.7),
+            (0.3, 0.2, 3.9),
+        ];
+        let patches = crop_patches(&map, &poses, &geometry);
+        let sampler = PatchSampler::new(&geometry);
+        let px = geometry.rows * geometry.cols;
+        for (n, &pose) in poses.iter().enumerate() {
+            let origin = map.height_at(pose.0, pose.1);
+            for (k, (qx, qy)) in sampler.points(pose).enumerate() {
+                let (h, c) = map.sample_all(qx, qy);
+                let at = n * px + k;
+                assert_eq!(
+                    patches.depth[at].to_bits(),
+                    (h - origin).to_bits(),
+                    "pose {n} sample {k}"
+                );
+                for ch in 0..3 {
+                    assert_eq!(
+                        patches.rgb[at * 3 + ch],
+                        (c[ch].clamp(0.0, 255.0) + 0.5) as u8
+                    );
+                }
+            }
         }
     }
 

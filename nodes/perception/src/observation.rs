@@ -193,7 +193,9 @@ impl TrayObserver {
             };
             return (observation, stats);
         };
+        let started = std::time::Instant::now();
         let moved = moved_cells(&map, &cells, &self.change);
+        let moved_s = started.elapsed().as_secs_f64();
         if log::log_enabled!(log::Level::Debug) {
             let at: Vec<(usize, usize)> = moved
                 .iter()
@@ -240,7 +242,14 @@ impl TrayObserver {
                 .map(|&pose| sampler.touches(&map, pose, moved_near, |i, j| near[j * nx + i]))
                 .collect()
         };
+        let found_s = started.elapsed().as_secs_f64();
         sampler.crop_where(&map, &self.poses, Arc::make_mut(&mut patches), &crop);
+        log::debug!(
+            "moved cells in {:.1} ms, the patches over them in {:.1} ms, cropped in {:.1} ms",
+            moved_s * 1e3,
+            (found_s - moved_s) * 1e3,
+            (started.elapsed().as_secs_f64() - found_s) * 1e3
+        );
         let recropped: Vec<usize> = (0..crop.len()).filter(|&p| crop[p]).collect();
         let cropped = recropped.len();
         for (k, _) in moved.iter().enumerate().filter(|(_, m)| **m) {
