@@ -27,12 +27,14 @@ trap 'suite_stop; rm -rf "$suite_out"' EXIT
 export ROS_DOMAIN_ID=78
 suite_start
 "$SCOOP_BIN/scoop" sim reset --recipe single --materials gravel --seed 4
-"$SCOOP_BIN/scoop" episode --episode-id bench --threshold 1000 --max-attempts 5 || true
+"$SCOOP_BIN/scoop" episode --episode-id bench --threshold 1000 --max-attempts 10 || true
 {
   echo
-  echo "## Over DDS: six processes, one episode on single gravel (seed 4), 5 attempts"
+  echo "## Over DDS: six processes, one episode on single gravel (seed 4), 10 attempts"
   echo
-  echo "Frame: from the CaptureObservation request to the stamp of the first frame after it (the camera's rate, not the decision's); capture: the rest of the round trip (tray map, the patches over moved ground cropped again, PatchBatch + maps published) and the height map's delivery; predict: the PatchBatch (7.4 MB) to the model node, its CNN on the changed patches and prediction of 11,520 actions, the predictions back; plan: scores and feasibility from the arm's joints. Decision = capture + predict + plan."
+  echo "Frame: from the CaptureObservation request to the stamp of the first frame after it (the camera's rate, not the decision's); capture: the rest of the round trip (tray map, the patches over moved ground cropped again, PatchBatch + maps published) and the height map's delivery; predict: the PatchBatch to the model node (every patch, 7.4 MB, on the first attempt; after it only the patches cropped again, on top of the observation before), its CNN on the changed patches and prediction of 11,520 actions, the predictions back; plan: scores and feasibility from the arm's joints. Decision = capture + predict + plan."
+  echo
+  sed -n '/## Time per attempt/,$p' "$suite_out/episodes/bench/summary.md" | awk -F'|' '$2+0 > 1 {print $8+0}' | sort -n | awk '{v[NR]=$1} END {if (NR) printf "Attempts after the first: median decision %.0f ms over %d attempts (min %.0f, max %.0f; target <= 150 ms).\n", (NR%2 ? v[(NR+1)/2] : (v[NR/2]+v[NR/2+1])/2), NR, v[1], v[NR]}'
   echo
   sed -n '/## Time per attempt/,$p' "$suite_out/episodes/bench/summary.md" | tail -n +3
 } >> "$report"

@@ -584,17 +584,26 @@ fn spool(
         .last()
         .and_then(|n| n.split('-').nth(1).and_then(|s| s.parse::<u64>().ok()))
         .map_or(0, |n| n + 1);
-    let mut bytes = Vec::with_capacity(32 + rgb.len() + depth.len() * 4);
-    bytes.extend_from_slice(SPOOL_MAGIC);
-    bytes.extend_from_slice(&id.to_le_bytes());
-    bytes.extend_from_slice(&(rows as u32).to_le_bytes());
-    bytes.extend_from_slice(&(cols as u32).to_le_bytes());
-    bytes.extend_from_slice(&(depth.len() as u64).to_le_bytes());
-    bytes.extend_from_slice(rgb);
-    bytes.extend(depth.iter().flat_map(|d| d.to_le_bytes()));
+    let mut header = Vec::with_capacity(32);
+    header.extend_from_slice(SPOOL_MAGIC);
+    header.extend_from_slice(&id.to_le_bytes());
+    header.extend_from_slice(&(rows as u32).to_le_bytes());
+    header.extend_from_slice(&(cols as u32).to_le_bytes());
+    header.extend_from_slice(&(depth.len() as u64).to_le_bytes());
     let name = format!("obs-{next:012}-{id}.bin");
     let partial = dir.join(format!(".{name}.partial"));
-    std::fs::write(&partial, &bytes).map_err(err)?;
+    {
+        // Straight from the slices (10 MB: no second copy of it in memory).
+        let mut f = File::create(&partial).map_err(err)?;
+        f.write_all(&header).map_err(err)?;
+        f.write_all(rgb).map_err(err)?;
+        let mut chunk = Vec::with_capacity(1 << 16);
+        for part in depth.chunks(1 << 14) {
+            chunk.clear();
+            chunk.extend(part.iter().flat_map(|d| d.to_le_bytes()));
+            f.write_all(&chunk).map_err(err)?;
+        }
+    }
     std::fs::rename(&partial, dir.join(&name)).map_err(err)?;
     names.push(name);
     // An observation spooled again (the same id) keeps only its newest file.

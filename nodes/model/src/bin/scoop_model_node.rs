@@ -166,7 +166,15 @@ async fn run(args: Args) -> Result<()> {
                     let predicted = tokio::task::block_in_place(|| {
                         std::thread::scope(|s| {
                             let job = match new_observation.map(|n| predictor.spool_job(n)) {
-                                Some(Ok(Some(job))) => Some(s.spawn(move || job.write())),
+                                Some(Ok(Some(job))) => Some(s.spawn(move || {
+                                    let started = std::time::Instant::now();
+                                    let written = job.write();
+                                    log::debug!(
+                                        "spooled in {:.0} ms",
+                                        started.elapsed().as_secs_f64() * 1e3
+                                    );
+                                    written
+                                })),
                                 Some(Err(e)) => return Err(e),
                                 _ => None,
                             };

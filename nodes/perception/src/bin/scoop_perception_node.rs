@@ -165,18 +165,20 @@ async fn run(args: Args) -> Result<()> {
                 };
                 last_observation = Some(observation_id);
                 let (heights, colour) = tray_map_images(&observation.map, header);
-                // The maps first: the planner reads them once it has the id.
+                // The patches first, so the model starts on them while the
+                // maps go out; the planner reads the maps once it has the
+                // reply, which follows all three.
                 let sent = [
+                    patches_out
+                        .async_publish(batch)
+                        .await
+                        .map_err(|e| format!("{e:?}")),
                     heights_out
                         .async_publish(heights)
                         .await
                         .map_err(|e| format!("{e:?}")),
                     colour_out
                         .async_publish(colour)
-                        .await
-                        .map_err(|e| format!("{e:?}")),
-                    patches_out
-                        .async_publish(batch)
                         .await
                         .map_err(|e| format!("{e:?}")),
                 ];
