@@ -141,8 +141,10 @@ async fn run(args: Args) -> Result<()> {
         };
         let response = match tokio::time::timeout(deadline, attempt).await {
             Ok(Ok((frame, pose, stamp))) => {
+                let started = std::time::Instant::now();
                 let (observation, stats) =
                     tokio::task::block_in_place(|| observer.observe(&frame, &pose));
+                let observed_s = started.elapsed().as_secs_f64();
                 // The stamp names the observation: unique per frame, and
                 // the same on the patches and the maps.
                 let observation_id = stamp.as_nanos() as u64;
@@ -165,6 +167,7 @@ async fn run(args: Args) -> Result<()> {
                 };
                 last_observation = Some(observation_id);
                 let (heights, colour) = tray_map_images(&observation.map, header);
+                let encoded_s = started.elapsed().as_secs_f64();
                 // The patches first, so the model starts on them while the
                 // maps go out; the planner reads the maps once it has the
                 // reply, which follows all three.
@@ -186,9 +189,12 @@ async fn run(args: Args) -> Result<()> {
                     log::warn!("observation {observation_id} not fully published: {e}");
                 }
                 log::info!(
-                    "observation {observation_id}: {} patches, {} cropped from this frame",
+                    "observation {observation_id}: {} patches, {} cropped from this frame; map and crops {:.0} ms, encoded {:.0} ms, published {:.0} ms",
                     stats.patches,
-                    stats.cropped
+                    stats.cropped,
+                    observed_s * 1e3,
+                    (encoded_s - observed_s) * 1e3,
+                    (started.elapsed().as_secs_f64() - encoded_s) * 1e3
                 );
                 CaptureObservationResponse {
                     success: true,
