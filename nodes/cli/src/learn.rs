@@ -141,6 +141,46 @@ pub enum EvalCommand {
     /// every scoopable test terrain, the terrain evolving (the paper's
     /// physical trials).
     Rollouts(RolloutArgs),
+    /// Bootstrap intervals and paired differences from a report's CSV
+    /// (deployment.csv, rollouts.csv): terrains and seeds resampled.
+    Intervals(IntervalArgs),
+}
+
+#[derive(Args)]
+pub struct IntervalArgs {
+    /// A CSV with method, seed, terrain and attempts columns.
+    #[arg(long)]
+    csv: PathBuf,
+    /// The method the others are compared with.
+    #[arg(long, default_value = "kcmd")]
+    reference: String,
+    #[arg(long, default_value_t = scoop_eval::intervals::RESAMPLES)]
+    resamples: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Count a row whose `success` is false as this many attempts
+    /// (rollouts.csv: the budget).
+    #[arg(long)]
+    failure_attempts: Option<f64>,
+    /// Also write the Markdown here.
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn intervals(args: IntervalArgs) -> Result<()> {
+    let trials = scoop_eval::intervals::read_trials(&args.csv, args.failure_attempts)?;
+    let md = scoop_eval::intervals::intervals(&trials, &args.reference, args.resamples, args.seed)?
+        .markdown();
+    let md = format!(
+        "From `{}` ({} trials).\n\n{md}",
+        args.csv.display(),
+        trials.len()
+    );
+    println!("{md}");
+    if let Some(out) = &args.out {
+        std::fs::write(out, &md).with_context(|| format!("writing {}", out.display()))?;
+    }
+    Ok(())
 }
 
 #[derive(Args)]
@@ -225,6 +265,7 @@ pub fn eval(command: EvalCommand) -> Result<()> {
         ),
         EvalCommand::All(a) => (a, true, true, Method::ALL.to_vec(), true),
         EvalCommand::Rollouts(a) => return rollouts(a),
+        EvalCommand::Intervals(a) => return intervals(a),
     };
     let options = scoop_eval::suite::SuiteOptions {
         data: args.paths.data,

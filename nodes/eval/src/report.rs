@@ -195,6 +195,22 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
             }
             md += "\n";
         }
+        let trials: Vec<crate::intervals::Trial> = r
+            .deployment
+            .iter()
+            .map(|d| crate::intervals::Trial {
+                method: d.method.to_string(),
+                seed: d.seed,
+                terrain: d.terrain.clone(),
+                attempts: d.attempts as f64,
+            })
+            .collect();
+        if let Some(reference) = crate::intervals::reference_of(&trials) {
+            let ci =
+                crate::intervals::intervals(&trials, &reference, crate::intervals::RESAMPLES, 0)?;
+            md += "\n";
+            md += &ci.markdown();
+        }
         write(&out.join("deployment.md"), &md)?;
         let mut csv = String::from("method,seed,terrain,attempts,threshold_cm3\n");
         for d in &r.deployment {

@@ -303,6 +303,22 @@ pub fn markdown(rows: &[RolloutRow], budget: u32) -> String {
             s.contender, s.average_attempts, s.max_attempts, s.episodes, s.failures
         ));
     }
+    let trials: Vec<crate::intervals::Trial> = rows
+        .iter()
+        .map(|r| crate::intervals::Trial {
+            method: r.contender.clone(),
+            seed: r.seed,
+            terrain: r.terrain.clone(),
+            attempts: if r.success { r.attempts } else { budget } as f64,
+        })
+        .collect();
+    let ci = crate::intervals::reference_of(&trials).and_then(|reference| {
+        crate::intervals::intervals(&trials, &reference, crate::intervals::RESAMPLES, 0).ok()
+    });
+    if let Some(ci) = ci {
+        md.push('\n');
+        md.push_str(&ci.markdown().replacen("### ", "## ", 1));
+    }
     md.push_str("\n## Episodes\n\n| method | seed | terrain | B (cm^3) | attempts | best (cm^3) | volumes (cm^3) | how it ended |\n|---|---|---|---|---|---|---|---|\n");
     for r in rows {
         let volumes: Vec<String> = r.volumes_cm3.iter().map(|v| format!("{v:.0}")).collect();
