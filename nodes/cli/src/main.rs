@@ -159,6 +159,10 @@ enum DatasetCommand {
         dataset_seed: u64,
         #[arg(long, default_value_t = 0)]
         seed: u64,
+        /// A checkpoint whose 0-shot predictions of the anchors say what
+        /// the camera explains (explained.md); e.g. models/sl-seed0.
+        #[arg(long)]
+        explain_with: Option<PathBuf>,
     },
     /// Volume distributions per material and composition vs the paper's targets.
     Stats {
@@ -381,7 +385,7 @@ fn run(cli: Cli) -> Result<()> {
             log::info!("wrote {n} scoops to {} in {:.1} s", out.display(), start.elapsed().as_secs_f64());
             Ok(())
         }
-        Command::Dataset(DatasetCommand::Repeatability { config, out, anchors, repeats, distances, dataset_seed, seed }) => {
+        Command::Dataset(DatasetCommand::Repeatability { config, out, anchors, repeats, distances, dataset_seed, seed, explain_with }) => {
             use scoop_dataset::repeatability as rep;
             let assets = scoop_dataset::SimAssets::load(&config).with_context(|| format!("loading {}", config.display()))?;
             let options = rep::RepeatabilityOptions { anchors, repeats, distances_m: distances, dataset_seed, seed };
@@ -390,6 +394,14 @@ fn run(cli: Cli) -> Result<()> {
             progress.finish_and_clear();
             let md = rep::write_reports(&results, &options, &out)?;
             println!("{md}");
+            if let Some(dir) = explain_with {
+                let (model, card) = scoop_model::checkpoint::load(&dir, None, tch::Device::Cpu)
+                    .with_context(|| format!("checkpoint {}", dir.display()))?;
+                let rows = scoop_eval::explained::explain(&results, model.as_ref(), (card.patch.rows as usize, card.patch.cols as usize))?;
+                let md = scoop_eval::explained::markdown(&rows, &format!("{} ({})", card.method, dir.display()));
+                write_file(&out.join("explained.md"), &md)?;
+                println!("{md}");
+            }
             Ok(())
         }
         Command::Dataset(DatasetCommand::Stats { data, out }) => {

@@ -91,6 +91,10 @@ pub struct AnchorOutcomes {
     /// Per distance (the options' order): the moved action's outcome, None
     /// where no direction kept it in the action area.
     pub moved_cm3: Vec<Option<f64>>,
+    /// The patch the camera gives the anchor on the untouched terrain
+    /// (as the dataset records it): what a model sees of the location.
+    pub patch_rgb: Vec<u8>,
+    pub patch_depth: Vec<f32>,
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -179,15 +183,23 @@ fn study_terrain(
             &mut rng(study_seed, stream),
         );
         terrain.restore_window(&initial, outcome.window);
-        (row.volume_cm3 as f64, row.true_volume_cm3 as f64)
+        (
+            row.volume_cm3 as f64,
+            row.true_volume_cm3 as f64,
+            row.patch_rgb,
+            row.patch_depth,
+        )
     };
     let mut anchors = Vec::with_capacity(options.anchors);
     for a in 0..options.anchors {
         let action = random_action(assets, &mut r_action);
         let stream = |k: usize| 1000 + (a * 1000 + k) as u64;
-        let (repeats_cm3, repeats_true_cm3): (Vec<f64>, Vec<f64>) = (0..options.repeats)
+        let draws: Vec<_> = (0..options.repeats)
             .map(|k| scoop(&action, stream(k)))
-            .unzip();
+            .collect();
+        let (repeats_cm3, repeats_true_cm3): (Vec<f64>, Vec<f64>) =
+            draws.iter().map(|d| (d.0, d.1)).unzip();
+        let (_, _, patch_rgb, patch_depth) = draws.into_iter().next().unwrap_or_default();
         let mut moved_cm3 = Vec::with_capacity(options.distances_m.len());
         for (i, d) in options.distances_m.iter().enumerate() {
             let inside = (0..16).find_map(|_| {
@@ -211,6 +223,8 @@ fn study_terrain(
             repeats_cm3,
             repeats_true_cm3,
             moved_cm3,
+            patch_rgb,
+            patch_depth,
         });
     }
     Ok(TerrainRepeatability {
@@ -418,6 +432,8 @@ mod tests {
             repeats_cm3: repeats.to_vec(),
             repeats_true_cm3: repeats.to_vec(),
             moved_cm3: moved.to_vec(),
+            patch_rgb: vec![],
+            patch_depth: vec![],
         }
     }
 

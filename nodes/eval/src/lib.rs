@@ -6,6 +6,7 @@
 
 pub mod bench;
 pub mod experiments;
+pub mod explained;
 pub mod intervals;
 pub mod load;
 pub mod report;
