@@ -104,10 +104,7 @@ fn bar(progress: bool, len: u64) -> ProgressBar {
 /// Trains every missing (method, seed) checkpoint under `models`.
 pub fn ensure_checkpoints(o: &SuiteOptions) -> Result<(), EvalError> {
     let mut todo: Vec<(Method, u64)> = Vec::new();
-    let needs_sl = o
-        .methods
-        .iter()
-        .any(|m| matches!(m, Method::Kcmd | Method::KcmdRandom | Method::KcmdManual));
+    let needs_sl = o.methods.iter().any(|m| m.is_kcmd());
     for &seed in &o.seeds {
         let mut methods = o.methods.clone();
         if needs_sl && !methods.contains(&Method::Sl) {
@@ -127,7 +124,10 @@ pub fn ensure_checkpoints(o: &SuiteOptions) -> Result<(), EvalError> {
         return Ok(());
     }
     let split = load_split(&o.data, Split::Train, &o.config.model)?;
-    let distances = if todo.iter().any(|(m, _)| *m == Method::Kcmd) {
+    let distances = if todo
+        .iter()
+        .any(|(m, _)| matches!(m, Method::Kcmd | Method::KcmdOffset))
+    {
         Some(scoop_model::train::kcmd_task_distances(
             &split.samples,
             o.config.model.depth_scale,
@@ -140,10 +140,7 @@ pub fn ensure_checkpoints(o: &SuiteOptions) -> Result<(), EvalError> {
     for (method, seed) in todo {
         pb.set_message(format!("training {method} seed {seed}"));
         let sl_dir = checkpoint_dir(&o.models, Method::Sl, seed);
-        let reuse_sl = matches!(
-            method,
-            Method::Kcmd | Method::KcmdRandom | Method::KcmdManual
-        ) && sl_dir.join(checkpoint::CARD_FILE).exists();
+        let reuse_sl = method.is_kcmd() && sl_dir.join(checkpoint::CARD_FILE).exists();
         let req = TrainRequest {
             method,
             data: o.data.clone(),

@@ -38,6 +38,22 @@ pub fn rbf_kernel(a: &Tensor, b: &Tensor, lengthscale: &Tensor, outputscale: &Te
     outputscale * (sq * -0.5).exp()
 }
 
+/// The RBF kernel plus, with `offset`, a constant: the prior variance
+/// of a shift shared by every input (a terrain-wide offset).
+fn covariance(
+    a: &Tensor,
+    b: &Tensor,
+    lengthscale: &Tensor,
+    outputscale: &Tensor,
+    offset: Option<&Tensor>,
+) -> Tensor {
+    let k = rbf_kernel(a, b, lengthscale, outputscale);
+    match offset {
+        Some(c) => k + c,
+        None => k,
+    }
+}
+
 fn check_shapes(x: &Tensor, y: &Tensor, mean: &Tensor) -> Result<i64, GpError> {
     let xs = x.size();
     if xs.len() != 2 {
@@ -61,9 +77,9 @@ fn check_shapes(x: &Tensor, y: &Tensor, mean: &Tensor) -> Result<i64, GpError> {
 /// under a GP with prior mean values `mean` [n], RBF kernel and Gaussian
 /// noise variance `noise`:
 /// `1/2 r^T K^-1 r + 1/2 log|K| + n/2 log 2 pi` with `r = y - mean`,
-/// `K = k(x, x) + noise I`. The total over the n points (GPyTorch's
-/// ExactMarginalLogLikelihood reports it divided by n). Differentiable in
-/// every argument.
+/// `K = k(x, x) + noise I` (k: RBF, plus the constant `offset` if given).
+/// The total over the n points (GPyTorch's ExactMarginalLogLikelihood
+/// reports it divided by n). Differentiable in every argument.
 pub fn negative_log_marginal_likelihood(
     x: &Tensor,
     y: &Tensor,
@@ -71,10 +87,11 @@ pub fn negative_log_marginal_likelihood(
     lengthscale: &Tensor,
     outputscale: &Tensor,
     noise: &Tensor,
+    offset: Option<&Tensor>,
 ) -> Result<Tensor, GpError> {
     let n = check_shapes(x, y, mean)?;
     let eye = Tensor::eye(n, (x.kind(), x.device()));
-    let k = rbf_kernel(x, x, lengthscale, outputscale) + eye * noise;
+    let k = covariance(x, x, lengthscale, outputscale, offset) + eye * noise;
     let l = k
         .f_linalg_cholesky(false)
         .map_err(|e| GpError::NotPositiveDefinite(e.to_string()))?;
@@ -99,6 +116,7 @@ pub fn posterior(
     lengthscale: &Tensor,
     outputscale: &Tensor,
     noise: &Tensor,
+    offset: Option<&Tensor>,
 ) -> Result<(Tensor, Tensor), GpError> {
     let n = check_shapes(xs, rs, rs)?;
     if xq.dim() != 2 || xq.size()[1] != xs.size()[1] {
@@ -109,15 +127,19 @@ pub fn posterior(
         )));
     }
     let eye = Tensor::eye(n, (xs.kind(), xs.device()));
-    let k = rbf_kernel(xs, xs, lengthscale, outputscale) + eye * noise;
+    let k = covariance(xs, xs, lengthscale, outputscale, offset) + eye * noise;
     let l = k
         .f_linalg_cholesky(false)
         .map_err(|e| GpError::NotPositiveDefinite(e.to_string()))?;
-    let k_sq = rbf_kernel(xs, xq, lengthscale, outputscale); // [n, m]
+    let k_sq = covariance(xs, xq, lengthscale, outputscale, offset); // [n, m]
     let alpha = rs.unsqueeze(-1).cholesky_solve(&l, false); // [n, 1]
     let mean = k_sq.transpose(0, 1).matmul(&alpha).squeeze_dim(-1);
     let v = l.linalg_solve_triangular(&k_sq, false, true, false); // L^-1 k*, [n, m]
-    let prior = outputscale.expand([xq.size()[0]], false);
+    let prior = match offset {
+        Some(c) => outputscale + c,
+        None => outputscale.shallow_clone(),
+    }
+    .expand([xq.size()[0]], false);
     let var = (prior
         - v.square()
             .sum_dim_intlist([0i64].as_slice(), false, None::<Kind>))
@@ -128,6 +150,35 @@ pub fn posterior(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_constant_component_is_a_shift_every_input_shares() {
+        // Far-apart support points (the RBF part ~0 between them): a
+        // residual at one moves a far query by c / (c + s + noise) of it
+        // with the offset, not at all without.
+        let xs = Tensor::from_slice(&[0.0f64, 100.0]).view([2, 1]);
+        let rs = Tensor::from_slice(&[-1.0f64, -1.0]);
+        let xq = Tensor::from_slice(&[50.0f64]).view([1, 1]);
+        let (l, s, n, c) = (
+            Tensor::from(1.0f64),
+            Tensor::from(1.0f64),
+            Tensor::from(0.1f64),
+            Tensor::from(2.0f64),
+        );
+        let (plain, _) = posterior(&xs, &rs, &xq, &l, &s, &n, None).unwrap();
+        let (shifted, var) = posterior(&xs, &rs, &xq, &l, &s, &n, Some(&c)).unwrap();
+        assert!(f64::try_from(plain.abs()).unwrap() < 1e-12);
+        // Two observations of the shift, each with variance s + noise on top.
+        let expected = -2.0 * 2.0 / (2.0 * 2.0 + 1.1);
+        assert!((f64::try_from(shifted).unwrap() - expected).abs() < 1e-9);
+        let prior_left = 2.0 - 2.0 * 2.0 * 2.0 / (2.0 * 2.0 + 1.1);
+        assert!((f64::try_from(var).unwrap() - (1.0 + prior_left)).abs() < 1e-9);
+        let y = Tensor::from_slice(&[0.5f64, -0.5]);
+        let zero = Tensor::zeros([2], (Kind::Double, tch::Device::Cpu));
+        let with = negative_log_marginal_likelihood(&xs, &y, &zero, &l, &s, &n, Some(&c)).unwrap();
+        let without = negative_log_marginal_likelihood(&xs, &y, &zero, &l, &s, &n, None).unwrap();
+        assert!(f64::try_from(with).unwrap() != f64::try_from(without).unwrap());
+    }
 
     #[test]
     fn kernel_is_outputscale_on_the_diagonal_and_symmetric() {
@@ -150,12 +201,13 @@ mod tests {
         let x = Tensor::zeros([3, 2], (Kind::Double, tch::Device::Cpu));
         let y = Tensor::zeros([2], (Kind::Double, tch::Device::Cpu));
         let one = Tensor::from(1.0f64);
-        let err = negative_log_marginal_likelihood(&x, &y, &y, &one, &one, &one).unwrap_err();
+        let err = negative_log_marginal_likelihood(&x, &y, &y, &one, &one, &one, None).unwrap_err();
         assert!(matches!(err, GpError::Shape(_)), "{err}");
         // Identical inputs and zero noise: K is rank one.
         let y = Tensor::zeros([3], (Kind::Double, tch::Device::Cpu));
-        let err = negative_log_marginal_likelihood(&x, &y, &y, &one, &one, &Tensor::from(0.0f64))
-            .unwrap_err();
+        let err =
+            negative_log_marginal_likelihood(&x, &y, &y, &one, &one, &Tensor::from(0.0f64), None)
+                .unwrap_err();
         assert!(matches!(err, GpError::NotPositiveDefinite(_)), "{err}");
     }
 }

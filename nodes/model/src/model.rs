@@ -21,13 +21,17 @@ pub enum Method {
     Kcmd,
     KcmdRandom,
     KcmdManual,
+    /// Beyond the paper: kCMD (OT splits) whose kernel adds a constant, a
+    /// shift shared by every scoop of a terrain, learned with the rest of
+    /// the kernel on the fold models' residuals.
+    KcmdOffset,
     Dkmt,
     Cnp,
     Imaml,
 }
 
 impl Method {
-    pub const ALL: [Method; 7] = [
+    pub const ALL: [Method; 8] = [
         Method::Kcmd,
         Method::Sl,
         Method::Dkmt,
@@ -35,6 +39,7 @@ impl Method {
         Method::Imaml,
         Method::KcmdRandom,
         Method::KcmdManual,
+        Method::KcmdOffset,
     ];
 
     pub fn name(self) -> &'static str {
@@ -43,6 +48,7 @@ impl Method {
             Method::Kcmd => "kcmd",
             Method::KcmdRandom => "kcmd-random",
             Method::KcmdManual => "kcmd-manual",
+            Method::KcmdOffset => "kcmd-offset",
             Method::Dkmt => "dkmt",
             Method::Cnp => "cnp",
             Method::Imaml => "imaml",
@@ -61,8 +67,25 @@ impl Method {
     pub fn is_deep_kernel_gp(self) -> bool {
         matches!(
             self,
-            Method::Kcmd | Method::KcmdRandom | Method::KcmdManual | Method::Dkmt
+            Method::Kcmd
+                | Method::KcmdRandom
+                | Method::KcmdManual
+                | Method::KcmdOffset
+                | Method::Dkmt
         )
+    }
+
+    /// kCMD and its variants: a deep kernel trained on fold residuals.
+    pub fn is_kcmd(self) -> bool {
+        matches!(
+            self,
+            Method::Kcmd | Method::KcmdRandom | Method::KcmdManual | Method::KcmdOffset
+        )
+    }
+
+    /// Whether the kernel has a terrain-wide constant component.
+    pub fn has_terrain_offset(self) -> bool {
+        self == Method::KcmdOffset
     }
 }
 
@@ -290,11 +313,13 @@ pub struct KernelNet {
     raw_lengthscale: Tensor,
     raw_outputscale: Tensor,
     raw_noise: Tensor,
+    /// The constant component's variance (raw), where the method has one.
+    raw_offset: Option<Tensor>,
     noise_floor: f64,
 }
 
 impl KernelNet {
-    pub fn new(p: &nn::Path, config: &ModelConfig) -> Self {
+    pub fn new(p: &nn::Path, config: &ModelConfig, terrain_offset: bool) -> Self {
         let p = p / "kernel";
         // Raw 0 -> softplus 0.693: GPyTorch's initial lengthscale, outputscale, noise.
         Self {
@@ -307,8 +332,17 @@ impl KernelNet {
             raw_lengthscale: p.zeros("raw_lengthscale", &[1]),
             raw_outputscale: p.zeros("raw_outputscale", &[1]),
             raw_noise: p.zeros("raw_noise", &[1]),
+            raw_offset: terrain_offset.then(|| p.zeros("raw_offset", &[1])),
             noise_floor: config.noise_floor,
         }
+    }
+
+    /// The variance of the shift every scoop of a terrain shares, if the
+    /// kernel has that component.
+    pub fn offset(&self) -> Option<Tensor> {
+        self.raw_offset
+            .as_ref()
+            .map(|r| softplus_positive(r, 0.0).squeeze())
     }
 
     pub fn embed(&self, features: &Tensor, action: &Tensor) -> Tensor {
@@ -328,12 +362,16 @@ impl KernelNet {
     }
 
     /// The constrained values, for model cards and logs.
-    pub fn hyperparameters(&self) -> Result<[(&'static str, f64); 3], tch::TchError> {
-        Ok([
+    pub fn hyperparameters(&self) -> Result<Vec<(&'static str, f64)>, tch::TchError> {
+        let mut out = vec![
             ("lengthscale", f64::try_from(&self.lengthscale())?),
             ("outputscale", f64::try_from(&self.outputscale())?),
             ("noise", f64::try_from(&self.noise())?),
-        ])
+        ];
+        if let Some(c) = self.offset() {
+            out.push(("offset", f64::try_from(&c)?));
+        }
+        Ok(out)
     }
 
     /// Per-point NLML (GPyTorch's ExactMarginalLogLikelihood, negated) of
@@ -347,6 +385,7 @@ impl KernelNet {
             &self.lengthscale(),
             &self.outputscale(),
             &self.noise(),
+            self.offset().as_ref(),
         )?;
         Ok(total / n)
     }
@@ -365,14 +404,19 @@ impl KernelNet {
             d(&self.outputscale()),
             d(&self.noise()),
         );
+        let offset = self.offset().map(|c| d(&c));
         if zs.size()[0] == 0 {
             let m = zq.size()[0];
+            let prior = match &offset {
+                Some(c) => &s + c + &noise,
+                None => &s + &noise,
+            };
             return Ok((
                 Tensor::zeros([m], (Kind::Double, zq.device())),
-                (s + &noise).expand([m], false),
+                prior.expand([m], false),
             ));
         }
-        let (mean, var) = gp::posterior(&d(zs), &d(rs), &d(zq), &l, &s, &noise)?;
+        let (mean, var) = gp::posterior(&d(zs), &d(rs), &d(zq), &l, &s, &noise, offset.as_ref())?;
         Ok((mean, var + noise))
     }
 }
@@ -391,7 +435,7 @@ impl DeepKernelGp {
         let vs = nn::VarStore::new(device);
         let mean_net = MeanNet::new(&vs.root(), config, rows, cols);
         // The kernel's parameters form optimizer group 1 (the kernel's learning rate).
-        let kernel = KernelNet::new(&vs.root().set_group(1), config);
+        let kernel = KernelNet::new(&vs.root().set_group(1), config, method.has_terrain_offset());
         Self {
             method,
             config: config.clone(),

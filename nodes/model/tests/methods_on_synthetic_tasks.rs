@@ -164,6 +164,7 @@ fn adaptive_methods_use_the_support_set_and_sl_ignores_it() {
         Method::Kcmd,
         Method::KcmdRandom,
         Method::KcmdManual,
+        Method::KcmdOffset,
         Method::Dkmt,
         Method::Cnp,
         Method::Imaml,
@@ -212,7 +213,13 @@ fn checkpoints_round_trip_and_refuse_other_configs() {
     let data = samples(&synthetic(&training_tasks(), 20, 3), &file.model);
     let test = samples(&synthetic(&[(10.0, "e")], 30, 4), &file.model);
     let dir = std::env::temp_dir().join(format!("scoop_ckpt_{}", std::process::id()));
-    for method in [Method::Kcmd, Method::Sl, Method::Cnp, Method::Imaml] {
+    for method in [
+        Method::Kcmd,
+        Method::KcmdOffset,
+        Method::Sl,
+        Method::Cnp,
+        Method::Imaml,
+    ] {
         let model = trained(method, &quick, &data);
         let card = ModelCard::new(
             method,

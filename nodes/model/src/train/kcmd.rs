@@ -128,13 +128,9 @@ pub(super) fn train_kcmd(
     data: &ScoopSamples,
     setup: &TrainSetup<'_>,
     rule: SplitRule,
+    method: Method,
     rng: &mut impl Rng,
 ) -> Result<TrainOutcome, TrainError> {
-    let method = match rule {
-        SplitRule::OptimalTransport => Method::Kcmd,
-        SplitRule::Random => Method::KcmdRandom,
-        SplitRule::Material => Method::KcmdManual,
-    };
     let p = super::patch_size(data);
     let mut curve = Vec::new();
     let mut metrics = BTreeMap::new();

@@ -90,9 +90,11 @@ pub fn train(
     };
     match method {
         Method::Sl => mean::train_sl(data, setup, &mut rng),
-        Method::Kcmd => kcmd::train_kcmd(data, setup, SplitRule::OptimalTransport, &mut rng),
-        Method::KcmdRandom => kcmd::train_kcmd(data, setup, SplitRule::Random, &mut rng),
-        Method::KcmdManual => kcmd::train_kcmd(data, setup, SplitRule::Material, &mut rng),
+        Method::Kcmd | Method::KcmdOffset => {
+            kcmd::train_kcmd(data, setup, SplitRule::OptimalTransport, method, &mut rng)
+        }
+        Method::KcmdRandom => kcmd::train_kcmd(data, setup, SplitRule::Random, method, &mut rng),
+        Method::KcmdManual => kcmd::train_kcmd(data, setup, SplitRule::Material, method, &mut rng),
         Method::Dkmt => meta::train_dkmt(data, setup, &mut rng),
         Method::Cnp => meta::train_cnp(data, setup, &mut rng),
         Method::Imaml => meta::train_imaml(data, setup, &mut rng),
