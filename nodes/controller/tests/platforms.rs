@@ -73,10 +73,14 @@ fn an_action_outside_the_tray_is_refused_with_its_waypoint() {
     action.x = 0.02; // at the wall
     action.yaw = std::f64::consts::PI; // dragging into it
     let err = common::check(&platform, &config, &action).unwrap_err();
+    // Dragging through the wall takes the scoop out of the workspace box,
+    // which is refused before IK; otherwise the arm or scoop meets the wall.
     assert!(
         matches!(
             err,
-            Infeasible::TrayCollision { .. } | Infeasible::Unreachable { .. }
+            Infeasible::TrayCollision { .. }
+                | Infeasible::Unreachable { .. }
+                | Infeasible::Unsafe { .. }
         ),
         "{err}"
     );
