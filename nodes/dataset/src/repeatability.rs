@@ -233,12 +233,13 @@ fn study_terrain(
     })
 }
 
-fn mean(v: &[f64]) -> f64 {
+/// Mean (0 values: 0).
+pub fn mean(v: &[f64]) -> f64 {
     v.iter().sum::<f64>() / v.len().max(1) as f64
 }
 
 /// Sample variance (n - 1).
-fn variance(v: &[f64]) -> f64 {
+pub fn variance(v: &[f64]) -> f64 {
     if v.len() < 2 {
         return f64::NAN;
     }

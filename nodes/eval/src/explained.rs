@@ -15,7 +15,7 @@
 
 use std::fmt::Write as _;
 
-use scoop_dataset::repeatability::TerrainRepeatability;
+use scoop_dataset::repeatability::{mean, variance, TerrainRepeatability};
 use scoop_model::data::{action_features, patch_tensor};
 use scoop_model::{QueryBatch, ScoopInputs, Support, VolumeModel};
 
@@ -37,18 +37,6 @@ pub struct TerrainExplained {
     pub unseen: f64,
     /// Mean of m - p: the terrain-level offset.
     pub offset_cm3: f64,
-}
-
-fn mean(v: &[f64]) -> f64 {
-    v.iter().sum::<f64>() / v.len().max(1) as f64
-}
-
-fn variance(v: &[f64]) -> f64 {
-    if v.len() < 2 {
-        return f64::NAN;
-    }
-    let m = mean(v);
-    v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64
 }
 
 /// The model's 0-shot predictions for every anchor, then the split per
