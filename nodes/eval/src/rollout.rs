@@ -19,7 +19,7 @@ use scoop_perception::observation::{
     TrayObserver,
 };
 use scoop_perception::volume::{measure_volume, EmptyScoop, VolumeLimits};
-use scoop_perception::{to_patch_batch, to_patch_delta, HeightmapConfig, TrayHeightmap};
+use scoop_perception::{HeightmapConfig, TrayHeightmap};
 use scoop_planner::episode::{Observed, Predicted};
 use scoop_planner::{LoopError, PlannedScoop, PlannerConfig, ScoopLoop};
 
@@ -181,22 +181,8 @@ impl ScoopLoop for SimLoop {
         self.next_observation += 1;
         // Through the messages the nodes exchange, so both see the same bytes.
         let header = scoop_msgs::std_msgs::Header::default();
-        let batch = match (&observation.recropped, self.last_observation, complete) {
-            (Some(changed), Some(base), false) => to_patch_delta(
-                &observation.patches,
-                self.observer.poses(),
-                header.clone(),
-                id,
-                base,
-                changed,
-            ),
-            _ => to_patch_batch(
-                &observation.patches,
-                self.observer.poses(),
-                header.clone(),
-                id,
-            ),
-        };
+        let base = self.last_observation.filter(|_| !complete);
+        let batch = observation.batch(self.observer.poses(), header.clone(), id, base);
         self.last_observation = Some(id);
         let (heights, _) = tray_map_images(&observation.map, header);
         lap(&mut parts.encode_s);

@@ -94,6 +94,26 @@ pub struct TrayObservation {
     pub recropped: Option<Vec<usize>>,
 }
 
+impl TrayObservation {
+    /// Its PatchBatch: with `base` (the observation the observer's crops
+    /// continued from, when the reader has it) and crops kept, only the
+    /// patches cropped again, on top of it; else every patch.
+    pub fn batch(
+        &self,
+        poses: &[(f64, f64, f64)],
+        header: Header,
+        observation_id: u64,
+        base: Option<u64>,
+    ) -> PatchBatch {
+        match (&self.recropped, base) {
+            (Some(changed), Some(base)) => {
+                crate::to_patch_delta(&self.patches, poses, header, observation_id, base, changed)
+            }
+            _ => crate::to_patch_batch(&self.patches, poses, header, observation_id),
+        }
+    }
+}
+
 /// Observations of one tray over an episode, cropping again only the
 /// patches whose ground moved: a scoop disturbs a few of the 1,440
 /// patches, and the rest keep their crop byte for byte, so the model
@@ -705,6 +725,13 @@ mod tests {
         for n in (0..poses.len()).filter(|n| !recropped.contains(n)) {
             assert_eq!(patch(&after.patches, n), patch(&first.patches, n));
         }
+        let delta = after.batch(&poses, Header::default(), 9, Some(8));
+        let index: Vec<u32> = recropped.iter().map(|&p| p as u32).collect();
+        assert_eq!((delta.base_observation_id, &delta.patch_index), (8, &index));
+        let whole = after.batch(&poses, Header::default(), 9, None);
+        assert_eq!((whole.base_observation_id, whole.x.len()), (0, poses.len()));
+        let fresh_batch = first.batch(&poses, Header::default(), 7, Some(6));
+        assert_eq!(fresh_batch.base_observation_id, 0, "every patch new: no base");
 
         // A new terrain of the same height that looks different.
         let gravel = |_: f64, y: f64| [60, (200.0 - 100.0 * y) as u8, 200];

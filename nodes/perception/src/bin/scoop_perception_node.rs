@@ -28,7 +28,7 @@ use scoop_msgs::std_msgs::Header;
 use scoop_msgs::tf2_msgs::TfMessage;
 use scoop_perception::node_config::PerceptionNodeConfig;
 use scoop_perception::observation::{check_frame, grid_poses, tray_map_images, TrayObserver};
-use scoop_perception::{to_patch_batch, to_patch_delta, PerceptionConfig};
+use scoop_perception::PerceptionConfig;
 use scoop_ros::names::{frames, services, topics};
 use scoop_ros::runner::{next_request, respond, NodeRuntime, StaticPose};
 use scoop_ros::{camera, qos};
@@ -149,22 +149,9 @@ async fn run(args: Args) -> Result<()> {
                 // the same on the patches and the maps.
                 let observation_id = stamp.as_nanos() as u64;
                 let header = Header::new(stamp, frames::TRAY);
-                let batch = match (&observation.recropped, last_observation, request.complete) {
-                    (Some(changed), Some(base), false) => to_patch_delta(
-                        &observation.patches,
-                        observer.poses(),
-                        header.clone(),
-                        observation_id,
-                        base,
-                        changed,
-                    ),
-                    _ => to_patch_batch(
-                        &observation.patches,
-                        observer.poses(),
-                        header.clone(),
-                        observation_id,
-                    ),
-                };
+                let base = last_observation.filter(|_| !request.complete);
+                let batch =
+                    observation.batch(observer.poses(), header.clone(), observation_id, base);
                 last_observation = Some(observation_id);
                 let (heights, colour) = tray_map_images(&observation.map, header);
                 let encoded_s = started.elapsed().as_secs_f64();
