@@ -544,7 +544,6 @@ pub const SPOOLED_OBSERVATIONS: usize = 2;
 
 const SPOOL_MAGIC: &[u8; 8] = b"SCOOPOB1";
 
-/// Where the observations of `journal` are spooled.
 /// One observation to spool ([`GridPredictor::spool_job`]).
 pub struct SpoolJob<'a> {
     dir: PathBuf,
@@ -560,6 +559,7 @@ impl SpoolJob<'_> {
     }
 }
 
+/// Where the observations of `journal` are spooled.
 pub fn spool_dir(journal: &Path) -> PathBuf {
     let mut name = journal.file_name().unwrap_or_default().to_os_string();
     name.push(".observations");
