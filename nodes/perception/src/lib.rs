@@ -274,34 +274,34 @@ impl TrayHeightmap {
         }
     }
 
-    /// Height and colour at a tray point, bilinear with one set of weights.
+    /// The four cells a bilinear sample at a tray point reads, with their
+    /// weights (clamped to the map).
     #[inline]
-    pub fn sample_all(&self, x: f64, y: f64) -> (f32, [f32; 3]) {
+    fn bilinear(&self, x: f64, y: f64) -> [(usize, f32); 4] {
         let (x, y) = (x - self.origin[0], y - self.origin[1]);
         let u = (x / self.cell - 0.5).clamp(0.0, (self.nx - 1) as f64);
         let v = (y / self.cell - 0.5).clamp(0.0, (self.ny - 1) as f64);
         let (i, j) = (u as usize, v as usize);
         let (i1, j1) = ((i + 1).min(self.nx - 1), (j + 1).min(self.ny - 1));
         let (fu, fv) = ((u - i as f64) as f32, (v - j as f64) as f32);
-        let idx = [
-            j * self.nx + i,
-            j * self.nx + i1,
-            j1 * self.nx + i,
-            j1 * self.nx + i1,
-        ];
-        let w = [
-            (1.0 - fu) * (1.0 - fv),
-            fu * (1.0 - fv),
-            (1.0 - fu) * fv,
-            fu * fv,
-        ];
+        [
+            (j * self.nx + i, (1.0 - fu) * (1.0 - fv)),
+            (j * self.nx + i1, fu * (1.0 - fv)),
+            (j1 * self.nx + i, (1.0 - fu) * fv),
+            (j1 * self.nx + i1, fu * fv),
+        ]
+    }
+
+    /// Height and colour at a tray point, bilinear with one set of weights.
+    #[inline]
+    pub fn sample_all(&self, x: f64, y: f64) -> (f32, [f32; 3]) {
         let mut h = 0.0;
         let mut c = [0.0f32; 3];
-        for k in 0..4 {
-            h += self.height[idx[k]] * w[k];
-            let rgb = self.rgb[idx[k]];
+        for (k, w) in self.bilinear(x, y) {
+            h += self.height[k] * w;
+            let rgb = self.rgb[k];
             for ch in 0..3 {
-                c[ch] += rgb[ch] as f32 * w[k];
+                c[ch] += rgb[ch] as f32 * w;
             }
         }
         (h, c)
@@ -450,9 +450,9 @@ impl PatchSampler {
     }
 
     /// Crops the patch at `pose` into one patch's slices: the samples of
-    /// `points` read as `TrayHeightmap::sample_all` reads them, bit for
-    /// bit, from `cells` (height and colour of each cell side by side,
-    /// one cache line for the four a sample reads on a row).
+    /// `points` weighted as `TrayHeightmap::sample_all` weighs them, bit
+    /// for bit, read from `cells` (height and colour of each cell side by
+    /// side, one cache line for the four a sample reads on a row).
     fn crop_one(
         &self,
         map: &TrayHeightmap,
@@ -462,37 +462,17 @@ impl PatchSampler {
         depth: &mut [f32],
     ) {
         let origin = map.height_at(pose.0, pose.1);
-        let (x, y, yaw) = pose;
-        let (cy, sy) = (yaw.cos(), yaw.sin());
-        let (nx, ny) = (map.nx, map.ny);
-        let (umax, vmax) = ((nx - 1) as f64, (ny - 1) as f64);
-        let mut k = 0;
-        for a in &self.along {
-            for b in &self.across {
-                let (qx, qy) = (x + a * cy - b * sy, y + a * sy + b * cy);
-                let u = ((qx - map.origin[0]) / map.cell - 0.5).clamp(0.0, umax);
-                let v = ((qy - map.origin[1]) / map.cell - 0.5).clamp(0.0, vmax);
-                let (i, j) = (u as usize, v as usize);
-                let (i1, j1) = ((i + 1).min(nx - 1), (j + 1).min(ny - 1));
-                let (fu, fv) = ((u - i as f64) as f32, (v - j as f64) as f32);
-                let corners = [
-                    (cells[j * nx + i], (1.0 - fu) * (1.0 - fv)),
-                    (cells[j * nx + i1], fu * (1.0 - fv)),
-                    (cells[j1 * nx + i], (1.0 - fu) * fv),
-                    (cells[j1 * nx + i1], fu * fv),
-                ];
-                let mut s = [0.0f32; 4];
-                for (cell, w) in corners {
-                    for ch in 0..4 {
-                        s[ch] += cell[ch] * w;
-                    }
+        for (k, (qx, qy)) in self.points(pose).enumerate() {
+            let mut s = [0.0f32; 4];
+            for (at, w) in map.bilinear(qx, qy) {
+                for ch in 0..4 {
+                    s[ch] += cells[at][ch] * w;
                 }
-                for ch in 0..3 {
-                    rgb[k * 3 + ch] = (s[ch + 1].clamp(0.0, 255.0) + 0.5) as u8;
-                }
-                depth[k] = s[0] - origin;
-                k += 1;
             }
+            for ch in 0..3 {
+                rgb[k * 3 + ch] = (s[ch + 1].clamp(0.0, 255.0) + 0.5) as u8;
+            }
+            depth[k] = s[0] - origin;
         }
     }
 

@@ -731,7 +731,10 @@ mod tests {
         let whole = after.batch(&poses, Header::default(), 9, None);
         assert_eq!((whole.base_observation_id, whole.x.len()), (0, poses.len()));
         let fresh_batch = first.batch(&poses, Header::default(), 7, Some(6));
-        assert_eq!(fresh_batch.base_observation_id, 0, "every patch new: no base");
+        assert_eq!(
+            fresh_batch.base_observation_id, 0,
+            "every patch new: no base"
+        );
 
         // A new terrain of the same height that looks different.
         let gravel = |_: f64, y: f64| [60, (200.0 - 100.0 * y) as u8, 200];
