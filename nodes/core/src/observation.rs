@@ -34,3 +34,19 @@ pub struct Observation {
     /// Pose of the camera optical frame in the tray frame.
     pub tray_from_camera: Isometry3<f64>,
 }
+
+/// Puts patches in their places: patch `k` of `rgb` / `depth` (`px`
+/// pixels each, RGB interleaved) becomes patch `index[k]` of `all_rgb` /
+/// `all_depth`, the layout of a PatchBatch and of every patch set here.
+/// The caller has checked the sizes and that every index is in range.
+pub fn place_patches(
+    px: usize,
+    index: &[usize],
+    (rgb, depth): (&[u8], &[f32]),
+    (all_rgb, all_depth): (&mut [u8], &mut [f32]),
+) {
+    for (k, &p) in index.iter().enumerate() {
+        all_rgb[p * px * 3..(p + 1) * px * 3].copy_from_slice(&rgb[k * px * 3..(k + 1) * px * 3]);
+        all_depth[p * px..(p + 1) * px].copy_from_slice(&depth[k * px..(k + 1) * px]);
+    }
+}

@@ -280,11 +280,12 @@ impl GridPredictor {
             .find(|o| o.id == base)
             .ok_or(ServingError::UnknownBase { id, base })?;
         let (mut all_rgb, mut all_depth) = (on.rgb.clone(), on.depth.clone());
-        for (k, &p) in index.iter().enumerate() {
-            all_rgb[p * px * 3..(p + 1) * px * 3]
-                .copy_from_slice(&rgb[k * px * 3..(k + 1) * px * 3]);
-            all_depth[p * px..(p + 1) * px].copy_from_slice(&depth[k * px..(k + 1) * px]);
-        }
+        scoop_core::observation::place_patches(
+            px,
+            index,
+            (rgb, depth),
+            (&mut all_rgb, &mut all_depth),
+        );
         // Against the latest observation only those can differ if it is the base.
         let candidates = (self.latest_observation() == Some(base)).then_some(index);
         self.remember(id, all_rgb, all_depth, candidates)

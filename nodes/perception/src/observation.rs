@@ -416,12 +416,12 @@ impl DecodedPatches {
             )));
         }
         let mut all = base.clone();
-        for (k, &p) in delta.index.iter().enumerate() {
-            all.rgb[p * px * 3..(p + 1) * px * 3]
-                .copy_from_slice(&self.patches.rgb[k * px * 3..(k + 1) * px * 3]);
-            all.depth[p * px..(p + 1) * px]
-                .copy_from_slice(&self.patches.depth[k * px..(k + 1) * px]);
-        }
+        scoop_core::observation::place_patches(
+            px,
+            &delta.index,
+            (&self.patches.rgb, &self.patches.depth),
+            (&mut all.rgb, &mut all.depth),
+        );
         Ok(all)
     }
 }
