@@ -131,14 +131,19 @@ pub fn patch_tensor(
         });
     }
     let all: Vec<usize> = (0..n).collect();
-    Ok(patch_tensor_of(rows, cols, rgb, depth, &all, config))
+    // Contiguous channel-first, as checkpoints were trained on: the same
+    // values, and training's sums in the order they were.
+    Ok(patch_tensor_of(rows, cols, rgb, depth, &all, config).contiguous())
 }
 
 /// The same for patches `which` (indices, each below the patch count) of
 /// a checked patch array: the model node converts only the patches a
-/// scoop moved. The bytes are gathered as they come (colour as u8) and
-/// converted by libtorch, which moves a quarter of the memory a float
-/// buffer built here would.
+/// scoop moved. The tensor is [N, 4, rows, cols] in channels-last memory
+/// (each pixel's four channels side by side, as the patches interleave
+/// colour): libtorch's CPU convolutions run these small patches about a
+/// fifth faster in it, and one pass here builds it with no copy in between.
+/// Values are the same bits either way (colour / 255 - 0.5, depth times
+/// the f32 inverse of its scale, unseen depth 0).
 pub(crate) fn patch_tensor_of(
     rows: usize,
     cols: usize,
@@ -147,26 +152,42 @@ pub(crate) fn patch_tensor_of(
     which: &[usize],
     config: &ModelConfig,
 ) -> Tensor {
+    use rayon::prelude::*;
     let px = rows * cols;
-    let mut colour = Vec::with_capacity(which.len() * px * 3);
-    let mut heights = Vec::with_capacity(which.len() * px);
-    for &s in which {
-        colour.extend_from_slice(&rgb[s * px * 3..(s + 1) * px * 3]);
-        heights.extend_from_slice(&depth[s * px..(s + 1) * px]);
-    }
-    let (n, px_i, rows, cols) = (which.len() as i64, px as i64, rows as i64, cols as i64);
-    let _guard = tch::no_grad_guard();
-    let colour = Tensor::from_slice(&colour)
-        .view([n, px_i, 3])
-        .permute([0, 2, 1])
-        .to_kind(tch::Kind::Float)
-        / 255.0
-        - 0.5;
-    let heights = Tensor::from_slice(&heights).view([n, 1, px_i]);
-    // NaN depth (unseen ground) reads as the surface: 0.
-    // Times the f32 inverse, as the float path before gave: the same bits.
-    let heights = heights.nan_to_num(0.0, 0.0, 0.0) * f64::from((1.0 / config.depth_scale) as f32);
-    Tensor::cat(&[colour, heights], 1).view([n, 4, rows, cols])
+    let inv = (1.0 / config.depth_scale) as f32;
+    let (n, r, c) = (which.len() as i64, rows as i64, cols as i64);
+    let tensor = Tensor::empty([n, r, c, 4], (tch::Kind::Float, tch::Device::Cpu));
+    let len = which.len() * px * 4;
+    // SAFETY: `tensor` was just allocated by libtorch as a contiguous f32
+    // array of exactly `len` elements, and nothing else refers to it
+    // while this slice lives (written once here, read only afterwards).
+    // Filling it in place spares a second buffer of the same size (16 MB
+    // for 1,000 patches) and the copy between them.
+    let values: &mut [f32] = if len == 0 {
+        &mut []
+    } else {
+        unsafe { std::slice::from_raw_parts_mut(tensor.data_ptr() as *mut f32, len) }
+    };
+    values
+        .par_chunks_mut(px * 4)
+        .zip(which.par_iter())
+        .for_each(|(out, &s)| {
+            let (colour, heights) = (
+                &rgb[s * px * 3..(s + 1) * px * 3],
+                &depth[s * px..(s + 1) * px],
+            );
+            for ((o, c), &d) in out
+                .chunks_exact_mut(4)
+                .zip(colour.chunks_exact(3))
+                .zip(heights)
+            {
+                for ch in 0..3 {
+                    o[ch] = c[ch] as f32 / 255.0 - 0.5;
+                }
+                o[3] = if d.is_finite() { d * inv } else { 0.0 };
+            }
+        });
+    tensor.permute([0, 3, 1, 2])
 }
 
 /// Every sample of a split as tensors, with its task grouping.
@@ -352,8 +373,11 @@ mod tests {
                 );
             }
         }
+        assert!(all.is_contiguous());
         let some = patch_tensor_of(rows, cols, &rgb, &depth, &[2, 0], &config);
         assert!(some.get(0).equal(&all.get(2)) && some.get(1).equal(&all.get(0)));
+        // Channels-last: a pixel's four channels side by side.
+        assert_eq!(some.stride(), [(px * 4) as i64, 1, (cols * 4) as i64, 4]);
         assert_eq!(
             patch_tensor_of(rows, cols, &rgb, &depth, &[], &config).size()[0],
             0

@@ -118,6 +118,10 @@ pub struct QueryBatch {
     /// (`VolumeModel::patch_features` of this model, e.g. cached for the
     /// patches a scoop left alone); the CNN runs on `patches` otherwise.
     pub features: Option<Tensor>,
+    /// [A, 2] where the batch is an action grid (`for_grid`): row `i` is
+    /// patch `i / A` with action row `i % A`, so the heads can share the
+    /// first layer's product with a patch's features among its A actions.
+    pub grid_actions: Option<Tensor>,
 }
 
 impl QueryBatch {
@@ -129,6 +133,7 @@ impl QueryBatch {
             patch_of: Tensor::arange(n, (Kind::Int64, inputs.patches.device())),
             action: inputs.action.shallow_clone(),
             features: None,
+            grid_actions: None,
         }
     }
 
@@ -152,9 +157,8 @@ impl QueryBatch {
             }
         }
         let device = patches.device();
-        let action = crate::data::action_features(&d, &s, config)
-            .to_device(device)
-            .repeat([p, 1]);
+        let levels = crate::data::action_features(&d, &s, config).to_device(device);
+        let action = levels.repeat([p, 1]);
         let patch_of = Tensor::arange(p * per_patch, (Kind::Int64, device))
             .divide_scalar_mode(per_patch, "floor");
         Self {
@@ -162,6 +166,7 @@ impl QueryBatch {
             patch_of,
             action,
             features: None,
+            grid_actions: Some(levels),
         }
     }
 
@@ -184,13 +189,35 @@ impl QueryBatch {
         q
     }
 
-    /// Per-row features: the given ones, or `extractor` on the patches.
-    fn row_features(&self, extractor: &FeatureExtractor) -> Tensor {
+    /// Per-patch features: the given ones, or `extractor` on the patches.
+    fn patch_features(&self, extractor: &FeatureExtractor) -> Tensor {
         match &self.features {
             Some(f) => f.shallow_clone(),
             None => extractor.forward(&self.patches),
         }
-        .index_select(0, &self.patch_of)
+    }
+
+    /// Per-row features.
+    fn row_features(&self, extractor: &FeatureExtractor) -> Tensor {
+        self.patch_features(extractor)
+            .index_select(0, &self.patch_of)
+    }
+
+    /// `head` (a mean or kernel head over [features, action]) of every row:
+    /// on a grid, each patch's share of the first layer once for all its
+    /// actions (an 11,520-action grid: 1,440 products instead of 11,520);
+    /// row by row otherwise. The two agree to float rounding.
+    fn head_rows(&self, head: &Mlp, patch_features: &Tensor) -> Tensor {
+        match &self.grid_actions {
+            Some(levels) => head.forward_pairs(patch_features, levels),
+            None => head.forward(&Tensor::cat(
+                &[
+                    patch_features.index_select(0, &self.patch_of),
+                    self.action.shallow_clone(),
+                ],
+                1,
+            )),
+        }
     }
 
     pub fn len(&self) -> i64 {
@@ -463,9 +490,9 @@ impl VolumeModel for DeepKernelGp {
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;
         let _guard = tch::no_grad_guard();
-        let fq = query.row_features(&self.mean_net.feature);
-        let mq = self.mean_net.mean_from_features(&fq, &query.action);
-        let zq = self.kernel.embed(&fq, &query.action);
+        let fq = query.patch_features(&self.mean_net.feature);
+        let mq = query.head_rows(&self.mean_net.head, &fq).squeeze_dim(1);
+        let zq = query.head_rows(&self.kernel.head, &fq);
         let (zs, rs) = if support.is_empty() {
             (zq.narrow(0, 0, 0), mq.narrow(0, 0, 0))
         } else {
@@ -515,8 +542,8 @@ impl VolumeModel for SlModel {
     fn predict(&self, query: &QueryBatch, support: &Support) -> Result<Prediction, ModelError> {
         support.check()?;
         let _guard = tch::no_grad_guard();
-        let f = query.row_features(&self.mean_net.feature);
-        let m = self.mean_net.mean_from_features(&f, &query.action);
+        let f = query.patch_features(&self.mean_net.feature);
+        let m = query.head_rows(&self.mean_net.head, &f).squeeze_dim(1);
         Prediction::from_scaled(&m, &m.zeros_like(), &self.config)
     }
 

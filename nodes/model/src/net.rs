@@ -83,13 +83,33 @@ impl Mlp {
     }
 
     pub fn forward(&self, x: &Tensor) -> Tensor {
-        let mut x = x.shallow_clone();
-        let last = self.layers.len() - 1;
-        for (i, l) in self.layers.iter().enumerate() {
-            x = l.forward(&x);
-            if i < last {
-                x = x.relu();
-            }
+        self.forward_from(1, self.layers[0].forward(x))
+    }
+
+    /// `forward` of every concatenation `[rows[p], cols[a]]`, in p-major
+    /// order ([P * A, output]): the first layer's product with each part
+    /// is taken once and summed per pair, so P rows meet A columns for the
+    /// cost of P + A products instead of P * A.
+    pub fn forward_pairs(&self, rows: &Tensor, cols: &Tensor) -> Tensor {
+        let first = &self.layers[0];
+        let split = rows.size()[1];
+        let w_rows = first.ws.narrow(1, 0, split);
+        let w_cols = first.ws.narrow(1, split, first.ws.size()[1] - split);
+        let from_rows = rows.matmul(&w_rows.tr());
+        let mut from_cols = cols.matmul(&w_cols.tr());
+        if let Some(b) = &first.bs {
+            from_cols = from_cols + b;
+        }
+        let (p, a) = (rows.size()[0], cols.size()[0]);
+        let sums = (from_rows.unsqueeze(1) + from_cols.unsqueeze(0)).reshape([p * a, -1]);
+        self.forward_from(1, sums)
+    }
+
+    /// The layers from `start` on, `x` being layer `start - 1`'s output
+    /// before its ReLU.
+    fn forward_from(&self, start: usize, mut x: Tensor) -> Tensor {
+        for l in &self.layers[start..] {
+            x = l.forward(&x.relu());
         }
         x
     }
@@ -127,6 +147,25 @@ impl MeanNet {
 mod tests {
     use super::*;
     use std::path::Path;
+
+    #[test]
+    fn pairs_share_the_first_layer_and_match_the_concatenations() {
+        tch::manual_seed(3);
+        let vs = nn::VarStore::new(tch::Device::Cpu);
+        let mlp = Mlp::new(vs.root(), 5, &[7, 6], 3);
+        let rows = Tensor::randn([4, 3], (tch::Kind::Float, tch::Device::Cpu));
+        let cols = Tensor::randn([2, 2], (tch::Kind::Float, tch::Device::Cpu));
+        let pairs = tch::no_grad(|| mlp.forward_pairs(&rows, &cols));
+        assert_eq!(pairs.size(), [8, 3]);
+        for p in 0..4 {
+            for a in 0..2 {
+                let x = Tensor::cat(&[rows.get(p), cols.get(a)], 0).unsqueeze(0);
+                let want = tch::no_grad(|| mlp.forward(&x)).squeeze_dim(0);
+                let got = pairs.get(p * 2 + a);
+                assert!(got.allclose(&want, 1e-5, 1e-6, false), "pair ({p}, {a})");
+            }
+        }
+    }
 
     #[test]
     fn features_in_batches_equal_one_forward_pass() {

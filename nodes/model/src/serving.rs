@@ -373,13 +373,20 @@ impl GridPredictor {
                 if changed.is_empty() {
                     (PatchInputs::Features(f.shallow_clone()), 0)
                 } else {
-                    let fresh = self
-                        .model
-                        .patch_features(&convert(&changed))
-                        .ok_or_else(|| ServingError::Observation {
-                            id,
-                            reason: "the model gave features before and none now".into(),
-                        })?;
+                    let t0 = std::time::Instant::now();
+                    let tensor = convert(&changed);
+                    let t1 = std::time::Instant::now();
+                    let fresh = self.model.patch_features(&tensor);
+                    log::debug!(
+                        "{} changed patches: tensors in {:.1} ms, CNN in {:.1} ms",
+                        changed.len(),
+                        (t1 - t0).as_secs_f64() * 1e3,
+                        t1.elapsed().as_secs_f64() * 1e3
+                    );
+                    let fresh = fresh.ok_or_else(|| ServingError::Observation {
+                        id,
+                        reason: "the model gave features before and none now".into(),
+                    })?;
                     let index =
                         Tensor::from_slice(&changed.iter().map(|&p| p as i64).collect::<Vec<_>>())
                             .to_device(self.device);

@@ -152,6 +152,50 @@ fn trained(method: Method, file: &ModelFile, data: &ScoopSamples) -> Box<dyn Vol
     out.model
 }
 
+/// An action grid (heads sharing each patch's first-layer product among
+/// its actions) predicts what the same rows give as a plain batch.
+fn grid_rows_predict_as_the_same_rows_one_by_one(
+    model: &dyn VolumeModel,
+    test: &ScoopSamples,
+    config: &ModelConfig,
+) {
+    let (inputs, target) = test.task(0);
+    let patches = inputs.patches.narrow(0, 0, 3);
+    let grid = QueryBatch::for_grid(patches, &[0.035, 0.07], &[0.0, 1.0], config);
+    assert!(grid.grid_actions.is_some());
+    let rows = QueryBatch {
+        patches: grid.patches.shallow_clone(),
+        patch_of: grid.patch_of.shallow_clone(),
+        action: grid.action.shallow_clone(),
+        features: None,
+        grid_actions: None,
+    };
+    let shots = Tensor::arange(5, (tch::Kind::Int64, tch::Device::Cpu));
+    let support = Support {
+        inputs: inputs.select(&shots),
+        volume_cm3: Vec::<f32>::try_from(target.narrow(0, 0, 5) * config.volume_scale).unwrap(),
+    };
+    let (a, b) = (
+        model.predict(&grid, &support).unwrap(),
+        model.predict(&rows, &support).unwrap(),
+    );
+    assert_eq!(a.mean_cm3.len(), 12);
+    for (k, (x, y)) in a.mean_cm3.iter().zip(&b.mean_cm3).enumerate() {
+        assert!(
+            (x - y).abs() <= 1e-3 * (1.0 + y.abs()),
+            "{}: row {k} mean {x} vs {y}",
+            model.method()
+        );
+    }
+    for (k, (x, y)) in a.variance_cm6.iter().zip(&b.variance_cm6).enumerate() {
+        assert!(
+            (x - y).abs() <= 1e-3 * (1.0 + y.abs()),
+            "{}: row {k} variance {x} vs {y}",
+            model.method()
+        );
+    }
+}
+
 #[test]
 fn adaptive_methods_use_the_support_set_and_sl_ignores_it() {
     tch::set_num_threads(2);
@@ -175,6 +219,7 @@ fn adaptive_methods_use_the_support_set_and_sl_ignores_it() {
             mae(model.as_ref(), &test, 10),
         );
         eprintln!("{method}: MAE 0-shot {zero:.2}, 10-shot {ten:.2}");
+        grid_rows_predict_as_the_same_rows_one_by_one(model.as_ref(), &test, &file.model);
         if method == Method::Sl {
             // Predictions of the shared query rows do not depend on support.
             assert!((mae(model.as_ref(), &test, 10) - ten).abs() < 1e-9);
