@@ -98,7 +98,7 @@ impl Mlp {
         let from_rows = rows.matmul(&w_rows.tr());
         let mut from_cols = cols.matmul(&w_cols.tr());
         if let Some(b) = &first.bs {
-            from_cols = from_cols + b;
+            from_cols += b;
         }
         let (p, a) = (rows.size()[0], cols.size()[0]);
         let sums = (from_rows.unsqueeze(1) + from_cols.unsqueeze(0)).reshape([p * a, -1]);
