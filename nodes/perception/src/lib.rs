@@ -462,17 +462,27 @@ impl PatchSampler {
         depth: &mut [f32],
     ) {
         let origin = map.height_at(pose.0, pose.1);
-        for (k, (qx, qy)) in self.points(pose).enumerate() {
-            let mut s = [0.0f32; 4];
-            for (at, w) in map.bilinear(qx, qy) {
-                for ch in 0..4 {
-                    s[ch] += cells[at][ch] * w;
+        let (x, y, yaw) = pose;
+        let (cy, sy) = (yaw.cos(), yaw.sin());
+        // The products `points` takes, each computed once: the same bits.
+        let across: Vec<(f64, f64)> = self.across.iter().map(|b| (b * sy, b * cy)).collect();
+        let samples = rgb.chunks_exact_mut(3).zip(depth.iter_mut());
+        let mut samples = samples;
+        for a in &self.along {
+            let (row_x, row_y) = (x + a * cy, y + a * sy);
+            for (&(b_sy, b_cy), (rgb, depth)) in across.iter().zip(samples.by_ref()) {
+                let mut s = [0.0f32; 4];
+                for (at, w) in map.bilinear(row_x - b_sy, row_y + b_cy) {
+                    let cell = &cells[at];
+                    for ch in 0..4 {
+                        s[ch] += cell[ch] * w;
+                    }
                 }
+                for ch in 0..3 {
+                    rgb[ch] = (s[ch + 1].clamp(0.0, 255.0) + 0.5) as u8;
+                }
+                *depth = s[0] - origin;
             }
-            for ch in 0..3 {
-                rgb[k * 3 + ch] = (s[ch + 1].clamp(0.0, 255.0) + 0.5) as u8;
-            }
-            depth[k] = s[0] - origin;
         }
     }
 
