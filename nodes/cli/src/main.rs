@@ -323,6 +323,7 @@ fn main() {
         env_logger::Env::default().default_filter_or(scoop_ros::DEFAULT_LOG_FILTER),
     )
     .init();
+    scoop_ros::process::keep_freed_heap();
     if let Err(e) = run(Cli::parse()) {
         // `scoop grid | head` closing the pipe early is not a failure.
         let broken_pipe = e.chain().any(|c| {

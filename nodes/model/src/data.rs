@@ -152,42 +152,88 @@ pub(crate) fn patch_tensor_of(
     which: &[usize],
     config: &ModelConfig,
 ) -> Tensor {
-    use rayon::prelude::*;
-    let px = rows * cols;
-    let inv = (1.0 / config.depth_scale) as f32;
-    let (n, r, c) = (which.len() as i64, rows as i64, cols as i64);
-    let tensor = Tensor::empty([n, r, c, 4], (tch::Kind::Float, tch::Device::Cpu));
-    let len = which.len() * px * 4;
-    // SAFETY: `tensor` was just allocated by libtorch as a contiguous f32
-    // array of exactly `len` elements, and nothing else refers to it
-    // while this slice lives (written once here, read only afterwards).
-    // Filling it in place spares a second buffer of the same size (16 MB
-    // for 1,000 patches) and the copy between them.
-    let values: &mut [f32] = if len == 0 {
-        &mut []
-    } else {
-        unsafe { std::slice::from_raw_parts_mut(tensor.data_ptr() as *mut f32, len) }
-    };
-    values
-        .par_chunks_mut(px * 4)
-        .zip(which.par_iter())
-        .for_each(|(out, &s)| {
-            let (colour, heights) = (
-                &rgb[s * px * 3..(s + 1) * px * 3],
-                &depth[s * px..(s + 1) * px],
-            );
-            for ((o, c), &d) in out
-                .chunks_exact_mut(4)
-                .zip(colour.chunks_exact(3))
-                .zip(heights)
-            {
-                for ch in 0..3 {
-                    o[ch] = c[ch] as f32 / 255.0 - 0.5;
+    let mut scratch = PatchScratch::new(rows, cols, which.len());
+    scratch.fill(rgb, depth, which, config);
+    scratch.tensor.permute([0, 3, 1, 2])
+}
+
+/// A channels-last patch tensor kept from one observation to the next: a
+/// fresh 16 MB tensor for 1,000 changed patches pays its page faults on
+/// every fill (filling it took 7-8 ms on this VM, against 1.5 ms for a
+/// kept one).
+pub(crate) struct PatchScratch {
+    /// [capacity, rows, cols, 4] f32, contiguous.
+    tensor: Tensor,
+    rows: usize,
+    cols: usize,
+}
+
+impl PatchScratch {
+    pub(crate) fn new(rows: usize, cols: usize, capacity: usize) -> Self {
+        let tensor = Tensor::empty(
+            [capacity as i64, rows as i64, cols as i64, 4],
+            (tch::Kind::Float, tch::Device::Cpu),
+        );
+        Self { tensor, rows, cols }
+    }
+
+    /// `f` of patches `which` as `patch_tensor_of` gives them. The tensor
+    /// `f` sees is a view of this scratch, valid only during the call:
+    /// what `f` returns must not be it or a view of it.
+    pub(crate) fn with<T>(
+        &mut self,
+        (rgb, depth): (&[u8], &[f32]),
+        which: &[usize],
+        config: &ModelConfig,
+        f: impl FnOnce(&Tensor) -> T,
+    ) -> T {
+        if which.len() as i64 > self.tensor.size()[0] {
+            *self = Self::new(self.rows, self.cols, which.len());
+        }
+        self.fill(rgb, depth, which, config);
+        let view = self
+            .tensor
+            .narrow(0, 0, which.len() as i64)
+            .permute([0, 3, 1, 2]);
+        f(&view)
+    }
+
+    /// Writes patches `which` into the first slots.
+    fn fill(&mut self, rgb: &[u8], depth: &[f32], which: &[usize], config: &ModelConfig) {
+        use rayon::prelude::*;
+        let px = self.rows * self.cols;
+        let inv = (1.0 / config.depth_scale) as f32;
+        let len = which.len() * px * 4;
+        assert!(self.tensor.is_contiguous() && self.tensor.numel() >= len);
+        // SAFETY: the tensor is a contiguous f32 array of at least `len`
+        // elements that only this struct holds (views of it live only
+        // during `with`'s call, which has `&mut self`), so nothing reads
+        // or writes it while this slice lives.
+        let values: &mut [f32] = if len == 0 {
+            &mut []
+        } else {
+            unsafe { std::slice::from_raw_parts_mut(self.tensor.data_ptr() as *mut f32, len) }
+        };
+        values
+            .par_chunks_mut(px * 4)
+            .zip(which.par_iter())
+            .for_each(|(out, &s)| {
+                let (colour, heights) = (
+                    &rgb[s * px * 3..(s + 1) * px * 3],
+                    &depth[s * px..(s + 1) * px],
+                );
+                for ((o, c), &d) in out
+                    .chunks_exact_mut(4)
+                    .zip(colour.chunks_exact(3))
+                    .zip(heights)
+                {
+                    for ch in 0..3 {
+                        o[ch] = c[ch] as f32 / 255.0 - 0.5;
+                    }
+                    o[3] = if d.is_finite() { d * inv } else { 0.0 };
                 }
-                o[3] = if d.is_finite() { d * inv } else { 0.0 };
-            }
-        });
-    tensor.permute([0, 3, 1, 2])
+            });
+    }
 }
 
 /// Every sample of a split as tensors, with its task grouping.
@@ -374,6 +420,13 @@ mod tests {
             }
         }
         assert!(all.is_contiguous());
+        // A kept scratch gives the same tensors, fill after fill, and grows.
+        let mut scratch = PatchScratch::new(rows, cols, 2);
+        for which in [&[2usize, 0][..], &[1], &[3, 1, 0]] {
+            let want = patch_tensor_of(rows, cols, &rgb, &depth, which, &config);
+            let got = scratch.with((&rgb, &depth), which, &config, |t| t.copy());
+            assert!(got.equal(&want), "patches {which:?}");
+        }
         let some = patch_tensor_of(rows, cols, &rgb, &depth, &[2, 0], &config);
         assert!(some.get(0).equal(&all.get(2)) && some.get(1).equal(&all.get(0)));
         // Channels-last: a pixel's four channels side by side.

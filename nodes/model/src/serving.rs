@@ -21,7 +21,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use tch::{Device, Tensor};
 
-use crate::data::{action_features, patch_tensor, patch_tensor_of, ScoopInputs};
+use crate::data::{action_features, patch_tensor, patch_tensor_of, PatchScratch, ScoopInputs};
 use crate::model::{ModelError, Prediction, QueryBatch, Support, VolumeModel};
 use crate::ModelConfig;
 
@@ -151,6 +151,8 @@ pub struct GridPredictor {
     support: Vec<SupportEntry>,
     journal: Option<PathBuf>,
     device: Device,
+    /// The changed patches' tensor, kept between observations.
+    scratch: PatchScratch,
 }
 
 impl GridPredictor {
@@ -165,6 +167,7 @@ impl GridPredictor {
         journal: Option<PathBuf>,
         device: Device,
     ) -> Result<Self, ServingError> {
+        let scratch = PatchScratch::new(patch.0, patch.1, grid.patches);
         let mut p = Self {
             model,
             grid,
@@ -176,6 +179,7 @@ impl GridPredictor {
             support: vec![],
             journal,
             device,
+            scratch,
         };
         if let Some(path) = p.journal.clone() {
             if path.exists() {
@@ -373,15 +377,15 @@ impl GridPredictor {
                 if changed.is_empty() {
                     (PatchInputs::Features(f.shallow_clone()), 0)
                 } else {
-                    let t0 = std::time::Instant::now();
-                    let tensor = convert(&changed);
-                    let t1 = std::time::Instant::now();
-                    let fresh = self.model.patch_features(&tensor);
+                    let started = std::time::Instant::now();
+                    let (model, device) = (&self.model, self.device);
+                    let fresh = self.scratch.with((&rgb, &depth), &changed, config, |t| {
+                        model.patch_features(&t.to_device(device))
+                    });
                     log::debug!(
-                        "{} changed patches: tensors in {:.1} ms, CNN in {:.1} ms",
+                        "{} changed patches: tensors and CNN features in {:.1} ms",
                         changed.len(),
-                        (t1 - t0).as_secs_f64() * 1e3,
-                        t1.elapsed().as_secs_f64() * 1e3
+                        started.elapsed().as_secs_f64() * 1e3
                     );
                     let fresh = fresh.ok_or_else(|| ServingError::Observation {
                         id,

@@ -21,6 +21,7 @@ pub mod node;
 pub mod params {
     pub use scoop_core::params::*;
 }
+pub mod process;
 pub mod qos;
 pub mod runner;
 pub mod shutdown;
@@ -41,6 +42,7 @@ pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=error,rustdds::discovery::dis
 pub fn node_main<E: std::fmt::Display>(run: impl std::future::Future<Output = Result<(), E>>) {
     env_logger::Builder::from_env(env_logger::Env::default().default_filter_or(DEFAULT_LOG_FILTER))
         .init();
+    process::keep_freed_heap();
     let outcome = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(2)
         .enable_all()
