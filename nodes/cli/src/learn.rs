@@ -207,6 +207,11 @@ pub struct RolloutArgs {
     /// Only the first N scoopable test terrains.
     #[arg(long)]
     terrains: Option<usize>,
+    /// Terrains whose kCMD and SL trials (first seed) are drawn attempt by
+    /// attempt (the paper's figure of example trials); NAME* is the first
+    /// scoopable terrain starting with NAME. "none" draws none.
+    #[arg(long, value_delimiter = ',', default_value = "single_rock,layers_*")]
+    figures: Vec<String>,
 }
 
 fn parse_contender(s: &str) -> Result<scoop_eval::rollouts::Contender, String> {
@@ -231,12 +236,16 @@ fn rollouts(args: RolloutArgs) -> Result<()> {
         gamma: args.gamma,
         terrain_limit: args.terrains,
         progress: true,
+        figures: scoop_eval::rollouts::FigureTrials {
+            terrains: args.figures.into_iter().filter(|t| t != "none").collect(),
+            ..scoop_eval::rollouts::FigureTrials::paper()
+        },
     };
     if options.budget == 0 {
         anyhow::bail!("--budget 0: at least one attempt");
     }
-    let rows = scoop_eval::rollouts::run(&options)?;
-    let md = scoop_eval::rollouts::write_reports(&rows, options.budget, &args.paths.out)?;
+    let rollouts = scoop_eval::rollouts::run(&options)?;
+    let md = scoop_eval::rollouts::write_reports(&rollouts, options.budget, &args.paths.out)?;
     println!("{}", md.split("\n## Episodes").next().unwrap_or(&md));
     log::info!(
         "rollouts in {}",

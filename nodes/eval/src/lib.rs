@@ -14,6 +14,7 @@ pub mod rollout;
 pub mod rollouts;
 pub mod suite;
 pub mod training;
+pub mod trial_figure;
 
 #[derive(Debug, thiserror::Error)]
 pub enum EvalError {

@@ -67,6 +67,10 @@ pub struct SimLoop {
     heightmap: HeightmapConfig,
     /// Every capture's parts, in order.
     pub capture_parts: Vec<CaptureParts>,
+    /// Each attempt's tray and scores, where kept (a figure of the trial).
+    pub pictures: Option<Vec<crate::trial_figure::AttemptPicture>>,
+    /// The last capture's tray map in colour, while pictures are kept.
+    seen: Option<TrayHeightmap>,
 }
 
 /// Where one in-process capture's time went, in seconds: what the
@@ -125,6 +129,8 @@ impl SimLoop {
             last_observation: None,
             heightmap: perception.heightmap,
             capture_parts: vec![],
+            pictures: None,
+            seen: None,
         })
     }
 
@@ -149,6 +155,13 @@ impl SimLoop {
 }
 
 impl ScoopLoop for SimLoop {
+    async fn attempted(&mut self, report: &scoop_planner::episode::AttemptReport<'_>) {
+        if let Some(pictures) = &mut self.pictures {
+            let seen = self.seen.as_ref().unwrap_or(report.map);
+            pictures.push(crate::trial_figure::AttemptPicture::of(report, seen));
+        }
+    }
+
     async fn start(&mut self, episode_id: &str) -> Result<(), LoopError> {
         self.observer.reset();
         self.last_observation = None;
@@ -186,6 +199,10 @@ impl ScoopLoop for SimLoop {
         self.last_observation = Some(id);
         let (heights, _) = tray_map_images(&observation.map, header);
         lap(&mut parts.encode_s);
+        if self.pictures.is_some() {
+            // The planner's map carries heights only; the figure shows colour.
+            self.seen = Some(observation.map.clone());
+        }
         let map = heightmap_from_image(&heights, self.cell)
             .map_err(|e| LoopError::step("perception", e))?;
         if let Some(p) = &mut self.predictor {

@@ -102,6 +102,53 @@ pub struct RolloutOptions {
     /// Only the first N scoopable test terrains (all when None).
     pub terrain_limit: Option<usize>,
     pub progress: bool,
+    /// Trials drawn as the paper's figure of example trials (every
+    /// attempt's tray and score map), at the first seed.
+    pub figures: FigureTrials,
+}
+
+/// Which trials get a figure: these contenders on these terrains. A
+/// terrain ending in `*` stands for the first scoopable test terrain
+/// whose name starts with the rest.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FigureTrials {
+    pub contenders: Vec<Contender>,
+    pub terrains: Vec<String>,
+}
+
+impl FigureTrials {
+    /// The paper's figure: kCMD and SL on Single Rock and a Layers terrain.
+    pub fn paper() -> Self {
+        Self {
+            contenders: vec![Contender::Model(Method::Kcmd), Contender::Model(Method::Sl)],
+            terrains: vec!["single_rock".into(), "layers_*".into()],
+        }
+    }
+
+    /// The terrains meant, of the scoopable `names`.
+    fn resolve<'a>(&self, names: &'a [String]) -> Vec<&'a str> {
+        self.terrains
+            .iter()
+            .filter_map(|t| match t.strip_suffix('*') {
+                Some(prefix) => names.iter().find(|n| n.starts_with(prefix)),
+                None => names.iter().find(|n| *n == t),
+            })
+            .map(String::as_str)
+            .collect()
+    }
+}
+
+/// One drawn trial.
+pub struct TrialFigure {
+    pub episode_id: String,
+    pub figure: crate::trial_figure::Figure,
+    pub caption: String,
+}
+
+/// Every episode, and the figures of those asked for.
+pub struct Rollouts {
+    pub rows: Vec<RolloutRow>,
+    pub figures: Vec<TrialFigure>,
 }
 
 /// One closed-loop episode.
@@ -122,7 +169,7 @@ pub struct RolloutRow {
 
 /// Runs every contender x seed x terrain; a contender whose checkpoint is
 /// missing is an error naming it (`scoop eval all` trains them).
-pub fn run(o: &RolloutOptions) -> Result<Vec<RolloutRow>, EvalError> {
+pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
     let config_error =
         |what: &str, e: &dyn std::fmt::Display| EvalError::Data(format!("{what}: {e}"));
     let model_file = ModelFile::load(&o.config_dir.join("model.yaml"))
@@ -178,7 +225,10 @@ pub fn run(o: &RolloutOptions) -> Result<Vec<RolloutRow>, EvalError> {
         ProgressStyle::with_template("rollouts {bar:30} {pos}/{len} {msg} [{elapsed} / {eta}]")
             .unwrap_or_else(|_| ProgressStyle::default_bar()),
     );
+    let names: Vec<String> = terrains.iter().map(|t| t.0.clone()).collect();
+    let drawn_terrains = o.figures.resolve(&names);
     let mut rows = vec![];
+    let mut figures = vec![];
     for &(contender, seed) in &runs {
         for (terrain, threshold_cm3) in &terrains {
             bar.set_message(format!("{} seed {seed} on {terrain}", contender.name()));
@@ -205,6 +255,12 @@ pub fn run(o: &RolloutOptions) -> Result<Vec<RolloutRow>, EvalError> {
             };
             let mut lp = SimLoop::new(world, platform.clone(), &grid, predictor, &sim, &config)
                 .map_err(|e| config_error(terrain, &e))?;
+            let drawn = o.seeds.first() == Some(&seed)
+                && o.figures.contenders.contains(&contender)
+                && drawn_terrains.contains(&terrain.as_str());
+            if drawn {
+                lp.pictures = Some(vec![]);
+            }
             let goal = EpisodeGoal {
                 // The random policy's draws follow the episode id.
                 episode_id: format!("rollout-{}-seed{seed}-{terrain}", contender.name()),
@@ -234,6 +290,13 @@ pub fn run(o: &RolloutOptions) -> Result<Vec<RolloutRow>, EvalError> {
                 volumes_cm3.len(),
                 volumes_cm3
             );
+            if let Some(pictures) = lp.pictures.take().filter(|_| drawn) {
+                figures.push(TrialFigure {
+                    episode_id: goal.episode_id.clone(),
+                    figure: crate::trial_figure::trial_figure(&grid, &pictures),
+                    caption: crate::trial_figure::caption(&pictures),
+                });
+            }
             rows.push(RolloutRow {
                 contender: contender.name(),
                 seed,
@@ -249,7 +312,7 @@ pub fn run(o: &RolloutOptions) -> Result<Vec<RolloutRow>, EvalError> {
         }
     }
     bar.finish_and_clear();
-    Ok(rows)
+    Ok(Rollouts { rows, figures })
 }
 
 /// Per contender: episodes, average and max attempts (a failure counts as
@@ -362,12 +425,29 @@ pub fn csv(rows: &[RolloutRow]) -> String {
 
 /// Writes rollouts.md, rollouts.csv and rollouts.png under `out`;
 /// returns the Markdown.
-pub fn write_reports(rows: &[RolloutRow], budget: u32, out: &Path) -> Result<String, EvalError> {
+pub fn write_reports(rollouts: &Rollouts, budget: u32, out: &Path) -> Result<String, EvalError> {
+    let rows = &rollouts.rows;
     std::fs::create_dir_all(out).map_err(|error| EvalError::Io {
         path: out.to_path_buf(),
         error,
     })?;
-    let md = markdown(rows, budget);
+    let mut md = markdown(rows, budget);
+    if !rollouts.figures.is_empty() {
+        let dir = out.join("rollout_trials");
+        std::fs::create_dir_all(&dir).map_err(|error| EvalError::Io {
+            path: dir.clone(),
+            error,
+        })?;
+        md.push_str("\n## Example trials\n\nAs the paper's figure of example physical trials: one row per attempt, top to bottom; left the tray as the camera saw it before the scoop (the chosen scoop ringed at its start, its drag drawn red), right the score map it was chosen from (per scoop location the best score over yaws, depths and stiffnesses, viridis from low to high, actions planning refused left out, grey where none is left, the chosen location ringed red; x to the right, y up).\n");
+        for f in &rollouts.figures {
+            let name = format!("{}.png", f.episode_id);
+            f.figure.save_png(&dir.join(&name))?;
+            md.push_str(&format!(
+                "\n### {}\n\n![{}](rollout_trials/{name})\n\n{}",
+                f.episode_id, f.episode_id, f.caption
+            ));
+        }
+    }
     crate::report::write(&out.join("rollouts.md"), &md)?;
     crate::report::write(&out.join("rollouts.csv"), &csv(rows))?;
     let bars: Vec<(String, f64, f64)> = summarize(rows, budget)

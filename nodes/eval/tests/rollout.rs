@@ -124,7 +124,7 @@ fn kcmd_reaches_b_on_every_training_like_terrain_in_process() {
 /// a method without its checkpoint is refused by name.
 #[test]
 fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
-    use scoop_eval::rollouts::{run, write_reports, Contender, RolloutOptions};
+    use scoop_eval::rollouts::{run, write_reports, Contender, FigureTrials, RolloutOptions};
     let out = std::env::temp_dir().join(format!("scoop_rollouts_{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     // The test split as `scoop dataset generate --splits test` draws it (5
@@ -153,8 +153,14 @@ fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
         gamma: 2.0,
         terrain_limit: Some(1),
         progress: false,
+        // Vol-Max's trial drawn, on the first terrain.
+        figures: FigureTrials {
+            contenders: vec![Contender::VolMax],
+            terrains: vec!["*".into()],
+        },
     };
-    let rows = run(&options).unwrap();
+    let rollouts = run(&options).unwrap();
+    let rows = &rollouts.rows;
     let runs: Vec<(String, u64)> = rows.iter().map(|r| (r.contender.clone(), r.seed)).collect();
     assert_eq!(
         runs,
@@ -164,7 +170,7 @@ fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
             ("random".into(), 1)
         ]
     );
-    for r in &rows {
+    for r in rows {
         assert!(r.attempts >= 1 && r.attempts <= 2, "{r:?}");
         assert_eq!(r.volumes_cm3.len() as u32, r.attempts);
         // A success is the last attempt's.
@@ -172,11 +178,27 @@ fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
         assert!(!r.success || *last >= r.threshold_cm3, "{r:?}");
         assert!(r.threshold_cm3.is_finite() && r.terrain == rows[0].terrain);
     }
-    let md = write_reports(&rows, 2, &out).unwrap();
+    let md = write_reports(&rollouts, 2, &out).unwrap();
     assert!(md.contains("| volmax |"), "{md}");
     for f in ["rollouts.md", "rollouts.csv", "rollouts.png"] {
         assert!(out.join(f).exists(), "{f}");
     }
+    // The drawn trial: a figure file and a caption row per attempt.
+    assert_eq!(rollouts.figures.len(), 1);
+    let trial = format!("rollout-volmax-seed0-{}", rows[0].terrain);
+    assert_eq!(rollouts.figures[0].episode_id, trial);
+    assert!(out.join(format!("rollout_trials/{trial}.png")).exists());
+    let section = md
+        .split("## Example trials")
+        .nth(1)
+        .expect("the trials' section");
+    let caption_rows = section
+        .lines()
+        .filter(|l| l.starts_with("| ") && !l.starts_with("| attempt"))
+        .count();
+    assert_eq!(caption_rows as u32, rows[0].attempts, "{section}");
+    let f = &rollouts.figures[0].figure;
+    assert_eq!(f.rgb.len(), f.width * f.height * 3);
     options.contenders = vec![Contender::Model(scoop_model::Method::Sl)];
     let e = run(&options).err().expect("no checkpoint").to_string();
     assert!(e.contains("no checkpoint of sl seed 0"), "{e}");

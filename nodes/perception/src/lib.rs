@@ -322,9 +322,14 @@ impl TrayHeightmap {
         )
     }
 
-    /// Height at a tray point, bilinear; clamps to the map.
+    /// Height at a tray point, bilinear, clamped to the map:
+    /// `sample_all`'s height, bit for bit, without the colour.
     pub fn height_at(&self, x: f64, y: f64) -> f32 {
-        self.sample_all(x, y).0
+        let mut h = 0.0;
+        for (k, w) in self.bilinear(x, y) {
+            h += self.height[k] * w;
+        }
+        h
     }
 
     pub fn rgb_at(&self, x: f64, y: f64) -> [f32; 3] {

@@ -23,23 +23,7 @@ pub fn score_map(
 ) -> ScoreMap {
     let (nx, ny) = (grid.x.len(), grid.y.len());
     let block = grid.yaw.len() * grid.depth.len() * grid.stiffness.len();
-    let mut skip = vec![false; scores.len()];
-    for &i in excluded {
-        if let Some(s) = skip.get_mut(i) {
-            *s = true;
-        }
-    }
-    let best: Vec<Option<f64>> = (0..nx * ny)
-        .map(|cell| {
-            (cell * block..((cell + 1) * block).min(scores.len()))
-                .filter(|&i| !skip[i] && scores[i].is_finite())
-                .map(|i| scores[i])
-                .reduce(f64::max)
-        })
-        .collect();
-    let known: Vec<f64> = best.iter().flatten().copied().collect();
-    let lo = known.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = known.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let colours = location_colours(grid, scores, excluded);
     let chosen_cell = chosen.map(|i| i / block);
     let (w, h) = (nx as u32 * scale, ny as u32 * scale);
     let mut rgb = vec![0u8; (w * h * 3) as usize];
@@ -47,10 +31,7 @@ pub fn score_map(
         for px in 0..w {
             let (ix, iy) = ((px / scale) as usize, ny - 1 - (py / scale) as usize);
             let cell = ix * ny + iy;
-            let colour = match best[cell] {
-                Some(v) => viridis(if hi > lo { (v - lo) / (hi - lo) } else { 0.5 }),
-                None => [128, 128, 128],
-            };
+            let colour = colours[cell];
             let (cx, cy) = (px % scale, py % scale);
             let ring = chosen_cell == Some(cell)
                 && (cx < 2 || cy < 2 || cx >= scale - 2 || cy >= scale - 2);
@@ -63,6 +44,43 @@ pub fn score_map(
         height: h,
         rgb,
     }
+}
+
+/// Per scoop location (x-major, as the grid), the best score over its
+/// yaws, depths and stiffnesses that are not `excluded` (None where none
+/// is left).
+pub fn location_scores(grid: &ActionGrid, scores: &[f64], excluded: &[usize]) -> Vec<Option<f64>> {
+    let (nx, ny) = (grid.x.len(), grid.y.len());
+    let block = grid.yaw.len() * grid.depth.len() * grid.stiffness.len();
+    let mut skip = vec![false; scores.len()];
+    for &i in excluded {
+        if let Some(s) = skip.get_mut(i) {
+            *s = true;
+        }
+    }
+    (0..nx * ny)
+        .map(|cell| {
+            (cell * block..((cell + 1) * block).min(scores.len()))
+                .filter(|&i| !skip[i] && scores[i].is_finite())
+                .map(|i| scores[i])
+                .reduce(f64::max)
+        })
+        .collect()
+}
+
+/// `location_scores` as colours: viridis from the lowest to the highest,
+/// grey where no action is left.
+pub fn location_colours(grid: &ActionGrid, scores: &[f64], excluded: &[usize]) -> Vec<[u8; 3]> {
+    let best = location_scores(grid, scores, excluded);
+    let known: Vec<f64> = best.iter().flatten().copied().collect();
+    let lo = known.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = known.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    best.iter()
+        .map(|b| match b {
+            Some(v) => viridis(if hi > lo { (v - lo) / (hi - lo) } else { 0.5 }),
+            None => [128, 128, 128],
+        })
+        .collect()
 }
 
 impl ScoreMap {

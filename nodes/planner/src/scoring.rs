@@ -6,7 +6,7 @@ use scoop_controller::execution::ScoopExecution;
 use scoop_controller::trajectory::TimedTrajectory;
 use scoop_controller::Platform;
 use scoop_core::{Action, ActionGrid, ScoopTrajectoryParams};
-use scoop_perception::volmax::{swept_intersection, ScoopShape};
+use scoop_perception::volmax::{swept_intersections, ScoopShape};
 use scoop_perception::{start_height, TrayHeightmap};
 use serde::Deserialize;
 
@@ -88,10 +88,21 @@ pub fn scores(
                 .map(|(&m, &s)| m as f64 + g * s as f64)
                 .collect())
         }
-        (Policy::VolMax, ScoreInputs::Map(map)) => Ok(grid
-            .actions()
-            .map(|a| swept_intersection(map, &a, params, shape) * 1e6)
-            .collect()),
+        (Policy::VolMax, ScoreInputs::Map(map)) => {
+            let actions: Vec<_> = grid.actions().collect();
+            let v: Vec<f64> = swept_intersections(map, &actions, params, shape)
+                .into_iter()
+                .map(|v| v * 1e6)
+                .collect();
+            let top = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            log::debug!(
+                "Vol-Max: best {top:.3} cm^3, {} actions within 1e-9 of it",
+                v.iter()
+                    .filter(|&&x| (top - x).abs() <= 1e-9 * top.abs())
+                    .count()
+            );
+            Ok(v)
+        }
         (Policy::Random, _) => Ok((0..n).map(|_| rng.random::<f64>()).collect()),
         (p, _) => Err(PlanError::MissingInputs(p)),
     }

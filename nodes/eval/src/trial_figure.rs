@@ -1,0 +1,223 @@
+//! The paper's figure of example trials: per attempt, the tray as the
+//! camera saw it before the scoop, with the chosen scoop drawn on it as an
+//! arrow along its drag, and the same tray under the scores the planner
+//! chose it from (per scoop location the best over its yaws, depths and
+//! stiffnesses, infeasible actions left out: `scoop_planner::score_map`).
+//! Attempts are stacked top to bottom.
+
+use std::path::Path;
+
+use scoop_core::{ActionGrid, ScoopRecord};
+use scoop_perception::TrayHeightmap;
+use scoop_planner::episode::AttemptReport;
+use scoop_planner::score_map::location_colours;
+
+use crate::EvalError;
+
+/// What one attempt showed and chose, kept for the figure.
+#[derive(Clone, Debug)]
+pub struct AttemptPicture {
+    pub record: ScoopRecord,
+    pub scores: Vec<f64>,
+    /// Actions planning refused this attempt.
+    pub excluded: Vec<usize>,
+    pub chosen: Option<usize>,
+    pub map: TrayHeightmap,
+}
+
+impl AttemptPicture {
+    /// `seen`: the tray map the attempt was chosen on, in colour.
+    pub fn of(report: &AttemptReport<'_>, seen: &TrayHeightmap) -> Self {
+        Self {
+            record: report.record.clone(),
+            scores: report.scores.to_vec(),
+            excluded: report
+                .planned
+                .map(|p| p.rejected.iter().map(|(i, _)| *i).collect())
+                .unwrap_or_default(),
+            chosen: report.planned.map(|p| p.index),
+            map: seen.clone(),
+        }
+    }
+}
+
+/// Pixels per tray-map cell in the figure.
+const TRAY_SCALE: usize = 2;
+/// White between panels and rows.
+const GAP: usize = 6;
+/// m drawn for the chosen scoop's arrow along its yaw.
+const ARROW_M: f64 = 0.08;
+
+/// The figure as RGB rows of `width` pixels.
+pub struct Figure {
+    pub width: usize,
+    pub height: usize,
+    pub rgb: Vec<u8>,
+}
+
+impl Figure {
+    fn blank(width: usize, height: usize) -> Self {
+        Self {
+            width,
+            height,
+            rgb: vec![255; width * height * 3],
+        }
+    }
+
+    fn put(&mut self, x: usize, y: usize, c: [u8; 3]) {
+        if x < self.width && y < self.height {
+            let o = (y * self.width + x) * 3;
+            self.rgb[o..o + 3].copy_from_slice(&c);
+        }
+    }
+
+    fn paste(&mut self, x0: usize, y0: usize, w: usize, h: usize, rgb: &[u8]) {
+        for y in 0..h {
+            for x in 0..w {
+                let o = (y * w + x) * 3;
+                self.put(x0 + x, y0 + y, [rgb[o], rgb[o + 1], rgb[o + 2]]);
+            }
+        }
+    }
+
+    pub fn save_png(&self, path: &Path) -> Result<(), EvalError> {
+        image::save_buffer(
+            path,
+            &self.rgb,
+            self.width as u32,
+            self.height as u32,
+            image::ColorType::Rgb8,
+        )
+        .map_err(|e| EvalError::Data(format!("{}: {e}", path.display())))
+    }
+}
+
+/// Opacity of the scores over the tray.
+const SCORE_ALPHA: f64 = 0.7;
+
+/// The tray from above (x to the right, y up) at `TRAY_SCALE` pixels a
+/// cell, with the chosen scoop's start ringed and its drag drawn red;
+/// with `grid`, each scoop location's score laid over the ground around it
+/// (half a grid spacing either way).
+fn tray_panel(p: &AttemptPicture, grid: Option<&ActionGrid>) -> (usize, usize, Vec<u8>) {
+    let m = &p.map;
+    let (w, h) = (m.nx * TRAY_SCALE, m.ny * TRAY_SCALE);
+    let mut panel = Figure::blank(w, h);
+    let to_tray = |px: usize, py: usize| {
+        (
+            m.origin[0] + (px as f64 + 0.5) / TRAY_SCALE as f64 * m.cell,
+            m.origin[1] + (h as f64 - py as f64 - 0.5) / TRAY_SCALE as f64 * m.cell,
+        )
+    };
+    let overlay = grid.map(|g| (g, location_colours(g, &p.scores, &p.excluded)));
+    // The grid location whose square (half the spacing around it) holds v.
+    let nearest = |axis: &[f64], v: f64| {
+        let half = axis
+            .windows(2)
+            .map(|s| (s[1] - s[0]).abs())
+            .fold(f64::INFINITY, f64::min)
+            .min(1.0)
+            / 2.0;
+        // A pixel's worth of slack, so neighbouring squares meet.
+        let slack = m.cell / TRAY_SCALE as f64;
+        axis.iter().position(|&a| (v - a).abs() <= half + slack)
+    };
+    for py in 0..h {
+        for px in 0..w {
+            let (i, j) = (px / TRAY_SCALE, m.ny - 1 - py / TRAY_SCALE);
+            let mut c = m.rgb[j * m.nx + i];
+            if let Some((g, colours)) = &overlay {
+                let (x, y) = to_tray(px, py);
+                if let (Some(ix), Some(iy)) = (nearest(&g.x, x), nearest(&g.y, y)) {
+                    let s = colours[ix * g.y.len() + iy];
+                    for k in 0..3 {
+                        c[k] = (SCORE_ALPHA * s[k] as f64 + (1.0 - SCORE_ALPHA) * c[k] as f64)
+                            .round() as u8;
+                    }
+                }
+            }
+            panel.put(px, py, c);
+        }
+    }
+    let a = &p.record.action;
+    let to_px = |x: f64, y: f64| {
+        (
+            (x - m.origin[0]) / m.cell * TRAY_SCALE as f64,
+            h as f64 - (y - m.origin[1]) / m.cell * TRAY_SCALE as f64,
+        )
+    };
+    let (x0, y0) = to_px(a.x, a.y);
+    let (x1, y1) = to_px(a.x + ARROW_M * a.yaw.cos(), a.y + ARROW_M * a.yaw.sin());
+    let red = [230, 20, 20];
+    let steps = ((x1 - x0).hypot(y1 - y0).ceil() as usize).max(1);
+    for s in 0..=steps {
+        let t = s as f64 / steps as f64;
+        let (x, y) = (x0 + t * (x1 - x0), y0 + t * (y1 - y0));
+        for (dx, dy) in [(0, 0), (1, 0), (0, 1), (1, 1)] {
+            panel.put(
+                (x as isize + dx).max(0) as usize,
+                (y as isize + dy).max(0) as usize,
+                red,
+            );
+        }
+    }
+    let r = 3.0 * TRAY_SCALE as f64;
+    for k in 0..64 {
+        let th = k as f64 / 64.0 * std::f64::consts::TAU;
+        let (x, y) = (x0 + r * th.cos(), y0 + r * th.sin());
+        if x >= 0.0 && y >= 0.0 {
+            panel.put(x as usize, y as usize, red);
+        }
+    }
+    (w, h, panel.rgb)
+}
+
+/// Every attempt of one trial, a row each: the tray, then the tray under
+/// the scores.
+pub fn trial_figure(grid: &ActionGrid, pictures: &[AttemptPicture]) -> Figure {
+    let rows: Vec<_> = pictures
+        .iter()
+        .map(|p| (tray_panel(p, None), tray_panel(p, Some(grid))))
+        .collect();
+    let width = rows
+        .iter()
+        .map(|(t, s)| GAP + t.0 + GAP + s.0 + GAP)
+        .max()
+        .unwrap_or(GAP);
+    let height = GAP + rows.iter().map(|(t, s)| t.1.max(s.1) + GAP).sum::<usize>();
+    let mut figure = Figure::blank(width, height);
+    let mut y = GAP;
+    for ((tw, th, tray), (sw, sh, scored)) in &rows {
+        figure.paste(GAP, y, *tw, *th, tray);
+        figure.paste(GAP + tw + GAP, y, *sw, *sh, scored);
+        y += th.max(sh) + GAP;
+    }
+    figure
+}
+
+/// Per attempt: action, prediction, outcome (the figure's caption).
+pub fn caption(pictures: &[AttemptPicture]) -> String {
+    let mut md = String::from(
+        "| attempt (row) | x (m) | y (m) | yaw (deg) | depth (m) | stiffness | predicted (cm^3) | measured (cm^3) | outcome |\n|---|---|---|---|---|---|---|---|---|\n",
+    );
+    for p in pictures {
+        let (r, a) = (&p.record, &p.record.action);
+        let predicted = if r.predicted_mean_cm3.is_finite() {
+            format!("{:.1} +- {:.1}", r.predicted_mean_cm3, r.predicted_std_cm3)
+        } else {
+            "-".into()
+        };
+        md.push_str(&format!(
+            "| {} | {:.2} | {:.2} | {:.0} | {:.3} | {:?} | {predicted} | {:.1} | {:?} |\n",
+            r.attempt,
+            a.x,
+            a.y,
+            a.yaw.to_degrees(),
+            a.depth,
+            a.stiffness,
+            r.volume_cm3,
+            r.status
+        ));
+    }
+    md
+}
