@@ -141,6 +141,10 @@ pub enum EvalCommand {
     /// every scoopable test terrain, the terrain evolving (the paper's
     /// physical trials).
     Rollouts(RolloutArgs),
+    /// OWLAT zero-shot transfer: the WAM on OWLAT terrains, a fixed number
+    /// of attempts each, compared by volume per attempt (the paper's
+    /// panel D).
+    Owlat(OwlatArgs),
     /// Bootstrap intervals and paired differences from a report's CSV
     /// (deployment.csv, rollouts.csv): terrains and seeds resampled.
     Intervals(IntervalArgs),
@@ -214,6 +218,71 @@ pub struct RolloutArgs {
     figures: Vec<String>,
 }
 
+#[derive(Args)]
+pub struct OwlatArgs {
+    /// Checkpoints (the models trained on the UIUC terrains).
+    #[arg(long, default_value = "models")]
+    models: PathBuf,
+    /// Report folder (owlat.md, owlat.csv, rollout_trials/).
+    #[arg(long, default_value = "reports/eval")]
+    out: PathBuf,
+    #[arg(long, default_value = "config")]
+    config_dir: PathBuf,
+    #[arg(long, default_value = "config/platforms/owlat_wam.yaml")]
+    platform: PathBuf,
+    /// config/terrains/<recipe>.yaml.
+    #[arg(long, default_value = "owlat")]
+    recipe: String,
+    /// Terrain seeds: one terrain each.
+    #[arg(long, value_delimiter = ',', default_value = "0,1,2,3,4,5,6,7,8,9")]
+    terrain_seeds: Vec<u64>,
+    #[arg(long, value_delimiter = ',', value_parser = parse_contender, default_value = "kcmd,sl,volmax")]
+    methods: Vec<scoop_eval::rollouts::Contender>,
+    /// Model seeds.
+    #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
+    seeds: Vec<u64>,
+    /// Attempts per episode (no B: every episode makes them all).
+    #[arg(long, default_value_t = 5)]
+    attempts: u32,
+    #[arg(long, default_value_t = 2.0)]
+    gamma: f64,
+}
+
+fn owlat(args: OwlatArgs) -> Result<()> {
+    if args.attempts == 0 || args.terrain_seeds.is_empty() {
+        anyhow::bail!("--attempts and --terrain-seeds: at least one of each");
+    }
+    let first = args.terrain_seeds[0];
+    let options = scoop_eval::rollouts::RolloutOptions {
+        // No dataset: the terrains come from the recipe.
+        data: PathBuf::new(),
+        models: args.models,
+        config_dir: args.config_dir,
+        platform: args.platform,
+        contenders: args.methods.clone(),
+        seeds: args.seeds,
+        budget: args.attempts,
+        gamma: args.gamma,
+        terrains: scoop_eval::rollouts::TerrainSource::Recipe {
+            recipe: args.recipe.clone(),
+            seeds: args.terrain_seeds,
+        },
+        progress: true,
+        // The paper's panel B of its OWLAT figure (kCMD's first three
+        // attempts), and the same of the others beside it.
+        figures: scoop_eval::rollouts::FigureTrials {
+            contenders: args.methods.clone(),
+            terrains: vec![format!("{}_seed{first}", args.recipe)],
+            attempts: Some(3),
+        },
+    };
+    let rollouts = scoop_eval::rollouts::run(&options)?;
+    let md = scoop_eval::owlat::write_reports(&rollouts, options.budget, &args.out)?;
+    println!("{}", md.split("\n## Episodes").next().unwrap_or(&md));
+    log::info!("OWLAT report in {}", args.out.join("owlat.md").display());
+    Ok(())
+}
+
 fn parse_contender(s: &str) -> Result<scoop_eval::rollouts::Contender, String> {
     scoop_eval::rollouts::Contender::parse(s).ok_or_else(|| {
         format!("--methods {s:?}: one of sl, kcmd, kcmd-random, kcmd-manual, dkmt, cnp, imaml, volmax, random")
@@ -234,7 +303,9 @@ fn rollouts(args: RolloutArgs) -> Result<()> {
         seeds: args.seeds,
         budget: args.budget,
         gamma: args.gamma,
-        terrain_limit: args.terrains,
+        terrains: scoop_eval::rollouts::TerrainSource::TestSplit {
+            limit: args.terrains,
+        },
         progress: true,
         figures: scoop_eval::rollouts::FigureTrials {
             terrains: args.figures.into_iter().filter(|t| t != "none").collect(),
@@ -274,6 +345,7 @@ pub fn eval(command: EvalCommand) -> Result<()> {
         ),
         EvalCommand::All(a) => (a, true, true, Method::ALL.to_vec(), true),
         EvalCommand::Rollouts(a) => return rollouts(a),
+        EvalCommand::Owlat(a) => return owlat(a),
         EvalCommand::Intervals(a) => return intervals(a),
     };
     let options = scoop_eval::suite::SuiteOptions {

@@ -164,8 +164,15 @@ pub fn intervals(
 
 impl Intervals {
     pub fn markdown(&self) -> String {
+        self.markdown_of("average attempts", "needs fewer attempts than", "fewer")
+    }
+
+    /// The same for another quantity in a trial's `attempts` field:
+    /// `what` names the column, `below` says what a smaller value means
+    /// ("needs fewer attempts than"), `short` heads its column.
+    pub fn markdown_of(&self, what: &str, below: &str, short: &str) -> String {
         let mut md = format!(
-            "### Confidence intervals\n\n95 % intervals from {} bootstrap resamples (seed {}): the terrains drawn with replacement, then each method's seeds within each drawn terrain. Differences are paired by terrain (the same drawn terrains for both methods); \"fewer\" is the share of resamples in which the method needs fewer attempts than {}.\n\n| method | average attempts | 95 % interval | minus {} | 95 % interval | fewer |\n|---|---|---|---|---|---|\n",
+            "### Confidence intervals\n\n95 % intervals from {} bootstrap resamples (seed {}): the terrains drawn with replacement, then each method's seeds within each drawn terrain. Differences are paired by terrain (the same drawn terrains for both methods); \"{short}\" is the share of resamples in which the method {below} {}.\n\n| method | {what} | 95 % interval | minus {} | 95 % interval | {short} |\n|---|---|---|---|---|---|\n",
             self.resamples, self.seed, self.reference, self.reference
         );
         for (name, a) in &self.average {

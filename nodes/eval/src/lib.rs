@@ -9,6 +9,7 @@ pub mod experiments;
 pub mod explained;
 pub mod intervals;
 pub mod load;
+pub mod owlat;
 pub mod report;
 pub mod rollout;
 pub mod rollouts;

@@ -99,12 +99,26 @@ pub struct RolloutOptions {
     /// Attempts before an episode counts as a failure (the paper's 20).
     pub budget: u32,
     pub gamma: f64,
-    /// Only the first N scoopable test terrains (all when None).
-    pub terrain_limit: Option<usize>,
+    /// Where the terrains come from.
+    pub terrains: TerrainSource,
     pub progress: bool,
     /// Trials drawn as the paper's figure of example trials (every
     /// attempt's tray and score map), at the first seed.
     pub figures: FigureTrials,
+}
+
+/// The terrains of a rollout experiment.
+#[derive(Clone, Debug, PartialEq)]
+pub enum TerrainSource {
+    /// The scoopable terrains of the dataset's test split, drawn as the
+    /// dataset drew them, B from the test database (the first N when
+    /// limited).
+    TestSplit { limit: Option<usize> },
+    /// A recipe (config/terrains/<recipe>.yaml) at each terrain seed, with
+    /// no B: every episode spends its whole budget (the OWLAT zero-shot
+    /// experiment, which compares volume per attempt). Named
+    /// `<recipe>_seed<N>`.
+    Recipe { recipe: String, seeds: Vec<u64> },
 }
 
 /// Which trials get a figure: these contenders on these terrains. A
@@ -114,6 +128,8 @@ pub struct RolloutOptions {
 pub struct FigureTrials {
     pub contenders: Vec<Contender>,
     pub terrains: Vec<String>,
+    /// Only the first N attempts drawn (all when None).
+    pub attempts: Option<usize>,
 }
 
 impl FigureTrials {
@@ -122,6 +138,7 @@ impl FigureTrials {
         Self {
             contenders: vec![Contender::Model(Method::Kcmd), Contender::Model(Method::Sl)],
             terrains: vec!["single_rock".into(), "layers_*".into()],
+            attempts: None,
         }
     }
 
@@ -164,6 +181,8 @@ pub struct RolloutRow {
     pub success: bool,
     pub best_cm3: f64,
     pub volumes_cm3: Vec<f64>,
+    /// Each attempt's status (succeeded, jammed, ...), in order.
+    pub statuses: Vec<String>,
     pub message: String,
 }
 
@@ -174,16 +193,40 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
         |what: &str, e: &dyn std::fmt::Display| EvalError::Data(format!("{what}: {e}"));
     let model_file = ModelFile::load(&o.config_dir.join("model.yaml"))
         .map_err(|e| config_error("model.yaml", &e))?;
-    let split = load_split(&o.data, Split::Test, &model_file.model)?;
-    let dataset_seed = split.provenance.seed;
-    let mut terrains: Vec<(String, f64)> = test_terrains(&split, tch::Device::Cpu)
-        .into_iter()
-        .filter(|t| t.scoopable)
-        .map(|t| (t.name, t.threshold_cm3 as f64))
-        .collect();
-    if let Some(n) = o.terrain_limit {
-        terrains.truncate(n);
-    }
+    // (name, B, how the simulator draws it)
+    let terrains: Vec<(String, f64, TerrainChoice)> = match &o.terrains {
+        TerrainSource::TestSplit { limit } => {
+            let split = load_split(&o.data, Split::Test, &model_file.model)?;
+            let dataset_seed = split.provenance.seed;
+            let mut t: Vec<_> = test_terrains(&split, tch::Device::Cpu)
+                .into_iter()
+                .filter(|t| t.scoopable)
+                .map(|t| {
+                    let choice = TerrainChoice::Dataset {
+                        split: Split::Test,
+                        name: t.name.clone(),
+                        dataset_seed,
+                    };
+                    (t.name, t.threshold_cm3 as f64, choice)
+                })
+                .collect();
+            if let Some(n) = limit {
+                t.truncate(*n);
+            }
+            t
+        }
+        TerrainSource::Recipe { recipe, seeds } => seeds
+            .iter()
+            .map(|&seed| {
+                let choice = TerrainChoice::Recipe {
+                    recipe: recipe.clone(),
+                    materials: vec![],
+                    seed,
+                };
+                (format!("{recipe}_seed{seed}"), f64::INFINITY, choice)
+            })
+            .collect(),
+    };
     let scoop: ScoopConfig = ParamFile::load(&o.config_dir.join("scoop.yaml"))
         .and_then(|p| p.get("/scoop/planner", "scoop"))
         .map_err(|e| config_error("scoop.yaml", &e))?;
@@ -230,16 +273,11 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
     let mut rows = vec![];
     let mut figures = vec![];
     for &(contender, seed) in &runs {
-        for (terrain, threshold_cm3) in &terrains {
+        for (terrain, threshold_cm3, choice) in &terrains {
             bar.set_message(format!("{} seed {seed} on {terrain}", contender.name()));
             let assets =
                 SimAssets::load(&o.config_dir).map_err(|e| config_error("simulator assets", &e))?;
-            let choice = TerrainChoice::Dataset {
-                split: Split::Test,
-                name: terrain.clone(),
-                dataset_seed,
-            };
-            let world = SimWorld::new(assets, &choice)
+            let world = SimWorld::new(assets, choice)
                 .map_err(|e| config_error(&format!("terrain {terrain}"), &e))?;
             let predictor = match contender {
                 Contender::Model(m) => Some(
@@ -279,6 +317,11 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
             ))
             .map_err(|e| EvalError::Data(format!("{}: {e}", goal.episode_id)))?;
             let volumes_cm3: Vec<f64> = outcome.records.iter().map(|r| r.volume_cm3).collect();
+            let statuses: Vec<String> = outcome
+                .records
+                .iter()
+                .map(|r| format!("{:?}", r.status))
+                .collect();
             log::info!(
                 "{}: {} in {} attempts ({:?} cm^3, B = {threshold_cm3:.1})",
                 goal.episode_id,
@@ -290,7 +333,8 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
                 volumes_cm3.len(),
                 volumes_cm3
             );
-            if let Some(pictures) = lp.pictures.take().filter(|_| drawn) {
+            if let Some(mut pictures) = lp.pictures.take().filter(|_| drawn) {
+                pictures.truncate(o.figures.attempts.unwrap_or(usize::MAX));
                 figures.push(TrialFigure {
                     episode_id: goal.episode_id.clone(),
                     figure: crate::trial_figure::trial_figure(&grid, &pictures),
@@ -306,6 +350,7 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
                 success: outcome.success,
                 best_cm3: outcome.best_volume_cm3(),
                 volumes_cm3,
+                statuses,
                 message: outcome.message,
             });
             bar.inc(1);
@@ -432,22 +477,7 @@ pub fn write_reports(rollouts: &Rollouts, budget: u32, out: &Path) -> Result<Str
         error,
     })?;
     let mut md = markdown(rows, budget);
-    if !rollouts.figures.is_empty() {
-        let dir = out.join("rollout_trials");
-        std::fs::create_dir_all(&dir).map_err(|error| EvalError::Io {
-            path: dir.clone(),
-            error,
-        })?;
-        md.push_str("\n## Example trials\n\nAs the paper's figure of example physical trials: one row per attempt, top to bottom; left the tray as the camera saw it before the scoop (the chosen scoop ringed at its start, its drag drawn red), right the score map it was chosen from (per scoop location the best score over yaws, depths and stiffnesses, viridis from low to high, actions planning refused left out, grey where none is left, the chosen location ringed red; x to the right, y up).\n");
-        for f in &rollouts.figures {
-            let name = format!("{}.png", f.episode_id);
-            f.figure.save_png(&dir.join(&name))?;
-            md.push_str(&format!(
-                "\n### {}\n\n![{}](rollout_trials/{name})\n\n{}",
-                f.episode_id, f.episode_id, f.caption
-            ));
-        }
-    }
+    md.push_str(&write_figures(&rollouts.figures, out)?);
     crate::report::write(&out.join("rollouts.md"), &md)?;
     crate::report::write(&out.join("rollouts.csv"), &csv(rows))?;
     let bars: Vec<(String, f64, f64)> = summarize(rows, budget)
@@ -466,6 +496,29 @@ pub fn write_reports(rollouts: &Rollouts, budget: u32, out: &Path) -> Result<Str
     Ok(md)
 }
 
+/// The figures into `out`/rollout_trials, and their section of a report
+/// (empty without figures).
+pub fn write_figures(figures: &[TrialFigure], out: &Path) -> Result<String, EvalError> {
+    let mut md = String::new();
+    if !figures.is_empty() {
+        let dir = out.join("rollout_trials");
+        std::fs::create_dir_all(&dir).map_err(|error| EvalError::Io {
+            path: dir.clone(),
+            error,
+        })?;
+        md.push_str("\n## Example trials\n\nAs the paper's figure of example physical trials: one row per attempt, top to bottom; left the tray as the camera saw it before the scoop (the chosen scoop ringed at its start, its drag drawn red), right the same tray under the scores it was chosen from (per scoop location, over the ground half a grid spacing around it, the best score over yaws, depths and stiffnesses, viridis from low to high, actions planning refused left out, grey where none is left); x to the right, y up.\n");
+        for f in figures {
+            let name = format!("{}.png", f.episode_id);
+            f.figure.save_png(&dir.join(&name))?;
+            md.push_str(&format!(
+                "\n### {}\n\n![{}](rollout_trials/{name})\n\n{}",
+                f.episode_id, f.episode_id, f.caption
+            ));
+        }
+    }
+    Ok(md)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -480,6 +533,7 @@ mod tests {
             success,
             best_cm3: 0.0,
             volumes_cm3: vec![],
+            statuses: vec![],
             message: String::new(),
         }
     }

@@ -151,12 +151,13 @@ fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
         seeds: vec![0, 1],
         budget: 2,
         gamma: 2.0,
-        terrain_limit: Some(1),
+        terrains: scoop_eval::rollouts::TerrainSource::TestSplit { limit: Some(1) },
         progress: false,
         // Vol-Max's trial drawn, on the first terrain.
         figures: FigureTrials {
             contenders: vec![Contender::VolMax],
             terrains: vec!["*".into()],
+            attempts: None,
         },
     };
     let rollouts = run(&options).unwrap();
@@ -202,5 +203,56 @@ fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
     options.contenders = vec![Contender::Model(scoop_model::Method::Sl)];
     let e = run(&options).err().expect("no checkpoint").to_string();
     assert!(e.contains("no checkpoint of sl seed 0"), "{e}");
+    std::fs::remove_dir_all(&out).unwrap();
+}
+
+/// `scoop eval owlat`'s path: terrains drawn from a recipe at terrain
+/// seeds, with no B, so every episode spends its whole budget; the report
+/// counts every scoop.
+#[test]
+fn owlat_terrains_from_a_recipe_spend_every_attempt_and_are_reported() {
+    use scoop_eval::rollouts::{run, Contender, FigureTrials, RolloutOptions, TerrainSource};
+    let out = std::env::temp_dir().join(format!("scoop_owlat_{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&out);
+    let options = RolloutOptions {
+        data: out.join("no-data"),
+        models: out.join("no-models"),
+        config_dir: root().join("config"),
+        platform: root().join("config/platforms/owlat_wam.yaml"),
+        contenders: vec![Contender::VolMax, Contender::Random],
+        seeds: vec![0],
+        budget: 2,
+        gamma: 2.0,
+        terrains: TerrainSource::Recipe {
+            recipe: "owlat".into(),
+            seeds: vec![3],
+        },
+        progress: false,
+        figures: FigureTrials {
+            contenders: vec![Contender::Random],
+            terrains: vec!["owlat_seed3".into()],
+            attempts: Some(1),
+        },
+    };
+    let rollouts = run(&options).unwrap();
+    assert_eq!(rollouts.rows.len(), 2);
+    for r in &rollouts.rows {
+        assert_eq!(r.terrain, "owlat_seed3");
+        assert!(!r.success && r.threshold_cm3.is_infinite(), "{r:?}");
+        assert_eq!(r.volumes_cm3.len(), 2, "{r:?}");
+        assert_eq!(r.statuses.len(), 2, "{r:?}");
+    }
+    let md = scoop_eval::owlat::write_reports(&rollouts, 2, &out).unwrap();
+    assert!(
+        md.contains("| volmax | 1 |") && md.contains("| random | 1 |"),
+        "{md}"
+    );
+    let csv = std::fs::read_to_string(out.join("owlat.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 4, "{csv}");
+    // The figure keeps only the first attempt.
+    assert_eq!(rollouts.figures.len(), 1);
+    assert!(out
+        .join("rollout_trials/rollout-random-seed0-owlat_seed3.png")
+        .exists());
     std::fs::remove_dir_all(&out).unwrap();
 }
