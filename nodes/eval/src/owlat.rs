@@ -24,13 +24,7 @@ pub struct OwlatSummary {
 
 /// Per contender, in order of first appearance.
 pub fn summarize(rows: &[RolloutRow]) -> Vec<OwlatSummary> {
-    let mut names: Vec<&str> = vec![];
-    for r in rows {
-        if !names.contains(&r.contender.as_str()) {
-            names.push(&r.contender);
-        }
-    }
-    names
+    crate::rollouts::contenders_in_order(rows)
         .into_iter()
         .map(|name| {
             let mine: Vec<&RolloutRow> = rows.iter().filter(|r| r.contender == name).collect();

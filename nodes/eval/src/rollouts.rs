@@ -371,7 +371,8 @@ pub struct RolloutSummary {
     pub failures: usize,
 }
 
-pub fn summarize(rows: &[RolloutRow], budget: u32) -> Vec<RolloutSummary> {
+/// The contenders of `rows`, in order of first appearance.
+pub(crate) fn contenders_in_order(rows: &[RolloutRow]) -> Vec<&str> {
     let mut names: Vec<&str> = vec![];
     for r in rows {
         if !names.contains(&r.contender.as_str()) {
@@ -379,6 +380,10 @@ pub fn summarize(rows: &[RolloutRow], budget: u32) -> Vec<RolloutSummary> {
         }
     }
     names
+}
+
+pub fn summarize(rows: &[RolloutRow], budget: u32) -> Vec<RolloutSummary> {
+    contenders_in_order(rows)
         .into_iter()
         .map(|name| {
             let mine: Vec<&RolloutRow> = rows.iter().filter(|r| r.contender == name).collect();

@@ -195,29 +195,9 @@ pub fn trial_figure(grid: &ActionGrid, pictures: &[AttemptPicture]) -> Figure {
     figure
 }
 
-/// Per attempt: action, prediction, outcome (the figure's caption).
+/// Per attempt: action, prediction, outcome (the figure's caption: the
+/// episode's own per-attempt table).
 pub fn caption(pictures: &[AttemptPicture]) -> String {
-    let mut md = String::from(
-        "| attempt (row) | x (m) | y (m) | yaw (deg) | depth (m) | stiffness | predicted (cm^3) | measured (cm^3) | outcome |\n|---|---|---|---|---|---|---|---|---|\n",
-    );
-    for p in pictures {
-        let (r, a) = (&p.record, &p.record.action);
-        let predicted = if r.predicted_mean_cm3.is_finite() {
-            format!("{:.1} +- {:.1}", r.predicted_mean_cm3, r.predicted_std_cm3)
-        } else {
-            "-".into()
-        };
-        md.push_str(&format!(
-            "| {} | {:.2} | {:.2} | {:.0} | {:.3} | {:?} | {predicted} | {:.1} | {:?} |\n",
-            r.attempt,
-            a.x,
-            a.y,
-            a.yaw.to_degrees(),
-            a.depth,
-            a.stiffness,
-            r.volume_cm3,
-            r.status
-        ));
-    }
-    md
+    let records: Vec<ScoopRecord> = pictures.iter().map(|p| p.record.clone()).collect();
+    scoop_planner::episode::attempts_markdown(&records)
 }
