@@ -25,13 +25,19 @@ pub enum Method {
     /// shift shared by every scoop of a terrain, learned with the rest of
     /// the kernel on the fold models' residuals.
     KcmdOffset,
+    /// Beyond the paper (its future work): kCMD (OT splits, trained the
+    /// same way) whose kernel's output scale and noise are fitted again to
+    /// each episode's support set when predicting: the MAP under a
+    /// log-normal prior around the trained values (`ONLINE_PRIOR_SD`), over
+    /// a grid of factors. The features, mean and lengthscale stay.
+    KcmdAdapt,
     Dkmt,
     Cnp,
     Imaml,
 }
 
 impl Method {
-    pub const ALL: [Method; 8] = [
+    pub const ALL: [Method; 9] = [
         Method::Kcmd,
         Method::Sl,
         Method::Dkmt,
@@ -40,6 +46,7 @@ impl Method {
         Method::KcmdRandom,
         Method::KcmdManual,
         Method::KcmdOffset,
+        Method::KcmdAdapt,
     ];
 
     pub fn name(self) -> &'static str {
@@ -49,6 +56,7 @@ impl Method {
             Method::KcmdRandom => "kcmd-random",
             Method::KcmdManual => "kcmd-manual",
             Method::KcmdOffset => "kcmd-offset",
+            Method::KcmdAdapt => "kcmd-adapt",
             Method::Dkmt => "dkmt",
             Method::Cnp => "cnp",
             Method::Imaml => "imaml",
@@ -71,6 +79,7 @@ impl Method {
                 | Method::KcmdRandom
                 | Method::KcmdManual
                 | Method::KcmdOffset
+                | Method::KcmdAdapt
                 | Method::Dkmt
         )
     }
@@ -79,8 +88,17 @@ impl Method {
     pub fn is_kcmd(self) -> bool {
         matches!(
             self,
-            Method::Kcmd | Method::KcmdRandom | Method::KcmdManual | Method::KcmdOffset
+            Method::Kcmd
+                | Method::KcmdRandom
+                | Method::KcmdManual
+                | Method::KcmdOffset
+                | Method::KcmdAdapt
         )
+    }
+
+    /// Whether the kernel's scales are fitted again to each support set.
+    pub fn adapts_kernel_online(self) -> bool {
+        self == Method::KcmdAdapt
     }
 
     /// Whether the kernel has a terrain-wide constant component.
@@ -333,6 +351,15 @@ pub trait VolumeModel {
     fn patch_features(&self, patches: &Tensor) -> Option<Tensor>;
 }
 
+/// kcmd-adapt: the factors tried on the trained output scale and noise
+/// (1/8 to 8, doubling), the prior's standard deviation of their natural
+/// logarithms (a factor of e is one standard deviation), and the support
+/// size from which they are fitted (with one scoop, the likelihood cannot
+/// tell signal from noise).
+pub const ONLINE_FACTORS: [f64; 7] = [0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0];
+pub const ONLINE_PRIOR_SD: f64 = 1.0;
+pub const ONLINE_MIN_SUPPORT: i64 = 2;
+
 /// GP hyperparameters and the deep kernel's head (`kernel.*`).
 #[derive(Debug)]
 pub struct KernelNet {
@@ -388,6 +415,43 @@ impl KernelNet {
         softplus_positive(&self.raw_noise, self.noise_floor).squeeze()
     }
 
+    /// The factors (on the output scale, on the noise) that maximise the
+    /// support's marginal likelihood under independent log-normal priors of
+    /// standard deviation `ONLINE_PRIOR_SD` around 1 (the trained values),
+    /// over `ONLINE_FACTORS` x `ONLINE_FACTORS`; ties keep the first (the
+    /// grid runs from small to large). `zs` [n, d] and `rs` [n] in double.
+    pub fn online_scales(&self, zs: &Tensor, rs: &Tensor) -> Result<(f64, f64), GpError> {
+        let d = |t: &Tensor| t.to_kind(Kind::Double);
+        let (l, s, noise) = (
+            d(&self.lengthscale()),
+            d(&self.outputscale()),
+            d(&self.noise()),
+        );
+        let offset = self.offset().map(|c| d(&c));
+        let zero = rs.zeros_like();
+        let mut best: Option<(f64, f64, f64)> = None;
+        for &a in &ONLINE_FACTORS {
+            for &b in &ONLINE_FACTORS {
+                let nlml = gp::negative_log_marginal_likelihood(
+                    zs,
+                    rs,
+                    &zero,
+                    &l,
+                    &(&s * a),
+                    &(&noise * b),
+                    offset.as_ref(),
+                )?;
+                let nlml = f64::try_from(&nlml).map_err(|e| GpError::Shape(e.to_string()))?;
+                let prior = (a.ln().powi(2) + b.ln().powi(2)) / (2.0 * ONLINE_PRIOR_SD.powi(2));
+                let objective = nlml + prior;
+                if objective.is_finite() && best.is_none_or(|(o, _, _)| objective < o) {
+                    best = Some((objective, a, b));
+                }
+            }
+        }
+        Ok(best.map_or((1.0, 1.0), |(_, a, b)| (a, b)))
+    }
+
     /// The constrained values, for model cards and logs.
     pub fn hyperparameters(&self) -> Result<Vec<(&'static str, f64)>, tch::TchError> {
         let mut out = vec![
@@ -419,19 +483,27 @@ impl KernelNet {
 
     /// Posterior of residuals at `zq` given support embeddings and residuals,
     /// in double precision; variance includes the observation noise.
+    /// With `online`, the output scale and noise are first fitted to the
+    /// support (`online_scales`).
     pub fn posterior(
         &self,
         zs: &Tensor,
         rs: &Tensor,
         zq: &Tensor,
+        online: bool,
     ) -> Result<(Tensor, Tensor), GpError> {
         let d = |t: &Tensor| t.to_kind(Kind::Double);
-        let (l, s, noise) = (
+        let (l, mut s, mut noise) = (
             d(&self.lengthscale()),
             d(&self.outputscale()),
             d(&self.noise()),
         );
         let offset = self.offset().map(|c| d(&c));
+        if online && zs.size()[0] >= ONLINE_MIN_SUPPORT {
+            let (a, b) = self.online_scales(&d(zs), &d(rs))?;
+            s = s * a;
+            noise = noise * b;
+        }
         if zs.size()[0] == 0 {
             let m = zq.size()[0];
             let prior = match &offset {
@@ -505,7 +577,9 @@ impl VolumeModel for DeepKernelGp {
                 support.target(&self.config) - ms,
             )
         };
-        let (resid, var) = self.kernel.posterior(&zs, &rs, &zq)?;
+        let (resid, var) =
+            self.kernel
+                .posterior(&zs, &rs, &zq, self.method.adapts_kernel_online())?;
         Prediction::from_scaled(&(mq.to_kind(Kind::Double) + resid), &var, &self.config)
     }
 
@@ -771,5 +845,47 @@ impl VolumeModel for ImamlModel {
 
     fn patch_features(&self, _patches: &Tensor) -> Option<Tensor> {
         None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn kernel() -> KernelNet {
+        let config = crate::ModelFile::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/model.yaml"),
+        )
+        .unwrap()
+        .model;
+        let vs = nn::VarStore::new(Device::Cpu);
+        KernelNet::new(&vs.root(), &config, false)
+    }
+
+    #[test]
+    fn online_scales_follow_what_the_support_residuals_show() {
+        tch::manual_seed(5);
+        let k = kernel();
+        let opts = (Kind::Double, Device::Cpu);
+        let zs = Tensor::randn([12, 16], opts) * 3.0;
+        // Residuals far larger than the trained scales (0.69 each) allow:
+        // a larger output scale or noise explains them better.
+        let loud = Tensor::randn([12], opts) * 6.0;
+        let (a, b) = k.online_scales(&zs, &loud).unwrap();
+        assert!(a * b > 4.0, "loud residuals: factors {a}, {b}");
+        // Residuals near zero: smaller scales.
+        let quiet = Tensor::randn([12], opts) * 0.05;
+        let (a, b) = k.online_scales(&zs, &quiet).unwrap();
+        assert!(a < 1.0 && b < 1.0, "quiet residuals: factors {a}, {b}");
+        // Online off, or too few scoops: the trained posterior.
+        let zq = Tensor::randn([3, 16], opts);
+        let (m0, v0) = k.posterior(&zs, &loud, &zq, false).unwrap();
+        let (m1, v1) = k.posterior(&zs, &loud, &zq, true).unwrap();
+        assert!(!v1.allclose(&v0, 1e-9, 1e-9, false));
+        let one = |t: &Tensor| t.narrow(0, 0, 1);
+        let (m2, v2) = k.posterior(&one(&zs), &one(&loud), &zq, true).unwrap();
+        let (m3, v3) = k.posterior(&one(&zs), &one(&loud), &zq, false).unwrap();
+        assert!(m2.equal(&m3) && v2.equal(&v3));
+        assert!(m0.size() == m1.size());
     }
 }

@@ -209,6 +209,7 @@ fn adaptive_methods_use_the_support_set_and_sl_ignores_it() {
         Method::KcmdRandom,
         Method::KcmdManual,
         Method::KcmdOffset,
+        Method::KcmdAdapt,
         Method::Dkmt,
         Method::Cnp,
         Method::Imaml,

@@ -90,7 +90,7 @@ pub fn train(
     };
     match method {
         Method::Sl => mean::train_sl(data, setup, &mut rng),
-        Method::Kcmd | Method::KcmdOffset => {
+        Method::Kcmd | Method::KcmdOffset | Method::KcmdAdapt => {
             kcmd::train_kcmd(data, setup, SplitRule::OptimalTransport, method, &mut rng)
         }
         Method::KcmdRandom => kcmd::train_kcmd(data, setup, SplitRule::Random, method, &mut rng),
