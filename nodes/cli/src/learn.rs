@@ -216,6 +216,9 @@ pub struct RolloutArgs {
     /// scoopable terrain starting with NAME. "none" draws none.
     #[arg(long, value_delimiter = ',', default_value = "single_rock,layers_*")]
     figures: Vec<String>,
+    /// Attempts drawn per figure (the first N; the paper's shows up to 6).
+    #[arg(long, default_value_t = 6)]
+    figure_attempts: usize,
 }
 
 #[derive(Args)]
@@ -309,6 +312,7 @@ fn rollouts(args: RolloutArgs) -> Result<()> {
         progress: true,
         figures: scoop_eval::rollouts::FigureTrials {
             terrains: args.figures.into_iter().filter(|t| t != "none").collect(),
+            attempts: Some(args.figure_attempts),
             ..scoop_eval::rollouts::FigureTrials::paper()
         },
     };

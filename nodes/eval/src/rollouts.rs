@@ -511,7 +511,7 @@ pub fn write_figures(figures: &[TrialFigure], out: &Path) -> Result<String, Eval
             path: dir.clone(),
             error,
         })?;
-        md.push_str("\n## Example trials\n\nAs the paper's figure of example physical trials: one row per attempt, top to bottom; left the tray as the camera saw it before the scoop (the chosen scoop ringed at its start, its drag drawn red), right the same tray under the scores it was chosen from (per scoop location, over the ground half a grid spacing around it, the best score over yaws, depths and stiffnesses, viridis from low to high, actions planning refused left out, grey where none is left); x to the right, y up.\n");
+        md.push_str("\n## Example trials\n\nAs the paper's figure of example physical trials: one row per attempt, top to bottom (the first few where the figure is cut short: the whole episode is in the Episodes table); left the tray as the camera saw it before the scoop (the chosen scoop ringed at its start, its drag drawn red), right the same tray under the scores it was chosen from (per scoop location, over the ground half a grid spacing around it, the best score over yaws, depths and stiffnesses, viridis from low to high, actions planning refused left out, grey where none is left); x to the right, y up.\n");
         for f in figures {
             let name = format!("{}.png", f.episode_id);
             f.figure.save_png(&dir.join(&name))?;

@@ -501,8 +501,8 @@ impl KernelNet {
         let offset = self.offset().map(|c| d(&c));
         if online && zs.size()[0] >= ONLINE_MIN_SUPPORT {
             let (a, b) = self.online_scales(&d(zs), &d(rs))?;
-            s = s * a;
-            noise = noise * b;
+            s *= a;
+            noise *= b;
         }
         if zs.size()[0] == 0 {
             let m = zq.size()[0];
