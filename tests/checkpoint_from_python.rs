@@ -43,6 +43,7 @@ fn python_reads_the_checkpoint_and_reproduces_the_mean() {
                 patch_of: Tensor::arange(6, (Kind::Int64, Device::Cpu)),
                 action: action.shallow_clone(),
                 features: None,
+                grid_actions: None,
             },
             &Support::empty(&scoop_model::ScoopInputs {
                 patches: patches.shallow_clone(),

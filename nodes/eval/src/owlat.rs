@@ -96,17 +96,8 @@ pub fn markdown(rows: &[RolloutRow], budget: u32) -> String {
         md.pop();
         md.push_str(".\n");
     }
-    let trials: Vec<crate::intervals::Trial> = rows
-        .iter()
-        .map(|r| crate::intervals::Trial {
-            method: r.contender.clone(),
-            seed: r.seed,
-            terrain: r.terrain.clone(),
-            attempts: r.volumes_cm3.iter().sum::<f64>() / r.volumes_cm3.len().max(1) as f64,
-        })
-        .collect();
-    let ci = crate::intervals::reference_of(&trials).and_then(|reference| {
-        crate::intervals::intervals(&trials, &reference, crate::intervals::RESAMPLES, 0).ok()
+    let ci = crate::rollouts::intervals_of(rows, |r| {
+        r.volumes_cm3.iter().sum::<f64>() / r.volumes_cm3.len().max(1) as f64
     });
     if let Some(ci) = ci {
         md.push('\n');

@@ -371,6 +371,26 @@ pub struct RolloutSummary {
     pub failures: usize,
 }
 
+/// Bootstrap intervals of `value` per episode (over terrains and seeds),
+/// against kCMD where it ran.
+pub(crate) fn intervals_of(
+    rows: &[RolloutRow],
+    value: impl Fn(&RolloutRow) -> f64,
+) -> Option<crate::intervals::Intervals> {
+    let trials: Vec<crate::intervals::Trial> = rows
+        .iter()
+        .map(|r| crate::intervals::Trial {
+            method: r.contender.clone(),
+            seed: r.seed,
+            terrain: r.terrain.clone(),
+            attempts: value(r),
+        })
+        .collect();
+    crate::intervals::reference_of(&trials).and_then(|reference| {
+        crate::intervals::intervals(&trials, &reference, crate::intervals::RESAMPLES, 0).ok()
+    })
+}
+
 /// The contenders of `rows`, in order of first appearance.
 pub(crate) fn contenders_in_order(rows: &[RolloutRow]) -> Vec<&str> {
     let mut names: Vec<&str> = vec![];
@@ -416,17 +436,8 @@ pub fn markdown(rows: &[RolloutRow], budget: u32) -> String {
             s.contender, s.average_attempts, s.max_attempts, s.episodes, s.failures
         ));
     }
-    let trials: Vec<crate::intervals::Trial> = rows
-        .iter()
-        .map(|r| crate::intervals::Trial {
-            method: r.contender.clone(),
-            seed: r.seed,
-            terrain: r.terrain.clone(),
-            attempts: if r.success { r.attempts } else { budget } as f64,
-        })
-        .collect();
-    let ci = crate::intervals::reference_of(&trials).and_then(|reference| {
-        crate::intervals::intervals(&trials, &reference, crate::intervals::RESAMPLES, 0).ok()
+    let ci = intervals_of(rows, |r| {
+        (if r.success { r.attempts } else { budget }) as f64
     });
     if let Some(ci) = ci {
         md.push('\n');
