@@ -157,7 +157,7 @@ impl SimLoop {
 impl ScoopLoop for SimLoop {
     async fn attempted(&mut self, report: &scoop_planner::episode::AttemptReport<'_>) {
         if let Some(pictures) = &mut self.pictures {
-            let seen = self.seen.as_ref().unwrap_or(report.map);
+            let seen = self.seen.take().unwrap_or_else(|| report.map.clone());
             pictures.push(crate::trial_figure::AttemptPicture::of(report, seen));
         }
     }

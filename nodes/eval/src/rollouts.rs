@@ -333,7 +333,7 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
                 volumes_cm3.len(),
                 volumes_cm3
             );
-            if let Some(mut pictures) = lp.pictures.take().filter(|_| drawn) {
+            if let Some(mut pictures) = lp.pictures.take() {
                 pictures.truncate(o.figures.attempts.unwrap_or(usize::MAX));
                 figures.push(TrialFigure {
                     episode_id: goal.episode_id.clone(),

@@ -126,7 +126,7 @@ pub fn ensure_checkpoints(o: &SuiteOptions) -> Result<(), EvalError> {
     let split = load_split(&o.data, Split::Train, &o.config.model)?;
     let distances = if todo
         .iter()
-        .any(|(m, _)| matches!(m, Method::Kcmd | Method::KcmdOffset | Method::KcmdAdapt))
+        .any(|(m, _)| m.kcmd_split() == Some(scoop_model::train::SplitRule::OptimalTransport))
     {
         Some(scoop_model::train::kcmd_task_distances(
             &split.samples,

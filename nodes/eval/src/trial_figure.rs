@@ -27,7 +27,7 @@ pub struct AttemptPicture {
 
 impl AttemptPicture {
     /// `seen`: the tray map the attempt was chosen on, in colour.
-    pub fn of(report: &AttemptReport<'_>, seen: &TrayHeightmap) -> Self {
+    pub fn of(report: &AttemptReport<'_>, seen: TrayHeightmap) -> Self {
         Self {
             record: report.record.clone(),
             scores: report.scores.to_vec(),
@@ -36,7 +36,7 @@ impl AttemptPicture {
                 .map(|p| p.rejected.iter().map(|(i, _)| *i).collect())
                 .unwrap_or_default(),
             chosen: report.planned.map(|p| p.index),
-            map: seen.clone(),
+            map: seen,
         }
     }
 }
@@ -71,11 +71,15 @@ impl Figure {
         }
     }
 
-    fn paste(&mut self, x0: usize, y0: usize, w: usize, h: usize, rgb: &[u8]) {
-        for y in 0..h {
-            for x in 0..w {
-                let o = (y * w + x) * 3;
-                self.put(x0 + x, y0 + y, [rgb[o], rgb[o + 1], rgb[o + 2]]);
+    fn paste(&mut self, x0: usize, y0: usize, other: &Figure) {
+        for y in 0..other.height {
+            for x in 0..other.width {
+                let o = (y * other.width + x) * 3;
+                self.put(
+                    x0 + x,
+                    y0 + y,
+                    [other.rgb[o], other.rgb[o + 1], other.rgb[o + 2]],
+                );
             }
         }
     }
@@ -99,36 +103,43 @@ const SCORE_ALPHA: f64 = 0.7;
 /// cell, with the chosen scoop's start ringed and its drag drawn red;
 /// with `grid`, each scoop location's score laid over the ground around it
 /// (half a grid spacing either way).
-fn tray_panel(p: &AttemptPicture, grid: Option<&ActionGrid>) -> (usize, usize, Vec<u8>) {
+fn tray_panel(p: &AttemptPicture, grid: Option<&ActionGrid>) -> Figure {
     let m = &p.map;
     let (w, h) = (m.nx * TRAY_SCALE, m.ny * TRAY_SCALE);
     let mut panel = Figure::blank(w, h);
-    let to_tray = |px: usize, py: usize| {
-        (
-            m.origin[0] + (px as f64 + 0.5) / TRAY_SCALE as f64 * m.cell,
-            m.origin[1] + (h as f64 - py as f64 - 0.5) / TRAY_SCALE as f64 * m.cell,
-        )
-    };
-    let overlay = grid.map(|g| (g, location_colours(g, &p.scores, &p.excluded)));
-    // The grid location whose square (half the spacing around it) holds v.
-    let nearest = |axis: &[f64], v: f64| {
+    // Per pixel column (row), the grid location whose square (half the
+    // spacing around it, and a pixel's slack so neighbours meet) holds
+    // its centre.
+    let squares = |axis: &[f64], origin: f64, pixels: usize, flip: bool| -> Vec<Option<usize>> {
         let half = axis
             .windows(2)
             .map(|s| (s[1] - s[0]).abs())
             .fold(f64::INFINITY, f64::min)
             .min(1.0)
             / 2.0;
-        // A pixel's worth of slack, so neighbouring squares meet.
         let slack = m.cell / TRAY_SCALE as f64;
-        axis.iter().position(|&a| (v - a).abs() <= half + slack)
+        (0..pixels)
+            .map(|k| {
+                let k = if flip { pixels - 1 - k } else { k };
+                let v = origin + (k as f64 + 0.5) / TRAY_SCALE as f64 * m.cell;
+                axis.iter().position(|&a| (v - a).abs() <= half + slack)
+            })
+            .collect()
     };
+    let overlay = grid.map(|g| {
+        (
+            g,
+            location_colours(g, &p.scores, &p.excluded),
+            squares(&g.x, m.origin[0], w, false),
+            squares(&g.y, m.origin[1], h, true),
+        )
+    });
     for py in 0..h {
         for px in 0..w {
             let (i, j) = (px / TRAY_SCALE, m.ny - 1 - py / TRAY_SCALE);
             let mut c = m.rgb[j * m.nx + i];
-            if let Some((g, colours)) = &overlay {
-                let (x, y) = to_tray(px, py);
-                if let (Some(ix), Some(iy)) = (nearest(&g.x, x), nearest(&g.y, y)) {
+            if let Some((g, colours, columns, rows)) = &overlay {
+                if let (Some(ix), Some(iy)) = (columns[px], rows[py]) {
                     let s = colours[ix * g.y.len() + iy];
                     for k in 0..3 {
                         c[k] = (SCORE_ALPHA * s[k] as f64 + (1.0 - SCORE_ALPHA) * c[k] as f64)
@@ -169,7 +180,7 @@ fn tray_panel(p: &AttemptPicture, grid: Option<&ActionGrid>) -> (usize, usize, V
             panel.put(x as usize, y as usize, red);
         }
     }
-    (w, h, panel.rgb)
+    panel
 }
 
 /// Every attempt of one trial, a row each: the tray, then the tray under
@@ -181,16 +192,20 @@ pub fn trial_figure(grid: &ActionGrid, pictures: &[AttemptPicture]) -> Figure {
         .collect();
     let width = rows
         .iter()
-        .map(|(t, s)| GAP + t.0 + GAP + s.0 + GAP)
+        .map(|(t, s)| GAP + t.width + GAP + s.width + GAP)
         .max()
         .unwrap_or(GAP);
-    let height = GAP + rows.iter().map(|(t, s)| t.1.max(s.1) + GAP).sum::<usize>();
+    let height = GAP
+        + rows
+            .iter()
+            .map(|(t, s)| t.height.max(s.height) + GAP)
+            .sum::<usize>();
     let mut figure = Figure::blank(width, height);
     let mut y = GAP;
-    for ((tw, th, tray), (sw, sh, scored)) in &rows {
-        figure.paste(GAP, y, *tw, *th, tray);
-        figure.paste(GAP + tw + GAP, y, *sw, *sh, scored);
-        y += th.max(sh) + GAP;
+    for (tray, scored) in &rows {
+        figure.paste(GAP, y, tray);
+        figure.paste(GAP + tray.width + GAP, y, scored);
+        y += tray.height.max(scored.height) + GAP;
     }
     figure
 }

@@ -10,6 +10,7 @@ use crate::config::{ModelConfig, TrainConfig};
 use crate::data::ScoopInputs;
 use crate::gp::{self, softplus_positive, GpError};
 use crate::net::{FeatureExtractor, MeanNet, Mlp};
+use crate::train::SplitRule;
 
 /// Training methods (`scoop train --method ...`).
 #[derive(
@@ -73,27 +74,25 @@ impl Method {
     }
 
     pub fn is_deep_kernel_gp(self) -> bool {
-        matches!(
-            self,
-            Method::Kcmd
-                | Method::KcmdRandom
-                | Method::KcmdManual
-                | Method::KcmdOffset
-                | Method::KcmdAdapt
-                | Method::Dkmt
-        )
+        self.is_kcmd() || self == Method::Dkmt
     }
 
     /// kCMD and its variants: a deep kernel trained on fold residuals.
     pub fn is_kcmd(self) -> bool {
-        matches!(
-            self,
-            Method::Kcmd
-                | Method::KcmdRandom
-                | Method::KcmdManual
-                | Method::KcmdOffset
-                | Method::KcmdAdapt
-        )
+        self.kcmd_split().is_some()
+    }
+
+    /// How a kCMD variant divides each fold's tasks (None for the other
+    /// methods).
+    pub fn kcmd_split(self) -> Option<SplitRule> {
+        match self {
+            Method::Kcmd | Method::KcmdOffset | Method::KcmdAdapt => {
+                Some(SplitRule::OptimalTransport)
+            }
+            Method::KcmdRandom => Some(SplitRule::Random),
+            Method::KcmdManual => Some(SplitRule::Material),
+            Method::Sl | Method::Dkmt | Method::Cnp | Method::Imaml => None,
+        }
     }
 
     /// Whether the kernel's scales are fitted again to each support set.
@@ -360,6 +359,14 @@ pub const ONLINE_FACTORS: [f64; 7] = [0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0];
 pub const ONLINE_PRIOR_SD: f64 = 1.0;
 pub const ONLINE_MIN_SUPPORT: i64 = 2;
 
+/// A kernel's constrained hyperparameters as double tensors.
+struct TrainedScales {
+    lengthscale: Tensor,
+    outputscale: Tensor,
+    noise: Tensor,
+    offset: Option<Tensor>,
+}
+
 /// GP hyperparameters and the deep kernel's head (`kernel.*`).
 #[derive(Debug)]
 pub struct KernelNet {
@@ -421,13 +428,26 @@ impl KernelNet {
     /// over `ONLINE_FACTORS` x `ONLINE_FACTORS`; ties keep the first (the
     /// grid runs from small to large). `zs` [n, d] and `rs` [n] in double.
     pub fn online_scales(&self, zs: &Tensor, rs: &Tensor) -> Result<(f64, f64), GpError> {
+        self.fit_online(&self.trained(), zs, rs)
+    }
+
+    /// The trained lengthscale, output scale, noise and offset, in double.
+    fn trained(&self) -> TrainedScales {
         let d = |t: &Tensor| t.to_kind(Kind::Double);
-        let (l, s, noise) = (
-            d(&self.lengthscale()),
-            d(&self.outputscale()),
-            d(&self.noise()),
-        );
-        let offset = self.offset().map(|c| d(&c));
+        TrainedScales {
+            lengthscale: d(&self.lengthscale()),
+            outputscale: d(&self.outputscale()),
+            noise: d(&self.noise()),
+            offset: self.offset().map(|c| d(&c)),
+        }
+    }
+
+    fn fit_online(
+        &self,
+        t: &TrainedScales,
+        zs: &Tensor,
+        rs: &Tensor,
+    ) -> Result<(f64, f64), GpError> {
         let zero = rs.zeros_like();
         let mut best: Option<(f64, f64, f64)> = None;
         for &a in &ONLINE_FACTORS {
@@ -436,10 +456,10 @@ impl KernelNet {
                     zs,
                     rs,
                     &zero,
-                    &l,
-                    &(&s * a),
-                    &(&noise * b),
-                    offset.as_ref(),
+                    &t.lengthscale,
+                    &(&t.outputscale * a),
+                    &(&t.noise * b),
+                    t.offset.as_ref(),
                 )?;
                 let nlml = f64::try_from(&nlml).map_err(|e| GpError::Shape(e.to_string()))?;
                 let prior = (a.ln().powi(2) + b.ln().powi(2)) / (2.0 * ONLINE_PRIOR_SD.powi(2));
@@ -493,17 +513,21 @@ impl KernelNet {
         online: bool,
     ) -> Result<(Tensor, Tensor), GpError> {
         let d = |t: &Tensor| t.to_kind(Kind::Double);
-        let (l, mut s, mut noise) = (
-            d(&self.lengthscale()),
-            d(&self.outputscale()),
-            d(&self.noise()),
+        let trained = self.trained();
+        let (mut s, mut noise) = (
+            trained.outputscale.shallow_clone(),
+            trained.noise.shallow_clone(),
         );
-        let offset = self.offset().map(|c| d(&c));
         if online && zs.size()[0] >= ONLINE_MIN_SUPPORT {
-            let (a, b) = self.online_scales(&d(zs), &d(rs))?;
+            let (a, b) = self.fit_online(&trained, &d(zs), &d(rs))?;
             s *= a;
             noise *= b;
         }
+        let TrainedScales {
+            lengthscale: l,
+            offset,
+            ..
+        } = trained;
         if zs.size()[0] == 0 {
             let m = zq.size()[0];
             let prior = match &offset {

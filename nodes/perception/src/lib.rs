@@ -471,8 +471,7 @@ impl PatchSampler {
         let (cy, sy) = (yaw.cos(), yaw.sin());
         // The products `points` takes, each computed once: the same bits.
         let across: Vec<(f64, f64)> = self.across.iter().map(|b| (b * sy, b * cy)).collect();
-        let samples = rgb.chunks_exact_mut(3).zip(depth.iter_mut());
-        let mut samples = samples;
+        let mut samples = rgb.chunks_exact_mut(3).zip(depth.iter_mut());
         for a in &self.along {
             let (row_x, row_y) = (x + a * cy, y + a * sy);
             for (&(b_sy, b_cy), (rgb, depth)) in across.iter().zip(samples.by_ref()) {

@@ -45,6 +45,9 @@ pub fn swept_intersection(
     // Deepest cut per map cell (a cell passed over twice counts once), in
     // the box of cells the blade can reach: its path, half the width
     // either side.
+    if cutting.is_empty() {
+        return 0.0;
+    }
     let cell_of = |v: f64, origin: f64| ((v - origin) / map.cell).floor() as i64;
     let reach = shape.width / 2.0 + map.cell;
     let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
@@ -54,9 +57,6 @@ pub fn swept_intersection(
     {
         lo = [lo[0].min(p.x), lo[1].min(p.y)];
         hi = [hi[0].max(p.x), hi[1].max(p.y)];
-    }
-    if cutting.is_empty() {
-        return 0.0;
     }
     let i0 = cell_of(lo[0] - reach, map.origin[0]).max(0);
     let j0 = cell_of(lo[1] - reach, map.origin[1]).max(0);

@@ -94,13 +94,15 @@ pub fn scores(
                 .into_iter()
                 .map(|v| v * 1e6)
                 .collect();
-            let top = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            log::debug!(
-                "Vol-Max: best {top:.3} cm^3, {} actions within 1e-9 of it",
-                v.iter()
-                    .filter(|&&x| (top - x).abs() <= 1e-9 * top.abs())
-                    .count()
-            );
+            if log::log_enabled!(log::Level::Debug) {
+                let top = v.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+                log::debug!(
+                    "Vol-Max: best {top:.3} cm^3, {} actions within 1e-9 of it",
+                    v.iter()
+                        .filter(|&&x| (top - x).abs() <= 1e-9 * top.abs())
+                        .count()
+                );
+            }
             Ok(v)
         }
         (Policy::Random, _) => Ok((0..n).map(|_| rng.random::<f64>()).collect()),

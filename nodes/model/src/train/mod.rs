@@ -88,16 +88,15 @@ pub fn train(
     } else {
         data
     };
+    if let Some(rule) = method.kcmd_split() {
+        return kcmd::train_kcmd(data, setup, rule, method, &mut rng);
+    }
     match method {
         Method::Sl => mean::train_sl(data, setup, &mut rng),
-        Method::Kcmd | Method::KcmdOffset | Method::KcmdAdapt => {
-            kcmd::train_kcmd(data, setup, SplitRule::OptimalTransport, method, &mut rng)
-        }
-        Method::KcmdRandom => kcmd::train_kcmd(data, setup, SplitRule::Random, method, &mut rng),
-        Method::KcmdManual => kcmd::train_kcmd(data, setup, SplitRule::Material, method, &mut rng),
         Method::Dkmt => meta::train_dkmt(data, setup, &mut rng),
         Method::Cnp => meta::train_cnp(data, setup, &mut rng),
         Method::Imaml => meta::train_imaml(data, setup, &mut rng),
+        kcmd => unreachable!("{kcmd} has a split rule: trained above"),
     }
 }
 
