@@ -51,18 +51,54 @@ impl FeatureExtractor {
     /// `forward` without gradients, in batches of `INFERENCE_BATCH`
     /// patches: a whole grid's activations (1,440 patches: ~24 MB a layer)
     /// overflow the CPU's caches, and measured on two cores 128 at a time
-    /// takes half as long (32 ms against 71 for 1,440).
+    /// takes half as long (32 ms against 71 for 1,440). The last batch is
+    /// padded with zero patches to a multiple of `BATCH_STEP`: oneDNN
+    /// compiles a convolution for each new batch size it meets (measured:
+    /// 2-9 ms the first time, against 0.5-5 for the same size again), and
+    /// the changed patches of an episode's observations come in every
+    /// count, so unpadded almost every decision paid for a compile.
     pub fn features(&self, patches: &Tensor) -> Tensor {
         let _guard = tch::no_grad_guard();
         let parts: Vec<Tensor> = patches
             .split(Self::INFERENCE_BATCH, 0)
             .iter()
-            .map(|p| self.forward(p))
+            .map(|p| {
+                let n = p.size()[0];
+                let padded = (n + Self::BATCH_STEP - 1) / Self::BATCH_STEP * Self::BATCH_STEP;
+                if padded == n {
+                    return self.forward(p);
+                }
+                // Each patch's features depend on that patch alone, so the
+                // padding changes no real row.
+                let zeros = zero_patches_like(p, padded - n);
+                self.forward(&Tensor::cat(&[p.shallow_clone(), zeros], 0))
+                    .narrow(0, 0, n)
+            })
             .collect();
         Tensor::cat(&parts, 0)
     }
 
     pub const INFERENCE_BATCH: i64 = 128;
+    /// Batch sizes are multiples of this (`features`).
+    pub const BATCH_STEP: i64 = 32;
+
+    /// Every batch size `features` runs the network at.
+    pub fn batch_sizes() -> impl Iterator<Item = i64> {
+        (Self::BATCH_STEP..=Self::INFERENCE_BATCH).step_by(Self::BATCH_STEP as usize)
+    }
+}
+
+/// `n` zero patches in the memory layout of `p` ([N, C, H, W], either
+/// contiguous or channels-last), so a batch built from both keeps it.
+fn zero_patches_like(p: &Tensor, n: i64) -> Tensor {
+    let (s, opts) = (p.size(), (p.kind(), p.device()));
+    if p.dim() == 4 && p.stride()[1] == 1 && s[1] > 1 {
+        Tensor::zeros([n, s[2], s[3], s[1]], opts).permute([0, 3, 1, 2])
+    } else {
+        let mut shape = s;
+        shape[0] = n;
+        Tensor::zeros(&shape, opts)
+    }
 }
 
 /// Linear layers with ReLU between them (none after the last).
@@ -176,12 +212,24 @@ mod tests {
         .model;
         let vs = nn::VarStore::new(tch::Device::Cpu);
         let net = FeatureExtractor::new(vs.root(), &config, 32, 32);
-        let n = FeatureExtractor::INFERENCE_BATCH * 2 + 5;
-        let x = Tensor::rand([n, 4, 32, 32], (tch::Kind::Float, tch::Device::Cpu));
-        let whole = tch::no_grad(|| net.forward(&x));
-        let batched = net.features(&x);
-        assert_eq!(batched.size(), whole.size());
-        assert!(batched.allclose(&whole, 1e-6, 1e-6, false));
-        assert!(!batched.requires_grad());
+        // A last batch that needs padding, and one that needs none.
+        for n in [
+            FeatureExtractor::INFERENCE_BATCH * 2 + 5,
+            FeatureExtractor::INFERENCE_BATCH + FeatureExtractor::BATCH_STEP,
+            3,
+        ] {
+            let x = Tensor::rand([n, 4, 32, 32], (tch::Kind::Float, tch::Device::Cpu));
+            let whole = tch::no_grad(|| net.forward(&x));
+            let batched = net.features(&x);
+            assert_eq!(batched.size(), whole.size());
+            assert!(batched.allclose(&whole, 1e-6, 1e-6, false), "{n} patches");
+            assert!(!batched.requires_grad());
+            // Channels-last, as the model node serves them.
+            let last = x.permute([0, 2, 3, 1]).contiguous().permute([0, 3, 1, 2]);
+            assert!(
+                net.features(&last).allclose(&whole, 1e-5, 1e-6, false),
+                "{n} channels-last"
+            );
+        }
     }
 }

@@ -181,6 +181,7 @@ impl GridPredictor {
             device,
             scratch,
         };
+        p.warm_up();
         if let Some(path) = p.journal.clone() {
             if path.exists() {
                 let (episode, entries) = read_journal(&path)?;
@@ -195,6 +196,26 @@ impl GridPredictor {
             }
         }
         Ok(p)
+    }
+
+    /// Features of zero patches at every batch size the CNN runs at, in
+    /// the layout observations come in (channels-last), so that no
+    /// decision pays for oneDNN compiling a convolution
+    /// (`FeatureExtractor::features`).
+    fn warm_up(&self) {
+        let started = std::time::Instant::now();
+        for n in crate::net::FeatureExtractor::batch_sizes() {
+            let zeros = Tensor::zeros(
+                [n, self.rows as i64, self.cols as i64, 4],
+                (tch::Kind::Float, self.device),
+            )
+            .permute([0, 3, 1, 2]);
+            let _ = self.model.patch_features(&zeros);
+        }
+        log::debug!(
+            "CNN warmed up in {:.1} ms",
+            started.elapsed().as_secs_f64() * 1e3
+        );
     }
 
     pub fn model(&self) -> &dyn VolumeModel {

@@ -140,19 +140,21 @@ impl TrayHeightmap {
         // the same sums on any number of threads.
         const BANDS: usize = 4;
         let band_rows = h.div_ceil(BANDS).max(1);
+        // Each column's normalised x, taken once: the same bits per pixel.
+        let xn: Vec<f64> = (0..w).map(|u| (u as f64 - k.cx) / k.fx).collect();
         let band = |rows: std::ops::Range<usize>| {
             let mut sum_h = vec![0f32; nx * ny];
             let mut sum_c = vec![[0f32; 3]; nx * ny];
             let mut count = vec![0u16; nx * ny];
             for v in rows {
                 let yn = (v as f64 - k.cy) / k.fy;
-                for u in 0..w {
+                for (u, &xn) in xn.iter().enumerate() {
                     let z = frame.depth[v * w + u];
                     if !z.is_finite() || z <= 0.0 {
                         continue;
                     }
                     let z = z as f64;
-                    let (xc, yc) = ((u as f64 - k.cx) / k.fx * z, yn * z);
+                    let (xc, yc) = (xn * z, yn * z);
                     let px = m[(0, 0)] * xc + m[(0, 1)] * yc + m[(0, 2)] * z + t.x;
                     let py = m[(1, 0)] * xc + m[(1, 1)] * yc + m[(1, 2)] * z + t.y;
                     let pz = m[(2, 0)] * xc + m[(2, 1)] * yc + m[(2, 2)] * z + t.z;
