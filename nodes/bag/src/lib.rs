@@ -44,11 +44,8 @@ pub struct TopicInfo {
 /// applies the topic and the record.
 #[derive(Debug, thiserror::Error)]
 pub enum BagError {
-    #[error("{}: {source}", path.display())]
-    Io {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    #[error("{}: {io}", path.display())]
+    Io { path: PathBuf, io: std::io::Error },
     #[error("{}: not a bag: {reason}", path.display())]
     NotABag { path: PathBuf, reason: String },
     #[error("{}: metadata: {reason}", path.display())]
@@ -85,8 +82,8 @@ pub enum BagError {
 }
 
 pub(crate) fn io_error(path: &Path) -> impl FnOnce(std::io::Error) -> BagError + '_ {
-    move |source| BagError::Io {
+    move |io| BagError::Io {
         path: path.to_path_buf(),
-        source,
+        io,
     }
 }

@@ -61,13 +61,13 @@ pub(crate) fn topics(path: &Path) -> Result<Vec<TopicInfo>, BagError> {
         // reported when the messages are read.
         for message in mcap::MessageStream::new(&buf).map_err(|e| corrupt(path, 0, e))? {
             let Ok(message) = message else { break };
-            let id = message.channel.id;
-            if !found.contains_key(&id) {
-                found.insert(id, topic_of(path, &message.channel, 0)?);
-            }
-            if let Some(t) = found.get_mut(&id) {
-                t.message_count += 1;
-            }
+            let topic = match found.entry(message.channel.id) {
+                std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
+                std::collections::btree_map::Entry::Vacant(e) => {
+                    e.insert(topic_of(path, &message.channel, 0)?)
+                }
+            };
+            topic.message_count += 1;
         }
     }
     Ok(found.into_values().collect())

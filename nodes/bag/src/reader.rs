@@ -133,7 +133,7 @@ impl Bag {
         if !path.exists() {
             return Err(BagError::Io {
                 path: path.to_path_buf(),
-                source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or folder"),
+                io: std::io::Error::new(std::io::ErrorKind::NotFound, "no such file or folder"),
             });
         }
         let kind = match path.extension().and_then(|e| e.to_str()) {

@@ -65,7 +65,9 @@ fn topic_rows(path: &Path, db: &Connection) -> Result<Vec<TopicRow>, BagError> {
         "SELECT id, name, type, serialization_format, offered_qos_profiles, '' FROM topics ORDER BY id"
     };
     let mut stmt = db.prepare(sql).map_err(|e| corrupt(path, 0, e))?;
-    let rows: Vec<(i64, String, String, String, Option<String>, Option<String>)> = stmt
+    // id, name, type, serialization format, offered QoS, type hash.
+    type Row = (i64, String, String, String, Option<String>, Option<String>);
+    let rows: Vec<Row> = stmt
         .query_map([], |r| {
             Ok((
                 r.get(0)?,

@@ -3,6 +3,7 @@
 //! library crates.
 
 mod arm;
+mod bag;
 mod episode;
 mod learn;
 
@@ -97,6 +98,9 @@ enum Command {
         #[arg(long, default_value = "reports/eval/task_distances.csv")]
         out: PathBuf,
     },
+    /// rosbag2 bags (MCAP, sqlite3): info, play and record over DDS.
+    #[command(subcommand)]
+    Bag(bag::BagCommand),
     /// Publish the action grid (latched) on /scoop/action_grid.
     PublishGrid {
         #[command(flatten)]
@@ -349,6 +353,7 @@ fn run(cli: Cli) -> Result<()> {
             let (_, grid) = config.load()?;
             write_grid_csv(&grid, &csv)
         }
+        Command::Bag(command) => bag::run(command),
         Command::Interfaces => {
             echo::known_types().iter().for_each(|t| println!("{t}"));
             Ok(())

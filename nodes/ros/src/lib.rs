@@ -8,6 +8,7 @@
 //! Node binaries use this crate and the domain libraries; nothing else in the
 //! workspace talks to DDS.
 
+pub mod bag;
 pub mod camera;
 pub mod clock;
 pub mod context;

@@ -100,6 +100,12 @@ impl SuiteNode {
         self.node.as_ref().expect("node lives until shutdown")
     }
 
+    /// The DDS context, for discovery (the recorder reads every writer's
+    /// topic, type and QoS from it).
+    pub fn context(&self) -> &Context {
+        self.context.as_ref().expect("context lives until shutdown")
+    }
+
     fn topic<T: RosMessage>(&mut self, topic: &str, qos: &QosProfile) -> Result<Topic, RosError> {
         let name = parse_name(topic)?;
         self.node_mut()
