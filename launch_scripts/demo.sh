@@ -19,6 +19,7 @@
 #      trains SL and kCMD (seed 0, ~3 min on 2 cores) unless models/ has
 #      them, and runs the paper's simulated deployment with both
 #      (reports/demo_eval/).
+# Step 3 records the episode to an MCAP bag in out/demo/bags/ (--no-bag: not).
 # --platform owlat runs step 3 with the Barrett WAM on the OWLAT terrain.
 # Pass --host-network to run steps 2-3 on this machine's network instead, so
 # ROS 2 tools elsewhere can see the topics (respects ROS_DOMAIN_ID and
@@ -40,6 +41,9 @@ done
 
 host_network=0
 for arg in "$@"; do [ "$arg" = --host-network ] && host_network=1; done
+# --no-bag: do not record the episode.
+record_bag=1
+for arg in "$@"; do [ "$arg" = --no-bag ] && record_bag=0; done
 if [ "$host_network" != 1 ] && [ "${SCOOP_PRIVATE_NETNS:-}" != 1 ]; then
   exec scripts/netns-run "$0" "$@"
 fi
@@ -65,11 +69,33 @@ suite_start
 "$scoop" echo /camera/color/camera_info --type sensor_msgs/msg/CameraInfo --count 1 --timeout 30 | head -3
 echo "--- an adaptive episode on the out-of-distribution $demo_split terrain $demo_terrain (kCMD, UCB gamma 2, B = $demo_threshold cm^3)"
 "$scoop" sim reset --split "$demo_split" --name "$demo_terrain"
-if "$scoop" episode --episode-id "demo-$(date +%s)" --threshold "$demo_threshold" --max-attempts 10 \
+episode_id="demo-$(date +%s)"
+# The episode recorded to an MCAP bag (rosbag2 layout; ros2 bag play,
+# Foxglove and `scoop dataset from-bag` read it), every topic but the raw
+# camera streams and the patch batches (~15 MB/s together): the tray maps
+# on /scoop/tray_map/* are what the patches were cropped from.
+recorder=
+if [ "$record_bag" = 1 ]; then
+  bag_dir="$suite_out/bags/$episode_id"
+  mkdir -p "$suite_out/bags"
+  "$scoop" bag record -o "$bag_dir" \
+    --exclude /camera/color/image_raw,/camera/aligned_depth_to_color/image_raw,/scoop/patches &
+  recorder=$!
+  suite_pids+=("$recorder")
+  sleep 2
+fi
+if "$scoop" episode --episode-id "$episode_id" --threshold "$demo_threshold" --max-attempts 10 \
     --summary "$suite_out/summary.md"; then
   echo "--- the episode reached B"
 else
   echo "--- the episode ended without reaching B (see $suite_out/summary.md)"
+fi
+if [ -n "$recorder" ]; then
+  sleep 1
+  kill -TERM "$recorder" 2>/dev/null || true
+  wait "$recorder" || true
+  echo "--- the episode's bag ($bag_dir):"
+  "$scoop" bag info "$bag_dir" | head -8
 fi
 echo "--- score maps per attempt: $suite_out/episodes/*/score_map_*.png; node logs: $suite_out/logs"
 suite_stop

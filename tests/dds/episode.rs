@@ -221,6 +221,22 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
     // Heard live from before the episode: see support::Heard.
     // Every batch of the episode: the last may carry only what changed.
     let patches = support::Heard::<PatchBatch>::listen(&mut node, topics::PATCHES, 64);
+    // The episode recorded as the main job records it (camera streams and
+    // patch batches left out: the tray maps are the observations).
+    let bag_dir = suite.dir.join("episode_bag");
+    let recorder = ChildGuard(
+        suite
+            .scoop_command(&[
+                "bag",
+                "record",
+                "-o",
+                bag_dir.to_str().unwrap(),
+                "--exclude",
+                &EPISODE_BAG_EXCLUDES.join(","),
+            ])
+            .spawn()
+            .unwrap(),
+    );
     tokio::time::sleep(Duration::from_secs(2)).await;
     let (ok, text) = suite.scoop(&[
         "episode",
@@ -306,6 +322,9 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         topics::RESULT
     );
     node.shutdown().await;
+    // SIGTERM: the recorder finishes its bag.
+    drop(recorder);
+    the_recorded_episode_reads_back(&bag_dir, &results);
     let first = results
         .iter()
         .find(|r| r.attempt == 1)
@@ -478,6 +497,70 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
     );
     drop((capture, measure));
     node.shutdown().await;
+}
+
+/// What the main job leaves out of its episode bag (launch_scripts/demo.sh).
+const EPISODE_BAG_EXCLUDES: [&str; 3] = [topics::COLOR_IMAGE, topics::DEPTH_IMAGE, topics::PATCHES];
+
+/// The recorded episode read by rosbags (tests/peers/bag_peer.py: types
+/// from the bag's schemas, hashes checked, every message decoded and
+/// serialized again to the same bytes) and here: its results are the
+/// episode's, its chosen actions and tray maps one per attempt or more.
+fn the_recorded_episode_reads_back(bag_dir: &Path, results: &[scoop_msgs::msg::ScoopResult]) {
+    use std::ops::ControlFlow;
+    let out = Command::new(support::peer_python())
+        .arg(support::repo_root().join("tests/peers/bag_peer.py"))
+        .args(["read", "--bag", bag_dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let lines: Vec<serde_json::Value> = String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let messages: Vec<&serde_json::Value> =
+        lines.iter().filter(|l| l.get("sha256").is_some()).collect();
+    for m in &messages {
+        assert_eq!(
+            m["sha256"], m["reserialized_sha256"],
+            "rosbags re-encoded {m}"
+        );
+    }
+    let on = |topic: &str| messages.iter().filter(|m| m["topic"] == topic).count();
+    let attempts: Vec<u64> = messages
+        .iter()
+        .filter(|m| m["topic"] == topics::RESULT)
+        .map(|m| m["fields"]["attempt"].as_u64().unwrap())
+        .collect();
+    let mut want: Vec<u64> = results.iter().map(|r| r.attempt as u64).collect();
+    want.sort();
+    assert_eq!(
+        attempts, want,
+        "the results in the bag, as rosbags reads them"
+    );
+    assert!(
+        on(topics::CHOSEN_ACTION) >= results.len(),
+        "{} chosen actions",
+        on(topics::CHOSEN_ACTION)
+    );
+    assert!(on(topics::TRAY_HEIGHT_MAP) >= results.len());
+    for excluded in EPISODE_BAG_EXCLUDES {
+        assert_eq!(on(excluded), 0, "{excluded} left out");
+    }
+    let bag = scoop_bag::Bag::open(bag_dir).unwrap();
+    let mut recorded = vec![];
+    bag.for_each(&scoop_bag::TopicFilter::only([topics::RESULT]), |m| {
+        recorded.push(scoop_bag::cdr::decode::<scoop_msgs::msg::ScoopResult>(m.data).unwrap());
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    let mut results = results.to_vec();
+    results.sort_by_key(|r| r.attempt);
+    assert_eq!(recorded, results, "the recorded results, value for value");
 }
 
 /// The measured volume of the last row of a summary table.

@@ -12,6 +12,7 @@
 
 pub mod cdr;
 pub mod definitions;
+pub mod fuzz;
 pub mod mcap_storage;
 pub mod metadata;
 pub mod qos;

@@ -35,14 +35,18 @@ fn corrupt(path: &Path, records: u64, reason: impl ToString) -> BagError {
 /// The topics of an MCAP file: from its summary, or where the summary is
 /// missing (a recording cut short) from the channels met in its data.
 pub(crate) fn topics(path: &Path) -> Result<Vec<TopicInfo>, BagError> {
-    let buf = map(path)?;
+    topics_in(path, &map(path)?)
+}
+
+/// The same of the bytes of an MCAP file (`path` names it in errors).
+pub fn topics_in(path: &Path, buf: &[u8]) -> Result<Vec<TopicInfo>, BagError> {
     if buf.len() < MAGIC.len() || &buf[..MAGIC.len()] != MAGIC {
         return Err(BagError::NotABag {
             path: path.to_path_buf(),
             reason: "no MCAP magic at the start".into(),
         });
     }
-    let summary = mcap::Summary::read(&buf).ok().flatten();
+    let summary = mcap::Summary::read(buf).ok().flatten();
     let mut found: BTreeMap<u16, TopicInfo> = BTreeMap::new();
     if let Some(summary) = summary.filter(|s| !s.channels.is_empty()) {
         let counts = summary
@@ -59,40 +63,154 @@ pub(crate) fn topics(path: &Path) -> Result<Vec<TopicInfo>, BagError> {
     } else {
         // Count what is there up to the damage; the damage itself is
         // reported when the messages are read.
-        for message in mcap::MessageStream::new(&buf).map_err(|e| corrupt(path, 0, e))? {
-            let Ok(message) = message else { break };
-            let topic = match found.entry(message.channel.id) {
+        let mut bad = None;
+        let _ = stream(path, buf, &mut |c, _, _| {
+            let topic = match found.entry(c.channel.id) {
                 std::collections::btree_map::Entry::Occupied(e) => e.into_mut(),
                 std::collections::btree_map::Entry::Vacant(e) => {
-                    e.insert(topic_of(path, &message.channel, 0)?)
+                    let schema = c.schema.as_ref().map(|(name, _, _)| name.as_str());
+                    match topic_info(
+                        path,
+                        &c.channel.topic,
+                        schema,
+                        &c.channel.message_encoding,
+                        &c.channel.metadata,
+                        0,
+                    ) {
+                        Ok(t) => e.insert(t),
+                        Err(err) => {
+                            bad = Some(err);
+                            return ControlFlow::Break(());
+                        }
+                    }
                 }
             };
             topic.message_count += 1;
+            ControlFlow::Continue(())
+        });
+        if let Some(err) = bad {
+            return Err(err);
         }
     }
     Ok(found.into_values().collect())
 }
 
+/// A channel met in the data, with its schema's name and text.
+struct StreamChannel {
+    channel: mcap::records::Channel,
+    schema: Option<(String, String, Vec<u8>)>,
+}
+
+/// The longest record accepted: a record cannot be longer than the file
+/// unless a chunk compressed it, and then not by more than 1024 times
+/// (plus 64 MiB), at most 4 GiB. mcap's MessageStream reads records inside
+/// chunks with no limit and allocates what a record's length claims: a
+/// damaged length aborted the process asking for 3 * 10^18 bytes (found by
+/// the fuzz pass), so messages are read through its sans-io reader with
+/// this limit instead.
+fn record_limit(file_len: usize) -> usize {
+    ((file_len as u64)
+        .saturating_mul(1024)
+        .saturating_add(64 << 20))
+    .min(4 << 30) as usize
+}
+
+/// Every message record of `buf` in file order, with its channel, until
+/// `f` breaks; schemas and channels are gathered on the way. Returns the
+/// messages read; damage ends the read with an error naming how many.
+fn stream(
+    path: &Path,
+    buf: &[u8],
+    f: &mut dyn FnMut(&StreamChannel, &mcap::records::MessageHeader, &[u8]) -> ControlFlow<()>,
+) -> Result<u64, BagError> {
+    use mcap::records::Record;
+    use mcap::sans_io::{LinearReadEvent, LinearReader, LinearReaderOptions};
+    let mut reader = LinearReader::new_with_options(
+        LinearReaderOptions::default().with_record_length_limit(record_limit(buf.len())),
+    );
+    let mut schemas: HashMap<u16, (String, String, Vec<u8>)> = HashMap::new();
+    let mut channels: HashMap<u16, StreamChannel> = HashMap::new();
+    let (mut at, mut read) = (0usize, 0u64);
+    loop {
+        let wanted = match reader.next_event() {
+            None => return Ok(read),
+            Some(Err(e)) => return Err(corrupt(path, read, e)),
+            Some(Ok(LinearReadEvent::ReadRequest(n))) => n,
+            Some(Ok(LinearReadEvent::Record { data, opcode })) => {
+                match mcap::parse_record(opcode, data).map_err(|e| corrupt(path, read, e))? {
+                    Record::Schema { header, data } => {
+                        schemas
+                            .insert(header.id, (header.name, header.encoding, data.into_owned()));
+                    }
+                    Record::Channel(channel) => {
+                        let schema = schemas.get(&channel.schema_id).cloned();
+                        channels.insert(channel.id, StreamChannel { channel, schema });
+                    }
+                    Record::Message { header, data } => {
+                        let channel = channels.get(&header.channel_id).ok_or_else(|| {
+                            corrupt(
+                                path,
+                                read,
+                                format!(
+                                    "a message on channel {}, never declared",
+                                    header.channel_id
+                                ),
+                            )
+                        })?;
+                        read += 1;
+                        if f(channel, &header, &data).is_break() {
+                            return Ok(read);
+                        }
+                    }
+                    _ => {}
+                }
+                continue;
+            }
+        };
+        let n = wanted.min(buf.len() - at);
+        reader.insert(n).copy_from_slice(&buf[at..at + n]);
+        reader.notify_read(n);
+        at += n;
+    }
+}
+
 fn topic_of(path: &Path, channel: &mcap::Channel, count: u64) -> Result<TopicInfo, BagError> {
+    let schema = channel.schema.as_ref().map(|s| s.name.as_str());
+    topic_info(
+        path,
+        &channel.topic,
+        schema,
+        &channel.message_encoding,
+        &channel.metadata,
+        count,
+    )
+}
+
+fn topic_info(
+    path: &Path,
+    topic: &str,
+    schema: Option<&str>,
+    encoding: &str,
+    metadata: &BTreeMap<String, String>,
+    count: u64,
+) -> Result<TopicInfo, BagError> {
     let topic_error = |reason: String| BagError::Topic {
         path: path.to_path_buf(),
-        topic: channel.topic.clone(),
+        topic: topic.to_string(),
         reason,
     };
-    let schema = channel
-        .schema
-        .as_ref()
+    let type_name = schema
         .ok_or_else(|| topic_error("its channel has no schema, so no message type".into()))?;
-    let offered_qos = match channel.metadata.get("offered_qos_profiles") {
+    let offered_qos = match metadata.get("offered_qos_profiles") {
         Some(yaml) => parse_profiles(yaml).map_err(topic_error)?,
         None => vec![],
     };
     Ok(TopicInfo {
-        name: channel.topic.clone(),
-        type_name: schema.name.clone(),
-        serialization_format: channel.message_encoding.clone(),
+        name: topic.to_string(),
+        type_name: type_name.to_string(),
+        serialization_format: encoding.to_string(),
         offered_qos,
-        type_hash: channel.metadata.get("topic_type_hash").cloned(),
+        type_hash: metadata.get("topic_type_hash").cloned(),
         message_count: count,
     })
 }
@@ -101,25 +219,26 @@ fn topic_of(path: &Path, channel: &mcap::Channel, count: u64) -> Result<TopicInf
 pub(crate) fn schemas(path: &Path) -> Result<HashMap<String, (String, String)>, BagError> {
     let buf = map(path)?;
     let mut out = HashMap::new();
-    let mut add = |s: &mcap::Schema| {
-        out.entry(s.name.clone()).or_insert_with(|| {
+    let mut add = |name: &str, encoding: &str, data: &[u8]| {
+        out.entry(name.to_string()).or_insert_with(|| {
             (
-                s.encoding.clone(),
-                String::from_utf8_lossy(&s.data).into_owned(),
+                encoding.to_string(),
+                String::from_utf8_lossy(data).into_owned(),
             )
         });
     };
     match mcap::Summary::read(&buf).ok().flatten() {
-        Some(summary) if !summary.schemas.is_empty() => {
-            summary.schemas.values().for_each(|s| add(s))
-        }
+        Some(summary) if !summary.schemas.is_empty() => summary
+            .schemas
+            .values()
+            .for_each(|s| add(&s.name, &s.encoding, &s.data)),
         _ => {
-            for message in mcap::MessageStream::new(&buf).map_err(|e| corrupt(path, 0, e))? {
-                let Ok(message) = message else { break };
-                if let Some(s) = &message.channel.schema {
-                    add(s);
+            let _ = stream(path, &buf, &mut |c, _, _| {
+                if let Some((name, encoding, data)) = &c.schema {
+                    add(name, encoding, data);
                 }
-            }
+                ControlFlow::Continue(())
+            });
         }
     }
     Ok(out)
@@ -132,34 +251,35 @@ pub(crate) fn for_each(
     filter: &TopicFilter,
     f: &mut dyn FnMut(BagMessage<'_>) -> ControlFlow<()>,
 ) -> Result<u64, BagError> {
-    let buf = map(path)?;
-    let stream = mcap::MessageStream::new(&buf).map_err(|e| corrupt(path, 0, e))?;
-    let (mut read, mut passed) = (0u64, 0u64);
+    for_each_in(path, &map(path)?, filter, f)
+}
+
+/// The same over the bytes of an MCAP file (`path` names it in errors).
+pub fn for_each_in(
+    path: &Path,
+    buf: &[u8],
+    filter: &TopicFilter,
+    f: &mut dyn FnMut(BagMessage<'_>) -> ControlFlow<()>,
+) -> Result<u64, BagError> {
+    let mut passed = 0u64;
     let mut per_topic: HashMap<u16, u64> = HashMap::new();
-    for message in stream {
-        let message = message.map_err(|e| corrupt(path, read, e))?;
-        read += 1;
-        let channel = &message.channel;
-        let index = per_topic.entry(channel.id).or_insert(0);
+    stream(path, buf, &mut |c, header, data| {
+        let index = per_topic.entry(c.channel.id).or_insert(0);
         let this = *index;
         *index += 1;
-        if !filter.takes(&channel.topic) {
-            continue;
+        if !filter.takes(&c.channel.topic) {
+            return ControlFlow::Continue(());
         }
-        let type_name = channel.schema.as_ref().map_or("", |s| s.name.as_str());
         passed += 1;
-        let flow = f(BagMessage {
-            topic: &channel.topic,
-            type_name,
+        f(BagMessage {
+            topic: &c.channel.topic,
+            type_name: c.schema.as_ref().map_or("", |(name, _, _)| name.as_str()),
             index: this,
-            log_time_ns: message.log_time,
-            publish_time_ns: message.publish_time,
-            data: &message.data,
-        });
-        if flow.is_break() {
-            break;
-        }
-    }
+            log_time_ns: header.log_time,
+            publish_time_ns: header.publish_time,
+            data,
+        })
+    })?;
     Ok(passed)
 }
 

@@ -80,7 +80,13 @@ pub fn parse_profiles(yaml: &str) -> Result<Vec<BagQos>, String> {
     }
     let value: Value =
         serde_yaml_ng::from_str(yaml).map_err(|e| format!("offered_qos_profiles: {e}"))?;
-    parse_profile_list(&value)
+    match value {
+        // A string holding a string is no list (and would recurse).
+        Value::String(s) => Err(format!(
+            "offered_qos_profiles: a list expected, found {s:?}"
+        )),
+        v => parse_profile_list(&v),
+    }
 }
 
 /// The same from a YAML value already parsed (metadata.yaml version 9
@@ -236,6 +242,10 @@ mod tests {
         assert_eq!(parse_profiles("").unwrap(), vec![]);
         let bad = parse_profiles("- {history: 1, depth: 1, reliability: sometimes, durability: 2}");
         assert!(bad.unwrap_err().contains("reliability"));
+        // Found by the fuzz pass: a plain word recursed without end.
+        assert!(parse_profiles("reliable")
+            .unwrap_err()
+            .contains("a list expected"));
     }
 
     #[test]
