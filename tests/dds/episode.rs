@@ -561,6 +561,155 @@ fn the_recorded_episode_reads_back(bag_dir: &Path, results: &[scoop_msgs::msg::S
     let mut results = results.to_vec();
     results.sort_by_key(|r| r.attempt);
     assert_eq!(recorded, results, "the recorded results, value for value");
+    the_recorded_episode_becomes_a_dataset(bag_dir, &results);
+}
+
+/// `scoop dataset from-bag`'s library on the recorded episode: one terrain
+/// whose frame is the first observation's, and per measured scoop what the
+/// simulator's dataset writer makes of the same scoop on the same
+/// observation (generate::scoop_patch on the map of the observation's
+/// frame), with the measured volume of its result and the true volume of
+/// the simulator's truth; read back through the dataset loader.
+fn the_recorded_episode_becomes_a_dataset(
+    bag_dir: &Path,
+    results: &[scoop_msgs::msg::ScoopResult],
+) {
+    use scoop_msgs::msg::scoop_status;
+    use scoop_msgs::sensor_msgs::CameraInfo;
+    use std::ops::ControlFlow;
+    let root = support::repo_root();
+    let assets = scoop_dataset::SimAssets::load(&root.join("config")).unwrap();
+    let out = bag_dir.with_file_name("episode_dataset");
+    let options = scoop_dataset::sessions::SessionOptions {
+        split: "test".into(),
+        composition: scoop_sim::recipe::Composition::Single,
+        materials: vec!["gravel".into()],
+    };
+    let (_, terrains) = scoop_dataset::sessions::dataset_from_bags(
+        &[bag_dir.to_path_buf()],
+        &out,
+        &assets,
+        &options,
+    )
+    .unwrap();
+    assert_eq!(terrains.len(), 1);
+    let executed: Vec<&scoop_msgs::msg::ScoopResult> = results
+        .iter()
+        .filter(|r| r.status == scoop_status::SUCCEEDED || r.status == scoop_status::JAMMED)
+        .collect();
+    assert!(!executed.is_empty());
+    let split = scoop_dataset::Dataset::open(&out)
+        .unwrap()
+        .split(scoop_dataset::Split::Test)
+        .unwrap();
+    assert_eq!(split.len(), executed.len());
+    // The observation frames and the truths, straight from the bag.
+    let bag = scoop_bag::Bag::open(bag_dir).unwrap();
+    let mut frames: std::collections::HashMap<
+        i64,
+        (Option<Image>, Option<Image>, Option<CameraInfo>),
+    > = Default::default();
+    let mut truths = vec![];
+    let mut pose = None;
+    let filter = scoop_bag::TopicFilter::only([
+        topics::OBSERVATION_COLOR,
+        topics::OBSERVATION_DEPTH,
+        topics::OBSERVATION_CAMERA_INFO,
+        topics::SCOOP_TRUTH,
+        topics::TF_STATIC,
+    ]);
+    bag.for_each(&filter, |m| {
+        use scoop_bag::cdr::decode;
+        match m.topic {
+            t if t == topics::SCOOP_TRUTH => {
+                truths.push(decode::<scoop_msgs::msg::ScoopTruth>(m.data).unwrap())
+            }
+            t if t == topics::TF_STATIC => {
+                let tf: scoop_msgs::tf2_msgs::TfMessage = decode(m.data).unwrap();
+                if let Some(t) = tf
+                    .transforms
+                    .iter()
+                    .find(|t| t.child_frame_id == "camera_color_optical_frame")
+                {
+                    pose = Some(scoop_ros::convert::transform_from_msg(t).unwrap());
+                }
+            }
+            t if t == topics::OBSERVATION_CAMERA_INFO => {
+                let i: CameraInfo = decode(m.data).unwrap();
+                let at = i.header.stamp.as_nanos();
+                frames.entry(at).or_default().2 = Some(i);
+            }
+            t => {
+                let i: Image = decode(m.data).unwrap();
+                let at = i.header.stamp.as_nanos();
+                let f = frames.entry(at).or_default();
+                if t == topics::OBSERVATION_COLOR {
+                    f.0 = Some(i);
+                } else {
+                    f.1 = Some(i);
+                }
+            }
+        }
+        ControlFlow::Continue(())
+    })
+    .unwrap();
+    let pose = pose.expect("the camera on /tf_static");
+    let frame_of = |id: u64| {
+        let (c, d, i) = frames
+            .get(&(id as i64))
+            .unwrap_or_else(|| panic!("observation {id}'s frame in the bag"));
+        scoop_ros::camera::frame_from_messages(
+            c.as_ref().unwrap(),
+            d.as_ref().unwrap(),
+            i.as_ref().unwrap(),
+        )
+        .unwrap()
+    };
+    let first = frame_of(results[0].observation_id);
+    assert_eq!(
+        split.frame_rgb, first.rgb,
+        "the terrain's frame is the first observation's"
+    );
+    assert_eq!(split.frame_depth.len(), first.depth.len());
+    let patch = assets.perception.patch;
+    let px = patch.rows * patch.cols;
+    for (row, r) in executed.iter().enumerate() {
+        let frame = frame_of(r.observation_id);
+        let map =
+            scoop_perception::TrayHeightmap::from_rgbd(&frame, &pose, &assets.perception.heightmap);
+        let a = &r.action;
+        let written = scoop_dataset::generate::scoop_patch(&map, (a.x, a.y, a.yaw), &patch);
+        assert_eq!(
+            &split.patch_rgb[row * px * 3..(row + 1) * px * 3],
+            &written.rgb[..],
+            "attempt {}: patch colour",
+            r.attempt
+        );
+        assert_eq!(
+            &split.patch_depth[row * px..(row + 1) * px],
+            &written.depth[..],
+            "attempt {}: patch depth",
+            r.attempt
+        );
+        assert_eq!(
+            split.actions[row],
+            [
+                a.x as f32,
+                a.y as f32,
+                a.yaw as f32,
+                a.depth as f32,
+                a.stiffness as f32
+            ]
+        );
+        assert_eq!(split.volume_cm3[row], r.volume_cm3 as f32);
+        assert_eq!(split.status[row], r.status);
+    }
+    // Every executed scoop has its truth (one per scoop the simulator ran).
+    assert_eq!(truths.len(), executed.len(), "one truth per executed scoop");
+    for (row, t) in truths.iter().enumerate() {
+        assert_eq!(split.true_volume_cm3[row], t.volume_cm3 as f32);
+    }
+    let _ = std::fs::remove_dir_all(&out);
 }
 
 /// The measured volume of the last row of a summary table.

@@ -176,6 +176,37 @@ enum DatasetCommand {
         #[arg(long, default_value = "reports/dataset")]
         out: PathBuf,
     },
+    /// A dataset of the episodes recorded in bags (a simulated or a real
+    /// arm's sessions): each episode a terrain, each measured scoop a row
+    /// with its patch cropped from its observation's tray map.
+    FromBag {
+        /// Bag folders (or .mcap / .db3 files) recorded with `scoop bag record`.
+        #[arg(long = "bag", required = true)]
+        bags: Vec<PathBuf>,
+        /// Output folder (manifest.json + <split>.safetensors).
+        #[arg(long)]
+        out: PathBuf,
+        /// The split the sessions become (test: evaluate on them; train).
+        #[arg(long, default_value = "test")]
+        split: String,
+        /// How the recorded trays were filled (the bag cannot say).
+        #[arg(long, value_enum, default_value_t = CompositionArg::Single)]
+        composition: CompositionArg,
+        /// Comma-separated material names of the recorded trays.
+        #[arg(long, value_delimiter = ',')]
+        materials: Vec<String>,
+        /// Folder with perception.yaml (patch geometry) and materials.yaml.
+        #[arg(long, default_value = "config")]
+        config: PathBuf,
+    },
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum CompositionArg {
+    Single,
+    Mixture,
+    Partition,
+    Layers,
 }
 
 #[derive(Subcommand)]
@@ -408,6 +439,24 @@ fn run(cli: Cli) -> Result<()> {
                 write_file(&out.join("explained.md"), &md)?;
                 println!("{md}");
             }
+            Ok(())
+        }
+        Command::Dataset(DatasetCommand::FromBag { bags, out, split, composition, materials, config }) => {
+            use scoop_sim::recipe::Composition;
+            let assets = scoop_dataset::SimAssets::load(&config).with_context(|| format!("loading {}", config.display()))?;
+            let composition = match composition {
+                CompositionArg::Single => Composition::Single,
+                CompositionArg::Mixture => Composition::Mixture,
+                CompositionArg::Partition => Composition::Partition,
+                CompositionArg::Layers => Composition::Layers,
+            };
+            let options = scoop_dataset::sessions::SessionOptions { split: split.clone(), composition, materials };
+            let (manifest, terrains) = scoop_dataset::sessions::dataset_from_bags(&bags, &out, &assets, &options)?;
+            for t in &terrains {
+                println!("{}: {} scoops ({} results left out: not executed or not measured)", t.episode_id, t.data.scoops.len(), t.left_out);
+            }
+            let n = manifest.splits.get(&split).map_or(0, |s| s.scoops);
+            println!("wrote {n} scoops of {} episodes as split {split} to {}", terrains.len(), out.display());
             Ok(())
         }
         Command::Dataset(DatasetCommand::Stats { data, out }) => {

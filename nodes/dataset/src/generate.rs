@@ -249,6 +249,16 @@ pub fn random_action<R: Rng>(assets: &SimAssets, r: &mut R) -> Action {
     }
 }
 
+/// The patch a dataset row keeps for a scoop at `(x, y, yaw)`, cropped
+/// from the observation's map by the perception library.
+pub fn scoop_patch(
+    map: &TrayHeightmap,
+    pose: (f64, f64, f64),
+    patch: &scoop_perception::PatchGeometry,
+) -> scoop_perception::Patches {
+    crop_patches(map, &[pose], patch)
+}
+
 /// Executes one scoop from an observation: crop, plan from the measured
 /// start height, run the physics, measure. Returns the row and the outcome.
 pub fn scoop_from_observation<R: Rng>(
@@ -259,9 +269,9 @@ pub fn scoop_from_observation<R: Rng>(
     action: &Action,
     r: &mut R,
 ) -> (ScoopRow, scoop_sim::scoop::ScoopOutcome) {
-    let patch = crop_patches(
+    let patch = scoop_patch(
         map,
-        &[(action.x, action.y, action.yaw)],
+        (action.x, action.y, action.yaw),
         &assets.perception.patch,
     );
     let path = scoop_tool_path(
@@ -457,24 +467,52 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
             .par_iter()
             .map(|spec| collect_terrain(assets, spec, split, options.scoops_per_terrain, &progress))
             .collect::<Result<Vec<_>, _>>()?;
-        let (data, reasons) = pack(&datas);
-        let file = format!("{}.safetensors", split.name());
-        write_split(&options.out.join(&file), &data, &assets.perception.patch)?;
-        manifest.splits.insert(
-            split.name().to_string(),
-            SplitEntry {
-                file,
-                scoops: data.len(),
-                terrains: specs,
-                reasons,
-                fresh_terrain_per_scoop: split.fresh_terrain_per_scoop(),
-            },
-        );
+        write_terrains(
+            &options.out,
+            &mut manifest,
+            split.name(),
+            specs,
+            &datas,
+            split.fresh_terrain_per_scoop(),
+        )?;
     }
     progress.finish_and_clear();
-    let path = options.out.join("manifest.json");
-    let text =
-        serde_json::to_string_pretty(&manifest).map_err(|e| GenerateError::Other(e.to_string()))?;
-    std::fs::write(&path, text + "\n").map_err(|error| DatasetError::Io { path, error })?;
+    write_manifest(&options.out, &manifest)?;
     Ok(manifest)
+}
+
+/// Writes the terrains' scoops as split `name` (`<out>/<name>.safetensors`)
+/// and enters it in `manifest`: the writer of generated splits and of
+/// recorded sessions (`sessions`).
+pub fn write_terrains(
+    out: &Path,
+    manifest: &mut Manifest,
+    name: &str,
+    specs: Vec<TerrainSpec>,
+    datas: &[TerrainData],
+    fresh_terrain_per_scoop: bool,
+) -> Result<(), GenerateError> {
+    let (data, reasons) = pack(datas);
+    let file = format!("{name}.safetensors");
+    write_split(&out.join(&file), &data, &manifest.patch)?;
+    manifest.splits.insert(
+        name.to_string(),
+        SplitEntry {
+            file,
+            scoops: data.len(),
+            terrains: specs,
+            reasons,
+            fresh_terrain_per_scoop,
+        },
+    );
+    Ok(())
+}
+
+/// `<out>/manifest.json`.
+pub fn write_manifest(out: &Path, manifest: &Manifest) -> Result<(), GenerateError> {
+    let path = out.join("manifest.json");
+    let text =
+        serde_json::to_string_pretty(manifest).map_err(|e| GenerateError::Other(e.to_string()))?;
+    std::fs::write(&path, text + "\n").map_err(|error| DatasetError::Io { path, error })?;
+    Ok(())
 }

@@ -9,6 +9,7 @@ pub mod gallery;
 pub mod generate;
 pub mod protocol;
 pub mod repeatability;
+pub mod sessions;
 pub mod stats;
 
 pub use format::{Dataset, DatasetError, Manifest, SplitData};

@@ -585,6 +585,37 @@ pub fn heightmap_from_image(heights: &Image, cell: f64) -> Result<TrayHeightmap,
     })
 }
 
+/// The tray map back from both its images ([`tray_map_images`]): heights
+/// and colour, as the patches were cropped from.
+pub fn tray_map_from_images(
+    heights: &Image,
+    colour: &Image,
+    cell: f64,
+) -> Result<TrayHeightmap, ObservationError> {
+    let mut map = heightmap_from_image(heights, cell)?;
+    let (nx, ny) = (map.nx, map.ny);
+    if colour.encoding != "rgb8"
+        || (colour.width as usize, colour.height as usize) != (nx, ny)
+        || colour.step as usize != nx * 3
+        || colour.data.len() != nx * ny * 3
+    {
+        return Err(ObservationError::MapImage(format!(
+            "colour map {:?} {}x{} step {} ({} bytes) for a {nx}x{ny} height map: rgb8 of the same size expected",
+            colour.encoding,
+            colour.width,
+            colour.height,
+            colour.step,
+            colour.data.len()
+        )));
+    }
+    map.rgb = colour
+        .data
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect();
+    Ok(map)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -863,5 +894,12 @@ mod tests {
         let mut bad = h.clone();
         bad.encoding = "16UC1".into();
         assert!(heightmap_from_image(&bad, 0.1).is_err());
+        assert_eq!(tray_map_from_images(&h, &c, 0.1).unwrap(), map);
+        let mut small = c.clone();
+        small.data.pop();
+        assert!(tray_map_from_images(&h, &small, 0.1)
+            .unwrap_err()
+            .to_string()
+            .contains("colour map"));
     }
 }

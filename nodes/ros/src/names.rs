@@ -21,6 +21,13 @@ pub mod topics {
     /// map cell: heights (32FC1, m) and colour (rgb8).
     pub const TRAY_HEIGHT_MAP: &str = "/scoop/tray_map/height";
     pub const TRAY_COLOR_MAP: &str = "/scoop/tray_map/color";
+    /// The camera frame an observation was made of (latched, the latest),
+    /// stamped as the observation: what the robot saw when it chose, kept
+    /// in an episode's bag where the camera streams are not (colour rgb8,
+    /// depth 32FC1 in metres, camera info).
+    pub const OBSERVATION_COLOR: &str = "/scoop/observation/color/image_raw";
+    pub const OBSERVATION_DEPTH: &str = "/scoop/observation/depth/image_raw";
+    pub const OBSERVATION_CAMERA_INFO: &str = "/scoop/observation/camera_info";
     pub const RESULT: &str = "/scoop/result";
     pub const EPISODE_STATUS: &str = "/scoop/episode_status";
     pub const ACTION_GRID: &str = "/scoop/action_grid";

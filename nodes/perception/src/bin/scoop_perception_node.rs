@@ -80,6 +80,11 @@ async fn run(args: Args) -> Result<()> {
     let patches_out = node.publisher::<PatchBatch>(topics::PATCHES, qos::latched_qos())?;
     let heights_out = node.publisher::<Image>(topics::TRAY_HEIGHT_MAP, qos::latched_qos())?;
     let colour_out = node.publisher::<Image>(topics::TRAY_COLOR_MAP, qos::latched_qos())?;
+    let frame_out = (
+        node.publisher::<Image>(topics::OBSERVATION_COLOR, qos::latched_qos())?,
+        node.publisher::<Image>(topics::OBSERVATION_DEPTH, qos::latched_qos())?,
+        node.publisher::<CameraInfo>(topics::OBSERVATION_CAMERA_INFO, qos::latched_qos())?,
+    );
     let server = node.service_server::<CaptureObservation>(services::CAPTURE_OBSERVATION)?;
     log::info!(
         "{} patches of {}x{} per observation; CaptureObservation on {}",
@@ -136,11 +141,13 @@ async fn run(args: Args) -> Result<()> {
                     skip(e.to_string());
                     continue;
                 }
-                return anyhow::Ok((frame, pose, color.header.stamp));
+                return anyhow::Ok((frame, pose, color.header));
             }
         };
+        let mut observed_frame = None;
         let response = match tokio::time::timeout(deadline, attempt).await {
-            Ok(Ok((frame, pose, stamp))) => {
+            Ok(Ok((frame, pose, camera_header))) => {
+                let stamp = camera_header.stamp;
                 let started = std::time::Instant::now();
                 let (observation, stats) =
                     tokio::task::block_in_place(|| observer.observe(&frame, &pose));
@@ -183,6 +190,7 @@ async fn run(args: Args) -> Result<()> {
                     (encoded_s - observed_s) * 1e3,
                     (started.elapsed().as_secs_f64() - encoded_s) * 1e3
                 );
+                observed_frame = Some((frame, camera_header));
                 CaptureObservationResponse {
                     success: true,
                     message: String::new(),
@@ -205,6 +213,30 @@ async fn run(args: Args) -> Result<()> {
             log::warn!("capture failed: {}", response.message);
         }
         respond(&server, id, response).await;
+        // After the reply, off the decision's path.
+        if let Some((frame, header)) = observed_frame {
+            let m = camera::frame_to_messages(&frame, header, camera::DepthEncoding::Metres);
+            let sent = [
+                frame_out
+                    .0
+                    .async_publish(m.color)
+                    .await
+                    .map_err(|e| format!("{e:?}")),
+                frame_out
+                    .1
+                    .async_publish(m.depth)
+                    .await
+                    .map_err(|e| format!("{e:?}")),
+                frame_out
+                    .2
+                    .async_publish(m.info)
+                    .await
+                    .map_err(|e| format!("{e:?}")),
+            ];
+            for e in sent.into_iter().filter_map(Result::err) {
+                log::warn!("the observation's frame not fully published: {e}");
+            }
+        }
     }
     drop((
         server,
@@ -216,6 +248,7 @@ async fn run(args: Args) -> Result<()> {
         patches_out,
         heights_out,
         colour_out,
+        frame_out,
     ));
     rt.finish().await;
     Ok(())
