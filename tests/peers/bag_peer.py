@@ -8,6 +8,10 @@ suite's bag tests. Prints JSON lines.
       camera_info per frame (the camera_pattern frames of rclpy_peer.py,
       10 Hz), and the camera's pose on /tf_static (latched QoS). One line
       per message: topic, timestamp, sha256 of its CDR bytes.
+  read-mcap --file FILE.mcap
+      every message of an MCAP file through Foxglove's readers (mcap and
+      mcap_ros2's ros2msg decoder): one line per message with its schema
+      and a few decoded fields.
   read --bag PATH
       every message of a bag (folder or file) with rosbags' AnyReader,
       which takes the types from the bag's own schemas and checks their
@@ -152,6 +156,25 @@ def cmd_read(args):
     return 0
 
 
+def cmd_read_mcap(args):
+    """Every message of an MCAP file through Foxglove's own Python readers
+    (`mcap`, and `mcap_ros2`'s decoder, which parses the ros2msg schemas
+    as Foxglove does)."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    with open(args.file, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        emit({"profile": reader.get_header().profile,
+              "channels": len(summary.channels) if summary else None,
+              "messages": summary.statistics.message_count if summary and summary.statistics else None})
+        for schema, channel, message, decoded in reader.iter_decoded_messages():
+            emit({"topic": channel.topic, "schema": schema.name, "encoding": schema.encoding,
+                  "log_time": message.log_time, "fields": fields(decoded)})
+    emit({"done": True})
+    return 0
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="cmd", required=True)
@@ -163,8 +186,10 @@ def main():
     w.add_argument("--frames", type=int, default=3)
     r = sub.add_parser("read")
     r.add_argument("--bag", required=True)
+    m = sub.add_parser("read-mcap")
+    m.add_argument("--file", required=True)
     args = parser.parse_args()
-    return {"write-camera": cmd_write_camera, "read": cmd_read}[args.cmd](args)
+    return {"write-camera": cmd_write_camera, "read": cmd_read, "read-mcap": cmd_read_mcap}[args.cmd](args)
 
 
 if __name__ == "__main__":
