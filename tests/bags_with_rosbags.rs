@@ -230,11 +230,17 @@ fn a_bag_written_here_reads_in_rosbags_message_for_message() {
     let foxglove = peer(&["read-mcap", "--file", file.to_str().unwrap()]);
     assert_eq!(foxglove[0]["profile"], "ros2");
     assert_eq!(foxglove[0]["messages"], wrote.len());
-    let decoded: Vec<&Value> = foxglove.iter().filter(|l| l.get("schema").is_some()).collect();
+    let decoded: Vec<&Value> = foxglove
+        .iter()
+        .filter(|l| l.get("schema").is_some())
+        .collect();
     assert_eq!(decoded.len(), wrote.len());
     let by_rosbags: Vec<&Value> = lines.iter().filter(|l| l.get("topic").is_some()).collect();
     for (f, r) in decoded.iter().zip(&by_rosbags) {
-        assert_eq!((&f["topic"], &f["schema"], &f["encoding"]), (&r["topic"], &r["type"], &Value::from("ros2msg")));
+        assert_eq!(
+            (&f["topic"], &f["schema"], &f["encoding"]),
+            (&r["topic"], &r["type"], &Value::from("ros2msg"))
+        );
         assert_eq!(f["fields"], r["fields"], "{} decoded alike", f["topic"]);
     }
 

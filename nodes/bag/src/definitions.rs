@@ -62,6 +62,18 @@ pub fn field_lines(msgdef: &str) -> Vec<String> {
         .collect()
 }
 
+/// [`field_lines`] with each type by its base name (`scoop_msgs/ScoopAction`
+/// and `ScoopAction` alike): writers qualify a package's own types or not.
+pub fn base_field_lines(msgdef: &str) -> Vec<String> {
+    field_lines(msgdef)
+        .into_iter()
+        .map(|l| {
+            let (ty, field) = l.split_once(' ').unwrap_or((&l, ""));
+            format!("{} {field}", ty.rsplit('/').next().unwrap_or(ty))
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -99,20 +111,9 @@ mod tests {
             let text = std::fs::read_to_string(&path).unwrap();
             let embedded = definition(&format!("scoop_msgs/msg/{name}"))
                 .unwrap_or_else(|| panic!("{name} has no embedded definition"));
-            // The generator qualifies types of the package (ScoopAction ->
-            // scoop_msgs/ScoopAction); compare field names and base types.
-            let strip = |lines: Vec<String>| -> Vec<String> {
-                lines
-                    .into_iter()
-                    .map(|l| {
-                        let (ty, field) = l.split_once(' ').unwrap_or((&l, ""));
-                        format!("{} {field}", ty.rsplit('/').next().unwrap_or(ty))
-                    })
-                    .collect()
-            };
             assert_eq!(
-                strip(field_lines(&text)),
-                strip(field_lines(&embedded.msgdef)),
+                base_field_lines(&text),
+                base_field_lines(&embedded.msgdef),
                 "{name}: regenerate msgs/definitions/ros2msg.json"
             );
             seen += 1;

@@ -10,6 +10,30 @@ use std::path::Path;
 use scoop_msgs::RosMessage;
 
 use crate::reader::TopicFilter;
+
+/// Inputs tried on one target, printed as `fuzz-inputs <target> <n>` when
+/// dropped (scripts/fuzz-long.sh adds them up).
+pub struct InputCounter(&'static str, std::sync::atomic::AtomicU64);
+
+impl InputCounter {
+    pub const fn new(target: &'static str) -> Self {
+        Self(target, std::sync::atomic::AtomicU64::new(0))
+    }
+
+    pub fn one(&self) {
+        self.1.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    }
+}
+
+impl Drop for InputCounter {
+    fn drop(&mut self) {
+        eprintln!(
+            "fuzz-inputs {} {}",
+            self.0,
+            self.1.load(std::sync::atomic::Ordering::Relaxed)
+        );
+    }
+}
 use crate::{cdr, mcap_storage, metadata::BagMetadata, qos, Bag};
 
 /// `data` decoded as every message type of the suite; where it decodes,

@@ -4,7 +4,7 @@ use std::collections::{BTreeSet, HashMap};
 use std::ops::ControlFlow;
 use std::path::{Path, PathBuf};
 
-use crate::definitions::{definition, field_lines};
+use crate::definitions::{base_field_lines, definition};
 use crate::metadata::BagMetadata;
 use crate::{mcap_storage, sqlite_storage, BagError, TopicInfo};
 
@@ -253,16 +253,7 @@ impl Bag {
         }
         if let Some((encoding, text)) = self.schemas()?.get(&info.type_name) {
             if encoding == "ros2msg" && !text.trim().is_empty() {
-                let strip = |lines: Vec<String>| -> Vec<String> {
-                    lines
-                        .into_iter()
-                        .map(|l| {
-                            let (ty, f) = l.split_once(' ').unwrap_or((&l, ""));
-                            format!("{} {f}", ty.rsplit('/').next().unwrap_or(ty))
-                        })
-                        .collect()
-                };
-                let (theirs, mine) = (strip(field_lines(text)), strip(field_lines(&ours.msgdef)));
+                let (theirs, mine) = (base_field_lines(text), base_field_lines(&ours.msgdef));
                 if theirs != mine {
                     return Err(topic_error(format!(
                         "{} recorded with other fields ({theirs:?}; the suite's are {mine:?})",

@@ -20,27 +20,7 @@ fn cases(default: u32) -> u32 {
         .unwrap_or(default)
 }
 
-/// Inputs tried, printed per target for scripts/fuzz-long.sh.
-struct Tried(&'static str, std::sync::atomic::AtomicU64);
-
-impl Tried {
-    const fn new(target: &'static str) -> Self {
-        Self(target, std::sync::atomic::AtomicU64::new(0))
-    }
-    fn one(&self) {
-        self.1.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    }
-}
-
-impl Drop for Tried {
-    fn drop(&mut self) {
-        eprintln!(
-            "fuzz-inputs {} {}",
-            self.0,
-            self.1.load(std::sync::atomic::Ordering::Relaxed)
-        );
-    }
-}
+use scoop_bag::fuzz::InputCounter as Tried;
 
 fn runner(cases: u32) -> TestRunner {
     TestRunner::new(Config {

@@ -446,21 +446,7 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
         .expect("valid template")
         .progress_chars("=> "),
     );
-    let mut manifest = Manifest {
-        format: FORMAT_NAME.into(),
-        version: FORMAT_VERSION,
-        seed: options.seed,
-        config_hash: assets.config_hash.clone(),
-        scoops_per_terrain: options.scoops_per_terrain,
-        patch: assets.perception.patch,
-        material_names: assets
-            .library
-            .materials
-            .iter()
-            .map(|m| m.name.clone())
-            .collect(),
-        splits: Default::default(),
-    };
+    let mut manifest = empty_manifest(assets, options.seed, options.scoops_per_terrain);
     for (split, specs) in plans {
         progress.set_message(split.name());
         let datas = specs
@@ -479,6 +465,25 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
     progress.finish_and_clear();
     write_manifest(&options.out, &manifest)?;
     Ok(manifest)
+}
+
+/// A manifest of no splits yet, for data made with `assets`.
+pub fn empty_manifest(assets: &SimAssets, seed: u64, scoops_per_terrain: usize) -> Manifest {
+    Manifest {
+        format: FORMAT_NAME.into(),
+        version: FORMAT_VERSION,
+        seed,
+        config_hash: assets.config_hash.clone(),
+        scoops_per_terrain,
+        patch: assets.perception.patch,
+        material_names: assets
+            .library
+            .materials
+            .iter()
+            .map(|m| m.name.clone())
+            .collect(),
+        splits: Default::default(),
+    }
 }
 
 /// Writes the terrains' scoops as split `name` (`<out>/<name>.safetensors`)

@@ -26,9 +26,10 @@ use scoop_perception::observation::tray_map_from_images;
 use scoop_sim::recipe::Composition;
 use scoop_sim::render::Camera;
 
-use crate::format::{Manifest, FORMAT_NAME, FORMAT_VERSION};
+use crate::format::Manifest;
 use crate::generate::{
-    scoop_patch, write_manifest, write_terrains, GenerateError, ScoopRow, SimAssets, TerrainData,
+    empty_manifest, scoop_patch, write_manifest, write_terrains, GenerateError, ScoopRow,
+    SimAssets, TerrainData,
 };
 use crate::protocol::TerrainSpec;
 
@@ -367,25 +368,12 @@ pub fn dataset_from_bags(
             error,
         })
     })?;
-    let mut manifest = Manifest {
-        format: FORMAT_NAME.into(),
-        version: FORMAT_VERSION,
-        seed: 0,
-        config_hash: assets.config_hash.clone(),
-        scoops_per_terrain: terrains
-            .iter()
-            .map(|t| t.data.scoops.len())
-            .max()
-            .unwrap_or(0),
-        patch: assets.perception.patch,
-        material_names: assets
-            .library
-            .materials
-            .iter()
-            .map(|m| m.name.clone())
-            .collect(),
-        splits: Default::default(),
-    };
+    let most = terrains
+        .iter()
+        .map(|t| t.data.scoops.len())
+        .max()
+        .unwrap_or(0);
+    let mut manifest = empty_manifest(assets, 0, most);
     let specs: Vec<TerrainSpec> = terrains
         .iter()
         .enumerate()

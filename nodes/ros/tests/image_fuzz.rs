@@ -7,27 +7,7 @@ use proptest::prelude::*;
 use proptest::test_runner::{Config, RngAlgorithm, TestRunner};
 use scoop_msgs::sensor_msgs::{CameraInfo, Image};
 
-/// Inputs tried, printed per target for scripts/fuzz-long.sh.
-struct Tried(&'static str, std::sync::atomic::AtomicU64);
-
-impl Tried {
-    const fn new(target: &'static str) -> Self {
-        Self(target, std::sync::atomic::AtomicU64::new(0))
-    }
-    fn one(&self) {
-        self.1.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-    }
-}
-
-impl Drop for Tried {
-    fn drop(&mut self) {
-        eprintln!(
-            "fuzz-inputs {} {}",
-            self.0,
-            self.1.load(std::sync::atomic::Ordering::Relaxed)
-        );
-    }
-}
+use scoop_bag::fuzz::InputCounter as Tried;
 
 fn runner(default: u32) -> TestRunner {
     let cases = std::env::var("SCOOP_FUZZ_CASES")
