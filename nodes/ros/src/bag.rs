@@ -158,7 +158,11 @@ pub struct PlayReport {
 /// until `shutdown`). A topic selected by name must be in the bag with a
 /// type the suite knows; with all topics, unknown types are skipped and
 /// reported. A message that does not decode as its type fails the
-/// playback with the topic and message index.
+/// playback with the topic and message index. Paces on a tokio worker
+/// (`block_in_place`): call it on a multi-thread runtime, as every node and
+/// the CLI run. With `clock` and `loop_playback`, /clock jumps back at each
+/// pass; the suite's nodes on use_sim_time ignore that (SuiteClock only
+/// runs forward), so a looped bag feeds them once per clock's worth.
 pub async fn play(
     node: &mut SuiteNode,
     bag: &Bag,
