@@ -127,9 +127,6 @@ fn frame_in_bag(bag: &Path, stamp_ns: i64) -> (scoop_core::RgbdFrame, Isometry3<
 /// captures: the node's patches equal the library's of the bag's frame.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn a_played_bag_feeds_the_perception_node() {
-    use scoop_perception::observation::{grid_poses, TrayObserver};
-    use scoop_perception::{to_patch_batch, PerceptionConfig};
-
     support::require_private_network();
     let _alone = support::timing_sensitive();
     support::init_logging();
@@ -178,22 +175,10 @@ async fn a_played_bag_feeds_the_perception_node() {
             .expect("the captured observation's PatchBatch");
 
         let (frame, pose) = frame_in_bag(&bag, response.stamp.as_nanos());
-        let root = support::repo_root();
-        let config = PerceptionConfig::load(&root.join("config/perception.yaml")).unwrap();
-        let scoop: scoop_core::ScoopConfig =
-            scoop_core::ParamFile::load(&root.join("config/scoop.yaml"))
-                .unwrap()
-                .get("/scoop/test", "scoop")
-                .unwrap();
-        let grid = scoop_core::ActionGrid::new(&scoop.action_grid, &scoop.stiffness).unwrap();
-        let node_config: scoop_perception::node_config::PerceptionNodeConfig =
-            scoop_core::config::load_yaml_section(&root.join("config/loop.yaml"), "perception")
-                .unwrap();
-        let mut observer = TrayObserver::new(config, grid_poses(&grid), node_config.recrop);
-        let (observation, _) = observer.observe(&frame, &pose);
-        let expected = to_patch_batch(
-            &observation.patches,
-            observer.poses(),
+        let grid = support::shipped_grid();
+        let expected = support::library_patch_batch(
+            &frame,
+            &pose,
             batch.header.clone(),
             response.observation_id,
         );

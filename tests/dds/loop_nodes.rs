@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::time::Duration;
 
 use nalgebra::{Isometry3, Matrix3, Rotation3, Translation3, UnitQuaternion};
-use scoop_core::{ActionGrid, CameraIntrinsics, ParamFile, ScoopConfig};
+use scoop_core::{ActionGrid, CameraIntrinsics};
 use scoop_msgs::msg::{EpisodeStatus, PatchBatch, ScoopPredictions, ScoopResult};
 use scoop_msgs::sensor_msgs::{CameraInfo, Image};
 use scoop_msgs::srv::{
@@ -21,11 +21,7 @@ use scoop_ros::{qos, DiscoveryRange, RosEnvironment, SuiteNode};
 use scoop_system_tests as support;
 
 fn test_grid() -> ActionGrid {
-    let scoop: ScoopConfig = ParamFile::load(&support::repo_root().join("config/scoop.yaml"))
-        .unwrap()
-        .get("/scoop/test", "scoop")
-        .unwrap();
-    ActionGrid::new(&scoop.action_grid, &scoop.stiffness).unwrap()
+    support::shipped_grid()
 }
 
 /// A camera 1 m above the tray's centre looking straight down.
@@ -264,8 +260,6 @@ async fn the_perception_node_skips_bad_frames_and_says_why() {
 /// perception library makes of the same frame.
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn an_rclpy_camera_driver_feeds_the_perception_node() {
-    use scoop_perception::observation::{grid_poses, TrayObserver};
-    use scoop_perception::{to_patch_batch, PerceptionConfig};
     use scoop_ros::camera;
 
     support::require_private_network();
@@ -347,23 +341,9 @@ async fn an_rclpy_camera_driver_feeds_the_perception_node() {
 
     // The driver's pose (rclpy_peer.py camera-driver).
     let pose = camera_over_the_tray();
-    let config =
-        PerceptionConfig::load(&support::repo_root().join("config/perception.yaml")).unwrap();
     let grid = test_grid();
-    let node_config: scoop_perception::node_config::PerceptionNodeConfig =
-        scoop_core::config::load_yaml_section(
-            &support::repo_root().join("config/loop.yaml"),
-            "perception",
-        )
-        .unwrap();
-    let mut observer = TrayObserver::new(config, grid_poses(&grid), node_config.recrop);
-    let (observation, _) = observer.observe(frame, &pose);
-    let expected = to_patch_batch(
-        &observation.patches,
-        observer.poses(),
-        batch.header.clone(),
-        response.observation_id,
-    );
+    let expected =
+        support::library_patch_batch(frame, &pose, batch.header.clone(), response.observation_id);
     assert_eq!(
         (batch.x.len(), batch.rows, batch.cols),
         (grid.patch_count(), expected.rows, expected.cols)

@@ -268,3 +268,39 @@ impl<T> Drop for Heard<T> {
         self.task.abort();
     }
 }
+
+/// The shipped action grid (config/scoop.yaml).
+pub fn shipped_grid() -> scoop_core::ActionGrid {
+    let scoop: scoop_core::ScoopConfig =
+        scoop_core::ParamFile::load(&repo_root().join("config/scoop.yaml"))
+            .expect("config/scoop.yaml loads")
+            .get("/scoop/test", "scoop")
+            .expect("its scoop section");
+    scoop_core::ActionGrid::new(&scoop.action_grid, &scoop.stiffness).expect("a valid grid")
+}
+
+/// The PatchBatch the perception library makes of `frame` seen from
+/// `pose` as an episode's first observation, with the shipped config: what
+/// the perception node must publish for it.
+pub fn library_patch_batch(
+    frame: &scoop_core::RgbdFrame,
+    pose: &nalgebra::Isometry3<f64>,
+    header: scoop_msgs::std_msgs::Header,
+    observation_id: u64,
+) -> scoop_msgs::msg::PatchBatch {
+    use scoop_perception::observation::{grid_poses, TrayObserver};
+    let root = repo_root();
+    let config = scoop_perception::PerceptionConfig::load(&root.join("config/perception.yaml"))
+        .expect("config/perception.yaml loads");
+    let node_config: scoop_perception::node_config::PerceptionNodeConfig =
+        scoop_core::config::load_yaml_section(&root.join("config/loop.yaml"), "perception")
+            .expect("config/loop.yaml's perception section");
+    let mut observer = TrayObserver::new(config, grid_poses(&shipped_grid()), node_config.recrop);
+    let (observation, _) = observer.observe(frame, pose);
+    scoop_perception::to_patch_batch(
+        &observation.patches,
+        observer.poses(),
+        header,
+        observation_id,
+    )
+}
