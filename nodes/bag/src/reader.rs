@@ -21,6 +21,19 @@ pub struct BagMessage<'a> {
     pub data: &'a [u8],
 }
 
+impl BagMessage<'_> {
+    /// An error about this message of the bag at `path`, naming its topic
+    /// and index.
+    pub fn error(&self, path: &Path, reason: impl ToString) -> BagError {
+        BagError::Message {
+            path: path.to_path_buf(),
+            topic: self.topic.to_string(),
+            index: self.index,
+            reason: reason.to_string(),
+        }
+    }
+}
+
 /// Which topics a read passes on.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub enum TopicFilter {
@@ -56,6 +69,9 @@ pub struct Bag {
     files: Vec<PathBuf>,
     topics: Vec<TopicInfo>,
     metadata: Option<BagMetadata>,
+    /// The files' schemas, read on first use (`check_schema` of every
+    /// topic without a type hash needs them).
+    schemas: std::sync::OnceLock<HashMap<String, (String, String)>>,
 }
 
 impl Bag {
@@ -128,6 +144,7 @@ impl Bag {
                 files,
                 topics,
                 metadata: Some(metadata),
+                schemas: Default::default(),
             });
         }
         if !path.exists() {
@@ -152,6 +169,7 @@ impl Bag {
             kind,
             files,
             metadata: None,
+            schemas: Default::default(),
         })
     }
 
@@ -266,7 +284,10 @@ impl Bag {
     }
 
     /// Type name -> (schema encoding, text) as the storage files carry them.
-    pub fn schemas(&self) -> Result<HashMap<String, (String, String)>, BagError> {
+    pub fn schemas(&self) -> Result<&HashMap<String, (String, String)>, BagError> {
+        if let Some(s) = self.schemas.get() {
+            return Ok(s);
+        }
         let mut out = HashMap::new();
         for f in &self.files {
             let s = match self.kind {
@@ -277,7 +298,7 @@ impl Bag {
                 out.entry(k).or_insert(v);
             }
         }
-        Ok(out)
+        Ok(self.schemas.get_or_init(|| out))
     }
 
     /// Passes every message on a topic `filter` takes to `f`, file by file

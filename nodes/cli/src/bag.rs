@@ -8,7 +8,7 @@ use anyhow::{Context, Result};
 use clap::Subcommand;
 use scoop_bag::{Bag, BagWriter, TopicFilter};
 use scoop_ros::bag::{play, record, PlayOptions, RecordOptions};
-use scoop_ros::{RosEnvironment, ShutdownSignal, SuiteNode};
+use scoop_ros::runner::NodeRuntime;
 
 #[derive(Subcommand)]
 pub enum BagCommand {
@@ -83,15 +83,10 @@ pub fn run(command: BagCommand) -> Result<()> {
                 delay_s: delay,
             };
             crate::runtime()?.block_on(async move {
-                let env = RosEnvironment::from_env()?;
-                let mut node = SuiteNode::new(
-                    &env,
-                    "/",
-                    &format!("scoop_bag_player_{}", std::process::id()),
-                )?;
-                let shutdown = ShutdownSignal::from_os_signals()?;
-                let outcome = play(&mut node, &bag, &options, &shutdown).await;
-                node.shutdown().await;
+                let name = format!("scoop_bag_player_{}", std::process::id());
+                let mut rt = NodeRuntime::start("/", &name, false)?;
+                let outcome = play(&mut rt.node, &bag, &options, &rt.shutdown).await;
+                rt.finish().await;
                 let report =
                     outcome.with_context(|| format!("playing {}", bag.path().display()))?;
                 for (topic, n) in &report.published {
@@ -120,22 +115,17 @@ pub fn run(command: BagCommand) -> Result<()> {
                 exclude,
             };
             crate::runtime()?.block_on(async move {
-                let env = RosEnvironment::from_env()?;
-                let mut node = SuiteNode::new(
-                    &env,
-                    "/",
-                    &format!("scoop_bag_recorder_{}", std::process::id()),
-                )?;
-                let shutdown = ShutdownSignal::from_os_signals()?;
+                let name = format!("scoop_bag_recorder_{}", std::process::id());
+                let mut rt = NodeRuntime::start("/", &name, false)?;
                 if let Some(s) = duration {
-                    let stop = shutdown.clone();
+                    let stop = rt.shutdown.clone();
                     tokio::spawn(async move {
                         tokio::time::sleep(Duration::from_secs_f64(s.max(0.0))).await;
                         stop.request();
                     });
                 }
-                let outcome = record(&mut node, writer, &options, &shutdown).await;
-                node.shutdown().await;
+                let outcome = record(&mut rt.node, writer, &options, &rt.shutdown).await;
+                rt.finish().await;
                 let (report, metadata) =
                     outcome.with_context(|| format!("recording {}", out.display()))?;
                 for (topic, why) in &report.skipped {

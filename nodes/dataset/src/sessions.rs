@@ -48,13 +48,6 @@ pub enum SessionError {
     Bag(#[from] BagError),
     #[error(transparent)]
     Write(#[from] GenerateError),
-    #[error("{}: topic {topic}, message {index}: {reason}", path.display())]
-    Message {
-        path: PathBuf,
-        topic: String,
-        index: u64,
-        reason: String,
-    },
     #[error("{}: {reason}", path.display())]
     Missing { path: PathBuf, reason: String },
 }
@@ -96,12 +89,7 @@ struct Read {
 }
 
 fn decoded<T: RosMessage>(path: &Path, m: &scoop_bag::BagMessage<'_>) -> Result<T, SessionError> {
-    cdr::decode::<T>(m.data).map_err(|e| SessionError::Message {
-        path: path.to_path_buf(),
-        topic: m.topic.to_string(),
-        index: m.index,
-        reason: e.to_string(),
-    })
+    cdr::decode::<T>(m.data).map_err(|e| m.error(path, e).into())
 }
 
 fn read(bag: &Bag) -> Result<Read, SessionError> {
@@ -139,14 +127,8 @@ fn read(bag: &Bag) -> Result<Read, SessionError> {
                         .iter()
                         .filter(|t| t.child_frame_id == CAMERA_FRAME)
                     {
-                        let pose = scoop_ros::convert::transform_from_msg(t).map_err(|e| {
-                            SessionError::Message {
-                                path: path.clone(),
-                                topic: m.topic.to_string(),
-                                index: m.index,
-                                reason: e.to_string(),
-                            }
-                        })?;
+                        let pose = scoop_ros::convert::transform_from_msg(t)
+                            .map_err(|e| SessionError::from(m.error(&path, e)))?;
                         r.camera_pose = Some(pose);
                     }
                 }

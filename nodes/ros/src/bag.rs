@@ -265,12 +265,7 @@ pub async fn play(
                 match publisher.publish_cdr(m.data) {
                     Ok(()) => *report.published.entry(m.topic.to_string()).or_insert(0) += 1,
                     Err(PublishFailure::Decode(e)) => {
-                        decode_error = Some(BagError::Message {
-                            path: bag.path().to_path_buf(),
-                            topic: m.topic.to_string(),
-                            index: m.index,
-                            reason: e.to_string(),
-                        });
+                        decode_error = Some(m.error(bag.path(), e));
                         return ControlFlow::Break(());
                     }
                     Err(PublishFailure::Transport(reason)) => {
