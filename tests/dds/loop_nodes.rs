@@ -35,6 +35,50 @@ fn camera_over_the_tray() -> Isometry3<f64> {
     )
 }
 
+/// Frame `seq` of rclpy_peer.py's camera driver, as its messages would
+/// arrive (camera_pattern there: bgr8 colour varying with u, v and seq;
+/// 16UC1 depth of a floor tilted along u), read by the suite's own
+/// conversion.
+fn camera_driver_frame(seq: u64) -> scoop_core::RgbdFrame {
+    let (w, h) = (160u32, 120u32);
+    let mut bgr = Vec::with_capacity((w * h * 3) as usize);
+    let mut mm = Vec::with_capacity((w * h * 2) as usize);
+    for v in 0..h as u64 {
+        for u in 0..w as u64 {
+            for c in 0..3u64 {
+                bgr.push(((2 * u + 3 * v + 40 * c + seq) % 200 + 20) as u8);
+            }
+            mm.extend_from_slice(&(950 - (u / 4) as u16).to_le_bytes());
+        }
+    }
+    let image = |encoding: &str, step: u32, data: Vec<u8>| Image {
+        height: h,
+        width: w,
+        encoding: encoding.into(),
+        step,
+        data,
+        ..Default::default()
+    };
+    let f = 150.0;
+    let (cx, cy) = ((w - 1) as f64 / 2.0, (h - 1) as f64 / 2.0);
+    let info = CameraInfo {
+        height: h,
+        width: w,
+        distortion_model: "plumb_bob".into(),
+        d: vec![0.0; 5],
+        k: [f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0],
+        r: [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        p: [f, 0.0, cx, 0.0, 0.0, f, cy, 0.0, 0.0, 0.0, 1.0, 0.0],
+        ..Default::default()
+    };
+    scoop_ros::camera::frame_from_messages(
+        &image("bgr8", w * 3, bgr),
+        &image("16UC1", w * 2, mm),
+        &info,
+    )
+    .expect("the driver's pattern is a good frame")
+}
+
 fn env(domain: u16) -> RosEnvironment {
     RosEnvironment {
         domain_id: domain,
@@ -263,9 +307,8 @@ async fn an_rclpy_camera_driver_feeds_the_perception_node() {
     use scoop_ros::camera;
 
     support::require_private_network();
-    // The frame the node took must arrive here too, over best effort: with
-    // the other tests' nodes cropping on both cores beside it, this
-    // reader lost it (seen in a full run). The others hold the lock too.
+    // Best-effort frames lost here when other tests' nodes cropped on both
+    // cores beside it (seen in a full run); the others hold the lock too.
     let _alone = support::timing_sensitive();
     support::init_logging();
     let domain = 99;
@@ -329,11 +372,30 @@ async fn an_rclpy_camera_driver_feeds_the_perception_node() {
     .expect("a capture and the frames around it");
     assert!(response.success, "{response:?}");
     let stamp = response.stamp.as_nanos();
-    let frame = &seen
-        .iter()
-        .find(|(s, _)| *s == stamp)
-        .unwrap_or_else(|| panic!("the captured frame {stamp} among those seen here"))
-        .1;
+    // Which frame the driver stamped so: its own log, which (unlike its
+    // best-effort topics) loses nothing. A frame lost on the way here but
+    // not to the node (seen in a full CI run) is rebuilt from the
+    // driver's pattern; every frame that did arrive must equal its rebuild,
+    // which keeps the rebuild honest.
+    let mut seq_of_stamp = std::collections::HashMap::new();
+    while !seq_of_stamp.contains_key(&stamp) {
+        let line = driver
+            .next_within(support::DELIVERY_TIMEOUT)
+            .await
+            .unwrap_or_else(|| panic!("the driver's log names no frame stamped {stamp}"));
+        if let (Some(n), Some(s)) = (line["published"].as_u64(), line["stamp_ns"].as_i64()) {
+            seq_of_stamp.insert(s, n - 1);
+        }
+    }
+    assert!(!seen.is_empty(), "no camera frame arrived here at all");
+    for (s, frame) in &seen {
+        let Some(&seq) = seq_of_stamp.get(s) else { continue };
+        assert!(
+            *frame == camera_driver_frame(seq),
+            "frame {seq} as received differs from the driver's pattern"
+        );
+    }
+    let frame = &camera_driver_frame(seq_of_stamp[&stamp]);
     let batch: PatchBatch = patches
         .find(|b| b.observation_id == response.observation_id)
         .await
