@@ -389,7 +389,9 @@ async fn an_rclpy_camera_driver_feeds_the_perception_node() {
     }
     assert!(!seen.is_empty(), "no camera frame arrived here at all");
     for (s, frame) in &seen {
-        let Some(&seq) = seq_of_stamp.get(s) else { continue };
+        let Some(&seq) = seq_of_stamp.get(s) else {
+            continue;
+        };
         assert!(
             *frame == camera_driver_frame(seq),
             "frame {seq} as received differs from the driver's pattern"
