@@ -19,7 +19,12 @@
 #      trains SL and kCMD (seed 0, ~3 min on 2 cores) unless models/ has
 #      them, and runs the paper's simulated deployment with both
 #      (reports/demo_eval/).
-# Step 3 records the episode to an MCAP bag in out/demo/bags/ (--no-bag: not).
+# Step 3 records the episode to an MCAP bag in out/demo/bags/ (--no-bag: not)
+# and its Foxglove view (`scoop view`) to out/demo/episodes/<id>/view.mcap.
+# --view also serves that view live on ws://localhost:8765 (config/view.yaml)
+# for Foxglove (layout: docs/foxglove_layout.json); a viewer outside the
+# private namespace cannot reach in, so --view runs on this machine's
+# network as --host-network does.
 # --platform owlat runs step 3 with the Barrett WAM on the OWLAT terrain.
 # Pass --host-network to run steps 2-3 on this machine's network instead, so
 # ROS 2 tools elsewhere can see the topics (respects ROS_DOMAIN_ID and
@@ -40,7 +45,11 @@ for arg in "$@"; do
 done
 
 host_network=0
-for arg in "$@"; do [ "$arg" = --host-network ] && host_network=1; done
+view=0
+for arg in "$@"; do
+  [ "$arg" = --host-network ] && host_network=1
+  if [ "$arg" = --view ]; then view=1; host_network=1; fi
+done
 # --no-bag: do not record the episode.
 record_bag=1
 for arg in "$@"; do [ "$arg" = --no-bag ] && record_bag=0; done
@@ -84,6 +93,18 @@ if [ "$record_bag" = 1 ]; then
   suite_pids+=("$recorder")
   sleep 2
 fi
+# The episode's Foxglove view: recorded next to its summary, live with --view.
+view_args=(--mcap-dir "$suite_out/episodes")
+[ "$view" = 1 ] || view_args+=(--no-server)
+"$scoop" view "${view_args[@]}" >"$suite_out/logs/view.log" 2>&1 &
+viewer=$!
+suite_pids+=("$viewer")
+if [ "$view" = 1 ]; then
+  sleep 1
+  echo "--- Foxglove: open a Foxglove WebSocket connection to $(grep -m1 -o 'ws://[^ ]*' "$suite_out/logs/view.log" || echo ws://127.0.0.1:8765)"
+  echo "    and import docs/foxglove_layout.json; the episode starts in 20 s"
+  sleep 20
+fi
 if "$scoop" episode --episode-id "$episode_id" --threshold "$demo_threshold" --max-attempts 10 \
     --summary "$suite_out/summary.md"; then
   echo "--- the episode reached B"
@@ -94,9 +115,14 @@ if [ -n "$recorder" ]; then
   sleep 1
   kill -TERM "$recorder" 2>/dev/null || true
   wait "$recorder" || true
+  suite_forget "$recorder"
   echo "--- the episode's bag ($bag_dir):"
   "$scoop" bag info "$bag_dir" | head -8
 fi
+kill -TERM "$viewer" 2>/dev/null || true
+wait "$viewer" || true
+suite_forget "$viewer"
+echo "--- the episode's Foxglove view: $suite_out/episodes/$episode_id/view.mcap (open it in Foxglove with docs/foxglove_layout.json)"
 echo "--- score maps per attempt: $suite_out/episodes/*/score_map_*.png; node logs: $suite_out/logs"
 suite_stop
 trap - EXIT

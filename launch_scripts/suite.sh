@@ -42,6 +42,13 @@ suite_stop() {
   suite_pids=()
 }
 
+# A process that ended and was reaped: suite_stop must not signal its pid.
+suite_forget() {
+  local keep=() pid
+  for pid in "${suite_pids[@]}"; do [ "$pid" = "$1" ] || keep+=("$pid"); done
+  suite_pids=("${keep[@]}")
+}
+
 suite_start_node() {
   local name="$1"; shift
   "$SCOOP_BIN/$name" "$@" >"$suite_out/logs/$name.log" 2>&1 &

@@ -237,6 +237,19 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
             .spawn()
             .unwrap(),
     );
+    // The Foxglove view, recording only, as `demo.sh --view` runs it.
+    let view_dir = suite.dir.join("view");
+    let viewer = ChildGuard(
+        suite
+            .scoop_command(&[
+                "view",
+                "--no-server",
+                "--mcap-dir",
+                view_dir.to_str().unwrap(),
+            ])
+            .spawn()
+            .unwrap(),
+    );
     tokio::time::sleep(Duration::from_secs(2)).await;
     let (ok, text) = suite.scoop(&[
         "episode",
@@ -325,6 +338,14 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
     // SIGTERM: the recorder finishes its bag.
     drop(recorder);
     the_recorded_episode_reads_back(&bag_dir, &results);
+    // SIGTERM: the view closes the episode's MCAP file.
+    drop(viewer);
+    let view = support::peer::foxglove_mcap(&view_dir.join("gravel-4/view.mcap"));
+    assert_eq!(
+        support::view::topics_and_schemas(&view["channels"]),
+        support::view::expected_channels()
+    );
+    support::view::check_view(&view, rows.len() as u64);
     let first = results
         .iter()
         .find(|r| r.attempt == 1)

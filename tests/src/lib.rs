@@ -9,6 +9,7 @@ pub mod controller;
 pub mod goldens;
 pub mod peer;
 pub mod rclpy;
+pub mod view;
 
 /// Panics unless this process runs in a network namespace whose only
 /// interface is loopback. DDS tests call this first, so that running them
@@ -130,6 +131,17 @@ where
 /// A child process this test started: stopped with SIGTERM (then killed
 /// after a grace period) when the guard drops, pass or fail.
 pub struct ChildGuard(pub std::process::Child);
+
+impl ChildGuard {
+    /// Waits for the process to end by itself; nothing is signalled after.
+    pub fn wait(self) -> std::process::ExitStatus {
+        let mut me = std::mem::ManuallyDrop::new(self);
+        let status = me.0.wait().expect("wait for a child");
+        // SAFETY: `me` is never used or dropped again.
+        unsafe { std::ptr::drop_in_place(&mut me.0) };
+        status
+    }
+}
 
 impl Drop for ChildGuard {
     fn drop(&mut self) {

@@ -91,3 +91,36 @@ pub fn cyclone_peer(args: &[&str]) -> JsonPeer {
         .args(args);
     JsonPeer::spawn(command, "the Cyclone DDS peer")
 }
+
+/// `foxglove_peer.py <args>` (a Foxglove protocol client and MCAP reader)
+/// with the peers' venv.
+pub fn foxglove_peer(args: &[&str]) -> JsonPeer {
+    let mut command = Command::new(crate::peer_python());
+    command
+        .arg(crate::peer_script("foxglove_peer.py"))
+        .args(args);
+    JsonPeer::spawn(command, "the Foxglove peer")
+}
+
+/// What foxglove_peer.py reads of the view's MCAP file `path`: channels,
+/// messages per topic, the first of each decoded.
+pub fn foxglove_mcap(path: &std::path::Path) -> Value {
+    let out = Command::new(crate::peer_python())
+        .arg(crate::peer_script("foxglove_peer.py"))
+        .arg("mcap")
+        .arg(path)
+        .current_dir(repo_root())
+        .output()
+        .unwrap_or_else(|e| panic!("start foxglove_peer.py: {e}"));
+    let text = String::from_utf8_lossy(&out.stdout);
+    let last = text.lines().last().unwrap_or_default();
+    let value: Value = serde_json::from_str(last)
+        .unwrap_or_else(|e| panic!("foxglove_peer.py mcap {}: {e}: {text}", path.display()));
+    assert!(
+        out.status.success() && value.get("error").is_none(),
+        "foxglove_peer.py mcap {}: {value}; stderr: {}",
+        path.display(),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    value
+}

@@ -6,6 +6,7 @@ mod arm;
 mod bag;
 mod episode;
 mod learn;
+mod view;
 
 use std::path::PathBuf;
 use std::time::Duration;
@@ -86,6 +87,10 @@ enum Command {
     /// Run one adaptive episode through the planner node (RunEpisode),
     /// printing each attempt and the per-attempt table.
     Episode(episode::EpisodeArgs),
+    /// A live Foxglove view of the node suite's episodes (WebSocket server
+    /// for Foxglove, MCAP per episode): what the robot saw, the tray map,
+    /// the score map, the chosen scoop and path, the scoop tip, the results.
+    View(view::BridgeArgs),
     /// The volume node's calibration.
     #[command(subcommand)]
     Volume(VolumeCommand),
@@ -257,6 +262,14 @@ enum BenchCommand {
         checkpoint: PathBuf,
         #[arg(long, default_value = "reports/bench_loop.md")]
         out: PathBuf,
+        /// Attempts per terrain (B out of reach).
+        #[arg(long, default_value_t = 6)]
+        attempts: u32,
+        /// Only the first N of the benchmark's five terrains.
+        #[arg(long, default_value_t = 5)]
+        terrains: usize,
+        #[command(flatten)]
+        view: view::ViewArgs,
     },
     /// Physics scoops/s, rendered frames/s, patch cropping, full dataset time.
     Sim {
@@ -495,6 +508,7 @@ fn run(cli: Cli) -> Result<()> {
         }
         Command::Execute(args) => arm::execute(args),
         Command::Episode(args) => episode::episode(args),
+        Command::View(args) => view::bridge(args),
         Command::Volume(VolumeCommand::Calibrate(args)) => episode::calibrate(args),
         Command::Train(args) => learn::train(args),
         Command::Eval(command) => learn::eval(command),
@@ -528,12 +542,15 @@ fn run(cli: Cli) -> Result<()> {
             println!("{md}");
             Ok(())
         }
-        Command::Bench(BenchCommand::Loop { config, platform, checkpoint, out }) => {
+        Command::Bench(BenchCommand::Loop { config, platform, checkpoint, out, attempts, terrains, view }) => {
             let (scoop, grid) = config.load()?;
             let platform = std::sync::Arc::new(scoop_controller::Platform::load(&platform, std::path::Path::new("."))?);
             let sim = scoop_eval::rollout::SimLoop::load_sim_params(std::path::Path::new("config/sim_node.yaml"))?;
             let loop_config = scoop_eval::rollout::LoopConfig::load(std::path::Path::new("config/loop.yaml"))?;
-            let terrains = [("sand", 1), ("sand", 2), ("gravel", 4), ("pebbles", 7), ("mulch", 8)];
+            let all = [("sand", 1), ("sand", 2), ("gravel", 4), ("pebbles", 7), ("mulch", 8)];
+            anyhow::ensure!((1..=all.len()).contains(&terrains), "--terrains {terrains}: must be within [1, {}]", all.len());
+            anyhow::ensure!(attempts >= 1, "--attempts {attempts}: must be at least 1");
+            let view = view.start(platform.config.tray.size)?;
             let report = scoop_eval::rollout::bench(
                 std::path::Path::new("config"),
                 &checkpoint,
@@ -542,9 +559,11 @@ fn run(cli: Cli) -> Result<()> {
                 &scoop.trajectory,
                 &sim,
                 &loop_config,
-                &terrains,
-                6,
+                &all[..terrains],
+                attempts,
+                view.clone(),
             )?;
+            view::finish(view);
             write_file(&out, &report)?;
             println!("{report}");
             Ok(())

@@ -21,7 +21,8 @@ use scoop_perception::observation::{
 use scoop_perception::volume::{measure_volume, EmptyScoop, VolumeLimits};
 use scoop_perception::{HeightmapConfig, TrayHeightmap};
 use scoop_planner::episode::{Observed, Predicted};
-use scoop_planner::{LoopError, PlannedScoop, PlannerConfig, ScoopLoop};
+use scoop_planner::{EpisodeGoal, LoopError, PlannedScoop, PlannerConfig, ScoopLoop};
+use scoop_view::EpisodeView;
 
 /// config/loop.yaml as a whole: each node loads its own section, the
 /// in-process episode needs them all.
@@ -71,6 +72,13 @@ pub struct SimLoop {
     pub pictures: Option<Vec<crate::trial_figure::AttemptPicture>>,
     /// The last capture's tray map in colour, while pictures are kept.
     seen: Option<TrayHeightmap>,
+    /// A Foxglove view of the episode (`with_view`).
+    view: Option<Arc<EpisodeView>>,
+    grid: ActionGrid,
+    /// ns the view's clock runs ahead of the wall clock: the simulated
+    /// time of the executions so far (in process they take milliseconds),
+    /// so the view replays a scoop at its own pace.
+    view_ahead_ns: u64,
 }
 
 /// Where one in-process capture's time went, in seconds: what the
@@ -131,7 +139,27 @@ impl SimLoop {
             capture_parts: vec![],
             pictures: None,
             seen: None,
+            view: None,
+            grid: grid.clone(),
+            view_ahead_ns: 0,
         })
+    }
+
+    /// Shows the episode in a Foxglove view: each observation's frame and
+    /// tray map, the chosen scoop, the scoop tip while it executes, each
+    /// attempt's score map and result. Only queues work for the view's
+    /// own thread.
+    pub fn with_view(mut self, view: Arc<EpisodeView>) -> Self {
+        self.view = Some(view);
+        self
+    }
+
+    fn view_now(&self) -> u64 {
+        let wall = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(0);
+        wall + self.view_ahead_ns
     }
 
     fn robot(world: &SimWorld, platform: &Platform, sim: &SimNodeParams) -> SimRobot {
@@ -156,17 +184,23 @@ impl SimLoop {
 
 impl ScoopLoop for SimLoop {
     async fn attempted(&mut self, report: &scoop_planner::episode::AttemptReport<'_>) {
+        if let Some(view) = &self.view {
+            view.attempt(self.view_now(), &self.grid, report);
+        }
         if let Some(pictures) = &mut self.pictures {
             let seen = self.seen.take().unwrap_or_else(|| report.map.clone());
             pictures.push(crate::trial_figure::AttemptPicture::of(report, seen));
         }
     }
 
-    async fn start(&mut self, episode_id: &str) -> Result<(), LoopError> {
+    async fn start(&mut self, goal: &EpisodeGoal) -> Result<(), LoopError> {
         self.observer.reset();
         self.last_observation = None;
+        if let Some(view) = &self.view {
+            view.episode(self.view_now(), &goal.episode_id, goal.threshold_cm3);
+        }
         if let Some(p) = &mut self.predictor {
-            p.start_episode(episode_id)
+            p.start_episode(&goal.episode_id)
                 .map_err(|e| LoopError::step("model", e))?;
         }
         Ok(())
@@ -217,6 +251,12 @@ impl ScoopLoop for SimLoop {
             lap(&mut parts.features_s);
         }
         self.capture_parts.push(parts);
+        if let Some(view) = &self.view {
+            // Moved, not copied: the view's thread does the rest.
+            let t = self.view_now();
+            view.observation(t, frame, Some(pose));
+            view.tray_map(t, observation.map);
+        }
         Ok(Observed {
             observation_id: id,
             map,
@@ -262,13 +302,24 @@ impl ScoopLoop for SimLoop {
     ) -> Result<(ScoopStatus, String), LoopError> {
         // What the controller announces on /scoop/executing_trajectory.
         self.robot.contact.gains = planned.action.gains;
+        let start = self.view_now();
+        if let Some(view) = &self.view {
+            let path = scoop_view::tool_path(&planned.trajectory.poses);
+            view.chosen(start, planned.action, path);
+        }
+        let view = self.view.clone();
         let run = in_process::execute(
             &self.platform,
             &mut self.world,
             &mut self.robot,
             &planned.trajectory,
-            |_, _, _, _, _| {},
+            |_, _, state, sim_s, _| {
+                if let Some(view) = &view {
+                    view.tip(start + (sim_s * 1e9) as u64, state.tip);
+                }
+            },
         );
+        self.view_ahead_ns += (run.seconds * 1e9) as u64;
         Ok((run.result.outcome, run.result.reason))
     }
 
@@ -342,9 +393,10 @@ pub fn bench(
     config: &LoopConfig,
     terrains: &[(&str, u64)],
     attempts: u32,
+    view: Option<Arc<EpisodeView>>,
 ) -> Result<String, LoopError> {
     use scoop_planner::episode::{timings_markdown, AttemptTimings};
-    use scoop_planner::{run_episode, EpisodeGoal, Policy};
+    use scoop_planner::{run_episode, Policy};
     let mut all: Vec<AttemptTimings> = vec![];
     let mut first: Vec<AttemptTimings> = vec![];
     let mut later: Vec<AttemptTimings> = vec![];
@@ -362,6 +414,9 @@ pub fn bench(
         let predictor =
             predictor_from_checkpoint(checkpoint_dir, grid, config.model.keep_observations, None)?;
         let mut lp = SimLoop::new(world, platform.clone(), grid, Some(predictor), sim, config)?;
+        if let Some(v) = &view {
+            lp = lp.with_view(v.clone());
+        }
         let goal = EpisodeGoal {
             episode_id: format!("bench-{material}-{seed}"),
             threshold_cm3: 1e9,
@@ -399,9 +454,13 @@ pub fn bench(
     }
     let median = |of: &[AttemptTimings], f: &dyn Fn(&AttemptTimings) -> f64| median_of(of, f) * 1e3;
     let mut md = format!(
-        "# The adaptive loop in one process\n\n`scoop bench loop`: kCMD (UCB, gamma {}) episodes on the simulator, {attempts} attempts each (B out of reach); {} attempts. The same libraries and encodings as the nodes (PatchBatch and height map through their messages), no transport.\n\n",
+        "# The adaptive loop in one process\n\n`scoop bench loop`: kCMD (UCB, gamma {}) episodes on the simulator, {attempts} attempts each (B out of reach); {} attempts. The same libraries and encodings as the nodes (PatchBatch and height map through their messages), no transport. Foxglove view: {}.\n\n",
         config.planner.ucb_gamma,
-        all.len()
+        all.len(),
+        match &view {
+            Some(v) => format!("on ({} updates dropped)", v.dropped()),
+            None => "off".into(),
+        }
     );
     md.push_str(&lines);
     md.push_str("\nMedian per attempt, ms. Frame: rendering it (the camera's time, not the decision's). From the frame: capture (tray map, the patches over moved ground cropped again, PatchBatch encode + decode, the model's tensors and CNN features of the changed patches), predict (11,520 actions), plan (scores + feasibility); decision = capture + predict + plan (target <= 40 ms).\n\n| attempts | n | frame | capture | predict | plan | decision |\n|---|---|---|---|---|---|---|\n");

@@ -54,8 +54,9 @@ pub struct Predicted {
 /// The world side of an episode.
 #[allow(async_fn_in_trait)]
 pub trait ScoopLoop {
-    /// A new episode: the model's support set starts empty.
-    async fn start(&mut self, episode_id: &str) -> Result<(), LoopError>;
+    /// A new episode (`goal.episode_id`): the model's support set starts
+    /// empty.
+    async fn start(&mut self, goal: &EpisodeGoal) -> Result<(), LoopError>;
     /// A fresh observation for `attempt`, taken with the arm out of the
     /// camera's view. `complete`: the model must be sent every patch, not
     /// only those changed since the last observation (it missed that one).
@@ -168,7 +169,7 @@ pub async fn run_episode<L: ScoopLoop>(
     goal: &EpisodeGoal,
 ) -> Result<EpisodeOutcome, LoopError> {
     let mut rng: ChaCha8Rng = episode_rng(config.random_seed, &goal.episode_id);
-    world.start(&goal.episode_id).await?;
+    world.start(goal).await?;
     let mut records: Vec<ScoopRecord> = Vec::new();
     // What the controller could not carry out from where the arm was:
     // choosing it again would fail the same way.
@@ -396,7 +397,7 @@ mod tests {
     }
 
     impl ScoopLoop for Flaky {
-        async fn start(&mut self, _: &str) -> Result<(), LoopError> {
+        async fn start(&mut self, _: &EpisodeGoal) -> Result<(), LoopError> {
             Ok(())
         }
         async fn capture(&mut self, attempt: u32, complete: bool) -> Result<Observed, LoopError> {

@@ -149,7 +149,7 @@ fn warn_unsent<E: std::fmt::Debug>(what: &str, r: Result<(), E>) {
 }
 
 impl ScoopLoop for DdsLoop<'_> {
-    async fn start(&mut self, _episode_id: &str) -> Result<(), LoopError> {
+    async fn start(&mut self, _goal: &EpisodeGoal) -> Result<(), LoopError> {
         // The model node starts an empty support set on a new episode id.
         self.status(EpisodeStatus::STATE_IDLE, "starting").await;
         Ok(())
