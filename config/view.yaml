@@ -6,6 +6,6 @@ view:
   port: 8765        # Foxglove's default; 0 picks a free port (printed)
   tip_hz: 20.0      # scoop tip poses and /tf forwarded at most this often
   # Work the view's thread may hold before it drops some (it never makes
-  # the loop wait): an attempt queues about ten jobs, an execution one per
-  # tip pose.
-  queue: 256
+  # the loop wait; it runs on idle CPU time only): an attempt queues about
+  # ten jobs, and its execution one per tip pose (~200 at 20 Hz).
+  queue: 1024

@@ -129,8 +129,11 @@ pub struct BridgeArgs {
     duration: Option<f64>,
 }
 
-/// `scoop view`: the suite's topics, as they come, into the view.
+/// `scoop view`: the suite's topics, as they come, into the view. The
+/// whole process runs on idle CPU time only: every thread it starts
+/// inherits the main thread's scheduling.
 pub fn bridge(args: BridgeArgs) -> Result<()> {
+    scoop_view::yield_to_the_loop();
     let platform = scoop_controller::Platform::load(&args.platform, Path::new("."))
         .with_context(|| format!("loading platform {}", args.platform.display()))?;
     let perception = PerceptionConfig::load(&args.perception)?;

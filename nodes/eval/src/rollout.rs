@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use scoop_controller::Platform;
 use scoop_core::config::{load_yaml_section, ConfigError};
-use scoop_core::{ActionGrid, ScoopRecord, ScoopStatus, ScoopTrajectoryParams};
+use scoop_core::{ActionGrid, RgbdFrame, ScoopRecord, ScoopStatus, ScoopTrajectoryParams};
 use scoop_model::checkpoint;
 use scoop_model::serving::ModelNodeConfig;
 use scoop_model::serving::{GridActions, GridPredictor};
@@ -75,6 +75,10 @@ pub struct SimLoop {
     /// A Foxglove view of the episode (`with_view`).
     view: Option<Arc<EpisodeView>>,
     grid: ActionGrid,
+    /// The last capture's frame, camera pose and colour tray map, shown
+    /// once the decision is made (the view's work must not share the CPU
+    /// with the decision's).
+    view_pending: Option<(RgbdFrame, nalgebra::Isometry3<f64>, TrayHeightmap)>,
     /// ns the view's clock runs ahead of the wall clock: the simulated
     /// time of the executions so far (in process they take milliseconds),
     /// so the view replays a scoop at its own pace.
@@ -140,6 +144,7 @@ impl SimLoop {
             pictures: None,
             seen: None,
             view: None,
+            view_pending: None,
             grid: grid.clone(),
             view_ahead_ns: 0,
         })
@@ -251,11 +256,9 @@ impl ScoopLoop for SimLoop {
             lap(&mut parts.features_s);
         }
         self.capture_parts.push(parts);
-        if let Some(view) = &self.view {
-            // Moved, not copied: the view's thread does the rest.
-            let t = self.view_now();
-            view.observation(t, frame, Some(pose));
-            view.tray_map(t, observation.map);
+        if self.view.is_some() {
+            // Moved, not copied.
+            self.view_pending = Some((frame, pose, observation.map));
         }
         Ok(Observed {
             observation_id: id,
@@ -304,6 +307,10 @@ impl ScoopLoop for SimLoop {
         self.robot.contact.gains = planned.action.gains;
         let start = self.view_now();
         if let Some(view) = &self.view {
+            if let Some((frame, pose, map)) = self.view_pending.take() {
+                view.observation(start, frame, Some(pose));
+                view.tray_map(start, map);
+            }
             let path = scoop_view::tool_path(&planned.trajectory.poses);
             view.chosen(start, planned.action, path);
         }

@@ -8,8 +8,8 @@
 //! `EpisodeView` takes the suite's own types (frames, tray maps, actions,
 //! records), so the in-process loop and the DDS bridge (`scoop view`)
 //! feed it the same way. Its methods only queue work for the view's
-//! thread (lowered priority, bounded queue, dropping rather than
-//! waiting): the loop never waits for the view.
+//! thread (scheduled only on idle CPU time, bounded queue, dropping
+//! rather than waiting): the loop never waits for the view.
 
 pub mod config;
 pub mod scene;
@@ -530,7 +530,7 @@ struct Worker {
 
 impl Worker {
     fn run(mut self, jobs: Receiver<Job>) {
-        lower_this_threads_priority();
+        yield_to_the_loop();
         for job in jobs {
             self.show(job);
         }
@@ -721,13 +721,18 @@ fn sanitized(id: &str) -> String {
     }
 }
 
-/// The view yields to the loop: its thread runs at nice 10 (Linux sets
-/// a nice value per thread).
-fn lower_this_threads_priority() {
-    // SAFETY: plain syscalls on this thread's own id.
+/// The view yields to the loop: this thread (and threads it starts)
+/// runs only on CPU time nothing else wants (SCHED_IDLE; nice 19 where
+/// that is refused). Linux schedules threads, so only the caller's
+/// thread changes.
+pub fn yield_to_the_loop() {
+    // SAFETY: plain syscalls on the calling thread (pid 0 / its own tid).
     unsafe {
-        let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
-        libc::setpriority(libc::PRIO_PROCESS, tid, 10);
+        let param = libc::sched_param { sched_priority: 0 };
+        if libc::sched_setscheduler(0, libc::SCHED_IDLE, &param) != 0 {
+            let tid = libc::syscall(libc::SYS_gettid) as libc::id_t;
+            libc::setpriority(libc::PRIO_PROCESS, tid, 19);
+        }
     }
 }
 
