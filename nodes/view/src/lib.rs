@@ -159,6 +159,8 @@ pub struct EpisodeView {
     dropped: AtomicU64,
     tip_period_ns: u64,
     last_tip_ns: AtomicU64,
+    /// The server's own runtime (`start_blocking`).
+    runtime: Option<tokio::runtime::Runtime>,
 }
 
 impl EpisodeView {
@@ -188,28 +190,39 @@ impl EpisodeView {
         Self::with(config, sinks, tray_size, ctx, channels, subscribed, server)
     }
 
-    /// The same from code that runs no tokio runtime (the SDK starts its
-    /// own for the server). Panics inside an async context: use `start`.
+    /// The same from code that runs no tokio runtime: the server runs on
+    /// one thread of its own, on idle CPU time like the view's thread.
+    /// Panics inside an async context: use `start`.
     pub fn start_blocking(
         config: &ViewConfig,
         sinks: &ViewSinks,
         tray_size: [f64; 3],
     ) -> Result<Self, ViewError> {
         let (ctx, channels, subscribed) = Self::context();
+        let mut runtime = None;
         let server = if sinks.serve {
-            Some(
-                Self::server(config, &ctx, &subscribed)
-                    .start_blocking()
-                    .map_err(|source| ViewError::Server {
-                        host: config.host.clone(),
-                        port: config.port,
-                        source,
-                    })?,
-            )
+            let rt = tokio::runtime::Builder::new_multi_thread()
+                .worker_threads(1)
+                .thread_name("scoop-view-server")
+                .on_thread_start(yield_to_the_loop)
+                .enable_all()
+                .build()
+                .map_err(ViewError::Thread)?;
+            let server = rt
+                .block_on(Self::server(config, &ctx, &subscribed).start())
+                .map_err(|source| ViewError::Server {
+                    host: config.host.clone(),
+                    port: config.port,
+                    source,
+                })?;
+            runtime = Some(rt);
+            Some(server)
         } else {
             None
         };
-        Self::with(config, sinks, tray_size, ctx, channels, subscribed, server)
+        let mut view = Self::with(config, sinks, tray_size, ctx, channels, subscribed, server)?;
+        view.runtime = runtime;
+        Ok(view)
     }
 
     fn context() -> (Arc<Context>, Channels, Arc<Subscribed>) {
@@ -272,6 +285,7 @@ impl EpisodeView {
             dropped: AtomicU64::new(0),
             tip_period_ns: (1e9 / config.tip_hz) as u64,
             last_tip_ns: AtomicU64::new(0),
+            runtime: None,
         })
     }
 
@@ -417,6 +431,9 @@ impl EpisodeView {
                 std::thread::sleep(grace);
             }
             drop(server.stop());
+        }
+        if let Some(rt) = self.runtime.take() {
+            rt.shutdown_background();
         }
     }
 
