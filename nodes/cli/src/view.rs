@@ -199,32 +199,17 @@ async fn follow(rt: &mut NodeRuntime, view: &EpisodeView, cell: f64) -> Result<(
     let statuses = node.subscription::<EpisodeStatus>(topics::EPISODE_STATUS, latched())?;
     let tf = node.subscription::<TfMessage>(topics::TF, qos::default_qos())?;
     let tf_static = node.subscription::<TfMessage>(topics::TF_STATIC, latched())?;
-    let streams = (
-        colours.async_stream(),
-        depths.async_stream(),
-        infos.async_stream(),
-        heights.async_stream(),
-        map_colours.async_stream(),
-        scores.async_stream(),
-        trajectories.async_stream(),
-        results.async_stream(),
-        statuses.async_stream(),
-        tf.async_stream(),
-        tf_static.async_stream(),
-    );
-    let (
-        colours,
-        depths,
-        infos,
-        heights,
-        map_colours,
-        scores,
-        trajectories,
-        results,
-        statuses,
-        tf,
-        tf_static,
-    ) = streams;
+    let colours = colours.async_stream();
+    let depths = depths.async_stream();
+    let infos = infos.async_stream();
+    let heights = heights.async_stream();
+    let map_colours = map_colours.async_stream();
+    let scores = scores.async_stream();
+    let trajectories = trajectories.async_stream();
+    let results = results.async_stream();
+    let statuses = statuses.async_stream();
+    let tf = tf.async_stream();
+    let tf_static = tf_static.async_stream();
     futures::pin_mut!(
         colours,
         depths,

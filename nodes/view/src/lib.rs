@@ -572,13 +572,7 @@ impl Worker {
                         log::warn!("view: not recording this episode: {e}");
                     }
                 }
-                self.channels.scene.log_with_time(
-                    &SceneUpdate {
-                        deletions: vec![],
-                        entities: vec![scene::tray_entity(t, self.tray_size)],
-                    },
-                    t,
-                );
+                self.scene(t, scene::tray_entity(t, self.tray_size));
                 self.channels.log.log_with_time(
                     &scene::log_line(
                         t,
@@ -602,15 +596,7 @@ impl Worker {
                 c.depth.log_with_time(&depth, t);
                 c.calibration.log_with_time(&scene::calibration(t, &k), t);
                 if let Some(pose) = tray_from_camera {
-                    c.tf.log_with_time(
-                        &scene::transforms(vec![scene::transform(
-                            t,
-                            frames::TRAY,
-                            frames::CAMERA_COLOR_OPTICAL,
-                            &pose,
-                        )]),
-                        t,
-                    );
+                    self.transform(t, frames::CAMERA_COLOR_OPTICAL, &pose);
                 }
             }
             Job::TrayMap { t, map } => {
@@ -619,13 +605,7 @@ impl Worker {
                 c.tray_height.log_with_time(&height, t);
                 c.terrain.log_with_time(&scene::terrain_grid(t, &map), t);
                 // Again with every map: a viewer that joins late gets it.
-                c.scene.log_with_time(
-                    &SceneUpdate {
-                        deletions: vec![],
-                        entities: vec![scene::tray_entity(t, self.tray_size)],
-                    },
-                    t,
-                );
+                self.scene(t, scene::tray_entity(t, self.tray_size));
                 self.map = Some(map);
             }
             Job::ScoreMap { t, map } => c.score_map.log_with_time(&scene::score_image(t, map), t),
@@ -635,25 +615,11 @@ impl Worker {
                     None => path.iter().map(|p| p[2]).fold(f64::INFINITY, f64::min),
                 };
                 let entity = scene::chosen_entity(t, self.results + 1, &action, surface_z, &path);
-                c.scene.log_with_time(
-                    &SceneUpdate {
-                        deletions: vec![],
-                        entities: vec![entity],
-                    },
-                    t,
-                );
+                self.scene(t, entity);
             }
             Job::Tip { t, tip } => {
                 c.tip.log_with_time(&scene::tip_pose(t, &tip), t);
-                c.tf.log_with_time(
-                    &scene::transforms(vec![scene::transform(
-                        t,
-                        frames::TRAY,
-                        frames::SCOOP_TIP,
-                        &tip,
-                    )]),
-                    t,
-                );
+                self.transform(t, frames::SCOOP_TIP, &tip);
             }
             Job::Transforms { t, list } => {
                 let list = list
@@ -681,6 +647,20 @@ impl Worker {
                 let _ = done.send(());
             }
         }
+    }
+
+    fn scene(&self, t: u64, entity: foxglove::messages::SceneEntity) {
+        let update = SceneUpdate {
+            deletions: vec![],
+            entities: vec![entity],
+        };
+        self.channels.scene.log_with_time(&update, t);
+    }
+
+    /// `child` in the tray frame, on /tf.
+    fn transform(&self, t: u64, child: &str, iso: &Isometry3<f64>) {
+        let one = scene::transforms(vec![scene::transform(t, frames::TRAY, child, iso)]);
+        self.channels.tf.log_with_time(&one, t);
     }
 
     fn open_mcap(&mut self, dir: &Path) -> Result<(), ViewError> {
