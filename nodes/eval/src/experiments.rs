@@ -67,6 +67,96 @@ pub struct DeploymentTrace {
     pub attempts: usize,
     pub chosen: Vec<usize>,
     pub rewards_cm3: Vec<f32>,
+    /// How the scores ranked the untried scoops at each of the first
+    /// `RANKED_ATTEMPTS` attempts (the deployment goes on that far for it
+    /// even after B; `attempts` and `chosen` stop at B).
+    pub ranking: Vec<RankingStep>,
+}
+
+/// Attempts whose ranking a deployment records: every terrain, solved or
+/// not, contributes to each, so they compare methods on the same trials.
+pub const RANKED_ATTEMPTS: usize = 5;
+
+/// How well one attempt's predictions ranked the scoops not yet tried
+/// (the diagnosis of #13: does conditioning improve the top of the
+/// ranking, or only the average fit?).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RankingStep {
+    /// 1-based; the support holds attempt - 1 results.
+    pub attempt: usize,
+    /// Spearman correlation over the untried scoops of the recorded
+    /// volume with the predicted mean, and with the policy's score.
+    pub mean_rho: f64,
+    pub score_rho: f64,
+    /// Share of the untried scoops whose recorded volume the chosen one
+    /// reaches (1: the best left).
+    pub chosen_quantile: f64,
+    /// How many of the 5 best untried scoops (recorded) are among the 5
+    /// best-scored.
+    pub top5_hits: usize,
+}
+
+/// Ranks with ties averaged (1-based).
+fn ranks(v: &[f64]) -> Vec<f64> {
+    let mut order: Vec<usize> = (0..v.len()).collect();
+    order.sort_by(|&a, &b| v[a].total_cmp(&v[b]));
+    let mut r = vec![0.0; v.len()];
+    let mut i = 0;
+    while i < order.len() {
+        let mut j = i;
+        while j + 1 < order.len() && v[order[j + 1]] == v[order[i]] {
+            j += 1;
+        }
+        let rank = (i + j) as f64 / 2.0 + 1.0;
+        for &k in &order[i..=j] {
+            r[k] = rank;
+        }
+        i = j + 1;
+    }
+    r
+}
+
+/// Spearman's rank correlation; NaN where either side is constant.
+pub fn spearman(a: &[f64], b: &[f64]) -> f64 {
+    let (ra, rb) = (ranks(a), ranks(b));
+    let n = ra.len() as f64;
+    let (ma, mb) = (ra.iter().sum::<f64>() / n, rb.iter().sum::<f64>() / n);
+    let (mut sab, mut saa, mut sbb) = (0.0, 0.0, 0.0);
+    for (x, y) in ra.iter().zip(&rb) {
+        sab += (x - ma) * (y - mb);
+        saa += (x - ma).powi(2);
+        sbb += (y - mb).powi(2);
+    }
+    sab / (saa * sbb).sqrt()
+}
+
+/// The ranking of the untried scoops at one attempt.
+fn ranking_step(
+    attempt: usize,
+    untried: &[usize],
+    mean: &[f32],
+    score: &[f64],
+    truth: &[f32],
+    chosen: usize,
+) -> RankingStep {
+    let t: Vec<f64> = untried.iter().map(|&i| truth[i] as f64).collect();
+    let m: Vec<f64> = untried.iter().map(|&i| mean[i] as f64).collect();
+    let s: Vec<f64> = untried.iter().map(|&i| score[i]).collect();
+    let best_by = |v: &[f64]| {
+        let mut order: Vec<usize> = (0..v.len()).collect();
+        order.sort_by(|&a, &b| v[b].total_cmp(&v[a]));
+        order.truncate(5);
+        order
+    };
+    let (true_top, scored_top) = (best_by(&t), best_by(&s));
+    let reached = truth[chosen] as f64;
+    RankingStep {
+        attempt,
+        mean_rho: spearman(&m, &t),
+        score_rho: spearman(&s, &t),
+        chosen_quantile: t.iter().filter(|&&v| v <= reached).count() as f64 / t.len() as f64,
+        top5_hits: scored_top.iter().filter(|i| true_top.contains(i)).count(),
+    }
 }
 
 /// Acquisition score: UCB `mean + gamma std` for adaptive methods, the mean
@@ -96,6 +186,8 @@ pub fn deploy(
     let mut tried = vec![false; n];
     let mut chosen: Vec<usize> = Vec::new();
     let mut rewards = Vec::new();
+    let mut ranking = Vec::new();
+    let mut reached: Option<usize> = None;
     for attempt in 1..=n {
         let support = if chosen.is_empty() {
             Support::empty(&terrain.inputs)
@@ -109,26 +201,47 @@ pub fn deploy(
         };
         let pred = model.predict(&query, &support)?;
         let s = scores(model.method(), &pred.mean_cm3, &pred.std_cm3(), gamma);
-        let best = (0..n)
-            .filter(|&i| !tried[i])
+        let untried: Vec<usize> = (0..n).filter(|&i| !tried[i]).collect();
+        let best = untried
+            .iter()
+            .copied()
             .max_by(|&a, &b| s[a].total_cmp(&s[b]).then(b.cmp(&a)))
             .ok_or_else(|| EvalError::Data(format!("{}: no untried scoop left", terrain.name)))?;
+        if attempt <= RANKED_ATTEMPTS {
+            ranking.push(ranking_step(
+                attempt,
+                &untried,
+                &pred.mean_cm3,
+                &s,
+                &terrain.volume_cm3,
+                best,
+            ));
+        }
         tried[best] = true;
         chosen.push(best);
         let r = terrain.volume_cm3[best];
         rewards.push(r);
-        if r >= terrain.threshold_cm3 {
-            return Ok(DeploymentTrace {
-                attempts: attempt,
-                chosen,
-                rewards_cm3: rewards,
-            });
+        if reached.is_none() && r >= terrain.threshold_cm3 {
+            reached = Some(attempt);
+        }
+        if reached.is_some() && attempt >= RANKED_ATTEMPTS {
+            break;
         }
     }
-    Err(EvalError::Data(format!(
-        "{}: no scoop reached B = {}",
-        terrain.name, terrain.threshold_cm3
-    )))
+    let attempts = reached.ok_or_else(|| {
+        EvalError::Data(format!(
+            "{}: no scoop reached B = {}",
+            terrain.name, terrain.threshold_cm3
+        ))
+    })?;
+    chosen.truncate(attempts);
+    rewards.truncate(attempts);
+    Ok(DeploymentTrace {
+        attempts,
+        chosen,
+        rewards_cm3: rewards,
+        ranking,
+    })
 }
 
 /// How well k-shot predictions fit the query scoops, averaged over draws.
@@ -221,4 +334,36 @@ pub fn prediction_scores(
             within_2sd: p.then_some(t[3]),
         })
         .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spearman_sees_order_only_and_averages_ties() {
+        let a = [1.0, 2.0, 3.0, 4.0];
+        assert!((spearman(&a, &[10.0, 20.0, 35.0, 1000.0]) - 1.0).abs() < 1e-12);
+        assert!((spearman(&a, &[4.0, 3.0, 2.0, 1.0]) + 1.0).abs() < 1e-12);
+        assert_eq!(ranks(&[5.0, 1.0, 5.0, 2.0]), vec![3.5, 1.0, 3.5, 2.0]);
+        assert!(spearman(&a, &[1.0; 4]).is_nan());
+    }
+
+    #[test]
+    fn a_ranking_step_counts_the_best_left_and_the_chosen() {
+        // Scoops 0..8, scoop 0 tried; truth rises with the index, the score
+        // falls with it but for scoop 7.
+        let truth: Vec<f32> = (0..8).map(|i| i as f32).collect();
+        let mean: Vec<f32> = (0..8).map(|i| -(i as f32)).collect();
+        let mut score: Vec<f64> = mean.iter().map(|&m| m as f64).collect();
+        score[7] = 100.0;
+        let untried: Vec<usize> = (1..8).collect();
+        let step = ranking_step(2, &untried, &mean, &score, &truth, 7);
+        assert!((step.mean_rho + 1.0).abs() < 1e-12);
+        assert_eq!(step.chosen_quantile, 1.0, "the best left was chosen");
+        // True top 5: 3..7; scored top 5: 7, 1, 2, 3, 4.
+        assert_eq!(step.top5_hits, 3);
+        let worst = ranking_step(2, &untried, &mean, &score, &truth, 1);
+        assert!((worst.chosen_quantile - 1.0 / 7.0).abs() < 1e-12);
+    }
 }

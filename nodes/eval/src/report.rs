@@ -119,6 +119,43 @@ pub fn calibration_summary(r: &SuiteResults) -> BTreeMap<Method, Vec<Calibration
     out
 }
 
+/// Per method and attempt, means over every (terrain, seed) trial of how
+/// the scores ranked the scoops left (`RankingStep`).
+fn ranking_markdown(r: &SuiteResults) -> String {
+    if r.ranking.is_empty() {
+        return String::new();
+    }
+    let mut by: BTreeMap<(Method, usize), Vec<&crate::experiments::RankingStep>> = BTreeMap::new();
+    for x in &r.ranking {
+        by.entry((x.method, x.step.attempt))
+            .or_default()
+            .push(&x.step);
+    }
+    let mut md = format!(
+        "\n### How the scores rank the scoops left\n\nAt each of the first {} attempts of every deployment (continued past B for this, on all {} trials a method has), over the scoops not yet tried: Spearman correlation of the recorded volumes with the predicted mean and with the policy's score (UCB or greedy), the share of them the chosen scoop's volume reaches (1: the best left), and how many of the 5 best are among the 5 best-scored. Means over trials; attempt 1 is the 0-shot prediction.\n\n| method | attempt | rho(mean) | rho(score) | chosen quantile | top-5 hits |\n|---|---|---|---|---|---|\n",
+        crate::experiments::RANKED_ATTEMPTS,
+        r.deployment
+            .iter()
+            .filter(|d| Some(d.method) == r.deployment.first().map(|f| f.method))
+            .count()
+    );
+    let finite_mean = |v: Vec<f64>| {
+        let f: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();
+        mean(&f)
+    };
+    for ((method, attempt), steps) in &by {
+        let _ = writeln!(
+            md,
+            "| {method} | {attempt} | {:.3} | {:.3} | {:.3} | {:.2} |",
+            finite_mean(steps.iter().map(|s| s.mean_rho).collect()),
+            finite_mean(steps.iter().map(|s| s.score_rho).collect()),
+            mean(&steps.iter().map(|s| s.chosen_quantile).collect::<Vec<_>>()),
+            mean(&steps.iter().map(|s| s.top5_hits as f64).collect::<Vec<_>>()),
+        );
+    }
+    md
+}
+
 pub(crate) fn write(path: &Path, text: &str) -> Result<(), EvalError> {
     std::fs::write(path, text).map_err(|error| EvalError::Io {
         path: path.to_path_buf(),
@@ -211,7 +248,27 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
             md += "\n";
             md += &ci.markdown();
         }
+        md += &ranking_markdown(r);
         write(&out.join("deployment.md"), &md)?;
+        let mut csv = String::from(
+            "method,seed,terrain,attempt,mean_rho,score_rho,chosen_quantile,top5_hits\n",
+        );
+        for x in &r.ranking {
+            let s = &x.step;
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{:.4},{:.4},{:.4},{}",
+                x.method,
+                x.seed,
+                x.terrain,
+                s.attempt,
+                s.mean_rho,
+                s.score_rho,
+                s.chosen_quantile,
+                s.top5_hits
+            );
+        }
+        write(&out.join("ranking.csv"), &csv)?;
         let mut csv = String::from("method,seed,terrain,attempts,threshold_cm3\n");
         for d in &r.deployment {
             let _ = writeln!(

@@ -10,7 +10,7 @@ use scoop_model::{Method, ModelFile};
 use serde::Serialize;
 use tch::Device;
 
-use crate::experiments::{deploy, prediction_scores, test_terrains};
+use crate::experiments::{deploy, prediction_scores, test_terrains, RankingStep};
 use crate::load::load_split;
 use crate::training::{checkpoint_dir, train_on_split, TrainRequest};
 use crate::EvalError;
@@ -48,6 +48,15 @@ pub struct DeploymentRow {
     pub threshold_cm3: f32,
 }
 
+/// One attempt's ranking in one deployment (see `RankingStep`).
+#[derive(Debug, Clone, Serialize)]
+pub struct RankingRow {
+    pub method: Method,
+    pub seed: u64,
+    pub terrain: String,
+    pub step: RankingStep,
+}
+
 #[derive(Debug, Clone, Serialize)]
 pub struct AccuracyRow {
     pub method: Method,
@@ -79,6 +88,7 @@ pub struct SuiteResults {
     /// Query scoops per accuracy draw.
     pub query_size: usize,
     pub deployment: Vec<DeploymentRow>,
+    pub ranking: Vec<RankingRow>,
     pub accuracy: Vec<AccuracyRow>,
     pub reference: Vec<ReferenceRow>,
     pub train_seconds: Vec<(Method, u64, f64)>,
@@ -211,6 +221,14 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
             if o.deployment {
                 for t in terrains.iter().filter(|t| t.scoopable) {
                     let trace = deploy(model.as_ref(), t, o.gamma)?;
+                    results
+                        .ranking
+                        .extend(trace.ranking.iter().map(|&step| RankingRow {
+                            method,
+                            seed,
+                            terrain: t.name.clone(),
+                            step,
+                        }));
                     results.deployment.push(DeploymentRow {
                         method,
                         seed,
