@@ -35,7 +35,8 @@ pub mod shutdown;
 /// ros2-client 0.12's spinner declares /clock as builtin_interfaces/Time,
 /// ROS 2 (and the simulator) as rosgraph_msgs/Clock, the same bytes on the
 /// wire; endpoints of each type still match their own.
-pub const DEFAULT_LOG_FILTER: &str = "info,rustdds=error,rustdds::discovery::discovery_db=off,ros2_client=warn,ros2_client::service::wrappers=error";
+/// k (the URDF kinematics) logs every link of every arm it loads at info.
+pub const DEFAULT_LOG_FILTER: &str = "info,k=warn,rustdds=error,rustdds::discovery::discovery_db=off,ros2_client=warn,ros2_client::service::wrappers=error";
 
 /// The body of a node binary's `main`: logging with [`DEFAULT_LOG_FILTER`],
 /// a two-worker tokio runtime, `run` on it; on error, the error's chain on
