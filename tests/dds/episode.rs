@@ -346,6 +346,17 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         support::view::expected_channels()
     );
     support::view::check_view(&view, rows.len() as u64);
+    // The file opens with /tf_static, heard before the episode began.
+    let statics = &view["first"]["/tf"]["transforms"];
+    for pair in [["world", "tray"], ["tray", "base_link"]] {
+        assert!(
+            statics
+                .as_array()
+                .unwrap()
+                .contains(&serde_json::json!(pair)),
+            "{pair:?} in the view's first /tf: {statics}"
+        );
+    }
     let first = results
         .iter()
         .find(|r| r.attempt == 1)

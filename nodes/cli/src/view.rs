@@ -178,6 +178,8 @@ struct Pending {
     map_height: Option<Image>,
     map_colour: Option<Image>,
     camera_pose: Option<Isometry3<f64>>,
+    /// /tf_static as heard so far: each episode's file starts with it.
+    statics: Vec<(String, String, Isometry3<f64>)>,
     episode: Option<String>,
     last_attempt: u32,
 }
@@ -280,7 +282,11 @@ impl Pending {
         if m.episode_id.is_empty() || self.episode.as_deref() == Some(m.episode_id.as_str()) {
             return;
         }
-        view.episode(now_ns(), &m.episode_id, m.threshold_cm3);
+        let t = now_ns();
+        view.episode(t, &m.episode_id, m.threshold_cm3);
+        if !self.statics.is_empty() {
+            view.transforms(t, self.statics.clone());
+        }
         self.episode = Some(m.episode_id.clone());
         self.last_attempt = 0;
     }
@@ -322,6 +328,14 @@ impl Pending {
                 self.camera_pose = Some(iso);
             }
             others.push((parent.to_string(), child.to_string(), iso));
+        }
+        if is_static {
+            // Each static broadcaster latches its own message: keep all,
+            // the newest per child frame.
+            for s in &others {
+                self.statics.retain(|(_, child, _)| *child != s.1);
+                self.statics.push(s.clone());
+            }
         }
         if !others.is_empty() {
             view.transforms(t, others);
