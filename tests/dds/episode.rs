@@ -125,6 +125,11 @@ impl Suite {
         c
     }
 
+    /// `scoop <args>` running beside the test, stopped (SIGTERM) when dropped.
+    fn scoop_beside(&self, args: &[&str]) -> ChildGuard {
+        ChildGuard(self.scoop_command(args).spawn().unwrap())
+    }
+
     fn scoop(&self, args: &[&str]) -> (bool, String) {
         let out = self.scoop_command(args).output().unwrap();
         (
@@ -224,32 +229,22 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
     // The episode recorded as the main job records it (camera streams and
     // patch batches left out: the tray maps are the observations).
     let bag_dir = suite.dir.join("episode_bag");
-    let recorder = ChildGuard(
-        suite
-            .scoop_command(&[
-                "bag",
-                "record",
-                "-o",
-                bag_dir.to_str().unwrap(),
-                "--exclude",
-                &EPISODE_BAG_EXCLUDES.join(","),
-            ])
-            .spawn()
-            .unwrap(),
-    );
+    let recorder = suite.scoop_beside(&[
+        "bag",
+        "record",
+        "-o",
+        bag_dir.to_str().unwrap(),
+        "--exclude",
+        &EPISODE_BAG_EXCLUDES.join(","),
+    ]);
     // The Foxglove view, recording only, as `demo.sh --view` runs it.
     let view_dir = suite.dir.join("view");
-    let viewer = ChildGuard(
-        suite
-            .scoop_command(&[
-                "view",
-                "--no-server",
-                "--mcap-dir",
-                view_dir.to_str().unwrap(),
-            ])
-            .spawn()
-            .unwrap(),
-    );
+    let viewer = suite.scoop_beside(&[
+        "view",
+        "--no-server",
+        "--mcap-dir",
+        view_dir.to_str().unwrap(),
+    ]);
     tokio::time::sleep(Duration::from_secs(2)).await;
     let (ok, text) = suite.scoop(&[
         "episode",

@@ -2,7 +2,6 @@
 //! recorded over DDS (scoop_ros::bag).
 
 use std::path::PathBuf;
-use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Subcommand;
@@ -117,13 +116,7 @@ pub fn run(command: BagCommand) -> Result<()> {
             crate::runtime()?.block_on(async move {
                 let name = format!("scoop_bag_recorder_{}", std::process::id());
                 let mut rt = NodeRuntime::start("/", &name, false)?;
-                if let Some(s) = duration {
-                    let stop = rt.shutdown.clone();
-                    tokio::spawn(async move {
-                        tokio::time::sleep(Duration::from_secs_f64(s.max(0.0))).await;
-                        stop.request();
-                    });
-                }
+                rt.stop_after(duration);
                 let outcome = record(&mut rt.node, writer, &options, &rt.shutdown).await;
                 rt.finish().await;
                 let (report, metadata) =

@@ -17,6 +17,7 @@ use scoop_msgs::tf2_msgs::TfMessage;
 use scoop_perception::observation::tray_map_from_images;
 use scoop_perception::PerceptionConfig;
 use scoop_planner::score_map::ScoreMap;
+use scoop_ros::clock::wall_ns;
 use scoop_ros::names::{frames, topics};
 use scoop_ros::runner::NodeRuntime;
 use scoop_ros::{camera, convert, qos};
@@ -147,26 +148,13 @@ pub fn bridge(args: BridgeArgs) -> Result<()> {
         announce(&view);
         let name = format!("scoop_view_{}", std::process::id());
         let mut rt = NodeRuntime::start("/", &name, false)?;
-        if let Some(s) = args.duration {
-            let stop = rt.shutdown.clone();
-            tokio::spawn(async move {
-                tokio::time::sleep(Duration::from_secs_f64(s.max(0.0))).await;
-                stop.request();
-            });
-        }
+        rt.stop_after(args.duration);
         let outcome = follow(&mut rt, &view, perception.heightmap.cell).await;
         rt.finish().await;
         let view = tokio::task::spawn_blocking(move || view.close(Duration::from_millis(500)));
         let _ = view.await;
         outcome
     })
-}
-
-fn now_ns() -> u64 {
-    std::time::SystemTime::now()
-        .duration_since(std::time::UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
 }
 
 /// What the bridge pairs up before the view can take it.
@@ -235,7 +223,7 @@ async fn follow(rt: &mut NodeRuntime, view: &EpisodeView, cell: f64) -> Result<(
             Some(Ok((m, _))) = infos.next() => { p.info = Some(m); p.observation(view); }
             Some(Ok((m, _))) = heights.next() => { p.map_height = Some(m); p.tray_map(view, cell); }
             Some(Ok((m, _))) = map_colours.next() => { p.map_colour = Some(m); p.tray_map(view, cell); }
-            Some(Ok((m, _))) = scores.next() => score_map(view, m),
+            Some(Ok((m, _))) = scores.next() => score_map(view, &m),
             Some(Ok((m, _))) = trajectories.next() => chosen(view, &m),
             Some(Ok((m, _))) = results.next() => p.result(view, &m),
             Some(Ok((m, _))) = statuses.next() => p.status(view, &m),
@@ -258,7 +246,7 @@ impl Pending {
             return;
         }
         match camera::frame_from_messages(c, d, i) {
-            Ok(frame) => view.observation(now_ns(), frame, self.camera_pose),
+            Ok(frame) => view.observation(wall_ns(), frame, self.camera_pose),
             Err(e) => log::warn!("observation frame not shown: {e}"),
         }
         (self.colour, self.depth, self.info) = (None, None, None);
@@ -272,7 +260,7 @@ impl Pending {
             return;
         }
         match tray_map_from_images(h, c, cell) {
-            Ok(map) => view.tray_map(now_ns(), map),
+            Ok(map) => view.tray_map(wall_ns(), map),
             Err(e) => log::warn!("tray map not shown: {e}"),
         }
         (self.map_height, self.map_colour) = (None, None);
@@ -282,7 +270,7 @@ impl Pending {
         if m.episode_id.is_empty() || self.episode.as_deref() == Some(m.episode_id.as_str()) {
             return;
         }
-        let t = now_ns();
+        let t = wall_ns();
         view.episode(t, &m.episode_id, m.threshold_cm3);
         if !self.statics.is_empty() {
             view.transforms(t, self.statics.clone());
@@ -301,14 +289,14 @@ impl Pending {
         match convert::record_from_msg(m) {
             Ok(record) => {
                 self.last_attempt = m.attempt;
-                view.result(now_ns(), record);
+                view.result(wall_ns(), record);
             }
             Err(e) => log::warn!("result not shown: {e}"),
         }
     }
 
     fn transforms(&mut self, view: &EpisodeView, m: &TfMessage, is_static: bool) {
-        let t = now_ns();
+        let t = wall_ns();
         let mut others = vec![];
         for ts in &m.transforms {
             let Ok(iso) = convert::transform_from_msg(ts) else {
@@ -343,27 +331,18 @@ impl Pending {
     }
 }
 
-fn score_map(view: &EpisodeView, m: Image) {
-    let expected = m.width as usize * m.height as usize * 3;
-    if m.encoding != "rgb8" || m.step != m.width * 3 || m.data.len() != expected {
-        log::warn!(
-            "score map not shown: {} {}x{} step {} with {} bytes (rgb8, packed, expected)",
-            m.encoding,
-            m.width,
-            m.height,
-            m.step,
-            m.data.len()
-        );
-        return;
+fn score_map(view: &EpisodeView, m: &Image) {
+    match scoop_ros::image::to_rgb8(m) {
+        Ok(rgb) => view.score_map(
+            wall_ns(),
+            ScoreMap {
+                width: rgb.width(),
+                height: rgb.height(),
+                rgb: rgb.into_raw(),
+            },
+        ),
+        Err(e) => log::warn!("score map not shown: {e}"),
     }
-    view.score_map(
-        now_ns(),
-        ScoreMap {
-            width: m.width,
-            height: m.height,
-            rgb: m.data,
-        },
-    );
 }
 
 fn chosen(view: &EpisodeView, m: &ScoopTrajectory) {
@@ -382,7 +361,7 @@ fn chosen(view: &EpisodeView, m: &ScoopTrajectory) {
                 .iter()
                 .map(|p| [p.position.x, p.position.y, p.position.z])
                 .collect();
-            view.chosen(now_ns(), action, path);
+            view.chosen(wall_ns(), action, path);
         }
         Err(e) => log::warn!("chosen scoop not shown: {e}"),
     }

@@ -134,10 +134,7 @@ fn ranking_markdown(r: &SuiteResults) -> String {
     let mut md = format!(
         "\n### How the scores rank the scoops left\n\nAt each of the first {} attempts of every deployment (continued past B for this, on all {} trials a method has), over the scoops not yet tried: Spearman correlation of the recorded volumes with the predicted mean and with the policy's score (UCB or greedy), the share of them the chosen scoop's volume reaches (1: the best left), and how many of the 5 best are among the 5 best-scored. Means over trials; attempt 1 is the 0-shot prediction.\n\n| method | attempt | rho(mean) | rho(score) | chosen quantile | top-5 hits |\n|---|---|---|---|---|---|\n",
         crate::experiments::RANKED_ATTEMPTS,
-        r.deployment
-            .iter()
-            .filter(|d| Some(d.method) == r.deployment.first().map(|f| f.method))
-            .count()
+        by.values().next().map_or(0, Vec::len)
     );
     let finite_mean = |v: Vec<f64>| {
         let f: Vec<f64> = v.into_iter().filter(|x| x.is_finite()).collect();

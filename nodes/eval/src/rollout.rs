@@ -160,11 +160,7 @@ impl SimLoop {
     }
 
     fn view_now(&self) -> u64 {
-        let wall = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos() as u64)
-            .unwrap_or(0);
-        wall + self.view_ahead_ns
+        scoop_ros::clock::wall_ns() + self.view_ahead_ns
     }
 
     fn robot(world: &SimWorld, platform: &Platform, sim: &SimNodeParams) -> SimRobot {

@@ -31,10 +31,7 @@ impl AttemptPicture {
         Self {
             record: report.record.clone(),
             scores: report.scores.to_vec(),
-            excluded: report
-                .planned
-                .map(|p| p.rejected.iter().map(|(i, _)| *i).collect())
-                .unwrap_or_default(),
+            excluded: report.excluded(),
             chosen: report.planned.map(|p| p.index),
             map: seen,
         }

@@ -109,6 +109,27 @@ pub struct AttemptReport<'a> {
     pub timings: &'a AttemptTimings,
 }
 
+impl AttemptReport<'_> {
+    /// Better-scoring actions the arm could not carry out this attempt.
+    pub fn excluded(&self) -> Vec<usize> {
+        self.planned
+            .map(|p| p.rejected.iter().map(|(i, _)| *i).collect())
+            .unwrap_or_default()
+    }
+
+    /// The attempt's score map as the planner publishes it: infeasible
+    /// actions left out, the chosen one ringed.
+    pub fn score_map(&self, grid: &ActionGrid) -> crate::score_map::ScoreMap {
+        crate::score_map::score_map(
+            grid,
+            self.scores,
+            &self.excluded(),
+            self.planned.map(|p| p.index),
+            crate::score_map::SCALE,
+        )
+    }
+}
+
 /// Seconds each step of an attempt took (wall clock). Capture to the end
 /// of planning is the decision latency: frame to chosen action.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

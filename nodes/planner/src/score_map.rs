@@ -4,6 +4,10 @@
 
 use scoop_core::ActionGrid;
 
+/// Pixels per grid location of the published score map (/scoop/score_map,
+/// the PNGs, the Foxglove view).
+pub const SCALE: u32 = 20;
+
 /// An RGB image of the grid's scores, `scale` pixels per grid cell; x to
 /// the right, y up (as the tray is drawn from above).
 pub struct ScoreMap {

@@ -7,7 +7,7 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::ops::ControlFlow;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
 use ros2_client::{Publisher, QosProfile};
@@ -16,6 +16,7 @@ use scoop_bag::{cdr, Bag, BagError, BagWriter, TopicFilter};
 use scoop_msgs::rosgraph_msgs::Clock;
 use scoop_msgs::RosMessage;
 
+use crate::clock::wall_ns;
 use crate::names::topics;
 use crate::node::{RosError, SuiteNode};
 use crate::ShutdownSignal;
@@ -412,13 +413,6 @@ fn spawn_subscriber(
     }
     scoop_msgs::for_each_message_type!(try_type);
     Ok(None)
-}
-
-fn wall_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
 }
 
 fn write_received(

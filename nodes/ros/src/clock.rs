@@ -16,6 +16,14 @@ use crate::node::{RosError, SuiteNode};
 use crate::qos;
 use crate::shutdown::ShutdownSignal;
 
+/// Nanoseconds since the Unix epoch on the wall clock (0 before it).
+pub fn wall_ns() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
 #[derive(Clone)]
 pub enum SuiteClock {
     Wall,

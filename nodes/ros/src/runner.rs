@@ -37,6 +37,18 @@ impl NodeRuntime {
         })
     }
 
+    /// Requests shutdown `seconds` from now, if given (a command's
+    /// `--duration`); call on the runtime's tokio runtime.
+    pub fn stop_after(&self, seconds: Option<f64>) {
+        if let Some(s) = seconds {
+            let stop = self.shutdown.clone();
+            tokio::spawn(async move {
+                tokio::time::sleep(Duration::from_secs_f64(s.max(0.0))).await;
+                stop.request();
+            });
+        }
+    }
+
     /// Stops the node; drop its endpoints first.
     pub async fn finish(self) {
         self.shutdown.request();

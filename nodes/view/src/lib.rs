@@ -31,7 +31,7 @@ use nalgebra::Isometry3;
 use scoop_core::{Action, ActionGrid, RgbdFrame, ScoopRecord};
 use scoop_perception::TrayHeightmap;
 use scoop_planner::episode::AttemptReport;
-use scoop_planner::score_map::{score_map, ScoreMap};
+use scoop_planner::score_map::ScoreMap;
 use scoop_ros::names::frames;
 
 pub use config::ViewConfig;
@@ -172,22 +172,13 @@ impl EpisodeView {
         sinks: &ViewSinks,
         tray_size: [f64; 3],
     ) -> Result<Self, ViewError> {
-        let (ctx, channels, subscribed) = Self::context();
+        let parts = Parts::new();
         let server = if sinks.serve {
-            Some(
-                Self::server(config, &ctx, &subscribed)
-                    .start()
-                    .await
-                    .map_err(|source| ViewError::Server {
-                        host: config.host.clone(),
-                        port: config.port,
-                        source,
-                    })?,
-            )
+            Some(parts.serve(config).await?)
         } else {
             None
         };
-        Self::with(config, sinks, tray_size, ctx, channels, subscribed, server)
+        Self::with(config, sinks, tray_size, parts, server, None)
     }
 
     /// The same from code that runs no tokio runtime: the server runs on
@@ -198,9 +189,8 @@ impl EpisodeView {
         sinks: &ViewSinks,
         tray_size: [f64; 3],
     ) -> Result<Self, ViewError> {
-        let (ctx, channels, subscribed) = Self::context();
-        let mut runtime = None;
-        let server = if sinks.serve {
+        let parts = Parts::new();
+        let (server, runtime) = if sinks.serve {
             let rt = tokio::runtime::Builder::new_multi_thread()
                 .worker_threads(1)
                 .thread_name("scoop-view-server")
@@ -208,49 +198,27 @@ impl EpisodeView {
                 .enable_all()
                 .build()
                 .map_err(ViewError::Thread)?;
-            let server = rt
-                .block_on(Self::server(config, &ctx, &subscribed).start())
-                .map_err(|source| ViewError::Server {
-                    host: config.host.clone(),
-                    port: config.port,
-                    source,
-                })?;
-            runtime = Some(rt);
-            Some(server)
+            let server = rt.block_on(parts.serve(config))?;
+            (Some(server), Some(rt))
         } else {
-            None
+            (None, None)
         };
-        let mut view = Self::with(config, sinks, tray_size, ctx, channels, subscribed, server)?;
-        view.runtime = runtime;
-        Ok(view)
-    }
-
-    fn context() -> (Arc<Context>, Channels, Arc<Subscribed>) {
-        let ctx = Context::new();
-        let channels = Channels::new(&ctx);
-        (ctx, channels, Arc::new(Subscribed::default()))
-    }
-
-    fn server(
-        config: &ViewConfig,
-        ctx: &Arc<Context>,
-        subscribed: &Arc<Subscribed>,
-    ) -> foxglove::WebSocketServer {
-        ctx.websocket_server()
-            .name("scoop")
-            .bind(config.host.clone(), config.port)
-            .listener(subscribed.clone())
+        Self::with(config, sinks, tray_size, parts, server, runtime)
     }
 
     fn with(
         config: &ViewConfig,
         sinks: &ViewSinks,
         tray_size: [f64; 3],
-        ctx: Arc<Context>,
-        channels: Channels,
-        subscribed: Arc<Subscribed>,
+        parts: Parts,
         server: Option<WebSocketServerHandle>,
+        runtime: Option<tokio::runtime::Runtime>,
     ) -> Result<Self, ViewError> {
+        let Parts {
+            ctx,
+            channels,
+            subscribed,
+        } = parts;
         let channel_ids = channels.ids();
         let (jobs, rx) = sync_channel(config.queue);
         let worker = Worker {
@@ -285,7 +253,7 @@ impl EpisodeView {
             dropped: AtomicU64::new(0),
             tip_period_ns: (1e9 / config.tip_hz) as u64,
             last_tip_ns: AtomicU64::new(0),
-            runtime: None,
+            runtime,
         })
     }
 
@@ -397,18 +365,7 @@ impl EpisodeView {
     /// After an attempt in process: its score map (the planner's, chosen
     /// action ringed, infeasible ones masked) and its result.
     pub fn attempt(&self, t_ns: u64, grid: &ActionGrid, report: &AttemptReport<'_>) {
-        let excluded: Vec<usize> = report
-            .planned
-            .map(|p| p.rejected.iter().map(|(i, _)| *i).collect())
-            .unwrap_or_default();
-        let map = score_map(
-            grid,
-            report.scores,
-            &excluded,
-            report.planned.map(|p| p.index),
-            SCORE_MAP_SCALE,
-        );
-        self.score_map(t_ns, map);
+        self.score_map(t_ns, report.score_map(grid));
         self.result(t_ns, report.record.clone());
     }
 
@@ -451,8 +408,40 @@ impl Drop for EpisodeView {
     }
 }
 
-/// Pixels per grid location of the score map (as the planner node's).
-pub const SCORE_MAP_SCALE: u32 = 20;
+/// The SDK context with the view's channels, and who subscribed to them.
+struct Parts {
+    ctx: Arc<Context>,
+    channels: Channels,
+    subscribed: Arc<Subscribed>,
+}
+
+impl Parts {
+    fn new() -> Self {
+        let ctx = Context::new();
+        let channels = Channels::new(&ctx);
+        Self {
+            ctx,
+            channels,
+            subscribed: Arc::new(Subscribed::default()),
+        }
+    }
+
+    /// The Foxglove WebSocket server on the current tokio runtime.
+    async fn serve(&self, config: &ViewConfig) -> Result<WebSocketServerHandle, ViewError> {
+        self.ctx
+            .websocket_server()
+            .name("scoop")
+            .bind(config.host.clone(), config.port)
+            .listener(self.subscribed.clone())
+            .start()
+            .await
+            .map_err(|source| ViewError::Server {
+                host: config.host.clone(),
+                port: config.port,
+                source,
+            })
+    }
+}
 
 /// Channel ids with a subscriber now.
 #[derive(Default)]

@@ -44,7 +44,6 @@ use scoop_perception::PerceptionConfig;
 use scoop_planner::episode::{
     attempts_markdown, timings_markdown, AttemptReport, Observed, Predicted,
 };
-use scoop_planner::score_map::score_map;
 use scoop_planner::{
     run_episode, EpisodeGoal, LoopError, PlannedScoop, PlannerConfig, Policy, ScoopLoop,
 };
@@ -348,17 +347,7 @@ impl ScoopLoop for DdsLoop<'_> {
             if r.reason.is_empty() { "" } else { ": " },
             r.reason
         );
-        let excluded: Vec<usize> = report
-            .planned
-            .map(|p| p.rejected.iter().map(|(i, _)| *i).collect())
-            .unwrap_or_default();
-        let map = score_map(
-            self.grid,
-            report.scores,
-            &excluded,
-            report.planned.map(|p| p.index),
-            20,
-        );
+        let map = report.score_map(self.grid);
         if let Some(dir) = &self.args.out_dir {
             let dir = dir.join(&self.goal.episode_id);
             let path = dir.join(format!("score_map_{:02}.png", r.attempt));
