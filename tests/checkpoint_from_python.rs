@@ -42,12 +42,14 @@ fn python_reads_the_checkpoint_and_reproduces_the_mean() {
                 patches: patches.shallow_clone(),
                 patch_of: Tensor::arange(6, (Kind::Int64, Device::Cpu)),
                 action: action.shallow_clone(),
+                location: Tensor::zeros([6, 2], (Kind::Float, Device::Cpu)),
                 features: None,
                 grid_actions: None,
             },
             &Support::empty(&scoop_model::ScoopInputs {
                 patches: patches.shallow_clone(),
                 action: action.shallow_clone(),
+                location: Tensor::zeros([6, 2], (Kind::Float, Device::Cpu)),
             }),
         )
         .unwrap();

@@ -16,7 +16,7 @@
 use std::fmt::Write as _;
 
 use scoop_dataset::repeatability::{mean, variance, TerrainRepeatability};
-use scoop_model::data::{action_features, patch_tensor};
+use scoop_model::data::{action_features, location_tensor, patch_tensor};
 use scoop_model::{QueryBatch, ScoopInputs, Support, VolumeModel};
 
 use crate::EvalError;
@@ -67,6 +67,12 @@ pub fn explain(
             patches: patch_tensor(patch.0, patch.1, &rgb, &depth, &config)
                 .map_err(|e| EvalError::Data(format!("{}: {e}", t.name)))?,
             action: action_features(&d, &s, &config),
+            location: location_tensor(
+                &t.anchors
+                    .iter()
+                    .map(|a| [a.action[0] as f32, a.action[1] as f32])
+                    .collect::<Vec<_>>(),
+            ),
         };
         let p = model.predict(&QueryBatch::from_inputs(&inputs), &Support::empty(&inputs))?;
         let repeats: Vec<Vec<f64>> = t.anchors.iter().map(|a| a.repeats_cm3.clone()).collect();

@@ -58,6 +58,7 @@ fn terrain(n: usize) -> TestTerrain {
         inputs: ScoopInputs {
             patches: Tensor::zeros([n as i64, 4, 2, 2], (Kind::Float, Device::Cpu)),
             action: Tensor::zeros([n as i64, 2], (Kind::Float, Device::Cpu)),
+            location: Tensor::zeros([n as i64, 2], (Kind::Float, Device::Cpu)),
         },
         volume_cm3,
         threshold_cm3: 0.0,

@@ -2,8 +2,10 @@
 //!
 //! The model sees an RGB-D patch (RGB in [-0.5, 0.5], depth relative to the
 //! start surface divided by `depth_scale`, unknown depth as 0) and, after the
-//! CNN, the scooping depth and stiffness. x, y and yaw enter only through the
-//! patch, which is cropped at (x, y) and aligned with yaw.
+//! CNN, the scooping depth and stiffness. x, y and yaw enter the network
+//! only through the patch, which is cropped at (x, y) and aligned with yaw;
+//! the scoop's place (x, y) is kept beside it for kernels that also ask
+//! where two scoops are (kcmd-spatial).
 
 use tch::{Device, Kind, Tensor};
 
@@ -56,6 +58,8 @@ pub struct ScoopInputs {
     pub patches: Tensor,
     /// [N, 2] f32: normalised scooping depth, stiffness as -1 (soft) / +1 (hard).
     pub action: Tensor,
+    /// [N, 2] f32: where each scoop is, x and y in the tray frame (m).
+    pub location: Tensor,
 }
 
 impl ScoopInputs {
@@ -71,6 +75,7 @@ impl ScoopInputs {
         ScoopInputs {
             patches: self.patches.index_select(0, index),
             action: self.action.index_select(0, index),
+            location: self.location.index_select(0, index),
         }
     }
 
@@ -78,6 +83,7 @@ impl ScoopInputs {
         ScoopInputs {
             patches: self.patches.to_device(device),
             action: self.action.to_device(device),
+            location: self.location.to_device(device),
         }
     }
 
@@ -85,8 +91,15 @@ impl ScoopInputs {
         ScoopInputs {
             patches: self.patches.shallow_clone(),
             action: self.action.shallow_clone(),
+            location: self.location.shallow_clone(),
         }
     }
+}
+
+/// Scoop places [N, 2] (tray-frame x, y in m) as the location tensor.
+pub fn location_tensor(xy: &[[f32; 2]]) -> Tensor {
+    let flat: Vec<f32> = xy.iter().flatten().copied().collect();
+    Tensor::from_slice(&flat).view([xy.len() as i64, 2])
 }
 
 /// Action features the heads see, from scooping depth (m) and stiffness (0/1).
@@ -308,6 +321,9 @@ impl ScoopSamples {
             inputs: ScoopInputs {
                 patches,
                 action: action_features(&depth, &stiff, config),
+                location: location_tensor(
+                    &src.actions.iter().map(|a| [a[0], a[1]]).collect::<Vec<_>>(),
+                ),
             },
             target: target.to_kind(Kind::Float),
             volume_cm3: src.volume_cm3.to_vec(),

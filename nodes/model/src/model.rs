@@ -32,13 +32,22 @@ pub enum Method {
     /// log-normal prior around the trained values (`ONLINE_PRIOR_SD`), over
     /// a grid of factors. The features, mean and lengthscale stay.
     KcmdAdapt,
+    /// Beyond the paper: kCMD (OT splits, trained the same way) whose
+    /// residual is a terrain-wide shift (kcmd-offset's constant) plus a
+    /// part that two scoops share only if they look alike and lie close:
+    /// the look's RBF times an RBF of the scoops' distance on the tray,
+    /// its lengthscale learned with the rest of the kernel. What is hidden
+    /// in a terrain is either all of it (a material unlike the training
+    /// ones) or in a place (what lies beneath a patch), not shared by
+    /// every far patch that looks the same (#13's ranking diagnosis).
+    KcmdSpatial,
     Dkmt,
     Cnp,
     Imaml,
 }
 
 impl Method {
-    pub const ALL: [Method; 9] = [
+    pub const ALL: [Method; 10] = [
         Method::Kcmd,
         Method::Sl,
         Method::Dkmt,
@@ -48,6 +57,7 @@ impl Method {
         Method::KcmdManual,
         Method::KcmdOffset,
         Method::KcmdAdapt,
+        Method::KcmdSpatial,
     ];
 
     pub fn name(self) -> &'static str {
@@ -58,6 +68,7 @@ impl Method {
             Method::KcmdManual => "kcmd-manual",
             Method::KcmdOffset => "kcmd-offset",
             Method::KcmdAdapt => "kcmd-adapt",
+            Method::KcmdSpatial => "kcmd-spatial",
             Method::Dkmt => "dkmt",
             Method::Cnp => "cnp",
             Method::Imaml => "imaml",
@@ -86,7 +97,7 @@ impl Method {
     /// methods).
     pub fn kcmd_split(self) -> Option<SplitRule> {
         match self {
-            Method::Kcmd | Method::KcmdOffset | Method::KcmdAdapt => {
+            Method::Kcmd | Method::KcmdOffset | Method::KcmdAdapt | Method::KcmdSpatial => {
                 Some(SplitRule::OptimalTransport)
             }
             Method::KcmdRandom => Some(SplitRule::Random),
@@ -102,7 +113,12 @@ impl Method {
 
     /// Whether the kernel has a terrain-wide constant component.
     pub fn has_terrain_offset(self) -> bool {
-        self == Method::KcmdOffset
+        matches!(self, Method::KcmdOffset | Method::KcmdSpatial)
+    }
+
+    /// Whether the kernel multiplies the look's similarity by the place's.
+    pub fn has_place_kernel(self) -> bool {
+        self == Method::KcmdSpatial
     }
 }
 
@@ -131,6 +147,9 @@ pub struct QueryBatch {
     pub patch_of: Tensor,
     /// [Q, 2] action features (see `data::action_features`).
     pub action: Tensor,
+    /// [P, 2] where each patch is (tray-frame x, y in m): what a kernel
+    /// with a place term (kcmd-spatial) compares besides the look.
+    pub location: Tensor,
     /// [P, F] the patches' features where the caller has them already
     /// (`VolumeModel::patch_features` of this model, e.g. cached for the
     /// patches a scoop left alone); the CNN runs on `patches` otherwise.
@@ -149,17 +168,20 @@ impl QueryBatch {
             patches: inputs.patches.shallow_clone(),
             patch_of: Tensor::arange(n, (Kind::Int64, inputs.patches.device())),
             action: inputs.action.shallow_clone(),
+            location: inputs.location.shallow_clone(),
             features: None,
             grid_actions: None,
         }
     }
 
-    /// An action grid over `patches` (one per (x, y, yaw), in grid order):
-    /// every patch with every (depth, stiffness) pair, stiffness fastest,
-    /// so row `i` is grid action `i` and uses patch `i / (depths x stiffness)`.
-    /// `stiffness` holds 0 (soft) / 1 (hard) per level.
+    /// An action grid over `patches` (one per (x, y, yaw), in grid order,
+    /// at `location` [P, 2]): every patch with every (depth, stiffness)
+    /// pair, stiffness fastest, so row `i` is grid action `i` and uses
+    /// patch `i / (depths x stiffness)`. `stiffness` holds 0 (soft) / 1
+    /// (hard) per level.
     pub fn for_grid(
         patches: Tensor,
+        location: Tensor,
         depths_m: &[f32],
         stiffness: &[f32],
         config: &ModelConfig,
@@ -182,6 +204,7 @@ impl QueryBatch {
             patches,
             patch_of,
             action,
+            location: location.to_device(device),
             features: None,
             grid_actions: Some(levels),
         }
@@ -193,12 +216,13 @@ impl QueryBatch {
     /// iMAML, needs `for_grid`).
     pub fn for_grid_features(
         features: Tensor,
+        location: Tensor,
         depths_m: &[f32],
         stiffness: &[f32],
         config: &ModelConfig,
     ) -> Self {
         let device = features.device();
-        let mut q = Self::for_grid(features, depths_m, stiffness, config);
+        let mut q = Self::for_grid(features, location, depths_m, stiffness, config);
         q.features = Some(std::mem::replace(
             &mut q.patches,
             Tensor::zeros([0], (Kind::Float, device)),
@@ -212,6 +236,11 @@ impl QueryBatch {
             Some(f) => f.shallow_clone(),
             None => extractor.forward(&self.patches),
         }
+    }
+
+    /// Per-row locations [Q, 2].
+    fn row_locations(&self) -> Tensor {
+        self.location.index_select(0, &self.patch_of)
     }
 
     /// Per-row features.
@@ -376,12 +405,22 @@ pub struct KernelNet {
     raw_noise: Tensor,
     /// The constant component's variance (raw), where the method has one.
     raw_offset: Option<Tensor>,
+    /// The place term's lengthscale in metres (raw), where the method has
+    /// one: the kernel is then the look's RBF times the place's.
+    raw_place: Option<Tensor>,
     noise_floor: f64,
 }
 
+/// kcmd-spatial's place lengthscale before training (m): about the reach
+/// of a scoop's own footprint, where the simulator's repeatability study
+/// found most of an outcome's location-bound share.
+pub const PLACE_LENGTHSCALE_INIT_M: f64 = 0.05;
+
 impl KernelNet {
-    pub fn new(p: &nn::Path, config: &ModelConfig, terrain_offset: bool) -> Self {
+    pub fn new(p: &nn::Path, config: &ModelConfig, terrain_offset: bool, place: bool) -> Self {
         let p = p / "kernel";
+        // softplus^-1 of the initial place lengthscale.
+        let raw_place_init = PLACE_LENGTHSCALE_INIT_M.exp_m1().ln();
         // Raw 0 -> softplus 0.693: GPyTorch's initial lengthscale, outputscale, noise.
         Self {
             head: Mlp::new(
@@ -394,6 +433,13 @@ impl KernelNet {
             raw_outputscale: p.zeros("raw_outputscale", &[1]),
             raw_noise: p.zeros("raw_noise", &[1]),
             raw_offset: terrain_offset.then(|| p.zeros("raw_offset", &[1])),
+            raw_place: place.then(|| {
+                p.var(
+                    "raw_place",
+                    &[1],
+                    nn::Init::Const(raw_place_init),
+                )
+            }),
             noise_floor: config.noise_floor,
         }
     }
@@ -408,6 +454,29 @@ impl KernelNet {
 
     pub fn embed(&self, features: &Tensor, action: &Tensor) -> Tensor {
         self.head.forward(&Tensor::cat(&[features, action], 1))
+    }
+
+    /// The place term's lengthscale (m), if the kernel has one.
+    pub fn place_lengthscale(&self) -> Option<Tensor> {
+        self.raw_place
+            .as_ref()
+            .map(|r| softplus_positive(r, 0.0).squeeze())
+    }
+
+    /// Embeddings `z` [n, d] of scoops at `location` [n, 2] (m) as the
+    /// RBF sees them: with a place term, the location scaled by the
+    /// look's over the place's lengthscale is appended, so one RBF of
+    /// lengthscale l is exp(-|dz|^2 / 2 l^2) exp(-|dx|^2 / 2 rho^2): two
+    /// scoops are alike only if they look alike and lie close. Without
+    /// one, `z` itself.
+    pub fn at_place(&self, z: &Tensor, location: &Tensor) -> Tensor {
+        match self.place_lengthscale() {
+            Some(rho) => {
+                let scale = self.lengthscale() / rho;
+                Tensor::cat(&[z.shallow_clone(), location.to_kind(z.kind()) * scale], 1)
+            }
+            None => z.shallow_clone(),
+        }
     }
 
     pub fn lengthscale(&self) -> Tensor {
@@ -481,6 +550,9 @@ impl KernelNet {
         ];
         if let Some(c) = self.offset() {
             out.push(("offset", f64::try_from(&c)?));
+        }
+        if let Some(rho) = self.place_lengthscale() {
+            out.push(("place_lengthscale_m", f64::try_from(&rho)?));
         }
         Ok(out)
     }
@@ -558,7 +630,12 @@ impl DeepKernelGp {
         let vs = nn::VarStore::new(device);
         let mean_net = MeanNet::new(&vs.root(), config, rows, cols);
         // The kernel's parameters form optimizer group 1 (the kernel's learning rate).
-        let kernel = KernelNet::new(&vs.root().set_group(1), config, method.has_terrain_offset());
+        let kernel = KernelNet::new(
+            &vs.root().set_group(1),
+            config,
+            method.has_terrain_offset(),
+            method.has_place_kernel(),
+        );
         Self {
             method,
             config: config.clone(),
@@ -588,7 +665,10 @@ impl VolumeModel for DeepKernelGp {
         let _guard = tch::no_grad_guard();
         let fq = query.patch_features(&self.mean_net.feature);
         let mq = query.head_rows(&self.mean_net.head, &fq).squeeze_dim(1);
-        let zq = query.head_rows(&self.kernel.head, &fq);
+        let zq = self.kernel.at_place(
+            &query.head_rows(&self.kernel.head, &fq),
+            &query.row_locations(),
+        );
         let (zs, rs) = if support.is_empty() {
             (zq.narrow(0, 0, 0), mq.narrow(0, 0, 0))
         } else {
@@ -597,7 +677,10 @@ impl VolumeModel for DeepKernelGp {
                 .mean_net
                 .mean_from_features(&fs, &support.inputs.action);
             (
-                self.kernel.embed(&fs, &support.inputs.action),
+                self.kernel.at_place(
+                    &self.kernel.embed(&fs, &support.inputs.action),
+                    &support.inputs.location,
+                ),
                 support.target(&self.config) - ms,
             )
         };
@@ -876,14 +959,45 @@ impl VolumeModel for ImamlModel {
 mod tests {
     use super::*;
 
-    fn kernel() -> KernelNet {
+    fn kernel_with(place: bool) -> KernelNet {
         let config = crate::ModelFile::load(
             &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/model.yaml"),
         )
         .unwrap()
         .model;
         let vs = nn::VarStore::new(Device::Cpu);
-        KernelNet::new(&vs.root(), &config, false)
+        KernelNet::new(&vs.root(), &config, false, place)
+    }
+
+    fn kernel() -> KernelNet {
+        kernel_with(false)
+    }
+
+    #[test]
+    fn a_place_term_keeps_a_residual_near_where_it_was_measured() {
+        let opts = (Kind::Double, Device::Cpu);
+        // One support scoop and two queries that look exactly like it:
+        // one 1 cm away, one 30 cm away.
+        let z = Tensor::ones([3, 16], opts);
+        let at = Tensor::from_slice(&[0.10f64, 0.10, 0.11, 0.10, 0.40, 0.10]).view([3, 2]);
+        let r = Tensor::from_slice(&[-1.0f64]);
+        let moved = |k: &KernelNet| -> Vec<f64> {
+            let z = k.at_place(&z, &at);
+            let (m, _) = k.posterior(&z.narrow(0, 0, 1), &r, &z.narrow(0, 1, 2), false).unwrap();
+            Vec::try_from(m).unwrap()
+        };
+        let spatial = kernel_with(true);
+        let rho = f64::try_from(spatial.place_lengthscale().unwrap()).unwrap();
+        assert!((rho - PLACE_LENGTHSCALE_INIT_M).abs() < 1e-6, "initial rho {rho}");
+        let (near, far) = (moved(&spatial)[0], moved(&spatial)[1]);
+        // The look alone: both move by s / (s + noise) of the residual.
+        let look = moved(&kernel());
+        assert!((look[0] - look[1]).abs() < 1e-12 && look[0] < -0.4, "{look:?}");
+        // With the place term: exp(-1/50) of that nearby, ~0 far away.
+        assert!((near - look[0] * (-0.5f64 * 0.01 * 0.01 / (rho * rho)).exp()).abs() < 1e-6);
+        assert!(far.abs() < 1e-6, "far query moved by {far}");
+        // Without a place term the location is not looked at.
+        assert!(kernel().at_place(&z, &at).equal(&z));
     }
 
     #[test]

@@ -21,7 +21,9 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use tch::{Device, Tensor};
 
-use crate::data::{action_features, patch_tensor, patch_tensor_of, PatchScratch, ScoopInputs};
+use crate::data::{
+    action_features, location_tensor, patch_tensor, patch_tensor_of, PatchScratch, ScoopInputs,
+};
 use crate::model::{ModelError, Prediction, QueryBatch, Support, VolumeModel};
 use crate::ModelConfig;
 
@@ -39,6 +41,8 @@ pub enum ServingError {
     Volume { attempt: u32, volume_cm3: f32 },
     #[error("grid index {index} is off the grid of {actions} actions")]
     GridIndex { index: usize, actions: usize },
+    #[error("grid: {locations} patch locations for {patches} patches")]
+    GridLocations { locations: usize, patches: usize },
     #[error(transparent)]
     Model(#[from] ModelError),
 }
@@ -73,6 +77,8 @@ pub struct GridActions {
     /// Stiffness codes (0 soft, 1 hard) per level.
     pub stiffness: Vec<f32>,
     pub patches: usize,
+    /// Where each patch is (tray-frame x, y in m), in grid order.
+    pub locations: Vec<[f32; 2]>,
 }
 
 impl GridActions {
@@ -82,6 +88,10 @@ impl GridActions {
             depths_m: grid.depth.iter().map(|&d| d as f32).collect(),
             stiffness: grid.stiffness.iter().map(|s| s.code() as f32).collect(),
             patches: grid.patch_count(),
+            locations: (0..grid.patch_count())
+                .filter_map(|p| grid.patch_pose(p))
+                .map(|(x, y, _)| [x as f32, y as f32])
+                .collect(),
         }
     }
 
@@ -95,6 +105,11 @@ impl GridActions {
 
     pub fn is_empty(&self) -> bool {
         self.len() == 0
+    }
+
+    /// The patch grid action `index` is scooped from.
+    fn patch_of(&self, index: usize) -> usize {
+        index / self.per_patch()
     }
 
     /// (depth, stiffness code) of grid action `index` (stiffness fastest).
@@ -167,6 +182,12 @@ impl GridPredictor {
         journal: Option<PathBuf>,
         device: Device,
     ) -> Result<Self, ServingError> {
+        if grid.locations.len() != grid.patches {
+            return Err(ServingError::GridLocations {
+                locations: grid.locations.len(),
+                patches: grid.patches,
+            });
+        }
         let scratch = PatchScratch::new(patch.0, patch.1, grid.patches);
         let mut p = Self {
             model,
@@ -455,11 +476,12 @@ impl GridPredictor {
             &self.grid.stiffness,
             self.model.config(),
         );
+        let at = location_tensor(&self.grid.locations);
         let query = match &o.inputs {
             PatchInputs::Features(f) => {
-                QueryBatch::for_grid_features(f.shallow_clone(), d, s, config)
+                QueryBatch::for_grid_features(f.shallow_clone(), at, d, s, config)
             }
-            PatchInputs::Patches(p) => QueryBatch::for_grid(p.shallow_clone(), d, s, config),
+            PatchInputs::Patches(p) => QueryBatch::for_grid(p.shallow_clone(), at, d, s, config),
         };
         Ok(self.model.predict(&query, &self.support_set()?)?)
     }
@@ -495,7 +517,7 @@ impl GridPredictor {
             .find(|o| o.id == observation_id)
             .ok_or(ServingError::UnknownObservation(observation_id))?;
         let px = self.rows * self.cols;
-        let p = grid_index / self.grid.per_patch();
+        let p = self.grid.patch_of(grid_index);
         let entry = SupportEntry {
             attempt,
             observation_id,
@@ -549,8 +571,18 @@ impl GridPredictor {
         } else {
             action_features(&d, &s, config).to_device(self.device)
         };
+        let places: Vec<[f32; 2]> = self
+            .support
+            .iter()
+            .map(|e| self.grid.locations[self.grid.patch_of(e.grid_index)])
+            .collect();
+        let location = location_tensor(&places).to_device(self.device);
         Ok(Support {
-            inputs: ScoopInputs { patches, action },
+            inputs: ScoopInputs {
+                patches,
+                action,
+                location,
+            },
             volume_cm3: self.support.iter().map(|e| e.volume_cm3).collect(),
         })
     }
@@ -766,6 +798,7 @@ mod tests {
             depths_m: vec![0.03, 0.06],
             stiffness: vec![0.0, 1.0],
             patches: N,
+            locations: (0..N).map(|p| [0.01 * p as f32, 0.0]).collect(),
         };
         GridPredictor::new(model, grid, (32, 32), 2, journal, Device::Cpu).unwrap()
     }

@@ -161,12 +161,14 @@ fn grid_rows_predict_as_the_same_rows_one_by_one(
 ) {
     let (inputs, target) = test.task(0);
     let patches = inputs.patches.narrow(0, 0, 3);
-    let grid = QueryBatch::for_grid(patches, &[0.035, 0.07], &[0.0, 1.0], config);
+    let location = inputs.location.narrow(0, 0, 3);
+    let grid = QueryBatch::for_grid(patches, location, &[0.035, 0.07], &[0.0, 1.0], config);
     assert!(grid.grid_actions.is_some());
     let rows = QueryBatch {
         patches: grid.patches.shallow_clone(),
         patch_of: grid.patch_of.shallow_clone(),
         action: grid.action.shallow_clone(),
+        location: grid.location.shallow_clone(),
         features: None,
         grid_actions: None,
     };
@@ -210,6 +212,7 @@ fn adaptive_methods_use_the_support_set_and_sl_ignores_it() {
         Method::KcmdManual,
         Method::KcmdOffset,
         Method::KcmdAdapt,
+        Method::KcmdSpatial,
         Method::Dkmt,
         Method::Cnp,
         Method::Imaml,
@@ -262,6 +265,7 @@ fn checkpoints_round_trip_and_refuse_other_configs() {
     for method in [
         Method::Kcmd,
         Method::KcmdOffset,
+        Method::KcmdSpatial,
         Method::Sl,
         Method::Cnp,
         Method::Imaml,

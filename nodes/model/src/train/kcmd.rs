@@ -27,6 +27,7 @@ pub struct KernelTask {
     pub features: Tensor,
     pub features_flipped: Tensor,
     pub action: Tensor,
+    pub location: Tensor,
     pub residual: Tensor,
 }
 
@@ -84,6 +85,7 @@ fn collect_residuals(net: &MeanNet, data: &ScoopSamples, tasks: &[usize]) -> Vec
                 features_flipped: net.feature.forward(&x.patches.flip([3])),
                 features: f,
                 action: x.action,
+                location: x.location,
                 residual,
             }
         })
@@ -112,7 +114,9 @@ pub fn train_kernel(
             let n = task.residual.size()[0];
             let flip = Tensor::rand([n, 1], (Kind::Float, task.residual.device())).lt(0.5);
             let f = task.features_flipped.where_self(&flip, &task.features);
-            let z = model.kernel.embed(&f, &task.action);
+            let z = model
+                .kernel
+                .at_place(&model.kernel.embed(&f, &task.action), &task.location);
             let loss =
                 model
                     .kernel
