@@ -197,8 +197,9 @@ pub struct RolloutArgs {
     config_dir: PathBuf,
     #[arg(long, default_value = "config/platforms/uiuc_ur5e.yaml")]
     platform: PathBuf,
-    /// Methods and policies (sl, kcmd, kcmd-random, kcmd-manual, dkmt, cnp,
-    /// imaml, volmax, random; default: all).
+    /// Methods and policies: any `scoop train --method` (sl, kcmd,
+    /// kcmd-random, kcmd-manual, kcmd-offset, kcmd-adapt, kcmd-spatial,
+    /// dkmt, cnp, imaml), volmax, random; default: the paper's nine.
     #[arg(long, value_delimiter = ',', value_parser = parse_contender)]
     methods: Vec<scoop_eval::rollouts::Contender>,
     #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
@@ -288,7 +289,11 @@ fn owlat(args: OwlatArgs) -> Result<()> {
 
 fn parse_contender(s: &str) -> Result<scoop_eval::rollouts::Contender, String> {
     scoop_eval::rollouts::Contender::parse(s).ok_or_else(|| {
-        format!("--methods {s:?}: one of sl, kcmd, kcmd-random, kcmd-manual, dkmt, cnp, imaml, volmax, random")
+        let methods: Vec<&str> = scoop_model::Method::ALL.iter().map(|m| m.name()).collect();
+        format!(
+            "--methods {s:?}: one of {}, volmax, random",
+            methods.join(", ")
+        )
     })
 }
 

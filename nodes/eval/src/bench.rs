@@ -54,13 +54,7 @@ pub fn run(
         .narrow(0, 0, GRID_PATCHES)
         .to_device(device);
     let location = test.samples.inputs.location.narrow(0, 0, GRID_PATCHES);
-    let query = QueryBatch::for_grid(
-        patches,
-        location,
-        &GRID_DEPTHS,
-        &[0.0, 1.0],
-        &config.model,
-    );
+    let query = QueryBatch::for_grid(patches, location, &GRID_DEPTHS, &[0.0, 1.0], &config.model);
     let (inputs, _) = test.samples.task(1);
     let idx = Tensor::arange(10, (Kind::Int64, Device::Cpu));
     let support = Support {

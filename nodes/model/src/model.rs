@@ -433,13 +433,7 @@ impl KernelNet {
             raw_outputscale: p.zeros("raw_outputscale", &[1]),
             raw_noise: p.zeros("raw_noise", &[1]),
             raw_offset: terrain_offset.then(|| p.zeros("raw_offset", &[1])),
-            raw_place: place.then(|| {
-                p.var(
-                    "raw_place",
-                    &[1],
-                    nn::Init::Const(raw_place_init),
-                )
-            }),
+            raw_place: place.then(|| p.var("raw_place", &[1], nn::Init::Const(raw_place_init))),
             noise_floor: config.noise_floor,
         }
     }
@@ -983,16 +977,24 @@ mod tests {
         let r = Tensor::from_slice(&[-1.0f64]);
         let moved = |k: &KernelNet| -> Vec<f64> {
             let z = k.at_place(&z, &at);
-            let (m, _) = k.posterior(&z.narrow(0, 0, 1), &r, &z.narrow(0, 1, 2), false).unwrap();
+            let (m, _) = k
+                .posterior(&z.narrow(0, 0, 1), &r, &z.narrow(0, 1, 2), false)
+                .unwrap();
             Vec::try_from(m).unwrap()
         };
         let spatial = kernel_with(true);
         let rho = f64::try_from(spatial.place_lengthscale().unwrap()).unwrap();
-        assert!((rho - PLACE_LENGTHSCALE_INIT_M).abs() < 1e-6, "initial rho {rho}");
+        assert!(
+            (rho - PLACE_LENGTHSCALE_INIT_M).abs() < 1e-6,
+            "initial rho {rho}"
+        );
         let (near, far) = (moved(&spatial)[0], moved(&spatial)[1]);
         // The look alone: both move by s / (s + noise) of the residual.
         let look = moved(&kernel());
-        assert!((look[0] - look[1]).abs() < 1e-12 && look[0] < -0.4, "{look:?}");
+        assert!(
+            (look[0] - look[1]).abs() < 1e-12 && look[0] < -0.4,
+            "{look:?}"
+        );
         // With the place term: exp(-1/50) of that nearby, ~0 far away.
         assert!((near - look[0] * (-0.5f64 * 0.01 * 0.01 / (rho * rho)).exp()).abs() < 1e-6);
         assert!(far.abs() < 1e-6, "far query moved by {far}");

@@ -779,6 +779,15 @@ mod tests {
     const N: usize = 3;
 
     fn predictor(journal: Option<PathBuf>) -> GridPredictor {
+        let locations = (0..N).map(|p| [0.01 * p as f32, 0.0]).collect();
+        predictor_at(Method::Kcmd, locations, journal).unwrap()
+    }
+
+    fn predictor_at(
+        method: Method,
+        locations: Vec<[f32; 2]>,
+        journal: Option<PathBuf>,
+    ) -> Result<GridPredictor, ServingError> {
         let file =
             ModelFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/model.yaml"))
                 .unwrap();
@@ -788,7 +797,7 @@ mod tests {
         let _seeding = SEEDING.lock().unwrap_or_else(|e| e.into_inner());
         tch::manual_seed(3);
         let model = build_model(
-            Method::Kcmd,
+            method,
             &file.model,
             &file.training,
             &PatchSize { rows: 32, cols: 32 },
@@ -798,9 +807,27 @@ mod tests {
             depths_m: vec![0.03, 0.06],
             stiffness: vec![0.0, 1.0],
             patches: N,
-            locations: (0..N).map(|p| [0.01 * p as f32, 0.0]).collect(),
+            locations,
         };
-        GridPredictor::new(model, grid, (32, 32), 2, journal, Device::Cpu).unwrap()
+        GridPredictor::new(model, grid, (32, 32), 2, journal, Device::Cpu)
+    }
+
+    #[test]
+    fn a_result_is_placed_where_its_patch_is_on_the_grid() {
+        let far = vec![[0.0, 0.0], [0.2, 0.1], [3.0, 0.0]];
+        let e = predictor_at(Method::KcmdSpatial, far[..2].to_vec(), None)
+            .err()
+            .map(|e| e.to_string());
+        assert_eq!(e.as_deref(), Some("grid: 2 patch locations for 3 patches"));
+        let mut p = predictor_at(Method::KcmdSpatial, far, None).unwrap();
+        p.start_episode("e1").unwrap();
+        let (rgb, depth) = patches(7);
+        p.observe(10, rgb, depth).unwrap();
+        // Action 5 uses patch 1 (4 actions per patch).
+        assert!(p.condition(1, 10, 5, 42.0).unwrap());
+        let support = p.support_set().unwrap();
+        let at: Vec<f32> = Vec::try_from(support.inputs.location.flatten(0, -1)).unwrap();
+        assert_eq!(at, vec![0.2, 0.1]);
     }
 
     fn patches(seed: u8) -> (Vec<u8>, Vec<f32>) {
