@@ -17,7 +17,7 @@ perception:
 model:
   keep_observations: 8     # recent observations whose patches are kept for conditioning
 planner:
-  policy: ucb              # ucb | greedy | volmax | random, when a goal names none
+  policy: ucb              # ucb | greedy | reach | volmax | random, when a goal names none
   ucb_gamma: 2.0           # the paper's gamma
   max_attempts: 20         # budget when a goal gives 0
   max_plan_checks: 11520   # candidates tried in score order before an attempt gives up: the whole grid (~2 ms each)

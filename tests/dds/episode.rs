@@ -421,6 +421,8 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         &ScoreInputs::Model {
             mean: &before.mean_cm3,
             std: &std,
+            // The episode's B (UCB does not look at it).
+            threshold_cm3: 40.0,
         },
         &grid,
         &scoop.trajectory,

@@ -35,7 +35,7 @@ pub struct EpisodeArgs {
     /// Budget of attempts (0: the planner's configured one).
     #[arg(long, default_value_t = 0)]
     max_attempts: u32,
-    /// ucb, greedy, volmax or random (default: the planner's configured one).
+    /// ucb, greedy, reach, volmax or random (default: the planner's configured one).
     #[arg(long, default_value = "")]
     policy: String,
     /// UCB's gamma (default: the planner's configured one).

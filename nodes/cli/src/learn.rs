@@ -7,6 +7,7 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use scoop_eval::training::{parse_device, train_to_checkpoint, TrainRequest};
 use scoop_model::{Method, ModelFile};
+use scoop_planner::Policy;
 
 fn parse_method(s: &str) -> Result<Method, String> {
     Method::parse(s).ok_or_else(|| {
@@ -120,6 +121,10 @@ pub struct EvalArgs {
     /// UCB exploration weight of the adaptive methods.
     #[arg(long, default_value_t = 2.0)]
     gamma: f64,
+    /// How the adaptive methods choose: ucb (the paper's) or reach (the
+    /// chance of reaching B under the predictive; beyond the paper).
+    #[arg(long, default_value = "ucb", value_parser = parse_adaptive_policy)]
+    policy: Policy,
     #[arg(long, value_delimiter = ',', default_value = "0,5,10")]
     shots: Vec<usize>,
     /// Random query/support draws per terrain and model (accuracy).
@@ -209,6 +214,9 @@ pub struct RolloutArgs {
     budget: u32,
     #[arg(long, default_value_t = 2.0)]
     gamma: f64,
+    /// How the adaptive methods choose: ucb (the paper's) or reach.
+    #[arg(long, default_value = "ucb", value_parser = parse_adaptive_policy)]
+    policy: Policy,
     /// Only the first N scoopable test terrains.
     #[arg(long)]
     terrains: Option<usize>,
@@ -266,7 +274,11 @@ fn owlat(args: OwlatArgs) -> Result<()> {
         contenders: args.methods.clone(),
         seeds: args.seeds,
         budget: args.attempts,
-        gamma: args.gamma,
+        // No B to reach: the paper's UCB.
+        acquisition: scoop_eval::experiments::Acquisition {
+            adaptive: Policy::Ucb,
+            gamma: args.gamma,
+        },
         terrains: scoop_eval::rollouts::TerrainSource::Recipe {
             recipe: args.recipe.clone(),
             seeds: args.terrain_seeds,
@@ -285,6 +297,13 @@ fn owlat(args: OwlatArgs) -> Result<()> {
     println!("{}", md.split("\n## Episodes").next().unwrap_or(&md));
     log::info!("OWLAT report in {}", args.out.join("owlat.md").display());
     Ok(())
+}
+
+fn parse_adaptive_policy(s: &str) -> Result<Policy, String> {
+    match Policy::parse(s) {
+        Some(p @ (Policy::Ucb | Policy::Reach)) => Ok(p),
+        _ => Err(format!("--policy {s:?}: ucb or reach")),
+    }
 }
 
 fn parse_contender(s: &str) -> Result<scoop_eval::rollouts::Contender, String> {
@@ -310,7 +329,10 @@ fn rollouts(args: RolloutArgs) -> Result<()> {
         },
         seeds: args.seeds,
         budget: args.budget,
-        gamma: args.gamma,
+        acquisition: scoop_eval::experiments::Acquisition {
+            adaptive: args.policy,
+            gamma: args.gamma,
+        },
         terrains: scoop_eval::rollouts::TerrainSource::TestSplit {
             limit: args.terrains,
         },
@@ -372,7 +394,10 @@ pub fn eval(command: EvalCommand) -> Result<()> {
         train_missing: args.train_missing || force_train,
         deployment,
         accuracy,
-        gamma: args.gamma,
+        acquisition: scoop_eval::experiments::Acquisition {
+            adaptive: args.policy,
+            gamma: args.gamma,
+        },
         shots: args.shots,
         query_size: 80,
         draws: args.draws,

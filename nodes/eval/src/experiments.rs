@@ -5,6 +5,7 @@ use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use scoop_model::{Method, QueryBatch, ScoopInputs, Support, VolumeModel};
+use scoop_planner::scoring::{model_score, Policy};
 use serde::Serialize;
 use tch::{Device, Tensor};
 
@@ -159,17 +160,61 @@ fn ranking_step(
     }
 }
 
-/// Acquisition score: UCB `mean + gamma std` for adaptive methods, the mean
-/// (greedy) for SL.
-pub fn scores(method: Method, mean: &[f32], std: &[f32], gamma: f64) -> Vec<f64> {
+/// How a deployment scores: `adaptive` (UCB, the paper's, or Reach) with
+/// `gamma` for the methods that adapt, greedy for SL.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct Acquisition {
+    pub adaptive: Policy,
+    pub gamma: f64,
+}
+
+impl std::fmt::Display for Acquisition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.adaptive {
+            Policy::Ucb => write!(f, "UCB gamma = {}", self.gamma),
+            Policy::Reach => f.write_str("Reach (the chance of reaching B under the predictive)"),
+            other => f.write_str(other.name()),
+        }
+    }
+}
+
+impl Default for Acquisition {
+    fn default() -> Self {
+        Self::PAPER
+    }
+}
+
+impl Acquisition {
+    /// The paper's: UCB with gamma 2.
+    pub const PAPER: Acquisition = Acquisition {
+        adaptive: Policy::Ucb,
+        gamma: 2.0,
+    };
+
+    /// The policy `method` deploys with.
+    pub fn policy(self, method: Method) -> Policy {
+        if method.adapts() {
+            self.adaptive
+        } else {
+            Policy::Greedy
+        }
+    }
+}
+
+/// Acquisition scores as the planner computes them (`model_score`) for
+/// a terrain whose threshold is `threshold_cm3`.
+pub fn scores(
+    method: Method,
+    mean: &[f32],
+    std: &[f32],
+    acquisition: Acquisition,
+    threshold_cm3: f64,
+) -> Vec<f64> {
+    let policy = acquisition.policy(method);
     mean.iter()
         .zip(std)
         .map(|(&m, &s)| {
-            if method.adapts() {
-                m as f64 + gamma * s as f64
-            } else {
-                m as f64
-            }
+            model_score(policy, acquisition.gamma, threshold_cm3, m, s).unwrap_or(f64::NAN)
         })
         .collect()
 }
@@ -179,7 +224,7 @@ pub fn scores(method: Method, mean: &[f32], std: &[f32], gamma: f64) -> Vec<f64>
 pub fn deploy(
     model: &dyn VolumeModel,
     terrain: &TestTerrain,
-    gamma: f64,
+    acquisition: Acquisition,
 ) -> Result<DeploymentTrace, EvalError> {
     let n = terrain.volume_cm3.len();
     let query = QueryBatch::from_inputs(&terrain.inputs);
@@ -200,7 +245,13 @@ pub fn deploy(
             }
         };
         let pred = model.predict(&query, &support)?;
-        let s = scores(model.method(), &pred.mean_cm3, &pred.std_cm3(), gamma);
+        let s = scores(
+            model.method(),
+            &pred.mean_cm3,
+            &pred.std_cm3(),
+            acquisition,
+            terrain.threshold_cm3 as f64,
+        );
         let untried: Vec<usize> = (0..n).filter(|&i| !tried[i]).collect();
         let best = untried
             .iter()

@@ -132,7 +132,7 @@ fn ranking_markdown(r: &SuiteResults) -> String {
             .push(&x.step);
     }
     let mut md = format!(
-        "\n### How the scores rank the scoops left\n\nAt each of the first {} attempts of every deployment (continued past B for this, on all {} trials a method has), over the scoops not yet tried: Spearman correlation of the recorded volumes with the predicted mean and with the policy's score (UCB or greedy), the share of them the chosen scoop's volume reaches (1: the best left), and how many of the 5 best are among the 5 best-scored. Means over trials; attempt 1 is the 0-shot prediction.\n\n| method | attempt | rho(mean) | rho(score) | chosen quantile | top-5 hits |\n|---|---|---|---|---|---|\n",
+        "\n### How the scores rank the scoops left\n\nAt each of the first {} attempts of every deployment (continued past B for this, on all {} trials a method has), over the scoops not yet tried: Spearman correlation of the recorded volumes with the predicted mean and with the policy's score (UCB, Reach or greedy), the share of them the chosen scoop's volume reaches (1: the best left), and how many of the 5 best are among the 5 best-scored. Means over trials; attempt 1 is the 0-shot prediction.\n\n| method | attempt | rho(mean) | rho(score) | chosen quantile | top-5 hits |\n|---|---|---|---|---|---|\n",
         crate::experiments::RANKED_ATTEMPTS,
         by.values().next().map_or(0, Vec::len)
     );
@@ -177,9 +177,9 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
     let attempts = attempt_summary(r);
     if !attempts.is_empty() {
         let mut md = format!(
-            "## Simulated deployment\n\nAttempts until the recorded reward reaches B (each test terrain's 5th-largest reward), choosing only among the terrain's {} dataset scoops; UCB gamma = {} for adaptive methods, greedy for SL. {} scoopable test terrains of `{}` (Single Cardboard Sheet excluded), seeds {seeds}.\n\n",
+            "## Simulated deployment\n\nAttempts until the recorded reward reaches B (each test terrain's 5th-largest reward), choosing only among the terrain's {} dataset scoops; {} for adaptive methods, greedy for SL. {} scoopable test terrains of `{}` (Single Cardboard Sheet excluded), seeds {seeds}.\n\n",
             r.scoops_per_terrain,
-            r.gamma,
+            r.acquisition,
             r.reference.len(),
             r.test_data.display()
         );

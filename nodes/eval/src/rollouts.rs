@@ -23,7 +23,7 @@ use scoop_planner::{run_episode, EpisodeGoal, Policy};
 use scoop_sim_node::{SimWorld, TerrainChoice};
 use serde::Serialize;
 
-use crate::experiments::test_terrains;
+use crate::experiments::{test_terrains, Acquisition};
 use crate::load::load_split;
 use crate::rollout::{predictor_from_checkpoint, LoopConfig, SimLoop};
 use crate::training::checkpoint_dir;
@@ -68,10 +68,9 @@ impl Contender {
         }
     }
 
-    pub fn policy(self) -> Policy {
+    pub fn policy(self, acquisition: Acquisition) -> Policy {
         match self {
-            Contender::Model(m) if m.adapts() => Policy::Ucb,
-            Contender::Model(_) => Policy::Greedy,
+            Contender::Model(m) => acquisition.policy(m),
             Contender::VolMax => Policy::VolMax,
             Contender::Random => Policy::Random,
         }
@@ -98,7 +97,7 @@ pub struct RolloutOptions {
     pub seeds: Vec<u64>,
     /// Attempts before an episode counts as a failure (the paper's 20).
     pub budget: u32,
-    pub gamma: f64,
+    pub acquisition: Acquisition,
     /// Where the terrains come from.
     pub terrains: TerrainSource,
     pub progress: bool,
@@ -166,6 +165,8 @@ pub struct TrialFigure {
 pub struct Rollouts {
     pub rows: Vec<RolloutRow>,
     pub figures: Vec<TrialFigure>,
+    /// How the adaptive methods chose.
+    pub acquisition: Acquisition,
 }
 
 /// One closed-loop episode.
@@ -304,8 +305,8 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
                 episode_id: format!("rollout-{}-seed{seed}-{terrain}", contender.name()),
                 threshold_cm3: *threshold_cm3,
                 max_attempts: o.budget,
-                policy: contender.policy(),
-                ucb_gamma: o.gamma,
+                policy: contender.policy(o.acquisition),
+                ucb_gamma: o.acquisition.gamma,
             };
             let outcome = futures::executor::block_on(run_episode(
                 &mut lp,
@@ -357,7 +358,11 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
         }
     }
     bar.finish_and_clear();
-    Ok(Rollouts { rows, figures })
+    Ok(Rollouts {
+        rows,
+        figures,
+        acquisition: o.acquisition,
+    })
 }
 
 /// Per contender: episodes, average and max attempts (a failure counts as
@@ -425,9 +430,9 @@ pub fn summarize(rows: &[RolloutRow], budget: u32) -> Vec<RolloutSummary> {
 
 /// reports/eval/rollouts.md: the summary laid out like deployment.md, then
 /// every episode.
-pub fn markdown(rows: &[RolloutRow], budget: u32) -> String {
+pub fn markdown(rows: &[RolloutRow], budget: u32, acquisition: Acquisition) -> String {
     let mut md = format!(
-        "# Closed-loop rollouts in simulation\n\n`scoop eval rollouts`: each method runs the adaptive loop (capture, perception, predictions for all 11,520 grid actions, UCB gamma or greedy for SL, feasibility in score order on the UIUC UR5e, execution on the evolving terrain, volume measured from depth, conditioning) on each scoopable test terrain until a scoop holds B (the test database's, 5th largest of the untouched terrain's 100 scoops) or {budget} attempts are spent. A failure counts as {budget} attempts and is marked *.\n\n| method | average attempts | max attempts | episodes | failures |\n|---|---|---|---|---|\n"
+        "# Closed-loop rollouts in simulation\n\n`scoop eval rollouts`: each method runs the adaptive loop (capture, perception, predictions for all 11,520 grid actions, {acquisition} for the adaptive methods or greedy for SL, feasibility in score order on the UIUC UR5e, execution on the evolving terrain, volume measured from depth, conditioning) on each scoopable test terrain until a scoop holds B (the test database's, 5th largest of the untouched terrain's 100 scoops) or {budget} attempts are spent. A failure counts as {budget} attempts and is marked *.\n\n| method | average attempts | max attempts | episodes | failures |\n|---|---|---|---|---|\n"
     );
     for s in summarize(rows, budget) {
         let star = if s.failures > 0 { "*" } else { "" };
@@ -492,7 +497,7 @@ pub fn write_reports(rollouts: &Rollouts, budget: u32, out: &Path) -> Result<Str
         path: out.to_path_buf(),
         error,
     })?;
-    let mut md = markdown(rows, budget);
+    let mut md = markdown(rows, budget, rollouts.acquisition);
     md.push_str(&write_figures(&rollouts.figures, out)?);
     crate::report::write(&out.join("rollouts.md"), &md)?;
     crate::report::write(&out.join("rollouts.csv"), &csv(rows))?;
@@ -565,14 +570,23 @@ mod tests {
         assert_eq!(s[0].average_attempts, 11.0);
         assert_eq!((s[0].max_attempts, s[0].failures), (20, 1));
         assert_eq!((s[1].average_attempts, s[1].failures), (4.0, 0));
-        let md = markdown(&rows, 20);
+        let md = markdown(&rows, 20, Acquisition::PAPER);
         assert!(md.contains("| kcmd | 11.00* | 20* | 2 | 1 |"), "{md}");
         assert!(md.contains("| sl | 4.00 | 4 | 1 | 0 |"), "{md}");
         assert_eq!(
             Contender::parse("kcmd-random"),
             Some(Contender::Model(Method::KcmdRandom))
         );
-        assert_eq!(Contender::Model(Method::Sl).policy(), Policy::Greedy);
+        let reach = Acquisition {
+            adaptive: Policy::Reach,
+            gamma: 2.0,
+        };
+        assert_eq!(Contender::Model(Method::Sl).policy(reach), Policy::Greedy);
+        assert_eq!(Contender::Model(Method::Kcmd).policy(reach), Policy::Reach);
+        assert_eq!(
+            Contender::Model(Method::Cnp).policy(Acquisition::PAPER),
+            Policy::Ucb
+        );
         assert_eq!(Contender::parse("nope"), None);
     }
 }

@@ -10,7 +10,7 @@ use scoop_model::{Method, ModelFile};
 use serde::Serialize;
 use tch::Device;
 
-use crate::experiments::{deploy, prediction_scores, test_terrains, RankingStep};
+use crate::experiments::{deploy, prediction_scores, test_terrains, Acquisition, RankingStep};
 use crate::load::load_split;
 use crate::training::{checkpoint_dir, train_on_split, TrainRequest};
 use crate::EvalError;
@@ -31,7 +31,7 @@ pub struct SuiteOptions {
     pub train_missing: bool,
     pub deployment: bool,
     pub accuracy: bool,
-    pub gamma: f64,
+    pub acquisition: Acquisition,
     pub shots: Vec<usize>,
     pub query_size: usize,
     /// Random query/support draws per terrain and model.
@@ -92,7 +92,7 @@ pub struct SuiteResults {
     pub accuracy: Vec<AccuracyRow>,
     pub reference: Vec<ReferenceRow>,
     pub train_seconds: Vec<(Method, u64, f64)>,
-    pub gamma: f64,
+    pub acquisition: Acquisition,
     pub shots: Vec<usize>,
     pub draws: usize,
     pub seeds: Vec<u64>,
@@ -188,7 +188,7 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
             .unwrap_or(0),
         query_size: o.query_size,
         test_data,
-        gamma: o.gamma,
+        acquisition: o.acquisition,
         shots: o.shots.clone(),
         draws: o.draws,
         seeds: o.seeds.clone(),
@@ -220,7 +220,7 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
                 .push((method, seed, card.train_seconds));
             if o.deployment {
                 for t in terrains.iter().filter(|t| t.scoopable) {
-                    let trace = deploy(model.as_ref(), t, o.gamma)?;
+                    let trace = deploy(model.as_ref(), t, o.acquisition)?;
                     results
                         .ranking
                         .extend(trace.ranking.iter().map(|&step| RankingRow {

@@ -150,7 +150,7 @@ fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
         contenders: vec![Contender::VolMax, Contender::Random],
         seeds: vec![0, 1],
         budget: 2,
-        gamma: 2.0,
+        acquisition: scoop_eval::experiments::Acquisition::PAPER,
         terrains: scoop_eval::rollouts::TerrainSource::TestSplit { limit: Some(1) },
         progress: false,
         // Vol-Max's trial drawn, on the first terrain.
@@ -222,7 +222,7 @@ fn owlat_terrains_from_a_recipe_spend_every_attempt_and_are_reported() {
         contenders: vec![Contender::VolMax, Contender::Random],
         seeds: vec![0],
         budget: 2,
-        gamma: 2.0,
+        acquisition: scoop_eval::experiments::Acquisition::PAPER,
         terrains: TerrainSource::Recipe {
             recipe: "owlat".into(),
             seeds: vec![3],

@@ -9,7 +9,7 @@ use crate::scoring::Policy;
 #[derive(Clone, Debug, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlannerConfig {
-    /// ucb | greedy | volmax | random, when a goal names none.
+    /// ucb | greedy | reach | volmax | random, when a goal names none.
     pub policy: Policy,
     /// UCB's exploration weight (the paper's gamma = 2).
     pub ucb_gamma: f64,

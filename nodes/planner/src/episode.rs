@@ -240,6 +240,7 @@ pub async fn run_episode<L: ScoopLoop>(
             (Some(p), _) => ScoreInputs::Model {
                 mean: &p.mean,
                 std: &p.std,
+                threshold_cm3: goal.threshold_cm3,
             },
             (None, Policy::VolMax) => ScoreInputs::Map(&observed.map),
             (None, _) => ScoreInputs::None,

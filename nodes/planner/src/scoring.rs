@@ -11,13 +11,20 @@ use scoop_perception::{start_height, TrayHeightmap};
 use serde::Deserialize;
 
 /// How an episode picks its next scoop (the paper's methods at deployment).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Policy {
     /// mean + gamma std (kCMD and the adaptive baselines).
     Ucb,
     /// The mean alone (SL).
     Greedy,
+    /// Beyond the paper: the chance that the scoop reaches the episode's
+    /// threshold B under the model's Gaussian predictive, Phi((mean - B) /
+    /// std) (std of a new measurement, noise included), which is what an
+    /// episode is judged by: below B it pays to be uncertain, above B to
+    /// be sure. Ranked by its argument; a model without a variance (SL)
+    /// ranks by the mean.
+    Reach,
     /// The swept volume's intersection with the terrain (no model).
     #[serde(rename = "volmax")]
     VolMax,
@@ -26,12 +33,19 @@ pub enum Policy {
 }
 
 impl Policy {
-    pub const ALL: [Policy; 4] = [Policy::Ucb, Policy::Greedy, Policy::VolMax, Policy::Random];
+    pub const ALL: [Policy; 5] = [
+        Policy::Ucb,
+        Policy::Greedy,
+        Policy::Reach,
+        Policy::VolMax,
+        Policy::Random,
+    ];
 
     pub fn name(self) -> &'static str {
         match self {
             Policy::Ucb => "ucb",
             Policy::Greedy => "greedy",
+            Policy::Reach => "reach",
             Policy::VolMax => "volmax",
             Policy::Random => "random",
         }
@@ -43,7 +57,30 @@ impl Policy {
 
     /// Whether the policy scores with the model's predictions.
     pub fn uses_model(self) -> bool {
-        matches!(self, Policy::Ucb | Policy::Greedy)
+        matches!(self, Policy::Ucb | Policy::Greedy | Policy::Reach)
+    }
+}
+
+/// The smallest std `Policy::Reach` divides by (cm^3): a point estimate
+/// then ranks by its mean.
+pub const REACH_MIN_STD_CM3: f64 = 1e-3;
+
+/// One action's score under a model-scoring policy (`uses_model`) from
+/// its predicted mean and std (cm^3) and the episode's B; None for the
+/// policies that score without a model.
+pub fn model_score(
+    policy: Policy,
+    gamma: f64,
+    threshold_cm3: f64,
+    mean: f32,
+    std: f32,
+) -> Option<f64> {
+    let (m, s) = (mean as f64, std as f64);
+    match policy {
+        Policy::Ucb => Some(m + gamma * s),
+        Policy::Greedy => Some(m),
+        Policy::Reach => Some((m - threshold_cm3) / s.max(REACH_MIN_STD_CM3)),
+        Policy::VolMax | Policy::Random => None,
     }
 }
 
@@ -55,7 +92,12 @@ impl std::fmt::Display for Policy {
 
 /// What a policy scores from.
 pub enum ScoreInputs<'a> {
-    Model { mean: &'a [f32], std: &'a [f32] },
+    Model {
+        mean: &'a [f32],
+        std: &'a [f32],
+        /// The episode's B (Reach scores against it).
+        threshold_cm3: f64,
+    },
     Map(&'a TrayHeightmap),
     None,
 }
@@ -73,7 +115,14 @@ pub fn scores(
 ) -> Result<Vec<f64>, PlanError> {
     let n = grid.len();
     match (policy, inputs) {
-        (Policy::Ucb | Policy::Greedy, ScoreInputs::Model { mean, std }) => {
+        (
+            Policy::Ucb | Policy::Greedy | Policy::Reach,
+            ScoreInputs::Model {
+                mean,
+                std,
+                threshold_cm3,
+            },
+        ) => {
             if mean.len() != n || std.len() != n {
                 return Err(PlanError::Predictions {
                     mean: mean.len(),
@@ -81,11 +130,10 @@ pub fn scores(
                     actions: n,
                 });
             }
-            let g = if policy == Policy::Ucb { gamma } else { 0.0 };
             Ok(mean
                 .iter()
                 .zip(*std)
-                .map(|(&m, &s)| m as f64 + g * s as f64)
+                .filter_map(|(&m, &s)| model_score(policy, gamma, *threshold_cm3, m, s))
                 .collect())
         }
         (Policy::VolMax, ScoreInputs::Map(map)) => {
@@ -276,10 +324,14 @@ mod tests {
         let inputs = ScoreInputs::Model {
             mean: &mean,
             std: &std,
+            threshold_cm3: 4.0,
         };
         let ucb = scores(Policy::Ucb, 2.0, &inputs, &g, &params, &SHAPE, &mut rng).unwrap();
         let greedy = scores(Policy::Greedy, 2.0, &inputs, &g, &params, &SHAPE, &mut rng).unwrap();
         assert_eq!((ucb[5], greedy[5]), (5.0 + 2.0 * 2.0, 5.0));
+        // Reach: (mean - B) / std.
+        let reach = scores(Policy::Reach, 2.0, &inputs, &g, &params, &SHAPE, &mut rng).unwrap();
+        assert_eq!((reach[5], reach[7]), ((5.0 - 4.0) / 2.0, (0.0 - 4.0) / 1.0));
         assert_eq!(ranked(&[1.0, 3.0, 3.0, f64::NAN, 2.0]), vec![1, 2, 4, 0, 3]);
         let e = scores(
             Policy::Ucb,
@@ -287,6 +339,7 @@ mod tests {
             &ScoreInputs::Model {
                 mean: &mean[1..],
                 std: &std,
+                threshold_cm3: 4.0,
             },
             &g,
             &params,
@@ -308,6 +361,22 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("volmax"), "{e}");
+    }
+
+    #[test]
+    fn reach_prefers_doubt_below_the_threshold_and_certainty_above_it() {
+        let score = |m: f32, s: f32| model_score(Policy::Reach, 2.0, 100.0, m, s).unwrap();
+        // Both below B: the uncertain one is likelier to reach it.
+        assert!(score(80.0, 30.0) > score(80.0, 10.0));
+        // Both above B: the sure one.
+        assert!(score(120.0, 10.0) > score(120.0, 30.0));
+        // Closer to B below it beats farther, at the same std.
+        assert!(score(90.0, 10.0) > score(70.0, 10.0));
+        // A point estimate (std 0) ranks by the mean, finitely.
+        assert!(score(101.0, 0.0) > score(99.0, 0.0) && score(99.0, 0.0).is_finite());
+        assert_eq!(model_score(Policy::VolMax, 2.0, 100.0, 1.0, 1.0), None);
+        assert_eq!(Policy::parse("reach"), Some(Policy::Reach));
+        assert!(Policy::Reach.uses_model());
     }
 
     #[test]

@@ -650,8 +650,12 @@ fn episode_goal(goal: &RunEpisodeGoal, config: &PlannerConfig) -> Result<Episode
     let policy = if goal.policy.is_empty() {
         config.policy
     } else {
-        Policy::parse(&goal.policy)
-            .ok_or_else(|| format!("policy {:?}: ucb, greedy, volmax or random", goal.policy))?
+        Policy::parse(&goal.policy).ok_or_else(|| {
+            format!(
+                "policy {:?}: ucb, greedy, reach, volmax or random",
+                goal.policy
+            )
+        })?
     };
     let ucb_gamma = if goal.ucb_gamma < 0.0 {
         config.ucb_gamma
