@@ -184,6 +184,28 @@ fn read(bag: &Bag) -> Result<Read, SessionError> {
     }
 }
 
+/// The index in `truths` (in recorded order) of the simulator's truth of
+/// a scoop whose result has `status`: the earliest not yet `taken`, of
+/// the same status, recorded after the episode's result before it
+/// (`since`) and before `until`. A recorder stamps a message when it takes
+/// it, not when it was sent, so a truth can be recorded just after its own
+/// result; it cannot be after the result of the next scoop, which ends
+/// later. Marks it taken.
+fn truth_of<'a>(
+    truths: &'a [(u64, ScoopTruth)],
+    taken: &mut [bool],
+    status: u8,
+    since: u64,
+    until: u64,
+) -> Option<&'a ScoopTruth> {
+    let i = (0..truths.len()).find(|&i| {
+        let (t, tr) = &truths[i];
+        !taken[i] && *t > since && *t < until && tr.status == status
+    })?;
+    taken[i] = true;
+    Some(&truths[i].1)
+}
+
 /// Whether a result is a scoop that happened and was measured.
 fn executed(status: u8) -> bool {
     status == scoop_status::SUCCEEDED || status == scoop_status::JAMMED
@@ -227,6 +249,7 @@ pub fn terrains_from_bag(
         .map(|m| m.name.as_str())
         .collect();
     let mut out = vec![];
+    let mut taken = vec![false; r.truths.len()];
     for (episode_id, results) in episodes {
         let first = results
             .values()
@@ -257,8 +280,19 @@ pub fn terrains_from_bag(
         let mut scoops = vec![];
         let mut left_out = 0;
         let mut previous_t = 0u64;
-        for (attempt, (t, result)) in &results {
-            let since = previous_t;
+        let ordered: Vec<(u64, &ScoopResult)> = results.values().copied().collect();
+        for (k, (attempt, (t, result))) in results.iter().enumerate() {
+            // Before the first attempt: the bag's result before it, if any.
+            let since = if k == 0 {
+                r.results
+                    .iter()
+                    .map(|(u, _)| *u)
+                    .filter(|u| u < t)
+                    .max()
+                    .unwrap_or(0)
+            } else {
+                previous_t
+            };
             previous_t = *t;
             if !executed(result.status) {
                 left_out += 1;
@@ -280,14 +314,15 @@ pub fn terrains_from_bag(
                 .map_err(|e| missing(format!("episode {episode_id} attempt {attempt}: {e}")))?;
             let a = &result.action;
             let patch = scoop_patch(&map, (a.x, a.y, a.yaw), &assets.perception.patch);
-            // The simulator's truth of this scoop: the last one before its
-            // result and after the previous result.
-            let truth = r
-                .truths
+            // Recorded before the next scoop of this episode could end (its
+            // next result), or before whatever the bag holds next.
+            let until = ordered[k + 1..]
                 .iter()
-                .rev()
-                .find(|(tt, _)| *tt <= *t && *tt > since)
-                .map(|(_, tr)| tr);
+                .find(|(_, r)| executed(r.status))
+                .map(|(t, _)| *t)
+                .or_else(|| r.results.iter().map(|(t, _)| *t).filter(|u| u > t).min())
+                .unwrap_or(u64::MAX);
+            let truth = truth_of(&r.truths, &mut taken, result.status, since, until);
             let dominant = truth
                 .and_then(|tr| {
                     tr.contents_cm3
@@ -373,4 +408,41 @@ pub fn dataset_from_bags(
     write_terrains(out, &mut manifest, &options.split, specs, &datas, false)?;
     write_manifest(out, &manifest)?;
     Ok((manifest, terrains))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn truth(status: u8, volume_cm3: f64) -> ScoopTruth {
+        ScoopTruth {
+            status,
+            volume_cm3,
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_truth_recorded_just_after_its_result_is_still_its_own() {
+        const OK: u8 = scoop_status::SUCCEEDED;
+        // Results at 10, 20, 30; the second scoop's truth was taken by the
+        // recorder at 21, after its result.
+        let truths = vec![
+            (9, truth(OK, 1.0)),
+            (21, truth(OK, 2.0)),
+            (29, truth(scoop_status::JAMMED, 0.0)),
+            (40, truth(OK, 4.0)),
+        ];
+        let mut taken = vec![false; truths.len()];
+        let mut next = |status, since, until| {
+            truth_of(&truths, &mut taken, status, since, until).map(|t| t.volume_cm3)
+        };
+        assert_eq!(next(OK, 0, 20), Some(1.0));
+        assert_eq!(next(OK, 10, 30), Some(2.0));
+        assert_eq!(next(scoop_status::JAMMED, 20, 35), Some(0.0));
+        // Nothing of this status before the bound: no truth, not a later one.
+        assert_eq!(next(OK, 30, 35), None);
+        assert_eq!(next(OK, 30, u64::MAX), Some(4.0));
+        assert_eq!(next(OK, 0, u64::MAX), None, "each truth is taken once");
+    }
 }

@@ -226,6 +226,12 @@ pub fn deploy(
     terrain: &TestTerrain,
     acquisition: Acquisition,
 ) -> Result<DeploymentTrace, EvalError> {
+    let policy = acquisition.policy(model.method());
+    if !policy.uses_model() {
+        return Err(EvalError::Data(format!(
+            "acquisition: policy {policy} does not score with a model (ucb, greedy or reach)"
+        )));
+    }
     let n = terrain.volume_cm3.len();
     let query = QueryBatch::from_inputs(&terrain.inputs);
     let mut tried = vec![false; n];
