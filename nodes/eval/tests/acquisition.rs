@@ -20,15 +20,7 @@ impl VolumeModel for Table {
     fn method(&self) -> Method {
         self.method
     }
-    fn config(&self) -> &ModelConfig {
-        &self.config
-    }
-    fn var_store(&self) -> &nn::VarStore {
-        &self.vs
-    }
-    fn var_store_mut(&mut self) -> &mut nn::VarStore {
-        &mut self.vs
-    }
+    scoop_model::store_accessors!();
     fn predict(
         &self,
         _: &QueryBatch,

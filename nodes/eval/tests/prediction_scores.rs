@@ -18,15 +18,7 @@ impl VolumeModel for Fixed {
     fn method(&self) -> Method {
         Method::Cnp
     }
-    fn config(&self) -> &ModelConfig {
-        &self.config
-    }
-    fn var_store(&self) -> &nn::VarStore {
-        &self.vs
-    }
-    fn var_store_mut(&mut self) -> &mut nn::VarStore {
-        &mut self.vs
-    }
+    scoop_model::store_accessors!();
     fn predict(
         &self,
         query: &QueryBatch,

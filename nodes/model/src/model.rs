@@ -349,17 +349,19 @@ impl Prediction {
     }
 }
 
-/// `config`, `var_store` and `var_store_mut` of a model struct with
-/// `config` and `vs` fields (every model here).
+/// `config`, `var_store` and `var_store_mut` of a `VolumeModel` struct
+/// with `config` and `vs` fields (every model here, and test models
+/// elsewhere: `scoop_model::store_accessors!();`).
+#[macro_export]
 macro_rules! store_accessors {
     () => {
-        fn config(&self) -> &ModelConfig {
+        fn config(&self) -> &$crate::ModelConfig {
             &self.config
         }
-        fn var_store(&self) -> &nn::VarStore {
+        fn var_store(&self) -> &::tch::nn::VarStore {
             &self.vs
         }
-        fn var_store_mut(&mut self) -> &mut nn::VarStore {
+        fn var_store_mut(&mut self) -> &mut ::tch::nn::VarStore {
             &mut self.vs
         }
     };
