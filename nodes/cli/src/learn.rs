@@ -153,6 +153,59 @@ pub enum EvalCommand {
     /// Bootstrap intervals and paired differences from a report's CSV
     /// (deployment.csv, rollouts.csv): terrains and seeds resampled.
     Intervals(IntervalArgs),
+    /// Do a terrain's scoops say the right thing about each other? The
+    /// models' implied correlations between pairs of recorded scoops
+    /// against their residuals' actual correlations, by distance apart.
+    Residuals(ResidualArgs),
+}
+
+#[derive(Args)]
+pub struct ResidualArgs {
+    /// The dataset whose terrains are paired.
+    #[arg(long, default_value = "data/sim")]
+    data: PathBuf,
+    /// train or test.
+    #[arg(long, default_value = "test", value_parser = parse_split)]
+    split: scoop_dataset::Split,
+    #[arg(long, default_value = "models")]
+    models: PathBuf,
+    /// Report folder (residuals.md, residuals.csv).
+    #[arg(long, default_value = "reports/eval/residuals")]
+    out: PathBuf,
+    #[arg(long, default_value = "config/model.yaml")]
+    config: PathBuf,
+    #[arg(long, value_delimiter = ',', value_parser = parse_method, default_value = "kcmd")]
+    methods: Vec<Method>,
+    #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
+    seeds: Vec<u64>,
+    #[arg(long, default_value = "cpu")]
+    device: String,
+}
+
+fn parse_split(s: &str) -> Result<scoop_dataset::Split, String> {
+    match s {
+        "train" => Ok(scoop_dataset::Split::Train),
+        "test" => Ok(scoop_dataset::Split::Test),
+        _ => Err(format!("--split {s:?}: train or test")),
+    }
+}
+
+fn residuals(args: ResidualArgs) -> Result<()> {
+    let options = scoop_eval::residuals::StudyOptions {
+        data: args.data,
+        split: args.split,
+        models: args.models,
+        config: ModelFile::load(&args.config)?.model,
+        methods: args.methods,
+        seeds: args.seeds,
+        device: parse_device(&args.device)?,
+        progress: true,
+    };
+    let results = scoop_eval::residuals::study(&options)?;
+    let md = scoop_eval::residuals::write_reports(&results, &options, &args.out)?;
+    println!("{md}");
+    log::info!("residual study in {}", args.out.display());
+    Ok(())
 }
 
 #[derive(Args)]
@@ -204,6 +257,7 @@ pub struct RolloutArgs {
     platform: PathBuf,
     /// Methods and policies: any `scoop train --method` (sl, kcmd,
     /// kcmd-random, kcmd-manual, kcmd-offset, kcmd-adapt, kcmd-spatial,
+    /// kcmd-place,
     /// dkmt, cnp, imaml), volmax, random; default: the paper's nine.
     #[arg(long, value_delimiter = ',', value_parser = parse_contender)]
     methods: Vec<scoop_eval::rollouts::Contender>,
@@ -378,6 +432,7 @@ pub fn eval(command: EvalCommand) -> Result<()> {
         EvalCommand::Rollouts(a) => return rollouts(a),
         EvalCommand::Owlat(a) => return owlat(a),
         EvalCommand::Intervals(a) => return intervals(a),
+        EvalCommand::Residuals(a) => return residuals(a),
     };
     let options = scoop_eval::suite::SuiteOptions {
         data: args.paths.data,

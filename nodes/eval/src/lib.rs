@@ -11,6 +11,7 @@ pub mod intervals;
 pub mod load;
 pub mod owlat;
 pub mod report;
+pub mod residuals;
 pub mod rollout;
 pub mod rollouts;
 pub mod suite;

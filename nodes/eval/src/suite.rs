@@ -98,7 +98,7 @@ pub struct SuiteResults {
     pub seeds: Vec<u64>,
 }
 
-fn bar(progress: bool, len: u64) -> ProgressBar {
+pub(crate) fn bar(progress: bool, len: u64) -> ProgressBar {
     if !progress {
         return ProgressBar::hidden();
     }

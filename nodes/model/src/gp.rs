@@ -38,20 +38,65 @@ pub fn rbf_kernel(a: &Tensor, b: &Tensor, lengthscale: &Tensor, outputscale: &Te
     outputscale * (sq * -0.5).exp()
 }
 
-/// The RBF kernel plus, with `offset`, a constant: the prior variance
-/// of a shift shared by every input (a terrain-wide offset).
+/// What a kernel adds to the look's RBF: a constant (the prior variance
+/// of a shift every input shares: a terrain-wide offset), and an RBF over
+/// the inputs' last two columns (a place on the tray, m), the look's RBF
+/// then seeing the other columns: two scoops share that part because they
+/// lie close, whatever they look like.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct ExtraTerms<'a> {
+    pub offset: Option<&'a Tensor>,
+    /// (lengthscale, outputscale) of the place's RBF.
+    pub place: Option<(&'a Tensor, &'a Tensor)>,
+}
+
+impl ExtraTerms<'_> {
+    /// The prior variance they add at any input.
+    fn prior_variance(&self) -> Option<Tensor> {
+        match (self.offset, self.place) {
+            (Some(c), Some((_, sp))) => Some(c + sp),
+            (Some(c), None) => Some(c.shallow_clone()),
+            (None, Some((_, sp))) => Some(sp.shallow_clone()),
+            (None, None) => None,
+        }
+    }
+}
+
+/// The look's RBF plus `extra`.
 fn covariance(
     a: &Tensor,
     b: &Tensor,
     lengthscale: &Tensor,
     outputscale: &Tensor,
-    offset: Option<&Tensor>,
+    extra: ExtraTerms,
 ) -> Tensor {
-    let k = rbf_kernel(a, b, lengthscale, outputscale);
-    match offset {
-        Some(c) => k + c,
-        None => k,
+    let mut k = match extra.place {
+        Some((rho, sp)) => {
+            let d = a.size()[1] - 2;
+            rbf_kernel(
+                &a.narrow(1, 0, d),
+                &b.narrow(1, 0, d),
+                lengthscale,
+                outputscale,
+            ) + rbf_kernel(&a.narrow(1, d, 2), &b.narrow(1, d, 2), rho, sp)
+        }
+        None => rbf_kernel(a, b, lengthscale, outputscale),
+    };
+    if let Some(c) = extra.offset {
+        k = k + c;
     }
+    k
+}
+
+/// A place term needs its two columns besides at least one of the look's.
+fn check_place(x: &Tensor, extra: ExtraTerms) -> Result<(), GpError> {
+    if extra.place.is_some() && x.size().get(1).is_none_or(|&d| d < 3) {
+        return Err(GpError::Shape(format!(
+            "a place term needs inputs [n, look + 2], got {:?}",
+            x.size()
+        )));
+    }
+    Ok(())
 }
 
 fn check_shapes(x: &Tensor, y: &Tensor, mean: &Tensor) -> Result<i64, GpError> {
@@ -77,7 +122,7 @@ fn check_shapes(x: &Tensor, y: &Tensor, mean: &Tensor) -> Result<i64, GpError> {
 /// under a GP with prior mean values `mean` [n], RBF kernel and Gaussian
 /// noise variance `noise`:
 /// `1/2 r^T K^-1 r + 1/2 log|K| + n/2 log 2 pi` with `r = y - mean`,
-/// `K = k(x, x) + noise I` (k: RBF, plus the constant `offset` if given).
+/// `K = k(x, x) + noise I` (k: RBF, plus the terms of `extra`).
 /// The total over the n points (GPyTorch's ExactMarginalLogLikelihood
 /// reports it divided by n). Differentiable in every argument.
 pub fn negative_log_marginal_likelihood(
@@ -87,11 +132,12 @@ pub fn negative_log_marginal_likelihood(
     lengthscale: &Tensor,
     outputscale: &Tensor,
     noise: &Tensor,
-    offset: Option<&Tensor>,
+    extra: ExtraTerms,
 ) -> Result<Tensor, GpError> {
     let n = check_shapes(x, y, mean)?;
+    check_place(x, extra)?;
     let eye = Tensor::eye(n, (x.kind(), x.device()));
-    let k = covariance(x, x, lengthscale, outputscale, offset) + eye * noise;
+    let k = covariance(x, x, lengthscale, outputscale, extra) + eye * noise;
     let l = k
         .f_linalg_cholesky(false)
         .map_err(|e| GpError::NotPositiveDefinite(e.to_string()))?;
@@ -116,9 +162,10 @@ pub fn posterior(
     lengthscale: &Tensor,
     outputscale: &Tensor,
     noise: &Tensor,
-    offset: Option<&Tensor>,
+    extra: ExtraTerms,
 ) -> Result<(Tensor, Tensor), GpError> {
     let n = check_shapes(xs, rs, rs)?;
+    check_place(xs, extra)?;
     if xq.dim() != 2 || xq.size()[1] != xs.size()[1] {
         return Err(GpError::Shape(format!(
             "query {:?} must be [m, {}]",
@@ -127,16 +174,16 @@ pub fn posterior(
         )));
     }
     let eye = Tensor::eye(n, (xs.kind(), xs.device()));
-    let k = covariance(xs, xs, lengthscale, outputscale, offset) + eye * noise;
+    let k = covariance(xs, xs, lengthscale, outputscale, extra) + eye * noise;
     let l = k
         .f_linalg_cholesky(false)
         .map_err(|e| GpError::NotPositiveDefinite(e.to_string()))?;
-    let k_sq = covariance(xs, xq, lengthscale, outputscale, offset); // [n, m]
+    let k_sq = covariance(xs, xq, lengthscale, outputscale, extra); // [n, m]
     let alpha = rs.unsqueeze(-1).cholesky_solve(&l, false); // [n, 1]
     let mean = k_sq.transpose(0, 1).matmul(&alpha).squeeze_dim(-1);
     let v = l.linalg_solve_triangular(&k_sq, false, true, false); // L^-1 k*, [n, m]
-    let prior = match offset {
-        Some(c) => outputscale + c,
+    let prior = match extra.prior_variance() {
+        Some(e) => outputscale + e,
         None => outputscale.shallow_clone(),
     }
     .expand([xq.size()[0]], false);
@@ -150,6 +197,65 @@ pub fn posterior(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn offset(c: &Tensor) -> ExtraTerms<'_> {
+        ExtraTerms {
+            offset: Some(c),
+            place: None,
+        }
+    }
+
+    #[test]
+    fn a_place_term_links_close_inputs_whatever_they_look_like() {
+        // Two support points that look alike (look columns equal) and a
+        // query that looks nothing like them, 1 cm from the first and 29 cm
+        // from the second: only the place term links the query to them,
+        // the near one almost alone; its prior variance holds both terms.
+        let rows = [[0.0f64, 0.10, 0.10], [0.0, 0.40, 0.10], [50.0, 0.11, 0.10]];
+        let x = Tensor::from_slice(&rows.concat()).view([3, 3]);
+        let (xs, xq) = (x.narrow(0, 0, 2), x.narrow(0, 2, 1));
+        let (l, s, n) = (
+            Tensor::from(1.0f64),
+            Tensor::from(1.0f64),
+            Tensor::from(0.1f64),
+        );
+        let (rho, sp) = (Tensor::from(0.05f64), Tensor::from(0.5f64));
+        let place = ExtraTerms {
+            offset: None,
+            place: Some((&rho, &sp)),
+        };
+        let near = Tensor::from_slice(&[-1.0f64, 0.0]);
+        let far = Tensor::from_slice(&[0.0f64, -1.0]);
+        let (m_near, var) = posterior(&xs, &near, &xq, &l, &s, &n, place).unwrap();
+        let (m_far, _) = posterior(&xs, &far, &xq, &l, &s, &n, place).unwrap();
+        // K = [[a, b], [b, a]]: the support points look alike, 30 cm apart.
+        let place_k = |d: f64| 0.5 * (-0.5 * (d / 0.05f64).powi(2)).exp();
+        let (a, b) = (1.0 + 0.5 + 0.1, 1.0 + place_k(0.30));
+        let (k1, k2) = (place_k(0.01), place_k(0.29));
+        let det = a * a - b * b;
+        let got = |t: &Tensor| f64::try_from(t).unwrap();
+        assert!((got(&m_near) - (-k1 * a + k2 * b) / det).abs() < 1e-12);
+        assert!((got(&m_far) - (k1 * b - k2 * a) / det).abs() < 1e-12);
+        assert!(got(&m_near) < -0.25, "the near residual carries over");
+        let explained = (a * k1 * k1 - 2.0 * b * k1 * k2 + a * k2 * k2) / det;
+        assert!((got(&var) - (1.5 - explained)).abs() < 1e-12);
+        // The look alone ignores the place columns entirely only when asked
+        // to: without the term they are part of the look.
+        let (plain, _) = posterior(&xs, &near, &xq, &l, &s, &n, ExtraTerms::default()).unwrap();
+        assert!(f64::try_from(plain).unwrap().abs() < 1e-12);
+        // A place term on inputs without room for it is refused.
+        let narrow = x.narrow(1, 0, 2);
+        let err = negative_log_marginal_likelihood(
+            &narrow,
+            &near.narrow(0, 0, 2),
+            &near.narrow(0, 0, 2),
+            &l,
+            &s,
+            &n,
+            place,
+        );
+        assert!(matches!(err, Err(GpError::Shape(_))));
+    }
 
     #[test]
     fn a_constant_component_is_a_shift_every_input_shares() {
@@ -165,8 +271,8 @@ mod tests {
             Tensor::from(0.1f64),
             Tensor::from(2.0f64),
         );
-        let (plain, _) = posterior(&xs, &rs, &xq, &l, &s, &n, None).unwrap();
-        let (shifted, var) = posterior(&xs, &rs, &xq, &l, &s, &n, Some(&c)).unwrap();
+        let (plain, _) = posterior(&xs, &rs, &xq, &l, &s, &n, ExtraTerms::default()).unwrap();
+        let (shifted, var) = posterior(&xs, &rs, &xq, &l, &s, &n, offset(&c)).unwrap();
         assert!(f64::try_from(plain.abs()).unwrap() < 1e-12);
         // Two observations of the shift, each with variance s + noise on top.
         let expected = -2.0 * 2.0 / (2.0 * 2.0 + 1.1);
@@ -175,8 +281,11 @@ mod tests {
         assert!((f64::try_from(var).unwrap() - (1.0 + prior_left)).abs() < 1e-9);
         let y = Tensor::from_slice(&[0.5f64, -0.5]);
         let zero = Tensor::zeros([2], (Kind::Double, tch::Device::Cpu));
-        let with = negative_log_marginal_likelihood(&xs, &y, &zero, &l, &s, &n, Some(&c)).unwrap();
-        let without = negative_log_marginal_likelihood(&xs, &y, &zero, &l, &s, &n, None).unwrap();
+        let with =
+            negative_log_marginal_likelihood(&xs, &y, &zero, &l, &s, &n, offset(&c)).unwrap();
+        let without =
+            negative_log_marginal_likelihood(&xs, &y, &zero, &l, &s, &n, ExtraTerms::default())
+                .unwrap();
         assert!(f64::try_from(with).unwrap() != f64::try_from(without).unwrap());
     }
 
@@ -201,13 +310,22 @@ mod tests {
         let x = Tensor::zeros([3, 2], (Kind::Double, tch::Device::Cpu));
         let y = Tensor::zeros([2], (Kind::Double, tch::Device::Cpu));
         let one = Tensor::from(1.0f64);
-        let err = negative_log_marginal_likelihood(&x, &y, &y, &one, &one, &one, None).unwrap_err();
+        let err =
+            negative_log_marginal_likelihood(&x, &y, &y, &one, &one, &one, ExtraTerms::default())
+                .unwrap_err();
         assert!(matches!(err, GpError::Shape(_)), "{err}");
         // Identical inputs and zero noise: K is rank one.
         let y = Tensor::zeros([3], (Kind::Double, tch::Device::Cpu));
-        let err =
-            negative_log_marginal_likelihood(&x, &y, &y, &one, &one, &Tensor::from(0.0f64), None)
-                .unwrap_err();
+        let err = negative_log_marginal_likelihood(
+            &x,
+            &y,
+            &y,
+            &one,
+            &one,
+            &Tensor::from(0.0f64),
+            ExtraTerms::default(),
+        )
+        .unwrap_err();
         assert!(matches!(err, GpError::NotPositiveDefinite(_)), "{err}");
     }
 }

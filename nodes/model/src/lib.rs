@@ -19,5 +19,7 @@ pub mod transport;
 pub use checkpoint::{CheckpointError, ModelCard};
 pub use config::{ModelConfig, ModelFile, TrainConfig};
 pub use data::{SampleSource, ScoopInputs, ScoopSamples};
-pub use gp::{negative_log_marginal_likelihood, posterior, rbf_kernel, softplus_positive, GpError};
-pub use model::{DeepKernelGp, Method, Prediction, QueryBatch, Support, VolumeModel};
+pub use gp::{
+    negative_log_marginal_likelihood, posterior, rbf_kernel, softplus_positive, ExtraTerms, GpError,
+};
+pub use model::{DeepKernelGp, Method, PlaceTerm, Prediction, QueryBatch, Support, VolumeModel};

@@ -41,13 +41,22 @@ pub enum Method {
     /// ones) or in a place (what lies beneath a patch), not shared by
     /// every far patch that looks the same (#13's ranking diagnosis).
     KcmdSpatial,
+    /// Beyond the paper: kCMD (OT splits, trained the same way) whose
+    /// residual adds to the look's part and kcmd-offset's terrain-wide
+    /// shift a part that two scoops share because they lie close, whatever
+    /// they look like: an RBF of their distance on the tray with its own
+    /// scale and lengthscale, learned with the rest of the kernel. What a
+    /// failed scoop says about the ground beneath it holds nearby (the
+    /// hidden arrangement a camera cannot see is fixed in place), not at
+    /// every far patch that looks the same.
+    KcmdPlace,
     Dkmt,
     Cnp,
     Imaml,
 }
 
 impl Method {
-    pub const ALL: [Method; 10] = [
+    pub const ALL: [Method; 11] = [
         Method::Kcmd,
         Method::Sl,
         Method::Dkmt,
@@ -58,6 +67,7 @@ impl Method {
         Method::KcmdOffset,
         Method::KcmdAdapt,
         Method::KcmdSpatial,
+        Method::KcmdPlace,
     ];
 
     pub fn name(self) -> &'static str {
@@ -69,6 +79,7 @@ impl Method {
             Method::KcmdOffset => "kcmd-offset",
             Method::KcmdAdapt => "kcmd-adapt",
             Method::KcmdSpatial => "kcmd-spatial",
+            Method::KcmdPlace => "kcmd-place",
             Method::Dkmt => "dkmt",
             Method::Cnp => "cnp",
             Method::Imaml => "imaml",
@@ -97,9 +108,11 @@ impl Method {
     /// methods).
     pub fn kcmd_split(self) -> Option<SplitRule> {
         match self {
-            Method::Kcmd | Method::KcmdOffset | Method::KcmdAdapt | Method::KcmdSpatial => {
-                Some(SplitRule::OptimalTransport)
-            }
+            Method::Kcmd
+            | Method::KcmdOffset
+            | Method::KcmdAdapt
+            | Method::KcmdSpatial
+            | Method::KcmdPlace => Some(SplitRule::OptimalTransport),
             Method::KcmdRandom => Some(SplitRule::Random),
             Method::KcmdManual => Some(SplitRule::Material),
             Method::Sl | Method::Dkmt | Method::Cnp | Method::Imaml => None,
@@ -113,13 +126,33 @@ impl Method {
 
     /// Whether the kernel has a terrain-wide constant component.
     pub fn has_terrain_offset(self) -> bool {
-        matches!(self, Method::KcmdOffset | Method::KcmdSpatial)
+        matches!(
+            self,
+            Method::KcmdOffset | Method::KcmdSpatial | Method::KcmdPlace
+        )
     }
 
-    /// Whether the kernel multiplies the look's similarity by the place's.
-    pub fn has_place_kernel(self) -> bool {
-        self == Method::KcmdSpatial
+    /// How the kernel asks where two scoops are.
+    pub fn place_term(self) -> PlaceTerm {
+        match self {
+            Method::KcmdSpatial => PlaceTerm::Product,
+            Method::KcmdPlace => PlaceTerm::Additive,
+            _ => PlaceTerm::None,
+        }
     }
+}
+
+/// Whether and how a deep kernel compares where two scoops lie.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum PlaceTerm {
+    /// The look alone.
+    None,
+    /// The look's RBF times the place's: alike only if they look alike
+    /// and lie close (kcmd-spatial).
+    Product,
+    /// The look's RBF plus the place's, each with its own scale: alike if
+    /// they look alike or lie close (kcmd-place).
+    Additive,
 }
 
 impl std::fmt::Display for Method {
@@ -396,6 +429,17 @@ struct TrainedScales {
     outputscale: Tensor,
     noise: Tensor,
     offset: Option<Tensor>,
+    /// The additive place term's (lengthscale, outputscale).
+    place: Option<(Tensor, Tensor)>,
+}
+
+impl TrainedScales {
+    fn extra(&self) -> gp::ExtraTerms<'_> {
+        gp::ExtraTerms {
+            offset: self.offset.as_ref(),
+            place: self.place.as_ref().map(|(l, s)| (l, s)),
+        }
+    }
 }
 
 /// GP hyperparameters and the deep kernel's head (`kernel.*`).
@@ -408,18 +452,28 @@ pub struct KernelNet {
     /// The constant component's variance (raw), where the method has one.
     raw_offset: Option<Tensor>,
     /// The place term's lengthscale in metres (raw), where the method has
-    /// one: the kernel is then the look's RBF times the place's.
+    /// one: the kernel is then the look's RBF times the place's
+    /// (`PlaceTerm::Product`) or plus it (`PlaceTerm::Additive`).
     raw_place: Option<Tensor>,
+    /// The additive place term's output scale (raw).
+    raw_place_scale: Option<Tensor>,
+    place_term: PlaceTerm,
     noise_floor: f64,
 }
 
-/// kcmd-spatial's place lengthscale before training (m): about the reach
-/// of a scoop's own footprint, where the simulator's repeatability study
-/// found most of an outcome's location-bound share.
+/// The place lengthscale before training (m; kcmd-spatial, kcmd-place):
+/// about the reach of a scoop's own footprint, where the simulator's
+/// repeatability study found most of an outcome's location-bound share.
 pub const PLACE_LENGTHSCALE_INIT_M: f64 = 0.05;
 
 impl KernelNet {
-    pub fn new(p: &nn::Path, config: &ModelConfig, terrain_offset: bool, place: bool) -> Self {
+    pub fn new(
+        p: &nn::Path,
+        config: &ModelConfig,
+        terrain_offset: bool,
+        place_term: PlaceTerm,
+    ) -> Self {
+        let place = place_term != PlaceTerm::None;
         let p = p / "kernel";
         // softplus^-1 of the initial place lengthscale.
         let raw_place_init = PLACE_LENGTHSCALE_INIT_M.exp_m1().ln();
@@ -436,6 +490,9 @@ impl KernelNet {
             raw_noise: p.zeros("raw_noise", &[1]),
             raw_offset: terrain_offset.then(|| p.zeros("raw_offset", &[1])),
             raw_place: place.then(|| p.var("raw_place", &[1], nn::Init::Const(raw_place_init))),
+            raw_place_scale: (place_term == PlaceTerm::Additive)
+                .then(|| p.zeros("raw_place_scale", &[1])),
+            place_term,
             noise_floor: config.noise_floor,
         }
     }
@@ -459,19 +516,30 @@ impl KernelNet {
             .map(|r| softplus_positive(r, 0.0).squeeze())
     }
 
+    /// The additive place term's output scale, if the kernel has one.
+    pub fn place_outputscale(&self) -> Option<Tensor> {
+        self.raw_place_scale
+            .as_ref()
+            .map(|r| softplus_positive(r, 0.0).squeeze())
+    }
+
     /// Embeddings `z` [n, d] of scoops at `location` [n, 2] (m) as the
-    /// RBF sees them: with a place term, the location scaled by the
-    /// look's over the place's lengthscale is appended, so one RBF of
+    /// kernel sees them. A product place term appends the location scaled
+    /// by the look's over the place's lengthscale, so one RBF of
     /// lengthscale l is exp(-|dz|^2 / 2 l^2) exp(-|dx|^2 / 2 rho^2): two
-    /// scoops are alike only if they look alike and lie close. Without
-    /// one, `z` itself.
+    /// scoops are alike only if they look alike and lie close. An additive
+    /// one appends the location as it is, for the place's own RBF over the
+    /// last two columns (`gp::ExtraTerms::place`). Without one, `z` itself.
     pub fn at_place(&self, z: &Tensor, location: &Tensor) -> Tensor {
-        match self.place_lengthscale() {
-            Some(rho) => {
+        match (self.place_term, self.place_lengthscale()) {
+            (PlaceTerm::Product, Some(rho)) => {
                 let scale = self.lengthscale() / rho;
                 Tensor::cat(&[z.shallow_clone(), location.to_kind(z.kind()) * scale], 1)
             }
-            None => z.shallow_clone(),
+            (PlaceTerm::Additive, Some(_)) => {
+                Tensor::cat(&[z.shallow_clone(), location.to_kind(z.kind())], 1)
+            }
+            _ => z.shallow_clone(),
         }
     }
 
@@ -496,7 +564,16 @@ impl KernelNet {
         self.fit_online(&self.trained(), zs, rs)
     }
 
-    /// The trained lengthscale, output scale, noise and offset, in double.
+    /// The additive place term's (lengthscale, outputscale), if any.
+    fn additive_place(&self) -> Option<(Tensor, Tensor)> {
+        match self.place_term {
+            PlaceTerm::Additive => self.place_lengthscale().zip(self.place_outputscale()),
+            _ => None,
+        }
+    }
+
+    /// The trained lengthscale, output scale, noise, offset and additive
+    /// place term, in double.
     fn trained(&self) -> TrainedScales {
         let d = |t: &Tensor| t.to_kind(Kind::Double);
         TrainedScales {
@@ -504,6 +581,7 @@ impl KernelNet {
             outputscale: d(&self.outputscale()),
             noise: d(&self.noise()),
             offset: self.offset().map(|c| d(&c)),
+            place: self.additive_place().map(|(l, s)| (d(&l), d(&s))),
         }
     }
 
@@ -524,7 +602,7 @@ impl KernelNet {
                     &t.lengthscale,
                     &(&t.outputscale * a),
                     &(&t.noise * b),
-                    t.offset.as_ref(),
+                    t.extra(),
                 )?;
                 let nlml = f64::try_from(&nlml).map_err(|e| GpError::Shape(e.to_string()))?;
                 let prior = (a.ln().powi(2) + b.ln().powi(2)) / (2.0 * ONLINE_PRIOR_SD.powi(2));
@@ -550,6 +628,9 @@ impl KernelNet {
         if let Some(rho) = self.place_lengthscale() {
             out.push(("place_lengthscale_m", f64::try_from(&rho)?));
         }
+        if let Some(sp) = self.place_outputscale() {
+            out.push(("place_outputscale", f64::try_from(&sp)?));
+        }
         Ok(out)
     }
 
@@ -557,6 +638,7 @@ impl KernelNet {
     /// targets `y` with prior mean `mean` at embeddings `z`.
     pub fn nlml_per_point(&self, z: &Tensor, y: &Tensor, mean: &Tensor) -> Result<Tensor, GpError> {
         let n = z.size()[0] as f64;
+        let (offset, place) = (self.offset(), self.additive_place());
         let total = gp::negative_log_marginal_likelihood(
             z,
             y,
@@ -564,7 +646,10 @@ impl KernelNet {
             &self.lengthscale(),
             &self.outputscale(),
             &self.noise(),
-            self.offset().as_ref(),
+            gp::ExtraTerms {
+                offset: offset.as_ref(),
+                place: place.as_ref().map(|(l, s)| (l, s)),
+            },
         )?;
         Ok(total / n)
     }
@@ -591,23 +676,30 @@ impl KernelNet {
             s *= a;
             noise *= b;
         }
-        let TrainedScales {
-            lengthscale: l,
-            offset,
-            ..
-        } = trained;
+        let extra = trained.extra();
         if zs.size()[0] == 0 {
             let m = zq.size()[0];
-            let prior = match &offset {
-                Some(c) => &s + c + &noise,
-                None => &s + &noise,
-            };
+            let mut prior = &s + &noise;
+            if let Some(c) = extra.offset {
+                prior += c;
+            }
+            if let Some((_, sp)) = extra.place {
+                prior += sp;
+            }
             return Ok((
                 Tensor::zeros([m], (Kind::Double, zq.device())),
                 prior.expand([m], false),
             ));
         }
-        let (mean, var) = gp::posterior(&d(zs), &d(rs), &d(zq), &l, &s, &noise, offset.as_ref())?;
+        let (mean, var) = gp::posterior(
+            &d(zs),
+            &d(rs),
+            &d(zq),
+            &trained.lengthscale,
+            &s,
+            &noise,
+            extra,
+        )?;
         Ok((mean, var + noise))
     }
 }
@@ -630,7 +722,7 @@ impl DeepKernelGp {
             &vs.root().set_group(1),
             config,
             method.has_terrain_offset(),
-            method.has_place_kernel(),
+            method.place_term(),
         );
         Self {
             method,
@@ -955,7 +1047,7 @@ impl VolumeModel for ImamlModel {
 mod tests {
     use super::*;
 
-    fn kernel_with(place: bool) -> KernelNet {
+    fn kernel_with(place: PlaceTerm) -> KernelNet {
         let config = crate::ModelFile::load(
             &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/model.yaml"),
         )
@@ -966,7 +1058,7 @@ mod tests {
     }
 
     fn kernel() -> KernelNet {
-        kernel_with(false)
+        kernel_with(PlaceTerm::None)
     }
 
     #[test]
@@ -984,7 +1076,7 @@ mod tests {
                 .unwrap();
             Vec::try_from(m).unwrap()
         };
-        let spatial = kernel_with(true);
+        let spatial = kernel_with(PlaceTerm::Product);
         let rho = f64::try_from(spatial.place_lengthscale().unwrap()).unwrap();
         assert!(
             (rho - PLACE_LENGTHSCALE_INIT_M).abs() < 1e-6,
@@ -1002,6 +1094,43 @@ mod tests {
         assert!(far.abs() < 1e-6, "far query moved by {far}");
         // Without a place term the location is not looked at.
         assert!(kernel().at_place(&z, &at).equal(&z));
+    }
+
+    #[test]
+    fn an_additive_place_term_carries_a_residual_to_close_scoops_that_look_different() {
+        let opts = (Kind::Double, Device::Cpu);
+        // One support scoop; two queries that look nothing like it (their
+        // look's RBF to it ~0): one 1 cm away, one 30 cm away.
+        let mut z = Tensor::zeros([3, 16], opts);
+        let _ = z.narrow(0, 1, 2).fill_(100.0);
+        let at = Tensor::from_slice(&[0.10f64, 0.10, 0.11, 0.10, 0.40, 0.10]).view([3, 2]);
+        let r = Tensor::from_slice(&[-1.0f64]);
+        let k = kernel_with(PlaceTerm::Additive);
+        let zp = k.at_place(&z, &at);
+        assert_eq!(zp.size(), [3, 18]);
+        let (m, var) = k
+            .posterior(&zp.narrow(0, 0, 1), &r, &zp.narrow(0, 1, 2), false)
+            .unwrap();
+        let m: Vec<f64> = Vec::try_from(m).unwrap();
+        let hp: std::collections::HashMap<_, _> =
+            k.hyperparameters().unwrap().into_iter().collect();
+        let (sp, rho) = (hp["place_outputscale"], hp["place_lengthscale_m"]);
+        let (s, noise) = (hp["outputscale"], hp["noise"]);
+        assert!((rho - PLACE_LENGTHSCALE_INIT_M).abs() < 1e-6);
+        // The near query moves by its place covariance over the support's
+        // prior variance (look + place + noise); the far one not at all.
+        let k_near = sp * (-0.5f64 * 0.01 * 0.01 / (rho * rho)).exp();
+        assert!((m[0] + k_near / (s + sp + noise)).abs() < 1e-6, "{m:?}");
+        assert!(m[1].abs() < 1e-6, "{m:?}");
+        // Prior variance of a far query: both scales and the noise.
+        let var: Vec<f64> = Vec::try_from(var).unwrap();
+        assert!((var[1] - (s + sp + noise)).abs() < 1e-6, "{var:?}");
+        // The look-only and product kernels see none of it.
+        let plain = kernel();
+        let (m0, _) = plain
+            .posterior(&z.narrow(0, 0, 1), &r, &z.narrow(0, 1, 2), false)
+            .unwrap();
+        assert!(f64::try_from(m0.abs().max()).unwrap() < 1e-9);
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! NLML and its gradients against an independent NumPy/SciPy implementation
 //! of the textbook equations (goldens from scripts/make_gp_goldens.py).
 
-use scoop_model::negative_log_marginal_likelihood;
+use scoop_model::{negative_log_marginal_likelihood, ExtraTerms};
 use serde::Deserialize;
 use tch::{Kind, Tensor};
 
@@ -58,7 +58,9 @@ fn nlml_and_gradients_match_numpy() {
         let l = leaf(&[c.lengthscale], &[]);
         let s = leaf(&[c.outputscale], &[]);
         let noise = leaf(&[c.noise], &[]);
-        let nlml = negative_log_marginal_likelihood(&x, &y, &mean, &l, &s, &noise, None).unwrap();
+        let nlml =
+            negative_log_marginal_likelihood(&x, &y, &mean, &l, &s, &noise, ExtraTerms::default())
+                .unwrap();
         assert_eq!(nlml.kind(), Kind::Double);
         assert_close(
             &format!("case {i} nlml"),
@@ -110,7 +112,7 @@ fn a_few_adam_steps_lower_the_nlml() {
             &scoop_model::softplus_positive(raw_l, 0.0),
             &scoop_model::softplus_positive(raw_s, 0.0),
             &scoop_model::softplus_positive(raw_n, 1e-4),
-            None,
+            ExtraTerms::default(),
         )
         .unwrap()
     };
@@ -163,7 +165,7 @@ fn posterior_mean_and_variance_match_numpy() {
             &s(c.lengthscale),
             &s(c.outputscale),
             &s(c.noise),
-            None,
+            ExtraTerms::default(),
         )
         .unwrap();
         let mean: Vec<f64> = Vec::try_from(mean).unwrap();

@@ -1,0 +1,577 @@
+//! Do a terrain's scoops tell a model the right thing about each other?
+//! (#13, part 3: "how well the kernel's correlations match the
+//! correlations actually present between residuals".)
+//!
+//! On every scoopable terrain of a split, each recorded scoop's residual
+//! against the model's 0-shot mean, e = y - mu0, standardised per
+//! terrain, and for every pair of scoops on the terrain:
+//! - what the model believes: observe scoop i one prior sd above its
+//!   0-shot mean and see how far scoop j's mean moves, in j's prior sds.
+//!   For a GP that is k_ij / sqrt(v_i v_j), the correlation of the two
+//!   noisy observations (v = k + noise); for any other adaptive model it
+//!   is the same question asked of its update;
+//! - what is there: the pooled (uncentred, as a zero-mean GP prior sees
+//!   it) correlation of the pairs' residuals, with the terrain's mean
+//!   residual kept (what an offset explains too) and removed (what can
+//!   reorder the terrain's scoops), and the latter for pairs with the same
+//!   yaw and stiffness and depths within 1 cm (only the place differs).
+//!
+//! Binned by how far apart the scoops start on the tray and by the
+//! model's own implied correlation. An adapted ranking can only improve
+//! where the within-terrain residuals of the pairs the model links are
+//! correlated as strongly as it believes.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use scoop_dataset::Split;
+use scoop_model::{checkpoint, Method, ModelConfig, Support, VolumeModel};
+use tch::{Device, Tensor};
+
+use crate::experiments::{test_terrains, TestTerrain};
+use crate::load::load_split;
+use crate::training::checkpoint_dir;
+use crate::EvalError;
+
+/// Bin edges of the distance between two scoops' start points (cm).
+pub const DISTANCE_EDGES_CM: [f64; 7] = [0.0, 2.0, 4.0, 7.0, 12.0, 20.0, f64::INFINITY];
+/// Bin edges of the model's implied correlation.
+pub const IMPLIED_EDGES: [f64; 5] = [f64::NEG_INFINITY, 0.2, 0.5, 0.8, f64::INFINITY];
+/// "The same action but the place": depths within this (m).
+pub const SAME_DEPTH_M: f64 = 0.01;
+
+/// One recorded scoop: where and how it was made, what it gave, what the
+/// model said before any shot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StudiedScoop {
+    /// Tray-frame start point (m).
+    pub xy_m: [f64; 2],
+    pub yaw_rad: f64,
+    pub depth_m: f64,
+    pub stiffness: f64,
+    pub volume_cm3: f64,
+    pub mean0_cm3: f64,
+    pub sd0_cm3: f64,
+}
+
+impl StudiedScoop {
+    fn distance_cm(&self, other: &StudiedScoop) -> f64 {
+        let dx = self.xy_m[0] - other.xy_m[0];
+        let dy = self.xy_m[1] - other.xy_m[1];
+        100.0 * (dx * dx + dy * dy).sqrt()
+    }
+
+    fn same_action(&self, other: &StudiedScoop) -> bool {
+        (self.yaw_rad - other.yaw_rad).abs() < 1e-3
+            && (self.stiffness - other.stiffness).abs() < 0.5
+            && (self.depth_m - other.depth_m).abs() <= SAME_DEPTH_M + 1e-9
+    }
+}
+
+/// A terrain's scoops and, for an adaptive model, `implied[i][j]`: the
+/// move of j's mean (in j's prior sd) after observing i one prior sd
+/// above its mean.
+#[derive(Clone, Debug)]
+pub struct TerrainPairs {
+    pub name: String,
+    pub scoops: Vec<StudiedScoop>,
+    pub implied: Option<Vec<Vec<f64>>>,
+}
+
+/// The model's 0-shot predictions of every scoop of `terrain` (actions
+/// as the dataset records them: x, y, yaw, depth, stiffness) and, if it
+/// adapts, its implied correlations: one single-scoop support set per
+/// scoop.
+pub fn terrain_pairs(
+    model: &dyn VolumeModel,
+    terrain: &TestTerrain,
+    actions: &[[f32; 5]],
+) -> Result<TerrainPairs, EvalError> {
+    let n = terrain.volume_cm3.len();
+    if actions.len() != n {
+        return Err(EvalError::Data(format!(
+            "{}: {} actions for {n} scoops",
+            terrain.name,
+            actions.len()
+        )));
+    }
+    let query = scoop_model::QueryBatch::from_inputs(&terrain.inputs);
+    let prior = model.predict(&query, &Support::empty(&terrain.inputs))?;
+    let sd0: Vec<f64> = prior.std_cm3().iter().map(|&s| s as f64).collect();
+    let scoops: Vec<StudiedScoop> = (0..n)
+        .map(|i| {
+            let a = actions[i];
+            StudiedScoop {
+                xy_m: [a[0] as f64, a[1] as f64],
+                yaw_rad: a[2] as f64,
+                depth_m: a[3] as f64,
+                stiffness: a[4] as f64,
+                volume_cm3: terrain.volume_cm3[i] as f64,
+                mean0_cm3: prior.mean_cm3[i] as f64,
+                sd0_cm3: sd0[i],
+            }
+        })
+        .collect();
+    let implied = if model.method().adapts() && sd0.iter().all(|s| *s > 0.0) {
+        let mut rows = Vec::with_capacity(n);
+        for (i, s) in scoops.iter().enumerate() {
+            let one = Tensor::from_slice(&[i as i64]).to_device(terrain.inputs.patches.device());
+            let support = Support {
+                inputs: terrain.inputs.select(&one),
+                volume_cm3: vec![(s.mean0_cm3 + s.sd0_cm3) as f32],
+            };
+            let p = model.predict(&query, &support)?;
+            rows.push(
+                scoops
+                    .iter()
+                    .zip(&p.mean_cm3)
+                    .map(|(q, &m)| (m as f64 - q.mean0_cm3) / q.sd0_cm3)
+                    .collect(),
+            );
+        }
+        Some(rows)
+    } else {
+        None
+    };
+    Ok(TerrainPairs {
+        name: terrain.name.clone(),
+        scoops,
+        implied,
+    })
+}
+
+/// A pooled uncentred correlation: sum(a b) / sqrt(sum(a^2) sum(b^2)).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct PooledCorrelation {
+    pub pairs: usize,
+    sab: f64,
+    saa: f64,
+    sbb: f64,
+}
+
+impl PooledCorrelation {
+    fn add(&mut self, a: f64, b: f64) {
+        self.pairs += 1;
+        self.sab += a * b;
+        self.saa += a * a;
+        self.sbb += b * b;
+    }
+
+    fn merge(&mut self, o: &PooledCorrelation) {
+        self.pairs += o.pairs;
+        self.sab += o.sab;
+        self.saa += o.saa;
+        self.sbb += o.sbb;
+    }
+
+    /// NaN without pairs (or without variation).
+    pub fn value(&self) -> f64 {
+        let d = (self.saa * self.sbb).sqrt();
+        if self.pairs == 0 || d <= 0.0 {
+            f64::NAN
+        } else {
+            self.sab / d
+        }
+    }
+}
+
+/// One bin of pairs.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PairBin {
+    pub lo: f64,
+    pub hi: f64,
+    /// Mean of the model's implied correlation (both directions) over the
+    /// bin's pairs; NaN for a model that does not adapt.
+    implied_sum: f64,
+    implied_n: usize,
+    /// Residuals with the terrain's mean kept.
+    pub residual: PooledCorrelation,
+    /// Residuals with the terrain's mean removed.
+    pub within: PooledCorrelation,
+    /// The same, pairs with the same action but the place.
+    pub within_same_action: PooledCorrelation,
+}
+
+impl PairBin {
+    fn new(lo: f64, hi: f64) -> Self {
+        Self {
+            lo,
+            hi,
+            ..Default::default()
+        }
+    }
+
+    pub fn implied(&self) -> f64 {
+        if self.implied_n == 0 {
+            f64::NAN
+        } else {
+            self.implied_sum / self.implied_n as f64
+        }
+    }
+
+    pub fn pairs(&self) -> usize {
+        self.residual.pairs
+    }
+
+    fn merge(&mut self, o: &PairBin) {
+        self.implied_sum += o.implied_sum;
+        self.implied_n += o.implied_n;
+        self.residual.merge(&o.residual);
+        self.within.merge(&o.within);
+        self.within_same_action.merge(&o.within_same_action);
+    }
+}
+
+/// The pairs of any number of terrains (and checkpoints), binned.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ResidualStudy {
+    pub terrains: usize,
+    pub by_distance: Vec<PairBin>,
+    pub by_implied: Vec<PairBin>,
+}
+
+fn bins(edges: &[f64]) -> Vec<PairBin> {
+    edges.windows(2).map(|w| PairBin::new(w[0], w[1])).collect()
+}
+
+fn bin_of(bins: &mut [PairBin], v: f64) -> Option<&mut PairBin> {
+    bins.iter_mut().find(|b| v >= b.lo && v < b.hi)
+}
+
+impl Default for ResidualStudy {
+    fn default() -> Self {
+        Self {
+            terrains: 0,
+            by_distance: bins(&DISTANCE_EDGES_CM),
+            by_implied: bins(&IMPLIED_EDGES),
+        }
+    }
+}
+
+impl ResidualStudy {
+    /// Adds one terrain's pairs; a terrain whose residuals do not vary is
+    /// left out.
+    pub fn add(&mut self, t: &TerrainPairs) {
+        let e: Vec<f64> = t
+            .scoops
+            .iter()
+            .map(|s| s.volume_cm3 - s.mean0_cm3)
+            .collect();
+        let n = e.len();
+        if n < 2 {
+            return;
+        }
+        let mean = e.iter().sum::<f64>() / n as f64;
+        let rms = (e.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
+        let sd = (e.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
+        if !(rms > 0.0 && sd > 0.0) {
+            return;
+        }
+        self.terrains += 1;
+        for i in 0..n {
+            for j in i + 1..n {
+                let (a, b) = (&t.scoops[i], &t.scoops[j]);
+                let implied = t.implied.as_ref().map(|m| 0.5 * (m[i][j] + m[j][i]));
+                let raw = (e[i] / rms, e[j] / rms);
+                let within = ((e[i] - mean) / sd, (e[j] - mean) / sd);
+                let same = a.same_action(b);
+                let record = |bin: &mut PairBin| {
+                    if let Some(r) = implied {
+                        bin.implied_sum += r;
+                        bin.implied_n += 1;
+                    }
+                    bin.residual.add(raw.0, raw.1);
+                    bin.within.add(within.0, within.1);
+                    if same {
+                        bin.within_same_action.add(within.0, within.1);
+                    }
+                };
+                if let Some(bin) = bin_of(&mut self.by_distance, a.distance_cm(b)) {
+                    record(bin);
+                }
+                if let Some(r) = implied {
+                    if let Some(bin) = bin_of(&mut self.by_implied, r) {
+                        record(bin);
+                    }
+                }
+            }
+        }
+    }
+
+    pub fn merge(&mut self, o: &ResidualStudy) {
+        self.terrains += o.terrains;
+        for (a, b) in self.by_distance.iter_mut().zip(&o.by_distance) {
+            a.merge(b);
+        }
+        for (a, b) in self.by_implied.iter_mut().zip(&o.by_implied) {
+            a.merge(b);
+        }
+    }
+
+    /// Two tables: by distance, and by implied correlation (where the
+    /// model adapts).
+    pub fn markdown(&self, title: &str) -> String {
+        let f = |v: f64| {
+            if v.is_finite() {
+                format!("{v:+.3}")
+            } else {
+                "-".into()
+            }
+        };
+        let edge = |v: f64| {
+            if v.is_finite() {
+                format!("{v}")
+            } else if v > 0.0 {
+                "inf".into()
+            } else {
+                "-inf".into()
+            }
+        };
+        let mut md = format!("### {title} ({} terrains)\n\n", self.terrains);
+        md.push_str("| apart (cm) | pairs | model's implied correlation | residuals | within the terrain | same action, within | same-action pairs |\n|---|---|---|---|---|---|---|\n");
+        for b in &self.by_distance {
+            let _ = writeln!(
+                md,
+                "| {} - {} | {} | {} | {} | {} | {} | {} |",
+                edge(b.lo),
+                edge(b.hi),
+                b.pairs(),
+                f(b.implied()),
+                f(b.residual.value()),
+                f(b.within.value()),
+                f(b.within_same_action.value()),
+                b.within_same_action.pairs
+            );
+        }
+        if self.by_implied.iter().any(|b| b.pairs() > 0) {
+            md.push_str("\n| implied correlation | pairs | mean implied | residuals | within the terrain | same action, within | same-action pairs |\n|---|---|---|---|---|---|---|\n");
+            for b in &self.by_implied {
+                let _ = writeln!(
+                    md,
+                    "| {} - {} | {} | {} | {} | {} | {} | {} |",
+                    edge(b.lo),
+                    edge(b.hi),
+                    b.pairs(),
+                    f(b.implied()),
+                    f(b.residual.value()),
+                    f(b.within.value()),
+                    f(b.within_same_action.value()),
+                    b.within_same_action.pairs
+                );
+            }
+        }
+        md
+    }
+
+    /// CSV rows: kind (distance / implied), lo, hi, pairs, implied,
+    /// residual, within, within_same_action, same_action_pairs.
+    pub fn csv_rows(&self, label: &str) -> String {
+        let mut out = String::new();
+        for (kind, bins) in [
+            ("distance_cm", &self.by_distance),
+            ("implied", &self.by_implied),
+        ] {
+            for b in bins {
+                let _ = writeln!(
+                    out,
+                    "{label},{kind},{},{},{},{},{},{},{},{}",
+                    b.lo,
+                    b.hi,
+                    b.pairs(),
+                    b.implied(),
+                    b.residual.value(),
+                    b.within.value(),
+                    b.within_same_action.value(),
+                    b.within_same_action.pairs
+                );
+            }
+        }
+        out
+    }
+}
+
+/// What `scoop eval residuals` studies.
+pub struct StudyOptions {
+    /// Dataset folder and which split's terrains to pair.
+    pub data: PathBuf,
+    pub split: Split,
+    /// Checkpoints, one folder per <method>-seed<seed>.
+    pub models: PathBuf,
+    pub config: ModelConfig,
+    pub methods: Vec<Method>,
+    pub seeds: Vec<u64>,
+    pub device: Device,
+    pub progress: bool,
+}
+
+/// The pairs of every scoopable terrain of the split, per method (its
+/// seeds pooled), in the order asked.
+pub fn study(o: &StudyOptions) -> Result<Vec<(Method, ResidualStudy)>, EvalError> {
+    let split = load_split(&o.data, o.split, &o.config)?;
+    let terrains = test_terrains(&split, o.device);
+    let pb = crate::suite::bar(o.progress, (o.methods.len() * o.seeds.len()) as u64);
+    let mut out = vec![];
+    for &method in &o.methods {
+        let mut pooled = ResidualStudy::default();
+        for &seed in &o.seeds {
+            pb.set_message(format!("{method} seed {seed}"));
+            let dir = checkpoint_dir(&o.models, method, seed);
+            let (model, card) = checkpoint::load(&dir, Some(&o.config), o.device)?;
+            if card.method != method {
+                return Err(EvalError::Data(format!(
+                    "{}: holds a {} model, expected {method}",
+                    dir.display(),
+                    card.method
+                )));
+            }
+            for (t, terrain) in terrains.iter().enumerate().filter(|(_, t)| t.scoopable) {
+                let actions: Vec<[f32; 5]> = split.samples.tasks[t]
+                    .samples
+                    .iter()
+                    .map(|&i| split.raw.actions[i as usize])
+                    .collect();
+                pooled.add(&terrain_pairs(model.as_ref(), terrain, &actions)?);
+            }
+            pb.inc(1);
+        }
+        out.push((method, pooled));
+    }
+    pb.finish_and_clear();
+    Ok(out)
+}
+
+/// residuals.md and residuals.csv under `out`; returns the Markdown.
+pub fn write_reports(
+    results: &[(Method, ResidualStudy)],
+    o: &StudyOptions,
+    out: &Path,
+) -> Result<String, EvalError> {
+    std::fs::create_dir_all(out).map_err(|error| EvalError::Io {
+        path: out.to_path_buf(),
+        error,
+    })?;
+    let seeds: Vec<String> = o.seeds.iter().map(u64::to_string).collect();
+    let mut md = format!(
+        "# Do a terrain's scoops say the right thing about each other?\n\nThe {} split of `{}`, its scoopable terrains; checkpoints of seeds {} pooled. For every pair of recorded scoops on a terrain: the model's implied correlation (observe one scoop a prior sd above its 0-shot mean: how many prior sds the other's mean moves; for a GP the correlation of the two noisy observations), and the pooled uncentred correlation of their residuals against the 0-shot mean, standardised per terrain: with the terrain's mean residual kept (\"residuals\", what an offset also explains), removed (\"within the terrain\", what can reorder the terrain's scoops), and the latter for pairs with the same yaw and stiffness and depths within {} cm (\"same action\"). A model ranks better after a scoop only where the within-terrain correlation of the pairs it links is as strong as it believes. Pairs are binned by how far apart the scoops start, then by the implied correlation.\n\n",
+        o.split.name(),
+        o.data.display(),
+        seeds.join(", "),
+        100.0 * SAME_DEPTH_M
+    );
+    let mut csv = format!("{CSV_HEADER}\n");
+    for (method, s) in results {
+        md.push_str(&s.markdown(method.name()));
+        md.push('\n');
+        csv.push_str(&s.csv_rows(method.name()));
+    }
+    for (name, text) in [("residuals.md", &md), ("residuals.csv", &csv)] {
+        let path = out.join(name);
+        std::fs::write(&path, text).map_err(|error| EvalError::Io { path, error })?;
+    }
+    Ok(md)
+}
+
+pub const CSV_HEADER: &str =
+    "model,bin,lo,hi,pairs,implied,residual,within,within_same_action,same_action_pairs";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scoop(x: f64, volume: f64, mean0: f64) -> StudiedScoop {
+        StudiedScoop {
+            xy_m: [x, 0.0],
+            yaw_rad: 0.0,
+            depth_m: 0.03,
+            stiffness: 0.0,
+            volume_cm3: volume,
+            mean0_cm3: mean0,
+            sd0_cm3: 10.0,
+        }
+    }
+
+    #[test]
+    fn near_pairs_that_share_their_residual_correlate_and_far_ones_do_not() {
+        // Four places 1 cm apart in pairs, the pairs 30 cm apart; each
+        // pair shares its residual (+10 or -10 against a flat mean), so
+        // the terrain's mean residual is 0: near pairs correlate at +1,
+        // far ones at -1. The model believes near pairs correlate at 0.9
+        // and far ones at 0.
+        let scoops = vec![
+            scoop(0.00, 40.0, 30.0),
+            scoop(0.01, 40.0, 30.0),
+            scoop(0.30, 20.0, 30.0),
+            scoop(0.31, 20.0, 30.0),
+        ];
+        let near = |i: usize, j: usize| (i / 2 == j / 2) as u8 as f64 * 0.9;
+        let implied = (0..4)
+            .map(|i| (0..4).map(|j| near(i, j)).collect())
+            .collect();
+        let t = TerrainPairs {
+            name: "t".into(),
+            scoops,
+            implied: Some(implied),
+        };
+        let mut s = ResidualStudy::default();
+        s.add(&t);
+        assert_eq!(s.terrains, 1);
+        let first = &s.by_distance[0];
+        assert_eq!(first.pairs(), 2);
+        assert!((first.within.value() - 1.0).abs() < 1e-12);
+        assert!((first.within_same_action.value() - 1.0).abs() < 1e-12);
+        assert!((first.implied() - 0.9).abs() < 1e-12);
+        let far = s.by_distance.last().unwrap();
+        assert_eq!(far.pairs(), 4);
+        // The cross pairs (29 to 31 cm apart) have opposite residuals.
+        assert!((far.within.value() + 1.0).abs() < 1e-12);
+        assert!(far.implied().abs() < 1e-12);
+        // By implied correlation: the 0.9 bin holds the near pairs.
+        assert_eq!(s.by_implied[3].pairs(), 2);
+        assert_eq!(s.by_implied[0].pairs(), 4);
+        let md = s.markdown("kcmd");
+        assert!(
+            md.contains("| 0 - 2 | 2 | +0.900 | +1.000 | +1.000 | +1.000 | 2 |"),
+            "{md}"
+        );
+        // A terrain whose residuals do not vary is left out.
+        let flat = TerrainPairs {
+            name: "flat".into(),
+            scoops: vec![scoop(0.0, 30.0, 30.0), scoop(0.1, 30.0, 30.0)],
+            implied: None,
+        };
+        s.add(&flat);
+        assert_eq!(s.terrains, 1);
+        let mut twice = s.clone();
+        twice.merge(&s);
+        assert_eq!(twice.by_distance[0].pairs(), 4);
+        assert!((twice.by_distance[0].within.value() - 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn an_offset_is_in_the_residuals_but_not_within_the_terrain() {
+        // Every scoop 10 below its mean, plus +-1 alternating: the raw
+        // residuals correlate strongly everywhere, the within part does
+        // not.
+        let scoops: Vec<_> = (0..20)
+            .map(|i| {
+                scoop(
+                    0.05 * i as f64,
+                    20.0 + if i % 2 == 0 { 1.0 } else { -1.0 },
+                    30.0,
+                )
+            })
+            .collect();
+        let mut s = ResidualStudy::default();
+        s.add(&TerrainPairs {
+            name: "t".into(),
+            scoops,
+            implied: None,
+        });
+        let all: Vec<&PairBin> = s.by_distance.iter().filter(|b| b.pairs() > 0).collect();
+        assert!(all.iter().all(|b| b.residual.value() > 0.9));
+        assert!(all.iter().all(|b| b.implied().is_nan()));
+        assert!(s.by_implied.iter().all(|b| b.pairs() == 0));
+        assert!(!s.markdown("sl").contains("mean implied"));
+        assert!(s.csv_rows("sl").starts_with("sl,distance_cm,0,2,"));
+    }
+}
