@@ -18,6 +18,7 @@ model:
   action_depth_half_range: 0.025
   volume_scale: 50.0          # cm^3: targets are volume / this
   noise_floor: 1.0e-4         # GPyTorch's Gaussian likelihood lower bound (scaled units)
+  drag_length_m: 0.06         # m: config/scoop.yaml's trajectory.drag_length (kcmd-path's swept ground)
 training:
   batch_size: 64
   mean_lr: 5.0e-3             # paper

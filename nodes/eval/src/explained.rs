@@ -70,7 +70,7 @@ pub fn explain(
             location: location_tensor(
                 &t.anchors
                     .iter()
-                    .map(|a| [a.action[0] as f32, a.action[1] as f32])
+                    .map(|a| [a.action[0] as f32, a.action[1] as f32, a.action[2] as f32])
                     .collect::<Vec<_>>(),
             ),
         };

@@ -62,9 +62,54 @@ impl StudiedScoop {
     }
 
     fn same_action(&self, other: &StudiedScoop) -> bool {
-        (self.yaw_rad - other.yaw_rad).abs() < 1e-3
-            && (self.stiffness - other.stiffness).abs() < 0.5
-            && (self.depth_m - other.depth_m).abs() <= SAME_DEPTH_M + 1e-9
+        self.action_difference(other) == ActionDifference::None
+    }
+
+    fn action_difference(&self, other: &StudiedScoop) -> ActionDifference {
+        let yaw = (self.yaw_rad - other.yaw_rad).abs() >= 1e-3;
+        let stiffness = (self.stiffness - other.stiffness).abs() >= 0.5;
+        let depth = (self.depth_m - other.depth_m).abs() > SAME_DEPTH_M + 1e-9;
+        match (yaw, depth, stiffness) {
+            (false, false, false) => ActionDifference::None,
+            (false, true, false) => ActionDifference::Depth,
+            (true, false, false) => ActionDifference::Yaw,
+            (false, false, true) => ActionDifference::Stiffness,
+            _ => ActionDifference::Several,
+        }
+    }
+}
+
+/// Pairs closer than this (cm) are also split by how their actions differ.
+pub const CLOSE_CM: f64 = 4.0;
+
+/// How two scoops' actions differ (yaw, stiffness, depth beyond
+/// `SAME_DEPTH_M`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ActionDifference {
+    None,
+    Depth,
+    Yaw,
+    Stiffness,
+    Several,
+}
+
+impl ActionDifference {
+    pub const ALL: [ActionDifference; 5] = [
+        ActionDifference::None,
+        ActionDifference::Depth,
+        ActionDifference::Yaw,
+        ActionDifference::Stiffness,
+        ActionDifference::Several,
+    ];
+
+    pub fn label(self) -> &'static str {
+        match self {
+            ActionDifference::None => "the same action",
+            ActionDifference::Depth => "depth only",
+            ActionDifference::Yaw => "yaw only",
+            ActionDifference::Stiffness => "stiffness only",
+            ActionDifference::Several => "two or more",
+        }
     }
 }
 
@@ -228,6 +273,8 @@ pub struct ResidualStudy {
     pub terrains: usize,
     pub by_distance: Vec<PairBin>,
     pub by_implied: Vec<PairBin>,
+    /// Pairs closer than `CLOSE_CM`, by `ActionDifference::ALL`.
+    pub close_by_difference: Vec<PairBin>,
 }
 
 fn bins(edges: &[f64]) -> Vec<PairBin> {
@@ -244,6 +291,10 @@ impl Default for ResidualStudy {
             terrains: 0,
             by_distance: bins(&DISTANCE_EDGES_CM),
             by_implied: bins(&IMPLIED_EDGES),
+            close_by_difference: ActionDifference::ALL
+                .iter()
+                .map(|_| PairBin::new(0.0, CLOSE_CM))
+                .collect(),
         }
     }
 }
@@ -286,8 +337,15 @@ impl ResidualStudy {
                         bin.within_same_action.add(within.0, within.1);
                     }
                 };
-                if let Some(bin) = bin_of(&mut self.by_distance, a.distance_cm(b)) {
+                let apart = a.distance_cm(b);
+                if let Some(bin) = bin_of(&mut self.by_distance, apart) {
                     record(bin);
+                }
+                if apart < CLOSE_CM {
+                    let d = a.action_difference(b);
+                    if let Some(k) = ActionDifference::ALL.iter().position(|&x| x == d) {
+                        record(&mut self.close_by_difference[k]);
+                    }
                 }
                 if let Some(r) = implied {
                     if let Some(bin) = bin_of(&mut self.by_implied, r) {
@@ -306,10 +364,17 @@ impl ResidualStudy {
         for (a, b) in self.by_implied.iter_mut().zip(&o.by_implied) {
             a.merge(b);
         }
+        for (a, b) in self
+            .close_by_difference
+            .iter_mut()
+            .zip(&o.close_by_difference)
+        {
+            a.merge(b);
+        }
     }
 
-    /// Two tables: by distance, and by implied correlation (where the
-    /// model adapts).
+    /// Tables by distance, by implied correlation (where the model
+    /// adapts), and of close pairs by how their actions differ.
     pub fn markdown(&self, title: &str) -> String {
         let f = |v: f64| {
             if v.is_finite() {
@@ -360,6 +425,18 @@ impl ResidualStudy {
                 );
             }
         }
+        md.push_str(&format!("\n| closer than {CLOSE_CM} cm, differing in | pairs | mean implied | residuals | within the terrain |\n|---|---|---|---|---|\n"));
+        for (d, b) in ActionDifference::ALL.iter().zip(&self.close_by_difference) {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {} |",
+                d.label(),
+                b.pairs(),
+                f(b.implied()),
+                f(b.residual.value()),
+                f(b.within.value()),
+            );
+        }
         md
     }
 
@@ -385,6 +462,21 @@ impl ResidualStudy {
                     b.within_same_action.pairs
                 );
             }
+        }
+        for (d, b) in ActionDifference::ALL.iter().zip(&self.close_by_difference) {
+            let _ = writeln!(
+                out,
+                "{label},close differing in {},{},{},{},{},{},{},{},{}",
+                d.label(),
+                b.lo,
+                b.hi,
+                b.pairs(),
+                b.implied(),
+                b.residual.value(),
+                b.within.value(),
+                b.within_same_action.value(),
+                b.within_same_action.pairs
+            );
         }
         out
     }
@@ -520,6 +612,9 @@ mod tests {
         assert!((first.within.value() - 1.0).abs() < 1e-12);
         assert!((first.within_same_action.value() - 1.0).abs() < 1e-12);
         assert!((first.implied() - 0.9).abs() < 1e-12);
+        // Both near pairs share their action.
+        assert_eq!(s.close_by_difference[0].pairs(), 2);
+        assert!(s.close_by_difference[1..].iter().all(|b| b.pairs() == 0));
         let far = s.by_distance.last().unwrap();
         assert_eq!(far.pairs(), 4);
         // The cross pairs (29 to 31 cm apart) have opposite residuals.
@@ -548,6 +643,53 @@ mod tests {
     }
 
     #[test]
+    fn close_pairs_are_told_apart_by_how_their_actions_differ() {
+        let base = scoop(0.10, 40.0, 30.0);
+        let deeper = StudiedScoop {
+            depth_m: 0.05,
+            xy_m: [0.11, 0.0],
+            ..base.clone()
+        };
+        let turned = StudiedScoop {
+            yaw_rad: 0.5,
+            ..base.clone()
+        };
+        let stiff = StudiedScoop {
+            stiffness: 1.0,
+            ..base.clone()
+        };
+        let both = StudiedScoop {
+            stiffness: 1.0,
+            ..deeper.clone()
+        };
+        assert_eq!(base.action_difference(&base), ActionDifference::None);
+        assert_eq!(base.action_difference(&deeper), ActionDifference::Depth);
+        assert_eq!(base.action_difference(&turned), ActionDifference::Yaw);
+        assert_eq!(base.action_difference(&stiff), ActionDifference::Stiffness);
+        assert_eq!(base.action_difference(&both), ActionDifference::Several);
+        // Within SAME_DEPTH_M the depth counts as the same.
+        let close_depth = StudiedScoop {
+            depth_m: 0.035,
+            ..base.clone()
+        };
+        assert_eq!(base.action_difference(&close_depth), ActionDifference::None);
+        let far = StudiedScoop {
+            xy_m: [0.5, 0.0],
+            ..deeper.clone()
+        };
+        let mut s = ResidualStudy::default();
+        s.add(&TerrainPairs {
+            name: "t".into(),
+            scoops: vec![base, deeper, scoop(0.2, 10.0, 30.0), far],
+            implied: None,
+        });
+        // Only (base, deeper) is close: 1 cm apart, depth only.
+        let counts: Vec<usize> = s.close_by_difference.iter().map(PairBin::pairs).collect();
+        assert_eq!(counts, [0, 1, 0, 0, 0]);
+        assert!(s.markdown("sl").contains("| depth only | 1 |"));
+    }
+
+    #[test]
     fn an_offset_is_in_the_residuals_but_not_within_the_terrain() {
         // Every scoop 10 below its mean, plus +-1 alternating: the raw
         // residuals correlate strongly everywhere, the within part does
@@ -571,7 +713,7 @@ mod tests {
         assert!(all.iter().all(|b| b.residual.value() > 0.9));
         assert!(all.iter().all(|b| b.implied().is_nan()));
         assert!(s.by_implied.iter().all(|b| b.pairs() == 0));
-        assert!(!s.markdown("sl").contains("mean implied"));
+        assert!(!s.markdown("sl").contains("| implied correlation |"));
         assert!(s.csv_rows("sl").starts_with("sl,distance_cm,0,2,"));
     }
 }

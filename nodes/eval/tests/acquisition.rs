@@ -57,7 +57,7 @@ fn terrain() -> TestTerrain {
         inputs: ScoopInputs {
             patches: zeros(&[3, 4, 2, 2]),
             action: zeros(&[3, 2]),
-            location: zeros(&[3, 2]),
+            location: zeros(&[3, 3]),
         },
         volume_cm3: vec![50.0, 120.0, 0.0],
         threshold_cm3: 100.0,

@@ -22,6 +22,16 @@ pub struct ModelConfig {
     pub action_depth_half_range: f64,
     pub volume_scale: f64,
     pub noise_floor: f64,
+    /// How far a scoop drags from its start along its yaw (m; the
+    /// trajectory's `drag_length` in config/scoop.yaml): where the ground
+    /// it sweeps ends, for kcmd-path's kernel. Absent from cards written
+    /// before it existed: the value every one of them was collected with.
+    #[serde(default = "default_drag_length_m")]
+    pub drag_length_m: f64,
+}
+
+fn default_drag_length_m() -> f64 {
+    0.06
 }
 
 /// The training schedule (paper, Model Training) and the baselines' knobs.
@@ -127,6 +137,7 @@ impl Validate for ModelConfig {
         )?;
         check_range(s, "model.volume_scale", self.volume_scale, 1e-3, 1e6)?;
         check_range(s, "model.noise_floor", self.noise_floor, 1e-9, 1.0)?;
+        check_range(s, "model.drag_length_m", self.drag_length_m, 0.0, 1.0)?;
         Ok(())
     }
 }

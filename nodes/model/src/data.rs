@@ -4,8 +4,9 @@
 //! start surface divided by `depth_scale`, unknown depth as 0) and, after the
 //! CNN, the scooping depth and stiffness. x, y and yaw enter the network
 //! only through the patch, which is cropped at (x, y) and aligned with yaw;
-//! the scoop's place (x, y) is kept beside it for kernels that also ask
-//! where two scoops are (kcmd-spatial).
+//! the scoop's pose (x, y, yaw) is kept beside it for kernels that also
+//! ask where two scoops are and which ground they sweep (kcmd-spatial,
+//! kcmd-place, kcmd-path).
 
 use tch::{Device, Kind, Tensor};
 
@@ -58,7 +59,8 @@ pub struct ScoopInputs {
     pub patches: Tensor,
     /// [N, 2] f32: normalised scooping depth, stiffness as -1 (soft) / +1 (hard).
     pub action: Tensor,
-    /// [N, 2] f32: where each scoop is, x and y in the tray frame (m).
+    /// [N, 3] f32: where each scoop starts and which way it drags: x, y
+    /// in the tray frame (m) and yaw (rad).
     pub location: Tensor,
 }
 
@@ -96,10 +98,10 @@ impl ScoopInputs {
     }
 }
 
-/// Scoop places [N, 2] (tray-frame x, y in m) as the location tensor.
-pub fn location_tensor(xy: &[[f32; 2]]) -> Tensor {
-    let flat: Vec<f32> = xy.iter().flatten().copied().collect();
-    Tensor::from_slice(&flat).view([xy.len() as i64, 2])
+/// Scoop poses [N, 3] (tray-frame x, y in m, yaw in rad) as the location tensor.
+pub fn location_tensor(poses: &[[f32; 3]]) -> Tensor {
+    let flat: Vec<f32> = poses.iter().flatten().copied().collect();
+    Tensor::from_slice(&flat).view([poses.len() as i64, 3])
 }
 
 /// Action features the heads see, from scooping depth (m) and stiffness (0/1).
@@ -322,7 +324,10 @@ impl ScoopSamples {
                 patches,
                 action: action_features(&depth, &stiff, config),
                 location: location_tensor(
-                    &src.actions.iter().map(|a| [a[0], a[1]]).collect::<Vec<_>>(),
+                    &src.actions
+                        .iter()
+                        .map(|a| [a[0], a[1], a[2]])
+                        .collect::<Vec<_>>(),
                 ),
             },
             target: target.to_kind(Kind::Float),

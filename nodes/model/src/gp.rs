@@ -40,23 +40,24 @@ pub fn rbf_kernel(a: &Tensor, b: &Tensor, lengthscale: &Tensor, outputscale: &Te
 
 /// What a kernel adds to the look's RBF: a constant (the prior variance
 /// of a shift every input shares: a terrain-wide offset), and an RBF over
-/// the inputs' last two columns (a place on the tray, m), the look's RBF
-/// then seeing the other columns: two scoops share that part because they
-/// lie close, whatever they look like.
+/// the inputs' last `dims` columns (a place on the tray, or the ground a
+/// scoop sweeps, m), the look's RBF then seeing the other columns: two
+/// scoops share that part because they lie close, whatever they look like.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ExtraTerms<'a> {
     pub offset: Option<&'a Tensor>,
-    /// (lengthscale, outputscale) of the place's RBF.
-    pub place: Option<(&'a Tensor, &'a Tensor)>,
+    /// The place's RBF: lengthscale, outputscale and how many of the
+    /// inputs' last columns it sees.
+    pub place: Option<(&'a Tensor, &'a Tensor, i64)>,
 }
 
 impl ExtraTerms<'_> {
     /// The prior variance they add at any input.
     fn prior_variance(&self) -> Option<Tensor> {
         match (self.offset, self.place) {
-            (Some(c), Some((_, sp))) => Some(c + sp),
+            (Some(c), Some((_, sp, _))) => Some(c + sp),
             (Some(c), None) => Some(c.shallow_clone()),
-            (None, Some((_, sp))) => Some(sp.shallow_clone()),
+            (None, Some((_, sp, _))) => Some(sp.shallow_clone()),
             (None, None) => None,
         }
     }
@@ -71,14 +72,14 @@ fn covariance(
     extra: ExtraTerms,
 ) -> Tensor {
     let mut k = match extra.place {
-        Some((rho, sp)) => {
-            let d = a.size()[1] - 2;
+        Some((rho, sp, dims)) => {
+            let d = a.size()[1] - dims;
             rbf_kernel(
                 &a.narrow(1, 0, d),
                 &b.narrow(1, 0, d),
                 lengthscale,
                 outputscale,
-            ) + rbf_kernel(&a.narrow(1, d, 2), &b.narrow(1, d, 2), rho, sp)
+            ) + rbf_kernel(&a.narrow(1, d, dims), &b.narrow(1, d, dims), rho, sp)
         }
         None => rbf_kernel(a, b, lengthscale, outputscale),
     };
@@ -88,13 +89,15 @@ fn covariance(
     k
 }
 
-/// A place term needs its two columns besides at least one of the look's.
+/// A place term needs its columns besides at least one of the look's.
 fn check_place(x: &Tensor, extra: ExtraTerms) -> Result<(), GpError> {
-    if extra.place.is_some() && x.size().get(1).is_none_or(|&d| d < 3) {
-        return Err(GpError::Shape(format!(
-            "a place term needs inputs [n, look + 2], got {:?}",
-            x.size()
-        )));
+    if let Some((_, _, dims)) = extra.place {
+        if dims < 1 || x.size().get(1).is_none_or(|&d| d < dims + 1) {
+            return Err(GpError::Shape(format!(
+                "a place term over {dims} columns needs inputs [n, look + {dims}], got {:?}",
+                x.size()
+            )));
+        }
     }
     Ok(())
 }
@@ -222,7 +225,7 @@ mod tests {
         let (rho, sp) = (Tensor::from(0.05f64), Tensor::from(0.5f64));
         let place = ExtraTerms {
             offset: None,
-            place: Some((&rho, &sp)),
+            place: Some((&rho, &sp, 2)),
         };
         let near = Tensor::from_slice(&[-1.0f64, 0.0]);
         let far = Tensor::from_slice(&[0.0f64, -1.0]);

@@ -50,13 +50,20 @@ pub enum Method {
     /// hidden arrangement a camera cannot see is fixed in place), not at
     /// every far patch that looks the same.
     KcmdPlace,
+    /// Beyond the paper: kcmd-place with the ground a scoop sweeps as its
+    /// place: the RBF compares the start points and the end points of the
+    /// two drags (start + drag length along the yaw), so scoops share it
+    /// only where they drag over the same ground. The residual study found
+    /// a terrain's residuals correlated between close scoops that drag the
+    /// same way and not between close scoops that drag apart.
+    KcmdPath,
     Dkmt,
     Cnp,
     Imaml,
 }
 
 impl Method {
-    pub const ALL: [Method; 11] = [
+    pub const ALL: [Method; 12] = [
         Method::Kcmd,
         Method::Sl,
         Method::Dkmt,
@@ -68,6 +75,7 @@ impl Method {
         Method::KcmdAdapt,
         Method::KcmdSpatial,
         Method::KcmdPlace,
+        Method::KcmdPath,
     ];
 
     pub fn name(self) -> &'static str {
@@ -80,6 +88,7 @@ impl Method {
             Method::KcmdAdapt => "kcmd-adapt",
             Method::KcmdSpatial => "kcmd-spatial",
             Method::KcmdPlace => "kcmd-place",
+            Method::KcmdPath => "kcmd-path",
             Method::Dkmt => "dkmt",
             Method::Cnp => "cnp",
             Method::Imaml => "imaml",
@@ -112,7 +121,8 @@ impl Method {
             | Method::KcmdOffset
             | Method::KcmdAdapt
             | Method::KcmdSpatial
-            | Method::KcmdPlace => Some(SplitRule::OptimalTransport),
+            | Method::KcmdPlace
+            | Method::KcmdPath => Some(SplitRule::OptimalTransport),
             Method::KcmdRandom => Some(SplitRule::Random),
             Method::KcmdManual => Some(SplitRule::Material),
             Method::Sl | Method::Dkmt | Method::Cnp | Method::Imaml => None,
@@ -128,7 +138,7 @@ impl Method {
     pub fn has_terrain_offset(self) -> bool {
         matches!(
             self,
-            Method::KcmdOffset | Method::KcmdSpatial | Method::KcmdPlace
+            Method::KcmdOffset | Method::KcmdSpatial | Method::KcmdPlace | Method::KcmdPath
         )
     }
 
@@ -137,6 +147,7 @@ impl Method {
         match self {
             Method::KcmdSpatial => PlaceTerm::Product,
             Method::KcmdPlace => PlaceTerm::Additive,
+            Method::KcmdPath => PlaceTerm::Path,
             _ => PlaceTerm::None,
         }
     }
@@ -153,6 +164,24 @@ pub enum PlaceTerm {
     /// The look's RBF plus the place's, each with its own scale: alike if
     /// they look alike or lie close (kcmd-place).
     Additive,
+    /// Additive over the ground a scoop sweeps: its drag's start and end
+    /// points (kcmd-path).
+    Path,
+}
+
+impl PlaceTerm {
+    /// Whether the place has its own additive RBF.
+    pub fn is_additive(self) -> bool {
+        matches!(self, PlaceTerm::Additive | PlaceTerm::Path)
+    }
+
+    /// The columns the place's RBF sees.
+    pub fn dims(self) -> i64 {
+        match self {
+            PlaceTerm::Path => 4,
+            _ => 2,
+        }
+    }
 }
 
 impl std::fmt::Display for Method {
@@ -271,7 +300,7 @@ impl QueryBatch {
         }
     }
 
-    /// Per-row locations [Q, 2].
+    /// Per-row poses [Q, 3].
     fn row_locations(&self) -> Tensor {
         self.location.index_select(0, &self.patch_of)
     }
@@ -429,15 +458,15 @@ struct TrainedScales {
     outputscale: Tensor,
     noise: Tensor,
     offset: Option<Tensor>,
-    /// The additive place term's (lengthscale, outputscale).
-    place: Option<(Tensor, Tensor)>,
+    /// The additive place term's (lengthscale, outputscale, columns).
+    place: Option<(Tensor, Tensor, i64)>,
 }
 
 impl TrainedScales {
     fn extra(&self) -> gp::ExtraTerms<'_> {
         gp::ExtraTerms {
             offset: self.offset.as_ref(),
-            place: self.place.as_ref().map(|(l, s)| (l, s)),
+            place: self.place.as_ref().map(|(l, s, d)| (l, s, *d)),
         }
     }
 }
@@ -458,6 +487,8 @@ pub struct KernelNet {
     /// The additive place term's output scale (raw).
     raw_place_scale: Option<Tensor>,
     place_term: PlaceTerm,
+    /// config.drag_length_m: where a swept path ends (PlaceTerm::Path).
+    drag_length_m: f64,
     noise_floor: f64,
 }
 
@@ -490,9 +521,11 @@ impl KernelNet {
             raw_noise: p.zeros("raw_noise", &[1]),
             raw_offset: terrain_offset.then(|| p.zeros("raw_offset", &[1])),
             raw_place: place.then(|| p.var("raw_place", &[1], nn::Init::Const(raw_place_init))),
-            raw_place_scale: (place_term == PlaceTerm::Additive)
+            raw_place_scale: place_term
+                .is_additive()
                 .then(|| p.zeros("raw_place_scale", &[1])),
             place_term,
+            drag_length_m: config.drag_length_m,
             noise_floor: config.noise_floor,
         }
     }
@@ -523,21 +556,35 @@ impl KernelNet {
             .map(|r| softplus_positive(r, 0.0).squeeze())
     }
 
-    /// Embeddings `z` [n, d] of scoops at `location` [n, 2] (m) as the
-    /// kernel sees them. A product place term appends the location scaled
-    /// by the look's over the place's lengthscale, so one RBF of
-    /// lengthscale l is exp(-|dz|^2 / 2 l^2) exp(-|dx|^2 / 2 rho^2): two
-    /// scoops are alike only if they look alike and lie close. An additive
-    /// one appends the location as it is, for the place's own RBF over the
-    /// last two columns (`gp::ExtraTerms::place`). Without one, `z` itself.
+    /// Embeddings `z` [n, d] of scoops at `location` [n, 3] (x, y in m,
+    /// yaw in rad) as the kernel sees them. A product place term appends
+    /// the start point scaled by the look's over the place's lengthscale,
+    /// so one RBF of lengthscale l is exp(-|dz|^2 / 2 l^2) exp(-|dx|^2 / 2
+    /// rho^2): two scoops are alike only if they look alike and lie close.
+    /// An additive one appends the start point as it is, for the place's
+    /// own RBF over the last columns (`gp::ExtraTerms::place`); a path one
+    /// the start and the end of the drag. Without one, `z` itself.
     pub fn at_place(&self, z: &Tensor, location: &Tensor) -> Tensor {
+        let start = location.narrow(1, 0, 2);
         match (self.place_term, self.place_lengthscale()) {
             (PlaceTerm::Product, Some(rho)) => {
                 let scale = self.lengthscale() / rho;
-                Tensor::cat(&[z.shallow_clone(), location.to_kind(z.kind()) * scale], 1)
+                Tensor::cat(&[z.shallow_clone(), start.to_kind(z.kind()) * scale], 1)
             }
             (PlaceTerm::Additive, Some(_)) => {
-                Tensor::cat(&[z.shallow_clone(), location.to_kind(z.kind())], 1)
+                Tensor::cat(&[z.shallow_clone(), start.to_kind(z.kind())], 1)
+            }
+            (PlaceTerm::Path, Some(_)) => {
+                let yaw = location.narrow(1, 2, 1);
+                let end = Tensor::cat(&[yaw.cos(), yaw.sin()], 1) * self.drag_length_m + &start;
+                Tensor::cat(
+                    &[
+                        z.shallow_clone(),
+                        start.to_kind(z.kind()),
+                        end.to_kind(z.kind()),
+                    ],
+                    1,
+                )
             }
             _ => z.shallow_clone(),
         }
@@ -567,7 +614,9 @@ impl KernelNet {
     /// The additive place term's (lengthscale, outputscale), if any.
     fn additive_place(&self) -> Option<(Tensor, Tensor)> {
         match self.place_term {
-            PlaceTerm::Additive => self.place_lengthscale().zip(self.place_outputscale()),
+            PlaceTerm::Additive | PlaceTerm::Path => {
+                self.place_lengthscale().zip(self.place_outputscale())
+            }
             _ => None,
         }
     }
@@ -581,7 +630,9 @@ impl KernelNet {
             outputscale: d(&self.outputscale()),
             noise: d(&self.noise()),
             offset: self.offset().map(|c| d(&c)),
-            place: self.additive_place().map(|(l, s)| (d(&l), d(&s))),
+            place: self
+                .additive_place()
+                .map(|(l, s)| (d(&l), d(&s), self.place_term.dims())),
         }
     }
 
@@ -648,7 +699,7 @@ impl KernelNet {
             &self.noise(),
             gp::ExtraTerms {
                 offset: offset.as_ref(),
-                place: place.as_ref().map(|(l, s)| (l, s)),
+                place: place.as_ref().map(|(l, s)| (l, s, self.place_term.dims())),
             },
         )?;
         Ok(total / n)
@@ -683,7 +734,7 @@ impl KernelNet {
             if let Some(c) = extra.offset {
                 prior += c;
             }
-            if let Some((_, sp)) = extra.place {
+            if let Some((_, sp, _)) = extra.place {
                 prior += sp;
             }
             return Ok((
@@ -1067,7 +1118,8 @@ mod tests {
         // One support scoop and two queries that look exactly like it:
         // one 1 cm away, one 30 cm away.
         let z = Tensor::ones([3, 16], opts);
-        let at = Tensor::from_slice(&[0.10f64, 0.10, 0.11, 0.10, 0.40, 0.10]).view([3, 2]);
+        let at = Tensor::from_slice(&[0.10f64, 0.10, 0.0, 0.11, 0.10, 0.0, 0.40, 0.10, 0.0])
+            .view([3, 3]);
         let r = Tensor::from_slice(&[-1.0f64]);
         let moved = |k: &KernelNet| -> Vec<f64> {
             let z = k.at_place(&z, &at);
@@ -1101,9 +1153,10 @@ mod tests {
         let opts = (Kind::Double, Device::Cpu);
         // One support scoop; two queries that look nothing like it (their
         // look's RBF to it ~0): one 1 cm away, one 30 cm away.
-        let mut z = Tensor::zeros([3, 16], opts);
+        let z = Tensor::zeros([3, 16], opts);
         let _ = z.narrow(0, 1, 2).fill_(100.0);
-        let at = Tensor::from_slice(&[0.10f64, 0.10, 0.11, 0.10, 0.40, 0.10]).view([3, 2]);
+        let at = Tensor::from_slice(&[0.10f64, 0.10, 0.0, 0.11, 0.10, 0.0, 0.40, 0.10, 0.0])
+            .view([3, 3]);
         let r = Tensor::from_slice(&[-1.0f64]);
         let k = kernel_with(PlaceTerm::Additive);
         let zp = k.at_place(&z, &at);
@@ -1131,6 +1184,61 @@ mod tests {
             .posterior(&z.narrow(0, 0, 1), &r, &z.narrow(0, 1, 2), false)
             .unwrap();
         assert!(f64::try_from(m0.abs().max()).unwrap() < 1e-9);
+    }
+
+    #[test]
+    fn a_path_term_links_scoops_that_drag_over_the_same_ground() {
+        let opts = (Kind::Double, Device::Cpu);
+        // A support scoop and three queries that look nothing like it, all
+        // starting at its start point: dragging the same way, a quarter
+        // turn away, and the opposite way.
+        let z = Tensor::zeros([4, 16], opts);
+        let _ = z.narrow(0, 1, 3).fill_(100.0);
+        let quarter = std::f64::consts::FRAC_PI_2;
+        let at = Tensor::from_slice(&[
+            0.1f64,
+            0.1,
+            0.0,
+            0.1,
+            0.1,
+            0.0,
+            0.1,
+            0.1,
+            quarter,
+            0.1,
+            0.1,
+            2.0 * quarter,
+        ])
+        .view([4, 3]);
+        let k = kernel_with(PlaceTerm::Path);
+        let zp = k.at_place(&z, &at);
+        assert_eq!(zp.size(), [4, 20]);
+        // The appended end point of the quarter turn: 6 cm along y.
+        let end: Vec<f64> = Vec::try_from(zp.get(2).narrow(0, 18, 2)).unwrap();
+        assert!(
+            (end[0] - 0.1).abs() < 1e-9 && (end[1] - 0.16).abs() < 1e-9,
+            "{end:?}"
+        );
+        let r = Tensor::from_slice(&[-1.0f64]);
+        let (m, _) = k
+            .posterior(&zp.narrow(0, 0, 1), &r, &zp.narrow(0, 1, 3), false)
+            .unwrap();
+        let m: Vec<f64> = Vec::try_from(m).unwrap();
+        let hp: std::collections::HashMap<_, _> =
+            k.hyperparameters().unwrap().into_iter().collect();
+        let (sp, rho, s, noise) = (
+            hp["place_outputscale"],
+            hp["place_lengthscale_m"],
+            hp["outputscale"],
+            hp["noise"],
+        );
+        let moved = |end_apart: f64| {
+            -sp * (-0.5 * end_apart * end_apart / (rho * rho)).exp() / (s + sp + noise)
+        };
+        assert!((m[0] - moved(0.0)).abs() < 1e-6, "{m:?}");
+        assert!((m[1] - moved(0.06 * 2f64.sqrt())).abs() < 1e-6, "{m:?}");
+        assert!((m[2] - moved(0.12)).abs() < 1e-6, "{m:?}");
+        assert!(m[0] < 2.0 * m[1] && m[1] < m[2], "{m:?}");
     }
 
     #[test]

@@ -77,8 +77,8 @@ pub struct GridActions {
     /// Stiffness codes (0 soft, 1 hard) per level.
     pub stiffness: Vec<f32>,
     pub patches: usize,
-    /// Where each patch is (tray-frame x, y in m), in grid order.
-    pub locations: Vec<[f32; 2]>,
+    /// Each patch's pose (tray-frame x, y in m, yaw in rad), in grid order.
+    pub locations: Vec<[f32; 3]>,
 }
 
 impl GridActions {
@@ -90,7 +90,7 @@ impl GridActions {
             patches: grid.patch_count(),
             locations: (0..grid.patch_count())
                 .filter_map(|p| grid.patch_pose(p))
-                .map(|(x, y, _)| [x as f32, y as f32])
+                .map(|(x, y, yaw)| [x as f32, y as f32, yaw as f32])
                 .collect(),
         }
     }
@@ -571,7 +571,7 @@ impl GridPredictor {
         } else {
             action_features(&d, &s, config).to_device(self.device)
         };
-        let places: Vec<[f32; 2]> = self
+        let places: Vec<[f32; 3]> = self
             .support
             .iter()
             .map(|e| self.grid.locations[self.grid.patch_of(e.grid_index)])
@@ -779,13 +779,13 @@ mod tests {
     const N: usize = 3;
 
     fn predictor(journal: Option<PathBuf>) -> GridPredictor {
-        let locations = (0..N).map(|p| [0.01 * p as f32, 0.0]).collect();
+        let locations = (0..N).map(|p| [0.01 * p as f32, 0.0, 0.0]).collect();
         predictor_at(Method::Kcmd, locations, journal).unwrap()
     }
 
     fn predictor_at(
         method: Method,
-        locations: Vec<[f32; 2]>,
+        locations: Vec<[f32; 3]>,
         journal: Option<PathBuf>,
     ) -> Result<GridPredictor, ServingError> {
         let file =
@@ -814,7 +814,7 @@ mod tests {
 
     #[test]
     fn a_result_is_placed_where_its_patch_is_on_the_grid() {
-        let far = vec![[0.0, 0.0], [0.2, 0.1], [3.0, 0.0]];
+        let far = vec![[0.0, 0.0, 0.0], [0.2, 0.1, 0.5], [3.0, 0.0, 0.0]];
         let e = predictor_at(Method::KcmdSpatial, far[..2].to_vec(), None)
             .err()
             .map(|e| e.to_string());
@@ -827,7 +827,7 @@ mod tests {
         assert!(p.condition(1, 10, 5, 42.0).unwrap());
         let support = p.support_set().unwrap();
         let at: Vec<f32> = Vec::try_from(support.inputs.location.flatten(0, -1)).unwrap();
-        assert_eq!(at, vec![0.2, 0.1]);
+        assert_eq!(at, vec![0.2, 0.1, 0.5]);
     }
 
     fn patches(seed: u8) -> (Vec<u8>, Vec<f32>) {
