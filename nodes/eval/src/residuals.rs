@@ -393,24 +393,9 @@ impl ResidualStudy {
             }
         };
         let mut md = format!("### {title} ({} terrains)\n\n", self.terrains);
-        md.push_str("| apart (cm) | pairs | model's implied correlation | residuals | within the terrain | same action, within | same-action pairs |\n|---|---|---|---|---|---|---|\n");
-        for b in &self.by_distance {
-            let _ = writeln!(
-                md,
-                "| {} - {} | {} | {} | {} | {} | {} | {} |",
-                edge(b.lo),
-                edge(b.hi),
-                b.pairs(),
-                f(b.implied()),
-                f(b.residual.value()),
-                f(b.within.value()),
-                f(b.within_same_action.value()),
-                b.within_same_action.pairs
-            );
-        }
-        if self.by_implied.iter().any(|b| b.pairs() > 0) {
-            md.push_str("\n| implied correlation | pairs | mean implied | residuals | within the terrain | same action, within | same-action pairs |\n|---|---|---|---|---|---|---|\n");
-            for b in &self.by_implied {
+        let rows = |md: &mut String, head: &str, bins: &[PairBin]| {
+            md.push_str(&format!("| {head} | pairs | mean implied | residuals | within the terrain | same action, within | same-action pairs |\n|---|---|---|---|---|---|---|\n"));
+            for b in bins {
                 let _ = writeln!(
                     md,
                     "| {} - {} | {} | {} | {} | {} | {} | {} |",
@@ -424,6 +409,11 @@ impl ResidualStudy {
                     b.within_same_action.pairs
                 );
             }
+        };
+        rows(&mut md, "apart (cm)", &self.by_distance);
+        if self.by_implied.iter().any(|b| b.pairs() > 0) {
+            md.push('\n');
+            rows(&mut md, "implied correlation", &self.by_implied);
         }
         md.push_str(&format!("\n| closer than {CLOSE_CM} cm, differing in | pairs | mean implied | residuals | within the terrain |\n|---|---|---|---|---|\n"));
         for (d, b) in ActionDifference::ALL.iter().zip(&self.close_by_difference) {
