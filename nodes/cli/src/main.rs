@@ -141,6 +141,10 @@ enum DatasetCommand {
         /// Folder with materials.yaml, sim.yaml, perception.yaml, scoop.yaml, terrains/.
         #[arg(long, default_value = "config")]
         config: PathBuf,
+        /// Ablation: training scoops each from the initial terrain, as
+        /// test scoops are, instead of on the evolving terrain.
+        #[arg(long)]
+        fresh_train_terrain: bool,
     },
     /// How repeatable a simulated scoop is: the same action on fresh
     /// copies of each test terrain, and moved by growing distances
@@ -422,14 +426,14 @@ fn run(cli: Cli) -> Result<()> {
             node.shutdown().await;
             outcome
         }),
-        Command::Dataset(DatasetCommand::Generate { out, seed, splits, scoops, config }) => {
+        Command::Dataset(DatasetCommand::Generate { out, seed, splits, scoops, config, fresh_train_terrain }) => {
             let splits = splits
                 .iter()
                 .map(|s| scoop_dataset::Split::parse(s).ok_or_else(|| anyhow::anyhow!("unknown split {s:?} (train, test, owlat)")))
                 .collect::<Result<Vec<_>>>()?;
             let assets = scoop_dataset::SimAssets::load(&config).with_context(|| format!("loading {}", config.display()))?;
             let start = std::time::Instant::now();
-            let options = scoop_dataset::GenerateOptions { out: out.clone(), seed, splits, scoops_per_terrain: scoops, progress: true };
+            let options = scoop_dataset::GenerateOptions { out: out.clone(), seed, splits, scoops_per_terrain: scoops, fresh_train_terrain, progress: true };
             let manifest = scoop_dataset::generate(&assets, &options)?;
             let n: usize = manifest.splits.values().map(|s| s.scoops).sum();
             log::info!("wrote {n} scoops to {} in {:.1} s", out.display(), start.elapsed().as_secs_f64());

@@ -159,6 +159,7 @@ pub fn run(assets: &SimAssets, quick: bool) -> Result<String, GenerateError> {
             seed: 0,
             splits: Split::ALL.to_vec(),
             scoops_per_terrain: 100,
+            fresh_train_terrain: false,
             progress: false,
         };
         let (manifest, t_full) = timed(|| generate(assets, &options));

@@ -192,6 +192,10 @@ pub struct GenerateOptions {
     pub seed: u64,
     pub splits: Vec<Split>,
     pub scoops_per_terrain: usize,
+    /// An ablation of the protocol: training scoops, too, each from the
+    /// initial terrain instead of on the terrain as earlier scoops left it
+    /// (the test split's way; the manifest records it per split).
+    pub fresh_train_terrain: bool,
     pub progress: bool,
 }
 
@@ -315,6 +319,24 @@ pub fn collect_terrain(
     scoops: usize,
     progress: &ProgressBar,
 ) -> Result<TerrainData, GenerateError> {
+    collect_terrain_as(
+        assets,
+        spec,
+        split.fresh_terrain_per_scoop(),
+        scoops,
+        progress,
+    )
+}
+
+/// `collect_terrain` with each scoop from the initial terrain (`fresh`)
+/// or on the terrain as the earlier scoops left it.
+pub fn collect_terrain_as(
+    assets: &SimAssets,
+    spec: &TerrainSpec,
+    fresh: bool,
+    scoops: usize,
+    progress: &ProgressBar,
+) -> Result<TerrainData, GenerateError> {
     let mut terrain = assets.build(spec)?;
     let initial = terrain.clone();
     let camera = Camera::from_config(&assets.sim.camera, &mut rng(spec.seed, 2));
@@ -336,7 +358,7 @@ pub fn collect_terrain(
     let mut rows = Vec::with_capacity(scoops);
     for k in 0..scoops {
         let action = random_action(assets, &mut r_action);
-        let row = if split.fresh_terrain_per_scoop() {
+        let row = if fresh {
             let (row, outcome) = scoop_from_observation(
                 assets,
                 &mut terrain,
@@ -449,9 +471,13 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
     let mut manifest = empty_manifest(assets, options.seed, options.scoops_per_terrain);
     for (split, specs) in plans {
         progress.set_message(split.name());
+        let fresh = split.fresh_terrain_per_scoop()
+            || (options.fresh_train_terrain && split == Split::Train);
         let datas = specs
             .par_iter()
-            .map(|spec| collect_terrain(assets, spec, split, options.scoops_per_terrain, &progress))
+            .map(|spec| {
+                collect_terrain_as(assets, spec, fresh, options.scoops_per_terrain, &progress)
+            })
             .collect::<Result<Vec<_>, _>>()?;
         write_terrains(
             &options.out,
@@ -459,7 +485,7 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
             split.name(),
             specs,
             &datas,
-            split.fresh_terrain_per_scoop(),
+            fresh,
         )?;
     }
     progress.finish_and_clear();

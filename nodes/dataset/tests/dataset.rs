@@ -24,6 +24,7 @@ fn small(out: PathBuf, seed: u64) -> GenerateOptions {
         seed,
         splits: vec![Split::Test, Split::Owlat],
         scoops_per_terrain: 3,
+        fresh_train_terrain: false,
         progress: false,
     }
 }
@@ -107,6 +108,55 @@ fn format_round_trips_and_test_patches_come_from_the_initial_frame() {
         .fold(0.0f32, f32::max);
     assert!(max_err < 1e-5, "patch depth differs by {max_err}");
     std::fs::remove_dir_all(dir).unwrap();
+}
+
+#[test]
+fn the_fresh_train_terrain_ablation_scoops_every_training_scoop_from_the_initial_terrain() {
+    let a = assets();
+    let (evolving, fresh) = (tmp("train_evolving"), tmp("train_fresh"));
+    let options = |out: PathBuf, fresh_train_terrain: bool| GenerateOptions {
+        splits: vec![Split::Train],
+        scoops_per_terrain: 2,
+        fresh_train_terrain,
+        ..small(out, 4)
+    };
+    generate(&a, &options(evolving.clone(), false)).unwrap();
+    generate(&a, &options(fresh.clone(), true)).unwrap();
+    let (e, f) = (
+        Dataset::open(&evolving).unwrap(),
+        Dataset::open(&fresh).unwrap(),
+    );
+    assert!(!e.manifest.splits["train"].fresh_terrain_per_scoop);
+    assert!(f.manifest.splits["train"].fresh_terrain_per_scoop);
+    let (e, f) = (
+        e.split(Split::Train).unwrap(),
+        f.split(Split::Train).unwrap(),
+    );
+    assert_eq!(e.actions, f.actions, "the same actions are drawn");
+    let px = 3 * a.perception.patch.rows * a.perception.patch.cols;
+    let patch = |d: &scoop_dataset::SplitData, i: usize| d.patch_rgb[i * px..(i + 1) * px].to_vec();
+    // A terrain's first scoop sees the initial terrain either way; its
+    // second one sees it again only in the ablation (the evolving
+    // protocol renders the terrain anew after the first scoop).
+    let terrains = e.len() / 2;
+    for t in 0..terrains {
+        assert_eq!(
+            patch(&e, 2 * t),
+            patch(&f, 2 * t),
+            "terrain {t}, first scoop"
+        );
+        assert_eq!(e.volume_cm3[2 * t], f.volume_cm3[2 * t]);
+    }
+    let differ = (0..terrains)
+        .filter(|t| patch(&e, 2 * t + 1) != patch(&f, 2 * t + 1))
+        .count();
+    assert!(
+        differ > terrains / 2,
+        "second scoops differ on {differ} of {terrains} terrains"
+    );
+    for d in [evolving, fresh] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
 }
 
 #[test]

@@ -138,6 +138,7 @@ fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
             seed: 0,
             splits: vec![scoop_dataset::Split::Test],
             scoops_per_terrain: 5,
+            fresh_train_terrain: false,
             progress: false,
         },
     )
