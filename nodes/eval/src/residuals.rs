@@ -434,30 +434,10 @@ impl ResidualStudy {
     /// residual, within, within_same_action, same_action_pairs.
     pub fn csv_rows(&self, label: &str) -> String {
         let mut out = String::new();
-        for (kind, bins) in [
-            ("distance_cm", &self.by_distance),
-            ("implied", &self.by_implied),
-        ] {
-            for b in bins {
-                let _ = writeln!(
-                    out,
-                    "{label},{kind},{},{},{},{},{},{},{},{}",
-                    b.lo,
-                    b.hi,
-                    b.pairs(),
-                    b.implied(),
-                    b.residual.value(),
-                    b.within.value(),
-                    b.within_same_action.value(),
-                    b.within_same_action.pairs
-                );
-            }
-        }
-        for (d, b) in ActionDifference::ALL.iter().zip(&self.close_by_difference) {
+        let mut row = |kind: &str, b: &PairBin| {
             let _ = writeln!(
                 out,
-                "{label},close differing in {},{},{},{},{},{},{},{},{}",
-                d.label(),
+                "{label},{kind},{},{},{},{},{},{},{},{}",
                 b.lo,
                 b.hi,
                 b.pairs(),
@@ -467,6 +447,15 @@ impl ResidualStudy {
                 b.within_same_action.value(),
                 b.within_same_action.pairs
             );
+        };
+        for b in &self.by_distance {
+            row("distance_cm", b);
+        }
+        for b in &self.by_implied {
+            row("implied", b);
+        }
+        for (d, b) in ActionDifference::ALL.iter().zip(&self.close_by_difference) {
+            row(&format!("close differing in {}", d.label()), b);
         }
         out
     }
