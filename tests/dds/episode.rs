@@ -733,11 +733,22 @@ fn the_recorded_episode_becomes_a_dataset(
         assert_eq!(split.volume_cm3[row], r.volume_cm3 as f32);
         assert_eq!(split.status[row], r.status);
     }
-    // Every executed scoop has its truth (one per scoop the simulator ran).
-    assert_eq!(truths.len(), executed.len(), "one truth per executed scoop");
-    for (row, t) in truths.iter().enumerate() {
-        assert_eq!(split.true_volume_cm3[row], t.volume_cm3 as f32);
+    // Every executed scoop has its truth, in order. The simulator reports
+    // every tool motion it ran; after a jam the controller's retreat is one
+    // more that never enters the soil (depth 0, nothing collected), and
+    // its truth is no scoop's.
+    let mut row = 0;
+    for t in &truths {
+        if row < split.len() && split.true_volume_cm3[row] == t.volume_cm3 as f32 {
+            row += 1;
+        } else {
+            assert!(
+                t.volume_cm3 == 0.0 && t.achieved_depth == 0.0,
+                "a truth that is no executed scoop's entered the soil: {t:?}"
+            );
+        }
     }
+    assert_eq!(row, split.len(), "every executed scoop's truth, in order");
     let _ = std::fs::remove_dir_all(&out);
 }
 
