@@ -25,12 +25,12 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use scoop_dataset::Split;
-use scoop_model::{checkpoint, Method, ModelConfig, Support, VolumeModel};
+use scoop_model::{Method, ModelConfig, Support, VolumeModel};
 use tch::{Device, Tensor};
 
 use crate::experiments::{test_terrains, TestTerrain};
 use crate::load::load_split;
-use crate::training::checkpoint_dir;
+use crate::training::load_checkpoint;
 use crate::EvalError;
 
 /// Bin edges of the distance between two scoops' start points (cm).
@@ -140,7 +140,10 @@ pub fn terrain_pairs(
             actions.len()
         )));
     }
-    let query = scoop_model::QueryBatch::from_inputs(&terrain.inputs);
+    // The terrain's patches through the CNN once for all N + 1 predictions
+    // (a model whose features adapt, iMAML, takes the patches each time).
+    let mut query = scoop_model::QueryBatch::from_inputs(&terrain.inputs);
+    query.features = model.patch_features(&terrain.inputs.patches);
     let prior = model.predict(&query, &Support::empty(&terrain.inputs))?;
     let sd0: Vec<f64> = prior.std_cm3().iter().map(|&s| s as f64).collect();
     let scoops: Vec<StudiedScoop> = (0..n)
@@ -486,15 +489,7 @@ pub fn study(o: &StudyOptions) -> Result<Vec<(Method, ResidualStudy)>, EvalError
         let mut pooled = ResidualStudy::default();
         for &seed in &o.seeds {
             pb.set_message(format!("{method} seed {seed}"));
-            let dir = checkpoint_dir(&o.models, method, seed);
-            let (model, card) = checkpoint::load(&dir, Some(&o.config), o.device)?;
-            if card.method != method {
-                return Err(EvalError::Data(format!(
-                    "{}: holds a {} model, expected {method}",
-                    dir.display(),
-                    card.method
-                )));
-            }
+            let (model, _) = load_checkpoint(&o.models, method, seed, &o.config, o.device)?;
             for (t, terrain) in terrains.iter().enumerate().filter(|(_, t)| t.scoopable) {
                 let actions: Vec<[f32; 5]> = split.samples.tasks[t]
                     .samples

@@ -12,7 +12,7 @@ use tch::Device;
 
 use crate::experiments::{deploy, prediction_scores, test_terrains, Acquisition, RankingStep};
 use crate::load::load_split;
-use crate::training::{checkpoint_dir, train_on_split, TrainRequest};
+use crate::training::{checkpoint_dir, load_checkpoint, train_on_split, TrainRequest};
 use crate::EvalError;
 
 pub struct SuiteOptions {
@@ -206,15 +206,8 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
     for &method in &o.methods {
         for &seed in &o.seeds {
             pb.set_message(format!("{method} seed {seed}"));
-            let dir = checkpoint_dir(&o.models, method, seed);
-            let (model, card) = checkpoint::load(&dir, Some(&o.config.model), o.device)?;
-            if card.method != method {
-                return Err(EvalError::Data(format!(
-                    "{}: holds a {} model, expected {method}",
-                    dir.display(),
-                    card.method
-                )));
-            }
+            let (model, card) =
+                load_checkpoint(&o.models, method, seed, &o.config.model, o.device)?;
             results
                 .train_seconds
                 .push((method, seed, card.train_seconds));

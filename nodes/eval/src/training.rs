@@ -121,3 +121,24 @@ pub fn train_on_split(
 pub fn checkpoint_dir(models: &Path, method: Method, seed: u64) -> PathBuf {
     models.join(format!("{}-seed{seed}", method.name()))
 }
+
+/// The (method, seed) checkpoint under `models`, refused if it was trained
+/// under another model config or holds another method.
+pub fn load_checkpoint(
+    models: &Path,
+    method: Method,
+    seed: u64,
+    config: &scoop_model::ModelConfig,
+    device: Device,
+) -> Result<(Box<dyn VolumeModel>, ModelCard), EvalError> {
+    let dir = checkpoint_dir(models, method, seed);
+    let (model, card) = checkpoint::load(&dir, Some(config), device)?;
+    if card.method != method {
+        return Err(EvalError::Data(format!(
+            "{}: holds a {} model, expected {method}",
+            dir.display(),
+            card.method
+        )));
+    }
+    Ok((model, card))
+}

@@ -53,7 +53,7 @@ pub struct ExtraTerms<'a> {
 
 impl ExtraTerms<'_> {
     /// The prior variance they add at any input.
-    fn prior_variance(&self) -> Option<Tensor> {
+    pub fn prior_variance(&self) -> Option<Tensor> {
         match (self.offset, self.place) {
             (Some(c), Some((_, sp, _))) => Some(c + sp),
             (Some(c), None) => Some(c.shallow_clone()),

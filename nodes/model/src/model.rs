@@ -466,7 +466,7 @@ impl TrainedScales {
     fn extra(&self) -> gp::ExtraTerms<'_> {
         gp::ExtraTerms {
             offset: self.offset.as_ref(),
-            place: self.place.as_ref().map(|(l, s, d)| (l, s, *d)),
+            place: self.place.as_ref().map(|(l, s, k)| (l, s, *k)),
         }
     }
 }
@@ -611,14 +611,11 @@ impl KernelNet {
         self.fit_online(&self.trained(), zs, rs)
     }
 
-    /// The additive place term's (lengthscale, outputscale), if any.
-    fn additive_place(&self) -> Option<(Tensor, Tensor)> {
-        match self.place_term {
-            PlaceTerm::Additive | PlaceTerm::Path => {
-                self.place_lengthscale().zip(self.place_outputscale())
-            }
-            _ => None,
-        }
+    /// The additive place term's (lengthscale, outputscale, columns), if
+    /// any (its output scale exists only for an additive term).
+    fn additive_place(&self) -> Option<(Tensor, Tensor, i64)> {
+        let (l, s) = self.place_lengthscale().zip(self.place_outputscale())?;
+        Some((l, s, self.place_term.dims()))
     }
 
     /// The trained lengthscale, output scale, noise, offset and additive
@@ -630,9 +627,7 @@ impl KernelNet {
             outputscale: d(&self.outputscale()),
             noise: d(&self.noise()),
             offset: self.offset().map(|c| d(&c)),
-            place: self
-                .additive_place()
-                .map(|(l, s)| (d(&l), d(&s), self.place_term.dims())),
+            place: self.additive_place().map(|(l, s, k)| (d(&l), d(&s), k)),
         }
     }
 
@@ -699,7 +694,7 @@ impl KernelNet {
             &self.noise(),
             gp::ExtraTerms {
                 offset: offset.as_ref(),
-                place: place.as_ref().map(|(l, s)| (l, s, self.place_term.dims())),
+                place: place.as_ref().map(|(l, s, k)| (l, s, *k)),
             },
         )?;
         Ok(total / n)
@@ -731,11 +726,8 @@ impl KernelNet {
         if zs.size()[0] == 0 {
             let m = zq.size()[0];
             let mut prior = &s + &noise;
-            if let Some(c) = extra.offset {
-                prior += c;
-            }
-            if let Some((_, sp, _)) = extra.place {
-                prior += sp;
+            if let Some(e) = extra.prior_variance() {
+                prior += e;
             }
             return Ok((
                 Tensor::zeros([m], (Kind::Double, zq.device())),
