@@ -294,6 +294,30 @@ impl TrayHeightmap {
         ]
     }
 
+    /// The bilinear blend of `cells` (height and colour side by side) at
+    /// cell coordinates `(u, v)`, already clamped to the map as
+    /// `bilinear` clamps them: its weights, in its order, bit for bit.
+    #[inline]
+    fn blend(&self, cells: &[[f32; 4]], u: f64, v: f64) -> [f32; 4] {
+        let (i, j) = (u as usize, v as usize);
+        let (i1, j1) = ((i + 1).min(self.nx - 1), (j + 1).min(self.ny - 1));
+        let (fu, fv) = ((u - i as f64) as f32, (v - j as f64) as f32);
+        let (below, above) = (&cells[j * self.nx..], &cells[j1 * self.nx..]);
+        let taps = [
+            (&below[i], (1.0 - fu) * (1.0 - fv)),
+            (&below[i1], fu * (1.0 - fv)),
+            (&above[i], (1.0 - fu) * fv),
+            (&above[i1], fu * fv),
+        ];
+        let mut s = [0.0f32; 4];
+        for (cell, w) in taps {
+            for ch in 0..4 {
+                s[ch] += cell[ch] * w;
+            }
+        }
+        s
+    }
+
     /// Height and colour at a tray point, bilinear with one set of weights.
     #[inline]
     pub fn sample_all(&self, x: f64, y: f64) -> (f32, [f32; 3]) {
@@ -473,17 +497,29 @@ impl PatchSampler {
         let (cy, sy) = (yaw.cos(), yaw.sin());
         // The products `points` takes, each computed once: the same bits.
         let across: Vec<(f64, f64)> = self.across.iter().map(|b| (b * sy, b * cy)).collect();
-        let mut samples = rgb.chunks_exact_mut(3).zip(depth.iter_mut());
-        for a in &self.along {
+        let n = across.len();
+        // One row's cell coordinates first, as `bilinear` computes them
+        // (the same operations in the same order: the same bits), in
+        // plain arrays the compiler can vectorise (the divisions are
+        // most of a sample's arithmetic).
+        let (mut u, mut v) = (vec![0.0f64; n], vec![0.0f64; n]);
+        let (ox, oy, cell) = (map.origin[0], map.origin[1], map.cell);
+        let (umax, vmax) = ((map.nx - 1) as f64, (map.ny - 1) as f64);
+        for (row, a) in self.along.iter().enumerate() {
             let (row_x, row_y) = (x + a * cy, y + a * sy);
-            for (&(b_sy, b_cy), (rgb, depth)) in across.iter().zip(samples.by_ref()) {
-                let mut s = [0.0f32; 4];
-                for (at, w) in map.bilinear(row_x - b_sy, row_y + b_cy) {
-                    let cell = &cells[at];
-                    for ch in 0..4 {
-                        s[ch] += cell[ch] * w;
-                    }
-                }
+            for ((u, v), &(b_sy, b_cy)) in u.iter_mut().zip(v.iter_mut()).zip(&across) {
+                *u = ((row_x - b_sy - ox) / cell - 0.5).clamp(0.0, umax);
+                *v = ((row_y + b_cy - oy) / cell - 0.5).clamp(0.0, vmax);
+            }
+            let rgb = &mut rgb[row * n * 3..(row + 1) * n * 3];
+            let depth = &mut depth[row * n..(row + 1) * n];
+            for (((&u, &v), rgb), depth) in u
+                .iter()
+                .zip(&v)
+                .zip(rgb.chunks_exact_mut(3))
+                .zip(depth.iter_mut())
+            {
+                let s = map.blend(cells, u, v);
                 for ch in 0..3 {
                     rgb[ch] = (s[ch + 1].clamp(0.0, 255.0) + 0.5) as u8;
                 }
