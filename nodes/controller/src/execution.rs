@@ -118,8 +118,17 @@ impl JointMove {
     }
 }
 
-/// Height above the wall top of the via pose a blocked transfer goes through (m).
+/// Height above the walls' top to which a move out of the tray lifts the
+/// tip, so the wrist can turn without the scoop reaching into the tray (m).
 const VIA_HEIGHT: f64 = 0.15;
+/// m the lowest point of the scoop is lifted above the walls' top (and
+/// their clearance) before it moves across the tray.
+const LIFT_MARGIN: f64 = 0.02;
+/// m the tip may stray from its straight line while lifted, lowered or
+/// carried across above the tray.
+const SEGMENT_TOLERANCE: f64 = 0.02;
+/// Halvings of such a line before it counts as impossible.
+const SEGMENT_SPLITS: u32 = 4;
 
 /// Most control periods of execution time one step may advance.
 const MAX_TICK_PERIODS: f64 = 2.0;
@@ -516,34 +525,207 @@ impl Platform {
         route.ok_or("no collision-free move to the measurement pose")
     }
 
-    /// A collision-free joint-space route from `from` to `to`: straight if
-    /// that clears the tray, else through the end (or the start) pose
-    /// raised above the walls.
+    /// A collision-free joint-space route from `from` to `to` that keeps
+    /// the scoop out of the tray's contents: straight if the whole move
+    /// stays above them, else the tip lifted straight up from `from` to
+    /// `VIA_HEIGHT` above the walls (or just clear of them), carried to
+    /// above `to` (the wrist turning on the way) and lowered straight onto
+    /// it, each line followed by IK where joint moves stray. Straight
+    /// joint moves that only cleared the walls swung the scoop through the
+    /// soil (a wrist turning near the surface): in the simulator a second
+    /// scoop on the way to the measurement pose, whose contents were
+    /// measured instead of the first's. No such route is a planning
+    /// failure, as a motion planner's would be.
     pub fn joint_route(&self, from: &[f64], to: &[f64]) -> Result<Vec<Vec<f64>>, String> {
-        let direct = match self.check_joint_move(from, to) {
-            Ok(()) => return Ok(vec![from.to_vec(), to.to_vec()]),
-            Err(e) => e,
-        };
-        let height = self.config.tray.size[2] + VIA_HEIGHT;
-        for q in [to, from] {
-            let Ok(mut pose) = self.arm.fk(q).map(|p| self.tray_from_base * p) else {
-                continue;
+        self.route_over_contents(from, to)
+            .map_err(|why| format!("no route above the tray's contents: {why}"))
+    }
+
+    fn route_over_contents(&self, from: &[f64], to: &[f64]) -> Result<Vec<Vec<f64>>, String> {
+        if self.check_joint_move(from, to).is_ok() && self.check_over_contents(from, to).is_ok() {
+            return Ok(vec![from.to_vec(), to.to_vec()]);
+        }
+        // High first (room for the wrist to turn), else just clear.
+        let wall = self.config.tray.size[2];
+        let mut why = String::new();
+        for floor in [wall + VIA_HEIGHT, wall] {
+            let attempt = || -> Result<Vec<Vec<f64>>, String> {
+                let (up, top_from) = self.lift(from, floor)?;
+                let (down, top_to) = self.lift(to, floor)?;
+                let a = up.last().map_or(from, |q| q.as_slice());
+                let b = down.last().map_or(to, |q| q.as_slice());
+                let mut route = vec![from.to_vec()];
+                route.extend(up.iter().cloned());
+                self.straight_segment(a, b, &top_from, &top_to, true, SEGMENT_SPLITS, &mut route)?;
+                route.extend(down.into_iter().rev().skip(1));
+                route.push(to.to_vec());
+                route.dedup();
+                Ok(route)
             };
-            pose.translation.z = pose.translation.z.max(height);
-            let target = self.tray_from_base.inverse() * pose;
-            let seeds = [to, from, &self.config.home];
-            for via in seeds
-                .iter()
-                .filter_map(|s| self.arm.ik(&target, s, &IkParams::for_feasibility()).ok())
-            {
-                if self.check_joint_move(from, &via).is_ok()
-                    && self.check_joint_move(&via, to).is_ok()
-                {
-                    return Ok(vec![from.to_vec(), via, to.to_vec()]);
-                }
+            match attempt() {
+                Ok(route) => return Ok(route),
+                Err(e) => why = e,
             }
         }
-        Err(direct)
+        Err(why)
+    }
+
+    /// The configurations after `q` that lift its tip straight up
+    /// (orientation kept) to `floor`, and higher if the scoop hangs lower
+    /// than `LIFT_MARGIN` above the walls there; with the tip pose at the
+    /// top. None when the tip is already that high.
+    fn lift(&self, q: &[f64], floor: f64) -> Result<(Vec<Vec<f64>>, Isometry3<f64>), String> {
+        let pose = self.tip_pose(q)?;
+        let lowest = self
+            .body_points(q)
+            .map_err(|e| e.to_string())?
+            .scoop
+            .iter()
+            .map(|p| p.z)
+            .fold(pose.translation.z, f64::min);
+        let clear = self.config.tray.size[2] + self.config.tray.wall_clearance + LIFT_MARGIN;
+        let height = floor.max(pose.translation.z + clear - lowest);
+        if pose.translation.z >= height {
+            return Ok((Vec::new(), pose));
+        }
+        let mut top = pose;
+        top.translation.z = height;
+        let top_q = self.ik_tray(&top, q)?;
+        let mut path = Vec::new();
+        self.straight_segment(q, &top_q, &pose, &top, false, SEGMENT_SPLITS, &mut path)?;
+        Ok((path, top))
+    }
+
+    /// Appends the configurations after `a` up to `b` (tips at `pa`, `pb`)
+    /// to `path` such that straight joint moves between them pass the
+    /// command guard and either keep the scoop above the tray's contents
+    /// (`over_contents`) or keep the tip within `SEGMENT_TOLERANCE` of the
+    /// line from `pa` to `pb`: a move that does not is split at an IK
+    /// solution of the pose halfway (position and orientation), `splits`
+    /// deep.
+    #[allow(clippy::too_many_arguments)]
+    fn straight_segment(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        pa: &Isometry3<f64>,
+        pb: &Isometry3<f64>,
+        over_contents: bool,
+        splits: u32,
+        path: &mut Vec<Vec<f64>>,
+    ) -> Result<(), String> {
+        let problem = self.segment_problem(a, b, pa, pb, over_contents);
+        let Some(why) = problem else {
+            path.push(b.to_vec());
+            return Ok(());
+        };
+        if splits == 0 {
+            return Err(why);
+        }
+        let mid = pa.lerp_slerp(pb, 0.5);
+        let mid_q = self.ik_tray(&mid, a)?;
+        self.straight_segment(a, &mid_q, pa, &mid, over_contents, splits - 1, path)?;
+        self.straight_segment(&mid_q, b, &mid, pb, over_contents, splits - 1, path)
+    }
+
+    /// What is wrong with the straight joint move `a` -> `b` as a piece of
+    /// the tip's line `pa` -> `pb` (`straight_segment`), if anything.
+    fn segment_problem(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        pa: &Isometry3<f64>,
+        pb: &Isometry3<f64>,
+        over_contents: bool,
+    ) -> Option<String> {
+        let (p0, p1) = (pa.translation.vector, pb.translation.vector);
+        let d = p1 - p0;
+        let off_line = |p: &Vector3<f64>| {
+            let s = if d.norm_squared() > 0.0 {
+                ((p - p0).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (p - (p0 + d * s)).norm()
+        };
+        let largest = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (y - x).abs())
+            .fold(0.0, f64::max);
+        // Above the contents the line is only where to split: any path
+        // that keeps the scoop above them will do.
+        let n = if over_contents {
+            0
+        } else {
+            (largest * TRANSFER_CHECKS_PER_RAD).ceil().max(1.0) as usize
+        };
+        for k in 1..n {
+            let s = k as f64 / n as f64;
+            let q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + (y - x) * s).collect();
+            match self.tip_pose(&q) {
+                Ok(tip) => {
+                    let off = off_line(&tip.translation.vector);
+                    if off > SEGMENT_TOLERANCE {
+                        return Some(format!("the tip strays {off:.3} m from its straight line"));
+                    }
+                }
+                Err(e) => return Some(e),
+            }
+        }
+        if let Err(e) = self.check_joint_move(a, b) {
+            return Some(e);
+        }
+        if over_contents {
+            return self.check_over_contents(a, b).err();
+        }
+        None
+    }
+
+    fn tip_pose(&self, q: &[f64]) -> Result<Isometry3<f64>, String> {
+        self.arm
+            .fk(q)
+            .map(|p| self.tray_from_base * p)
+            .map_err(|e| e.to_string())
+    }
+
+    fn ik_tray(&self, pose: &Isometry3<f64>, seed: &[f64]) -> Result<Vec<f64>, String> {
+        self.arm
+            .ik(
+                &(self.tray_from_base.inverse() * pose),
+                seed,
+                &IkParams::for_feasibility(),
+            )
+            .map_err(|e| format!("tip at z = {:.3} m: {e}", pose.translation.z))
+    }
+
+    /// A straight joint-space move from `from` to `to` keeps every point
+    /// of the scoop above the tray's walls (plus their clearance) while
+    /// over the tray: the contents may reach the walls' top anywhere.
+    pub fn check_over_contents(&self, from: &[f64], to: &[f64]) -> Result<(), String> {
+        let [sx, sy, wall] = self.config.tray.size;
+        let c = self.config.tray.wall_clearance;
+        let largest = from
+            .iter()
+            .zip(to)
+            .map(|(a, b)| (b - a).abs())
+            .fold(0.0, f64::max);
+        let n = (largest * TRANSFER_CHECKS_PER_RAD).ceil().max(1.0) as usize;
+        for k in 0..=n {
+            let s = k as f64 / n as f64;
+            let q: Vec<f64> = from.iter().zip(to).map(|(a, b)| a + (b - a) * s).collect();
+            let body = self.body_points(&q).map_err(|e| e.to_string())?;
+            let low = body.scoop.iter().find(|p| {
+                (-c..=sx + c).contains(&p.x) && (-c..=sy + c).contains(&p.y) && p.z < wall + c
+            });
+            if let Some(p) = low {
+                return Err(format!(
+                    "the scoop passes over the tray at z = {:.3} m (x {:.3}, y {:.3}), below the walls' top {:.3} m",
+                    p.z, p.x, p.y, wall + c
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// A straight joint-space move from `from` to `to` passes the command

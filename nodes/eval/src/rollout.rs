@@ -323,6 +323,18 @@ impl ScoopLoop for SimLoop {
             },
         );
         self.view_ahead_ns += (run.seconds * 1e9) as u64;
+        if run.ended.len() > 1 {
+            // The measurement shows the last contact's take, not the scoop's.
+            log::warn!(
+                "{} soil contacts in one goal ({:?}): (status, depth m, cm^3) {:?}",
+                run.ended.len(),
+                run.result.outcome,
+                run.ended
+                    .iter()
+                    .map(|o| (o.status, o.achieved_depth, o.volume * 1e6))
+                    .collect::<Vec<_>>()
+            );
+        }
         Ok((run.result.outcome, run.result.reason))
     }
 

@@ -230,3 +230,68 @@ fn a_hard_scoop_into_a_rock_bed_ends_jammed_with_a_reason() {
         run.result.reason
     );
 }
+
+/// The arm's moves between scoops stay out of the soil: a scoop in every
+/// drag direction across one terrain, the arm carried from each to the
+/// next as a rollout carries it, touches the ground once per goal, and
+/// what the scoop holds at the measurement pose is what that scoop took.
+/// (Straight joint moves to the measurement pose once swung the blade
+/// back through the soil, and the second scoop's contents were measured.)
+#[test]
+fn between_scoops_the_arm_keeps_out_of_the_soil_and_the_scoop_holds_its_own_take() {
+    let platform = ur5e();
+    let mut w = world("single", "sand", 5);
+    let params = ScoopTrajectoryParams::paper_defaults();
+    let n = w.assets().library.materials.len();
+    let mut robot = SimRobot::new(
+        SimArm::new(platform.config.home.clone(), 2.0),
+        ToolContact::new(
+            CONTACT,
+            Stiffness::Hard.paper_gains(),
+            params.close_angle_deg,
+            n,
+        ),
+    );
+    let mut executed = 0;
+    let spots = [(0.30, 0.25), (0.45, 0.33), (0.60, 0.27), (0.70, 0.21)];
+    for (i, k) in (0..spots.len()).flat_map(|i| (0..8).map(move |k| (i, k))) {
+        let yaw = k as f64 * std::f64::consts::FRAC_PI_4;
+        let (x, y) = spots[i];
+        let a = action(x, y, yaw, 0.05, Stiffness::Hard);
+        let surface = w.terrain().surface_at(a.x, a.y);
+        let Ok(plan) = platform.timed_trajectory(&a, surface, &params) else {
+            continue;
+        };
+        let run = in_process::execute(&platform, &mut w, &mut robot, &plan, |_, _, _, _, _| {});
+        if run.result.outcome == ScoopStatus::Unreachable {
+            continue;
+        }
+        executed += 1;
+        let contacts: Vec<(ScoopStatus, f64)> = run
+            .ended
+            .iter()
+            .map(|o| (o.status, o.volume * 1e6))
+            .collect();
+        assert_eq!(
+            contacts.len(),
+            1,
+            "at ({x}, {y}), yaw {k} x 45 deg: soil contacts {contacts:?}"
+        );
+        if run.ended[0].status == ScoopStatus::Succeeded {
+            let held: f64 = robot.contact.held().iter().sum();
+            assert!(
+                (held - run.ended[0].volume).abs() < 1e-12,
+                "at ({x}, {y}), yaw {k} x 45 deg: holds {:.1} cm^3, the scoop took {:.1}",
+                held * 1e6,
+                run.ended[0].volume * 1e6
+            );
+        }
+    }
+    // 22 today: the rest cannot be planned (three infeasible at (0.70,
+    // 0.21), seven transfers from the measurement pose refused, as before
+    // the routes kept to the air).
+    assert!(
+        executed >= 20,
+        "only {executed} of 32 scoops could be planned"
+    );
+}
