@@ -176,6 +176,19 @@ fn unreachable(reason: String) -> ExecutionResult {
     ExecutionResult::before_motion(ScoopStatus::Unreachable, reason)
 }
 
+fn check_start(platform: &Platform, start: &[f64]) -> Result<(), ExecutionResult> {
+    let n = platform.arm.dof();
+    if start.len() != n
+        || start.iter().any(|v| !v.is_finite())
+        || !platform.arm.within_limits(start)
+    {
+        return Err(unreachable(format!(
+            "joint state {start:?} is not a valid {n}-joint configuration within limits"
+        )));
+    }
+    Ok(())
+}
+
 impl<'p> ScoopExecution<'p> {
     /// Plans the scoop of `poses` (tray frame, at `times` s from the start,
     /// each in its phase) from the arm's joint state `start`. An error is
@@ -188,15 +201,7 @@ impl<'p> ScoopExecution<'p> {
         gains: ImpedanceGains,
         start: &[f64],
     ) -> Result<Self, ExecutionResult> {
-        let n = platform.arm.dof();
-        if start.len() != n
-            || start.iter().any(|v| !v.is_finite())
-            || !platform.arm.within_limits(start)
-        {
-            return Err(unreachable(format!(
-                "joint state {start:?} is not a valid {n}-joint configuration within limits"
-            )));
-        }
+        check_start(platform, start)?;
         if poses.is_empty() || poses.len() != times.len() || poses.len() != phases.len() {
             return Err(unreachable("empty or inconsistent trajectory".into()));
         }
@@ -204,13 +209,31 @@ impl<'p> ScoopExecution<'p> {
             .iter()
             .zip(&phases)
             .enumerate()
-            .map(|(i, (p, ph))| (platform.tray_from_base.inverse() * p, i, *ph))
+            .map(|(i, (p, ph))| (platform.pose_target(p), i, *ph))
             .collect();
         let start_vec = start.to_vec();
         let seeds = std::iter::once(&start_vec).chain(platform.ik_seeds());
         let path = platform
             .solve_targets(&targets, seeds, &IkParams::for_feasibility())
             .map_err(|e| unreachable(e.to_string()))?;
+        Self::along(platform, poses, times, phases, gains, start, path.waypoints)
+    }
+
+    /// `plan` with the joints of the poses already solved (`waypoints`,
+    /// one per pose, from IK seeded first by `start`).
+    fn along(
+        platform: &'p Platform,
+        poses: Vec<Isometry3<f64>>,
+        times: Vec<f64>,
+        phases: Vec<Phase>,
+        gains: ImpedanceGains,
+        start: &[f64],
+        waypoints: Vec<Vec<f64>>,
+    ) -> Result<Self, ExecutionResult> {
+        let path = crate::feasibility::JointPath {
+            waypoints,
+            phases: phases.clone(),
+        };
         let transfer = platform
             .joint_route(start, &path.waypoints[0])
             .map_err(|e| unreachable(format!("transfer to the first pose: {e}")))?;
@@ -309,6 +332,34 @@ impl<'p> ScoopExecution<'p> {
             t.phases.clone(),
             gains,
             start,
+        )
+    }
+
+    /// A trajectory planned in-process from the arm's joints `start`
+    /// (`Platform::timed_trajectory_from`): its joints are taken as the
+    /// path, not solved again, so a planner checking candidates pays for
+    /// one IK per pose. The controller node, sent only the poses, solves
+    /// them from the same seeds and arrives at the same joints.
+    pub fn from_planned(
+        platform: &'p Platform,
+        t: &TimedTrajectory,
+        start: &[f64],
+    ) -> Result<Self, ExecutionResult> {
+        check_start(platform, start)?;
+        if t.joints.len() != t.poses.len() || t.poses.len() != t.times.len() || t.poses.is_empty() {
+            return Err(unreachable("empty or inconsistent trajectory".into()));
+        }
+        Self::along(
+            platform,
+            t.poses.clone(),
+            t.times.clone(),
+            t.phases.clone(),
+            ImpedanceGains {
+                linear: t.linear_stiffness,
+                torsional: t.torsional_stiffness,
+            },
+            start,
+            t.joints.clone(),
         )
     }
 
@@ -556,7 +607,7 @@ impl Platform {
                 let b = down.last().map_or(to, |q| q.as_slice());
                 let mut route = vec![from.to_vec()];
                 route.extend(up.iter().cloned());
-                self.straight_segment(a, b, &top_from, &top_to, true, SEGMENT_SPLITS, &mut route)?;
+                route.extend(self.across(a, b, &top_from, &top_to)?);
                 route.extend(down.into_iter().rev().skip(1));
                 route.push(to.to_vec());
                 route.dedup();
@@ -568,6 +619,32 @@ impl Platform {
             }
         }
         Err(why)
+    }
+
+    /// The configurations after `a` up to `b` (tips at `pa`, `pb`, both
+    /// clear of the walls) that carry the scoop across above the tray's
+    /// contents: along the line between them, or where the wrist cannot
+    /// turn that way (a joint limit, the workspace), by way of the home
+    /// configuration, parked high beside the arm.
+    fn across(
+        &self,
+        a: &[f64],
+        b: &[f64],
+        pa: &Isometry3<f64>,
+        pb: &Isometry3<f64>,
+    ) -> Result<Vec<Vec<f64>>, String> {
+        let mut path = Vec::new();
+        let direct = match self.straight_segment(a, b, pa, pb, true, SEGMENT_SPLITS, &mut path) {
+            Ok(()) => return Ok(path),
+            Err(e) => e,
+        };
+        let home = &self.config.home;
+        let ph = self.tip_pose(home)?;
+        let mut path = Vec::new();
+        self.straight_segment(a, home, pa, &ph, true, SEGMENT_SPLITS, &mut path)
+            .and_then(|()| self.straight_segment(home, b, &ph, pb, true, SEGMENT_SPLITS, &mut path))
+            .map(|()| path)
+            .map_err(|_| direct)
     }
 
     /// The configurations after `q` that lift its tip straight up

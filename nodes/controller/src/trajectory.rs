@@ -37,6 +37,12 @@ impl TimedTrajectory {
 }
 
 impl Platform {
+    /// The IK target (base frame) of a trajectory pose (tray frame): the
+    /// one expression both the planner and the controller use.
+    pub fn pose_target(&self, pose: &Isometry3<f64>) -> Isometry3<f64> {
+        self.tray_from_base.inverse() * pose
+    }
+
     /// s a straight joint-space move from `a` to `b` takes with no joint
     /// above its `VELOCITY_SHARE` of the velocity limit.
     pub fn joint_move_time(&self, a: &[f64], b: &[f64]) -> f64 {
@@ -54,12 +60,40 @@ impl Platform {
         surface_z: f64,
         params: &ScoopTrajectoryParams,
     ) -> Result<TimedTrajectory, Infeasible> {
-        let path = self.check_action(action, surface_z, params, &IkParams::for_feasibility())?;
-        let poses: Vec<Isometry3<f64>> = path
-            .waypoints
+        self.timed_trajectory_from(action, surface_z, params, None)
+    }
+
+    /// The same with the IK seeded first from the arm's joints `start`, as
+    /// the controller solves the poses it is sent
+    /// (`ScoopExecution::plan`): its joints are then the ones the arm
+    /// will follow, so `ScoopExecution::from_planned` can check the
+    /// scoop from them without solving again.
+    pub fn timed_trajectory_from(
+        &self,
+        action: &Action,
+        surface_z: f64,
+        params: &ScoopTrajectoryParams,
+        start: Option<&[f64]>,
+    ) -> Result<TimedTrajectory, Infeasible> {
+        // The poses are the targets (not where their IK solutions put the
+        // tip), solved as the controller solves the poses it is sent, to
+        // the bit (`Platform::pose_target`): from the same seeds it finds
+        // the same joints. A pose off by the IK tolerance, or a target off
+        // by a rounding, can land another solution, and the moves between
+        // scoops that follow from it can differ in feasibility.
+        let planned = self.path_targets(action, surface_z, params);
+        let poses: Vec<Isometry3<f64>> = planned
             .iter()
-            .map(|q| self.tray_from_base * self.arm.fk(q).unwrap_or_else(|_| Isometry3::identity()))
+            .map(|(target, _, _)| self.tray_from_base * target)
             .collect();
+        let targets: Vec<(Isometry3<f64>, usize, Phase)> = planned
+            .iter()
+            .zip(&poses)
+            .map(|((_, waypoint, phase), pose)| (self.pose_target(pose), *waypoint, *phase))
+            .collect();
+        let start = start.map(<[f64]>::to_vec);
+        let seeds = start.iter().chain(self.ik_seeds());
+        let path = self.solve_targets(&targets, seeds, &IkParams::for_feasibility())?;
         let mut times = vec![0.0];
         for i in 1..path.waypoints.len() {
             let joint_time = self.joint_move_time(&path.waypoints[i - 1], &path.waypoints[i]);

@@ -283,3 +283,56 @@ fn random_feasible_scoops_all_succeed_on_both_arms() {
         assert!(t.failures.is_empty(), "{file}: {:?}", t.failures);
     }
 }
+
+/// The planner checks a candidate from the joints its trajectory was
+/// solved with (`from_planned`, one IK per pose); the controller, sent
+/// the poses alone, solves them again from the arm's joints
+/// (`from_timed`). Seeded alike, both arrive at the same plan: the same
+/// verdict and the same transfer, scoop and move to the measurement pose.
+/// (Poses that were the IK solutions' own, off the targets by the IK
+/// tolerance, gave another verdict for about one action in 200: the moves
+/// between scoops are that sensitive to the last joints.)
+#[test]
+fn a_scoop_checked_from_its_planned_joints_is_the_one_the_controller_plans_from_its_poses() {
+    let platform = platform();
+    let config = ScoopConfig::paper_defaults();
+    let (grid, _) = common::paper_grid();
+    // From the measurement pose, where the arm waits between scoops.
+    let start = platform
+        .route_to_measurement(&platform.config.home)
+        .unwrap()
+        .pop()
+        .unwrap();
+    let (mut both, mut compared) = (0, 0);
+    for index in (0..grid.len()).step_by(97) {
+        let a = grid.action(index).unwrap();
+        let Ok(t) = platform.timed_trajectory_from(&a, SURFACE, &config.trajectory, Some(&start))
+        else {
+            continue;
+        };
+        compared += 1;
+        let planned = ScoopExecution::from_planned(&platform, &t, &start);
+        let solved = ScoopExecution::from_timed(&platform, &t, &start);
+        match (planned, solved) {
+            (Ok(p), Ok(s)) => {
+                both += 1;
+                // To the bit: the same targets from the same seeds.
+                assert_eq!(
+                    p.planned_duration(),
+                    s.planned_duration(),
+                    "action {index}: from the planned joints, solved again"
+                );
+            }
+            (Err(p), Err(s)) => assert_eq!(p.outcome, s.outcome, "action {index}"),
+            (p, s) => panic!(
+                "action {index}: from the planned joints {:?}, solved again {:?}",
+                p.err().map(|r| r.reason),
+                s.err().map(|r| r.reason)
+            ),
+        }
+    }
+    assert!(
+        compared >= 80 && both >= 40,
+        "{both} of {compared} plannable"
+    );
+}

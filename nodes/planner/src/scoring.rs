@@ -248,11 +248,13 @@ pub fn plan_best(
         }
         checks += 1;
         let surface_z = start_height(map, action.x, action.y);
+        // IK once per pose: seeded from the arm's joints as the controller
+        // seeds it, then checked from those joints.
         let planned = platform
-            .timed_trajectory(&action, surface_z, params)
+            .timed_trajectory_from(&action, surface_z, params, start)
             .map_err(|e| e.to_string())
             .and_then(|t| match start {
-                Some(q) => ScoopExecution::from_timed(platform, &t, q)
+                Some(q) => ScoopExecution::from_planned(platform, &t, q)
                     .map(|_| t)
                     .map_err(|r| r.reason),
                 None => Ok(t),

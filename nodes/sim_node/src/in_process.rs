@@ -9,6 +9,7 @@ use scoop_controller::execution::{ExecutionResult, Measurement, ScoopExecution, 
 use scoop_controller::interfaces::{self, JointCommand};
 use scoop_controller::trajectory::TimedTrajectory;
 use scoop_controller::Platform;
+use scoop_core::ScoopStatus;
 use scoop_msgs::std_msgs::Header;
 use scoop_sim::scoop::ScoopOutcome;
 
@@ -75,9 +76,21 @@ pub fn execute(
         let (s, scoop) = robot.step(platform, world, dt);
         let took = started.elapsed().as_secs_f64();
         state = s;
+        // A jam is the arm's protective stop, which the sim node publishes
+        // and the controller node ends the scoop on.
+        let stop = scoop
+            .as_ref()
+            .filter(|o| o.status == ScoopStatus::Jammed)
+            .map(|o| o.reason.clone());
         ended.extend(scoop);
         now += dt;
         after_step(world, robot, &state, now, took);
+        if let Some(why) = stop {
+            break execution.end(
+                ScoopStatus::Jammed,
+                format!("the arm's protective stop: {why}"),
+            );
+        }
     };
     LoopRun {
         result,

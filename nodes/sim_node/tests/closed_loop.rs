@@ -165,8 +165,9 @@ fn soft_digs_shallower_than_hard_by_roughly_the_executors_ratio() {
 /// A hard scoop into a bed of rocks (the paper's Single Rock terrain):
 /// the executor jams in most draws, on the force of rocks wedged against
 /// the blade (the arm's protective stop); over the loop the blade stops
-/// against them, the controller sees the tip fall behind its reference
-/// and ends the scoop as jammed, with the reason.
+/// against them, and the arm's protective stop or the controller seeing
+/// the tip fall behind its reference ends the scoop as jammed, with the
+/// reason.
 #[test]
 fn a_hard_scoop_into_a_rock_bed_ends_jammed_with_a_reason() {
     let platform = ur5e();
@@ -222,10 +223,14 @@ fn a_hard_scoop_into_a_rock_bed_ends_jammed_with_a_reason() {
         "{}",
         run.result.reason
     );
+    // Whichever comes first: the arm's protective stop on the force, or
+    // the controller's own reading of the tip trailing its reference.
     assert!(
-        run.result
-            .reason
-            .contains("behind its reference along the drag"),
+        run.result.reason.contains("protective stop: force")
+            || run
+                .result
+                .reason
+                .contains("behind its reference along the drag"),
         "{}",
         run.result.reason
     );
@@ -287,9 +292,9 @@ fn between_scoops_the_arm_keeps_out_of_the_soil_and_the_scoop_holds_its_own_take
             );
         }
     }
-    // 22 today: the rest cannot be planned (three infeasible at (0.70,
-    // 0.21), seven transfers from the measurement pose refused, as before
-    // the routes kept to the air).
+    // 21 today: three are infeasible at (0.70, 0.21), and eight transfers
+    // from the measurement pose find a wrist limit or the workspace box in
+    // the way (22 of 32 with straight moves that ploughed the soil).
     assert!(
         executed >= 20,
         "only {executed} of 32 scoops could be planned"
