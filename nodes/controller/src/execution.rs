@@ -176,6 +176,15 @@ fn unreachable(reason: String) -> ExecutionResult {
     ExecutionResult::before_motion(ScoopStatus::Unreachable, reason)
 }
 
+/// What the scoop tracks: tip poses (tray frame) at their times, in their
+/// phases, under the action's gains.
+struct Reference {
+    poses: Vec<Isometry3<f64>>,
+    times: Vec<f64>,
+    phases: Vec<Phase>,
+    gains: ImpedanceGains,
+}
+
 fn check_start(platform: &Platform, start: &[f64]) -> Result<(), ExecutionResult> {
     let n = platform.arm.dof();
     if start.len() != n
@@ -216,20 +225,29 @@ impl<'p> ScoopExecution<'p> {
         let path = platform
             .solve_targets(&targets, seeds, &IkParams::for_feasibility())
             .map_err(|e| unreachable(e.to_string()))?;
-        Self::along(platform, poses, times, phases, gains, start, path.waypoints)
+        let reference = Reference {
+            poses,
+            times,
+            phases,
+            gains,
+        };
+        Self::along(platform, reference, start, path.waypoints)
     }
 
     /// `plan` with the joints of the poses already solved (`waypoints`,
     /// one per pose, from IK seeded first by `start`).
     fn along(
         platform: &'p Platform,
-        poses: Vec<Isometry3<f64>>,
-        times: Vec<f64>,
-        phases: Vec<Phase>,
-        gains: ImpedanceGains,
+        reference: Reference,
         start: &[f64],
         waypoints: Vec<Vec<f64>>,
     ) -> Result<Self, ExecutionResult> {
+        let Reference {
+            poses,
+            times,
+            phases,
+            gains,
+        } = reference;
         let path = crate::feasibility::JointPath {
             waypoints,
             phases: phases.clone(),
@@ -349,18 +367,16 @@ impl<'p> ScoopExecution<'p> {
         if t.joints.len() != t.poses.len() || t.poses.len() != t.times.len() || t.poses.is_empty() {
             return Err(unreachable("empty or inconsistent trajectory".into()));
         }
-        Self::along(
-            platform,
-            t.poses.clone(),
-            t.times.clone(),
-            t.phases.clone(),
-            ImpedanceGains {
+        let reference = Reference {
+            poses: t.poses.clone(),
+            times: t.times.clone(),
+            phases: t.phases.clone(),
+            gains: ImpedanceGains {
                 linear: t.linear_stiffness,
                 torsional: t.torsional_stiffness,
             },
-            start,
-            t.joints.clone(),
-        )
+        };
+        Self::along(platform, reference, start, t.joints.clone())
     }
 
     /// Planned duration (s) of all commanded motion.
@@ -691,7 +707,10 @@ impl Platform {
         splits: u32,
         path: &mut Vec<Vec<f64>>,
     ) -> Result<(), String> {
-        let problem = self.segment_problem(a, b, pa, pb, over_contents);
+        // Above the contents the line is only where to split: any path
+        // that keeps the scoop above them will do.
+        let line = (!over_contents).then_some((pa.translation.vector, pb.translation.vector));
+        let problem = self.segment_problem(a, b, line);
         let Some(why) = problem else {
             path.push(b.to_vec());
             return Ok(());
@@ -705,55 +724,44 @@ impl Platform {
         self.straight_segment(&mid_q, b, &mid, pb, over_contents, splits - 1, path)
     }
 
-    /// What is wrong with the straight joint move `a` -> `b` as a piece of
-    /// the tip's line `pa` -> `pb` (`straight_segment`), if anything.
+    /// What is wrong with the straight joint move `a` -> `b`, if anything:
+    /// the command guard's verdict, and either the tip's distance from
+    /// `line` (from, to) or, without one, the scoop's clearance of the
+    /// tray's contents.
     fn segment_problem(
         &self,
         a: &[f64],
         b: &[f64],
-        pa: &Isometry3<f64>,
-        pb: &Isometry3<f64>,
-        over_contents: bool,
+        line: Option<(Vector3<f64>, Vector3<f64>)>,
     ) -> Option<String> {
-        let (p0, p1) = (pa.translation.vector, pb.translation.vector);
-        let d = p1 - p0;
-        let off_line = |p: &Vector3<f64>| {
-            let s = if d.norm_squared() > 0.0 {
-                ((p - p0).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
-            } else {
-                0.0
+        if let Some((p0, p1)) = line {
+            let d = p1 - p0;
+            let off_line = |p: &Vector3<f64>| {
+                let s = if d.norm_squared() > 0.0 {
+                    ((p - p0).dot(&d) / d.norm_squared()).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                (p - (p0 + d * s)).norm()
             };
-            (p - (p0 + d * s)).norm()
-        };
-        let largest = a
-            .iter()
-            .zip(b)
-            .map(|(x, y)| (y - x).abs())
-            .fold(0.0, f64::max);
-        // Above the contents the line is only where to split: any path
-        // that keeps the scoop above them will do.
-        let n = if over_contents {
-            0
-        } else {
-            (largest * TRANSFER_CHECKS_PER_RAD).ceil().max(1.0) as usize
-        };
-        for k in 1..n {
-            let s = k as f64 / n as f64;
-            let q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + (y - x) * s).collect();
-            match self.tip_pose(&q) {
-                Ok(tip) => {
-                    let off = off_line(&tip.translation.vector);
-                    if off > SEGMENT_TOLERANCE {
-                        return Some(format!("the tip strays {off:.3} m from its straight line"));
+            for q in joint_samples(a, b) {
+                match self.tip_pose(&q) {
+                    Ok(tip) => {
+                        let off = off_line(&tip.translation.vector);
+                        if off > SEGMENT_TOLERANCE {
+                            return Some(format!(
+                                "the tip strays {off:.3} m from its straight line"
+                            ));
+                        }
                     }
+                    Err(e) => return Some(e),
                 }
-                Err(e) => return Some(e),
             }
         }
         if let Err(e) = self.check_joint_move(a, b) {
             return Some(e);
         }
-        if over_contents {
+        if line.is_none() {
             return self.check_over_contents(a, b).err();
         }
         None
@@ -782,15 +790,7 @@ impl Platform {
     pub fn check_over_contents(&self, from: &[f64], to: &[f64]) -> Result<(), String> {
         let [sx, sy, wall] = self.config.tray.size;
         let c = self.config.tray.wall_clearance;
-        let largest = from
-            .iter()
-            .zip(to)
-            .map(|(a, b)| (b - a).abs())
-            .fold(0.0, f64::max);
-        let n = (largest * TRANSFER_CHECKS_PER_RAD).ceil().max(1.0) as usize;
-        for k in 0..=n {
-            let s = k as f64 / n as f64;
-            let q: Vec<f64> = from.iter().zip(to).map(|(a, b)| a + (b - a) * s).collect();
+        for q in joint_samples(from, to) {
             let body = self.body_points(&q).map_err(|e| e.to_string())?;
             let low = body.scoop.iter().find(|p| {
                 (-c..=sx + c).contains(&p.x) && (-c..=sy + c).contains(&p.y) && p.z < wall + c
@@ -809,17 +809,25 @@ impl Platform {
     /// guard's configuration checks (limits, workspace, clearance) at every
     /// sample.
     pub fn check_joint_move(&self, from: &[f64], to: &[f64]) -> Result<(), String> {
-        let largest = from
-            .iter()
-            .zip(to)
-            .map(|(a, b)| (b - a).abs())
-            .fold(0.0, f64::max);
-        let n = (largest * TRANSFER_CHECKS_PER_RAD).ceil().max(1.0) as usize;
-        for k in 0..=n {
-            let s = k as f64 / n as f64;
-            let q: Vec<f64> = from.iter().zip(to).map(|(a, b)| a + (b - a) * s).collect();
+        for q in joint_samples(from, to) {
             self.guard_configuration(&q).map_err(|e| e.to_string())?;
         }
         Ok(())
     }
+}
+
+/// Configurations along the straight joint move `from` -> `to`, both ends
+/// included, `TRANSFER_CHECKS_PER_RAD` per radian of its largest joint
+/// motion.
+fn joint_samples<'a>(from: &'a [f64], to: &'a [f64]) -> impl Iterator<Item = Vec<f64>> + 'a {
+    let largest = from
+        .iter()
+        .zip(to)
+        .map(|(a, b)| (b - a).abs())
+        .fold(0.0, f64::max);
+    let n = (largest * TRANSFER_CHECKS_PER_RAD).ceil().max(1.0) as usize;
+    (0..=n).map(move |k| {
+        let s = k as f64 / n as f64;
+        from.iter().zip(to).map(|(a, b)| a + (b - a) * s).collect()
+    })
 }

@@ -19,7 +19,7 @@ use scoop_perception::observation::{
     TrayObserver,
 };
 use scoop_perception::volume::{measure_volume, EmptyScoop, VolumeLimits};
-use scoop_perception::{HeightmapConfig, TrayHeightmap};
+use scoop_perception::TrayHeightmap;
 use scoop_planner::episode::{Observed, Predicted};
 use scoop_planner::{EpisodeGoal, LoopError, PlannedScoop, PlannerConfig, ScoopLoop};
 use scoop_view::EpisodeView;
@@ -65,7 +65,6 @@ pub struct SimLoop {
     next_observation: u64,
     /// The observation the observer's crops continue from.
     last_observation: Option<u64>,
-    heightmap: HeightmapConfig,
     /// Every capture's parts, in order.
     pub capture_parts: Vec<CaptureParts>,
     /// Each attempt's tray and scores, where kept (a figure of the trial).
@@ -139,7 +138,6 @@ impl SimLoop {
             limits: config.volume.limits,
             next_observation: 1,
             last_observation: None,
-            heightmap: perception.heightmap,
             capture_parts: vec![],
             pictures: None,
             seen: None,
@@ -220,7 +218,7 @@ impl ScoopLoop for SimLoop {
             .map_err(|e| LoopError::step("perception", e))?;
         lap(&mut parts.check_s);
         let pose = self.world.camera().tray_from_camera;
-        let map = TrayHeightmap::from_rgbd(&frame, &pose, &self.heightmap);
+        let map = self.observer.tray_map(&frame, &pose);
         lap(&mut parts.map_s);
         let (observation, stats) = self.observer.observe_map(map);
         parts.cropped = stats.cropped;

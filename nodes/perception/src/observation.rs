@@ -182,15 +182,18 @@ impl TrayObserver {
         frame: &RgbdFrame,
         tray_from_camera: &Isometry3<f64>,
     ) -> (TrayObservation, ObserveStats) {
-        self.observe_map(TrayHeightmap::from_rgbd(
-            frame,
-            tray_from_camera,
-            &self.config.heightmap,
-        ))
+        self.observe_map(self.tray_map(frame, tray_from_camera))
     }
 
-    /// The same from the tray map of the frame (`TrayHeightmap::from_rgbd`
-    /// with this observer's config), so a caller can time the two apart.
+    /// The tray map of a frame, as `observe` builds it (this observer's
+    /// height-map config), for a caller that times the map and the crops
+    /// apart (`observe_map`).
+    pub fn tray_map(&self, frame: &RgbdFrame, tray_from_camera: &Isometry3<f64>) -> TrayHeightmap {
+        TrayHeightmap::from_rgbd(frame, tray_from_camera, &self.config.heightmap)
+    }
+
+    /// The same from the tray map of the frame (`tray_map`), so a caller
+    /// can time the two apart.
     pub fn observe_map(&mut self, map: TrayHeightmap) -> (TrayObservation, ObserveStats) {
         let sampler = PatchSampler::new(&self.config.patch);
         let total = self.poses.len();
