@@ -248,20 +248,12 @@ impl<'p> ScoopExecution<'p> {
             phases,
             gains,
         } = reference;
-        let path = crate::feasibility::JointPath {
-            waypoints,
-            phases: phases.clone(),
-        };
         let transfer = platform
-            .joint_route(start, &path.waypoints[0])
+            .joint_route(start, &waypoints[0])
             .map_err(|e| unreachable(format!("transfer to the first pose: {e}")))?;
         let transfer = JointMove::new(platform, transfer);
 
-        let last = path
-            .waypoints
-            .last()
-            .cloned()
-            .unwrap_or_else(|| start.to_vec());
+        let last = waypoints.last().cloned().unwrap_or_else(|| start.to_vec());
         let to_measure = platform
             .route_to_measurement(&last)
             .map_err(|e| unreachable(e.into()))?;
@@ -271,7 +263,7 @@ impl<'p> ScoopExecution<'p> {
             gains,
             AdmittanceParams::default(),
             1.0 / platform.config.controller.rate_hz,
-            path.waypoints[0].clone(),
+            waypoints[0].clone(),
         )
         .map_err(|e| unreachable(format!("impedance gains: {e}")))?;
         // The surface: where the approach ends and the blade enters the soil.
@@ -583,7 +575,7 @@ impl Platform {
             Vector3::from(m.xyz).into(),
             scoop_orientation(m.yaw_deg.to_radians(), m.scoop_angle_deg),
         );
-        let target = self.tray_from_base.inverse() * measure_pose;
+        let target = self.pose_target(&measure_pose);
         let from_vec = from.to_vec();
         let route = std::iter::once(&from_vec)
             .chain(self.ik_seeds())
@@ -776,11 +768,7 @@ impl Platform {
 
     fn ik_tray(&self, pose: &Isometry3<f64>, seed: &[f64]) -> Result<Vec<f64>, String> {
         self.arm
-            .ik(
-                &(self.tray_from_base.inverse() * pose),
-                seed,
-                &IkParams::for_feasibility(),
-            )
+            .ik(&self.pose_target(pose), seed, &IkParams::for_feasibility())
             .map_err(|e| format!("tip at z = {:.3} m: {e}", pose.translation.z))
     }
 

@@ -80,7 +80,7 @@ impl Platform {
             Translation3::from(*position),
             scoop_orientation(yaw, scoop_angle_deg),
         );
-        self.tray_from_base.inverse() * tray_pose
+        self.pose_target(&tray_pose)
     }
 
     /// The verdict on one action with the surface at `surface_z` under it.
