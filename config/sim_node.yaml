@@ -29,6 +29,7 @@
           exit_height: 0.01          # m above the entry surface: the scoop is out of the soil
           close_threshold_deg: 3.0   # scoop angle rise that counts as closing
           entry_speed: 0.005         # m/s of descent below the surface that starts a scoop
+          dump_height: 0.10          # m clear of the soil: a scoop lifted higher since its last scoop was carried off and emptied
         # At the measurement pose (platform file) within these, and still:
         # the scoop camera publishes the contents.
         measurement_position_tolerance: 0.005   # m

@@ -322,19 +322,9 @@ impl ScoopLoop for SimLoop {
         );
         self.view_ahead_ns += (run.seconds * 1e9) as u64;
         if run.ended.len() > 1 {
-            // A blade that rode out of the soil and back in. The scoop keeps
-            // the last contact's take only: worth a warning where an
-            // earlier one had taken something.
-            let lost = run.ended[..run.ended.len() - 1]
-                .iter()
-                .any(|o| o.volume > 0.0);
-            let level = if lost {
-                log::Level::Warn
-            } else {
-                log::Level::Debug
-            };
-            log::log!(
-                level,
+            // A blade that rode out of the soil and back in: the scoop
+            // carries the earlier take into the later contact.
+            log::debug!(
                 "{} soil contacts in one goal ({:?}): (status, depth m, cm^3) {:?}",
                 run.ended.len(),
                 run.result.outcome,

@@ -600,6 +600,15 @@ pub struct ScoopSession {
 }
 
 impl ScoopSession {
+    /// The scoop enters holding `contents` (m^3 per material) from an
+    /// earlier contact of the same motion: they take up room and share
+    /// its spill and lift loss.
+    pub fn hold(&mut self, contents: &[f64]) {
+        for (b, c) in self.bucket.iter_mut().zip(contents) {
+            *b += c;
+        }
+    }
+
     /// The tool has moved `ds` metres further along its path.
     pub fn advance(&mut self, ds: f64) {
         self.path_s += ds;

@@ -14,6 +14,12 @@
 //! the surface it entered. A jam ends it at once, as in the executor, and
 //! leaves a wall ahead of the blade until the tool leaves the soil: the
 //! arm can still turn and lift, not push on.
+//!
+//! What the scoop holds stays in it until it is carried away to be
+//! measured and emptied (the loop's dump, outside the simulation): a
+//! blade that rides up out of the soil over a rock and back in keeps its
+//! first take and goes on filling; only a scoop that was lifted
+//! `dump_height` clear of the soil since enters empty.
 
 use nalgebra::Vector3;
 use rand::Rng;
@@ -43,6 +49,13 @@ pub struct ToolContactParams {
     /// surface: a blade at rest or turning inside a heap (its own berm,
     /// just deposited) does not begin one.
     pub entry_speed: f64,
+    /// m of clearance above the soil beneath it: a scoop lifted this high
+    /// since its last scoop has been carried off to be measured and
+    /// emptied, and enters the soil again empty; one that comes back in
+    /// from lower (a blade riding out over a rock) still holds its take.
+    /// Above the few centimetres an obstacle lifts a blade and the path's
+    /// 8 cm approach, below the tens of centimetres of a transfer.
+    pub dump_height: f64,
 }
 
 /// The tool as the arm holds it: tip (tray frame) and orientation in the
@@ -120,6 +133,9 @@ pub struct ToolContact {
     last_tip: Option<Vector3<f64>>,
     /// m^3 per material the scoop holds after its last scoop.
     held: Vec<f64>,
+    /// m, the most the tip has cleared the surface beneath it since the
+    /// last scoop ended: whether the scoop was carried away (emptied).
+    clearance: Option<f64>,
 }
 
 impl ToolContact {
@@ -137,6 +153,7 @@ impl ToolContact {
             wall: None,
             last_tip: None,
             held: vec![0.0; materials],
+            clearance: None,
         }
     }
 
@@ -148,7 +165,15 @@ impl ToolContact {
     /// Empties the scoop (dumped outside the tray); returns what it held.
     pub fn empty(&mut self) -> Vec<f64> {
         let n = self.held.len();
+        self.clearance = None;
         std::mem::replace(&mut self.held, vec![0.0; n])
+    }
+
+    /// Whether the scoop was lifted `dump_height` clear of the soil since
+    /// its last scoop: carried off and emptied before it comes back.
+    fn carried_away(&self) -> bool {
+        self.clearance
+            .is_none_or(|c| c > self.params.dump_height)
     }
 
     /// Whether a scoop is in progress.
@@ -182,6 +207,9 @@ impl ToolContact {
             }
         }
         let last_tip = self.last_tip.replace(pose.tip);
+        if let Some(c) = &mut self.clearance {
+            *c = c.max(pose.tip.z - terrain.surface_at(pose.tip.x, pose.tip.y));
+        }
         if self.active.is_none() {
             let surface = terrain.surface_at(tip.x, tip.y);
             let descending =
@@ -201,14 +229,20 @@ impl ToolContact {
                 };
             }
             let held: f64 = self.held.iter().sum();
-            if held > 0.0 {
+            let mut session = ex.begin_at(surface, pose.scoop_angle_deg, &self.gains, rng);
+            if held > 0.0 && !self.carried_away() {
+                log::debug!(
+                    "the blade comes back into the soil holding {:.1} cm^3 and keeps it",
+                    held * 1e6
+                );
+                session.hold(&self.empty());
+            } else if held > 0.0 {
                 log::info!(
-                    "the scoop enters the soil holding {:.1} cm^3: emptied first",
+                    "the scoop enters the soil holding {:.1} cm^3 it was not emptied of: emptied first",
                     held * 1e6
                 );
                 self.empty();
             }
-            let mut session = ex.begin_at(surface, pose.scoop_angle_deg, &self.gains, rng);
             // The blade sweeps from the session's previous tip: here, at entry.
             session.prev_tip = tip + session.repeat;
             self.active = Some(Active {
@@ -327,6 +361,7 @@ impl ToolContact {
         if outcome.status == ScoopStatus::Succeeded {
             self.held = outcome.contents.clone();
         }
+        self.clearance = Some(0.0);
         ContactStep {
             tip,
             force,

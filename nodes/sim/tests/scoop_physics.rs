@@ -389,6 +389,7 @@ const CONTACT: ToolContactParams = ToolContactParams {
     exit_height: 0.01,
     close_threshold_deg: 3.0,
     entry_speed: 0.005,
+    dump_height: 0.10,
 };
 
 /// A driver that knows nothing but where the tool is, as the simulator
@@ -456,6 +457,81 @@ fn a_scoop_driven_by_reported_tool_poses_reads_its_phases_and_conserves_mass() {
         before - after,
         o.volume
     );
+}
+
+/// What a scoop holds stays in it until it is carried off to be emptied:
+/// a blade that comes back into the soil without having been lifted
+/// `dump_height` keeps its take (the terrain's loss is all in the scoop),
+/// one that was carried away enters empty (what it held has left the tray).
+#[test]
+fn a_scoop_keeps_its_take_when_it_comes_back_into_the_soil_unless_it_was_carried_off() {
+    let (lib, cfg) = setup();
+    let mut t = terrain(&lib, &cfg, "single", &["sand"], 5);
+    let before: f64 = t.material_volumes(&lib).iter().sum();
+    let executor = ScoopExecutor::new(&cfg, &lib);
+    let mut contact = ToolContact::new(CONTACT, HARD, 190.0, lib.materials.len());
+    let mut r = rng(9, 8);
+    let params = ScoopTrajectoryParams::paper_defaults();
+    let mut scoop_at = |t: &mut scoop_sim::terrain::Terrain, x: f64, lift_to: Option<f64>| {
+        let action = Action {
+            x,
+            y: 0.30,
+            yaw: 0.0,
+            depth: 0.03,
+            stiffness: Stiffness::Hard,
+            gains: HARD,
+            grid_index: None,
+        };
+        let path = scoop_tool_path(&action, t.surface_at(x, 0.30), &params);
+        let mut poses = reported_poses(&path);
+        if let Some(z) = lift_to {
+            // Carried up to `z` above its start and back down before it.
+            let first = poses[0];
+            let up = ToolPose {
+                tip: nalgebra::Vector3::new(first.tip.x, first.tip.y, z),
+                ..first
+            };
+            poses.splice(0..0, [up, first]);
+        }
+        let mut ended = Vec::new();
+        for pose in poses {
+            ended.extend(contact.step(&executor, t, &pose, 0.01, &mut r).ended);
+        }
+        assert_eq!(ended.len(), 1);
+        assert_eq!(ended[0].status, ScoopStatus::Succeeded, "{}", ended[0].reason);
+        ended.remove(0).volume
+    };
+    let lost = |t: &scoop_sim::terrain::Terrain| before - t.material_volumes(&lib).iter().sum::<f64>();
+    let first = scoop_at(&mut t, 0.30, None);
+    assert!(first > 20e-6, "{} cm^3", first * 1e6);
+    // From 8 cm above the soil (the path's retreat) straight into a second
+    // scoop: the same load (a full scoop takes little more, and loses a
+    // little as it lifts again), where emptied first it was 7 cm^3.
+    let second = scoop_at(&mut t, 0.55, None);
+    assert!(
+        second > 0.9 * first,
+        "first {} cm^3, with the second take {} cm^3",
+        first * 1e6,
+        second * 1e6
+    );
+    assert!(
+        (lost(&t) - second).abs() < 1e-9,
+        "the terrain lost {} cm^3, the scoop holds {} cm^3",
+        lost(&t) * 1e6,
+        second * 1e6
+    );
+    // Lifted 30 cm (a transfer to the measurement pose) before the third:
+    // emptied, and the third holds its own take only.
+    let surface = t.surface_at(0.70, 0.30);
+    let third = scoop_at(&mut t, 0.70, Some(surface + 0.30));
+    assert!(
+        (lost(&t) - second - third).abs() < 1e-9,
+        "the terrain lost {} cm^3: {} dumped, {} held",
+        lost(&t) * 1e6,
+        second * 1e6,
+        third * 1e6
+    );
+    assert!(third < second, "{} cm^3", third * 1e6);
 }
 
 /// Rigid contact pushes back as the penalty spring and holds the tip on

@@ -114,6 +114,13 @@ impl Validate for SimNodeParams {
         )?;
         check_range(
             source,
+            "arm.contact.dump_height",
+            a.contact.dump_height,
+            0.01,
+            1.0,
+        )?;
+        check_range(
+            source,
             "arm.contact.close_threshold_deg",
             a.contact.close_threshold_deg,
             0.1,

@@ -25,6 +25,7 @@ const CONTACT: ToolContactParams = ToolContactParams {
     exit_height: 0.01,
     close_threshold_deg: 3.0,
     entry_speed: 0.005,
+    dump_height: 0.10,
 };
 
 struct Run {
