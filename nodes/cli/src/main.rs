@@ -145,6 +145,15 @@ enum DatasetCommand {
         /// test scoops are, instead of on the evolving terrain.
         #[arg(long)]
         fresh_train_terrain: bool,
+        /// Ablation: training scoops in groups of this many that sweep the
+        /// same ground (one drag direction, starts within
+        /// --train-group-spread of the group's first); 1 is the paper's
+        /// independent draws.
+        #[arg(long, default_value_t = 1)]
+        train_group: usize,
+        /// m, how far a group's starts lie from its first's, in x and in y.
+        #[arg(long, default_value_t = 0.02)]
+        train_group_spread: f64,
     },
     /// How repeatable a simulated scoop is: the same action on fresh
     /// copies of each test terrain, and moved by growing distances
@@ -426,14 +435,19 @@ fn run(cli: Cli) -> Result<()> {
             node.shutdown().await;
             outcome
         }),
-        Command::Dataset(DatasetCommand::Generate { out, seed, splits, scoops, config, fresh_train_terrain }) => {
+        Command::Dataset(DatasetCommand::Generate { out, seed, splits, scoops, config, fresh_train_terrain, train_group, train_group_spread }) => {
             let splits = splits
                 .iter()
                 .map(|s| scoop_dataset::Split::parse(s).ok_or_else(|| anyhow::anyhow!("unknown split {s:?} (train, test, owlat)")))
                 .collect::<Result<Vec<_>>>()?;
             let assets = scoop_dataset::SimAssets::load(&config).with_context(|| format!("loading {}", config.display()))?;
             let start = std::time::Instant::now();
-            let options = scoop_dataset::GenerateOptions { out: out.clone(), seed, splits, scoops_per_terrain: scoops, fresh_train_terrain, progress: true };
+            let train_sampling = if train_group == 1 {
+                scoop_dataset::ScoopSampling::INDEPENDENT
+            } else {
+                scoop_dataset::ScoopSampling::grouped(train_group, train_group_spread)?
+            };
+            let options = scoop_dataset::GenerateOptions { out: out.clone(), seed, splits, scoops_per_terrain: scoops, fresh_train_terrain, train_sampling, progress: true };
             let manifest = scoop_dataset::generate(&assets, &options)?;
             let n: usize = manifest.splits.values().map(|s| s.scoops).sum();
             log::info!("wrote {n} scoops to {} in {:.1} s", out.display(), start.elapsed().as_secs_f64());

@@ -160,6 +160,7 @@ pub fn run(assets: &SimAssets, quick: bool) -> Result<String, GenerateError> {
             splits: Split::ALL.to_vec(),
             scoops_per_terrain: 100,
             fresh_train_terrain: false,
+            train_sampling: Default::default(),
             progress: false,
         };
         let (manifest, t_full) = timed(|| generate(assets, &options));

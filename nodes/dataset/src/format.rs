@@ -61,6 +61,10 @@ pub struct SplitEntry {
     pub reasons: Vec<String>,
     /// Whether each scoop started from the initial terrain.
     pub fresh_terrain_per_scoop: bool,
+    /// How the scoops were drawn (absent in manifests from before: each
+    /// on its own).
+    #[serde(default)]
+    pub sampling: crate::generate::ScoopSampling,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -19,6 +19,7 @@ use std::path::{Path, PathBuf};
 use indicatif::{ProgressBar, ProgressStyle};
 use rand::Rng;
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use scoop_core::config::ConfigError;
@@ -196,7 +197,76 @@ pub struct GenerateOptions {
     /// initial terrain instead of on the terrain as earlier scoops left it
     /// (the test split's way; the manifest records it per split).
     pub fresh_train_terrain: bool,
+    /// How the training split's scoops are drawn (the paper's: each on
+    /// its own; test and OWLAT splits always are).
+    pub train_sampling: ScoopSampling,
     pub progress: bool,
+}
+
+/// How a terrain's scoops are drawn: in groups that sweep the same ground
+/// (one drag direction, starts within `spread_m` of the group's first in
+/// x and in y; depth and stiffness drawn per scoop), or each on its own
+/// (`group` 1, the paper's protocol). An ablation of the training
+/// protocol: 100 independent scoops give a scoop on average 0.4 others
+/// over its ground, too few to learn from that outcomes there are shared.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct ScoopSampling {
+    pub group: usize,
+    pub spread_m: f64,
+}
+
+impl Default for ScoopSampling {
+    fn default() -> Self {
+        Self::INDEPENDENT
+    }
+}
+
+impl ScoopSampling {
+    pub const INDEPENDENT: Self = Self {
+        group: 1,
+        spread_m: 0.0,
+    };
+
+    /// A sampling of groups of `group` scoops within `spread_m`; names the
+    /// value that is out of range.
+    pub fn grouped(group: usize, spread_m: f64) -> Result<Self, GenerateError> {
+        if group == 0 {
+            return Err(GenerateError::Other(format!(
+                "train group size {group}: at least 1 scoop per group"
+            )));
+        }
+        if !(0.0..=0.2).contains(&spread_m) {
+            return Err(GenerateError::Other(format!(
+                "train group spread {spread_m} m: expected 0 to 0.2 m"
+            )));
+        }
+        Ok(Self { group, spread_m })
+    }
+
+    /// Scoop `k` of a terrain, the group's first being `first` when `k`
+    /// is not the first of its group.
+    pub fn draw<R: Rng>(
+        &self,
+        assets: &SimAssets,
+        k: usize,
+        first: Option<&Action>,
+        r: &mut R,
+    ) -> Action {
+        let mut action = random_action(assets, r);
+        if let (Some(first), true) = (first, k % self.group.max(1) != 0) {
+            let (xr, yr) = assets.action_area();
+            let spread = self.spread_m;
+            let (dx, dy) = if spread > 0.0 {
+                (r.random_range(-spread..=spread), r.random_range(-spread..=spread))
+            } else {
+                (0.0, 0.0)
+            };
+            action.x = (first.x + dx).clamp(xr[0], xr[1]);
+            action.y = (first.y + dy).clamp(yr[0], yr[1]);
+            action.yaw = first.yaw;
+        }
+        action
+    }
 }
 
 /// One recorded scoop.
@@ -323,6 +393,7 @@ pub fn collect_terrain(
         assets,
         spec,
         split.fresh_terrain_per_scoop(),
+        ScoopSampling::INDEPENDENT,
         scoops,
         progress,
     )
@@ -334,6 +405,7 @@ pub fn collect_terrain_as(
     assets: &SimAssets,
     spec: &TerrainSpec,
     fresh: bool,
+    sampling: ScoopSampling,
     scoops: usize,
     progress: &ProgressBar,
 ) -> Result<TerrainData, GenerateError> {
@@ -356,8 +428,12 @@ pub fn collect_terrain_as(
         &assets.perception.heightmap,
     );
     let mut rows = Vec::with_capacity(scoops);
+    let mut group_first: Option<Action> = None;
     for k in 0..scoops {
-        let action = random_action(assets, &mut r_action);
+        let action = sampling.draw(assets, k, group_first.as_ref(), &mut r_action);
+        if k % sampling.group.max(1) == 0 {
+            group_first = Some(action.clone());
+        }
         let row = if fresh {
             let (row, outcome) = scoop_from_observation(
                 assets,
@@ -473,10 +549,22 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
         progress.set_message(split.name());
         let fresh = split.fresh_terrain_per_scoop()
             || (options.fresh_train_terrain && split == Split::Train);
+        let sampling = if split == Split::Train {
+            options.train_sampling
+        } else {
+            ScoopSampling::INDEPENDENT
+        };
         let datas = specs
             .par_iter()
             .map(|spec| {
-                collect_terrain_as(assets, spec, fresh, options.scoops_per_terrain, &progress)
+                collect_terrain_as(
+                    assets,
+                    spec,
+                    fresh,
+                    sampling,
+                    options.scoops_per_terrain,
+                    &progress,
+                )
             })
             .collect::<Result<Vec<_>, _>>()?;
         write_terrains(
@@ -487,6 +575,9 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
             &datas,
             fresh,
         )?;
+        if let Some(entry) = manifest.splits.get_mut(split.name()) {
+            entry.sampling = sampling;
+        }
     }
     progress.finish_and_clear();
     write_manifest(&options.out, &manifest)?;
@@ -534,6 +625,7 @@ pub fn write_terrains(
             terrains: specs,
             reasons,
             fresh_terrain_per_scoop,
+            sampling: ScoopSampling::INDEPENDENT,
         },
     );
     Ok(())

@@ -25,6 +25,7 @@ fn small(out: PathBuf, seed: u64) -> GenerateOptions {
         splits: vec![Split::Test, Split::Owlat],
         scoops_per_terrain: 3,
         fresh_train_terrain: false,
+        train_sampling: Default::default(),
         progress: false,
     }
 }
@@ -155,6 +156,70 @@ fn the_fresh_train_terrain_ablation_scoops_every_training_scoop_from_the_initial
         "second scoops differ on {differ} of {terrains} terrains"
     );
     for d in [evolving, fresh] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
+
+/// The grouped-sampling ablation: each group's scoops share the first's
+/// drag direction and start within the spread of it (depth and stiffness
+/// their own), the groups are drawn apart, and the manifest says so; the
+/// default draws every scoop on its own, as before.
+#[test]
+fn grouped_training_scoops_sweep_the_same_ground_and_the_manifest_records_it() {
+    let a = assets();
+    let (independent, grouped) = (tmp("train_independent"), tmp("train_grouped"));
+    let spread = 0.02;
+    let options = |out: PathBuf, train_sampling| GenerateOptions {
+        splits: vec![Split::Train, Split::Owlat],
+        scoops_per_terrain: 8,
+        fresh_train_terrain: true,
+        train_sampling,
+        ..small(out, 4)
+    };
+    let sampling = scoop_dataset::ScoopSampling::grouped(4, spread).unwrap();
+    generate(&a, &options(independent.clone(), Default::default())).unwrap();
+    generate(&a, &options(grouped.clone(), sampling)).unwrap();
+    let (i, g) = (
+        Dataset::open(&independent).unwrap(),
+        Dataset::open(&grouped).unwrap(),
+    );
+    assert_eq!(i.manifest.splits["train"].sampling.group, 1);
+    assert_eq!(g.manifest.splits["train"].sampling, sampling);
+    assert_eq!(
+        g.manifest.splits["owlat"].sampling.group,
+        1,
+        "only the training split is grouped"
+    );
+    let (ia, ga) = (
+        &i.split(Split::Train).unwrap().actions,
+        &g.split(Split::Train).unwrap().actions,
+    );
+    assert_eq!(ga.len(), ia.len());
+    assert_eq!(ga[0], ia[0], "a terrain's first scoop is drawn as before");
+    let (mut depths_differ, mut firsts_apart) = (0, 0);
+    for (k, group) in ga.chunks(4).enumerate() {
+        let first = group[0];
+        for s in &group[1..] {
+            assert_eq!(s[2], first[2], "group {k}: one drag direction");
+            let (dx, dy) = ((s[0] - first[0]).abs(), (s[1] - first[1]).abs());
+            assert!(
+                dx <= spread as f32 + 1e-6 && dy <= spread as f32 + 1e-6,
+                "group {k}: start {dx} / {dy} m from the first's"
+            );
+            depths_differ += usize::from(s[3] != first[3]);
+        }
+        if k % 2 == 1 {
+            let other = ga[4 * (k - 1)];
+            firsts_apart += usize::from(((first[0] - other[0]).hypot(first[1] - other[1])) > 0.05);
+        }
+    }
+    let groups = ga.len() / 4;
+    assert_eq!(depths_differ, 3 * groups, "depths are drawn per scoop");
+    assert!(firsts_apart > groups / 4, "{firsts_apart} of {} pairs of groups apart", groups / 2);
+    assert!(scoop_dataset::ScoopSampling::grouped(0, spread).is_err());
+    let e = scoop_dataset::ScoopSampling::grouped(4, 0.5).unwrap_err();
+    assert!(e.to_string().contains("0.5"), "{e}");
+    for d in [independent, grouped] {
         std::fs::remove_dir_all(d).unwrap();
     }
 }

@@ -139,6 +139,7 @@ fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
             splits: vec![scoop_dataset::Split::Test],
             scoops_per_terrain: 5,
             fresh_train_terrain: false,
+            train_sampling: Default::default(),
             progress: false,
         },
     )
