@@ -253,11 +253,14 @@ impl ScoopSampling {
         r: &mut R,
     ) -> Action {
         let mut action = random_action(assets, r);
-        if let (Some(first), true) = (first, k % self.group.max(1) != 0) {
+        if let (Some(first), true) = (first, !k.is_multiple_of(self.group.max(1))) {
             let (xr, yr) = assets.action_area();
             let spread = self.spread_m;
             let (dx, dy) = if spread > 0.0 {
-                (r.random_range(-spread..=spread), r.random_range(-spread..=spread))
+                (
+                    r.random_range(-spread..=spread),
+                    r.random_range(-spread..=spread),
+                )
             } else {
                 (0.0, 0.0)
             };
@@ -431,8 +434,8 @@ pub fn collect_terrain_as(
     let mut group_first: Option<Action> = None;
     for k in 0..scoops {
         let action = sampling.draw(assets, k, group_first.as_ref(), &mut r_action);
-        if k % sampling.group.max(1) == 0 {
-            group_first = Some(action.clone());
+        if k.is_multiple_of(sampling.group.max(1)) {
+            group_first = Some(action);
         }
         let row = if fresh {
             let (row, outcome) = scoop_from_observation(

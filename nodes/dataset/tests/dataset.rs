@@ -186,8 +186,7 @@ fn grouped_training_scoops_sweep_the_same_ground_and_the_manifest_records_it() {
     assert_eq!(i.manifest.splits["train"].sampling.group, 1);
     assert_eq!(g.manifest.splits["train"].sampling, sampling);
     assert_eq!(
-        g.manifest.splits["owlat"].sampling.group,
-        1,
+        g.manifest.splits["owlat"].sampling.group, 1,
         "only the training split is grouped"
     );
     let (ia, ga) = (
@@ -215,7 +214,11 @@ fn grouped_training_scoops_sweep_the_same_ground_and_the_manifest_records_it() {
     }
     let groups = ga.len() / 4;
     assert_eq!(depths_differ, 3 * groups, "depths are drawn per scoop");
-    assert!(firsts_apart > groups / 4, "{firsts_apart} of {} pairs of groups apart", groups / 2);
+    assert!(
+        firsts_apart > groups / 4,
+        "{firsts_apart} of {} pairs of groups apart",
+        groups / 2
+    );
     assert!(scoop_dataset::ScoopSampling::grouped(0, spread).is_err());
     let e = scoop_dataset::ScoopSampling::grouped(4, 0.5).unwrap_err();
     assert!(e.to_string().contains("0.5"), "{e}");

@@ -172,8 +172,7 @@ impl ToolContact {
     /// Whether the scoop was lifted `dump_height` clear of the soil since
     /// its last scoop: carried off and emptied before it comes back.
     fn carried_away(&self) -> bool {
-        self.clearance
-            .is_none_or(|c| c > self.params.dump_height)
+        self.clearance.is_none_or(|c| c > self.params.dump_height)
     }
 
     /// Whether a scoop is in progress.

@@ -392,6 +392,19 @@ const CONTACT: ToolContactParams = ToolContactParams {
     dump_height: 0.10,
 };
 
+/// A hard 3 cm scoop at (x, 0.30) dragging along +x: the pose-driven tests' scoop.
+fn shallow_hard_drag_along_x(x: f64) -> Action {
+    Action {
+        x,
+        y: 0.30,
+        yaw: 0.0,
+        depth: 0.03,
+        stiffness: Stiffness::Hard,
+        gains: HARD,
+        grid_index: None,
+    }
+}
+
 /// A driver that knows nothing but where the tool is, as the simulator
 /// node: a rigid arm holding the tip on the paper's path. The physics reads
 /// the phases from the motion, in order; the soil pushes back; the scoop
@@ -401,15 +414,7 @@ fn a_scoop_driven_by_reported_tool_poses_reads_its_phases_and_conserves_mass() {
     let (lib, cfg) = setup();
     let mut t = terrain(&lib, &cfg, "single", &["sand"], 5);
     let before: f64 = t.material_volumes(&lib).iter().sum();
-    let action = Action {
-        x: 0.45,
-        y: 0.30,
-        yaw: 0.0,
-        depth: 0.03,
-        stiffness: Stiffness::Hard,
-        gains: HARD,
-        grid_index: None,
-    };
+    let action = shallow_hard_drag_along_x(0.45);
     let path = scoop_tool_path(
         &action,
         t.surface_at(action.x, action.y),
@@ -473,15 +478,7 @@ fn a_scoop_keeps_its_take_when_it_comes_back_into_the_soil_unless_it_was_carried
     let mut r = rng(9, 8);
     let params = ScoopTrajectoryParams::paper_defaults();
     let mut scoop_at = |t: &mut scoop_sim::terrain::Terrain, x: f64, lift_to: Option<f64>| {
-        let action = Action {
-            x,
-            y: 0.30,
-            yaw: 0.0,
-            depth: 0.03,
-            stiffness: Stiffness::Hard,
-            gains: HARD,
-            grid_index: None,
-        };
+        let action = shallow_hard_drag_along_x(x);
         let path = scoop_tool_path(&action, t.surface_at(x, 0.30), &params);
         let mut poses = reported_poses(&path);
         if let Some(z) = lift_to {
@@ -498,10 +495,16 @@ fn a_scoop_keeps_its_take_when_it_comes_back_into_the_soil_unless_it_was_carried
             ended.extend(contact.step(&executor, t, &pose, 0.01, &mut r).ended);
         }
         assert_eq!(ended.len(), 1);
-        assert_eq!(ended[0].status, ScoopStatus::Succeeded, "{}", ended[0].reason);
+        assert_eq!(
+            ended[0].status,
+            ScoopStatus::Succeeded,
+            "{}",
+            ended[0].reason
+        );
         ended.remove(0).volume
     };
-    let lost = |t: &scoop_sim::terrain::Terrain| before - t.material_volumes(&lib).iter().sum::<f64>();
+    let lost =
+        |t: &scoop_sim::terrain::Terrain| before - t.material_volumes(&lib).iter().sum::<f64>();
     let first = scoop_at(&mut t, 0.30, None);
     assert!(first > 20e-6, "{} cm^3", first * 1e6);
     // From 8 cm above the soil (the path's retreat) straight into a second
