@@ -243,30 +243,33 @@ impl ScoopSampling {
         Ok(Self { group, spread_m })
     }
 
-    /// Scoop `k` of a terrain, the group's first being `first` when `k`
-    /// is not the first of its group.
+    /// Scoop `k` of a terrain. `group_first` carries the first scoop of
+    /// the current group from one call to the next (None before the first).
     pub fn draw<R: Rng>(
         &self,
         assets: &SimAssets,
         k: usize,
-        first: Option<&Action>,
+        group_first: &mut Option<Action>,
         r: &mut R,
     ) -> Action {
         let mut action = random_action(assets, r);
-        if let (Some(first), true) = (first, !k.is_multiple_of(self.group.max(1))) {
-            let (xr, yr) = assets.action_area();
-            let spread = self.spread_m;
-            let (dx, dy) = if spread > 0.0 {
-                (
-                    r.random_range(-spread..=spread),
-                    r.random_range(-spread..=spread),
-                )
-            } else {
-                (0.0, 0.0)
-            };
-            action.x = (first.x + dx).clamp(xr[0], xr[1]);
-            action.y = (first.y + dy).clamp(yr[0], yr[1]);
-            action.yaw = first.yaw;
+        match group_first {
+            Some(first) if !k.is_multiple_of(self.group.max(1)) => {
+                let (xr, yr) = assets.action_area();
+                let spread = self.spread_m;
+                let (dx, dy) = if spread > 0.0 {
+                    (
+                        r.random_range(-spread..=spread),
+                        r.random_range(-spread..=spread),
+                    )
+                } else {
+                    (0.0, 0.0)
+                };
+                action.x = (first.x + dx).clamp(xr[0], xr[1]);
+                action.y = (first.y + dy).clamp(yr[0], yr[1]);
+                action.yaw = first.yaw;
+            }
+            _ => *group_first = Some(action),
         }
         action
     }
@@ -433,10 +436,7 @@ pub fn collect_terrain_as(
     let mut rows = Vec::with_capacity(scoops);
     let mut group_first: Option<Action> = None;
     for k in 0..scoops {
-        let action = sampling.draw(assets, k, group_first.as_ref(), &mut r_action);
-        if k.is_multiple_of(sampling.group.max(1)) {
-            group_first = Some(action);
-        }
+        let action = sampling.draw(assets, k, &mut group_first, &mut r_action);
         let row = if fresh {
             let (row, outcome) = scoop_from_observation(
                 assets,
@@ -577,10 +577,8 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
             specs,
             &datas,
             fresh,
+            sampling,
         )?;
-        if let Some(entry) = manifest.splits.get_mut(split.name()) {
-            entry.sampling = sampling;
-        }
     }
     progress.finish_and_clear();
     write_manifest(&options.out, &manifest)?;
@@ -616,6 +614,7 @@ pub fn write_terrains(
     specs: Vec<TerrainSpec>,
     datas: &[TerrainData],
     fresh_terrain_per_scoop: bool,
+    sampling: ScoopSampling,
 ) -> Result<(), GenerateError> {
     let (data, reasons) = pack(datas);
     let file = format!("{name}.safetensors");
@@ -628,7 +627,7 @@ pub fn write_terrains(
             terrains: specs,
             reasons,
             fresh_terrain_per_scoop,
-            sampling: ScoopSampling::INDEPENDENT,
+            sampling,
         },
     );
     Ok(())

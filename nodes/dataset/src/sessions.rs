@@ -405,7 +405,16 @@ pub fn dataset_from_bags(
         .collect();
     let datas: Vec<TerrainData> = terrains.iter().map(|t| t.data.clone()).collect();
     // A session's scoops each saw the terrain its earlier scoops left.
-    write_terrains(out, &mut manifest, &options.split, specs, &datas, false)?;
+    // A session's scoops are the operator's, drawn by no grouping.
+    write_terrains(
+        out,
+        &mut manifest,
+        &options.split,
+        specs,
+        &datas,
+        false,
+        crate::generate::ScoopSampling::INDEPENDENT,
+    )?;
     write_manifest(out, &manifest)?;
     Ok((manifest, terrains))
 }

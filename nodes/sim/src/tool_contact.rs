@@ -206,10 +206,11 @@ impl ToolContact {
             }
         }
         let last_tip = self.last_tip.replace(pose.tip);
-        if let Some(c) = &mut self.clearance {
-            *c = c.max(pose.tip.z - terrain.surface_at(pose.tip.x, pose.tip.y));
-        }
         if self.active.is_none() {
+            // Out of the soil: how far the scoop has been carried clear.
+            if let Some(c) = &mut self.clearance {
+                *c = c.max(pose.tip.z - terrain.surface_at(pose.tip.x, pose.tip.y));
+            }
             let surface = terrain.surface_at(tip.x, tip.y);
             let descending =
                 last_tip.is_some_and(|l| l.z - pose.tip.z > p.entry_speed * dt.max(1e-6));

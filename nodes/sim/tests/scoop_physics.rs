@@ -479,7 +479,7 @@ fn a_scoop_keeps_its_take_when_it_comes_back_into_the_soil_unless_it_was_carried
     let params = ScoopTrajectoryParams::paper_defaults();
     let mut scoop_at = |t: &mut scoop_sim::terrain::Terrain, x: f64, lift_to: Option<f64>| {
         let action = shallow_hard_drag_along_x(x);
-        let path = scoop_tool_path(&action, t.surface_at(x, 0.30), &params);
+        let path = scoop_tool_path(&action, t.surface_at(x, action.y), &params);
         let mut poses = reported_poses(&path);
         if let Some(z) = lift_to {
             // Carried up to `z` above its start and back down before it.
