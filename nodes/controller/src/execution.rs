@@ -37,6 +37,16 @@ impl ExecutionResult {
             achieved_depth: 0.0,
         }
     }
+
+    /// Whether the goal's end must command the arm to stay where it was
+    /// last measured, as joint_trajectory_controller holds position on an
+    /// abort: every end but a success, which leaves the arm at rest at the
+    /// measurement pose. After a jam or a stop the last command may lie
+    /// where the arm could not go (inside a rock that blocked the blade),
+    /// and left standing it keeps the arm pressing toward it.
+    pub fn holds_the_arm(&self) -> bool {
+        self.outcome != ScoopStatus::Succeeded
+    }
 }
 
 /// What the node reports while a scoop runs.

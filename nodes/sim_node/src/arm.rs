@@ -43,8 +43,10 @@ pub struct SimArm {
     /// A command may step from the previous one at up to this many times
     /// the velocity limit over its time (the arm then moves at the limit);
     /// more is refused. Judged against the previous command, as a joint
-    /// limiter judges the commanded motion, not against where the arm has
-    /// got to: a lagging arm is not a reason to refuse.
+    /// limiter judges the commanded motion (a lagging arm is not a reason
+    /// to refuse), or against where the arm is if that is nearer: a command
+    /// to stay where a blocked arm stands asks for no motion, however far
+    /// its previous command lay inside what blocked it.
     pub speed_tolerance: f64,
 }
 
@@ -64,6 +66,11 @@ impl SimArm {
 
     pub fn velocities(&self) -> &[f64] {
         &self.velocity
+    }
+
+    /// The last accepted command: where the arm is moving to.
+    pub fn target(&self) -> &[f64] {
+        &self.target
     }
 
     /// Holds where it is (what a refused command and a reset leave).
@@ -111,9 +118,10 @@ impl SimArm {
         }
         .max(period);
         let names = platform.arm.joint_names();
-        for (((v, previous), l), joint) in q
+        for ((((v, previous), now), l), joint) in q
             .iter()
             .zip(&self.target)
+            .zip(&self.q)
             .zip(platform.arm.limits())
             .zip(names)
         {
@@ -131,7 +139,7 @@ impl SimArm {
                     upper: l.upper,
                 });
             }
-            let speed = (v - previous).abs() / time;
+            let speed = (v - previous).abs().min((v - now).abs()) / time;
             if speed > l.velocity * self.speed_tolerance {
                 return Err(CommandRefused::TooFast {
                     joint: joint.clone(),
@@ -284,6 +292,42 @@ mod tests {
         // The same jump, given the time it needs, is taken.
         arm.command(&p, &trajectory(&names, &jump, 0.1), 0.01)
             .unwrap();
+    }
+
+    /// A rigid contact held the tip back while the last command lay deep
+    /// in what blocked it: a command to stay where the arm stands is taken
+    /// (it asks for no motion), a jump as far the other way is not.
+    #[test]
+    fn a_blocked_arm_may_be_told_to_stay_where_it_stands() {
+        let p = ur5e();
+        let names = p.arm.joint_names().to_vec();
+        let mut arm = SimArm::new(p.config.home.clone(), 2.0);
+        let pressed = arm.target().to_vec();
+        for _ in 0..10 {
+            arm.yield_tip(&p, &nalgebra::Vector3::new(0.0, 0.0, 0.01), 0.008);
+        }
+        let here = arm.joints().to_vec();
+        let (joint, gap) = here
+            .iter()
+            .zip(&pressed)
+            .map(|(q, t)| q - t)
+            .enumerate()
+            .max_by(|a, b| a.1.abs().total_cmp(&b.1.abs()))
+            .unwrap();
+        let period = 0.008;
+        assert!(
+            gap.abs() / period > 2.0 * p.arm.limits()[joint].velocity,
+            "the tip was pushed only {gap:.4} rad from its command on joint {joint}"
+        );
+        arm.command(&p, &trajectory(&names, &here, period), period)
+            .unwrap();
+        assert_eq!(arm.target(), &here[..]);
+        let mut beyond = here.clone();
+        beyond[joint] += gap;
+        let e = arm
+            .command(&p, &trajectory(&names, &beyond, period), period)
+            .unwrap_err();
+        assert!(e.to_string().contains(&names[joint]), "{e}");
     }
 
     #[test]

@@ -52,6 +52,15 @@ pub fn execute(
         }
     };
     let mut now = 0.0;
+    let send = |robot: &mut SimRobot, q: &[f64]| {
+        let command = interfaces::trajectory_command(platform, q, Header::default());
+        if let Err(e) = robot
+            .arm
+            .command(platform, &JointCommand::Trajectory(command), dt)
+        {
+            log::warn!("the simulated arm refused the controller's command: {e}");
+        }
+    };
     let result = loop {
         execution.joint_state_received(now);
         let step = execution.step(&Measurement {
@@ -61,15 +70,7 @@ pub fn execute(
             torque: state.torque,
         });
         match step {
-            Step::Command(q) => {
-                let command = interfaces::trajectory_command(platform, &q, Header::default());
-                if let Err(e) = robot
-                    .arm
-                    .command(platform, &JointCommand::Trajectory(command), dt)
-                {
-                    log::warn!("the simulated arm refused the controller's command: {e}");
-                }
-            }
+            Step::Command(q) => send(robot, &q),
             Step::Finished(r) => break r,
         }
         let started = std::time::Instant::now();
@@ -92,6 +93,10 @@ pub fn execute(
             );
         }
     };
+    // As the controller node ends a goal.
+    if result.holds_the_arm() {
+        send(robot, &state.joints);
+    }
     LoopRun {
         result,
         ended,

@@ -33,6 +33,9 @@ struct Run {
     outcome: Option<ScoopOutcome>,
     terrain_lost: f64,
     held: f64,
+    /// Where the arm ended, and the command it was left moving toward.
+    joints: Vec<f64>,
+    command: Vec<f64>,
 }
 
 fn over_the_loop(world: &mut SimWorld, platform: &Platform, action: &Action) -> Run {
@@ -51,6 +54,8 @@ fn over_the_loop(world: &mut SimWorld, platform: &Platform, action: &Action) -> 
         outcome: run.ended.last().cloned(),
         terrain_lost: before - world.terrain_volume(),
         held: robot.contact.held().iter().sum(),
+        joints: robot.arm.joints().to_vec(),
+        command: robot.arm.target().to_vec(),
     }
 }
 
@@ -234,6 +239,12 @@ fn a_hard_scoop_into_a_rock_bed_ends_jammed_with_a_reason() {
                 .contains("behind its reference along the drag"),
         "{}",
         run.result.reason
+    );
+    // The goal's end holds the arm where the rocks stopped it, as the
+    // controller node does: its last command lay past them.
+    assert_eq!(
+        run.command, run.joints,
+        "left pressing toward its last command"
     );
 }
 

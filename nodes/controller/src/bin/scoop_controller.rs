@@ -366,8 +366,7 @@ async fn execute(
             }
         }
     };
-    if result.outcome != ScoopStatus::Succeeded {
-        // Stop where the arm is rather than leave the last command standing.
+    if result.holds_the_arm() {
         commands.send(platform, &last_joints).await;
     }
     let status = if result.outcome == ScoopStatus::Succeeded {
