@@ -380,10 +380,12 @@ impl ConfigArgs {
 }
 
 fn main() {
+    let capped = scoop_model::cpu::cap_instruction_sets();
     env_logger::Builder::from_env(
         env_logger::Env::default().default_filter_or(scoop_ros::DEFAULT_LOG_FILTER),
     )
     .init();
+    log::debug!("CPU kernels capped for reproducible training: {capped:?}");
     scoop_ros::process::keep_freed_heap();
     if let Err(e) = run(Cli::parse()) {
         // `scoop grid | head` closing the pipe early is not a failure.

@@ -173,3 +173,60 @@ fn eval_takes_the_test_split_of_another_dataset() {
         std::fs::remove_dir_all(d).unwrap();
     }
 }
+
+/// `scoop` caps libtorch's CPU kernels at AVX2 itself (scoop_model::cpu),
+/// so a seed trains the same bytes as with the caps set by hand, whatever
+/// the CPU; `ONEDNN_MAX_CPU_ISA=ALL` lifts the cap. (On an AVX2 CPU the
+/// two agree anyway; on this project's AVX-512 machine they do only
+/// through the cap: the convolutions' kernels sum in another order.)
+#[test]
+fn training_writes_the_same_weights_with_the_cpu_kernels_capped_by_hand() {
+    let (data, work) = (tmp("cap_data"), tmp("cap_work"));
+    std::fs::create_dir_all(&work).unwrap();
+    let config = work.join("model.yaml");
+    let text = std::fs::read_to_string(support_root().join("config/model.yaml")).unwrap();
+    std::fs::write(
+        &config,
+        text.replace("max_mean_epochs: 40", "max_mean_epochs: 2"),
+    )
+    .unwrap();
+    run(scoop()
+        .args([
+            "dataset", "generate", "--splits", "train", "--scoops", "6", "--seed", "3", "--out",
+        ])
+        .arg(&data));
+    let caps = ["ONEDNN_MAX_CPU_ISA", "MKL_ENABLE_INSTRUCTIONS"];
+    let train = |name: &str, env: &[(&str, &str)]| {
+        let out = work.join(name);
+        let mut cmd = scoop();
+        for c in caps {
+            cmd.env_remove(c);
+        }
+        cmd.envs(env.iter().copied())
+            .args(["train", "--method", "sl", "--seed", "0", "--data"])
+            .arg(&data)
+            .arg("--config")
+            .arg(&config)
+            .arg("--out")
+            .arg(&out);
+        run(&mut cmd);
+        std::fs::read(out.join("weights.safetensors")).unwrap()
+    };
+    let own = train("own", &[]);
+    let by_hand = train(
+        "by_hand",
+        &[
+            ("ONEDNN_MAX_CPU_ISA", "AVX2"),
+            ("MKL_ENABLE_INSTRUCTIONS", "AVX2"),
+        ],
+    );
+    assert!(own == by_hand, "the binary's own cap trains other weights");
+    let uncapped = train("uncapped", &[("ONEDNN_MAX_CPU_ISA", "ALL")]);
+    eprintln!(
+        "uncapped oneDNN kernels train {} weights on this CPU",
+        if uncapped == own { "the same" } else { "other" }
+    );
+    for d in [data, work] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}

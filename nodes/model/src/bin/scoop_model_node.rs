@@ -58,6 +58,8 @@ struct Args {
 }
 
 fn main() {
+    // Serves the predictions a checkpoint gives wherever it was trained.
+    scoop_model::cpu::cap_instruction_sets();
     scoop_ros::node_main(run(Args::parse()));
 }
 
