@@ -237,7 +237,9 @@ impl ToolContact {
                 );
                 session.hold(&self.empty());
             } else if held > 0.0 {
-                log::info!(
+                // The loop's dump after its measurement, done here: the
+                // normal way back in for a scoop that held anything.
+                log::debug!(
                     "the scoop enters the soil holding {:.1} cm^3 it was not emptied of: emptied first",
                     held * 1e6
                 );
