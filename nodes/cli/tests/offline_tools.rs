@@ -30,6 +30,21 @@ fn run(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// model.yaml in `work` with a short training: two mean epochs are
+/// enough to have a checkpoint.
+fn short_training_config(work: &std::path::Path) -> PathBuf {
+    std::fs::create_dir_all(work).unwrap();
+    let config = work.join("model.yaml");
+    let text = std::fs::read_to_string(support_root().join("config/model.yaml")).unwrap();
+    assert!(text.contains("max_mean_epochs: 40"));
+    std::fs::write(
+        &config,
+        text.replace("max_mean_epochs: 40", "max_mean_epochs: 2"),
+    )
+    .unwrap();
+    config
+}
+
 #[test]
 fn dataset_generate_then_stats_writes_the_report() {
     let data = tmp("data");
@@ -105,16 +120,7 @@ fn eval_takes_the_test_split_of_another_dataset() {
         tmp("eval_models"),
         tmp("eval_work"),
     );
-    std::fs::create_dir_all(&work).unwrap();
-    // A short training: two mean epochs are enough to have a checkpoint.
-    let config = work.join("model.yaml");
-    let text = std::fs::read_to_string(support_root().join("config/model.yaml")).unwrap();
-    assert!(text.contains("max_mean_epochs: 40"));
-    std::fs::write(
-        &config,
-        text.replace("max_mean_epochs: 40", "max_mean_epochs: 2"),
-    )
-    .unwrap();
+    let config = short_training_config(&work);
     for (dir, splits, seed) in [(&train, "train,test", "3"), (&other, "test", "4")] {
         run(scoop()
             .args([
@@ -182,24 +188,17 @@ fn eval_takes_the_test_split_of_another_dataset() {
 #[test]
 fn training_writes_the_same_weights_with_the_cpu_kernels_capped_by_hand() {
     let (data, work) = (tmp("cap_data"), tmp("cap_work"));
-    std::fs::create_dir_all(&work).unwrap();
-    let config = work.join("model.yaml");
-    let text = std::fs::read_to_string(support_root().join("config/model.yaml")).unwrap();
-    std::fs::write(
-        &config,
-        text.replace("max_mean_epochs: 40", "max_mean_epochs: 2"),
-    )
-    .unwrap();
+    let config = short_training_config(&work);
     run(scoop()
         .args([
             "dataset", "generate", "--splits", "train", "--scoops", "6", "--seed", "3", "--out",
         ])
         .arg(&data));
-    let caps = ["ONEDNN_MAX_CPU_ISA", "MKL_ENABLE_INSTRUCTIONS"];
+    let caps = scoop_model::cpu::INSTRUCTION_SET_CAPS;
     let train = |name: &str, env: &[(&str, &str)]| {
         let out = work.join(name);
         let mut cmd = scoop();
-        for c in caps {
+        for (c, _) in caps {
             cmd.env_remove(c);
         }
         cmd.envs(env.iter().copied())
@@ -213,13 +212,7 @@ fn training_writes_the_same_weights_with_the_cpu_kernels_capped_by_hand() {
         std::fs::read(out.join("weights.safetensors")).unwrap()
     };
     let own = train("own", &[]);
-    let by_hand = train(
-        "by_hand",
-        &[
-            ("ONEDNN_MAX_CPU_ISA", "AVX2"),
-            ("MKL_ENABLE_INSTRUCTIONS", "AVX2"),
-        ],
-    );
+    let by_hand = train("by_hand", &caps);
     assert!(own == by_hand, "the binary's own cap trains other weights");
     let uncapped = train("uncapped", &[("ONEDNN_MAX_CPU_ISA", "ALL")]);
     eprintln!(
