@@ -37,7 +37,8 @@ pub struct TrainArgs {
     #[arg(long, default_value = "cpu")]
     device: String,
     /// kCMD variants: reuse this SL checkpoint (same seed, same data) as
-    /// theta_f, theta_m instead of training them again.
+    /// theta_f, theta_m instead of training them again (the same theta_f,
+    /// theta_m; the folds then draw other splits from the seed's stream).
     #[arg(long)]
     pretrained_sl: Option<PathBuf>,
 }

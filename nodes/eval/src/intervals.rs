@@ -6,6 +6,14 @@
 //! each method's seeds with replacement, and averages the drawn trials;
 //! a difference between two methods uses the same drawn terrains for both
 //! (paired by terrain: the terrains are what varies most).
+//!
+//! Where two methods ran with the same training seeds, their difference
+//! is also paired by seed: within a drawn terrain the drawn seeds are
+//! taken for both. kCMD and its split variants of a seed share SL's mean
+//! network of that seed (theta_f, theta_m are trained the same way), so
+//! this pairing leaves the mean's training chance out of their
+//! differences and keeps what the adaptation does; between methods that
+//! share nothing it is an arbitrary pairing, about as wide as none.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -73,6 +81,62 @@ fn seed_mean(values: &[f64], rng: &mut ChaCha8Rng) -> f64 {
     (0..n).map(|_| values[rng.random_range(0..n)]).sum::<f64>() / n as f64
 }
 
+/// A method's trials per terrain, per seed.
+type BySeed = BTreeMap<String, BTreeMap<u64, f64>>;
+
+fn by_method_and_seed(trials: &[Trial]) -> Result<BTreeMap<String, BySeed>, EvalError> {
+    let mut out: BTreeMap<String, BySeed> = BTreeMap::new();
+    for t in trials {
+        let seeds = out
+            .entry(t.method.clone())
+            .or_default()
+            .entry(t.terrain.clone())
+            .or_default();
+        if seeds.insert(t.seed, t.attempts).is_some() {
+            return Err(EvalError::Data(format!(
+                "two trials of method {:?} on terrain {:?} with seed {}",
+                t.method, t.terrain, t.seed
+            )));
+        }
+    }
+    Ok(out)
+}
+
+/// `other - base` paired by terrain and by seed, with the share of
+/// resamples below 0; None unless both have trials on some common terrain
+/// and the same seeds on every terrain they share.
+fn same_seed_difference(
+    other: &BySeed,
+    base: &BySeed,
+    resamples: usize,
+    rng: &mut ChaCha8Rng,
+) -> Option<(Interval, f64)> {
+    let mut shared: Vec<Vec<f64>> = vec![];
+    for (terrain, o) in other {
+        let Some(b) = base.get(terrain) else { continue };
+        if o.keys().ne(b.keys()) {
+            return None;
+        }
+        shared.push(o.iter().map(|(seed, v)| v - b[seed]).collect());
+    }
+    if shared.is_empty() {
+        return None;
+    }
+    let n = shared.len();
+    let estimate =
+        shared.iter().map(|d| d.iter().sum::<f64>() / d.len() as f64).sum::<f64>() / n as f64;
+    let draws: Vec<f64> = (0..resamples)
+        .map(|_| {
+            (0..n)
+                .map(|_| seed_mean(&shared[rng.random_range(0..n)], rng))
+                .sum::<f64>()
+                / n as f64
+        })
+        .collect();
+    let below = draws.iter().filter(|d| **d < 0.0).count() as f64 / resamples.max(1) as f64;
+    Some((interval(estimate, draws), below))
+}
+
 fn mean_of(t: &ByTerrain) -> f64 {
     let all: Vec<f64> = t.values().flatten().copied().collect();
     all.iter().sum::<f64>() / all.len().max(1) as f64
@@ -82,10 +146,13 @@ fn mean_of(t: &ByTerrain) -> f64 {
 /// interval; and per other method its difference from `reference`
 /// (other minus reference) over the terrains both have, with the
 /// interval and the share of resamples in which the other needs fewer
-/// attempts.
+/// attempts; and the same difference paired by seed as well, where the
+/// two ran with the same seeds.
+#[derive(Debug)]
 pub struct Intervals {
     pub average: BTreeMap<String, Interval>,
     pub minus_reference: BTreeMap<String, (Interval, f64)>,
+    pub minus_reference_same_seed: BTreeMap<String, (Interval, f64)>,
     pub reference: String,
     pub resamples: usize,
     pub seed: u64,
@@ -104,8 +171,10 @@ pub fn intervals(
             methods.keys().collect::<Vec<_>>()
         ))
     })?;
+    let seeded = by_method_and_seed(trials)?;
     let mut average = BTreeMap::new();
     let mut minus_reference = BTreeMap::new();
+    let mut minus_reference_same_seed = BTreeMap::new();
     for (k, (name, t)) in methods.iter().enumerate() {
         // One stream per method, so adding a method changes no other's draws.
         let mut rng =
@@ -152,10 +221,20 @@ pub fn intervals(
             .collect();
         let below = draws.iter().filter(|d| **d < 0.0).count() as f64 / resamples.max(1) as f64;
         minus_reference.insert(name.clone(), (interval(estimate, draws), below));
+        // Its own stream, so the unpaired draws stay as they were.
+        let mut rng = ChaCha8Rng::seed_from_u64(
+            seed ^ (k as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03),
+        );
+        if let Some(d) =
+            same_seed_difference(&seeded[name], &seeded[reference], resamples, &mut rng)
+        {
+            minus_reference_same_seed.insert(name.clone(), d);
+        }
     }
     Ok(Intervals {
         average,
         minus_reference,
+        minus_reference_same_seed,
         reference: reference.to_string(),
         resamples,
         seed,
@@ -172,7 +251,7 @@ impl Intervals {
     /// ("needs fewer attempts than"), `short` heads its column.
     pub fn markdown_of(&self, what: &str, below: &str, short: &str) -> String {
         let mut md = format!(
-            "### Confidence intervals\n\n95 % intervals from {} bootstrap resamples (seed {}): the terrains drawn with replacement, then each method's seeds within each drawn terrain. Differences are paired by terrain (the same drawn terrains for both methods); \"{short}\" is the share of resamples in which the method {below} {}.\n\n| method | {what} | 95 % interval | minus {} | 95 % interval | {short} |\n|---|---|---|---|---|---|\n",
+            "### Confidence intervals\n\n95 % intervals from {} bootstrap resamples (seed {}): the terrains drawn with replacement, then each method's seeds within each drawn terrain. Differences are paired by terrain (the same drawn terrains for both methods); \"{short}\" is the share of resamples in which the method {below} {}. \"Same seeds\": the difference paired by seed as well (each drawn seed taken for both methods; only where both ran the same seeds). kCMD and its split variants of a seed share SL's mean network of that seed, so between them this leaves out the mean's training chance.\n\n| method | {what} | 95 % interval | minus {} | 95 % interval | {short} | same seeds: 95 % interval | {short} |\n|---|---|---|---|---|---|---|---|\n",
             self.resamples, self.seed, self.reference, self.reference
         );
         for (name, a) in &self.average {
@@ -183,13 +262,19 @@ impl Intervals {
             );
             match self.minus_reference.get(name) {
                 Some((d, below)) => {
-                    let _ = writeln!(
+                    let _ = write!(
                         md,
                         " {:+.2} | [{:+.2}, {:+.2}] | {:.3} |",
                         d.estimate, d.low, d.high, below
                     );
                 }
-                None => md += " - | - | - |\n",
+                None => md += " - | - | - |",
+            }
+            match self.minus_reference_same_seed.get(name) {
+                Some((d, below)) => {
+                    let _ = writeln!(md, " [{:+.2}, {:+.2}] | {:.3} |", d.low, d.high, below);
+                }
+                None => md += " - | - |\n",
             }
         }
         md
@@ -320,6 +405,45 @@ mod tests {
         assert_eq!(again.average, r.average);
         assert!(r.markdown().contains("| new | "));
         assert!(intervals(&trials, "absent", 10, 0).is_err());
+    }
+
+    #[test]
+    fn pairing_by_seed_leaves_out_what_a_seed_gives_both_methods() {
+        // A seed's shared part (its mean network) swings both methods by
+        // +-6 attempts; the adapted one is 1 attempt better at every seed.
+        let mut trials = vec![];
+        for (k, terrain) in ["a", "b", "c", "d", "e", "f"].iter().enumerate() {
+            for seed in 0..4u64 {
+                let shared = 8.0 + k as f64 + [6.0, -6.0, 3.0, -3.0][seed as usize];
+                trials.push(trial("sl", seed, terrain, shared));
+                trials.push(trial("kcmd", seed, terrain, shared - 1.0));
+                if seed == 0 {
+                    trials.push(trial("volmax", 0, terrain, 10.0));
+                }
+            }
+        }
+        let r = intervals(&trials, "kcmd", 4000, 3).unwrap();
+        let (unpaired, _) = r.minus_reference["sl"];
+        let (paired, fewer) = r.minus_reference_same_seed["sl"];
+        assert!((unpaired.estimate - 1.0).abs() < 1e-12);
+        assert!((paired.estimate - 1.0).abs() < 1e-12);
+        assert!(unpaired.low < 0.0, "the seeds' swing hides it: {unpaired:?}");
+        assert!(
+            (paired.low - 1.0).abs() < 1e-12 && (paired.high - 1.0).abs() < 1e-12,
+            "{paired:?}"
+        );
+        assert_eq!(fewer, 0.0);
+        // Vol-Max ran one seed, kCMD four: no pairing by seed.
+        assert!(r.minus_reference.contains_key("volmax"));
+        assert!(!r.minus_reference_same_seed.contains_key("volmax"));
+        let md = r.markdown();
+        assert!(md.contains("| sl | ") && md.contains("[+1.00, +1.00] | 0.000 |"), "{md}");
+        let volmax = md.lines().find(|l| l.starts_with("| volmax | ")).unwrap();
+        assert!(volmax.ends_with("| - | - |") && volmax.matches(" - ").count() == 2, "{volmax}");
+        // The same trial twice is a broken CSV, not a weight.
+        trials.push(trial("sl", 0, "a", 3.0));
+        let e = intervals(&trials, "kcmd", 10, 0).unwrap_err().to_string();
+        assert!(e.contains("\"sl\"") && e.contains("\"a\"") && e.contains("seed 0"), "{e}");
     }
 
     #[test]
