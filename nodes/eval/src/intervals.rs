@@ -123,8 +123,11 @@ fn same_seed_difference(
         return None;
     }
     let n = shared.len();
-    let estimate =
-        shared.iter().map(|d| d.iter().sum::<f64>() / d.len() as f64).sum::<f64>() / n as f64;
+    let estimate = shared
+        .iter()
+        .map(|d| d.iter().sum::<f64>() / d.len() as f64)
+        .sum::<f64>()
+        / n as f64;
     let draws: Vec<f64> = (0..resamples)
         .map(|_| {
             (0..n)
@@ -222,9 +225,8 @@ pub fn intervals(
         let below = draws.iter().filter(|d| **d < 0.0).count() as f64 / resamples.max(1) as f64;
         minus_reference.insert(name.clone(), (interval(estimate, draws), below));
         // Its own stream, so the unpaired draws stay as they were.
-        let mut rng = ChaCha8Rng::seed_from_u64(
-            seed ^ (k as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03),
-        );
+        let mut rng =
+            ChaCha8Rng::seed_from_u64(seed ^ (k as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03));
         if let Some(d) =
             same_seed_difference(&seeded[name], &seeded[reference], resamples, &mut rng)
         {
@@ -427,7 +429,10 @@ mod tests {
         let (paired, fewer) = r.minus_reference_same_seed["sl"];
         assert!((unpaired.estimate - 1.0).abs() < 1e-12);
         assert!((paired.estimate - 1.0).abs() < 1e-12);
-        assert!(unpaired.low < 0.0, "the seeds' swing hides it: {unpaired:?}");
+        assert!(
+            unpaired.low < 0.0,
+            "the seeds' swing hides it: {unpaired:?}"
+        );
         assert!(
             (paired.low - 1.0).abs() < 1e-12 && (paired.high - 1.0).abs() < 1e-12,
             "{paired:?}"
@@ -437,13 +442,22 @@ mod tests {
         assert!(r.minus_reference.contains_key("volmax"));
         assert!(!r.minus_reference_same_seed.contains_key("volmax"));
         let md = r.markdown();
-        assert!(md.contains("| sl | ") && md.contains("[+1.00, +1.00] | 0.000 |"), "{md}");
+        assert!(
+            md.contains("| sl | ") && md.contains("[+1.00, +1.00] | 0.000 |"),
+            "{md}"
+        );
         let volmax = md.lines().find(|l| l.starts_with("| volmax | ")).unwrap();
-        assert!(volmax.ends_with("| - | - |") && volmax.matches(" - ").count() == 2, "{volmax}");
+        assert!(
+            volmax.ends_with("| - | - |") && volmax.matches(" - ").count() == 2,
+            "{volmax}"
+        );
         // The same trial twice is a broken CSV, not a weight.
         trials.push(trial("sl", 0, "a", 3.0));
         let e = intervals(&trials, "kcmd", 10, 0).unwrap_err().to_string();
-        assert!(e.contains("\"sl\"") && e.contains("\"a\"") && e.contains("seed 0"), "{e}");
+        assert!(
+            e.contains("\"sl\"") && e.contains("\"a\"") && e.contains("seed 0"),
+            "{e}"
+        );
     }
 
     #[test]
