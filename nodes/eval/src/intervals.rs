@@ -41,45 +41,8 @@ pub struct Interval {
     pub high: f64,
 }
 
-/// A method's trials per terrain (one value per seed).
+/// A method's trials per terrain (one value per seed, in seed order).
 type ByTerrain = BTreeMap<String, Vec<f64>>;
-
-fn by_method(trials: &[Trial]) -> BTreeMap<String, ByTerrain> {
-    let mut out: BTreeMap<String, ByTerrain> = BTreeMap::new();
-    for t in trials {
-        out.entry(t.method.clone())
-            .or_default()
-            .entry(t.terrain.clone())
-            .or_default()
-            .push(t.attempts);
-    }
-    out
-}
-
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    if sorted.is_empty() {
-        return f64::NAN;
-    }
-    let at = q * (sorted.len() - 1) as f64;
-    let (i, f) = (at.floor() as usize, at - at.floor());
-    let j = (i + 1).min(sorted.len() - 1);
-    sorted[i] + (sorted[j] - sorted[i]) * f
-}
-
-fn interval(estimate: f64, mut draws: Vec<f64>) -> Interval {
-    draws.sort_by(f64::total_cmp);
-    Interval {
-        estimate,
-        low: percentile(&draws, 0.025),
-        high: percentile(&draws, 0.975),
-    }
-}
-
-/// The mean over a drawn terrain's seeds, drawn with replacement.
-fn seed_mean(values: &[f64], rng: &mut ChaCha8Rng) -> f64 {
-    let n = values.len();
-    (0..n).map(|_| values[rng.random_range(0..n)]).sum::<f64>() / n as f64
-}
 
 /// A method's trials per terrain, per seed.
 type BySeed = BTreeMap<String, BTreeMap<u64, f64>>;
@@ -100,6 +63,45 @@ fn by_method_and_seed(trials: &[Trial]) -> Result<BTreeMap<String, BySeed>, Eval
         }
     }
     Ok(out)
+}
+
+/// The seeds' values per terrain, their seeds forgotten.
+fn by_terrain(seeded: &BySeed) -> ByTerrain {
+    seeded
+        .iter()
+        .map(|(terrain, seeds)| (terrain.clone(), seeds.values().copied().collect()))
+        .collect()
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let at = q * (sorted.len() - 1) as f64;
+    let (i, f) = (at.floor() as usize, at - at.floor());
+    let j = (i + 1).min(sorted.len() - 1);
+    sorted[i] + (sorted[j] - sorted[i]) * f
+}
+
+/// A difference's interval and the share of its draws below 0.
+fn difference(estimate: f64, draws: Vec<f64>) -> (Interval, f64) {
+    let below = draws.iter().filter(|d| **d < 0.0).count() as f64 / draws.len().max(1) as f64;
+    (interval(estimate, draws), below)
+}
+
+fn interval(estimate: f64, mut draws: Vec<f64>) -> Interval {
+    draws.sort_by(f64::total_cmp);
+    Interval {
+        estimate,
+        low: percentile(&draws, 0.025),
+        high: percentile(&draws, 0.975),
+    }
+}
+
+/// The mean over a drawn terrain's seeds, drawn with replacement.
+fn seed_mean(values: &[f64], rng: &mut ChaCha8Rng) -> f64 {
+    let n = values.len();
+    (0..n).map(|_| values[rng.random_range(0..n)]).sum::<f64>() / n as f64
 }
 
 /// `other - base` paired by terrain and by seed, with the share of
@@ -136,8 +138,7 @@ fn same_seed_difference(
                 / n as f64
         })
         .collect();
-    let below = draws.iter().filter(|d| **d < 0.0).count() as f64 / resamples.max(1) as f64;
-    Some((interval(estimate, draws), below))
+    Some(difference(estimate, draws))
 }
 
 fn mean_of(t: &ByTerrain) -> f64 {
@@ -167,14 +168,15 @@ pub fn intervals(
     resamples: usize,
     seed: u64,
 ) -> Result<Intervals, EvalError> {
-    let methods = by_method(trials);
-    let base = methods.get(reference).ok_or_else(|| {
+    let seeded = by_method_and_seed(trials)?;
+    let methods: BTreeMap<&String, ByTerrain> =
+        seeded.iter().map(|(m, t)| (m, by_terrain(t))).collect();
+    let base = methods.get(&reference.to_string()).ok_or_else(|| {
         EvalError::Data(format!(
             "reference method {reference:?} has no trials (methods: {:?})",
             methods.keys().collect::<Vec<_>>()
         ))
     })?;
-    let seeded = by_method_and_seed(trials)?;
     let mut average = BTreeMap::new();
     let mut minus_reference = BTreeMap::new();
     let mut minus_reference_same_seed = BTreeMap::new();
@@ -192,8 +194,8 @@ pub fn intervals(
                     / n as f64
             })
             .collect();
-        average.insert(name.clone(), interval(mean_of(t), draws));
-        if name == reference {
+        average.insert((*name).clone(), interval(mean_of(t), draws));
+        if *name == reference {
             continue;
         }
         let shared: Vec<(&Vec<f64>, &Vec<f64>)> = t
@@ -222,15 +224,14 @@ pub fn intervals(
                     / n as f64
             })
             .collect();
-        let below = draws.iter().filter(|d| **d < 0.0).count() as f64 / resamples.max(1) as f64;
-        minus_reference.insert(name.clone(), (interval(estimate, draws), below));
+        minus_reference.insert((*name).clone(), difference(estimate, draws));
         // Its own stream, so the unpaired draws stay as they were.
         let mut rng =
             ChaCha8Rng::seed_from_u64(seed ^ (k as u64 + 1).wrapping_mul(0xD1B5_4A32_D192_ED03));
         if let Some(d) =
-            same_seed_difference(&seeded[name], &seeded[reference], resamples, &mut rng)
+            same_seed_difference(&seeded[*name], &seeded[reference], resamples, &mut rng)
         {
-            minus_reference_same_seed.insert(name.clone(), d);
+            minus_reference_same_seed.insert((*name).clone(), d);
         }
     }
     Ok(Intervals {
