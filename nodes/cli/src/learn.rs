@@ -170,17 +170,26 @@ pub struct ResidualArgs {
     split: scoop_dataset::Split,
     #[arg(long, default_value = "models")]
     models: PathBuf,
-    /// Report folder (residuals.md, residuals.csv).
+    /// Report folder (residuals.md, residuals.csv; scoops.csv with --scoops).
     #[arg(long, default_value = "reports/eval/residuals")]
     out: PathBuf,
     #[arg(long, default_value = "config/model.yaml")]
     config: PathBuf,
+    /// Folder with the simulator's assets: each terrain is built again as
+    /// the dataset's generator built it, for the material under a scoop.
+    #[arg(long, default_value = "config")]
+    config_dir: PathBuf,
     #[arg(long, value_delimiter = ',', value_parser = parse_method, default_value = "kcmd")]
     methods: Vec<Method>,
     #[arg(long, value_delimiter = ',', default_value = "0,1,2")]
     seeds: Vec<u64>,
     #[arg(long, default_value = "cpu")]
     device: String,
+    /// Also write scoops.csv: every studied scoop with its action, the
+    /// material under it, its outcome and each checkpoint's 0-shot mean and
+    /// sd (about 90 bytes a scoop and checkpoint), for analyses of your own.
+    #[arg(long)]
+    scoops: bool,
 }
 
 fn parse_split(s: &str) -> Result<scoop_dataset::Split, String> {
@@ -195,12 +204,14 @@ fn residuals(args: ResidualArgs) -> Result<()> {
     let options = scoop_eval::residuals::StudyOptions {
         data: args.data,
         split: args.split,
+        assets_dir: args.config_dir,
         models: args.models,
         config: ModelFile::load(&args.config)?.model,
         methods: args.methods,
         seeds: args.seeds,
         device: parse_device(&args.device)?,
         progress: true,
+        keep_scoops: args.scoops,
     };
     let results = scoop_eval::residuals::study(&options)?;
     let md = scoop_eval::residuals::write_reports(&results, &options, &args.out)?;

@@ -17,15 +17,17 @@
 //!   yaw and stiffness and depths within 1 cm (only the place differs).
 //!
 //! Binned by how far apart the scoops start on the tray and by the
-//! model's own implied correlation. An adapted ranking can only improve
+//! model's own implied correlation; close and far pairs also by how their
+//! actions differ. An adapted ranking can only improve
 //! where the within-terrain residuals of the pairs the model links are
 //! correlated as strongly as it believes.
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use scoop_dataset::Split;
+use scoop_dataset::{protocol, SimAssets, Split};
 use scoop_model::{Method, ModelConfig, Support, VolumeModel};
+use scoop_sim::terrain::Terrain;
 use tch::{Device, Tensor};
 
 use crate::experiments::{test_terrains, TestTerrain};
@@ -49,6 +51,10 @@ pub struct StudiedScoop {
     pub yaw_rad: f64,
     pub depth_m: f64,
     pub stiffness: f64,
+    /// The material the camera sees halfway along the drag, on the terrain
+    /// built again as the dataset built it (-1: bare floor, or a terrain
+    /// that cannot be rebuilt).
+    pub material: i32,
     pub volume_cm3: f64,
     pub mean0_cm3: f64,
     pub sd0_cm3: f64,
@@ -65,8 +71,12 @@ impl StudiedScoop {
         self.action_difference(other) == ActionDifference::None
     }
 
+    fn same_yaw(&self, other: &StudiedScoop) -> bool {
+        (self.yaw_rad - other.yaw_rad).abs() < 1e-3
+    }
+
     fn action_difference(&self, other: &StudiedScoop) -> ActionDifference {
-        let yaw = (self.yaw_rad - other.yaw_rad).abs() >= 1e-3;
+        let yaw = !self.same_yaw(other);
         let stiffness = (self.stiffness - other.stiffness).abs() >= 0.5;
         let depth = (self.depth_m - other.depth_m).abs() > SAME_DEPTH_M + 1e-9;
         match (yaw, depth, stiffness) {
@@ -81,6 +91,24 @@ impl StudiedScoop {
 
 /// Pairs closer than this (cm) are also split by how their actions differ.
 pub const CLOSE_CM: f64 = 4.0;
+/// And pairs farther than this (cm): two scoops whose swept ground cannot
+/// overlap (a drag is about 10 cm) share no hidden structure, so what
+/// their residuals share within a terrain is how the material answers
+/// an action, the part of a terrain's response an adapted model could
+/// carry across the tray.
+pub const FAR_CM: f64 = 12.0;
+
+/// The rows of `ResidualStudy::far_by_yaw`.
+pub const FAR_YAW_LABELS: [&str; 2] = [
+    "the same yaw (depth, stiffness any)",
+    "another yaw (depth, stiffness any)",
+];
+
+/// The rows of `ResidualStudy::far_by_material`.
+pub const FAR_MATERIAL_LABELS: [&str; 2] = [
+    "the same material, on terrains of several",
+    "another material",
+];
 
 /// How two scoops' actions differ (yaw, stiffness, depth beyond
 /// `SAME_DEPTH_M`).
@@ -124,21 +152,23 @@ pub struct TerrainPairs {
 }
 
 /// The model's 0-shot predictions of every scoop of `terrain` (actions
-/// as the dataset records them: x, y, yaw, depth, stiffness) and, if it
-/// adapts, its implied correlations: one single-scoop support set per
-/// scoop.
+/// as the dataset records them: x, y, yaw, depth, stiffness; the material
+/// under each, `materials_under`) and, if it adapts, its implied correlations: one
+/// single-scoop support set per scoop.
 pub fn terrain_pairs(
     model: &dyn VolumeModel,
     terrain: &TestTerrain,
     actions: &[[f32; 5]],
+    materials: &[i32],
 ) -> Result<TerrainPairs, EvalError> {
     let n = terrain.volume_cm3.len();
-    if actions.len() != n {
-        return Err(EvalError::Data(format!(
-            "{}: {} actions for {n} scoops",
-            terrain.name,
-            actions.len()
-        )));
+    for (what, len) in [("actions", actions.len()), ("materials", materials.len())] {
+        if len != n {
+            return Err(EvalError::Data(format!(
+                "{}: {len} {what} for {n} scoops",
+                terrain.name
+            )));
+        }
     }
     // The terrain's patches through the CNN once for all N + 1 predictions
     // (a model whose features adapt, iMAML, takes the patches each time).
@@ -154,6 +184,7 @@ pub fn terrain_pairs(
                 yaw_rad: a[2] as f64,
                 depth_m: a[3] as f64,
                 stiffness: a[4] as f64,
+                material: materials[i],
                 volume_cm3: terrain.volume_cm3[i] as f64,
                 mean0_cm3: prior.mean_cm3[i] as f64,
                 sd0_cm3: sd0[i],
@@ -278,6 +309,20 @@ pub struct ResidualStudy {
     pub by_implied: Vec<PairBin>,
     /// Pairs closer than `CLOSE_CM`, by `ActionDifference::ALL`.
     pub close_by_difference: Vec<PairBin>,
+    /// Pairs farther than `FAR_CM`, by `ActionDifference::ALL`.
+    pub far_by_difference: Vec<PairBin>,
+    /// Pairs farther than `FAR_CM` with the same yaw and with another
+    /// (depth and stiffness either way).
+    pub far_by_yaw: [PairBin; 2],
+    /// Pairs farther than `FAR_CM` on terrains whose scoops lie on more
+    /// than one material: the same material under both, and another.
+    pub far_by_material: [PairBin; 2],
+    /// Per terrain of several materials (one entry per checkpoint): the
+    /// share of its within-terrain residual variance that lies between
+    /// the materials' mean residuals (what a model that told the
+    /// materials apart could learn from a few shots and carry across the
+    /// tray).
+    pub material_share: Vec<(String, f64)>,
 }
 
 fn bins(edges: &[f64]) -> Vec<PairBin> {
@@ -298,6 +343,13 @@ impl Default for ResidualStudy {
                 .iter()
                 .map(|_| PairBin::new(0.0, CLOSE_CM))
                 .collect(),
+            far_by_difference: ActionDifference::ALL
+                .iter()
+                .map(|_| PairBin::new(FAR_CM, f64::INFINITY))
+                .collect(),
+            far_by_yaw: std::array::from_fn(|_| PairBin::new(FAR_CM, f64::INFINITY)),
+            far_by_material: std::array::from_fn(|_| PairBin::new(FAR_CM, f64::INFINITY)),
+            material_share: vec![],
         }
     }
 }
@@ -322,6 +374,21 @@ impl ResidualStudy {
             return;
         }
         self.terrains += 1;
+        let mixed = t.scoops.iter().any(|s| s.material != t.scoops[0].material);
+        if mixed {
+            let mut by_material = std::collections::BTreeMap::<i32, (f64, usize)>::new();
+            for (s, e) in t.scoops.iter().zip(&e) {
+                let m = by_material.entry(s.material).or_default();
+                m.0 += e;
+                m.1 += 1;
+            }
+            let between: f64 = by_material
+                .values()
+                .map(|(sum, k)| *k as f64 * (sum / *k as f64 - mean).powi(2))
+                .sum();
+            self.material_share
+                .push((t.name.clone(), between / (n as f64 * sd * sd)));
+        }
         for i in 0..n {
             for j in i + 1..n {
                 let (a, b) = (&t.scoops[i], &t.scoops[j]);
@@ -344,10 +411,21 @@ impl ResidualStudy {
                 if let Some(bin) = bin_of(&mut self.by_distance, apart) {
                     record(bin);
                 }
-                if apart < CLOSE_CM {
+                let by_difference = if apart < CLOSE_CM {
+                    Some(&mut self.close_by_difference)
+                } else if apart > FAR_CM {
+                    record(&mut self.far_by_yaw[usize::from(!a.same_yaw(b))]);
+                    if mixed {
+                        record(&mut self.far_by_material[usize::from(a.material != b.material)]);
+                    }
+                    Some(&mut self.far_by_difference)
+                } else {
+                    None
+                };
+                if let Some(bins) = by_difference {
                     let d = a.action_difference(b);
                     if let Some(k) = ActionDifference::ALL.iter().position(|&x| x == d) {
-                        record(&mut self.close_by_difference[k]);
+                        record(&mut bins[k]);
                     }
                 }
                 if let Some(r) = implied {
@@ -361,6 +439,7 @@ impl ResidualStudy {
 
     pub fn merge(&mut self, o: &ResidualStudy) {
         self.terrains += o.terrains;
+        self.material_share.extend(o.material_share.iter().cloned());
         for (a, b) in self.by_distance.iter_mut().zip(&o.by_distance) {
             a.merge(b);
         }
@@ -370,7 +449,16 @@ impl ResidualStudy {
         for (a, b) in self
             .close_by_difference
             .iter_mut()
-            .zip(&o.close_by_difference)
+            .chain(self.far_by_difference.iter_mut())
+            .chain(self.far_by_yaw.iter_mut())
+            .chain(self.far_by_material.iter_mut())
+            .zip(
+                o.close_by_difference
+                    .iter()
+                    .chain(&o.far_by_difference)
+                    .chain(&o.far_by_yaw)
+                    .chain(&o.far_by_material),
+            )
         {
             a.merge(b);
         }
@@ -418,19 +506,66 @@ impl ResidualStudy {
             md.push('\n');
             rows(&mut md, "implied correlation", &self.by_implied);
         }
-        md.push_str(&format!("\n| closer than {CLOSE_CM} cm, differing in | pairs | mean implied | residuals | within the terrain |\n|---|---|---|---|---|\n"));
-        for (d, b) in ActionDifference::ALL.iter().zip(&self.close_by_difference) {
-            let _ = writeln!(
-                md,
-                "| {} | {} | {} | {} | {} |",
-                d.label(),
-                b.pairs(),
-                f(b.implied()),
-                f(b.residual.value()),
-                f(b.within.value()),
-            );
+        let by_difference = |md: &mut String, head: String, rows: Vec<(&str, &PairBin)>| {
+            md.push_str(&format!("\n| {head} | pairs | mean implied | residuals | within the terrain |\n|---|---|---|---|---|\n"));
+            for (label, b) in rows {
+                let _ = writeln!(
+                    md,
+                    "| {label} | {} | {} | {} | {} |",
+                    b.pairs(),
+                    f(b.implied()),
+                    f(b.residual.value()),
+                    f(b.within.value()),
+                );
+            }
+        };
+        fn labelled(bins: &[PairBin]) -> Vec<(&'static str, &PairBin)> {
+            ActionDifference::ALL
+                .iter()
+                .map(|d| d.label())
+                .zip(bins)
+                .collect()
+        }
+        by_difference(
+            &mut md,
+            format!("closer than {CLOSE_CM} cm, differing in"),
+            labelled(&self.close_by_difference),
+        );
+        let mut far = labelled(&self.far_by_difference);
+        far.extend(FAR_YAW_LABELS.into_iter().zip(&self.far_by_yaw));
+        far.extend(FAR_MATERIAL_LABELS.into_iter().zip(&self.far_by_material));
+        by_difference(
+            &mut md,
+            format!("farther than {FAR_CM} cm, differing in"),
+            far,
+        );
+        let shares = self.material_shares();
+        if !shares.is_empty() {
+            md.push_str("\n| terrain of several materials | checkpoints | between the materials' means, share of the within-terrain residual variance |\n|---|---|---|\n");
+            for (name, n, share) in shares {
+                let _ = writeln!(md, "| {name} | {n} | {share:.3} |");
+            }
         }
         md
+    }
+
+    /// Per terrain (first seen first): checkpoints and the mean share of
+    /// `material_share`.
+    pub fn material_shares(&self) -> Vec<(String, usize, f64)> {
+        let mut out: Vec<(String, usize, f64)> = vec![];
+        for (name, share) in &self.material_share {
+            match out.iter_mut().find(|(n, _, _)| n == name) {
+                Some((_, k, sum)) => {
+                    *k += 1;
+                    *sum += share;
+                }
+                None => out.push((name.clone(), 1, *share)),
+            }
+        }
+        for (_, k, sum) in &mut out {
+            *sum /= *k as f64;
+        }
+        out
     }
 
     /// CSV rows: kind (distance / implied), lo, hi, pairs, implied,
@@ -460,8 +595,37 @@ impl ResidualStudy {
         for (d, b) in ActionDifference::ALL.iter().zip(&self.close_by_difference) {
             row(&format!("close differing in {}", d.label()), b);
         }
+        for (d, b) in ActionDifference::ALL.iter().zip(&self.far_by_difference) {
+            row(&format!("far differing in {}", d.label()), b);
+        }
+        for (label, b) in FAR_YAW_LABELS
+            .into_iter()
+            .zip(&self.far_by_yaw)
+            .chain(FAR_MATERIAL_LABELS.into_iter().zip(&self.far_by_material))
+        {
+            row(&format!("far, {label}"), b);
+        }
+        // A terrain's material share in the `within` column.
+        for (name, n, share) in self.material_shares() {
+            let _ = writeln!(out, "{label},material share {name},,,{n},,,{share},,");
+        }
         out
     }
+}
+
+/// The material the camera sees halfway along each scoop's drag of
+/// `drag_length_m` (x, y, yaw as the dataset records them), -1 where none.
+pub fn materials_under(terrain: &Terrain, actions: &[[f32; 5]], drag_length_m: f64) -> Vec<i32> {
+    actions
+        .iter()
+        .map(|a| {
+            let (x, y, yaw) = (a[0] as f64, a[1] as f64, a[2] as f64);
+            let half = 0.5 * drag_length_m;
+            terrain
+                .visible_material_at(x + half * yaw.cos(), y + half * yaw.sin())
+                .map_or(-1, i32::from)
+        })
+        .collect()
 }
 
 /// What `scoop eval residuals` studies.
@@ -469,6 +633,9 @@ pub struct StudyOptions {
     /// Dataset folder and which split's terrains to pair.
     pub data: PathBuf,
     pub split: Split,
+    /// The simulator's assets (config/): each terrain is built again, as
+    /// the dataset's generator built it, for the material under a scoop.
+    pub assets_dir: PathBuf,
     /// Checkpoints, one folder per <method>-seed<seed>.
     pub models: PathBuf,
     pub config: ModelConfig,
@@ -476,15 +643,92 @@ pub struct StudyOptions {
     pub seeds: Vec<u64>,
     pub device: Device,
     pub progress: bool,
+    /// Keep every studied scoop (`StudyResults::scoops`, scoops.csv).
+    pub keep_scoops: bool,
+}
+
+/// What `study` found: per method (its seeds pooled, in the order asked)
+/// the binned pairs, and every scoop it studied, for analyses of one's own
+/// (scoops.csv).
+#[derive(Clone, Debug, Default)]
+pub struct StudyResults {
+    pub by_method: Vec<(Method, ResidualStudy)>,
+    pub scoops: Vec<StudiedScoopOf>,
+}
+
+/// A studied scoop with the checkpoint and the terrain it came from.
+#[derive(Clone, Debug, PartialEq)]
+pub struct StudiedScoopOf {
+    pub method: Method,
+    pub seed: u64,
+    pub terrain: String,
+    pub scoop: StudiedScoop,
+}
+
+pub const SCOOPS_CSV_HEADER: &str =
+    "method,seed,terrain,x_m,y_m,yaw_rad,depth_m,stiffness,material,volume_cm3,mean0_cm3,sd0_cm3";
+
+impl StudiedScoopOf {
+    fn csv_row(&self) -> String {
+        let s = &self.scoop;
+        format!(
+            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            self.method.name(),
+            self.seed,
+            self.terrain,
+            s.xy_m[0],
+            s.xy_m[1],
+            s.yaw_rad,
+            s.depth_m,
+            s.stiffness,
+            s.material,
+            s.volume_cm3,
+            s.mean0_cm3,
+            s.sd0_cm3
+        )
+    }
 }
 
 /// The pairs of every scoopable terrain of the split, per method (its
 /// seeds pooled), in the order asked.
-pub fn study(o: &StudyOptions) -> Result<Vec<(Method, ResidualStudy)>, EvalError> {
+pub fn study(o: &StudyOptions) -> Result<StudyResults, EvalError> {
     let split = load_split(&o.data, o.split, &o.config)?;
     let terrains = test_terrains(&split, o.device);
+    let assets = SimAssets::load(&o.assets_dir)
+        .map_err(|e| EvalError::Data(format!("{}: {e}", o.assets_dir.display())))?;
+    let specs = protocol::terrains(o.split, &assets.library, split.provenance.seed);
+    // Terrains a user generated from recipes of their own are not the
+    // protocol's: their scoops get no material (-1).
+    let mut materials = vec![];
+    for (t, terrain) in terrains.iter().enumerate() {
+        let samples = &split.samples.tasks[t].samples;
+        let actions: Vec<[f32; 5]> = samples
+            .iter()
+            .map(|&i| split.raw.actions[i as usize])
+            .collect();
+        let built = match specs.iter().find(|s| s.name == terrain.name) {
+            Some(spec) if terrain.scoopable => Some(
+                assets
+                    .build(spec)
+                    .map_err(|e| EvalError::Data(format!("{}: {e}", spec.name)))?,
+            ),
+            Some(_) => None,
+            None => {
+                log::warn!(
+                    "{}: not a terrain of the protocol at dataset seed {}; its scoops get no material",
+                    terrain.name,
+                    split.provenance.seed
+                );
+                None
+            }
+        };
+        materials.push(match built {
+            Some(built) => materials_under(&built, &actions, o.config.drag_length_m),
+            None => vec![-1; actions.len()],
+        });
+    }
     let pb = crate::suite::bar(o.progress, (o.methods.len() * o.seeds.len()) as u64);
-    let mut out = vec![];
+    let mut out = StudyResults::default();
     for &method in &o.methods {
         let mut pooled = ResidualStudy::default();
         for &seed in &o.seeds {
@@ -496,19 +740,31 @@ pub fn study(o: &StudyOptions) -> Result<Vec<(Method, ResidualStudy)>, EvalError
                     .iter()
                     .map(|&i| split.raw.actions[i as usize])
                     .collect();
-                pooled.add(&terrain_pairs(model.as_ref(), terrain, &actions)?);
+                let pairs = terrain_pairs(model.as_ref(), terrain, &actions, &materials[t])?;
+                pooled.add(&pairs);
+                if !o.keep_scoops {
+                    continue;
+                }
+                out.scoops
+                    .extend(pairs.scoops.into_iter().map(|scoop| StudiedScoopOf {
+                        method,
+                        seed,
+                        terrain: pairs.name.clone(),
+                        scoop,
+                    }));
             }
             pb.inc(1);
         }
-        out.push((method, pooled));
+        out.by_method.push((method, pooled));
     }
     pb.finish_and_clear();
     Ok(out)
 }
 
-/// residuals.md and residuals.csv under `out`; returns the Markdown.
+/// residuals.md, residuals.csv and, where the scoops were kept,
+/// scoops.csv under `out`; returns the Markdown.
 pub fn write_reports(
-    results: &[(Method, ResidualStudy)],
+    results: &StudyResults,
     o: &StudyOptions,
     out: &Path,
 ) -> Result<String, EvalError> {
@@ -518,19 +774,28 @@ pub fn write_reports(
     })?;
     let seeds: Vec<String> = o.seeds.iter().map(u64::to_string).collect();
     let mut md = format!(
-        "# Do a terrain's scoops say the right thing about each other?\n\nThe {} split of `{}`, its scoopable terrains; checkpoints of seeds {} pooled. For every pair of recorded scoops on a terrain: the model's implied correlation (observe one scoop a prior sd above its 0-shot mean: how many prior sds the other's mean moves; for a GP the correlation of the two noisy observations), and the pooled uncentred correlation of their residuals against the 0-shot mean, standardised per terrain: with the terrain's mean residual kept (\"residuals\", what an offset also explains), removed (\"within the terrain\", what can reorder the terrain's scoops), and the latter for pairs with the same yaw and stiffness and depths within {} cm (\"same action\"). A model ranks better after a scoop only where the within-terrain correlation of the pairs it links is as strong as it believes. Pairs are binned by how far apart the scoops start, then by the implied correlation.\n\n",
+        "# Do a terrain's scoops say the right thing about each other?\n\nThe {} split of `{}`, its scoopable terrains; checkpoints of seeds {} pooled. For every pair of recorded scoops on a terrain: the model's implied correlation (observe one scoop a prior sd above its 0-shot mean: how many prior sds the other's mean moves; for a GP the correlation of the two noisy observations), and the pooled uncentred correlation of their residuals against the 0-shot mean, standardised per terrain: with the terrain's mean residual kept (\"residuals\", what an offset also explains), removed (\"within the terrain\", what can reorder the terrain's scoops), and the latter for pairs with the same yaw and stiffness and depths within {} cm (\"same action\"). A model ranks better after a scoop only where the within-terrain correlation of the pairs it links is as strong as it believes. Pairs are binned by how far apart the scoops start, then by the implied correlation; pairs closer than {CLOSE_CM} cm and farther than {FAR_CM} cm (whose swept ground cannot overlap: what they share within a terrain is how its material answers an action) also by how their actions differ.\n\n",
         o.split.name(),
         o.data.display(),
         seeds.join(", "),
         100.0 * SAME_DEPTH_M
     );
     let mut csv = format!("{CSV_HEADER}\n");
-    for (method, s) in results {
+    for (method, s) in &results.by_method {
         md.push_str(&s.markdown(method.name()));
         md.push('\n');
         csv.push_str(&s.csv_rows(method.name()));
     }
-    for (name, text) in [("residuals.md", &md), ("residuals.csv", &csv)] {
+    let mut files = vec![("residuals.md", md.clone()), ("residuals.csv", csv)];
+    if !results.scoops.is_empty() {
+        let mut scoops = format!("{SCOOPS_CSV_HEADER}\n");
+        for s in &results.scoops {
+            scoops.push_str(&s.csv_row());
+            scoops.push('\n');
+        }
+        files.push(("scoops.csv", scoops));
+    }
+    for (name, text) in files {
         let path = out.join(name);
         std::fs::write(&path, text).map_err(|error| EvalError::Io { path, error })?;
     }
@@ -550,6 +815,7 @@ mod tests {
             yaw_rad: 0.0,
             depth_m: 0.03,
             stiffness: 0.0,
+            material: 0,
             volume_cm3: volume,
             mean0_cm3: mean0,
             sd0_cm3: 10.0,
@@ -660,7 +926,110 @@ mod tests {
         // Only (base, deeper) is close: 1 cm apart, depth only.
         let counts: Vec<usize> = s.close_by_difference.iter().map(PairBin::pairs).collect();
         assert_eq!(counts, [0, 1, 0, 0, 0]);
-        assert!(s.markdown("sl").contains("| depth only | 1 |"));
+        let md = s.markdown("sl");
+        assert!(md.contains("| depth only | 1 |"), "{md}");
+        // Farther than FAR_CM: base and the 0.2 scoop against `far`
+        // differ in depth, `deeper` and `far` only in place; all share the
+        // yaw. The 0.2 scoop is 9-10 cm from the close two: neither.
+        let far: Vec<usize> = s.far_by_difference.iter().map(PairBin::pairs).collect();
+        assert_eq!(far, [1, 2, 0, 0, 0]);
+        assert_eq!(s.far_by_yaw.each_ref().map(PairBin::pairs), [3, 0]);
+        assert!(
+            md.contains("| the same yaw (depth, stiffness any) | 3 |"),
+            "{md}"
+        );
+        assert!(s
+            .csv_rows("sl")
+            .contains("sl,far differing in depth only,12,inf,2,"));
+    }
+
+    #[test]
+    fn far_pairs_on_one_material_share_what_that_material_does() {
+        // Two materials 20 cm apart in steps, each with its own residual
+        // (+10, -10): within the terrain, far pairs on one material
+        // correlate at +1, pairs across the two at -1.
+        let on = |x: f64, material: i32, volume: f64| StudiedScoop {
+            material,
+            ..scoop(x, volume, 30.0)
+        };
+        let mixed = TerrainPairs {
+            name: "partition".into(),
+            scoops: vec![
+                on(0.0, 0, 40.0),
+                on(0.2, 0, 40.0),
+                on(0.4, 1, 20.0),
+                on(0.6, 1, 20.0),
+            ],
+            implied: None,
+        };
+        let mut s = ResidualStudy::default();
+        s.add(&mixed);
+        let [same, other] = &s.far_by_material;
+        assert_eq!((same.pairs(), other.pairs()), (2, 4));
+        // The materials' means (+10, -10) are all of the variance.
+        assert_eq!(s.material_shares().len(), 1);
+        assert!((s.material_shares()[0].2 - 1.0).abs() < 1e-12);
+        assert!((same.within.value() - 1.0).abs() < 1e-12);
+        assert!((other.within.value() + 1.0).abs() < 1e-12);
+        // A terrain of one material says nothing about materials.
+        let single = TerrainPairs {
+            name: "single".into(),
+            scoops: vec![scoop(0.0, 40.0, 30.0), scoop(0.3, 20.0, 30.0)],
+            implied: None,
+        };
+        s.add(&single);
+        assert_eq!(s.terrains, 2);
+        assert_eq!(s.far_by_material.each_ref().map(PairBin::pairs), [2, 4]);
+        assert_eq!(s.far_by_yaw.each_ref().map(PairBin::pairs), [7, 0]);
+        let md = s.markdown("sl");
+        assert!(md.contains("| the same material, on terrains of several | 2 | - | "));
+        assert!(md.contains("| partition | 1 | 1.000 |"), "{md}");
+        assert!(!md.contains("| single |"), "{md}");
+        // Half of a terrain's variance between its materials: +-1 around
+        // material means of +-1.
+        let mut half = ResidualStudy::default();
+        half.add(&TerrainPairs {
+            name: "half".into(),
+            scoops: vec![
+                on(0.0, 0, 32.0),
+                on(0.2, 0, 30.0),
+                on(0.4, 1, 30.0),
+                on(0.6, 1, 28.0),
+            ],
+            implied: None,
+        });
+        half.merge(&s);
+        let shares = half.material_shares();
+        assert_eq!(shares[0].0, "half");
+        assert!((shares[0].2 - 0.5).abs() < 1e-12, "{shares:?}");
+        assert_eq!(shares.len(), 2);
+    }
+
+    #[test]
+    fn a_kept_scoop_is_a_row_under_the_header() {
+        let kept = StudiedScoopOf {
+            method: Method::Kcmd,
+            seed: 2,
+            terrain: "single_rock".into(),
+            scoop: StudiedScoop {
+                material: 7,
+                ..scoop(0.25, 40.5, 30.0)
+            },
+        };
+        let row = kept.csv_row();
+        let fields: Vec<&str> = row.split(',').collect();
+        let header: Vec<&str> = SCOOPS_CSV_HEADER.split(',').collect();
+        assert_eq!(fields.len(), header.len());
+        let at = |name: &str| fields[header.iter().position(|h| *h == name).unwrap()];
+        assert_eq!(
+            (at("method"), at("seed"), at("terrain")),
+            ("kcmd", "2", "single_rock")
+        );
+        assert_eq!((at("x_m"), at("material")), ("0.25", "7"));
+        assert_eq!(
+            (at("volume_cm3"), at("mean0_cm3"), at("sd0_cm3")),
+            ("40.5", "30", "10")
+        );
     }
 
     #[test]

@@ -64,7 +64,7 @@ fn a_gp_believes_its_kernel_and_sl_believes_nothing() {
     let (terrain, actions) = terrain();
     tch::manual_seed(3);
     let gp = DeepKernelGp::new(Method::Kcmd, &file.model, 32, 32, Device::Cpu);
-    let pairs = terrain_pairs(&gp, &terrain, &actions).unwrap();
+    let pairs = terrain_pairs(&gp, &terrain, &actions, &[0; N]).unwrap();
     let implied = pairs.implied.as_ref().expect("kCMD adapts");
     // The kernel's correlation of the two noisy observations, by hand.
     let _guard = tch::no_grad_guard();
@@ -112,12 +112,17 @@ fn a_gp_believes_its_kernel_and_sl_believes_nothing() {
 
     let sl = SlModel::new(&file.model, 32, 32, Device::Cpu);
     assert_eq!(sl.method(), Method::Sl);
-    let pairs = terrain_pairs(&sl, &terrain, &actions).unwrap();
+    let pairs = terrain_pairs(&sl, &terrain, &actions, &[0; N]).unwrap();
     assert!(pairs.implied.is_none());
     // A mismatched action list is refused with the terrain's name.
-    let err = terrain_pairs(&sl, &terrain, &actions[..2]).unwrap_err();
+    let err = terrain_pairs(&sl, &terrain, &actions[..2], &[0; N]).unwrap_err();
     assert!(
         err.to_string().contains("probe: 2 actions for 6 scoops"),
+        "{err}"
+    );
+    let err = terrain_pairs(&sl, &terrain, &actions, &[0; 3]).unwrap_err();
+    assert!(
+        err.to_string().contains("probe: 3 materials for 6 scoops"),
         "{err}"
     );
 }

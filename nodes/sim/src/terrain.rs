@@ -227,6 +227,20 @@ impl Terrain {
         (h, what)
     }
 
+    /// The material the camera sees at tray point (x, y): a plate or rock
+    /// standing above the surface, else the top layer, else the rigid
+    /// base's own (None off the tray or over the bare tray floor).
+    pub fn visible_material_at(&self, x: f64, y: f64) -> Option<MaterialId> {
+        let (i, j) = self.cell_of(x, y)?;
+        match self.visible_height_at_cell(i, j).1 {
+            Visible::Plate(n) => Some(self.plates[n].material),
+            Visible::Rock(n) => Some(self.rocks[n].material),
+            Visible::Surface => self
+                .top_material(i, j)
+                .or(self.base_material[self.idx(i, j)]),
+        }
+    }
+
     /// Puts `thickness` of `material` on top of cell (i, j). A full stack
     /// without that material hands the deposit to the nearest cell that can
     /// take it, so no material is ever lost or merged into another.
@@ -386,6 +400,37 @@ mod tests {
             compaction: 0.5,
             jam: 0.0,
         }
+    }
+
+    #[test]
+    fn the_visible_material_is_what_stands_highest() {
+        let mut t = Terrain::empty(10, 10, 0.01, vec![mat(), mat(), mat(), mat()], 0);
+        t.deposit(2, 2, 0, 0.02);
+        t.deposit(2, 2, 1, 0.01);
+        assert_eq!(t.visible_material_at(0.025, 0.025), Some(1));
+        // Bare tray floor, and off the tray.
+        assert_eq!(t.visible_material_at(0.085, 0.085), None);
+        assert_eq!(t.visible_material_at(-0.01, 0.02), None);
+        // A rock standing out of the layers hides them; a buried one does not.
+        t.rocks.push(Rock {
+            material: 2,
+            center: [0.025, 0.025, 0.0],
+            radii: [0.01, 0.01, 0.05],
+            yaw: 0.0,
+            density: 2650.0,
+        });
+        assert_eq!(t.visible_material_at(0.025, 0.025), Some(2));
+        t.rocks[0].center[2] = -0.04;
+        assert_eq!(t.visible_material_at(0.025, 0.025), Some(1));
+        // A plate above everything.
+        t.plates.push(Plate {
+            material: 3,
+            center: [0.025, 0.025],
+            half_size: [0.01, 0.01],
+            yaw: 0.0,
+            top: 0.1,
+        });
+        assert_eq!(t.visible_material_at(0.025, 0.025), Some(3));
     }
 
     #[test]
