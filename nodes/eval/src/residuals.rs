@@ -51,8 +51,8 @@ pub struct StudiedScoop {
     pub yaw_rad: f64,
     pub depth_m: f64,
     pub stiffness: f64,
-    /// The material the camera sees halfway along the drag, on the terrain
-    /// built again as the dataset built it (-1: bare floor, or a terrain
+    /// The material the camera sees halfway along the ground the scoop
+    /// sweeps, on the terrain built again as the dataset built it (-1: bare floor, or a terrain
     /// that cannot be rebuilt).
     pub material: i32,
     pub volume_cm3: f64,
@@ -91,12 +91,14 @@ impl StudiedScoop {
 
 /// Pairs closer than this (cm) are also split by how their actions differ.
 pub const CLOSE_CM: f64 = 4.0;
-/// And pairs farther than this (cm): two scoops whose swept ground cannot
-/// overlap (a drag is about 10 cm) share no hidden structure, so what
-/// their residuals share within a terrain is how the material answers
-/// an action, the part of a terrain's response an adapted model could
-/// carry across the tray.
-pub const FAR_CM: f64 = 12.0;
+/// And pairs farther than this (cm), whose swept ground cannot overlap:
+/// the mouth (8 cm wide) travels at most 14 cm from its start (8 cm of
+/// penetration at 45 degrees, then the 6 cm drag), so every point it
+/// sweeps lies within 18 cm of the start. Such pairs share no hidden
+/// arrangement; what their residuals share within a terrain is how its
+/// materials behave unlike how they look, or answer an action: what an
+/// adapted model could carry across the tray.
+pub const FAR_CM: f64 = 36.0;
 
 /// The rows of `ResidualStudy::far_by_yaw`.
 pub const FAR_YAW_LABELS: [&str; 2] = [
@@ -613,14 +615,16 @@ impl ResidualStudy {
     }
 }
 
-/// The material the camera sees halfway along each scoop's drag of
-/// `drag_length_m` (x, y, yaw as the dataset records them), -1 where none.
+/// The material the camera sees halfway along the ground each scoop
+/// sweeps (x, y, yaw, depth as the dataset records them; at the paper's
+/// 135 degree attack the tip travels as far forward as it goes down, then
+/// `drag_length_m`), -1 where none.
 pub fn materials_under(terrain: &Terrain, actions: &[[f32; 5]], drag_length_m: f64) -> Vec<i32> {
     actions
         .iter()
         .map(|a| {
-            let (x, y, yaw) = (a[0] as f64, a[1] as f64, a[2] as f64);
-            let half = 0.5 * drag_length_m;
+            let (x, y, yaw, depth) = (a[0] as f64, a[1] as f64, a[2] as f64, a[3] as f64);
+            let half = 0.5 * (depth + drag_length_m);
             terrain
                 .visible_material_at(x + half * yaw.cos(), y + half * yaw.sin())
                 .map_or(-1, i32::from)
@@ -774,7 +778,7 @@ pub fn write_reports(
     })?;
     let seeds: Vec<String> = o.seeds.iter().map(u64::to_string).collect();
     let mut md = format!(
-        "# Do a terrain's scoops say the right thing about each other?\n\nThe {} split of `{}`, its scoopable terrains; checkpoints of seeds {} pooled. For every pair of recorded scoops on a terrain: the model's implied correlation (observe one scoop a prior sd above its 0-shot mean: how many prior sds the other's mean moves; for a GP the correlation of the two noisy observations), and the pooled uncentred correlation of their residuals against the 0-shot mean, standardised per terrain: with the terrain's mean residual kept (\"residuals\", what an offset also explains), removed (\"within the terrain\", what can reorder the terrain's scoops), and the latter for pairs with the same yaw and stiffness and depths within {} cm (\"same action\"). A model ranks better after a scoop only where the within-terrain correlation of the pairs it links is as strong as it believes. Pairs are binned by how far apart the scoops start, then by the implied correlation; pairs closer than {CLOSE_CM} cm and farther than {FAR_CM} cm (whose swept ground cannot overlap: what they share within a terrain is how its material answers an action) also by how their actions differ.\n\n",
+        "# Do a terrain's scoops say the right thing about each other?\n\nThe {} split of `{}`, its scoopable terrains; checkpoints of seeds {} pooled. For every pair of recorded scoops on a terrain: the model's implied correlation (observe one scoop a prior sd above its 0-shot mean: how many prior sds the other's mean moves; for a GP the correlation of the two noisy observations), and the pooled uncentred correlation of their residuals against the 0-shot mean, standardised per terrain: with the terrain's mean residual kept (\"residuals\", what an offset also explains), removed (\"within the terrain\", what can reorder the terrain's scoops), and the latter for pairs with the same yaw and stiffness and depths within {} cm (\"same action\"). A model ranks better after a scoop only where the within-terrain correlation of the pairs it links is as strong as it believes. Pairs are binned by how far apart the scoops start, then by the implied correlation; pairs closer than {CLOSE_CM} cm and farther than {FAR_CM} cm (whose swept ground cannot overlap: what they share within a terrain is how its materials behave unlike how they look, or answer an action) also by how their actions differ.\n\n",
         o.split.name(),
         o.data.display(),
         seeds.join(", "),
@@ -928,24 +932,24 @@ mod tests {
         assert_eq!(counts, [0, 1, 0, 0, 0]);
         let md = s.markdown("sl");
         assert!(md.contains("| depth only | 1 |"), "{md}");
-        // Farther than FAR_CM: base and the 0.2 scoop against `far`
-        // differ in depth, `deeper` and `far` only in place; all share the
-        // yaw. The 0.2 scoop is 9-10 cm from the close two: neither.
+        // Farther than FAR_CM: base against `far` differs in depth,
+        // `deeper` and `far` only in place; both share the yaw. The 0.2
+        // scoop is 30 cm from `far`: not far enough.
         let far: Vec<usize> = s.far_by_difference.iter().map(PairBin::pairs).collect();
-        assert_eq!(far, [1, 2, 0, 0, 0]);
-        assert_eq!(s.far_by_yaw.each_ref().map(PairBin::pairs), [3, 0]);
+        assert_eq!(far, [1, 1, 0, 0, 0]);
+        assert_eq!(s.far_by_yaw.each_ref().map(PairBin::pairs), [2, 0]);
         assert!(
-            md.contains("| the same yaw (depth, stiffness any) | 3 |"),
+            md.contains("| the same yaw (depth, stiffness any) | 2 |"),
             "{md}"
         );
         assert!(s
             .csv_rows("sl")
-            .contains("sl,far differing in depth only,12,inf,2,"));
+            .contains("sl,far differing in depth only,36,inf,1,"));
     }
 
     #[test]
     fn far_pairs_on_one_material_share_what_that_material_does() {
-        // Two materials 20 cm apart in steps, each with its own residual
+        // Two materials, scoops 40 cm apart, each material with its own residual
         // (+10, -10): within the terrain, far pairs on one material
         // correlate at +1, pairs across the two at -1.
         let on = |x: f64, material: i32, volume: f64| StudiedScoop {
@@ -956,9 +960,9 @@ mod tests {
             name: "partition".into(),
             scoops: vec![
                 on(0.0, 0, 40.0),
-                on(0.2, 0, 40.0),
-                on(0.4, 1, 20.0),
-                on(0.6, 1, 20.0),
+                on(0.4, 0, 40.0),
+                on(0.8, 1, 20.0),
+                on(1.2, 1, 20.0),
             ],
             implied: None,
         };
@@ -974,7 +978,7 @@ mod tests {
         // A terrain of one material says nothing about materials.
         let single = TerrainPairs {
             name: "single".into(),
-            scoops: vec![scoop(0.0, 40.0, 30.0), scoop(0.3, 20.0, 30.0)],
+            scoops: vec![scoop(0.0, 40.0, 30.0), scoop(0.5, 20.0, 30.0)],
             implied: None,
         };
         s.add(&single);
@@ -992,9 +996,9 @@ mod tests {
             name: "half".into(),
             scoops: vec![
                 on(0.0, 0, 32.0),
-                on(0.2, 0, 30.0),
-                on(0.4, 1, 30.0),
-                on(0.6, 1, 28.0),
+                on(0.4, 0, 30.0),
+                on(0.8, 1, 30.0),
+                on(1.2, 1, 28.0),
             ],
             implied: None,
         });
