@@ -952,22 +952,21 @@ mod tests {
         // Two materials, scoops 40 cm apart, each material with its own residual
         // (+10, -10): within the terrain, far pairs on one material
         // correlate at +1, pairs across the two at -1.
-        let on = |x: f64, material: i32, volume: f64| StudiedScoop {
-            material,
-            ..scoop(x, volume, 30.0)
-        };
-        let mixed = TerrainPairs {
-            name: "partition".into(),
-            scoops: vec![
-                on(0.0, 0, 40.0),
-                on(0.4, 0, 40.0),
-                on(0.8, 1, 20.0),
-                on(1.2, 1, 20.0),
-            ],
+        // Scoops 40 cm apart, the first two on material 0, the others on 1.
+        let two_materials = |name: &str, volumes: [f64; 4]| TerrainPairs {
+            name: name.into(),
+            scoops: volumes
+                .iter()
+                .enumerate()
+                .map(|(k, &v)| StudiedScoop {
+                    material: (k / 2) as i32,
+                    ..scoop(0.4 * k as f64, v, 30.0)
+                })
+                .collect(),
             implied: None,
         };
         let mut s = ResidualStudy::default();
-        s.add(&mixed);
+        s.add(&two_materials("partition", [40.0, 40.0, 20.0, 20.0]));
         let [same, other] = &s.far_by_material;
         assert_eq!((same.pairs(), other.pairs()), (2, 4));
         // The materials' means (+10, -10) are all of the variance.
@@ -992,16 +991,7 @@ mod tests {
         // Half of a terrain's variance between its materials: +-1 around
         // material means of +-1.
         let mut half = ResidualStudy::default();
-        half.add(&TerrainPairs {
-            name: "half".into(),
-            scoops: vec![
-                on(0.0, 0, 32.0),
-                on(0.4, 0, 30.0),
-                on(0.8, 1, 30.0),
-                on(1.2, 1, 28.0),
-            ],
-            implied: None,
-        });
+        half.add(&two_materials("half", [32.0, 30.0, 30.0, 28.0]));
         half.merge(&s);
         let shares = half.material_shares();
         assert_eq!(shares[0].0, "half");
