@@ -57,13 +57,23 @@ pub enum Method {
     /// a terrain's residuals correlated between close scoops that drag the
     /// same way and not between close scoops that drag apart.
     KcmdPath,
+    /// Beyond the paper: kCMD (OT splits, trained the same way) whose
+    /// kernel compares only what two patches look like, not the depth and
+    /// stiffness of the scoops (the paper's kernel takes the mean's
+    /// features and both). The residual study found kCMD's kernel organised
+    /// by the action: far scoops of another depth linked at +0.48 against
+    /// +0.63 for the same action, while their residuals differ by 0.05, and
+    /// scoops on another material linked as those on the same one, while
+    /// theirs differ by 0.13. Without the action the kernel can only link
+    /// by the look; every action at a patch shares one embedding.
+    KcmdLook,
     Dkmt,
     Cnp,
     Imaml,
 }
 
 impl Method {
-    pub const ALL: [Method; 12] = [
+    pub const ALL: [Method; 13] = [
         Method::Kcmd,
         Method::Sl,
         Method::Dkmt,
@@ -76,6 +86,7 @@ impl Method {
         Method::KcmdSpatial,
         Method::KcmdPlace,
         Method::KcmdPath,
+        Method::KcmdLook,
     ];
 
     pub fn name(self) -> &'static str {
@@ -89,6 +100,7 @@ impl Method {
             Method::KcmdSpatial => "kcmd-spatial",
             Method::KcmdPlace => "kcmd-place",
             Method::KcmdPath => "kcmd-path",
+            Method::KcmdLook => "kcmd-look",
             Method::Dkmt => "dkmt",
             Method::Cnp => "cnp",
             Method::Imaml => "imaml",
@@ -122,7 +134,8 @@ impl Method {
             | Method::KcmdAdapt
             | Method::KcmdSpatial
             | Method::KcmdPlace
-            | Method::KcmdPath => Some(SplitRule::OptimalTransport),
+            | Method::KcmdPath
+            | Method::KcmdLook => Some(SplitRule::OptimalTransport),
             Method::KcmdRandom => Some(SplitRule::Random),
             Method::KcmdManual => Some(SplitRule::Material),
             Method::Sl | Method::Dkmt | Method::Cnp | Method::Imaml => None,
@@ -132,6 +145,12 @@ impl Method {
     /// Whether the kernel's scales are fitted again to each support set.
     pub fn adapts_kernel_online(self) -> bool {
         self == Method::KcmdAdapt
+    }
+
+    /// Whether the kernel's embedding takes the scoop's depth and stiffness
+    /// beside the patch's features (all but kcmd-look).
+    pub fn kernel_sees_action(self) -> bool {
+        self != Method::KcmdLook
     }
 
     /// Whether the kernel has a terrain-wide constant component.
@@ -487,6 +506,8 @@ pub struct KernelNet {
     /// The additive place term's output scale (raw).
     raw_place_scale: Option<Tensor>,
     place_term: PlaceTerm,
+    /// Whether the head takes the depth and stiffness beside the features.
+    sees_action: bool,
     /// config.drag_length_m: where a swept path ends (PlaceTerm::Path).
     drag_length_m: f64,
     noise_floor: f64,
@@ -503,6 +524,7 @@ impl KernelNet {
         config: &ModelConfig,
         terrain_offset: bool,
         place_term: PlaceTerm,
+        sees_action: bool,
     ) -> Self {
         let place = place_term != PlaceTerm::None;
         let p = p / "kernel";
@@ -512,10 +534,11 @@ impl KernelNet {
         Self {
             head: Mlp::new(
                 &p / "head",
-                config.feature_dim + 2,
+                config.feature_dim + if sees_action { 2 } else { 0 },
                 &config.kernel_hidden,
                 config.kernel_dim,
             ),
+            sees_action,
             raw_lengthscale: p.zeros("raw_lengthscale", &[1]),
             raw_outputscale: p.zeros("raw_outputscale", &[1]),
             raw_noise: p.zeros("raw_noise", &[1]),
@@ -539,7 +562,11 @@ impl KernelNet {
     }
 
     pub fn embed(&self, features: &Tensor, action: &Tensor) -> Tensor {
-        self.head.forward(&Tensor::cat(&[features, action], 1))
+        if self.sees_action {
+            self.head.forward(&Tensor::cat(&[features, action], 1))
+        } else {
+            self.head.forward(features)
+        }
     }
 
     /// The place term's lengthscale (m), if the kernel has one.
@@ -766,6 +793,7 @@ impl DeepKernelGp {
             config,
             method.has_terrain_offset(),
             method.place_term(),
+            method.kernel_sees_action(),
         );
         Self {
             method,
@@ -1097,11 +1125,41 @@ mod tests {
         .unwrap()
         .model;
         let vs = nn::VarStore::new(Device::Cpu);
-        KernelNet::new(&vs.root(), &config, false, place)
+        KernelNet::new(&vs.root(), &config, false, place, true)
     }
 
     fn kernel() -> KernelNet {
         kernel_with(PlaceTerm::None)
+    }
+
+    #[test]
+    fn kcmd_look_embeds_every_action_at_a_patch_alike() {
+        let config = crate::ModelFile::load(
+            &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/model.yaml"),
+        )
+        .unwrap()
+        .model;
+        let vs = nn::VarStore::new(Device::Cpu);
+        tch::manual_seed(5);
+        let look = KernelNet::new(
+            &vs.root(),
+            &config,
+            false,
+            PlaceTerm::None,
+            Method::KcmdLook.kernel_sees_action(),
+        );
+        let both = kernel();
+        // One patch's features with two different (depth, stiffness) pairs.
+        let features =
+            Tensor::randn([1, config.feature_dim], (Kind::Float, Device::Cpu)).repeat([2, 1]);
+        let action = Tensor::from_slice(&[-1.0f32, -1.0, 1.0, 1.0]).reshape([2, 2]);
+        let z = look.embed(&features, &action);
+        assert!(z.get(0).equal(&z.get(1)));
+        let z = both.embed(&features, &action);
+        assert!(!z.get(0).allclose(&z.get(1), 1e-6, 1e-6, false));
+        assert!(Method::ALL
+            .iter()
+            .all(|m| m.kernel_sees_action() == (*m != Method::KcmdLook)));
     }
 
     #[test]
