@@ -561,6 +561,19 @@ impl KernelNet {
             .map(|r| softplus_positive(r, 0.0).squeeze())
     }
 
+    /// `embed` of every row of `query` from its patches' features: a head
+    /// that sees the action through `QueryBatch::head_rows`, one that does
+    /// not once per patch.
+    fn embed_query(&self, query: &QueryBatch, patch_features: &Tensor) -> Tensor {
+        if self.sees_action {
+            query.head_rows(&self.head, patch_features)
+        } else {
+            self.head
+                .forward(patch_features)
+                .index_select(0, &query.patch_of)
+        }
+    }
+
     pub fn embed(&self, features: &Tensor, action: &Tensor) -> Tensor {
         if self.sees_action {
             self.head.forward(&Tensor::cat(&[features, action], 1))
@@ -824,10 +837,9 @@ impl VolumeModel for DeepKernelGp {
         let _guard = tch::no_grad_guard();
         let fq = query.patch_features(&self.mean_net.feature);
         let mq = query.head_rows(&self.mean_net.head, &fq).squeeze_dim(1);
-        let zq = self.kernel.at_place(
-            &query.head_rows(&self.kernel.head, &fq),
-            &query.row_locations(),
-        );
+        let zq = self
+            .kernel
+            .at_place(&self.kernel.embed_query(query, &fq), &query.row_locations());
         let (zs, rs) = if support.is_empty() {
             (zq.narrow(0, 0, 0), mq.narrow(0, 0, 0))
         } else {
