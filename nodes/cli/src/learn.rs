@@ -269,8 +269,8 @@ pub struct RolloutArgs {
     platform: PathBuf,
     /// Methods and policies: any `scoop train --method` (sl, kcmd,
     /// kcmd-random, kcmd-manual, kcmd-offset, kcmd-adapt, kcmd-spatial,
-    /// kcmd-place, kcmd-path, kcmd-look, dkmt, cnp, imaml), volmax, random;
-    /// default: the paper's nine.
+    /// kcmd-place, kcmd-path, kcmd-look, kcmd-jam, dkmt, cnp, imaml),
+    /// volmax, random; default: the paper's nine.
     #[arg(long, value_delimiter = ',', value_parser = parse_contender)]
     methods: Vec<scoop_eval::rollouts::Contender>,
     #[arg(long, value_delimiter = ',', default_value = "0,1,2")]

@@ -67,13 +67,23 @@ pub enum Method {
     /// theirs differ by 0.13. Without the action the kernel can only link
     /// by the look; every action at a patch shares one embedding.
     KcmdLook,
+    /// Beyond the paper: kCMD (OT splits, trained the same way) whose
+    /// likelihood expects failed scoops: an outcome is either a failure
+    /// (a jam, or a blade that came up empty: about 0 cm^3, a third of the
+    /// training scoops) or the GP's Gaussian around the volume the patch
+    /// promises. A support scoop counts towards the residual as much as
+    /// the Gaussian, not the failure, explains it (`failure_weights`), so
+    /// one empty scoop on a rock-looking patch does not lower every patch
+    /// that looks like it (the deployment's Rock terrains: #13's
+    /// diagnosis, a bimodal outcome a Gaussian cannot express).
+    KcmdJam,
     Dkmt,
     Cnp,
     Imaml,
 }
 
 impl Method {
-    pub const ALL: [Method; 13] = [
+    pub const ALL: [Method; 14] = [
         Method::Kcmd,
         Method::Sl,
         Method::Dkmt,
@@ -87,6 +97,7 @@ impl Method {
         Method::KcmdPlace,
         Method::KcmdPath,
         Method::KcmdLook,
+        Method::KcmdJam,
     ];
 
     pub fn name(self) -> &'static str {
@@ -101,6 +112,7 @@ impl Method {
             Method::KcmdPlace => "kcmd-place",
             Method::KcmdPath => "kcmd-path",
             Method::KcmdLook => "kcmd-look",
+            Method::KcmdJam => "kcmd-jam",
             Method::Dkmt => "dkmt",
             Method::Cnp => "cnp",
             Method::Imaml => "imaml",
@@ -135,7 +147,8 @@ impl Method {
             | Method::KcmdSpatial
             | Method::KcmdPlace
             | Method::KcmdPath
-            | Method::KcmdLook => Some(SplitRule::OptimalTransport),
+            | Method::KcmdLook
+            | Method::KcmdJam => Some(SplitRule::OptimalTransport),
             Method::KcmdRandom => Some(SplitRule::Random),
             Method::KcmdManual => Some(SplitRule::Material),
             Method::Sl | Method::Dkmt | Method::Cnp | Method::Imaml => None,
@@ -145,6 +158,11 @@ impl Method {
     /// Whether the kernel's scales are fitted again to each support set.
     pub fn adapts_kernel_online(self) -> bool {
         self == Method::KcmdAdapt
+    }
+
+    /// Whether the likelihood expects failed scoops (`failure_weights`).
+    pub fn expects_failures(self) -> bool {
+        self == Method::KcmdJam
     }
 
     /// Whether the kernel's embedding takes the scoop's depth and stiffness
@@ -471,6 +489,36 @@ pub const ONLINE_FACTORS: [f64; 7] = [0.125, 0.25, 0.5, 1.0, 2.0, 4.0, 8.0];
 pub const ONLINE_PRIOR_SD: f64 = 1.0;
 pub const ONLINE_MIN_SUPPORT: i64 = 2;
 
+/// kcmd-jam: the prior share of failed scoops, those that collect under
+/// 1 cm^3 (jams and blades that come up empty: 34 % of the training split,
+/// reports/dataset/stats.md), and how far a failure's measured volume
+/// spreads around 0 (cm^3; about the depth noise an empty scoop's volume
+/// measurement reads, config/loop.yaml's `negative_floor_cm3` being its
+/// bound).
+pub const FAILURE_PRIOR: f64 = 0.34;
+pub const FAILURE_SPREAD_CM3: f64 = 2.5;
+
+/// kcmd-jam: how much each support scoop counts towards the residual, the
+/// posterior probability that the Gaussian around the model's mean, not a
+/// failure, made its outcome. `y` and `mean` [n] are scaled volumes (the
+/// outcome and the model's 0-shot mean), `prior_variance` the GP's
+/// predictive variance before any shot, `failure_sd` the failure's spread
+/// (scaled). Weights in [1e-3, 1], double: a scoop of weight w enters the
+/// GP with its noise divided by w (the EM step of a two-component
+/// likelihood, each scoop's responsibility taken under the prior
+/// predictive: no order, no iteration). An outcome near 0 that the mean
+/// did not expect is mostly a failure; one the mean expected, or any
+/// outcome a few spreads above 0, counts in full.
+pub fn failure_weights(y: &Tensor, mean: &Tensor, prior_variance: f64, failure_sd: f64) -> Tensor {
+    let (y, mean) = (y.to_kind(Kind::Double), mean.to_kind(Kind::Double));
+    let log_normal = |x: &Tensor, var: f64| {
+        x.square() * (-0.5 / var) - 0.5 * (2.0 * std::f64::consts::PI * var).ln()
+    };
+    let failure = log_normal(&y, failure_sd * failure_sd) + FAILURE_PRIOR.ln();
+    let gaussian = log_normal(&(&y - &mean), prior_variance) + (1.0 - FAILURE_PRIOR).ln();
+    (gaussian - failure).sigmoid().clamp_min(1e-3)
+}
+
 /// A kernel's constrained hyperparameters as double tensors.
 struct TrainedScales {
     lengthscale: Tensor,
@@ -751,6 +799,31 @@ impl KernelNet {
         zq: &Tensor,
         online: bool,
     ) -> Result<(Tensor, Tensor), GpError> {
+        self.posterior_weighted(zs, rs, zq, online, None)
+    }
+
+    /// The predictive variance before any shot (scaled units): the
+    /// kernel's prior variance plus the noise.
+    pub fn prior_variance(&self) -> Result<f64, tch::TchError> {
+        let t = self.trained();
+        let mut v = &t.outputscale + &t.noise;
+        if let Some(e) = t.extra().prior_variance() {
+            v += e;
+        }
+        f64::try_from(&v)
+    }
+
+    /// `posterior` with support scoop i's noise divided by `weights[i]`
+    /// ([n] in (0, 1], kcmd-jam's `failure_weights`); a query's variance
+    /// keeps the trained noise.
+    pub fn posterior_weighted(
+        &self,
+        zs: &Tensor,
+        rs: &Tensor,
+        zq: &Tensor,
+        online: bool,
+        weights: Option<&Tensor>,
+    ) -> Result<(Tensor, Tensor), GpError> {
         let d = |t: &Tensor| t.to_kind(Kind::Double);
         let trained = self.trained();
         let (mut s, mut noise) = (
@@ -774,13 +847,18 @@ impl KernelNet {
                 prior.expand([m], false),
             ));
         }
+        // [n] per-scoop noise on the diagonal (`eye * noise` broadcasts).
+        let support_noise = match weights {
+            Some(w) => &noise / d(w),
+            None => noise.shallow_clone(),
+        };
         let (mean, var) = gp::posterior(
             &d(zs),
             &d(rs),
             &d(zq),
             &trained.lengthscale,
             &s,
-            &noise,
+            &support_noise,
             extra,
         )?;
         Ok((mean, var + noise))
@@ -840,24 +918,37 @@ impl VolumeModel for DeepKernelGp {
         let zq = self
             .kernel
             .at_place(&self.kernel.embed_query(query, &fq), &query.row_locations());
-        let (zs, rs) = if support.is_empty() {
-            (zq.narrow(0, 0, 0), mq.narrow(0, 0, 0))
+        let (zs, rs, weights) = if support.is_empty() {
+            (zq.narrow(0, 0, 0), mq.narrow(0, 0, 0), None)
         } else {
             let fs = self.mean_net.feature.forward(&support.inputs.patches);
             let ms = self
                 .mean_net
                 .mean_from_features(&fs, &support.inputs.action);
+            let ys = support.target(&self.config);
+            let weights = if self.method.expects_failures() {
+                let v0 = self.kernel.prior_variance()?;
+                let sd = FAILURE_SPREAD_CM3 / self.config.volume_scale;
+                Some(failure_weights(&ys, &ms, v0, sd))
+            } else {
+                None
+            };
             (
                 self.kernel.at_place(
                     &self.kernel.embed(&fs, &support.inputs.action),
                     &support.inputs.location,
                 ),
-                support.target(&self.config) - ms,
+                ys - ms,
+                weights,
             )
         };
-        let (resid, var) =
-            self.kernel
-                .posterior(&zs, &rs, &zq, self.method.adapts_kernel_online())?;
+        let (resid, var) = self.kernel.posterior_weighted(
+            &zs,
+            &rs,
+            &zq,
+            self.method.adapts_kernel_online(),
+            weights.as_ref(),
+        )?;
         Prediction::from_scaled(&(mq.to_kind(Kind::Double) + resid), &var, &self.config)
     }
 
@@ -1301,6 +1392,59 @@ mod tests {
         assert!((m[1] - moved(0.06 * 2f64.sqrt())).abs() < 1e-6, "{m:?}");
         assert!((m[2] - moved(0.12)).abs() < 1e-6, "{m:?}");
         assert!(m[0] < 2.0 * m[1] && m[1] < m[2], "{m:?}");
+    }
+
+    #[test]
+    fn an_unexpected_empty_scoop_counts_little_and_an_expected_one_in_full() {
+        let scale = 50.0;
+        let (v0, sd) = (0.69, FAILURE_SPREAD_CM3 / scale);
+        // Scaled outcomes and means: an empty scoop where 60 cm^3 was
+        // predicted, an empty one where 1 cm^3 was, 30 cm^3 where 60
+        // were, and 15 cm^3 where 70 were (far below, yet no failure).
+        let y = Tensor::from_slice(&[0.0f32, 0.0, 0.6, 0.3]);
+        let m = Tensor::from_slice(&[1.2f32, 0.02, 1.2, 1.4]);
+        let w: Vec<f64> = Vec::try_from(failure_weights(&y, &m, v0, sd)).unwrap();
+        assert!(w[0] < 0.05, "{w:?}");
+        assert!(w[2] > 0.999 && w[3] > 0.99, "{w:?}");
+        // An empty scoop the mean expected still reads mostly as a
+        // failure (a failure's density at 0 is far the higher), but more
+        // of it counts than of the surprising one.
+        assert!(w[1] > w[0] && w[1] < 0.5, "{w:?}");
+        assert!(w.iter().all(|&w| (1e-3..=1.0).contains(&w)), "{w:?}");
+
+        // In the posterior: an empty scoop of weight w moves a look-alike
+        // query as a Gaussian observation with noise / w does, far less
+        // than the same scoop at full weight.
+        let k = kernel();
+        let opts = (Kind::Double, Device::Cpu);
+        let z = Tensor::ones([2, 16], opts);
+        let r = Tensor::from_slice(&[-1.2f64]);
+        let (zs, zq) = (z.narrow(0, 0, 1), z.narrow(0, 1, 1));
+        let (full, _) = k.posterior(&zs, &r, &zq, false).unwrap();
+        let wt = Tensor::from_slice(&[w[0]]);
+        let (weighted, var) = k
+            .posterior_weighted(&zs, &r, &zq, false, Some(&wt))
+            .unwrap();
+        let hp: std::collections::HashMap<_, _> =
+            k.hyperparameters().unwrap().into_iter().collect();
+        let (s, noise) = (hp["outputscale"], hp["noise"]);
+        let expected = -1.2 * s / (s + noise / w[0]);
+        let (full, weighted) = (
+            f64::try_from(full).unwrap(),
+            f64::try_from(weighted).unwrap(),
+        );
+        assert!(
+            (weighted - expected).abs() < 1e-9,
+            "{weighted} vs {expected}"
+        );
+        assert!(weighted.abs() < 0.2 * full.abs(), "{weighted} vs {full}");
+        // The query's variance keeps the trained noise.
+        let var = f64::try_from(var).unwrap();
+        let latent = s - s * s / (s + noise / w[0]);
+        assert!((var - (latent + noise)).abs() < 1e-9, "{var}");
+        assert!(Method::ALL
+            .iter()
+            .all(|m| m.expects_failures() == (*m == Method::KcmdJam)));
     }
 
     #[test]

@@ -216,6 +216,7 @@ fn adaptive_methods_use_the_support_set_and_sl_ignores_it() {
         Method::KcmdPlace,
         Method::KcmdPath,
         Method::KcmdLook,
+        Method::KcmdJam,
         Method::Dkmt,
         Method::Cnp,
         Method::Imaml,
