@@ -168,6 +168,7 @@ mod tests {
             volumes_cm3: volumes.to_vec(),
             statuses: vec![],
             message: String::new(),
+            records: vec![],
         }
     }
 

@@ -185,6 +185,9 @@ pub struct RolloutRow {
     /// Each attempt's status (succeeded, jammed, ...), in order.
     pub statuses: Vec<String>,
     pub message: String,
+    /// Each attempt as the planner recorded it: the action, what the model
+    /// predicted for it when it was chosen, what it collected.
+    pub records: Vec<scoop_core::ScoopRecord>,
 }
 
 /// Runs every contender x seed x terrain; a contender whose checkpoint is
@@ -353,6 +356,7 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
                 volumes_cm3,
                 statuses,
                 message: outcome.message,
+                records: outcome.records,
             });
             bar.inc(1);
         }
@@ -489,8 +493,47 @@ pub fn csv(rows: &[RolloutRow]) -> String {
     out
 }
 
-/// Writes rollouts.md, rollouts.csv and rollouts.png under `out`;
-/// returns the Markdown.
+/// One line per attempt of every episode: which scoop was chosen, what
+/// the model predicted for it (mean and sd, cm^3; empty for a policy
+/// without a model) and what it collected, for analyses of where a
+/// method's choices go wrong (rollouts.csv keeps one line per episode).
+pub fn attempts_csv(rows: &[RolloutRow]) -> String {
+    let mut out = String::from(
+        "method,seed,terrain,attempt,grid_index,x_m,y_m,yaw_rad,depth_m,stiffness,predicted_mean_cm3,predicted_std_cm3,volume_cm3,status\n",
+    );
+    let number = |v: f64| {
+        if v.is_finite() {
+            format!("{v:.2}")
+        } else {
+            String::new()
+        }
+    };
+    for r in rows {
+        for a in &r.records {
+            out.push_str(&format!(
+                "{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{},{},{},{:.2},{:?}\n",
+                r.contender,
+                r.seed,
+                r.terrain,
+                a.attempt,
+                a.action.grid_index.map_or(String::new(), |i| i.to_string()),
+                a.action.x,
+                a.action.y,
+                a.action.yaw,
+                a.action.depth,
+                a.action.stiffness.name(),
+                number(a.predicted_mean_cm3),
+                number(a.predicted_std_cm3),
+                a.volume_cm3,
+                a.status
+            ));
+        }
+    }
+    out
+}
+
+/// Writes rollouts.md, rollouts.csv, rollout_attempts.csv and
+/// rollouts.png under `out`; returns the Markdown.
 pub fn write_reports(rollouts: &Rollouts, budget: u32, out: &Path) -> Result<String, EvalError> {
     let rows = &rollouts.rows;
     std::fs::create_dir_all(out).map_err(|error| EvalError::Io {
@@ -501,6 +544,7 @@ pub fn write_reports(rollouts: &Rollouts, budget: u32, out: &Path) -> Result<Str
     md.push_str(&write_figures(&rollouts.figures, out)?);
     crate::report::write(&out.join("rollouts.md"), &md)?;
     crate::report::write(&out.join("rollouts.csv"), &csv(rows))?;
+    crate::report::write(&out.join("rollout_attempts.csv"), &attempts_csv(rows))?;
     let bars: Vec<(String, f64, f64)> = summarize(rows, budget)
         .into_iter()
         .map(|s| (s.contender, s.average_attempts, s.max_attempts as f64))
@@ -556,7 +600,52 @@ mod tests {
             volumes_cm3: vec![],
             statuses: vec![],
             message: String::new(),
+            records: vec![],
         }
+    }
+
+    #[test]
+    fn every_attempt_gets_a_line_with_its_action_prediction_and_outcome() {
+        use scoop_core::{Action, ScoopRecord, ScoopStatus, Stiffness};
+        let record = |attempt: u32, mean: f64, volume: f64, status: ScoopStatus| {
+            let mut action = Action::with_paper_gains(0.4, 0.3, 0.7854, 0.07, Stiffness::Hard);
+            action.grid_index = Some(100 + attempt as usize);
+            ScoopRecord {
+                episode_id: "e".into(),
+                attempt,
+                observation_id: attempt as u64,
+                action,
+                predicted_mean_cm3: mean,
+                predicted_std_cm3: if mean.is_nan() { f64::NAN } else { 9.5 },
+                volume_cm3: volume,
+                status,
+                reason: String::new(),
+            }
+        };
+        let mut kcmd = row("kcmd", 2, true);
+        kcmd.records = vec![
+            record(1, 120.0, 0.0, ScoopStatus::Jammed),
+            record(2, 80.25, 99.5, ScoopStatus::Succeeded),
+        ];
+        let mut random = row("random", 1, false);
+        random.records = vec![record(1, f64::NAN, 12.0, ScoopStatus::Succeeded)];
+        let csv = attempts_csv(&[kcmd, random, row("sl", 0, false)]);
+        let lines: Vec<&str> = csv.lines().collect();
+        assert_eq!(lines.len(), 4, "{csv}");
+        assert!(lines[0].starts_with("method,seed,terrain,attempt,grid_index,"));
+        assert_eq!(
+            lines[1],
+            "kcmd,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,120.00,9.50,0.00,Jammed"
+        );
+        assert_eq!(
+            lines[2],
+            "kcmd,0,t,2,102,0.4000,0.3000,0.7854,0.0700,hard,80.25,9.50,99.50,Succeeded"
+        );
+        // No model: no prediction, not NaN.
+        assert_eq!(
+            lines[3],
+            "random,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,,,12.00,Succeeded"
+        );
     }
 
     #[test]
