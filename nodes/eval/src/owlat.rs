@@ -169,6 +169,7 @@ mod tests {
             statuses: vec![],
             message: String::new(),
             records: vec![],
+            plan_checks: vec![],
         }
     }
 

@@ -188,6 +188,9 @@ pub struct RolloutRow {
     /// Each attempt as the planner recorded it: the action, what the model
     /// predicted for it when it was chosen, what it collected.
     pub records: Vec<scoop_core::ScoopRecord>,
+    /// Per attempt, the candidates the planner checked in score order
+    /// before one could be planned (1: the best-scored one).
+    pub plan_checks: Vec<usize>,
 }
 
 /// Runs every contender x seed x terrain; a contender whose checkpoint is
@@ -356,6 +359,7 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
                 volumes_cm3,
                 statuses,
                 message: outcome.message,
+                plan_checks: outcome.timings.iter().map(|t| t.plan_checks).collect(),
                 records: outcome.records,
             });
             bar.inc(1);
@@ -493,13 +497,15 @@ pub fn csv(rows: &[RolloutRow]) -> String {
     out
 }
 
-/// One line per attempt of every episode: which scoop was chosen, what
-/// the model predicted for it (mean and sd, cm^3; empty for a policy
-/// without a model) and what it collected, for analyses of where a
-/// method's choices go wrong (rollouts.csv keeps one line per episode).
+/// One line per attempt of every episode: which scoop was chosen, how
+/// many candidates the planner checked to reach it (1: the best-scored
+/// one could be planned), what the model predicted for it (mean and sd,
+/// cm^3; empty for a policy without a model) and what it collected, for
+/// analyses of where a method's choices go wrong (rollouts.csv keeps one
+/// line per episode).
 pub fn attempts_csv(rows: &[RolloutRow]) -> String {
     let mut out = String::from(
-        "method,seed,terrain,attempt,grid_index,x_m,y_m,yaw_rad,depth_m,stiffness,predicted_mean_cm3,predicted_std_cm3,volume_cm3,status\n",
+        "method,seed,terrain,attempt,grid_index,x_m,y_m,yaw_rad,depth_m,stiffness,plan_checks,predicted_mean_cm3,predicted_std_cm3,volume_cm3,status\n",
     );
     let number = |v: f64| {
         if v.is_finite() {
@@ -509,9 +515,13 @@ pub fn attempts_csv(rows: &[RolloutRow]) -> String {
         }
     };
     for r in rows {
-        for a in &r.records {
+        for (k, a) in r.records.iter().enumerate() {
+            let checks = r
+                .plan_checks
+                .get(k)
+                .map_or(String::new(), |c| c.to_string());
             out.push_str(&format!(
-                "{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{},{},{},{:.2},{:?}\n",
+                "{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.2},{:?}\n",
                 r.contender,
                 r.seed,
                 r.terrain,
@@ -522,6 +532,7 @@ pub fn attempts_csv(rows: &[RolloutRow]) -> String {
                 a.action.yaw,
                 a.action.depth,
                 a.action.stiffness.name(),
+                checks,
                 number(a.predicted_mean_cm3),
                 number(a.predicted_std_cm3),
                 a.volume_cm3,
@@ -601,6 +612,7 @@ mod tests {
             statuses: vec![],
             message: String::new(),
             records: vec![],
+            plan_checks: vec![],
         }
     }
 
@@ -627,6 +639,7 @@ mod tests {
             record(1, 120.0, 0.0, ScoopStatus::Jammed),
             record(2, 80.25, 99.5, ScoopStatus::Succeeded),
         ];
+        kcmd.plan_checks = vec![1, 37];
         let mut random = row("random", 1, false);
         random.records = vec![record(1, f64::NAN, 12.0, ScoopStatus::Succeeded)];
         let csv = attempts_csv(&[kcmd, random, row("sl", 0, false)]);
@@ -635,16 +648,16 @@ mod tests {
         assert!(lines[0].starts_with("method,seed,terrain,attempt,grid_index,"));
         assert_eq!(
             lines[1],
-            "kcmd,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,120.00,9.50,0.00,Jammed"
+            "kcmd,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,1,120.00,9.50,0.00,Jammed"
         );
         assert_eq!(
             lines[2],
-            "kcmd,0,t,2,102,0.4000,0.3000,0.7854,0.0700,hard,80.25,9.50,99.50,Succeeded"
+            "kcmd,0,t,2,102,0.4000,0.3000,0.7854,0.0700,hard,37,80.25,9.50,99.50,Succeeded"
         );
-        // No model: no prediction, not NaN.
+        // No model: no prediction, not NaN (and no checks recorded here).
         assert_eq!(
             lines[3],
-            "random,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,,,12.00,Succeeded"
+            "random,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,,,,12.00,Succeeded"
         );
     }
 
