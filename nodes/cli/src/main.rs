@@ -154,6 +154,12 @@ enum DatasetCommand {
         /// m, how far a group's starts lie from its first's, in x and in y.
         #[arg(long, default_value_t = 0.02)]
         train_group_spread: f64,
+        /// Keep only scoops the arm's planner accepts (the UIUC UR5e for
+        /// train and test, the WAM for OWLAT, from <config>/platforms/), as
+        /// a robot collects: a refused draw is drawn again, counted by
+        /// cause in the manifest.
+        #[arg(long)]
+        planned: bool,
     },
     /// How repeatable a simulated scoop is: the same action on fresh
     /// copies of each test terrain, and moved by growing distances
@@ -437,7 +443,7 @@ fn run(cli: Cli) -> Result<()> {
             node.shutdown().await;
             outcome
         }),
-        Command::Dataset(DatasetCommand::Generate { out, seed, splits, scoops, config, fresh_train_terrain, train_group, train_group_spread }) => {
+        Command::Dataset(DatasetCommand::Generate { out, seed, splits, scoops, config, fresh_train_terrain, train_group, train_group_spread, planned }) => {
             let splits = splits
                 .iter()
                 .map(|s| scoop_dataset::Split::parse(s).ok_or_else(|| anyhow::anyhow!("unknown split {s:?} (train, test, owlat)")))
@@ -449,7 +455,12 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 scoop_dataset::ScoopSampling::grouped(train_group, train_group_spread)?
             };
-            let options = scoop_dataset::GenerateOptions { out: out.clone(), seed, splits, scoops_per_terrain: scoops, fresh_train_terrain, train_sampling, progress: true };
+            let planned_by = if planned {
+                Some(scoop_dataset::SplitPlatforms::new(&config, std::path::Path::new("."))?)
+            } else {
+                None
+            };
+            let options = scoop_dataset::GenerateOptions { out: out.clone(), seed, splits, scoops_per_terrain: scoops, fresh_train_terrain, train_sampling, planned_by, progress: true };
             let manifest = scoop_dataset::generate(&assets, &options)?;
             let n: usize = manifest.splits.values().map(|s| s.scoops).sum();
             log::info!("wrote {n} scoops to {} in {:.1} s", out.display(), start.elapsed().as_secs_f64());

@@ -13,6 +13,27 @@ use crate::platform::Platform;
 /// Largest gap between two checked points of a polyline (m).
 const POINT_SPACING: f64 = 0.03;
 
+/// Why a configuration is too close to the tray, in the order the rules
+/// are checked. Typed, so a planner can count what it passed over by cause
+/// (the floor refusals of thin fill apart from the wrist in a wall).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Clearance {
+    #[error("scoop point ({x:.3}, {y:.3}, {z:.3}) m below the wall top outside the tray interior")]
+    ScoopOutsideInterior { x: f64, y: f64, z: f64 },
+    #[error("scoop point ({x:.3}, {y:.3}, {z:.3}) m below the tray floor")]
+    ScoopBelowFloor { x: f64, y: f64, z: f64 },
+    #[error("arm point ({x:.3}, {y:.3}, {z:.3}) m is {distance:.3} m from a tray wall (radius {radius:.3})")]
+    ArmNearWall {
+        x: f64,
+        y: f64,
+        z: f64,
+        distance: f64,
+        radius: f64,
+    },
+    #[error("arm point ({x:.3}, {y:.3}, {z:.3}) m within {radius:.3} m of the tray floor")]
+    ArmNearFloor { x: f64, y: f64, z: f64, radius: f64 },
+}
+
 /// Arm and scoop as points in the tray frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BodyPoints {
@@ -97,31 +118,33 @@ impl Platform {
     /// arm keeps its radius from the walls and the floor. (The soil is the
     /// scoop's to touch; the wrist may dip to the surface as a deep scoop
     /// closes, as a handle does.)
-    pub fn check_clearance(&self, body: &BodyPoints) -> Result<(), String> {
+    pub fn check_clearance(&self, body: &BodyPoints) -> Result<(), Clearance> {
         let wall = self.config.tray.size[2];
         let c = self.config.tray.wall_clearance;
-        let r = self.config.collision.arm_radius;
+        let radius = self.config.collision.arm_radius;
         for p in &body.scoop {
+            let (x, y, z) = (p.x, p.y, p.z);
             if p.z < wall + c && !self.over_footprint(p, c) {
-                return Err(format!("scoop point ({:.3}, {:.3}, {:.3}) m below the wall top outside the tray interior", p.x, p.y, p.z));
+                return Err(Clearance::ScoopOutsideInterior { x, y, z });
             }
             if p.z < 0.0 {
-                return Err(format!(
-                    "scoop point ({:.3}, {:.3}, {:.3}) m below the tray floor",
-                    p.x, p.y, p.z
-                ));
+                return Err(Clearance::ScoopBelowFloor { x, y, z });
             }
         }
         for p in &body.arm {
-            let d = self.distance_to_walls(p);
-            if d < r {
-                return Err(format!("arm point ({:.3}, {:.3}, {:.3}) m is {d:.3} m from a tray wall (radius {r:.3})", p.x, p.y, p.z));
+            let (x, y, z) = (p.x, p.y, p.z);
+            let distance = self.distance_to_walls(p);
+            if distance < radius {
+                return Err(Clearance::ArmNearWall {
+                    x,
+                    y,
+                    z,
+                    distance,
+                    radius,
+                });
             }
-            if self.over_footprint(p, 0.0) && p.z < r {
-                return Err(format!(
-                    "arm point ({:.3}, {:.3}, {:.3}) m within {r:.3} m of the tray floor",
-                    p.x, p.y, p.z
-                ));
+            if self.over_footprint(p, 0.0) && p.z < radius {
+                return Err(Clearance::ArmNearFloor { x, y, z, radius });
             }
         }
         Ok(())

@@ -34,7 +34,7 @@ pub enum SafetyViolation {
     #[error("scoop point ({x:.3}, {y:.3}, {z:.3}) m leaves the tray workspace")]
     Workspace { x: f64, y: f64, z: f64 },
     #[error("{0}")]
-    Collision(String),
+    Collision(crate::collision::Clearance),
     #[error("command is not finite or has {got} joints (expected {expected})")]
     Malformed { got: usize, expected: usize },
 }

@@ -30,13 +30,13 @@ pub enum Infeasible {
     TrayCollision {
         waypoint: usize,
         phase: Phase,
-        what: String,
+        what: crate::collision::Clearance,
     },
     #[error("waypoint {waypoint} ({phase:?}): {what}")]
     Unsafe {
         waypoint: usize,
         phase: Phase,
-        what: String,
+        what: SafetyViolation,
     },
 }
 
@@ -197,8 +197,7 @@ impl Platform {
                         x: p.x,
                         y: p.y,
                         z: p.z,
-                    }
-                    .to_string(),
+                    },
                 })
             })
         })
@@ -284,7 +283,7 @@ impl Platform {
                     other => Infeasible::Unsafe {
                         waypoint,
                         phase,
-                        what: other.to_string(),
+                        what: other,
                     },
                 })?;
             }

@@ -90,7 +90,7 @@ fn an_action_outside_the_tray_is_refused_with_its_waypoint() {
 #[test]
 fn clearance_refuses_an_arm_in_a_wall_and_a_scoop_under_the_floor() {
     use nalgebra::Point3;
-    use scoop_controller::collision::BodyPoints;
+    use scoop_controller::collision::{BodyPoints, Clearance};
     let platform = ur5e();
     let inside = vec![Point3::new(0.45, 0.3, 0.15), Point3::new(0.45, 0.35, 0.05)];
     let high_arm = vec![Point3::new(0.45, -0.1, 0.4), Point3::new(0.45, 0.2, 0.4)];
@@ -108,7 +108,8 @@ fn clearance_refuses_an_arm_in_a_wall_and_a_scoop_under_the_floor() {
             scoop: inside.clone(),
             arm: low_arm,
         })
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
     assert!(
         err.contains("arm point (0.450, 0.000, 0.230)") && err.contains("0.030 m from a tray wall"),
         "{err}"
@@ -128,13 +129,18 @@ fn clearance_refuses_an_arm_in_a_wall_and_a_scoop_under_the_floor() {
             arm: high_arm.clone(),
         })
         .unwrap_err();
-    assert!(err.contains("below the tray floor"), "{err}");
+    assert!(
+        matches!(err, Clearance::ScoopBelowFloor { z, .. } if z == -0.01),
+        "{err}"
+    );
+    assert!(err.to_string().contains("below the tray floor"), "{err}");
     let err = platform
         .check_clearance(&BodyPoints {
             scoop: vec![Point3::new(0.95, 0.3, 0.1)],
             arm: high_arm,
         })
-        .unwrap_err();
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("outside the tray interior"), "{err}");
     // The corner of the walls: distance to the nearest wall edge.
     assert!((platform.distance_to_walls(&Point3::new(-0.03, -0.04, 0.1)) - 0.05).abs() < 1e-12);
@@ -257,7 +263,9 @@ fn paths_refused_before_ik_are_exactly_those_the_full_check_refuses() {
                     assert_eq!(a, b);
                 }
                 if let Err(Infeasible::Unsafe { what, .. }) = &a {
-                    if what.contains("leaves the tray workspace") && quick.as_secs_f64() < 1e-3 {
+                    if what.to_string().contains("leaves the tray workspace")
+                        && quick.as_secs_f64() < 1e-3
+                    {
                         refused_early += 1;
                     }
                 }

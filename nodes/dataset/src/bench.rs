@@ -161,6 +161,7 @@ pub fn run(assets: &SimAssets, quick: bool) -> Result<String, GenerateError> {
             scoops_per_terrain: 100,
             fresh_train_terrain: false,
             train_sampling: Default::default(),
+            planned_by: None,
             progress: false,
         };
         let (manifest, t_full) = timed(|| generate(assets, &options));

@@ -65,6 +65,19 @@ pub struct SplitEntry {
     /// on its own).
     #[serde(default)]
     pub sampling: crate::generate::ScoopSampling,
+    /// Whose planner the scoops had to pass (absent: none, every drawn
+    /// scoop was run).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub planned_by: Option<PlannedCollection>,
+}
+
+/// A split collected only from scoops an arm's planner accepts.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct PlannedCollection {
+    /// The platform's name (config/platforms/).
+    pub platform: String,
+    /// Draws refused and drawn again, by cause.
+    pub refused_draws: BTreeMap<String, usize>,
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

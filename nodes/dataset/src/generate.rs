@@ -13,6 +13,14 @@
 //! each executed on a fresh copy of the initial terrain, so every recorded
 //! reward belongs to the one initial image the simulated deployment crops
 //! from: a simulator can do this, a lab cannot.
+//!
+//! With a platform to plan by (`GenerateOptions::planned_by`), a drawn
+//! scoop is kept only if that arm's planner accepts its path from the
+//! observation's start height (IK, the tray's floor and walls, the
+//! workspace: `Platform::timed_trajectory_from`, as the loop's planner
+//! checks every candidate); a refused draw is drawn again, counted by
+//! cause in the manifest. A robot collects its data this way, so the
+//! database then holds no scoop the loop would refuse to carry out.
 
 use std::path::{Path, PathBuf};
 
@@ -200,7 +208,71 @@ pub struct GenerateOptions {
     /// How the training split's scoops are drawn (the paper's: each on
     /// its own; test and OWLAT splits always are).
     pub train_sampling: ScoopSampling,
+    /// Collect only scoops an arm can plan: the platform per split (None:
+    /// every drawn scoop runs through the physics, the default protocol).
+    pub planned_by: Option<SplitPlatforms>,
     pub progress: bool,
+}
+
+/// The arm whose planner a split's scoops must pass: the lab's arm for
+/// training and test, the testbed's for OWLAT. Held as files: a
+/// `Platform`'s kinematic chain keeps joint state and cannot be shared by
+/// the threads that collect terrains, so each terrain loads its own.
+#[derive(Clone, Debug)]
+pub struct SplitPlatforms {
+    pub lab: PathBuf,
+    pub owlat: PathBuf,
+    /// The repository root the platforms' URDF paths are relative to.
+    pub root: PathBuf,
+}
+
+impl SplitPlatforms {
+    /// `<config_dir>/platforms/uiuc_ur5e.yaml` and `owlat_wam.yaml`, their
+    /// URDFs relative to `root` (the repository's); both loaded once here,
+    /// so a bad file is an error before any terrain is collected.
+    pub fn new(config_dir: &Path, root: &Path) -> Result<Self, GenerateError> {
+        let platforms = Self {
+            lab: config_dir.join("platforms/uiuc_ur5e.yaml"),
+            owlat: config_dir.join("platforms/owlat_wam.yaml"),
+            root: root.to_path_buf(),
+        };
+        for split in [Split::Train, Split::Owlat] {
+            platforms.load(split)?;
+        }
+        Ok(platforms)
+    }
+
+    /// The platform `split`'s scoops are planned by.
+    pub fn load(&self, split: Split) -> Result<scoop_controller::Platform, GenerateError> {
+        let path = match split {
+            Split::Owlat => &self.owlat,
+            Split::Train | Split::Test => &self.lab,
+        };
+        scoop_controller::Platform::load(path, &self.root)
+            .map_err(|e| GenerateError::Other(format!("{}: {e}", path.display())))
+    }
+}
+
+/// Most draws for one scoop before a terrain is given up as unplannable.
+pub const MAX_DRAWS_PER_SCOOP: usize = 200;
+
+/// Whether `platform`'s planner accepts the scoop's path from the start
+/// height `map` gives it.
+pub fn plan_check(
+    platform: &scoop_controller::Platform,
+    assets: &SimAssets,
+    map: &TrayHeightmap,
+    action: &Action,
+) -> Result<(), scoop_planner::Refusal> {
+    platform
+        .timed_trajectory_from(
+            action,
+            start_height(map, action.x, action.y),
+            &assets.scoop.trajectory,
+            None,
+        )
+        .map(|_| ())
+        .map_err(scoop_planner::Refusal::Path)
 }
 
 /// How a terrain's scoops are drawn: in groups that sweep the same ground
@@ -294,6 +366,8 @@ pub struct TerrainData {
     pub frame: scoop_core::RgbdFrame,
     pub camera: Camera,
     pub scoops: Vec<ScoopRow>,
+    /// Draws the planner refused, by cause (empty without one).
+    pub refused_draws: std::collections::BTreeMap<String, usize>,
 }
 
 /// The tray box a scoop's patch lies in, with a margin for bilinear
@@ -400,18 +474,21 @@ pub fn collect_terrain(
         spec,
         split.fresh_terrain_per_scoop(),
         ScoopSampling::INDEPENDENT,
+        None,
         scoops,
         progress,
     )
 }
 
 /// `collect_terrain` with each scoop from the initial terrain (`fresh`)
-/// or on the terrain as the earlier scoops left it.
+/// or on the terrain as the earlier scoops left it, and only scoops
+/// `planner` accepts (when given).
 pub fn collect_terrain_as(
     assets: &SimAssets,
     spec: &TerrainSpec,
     fresh: bool,
     sampling: ScoopSampling,
+    planner: Option<&scoop_controller::Platform>,
     scoops: usize,
     progress: &ProgressBar,
 ) -> Result<TerrainData, GenerateError> {
@@ -434,49 +511,78 @@ pub fn collect_terrain_as(
         &assets.perception.heightmap,
     );
     let mut rows = Vec::with_capacity(scoops);
+    let mut refused_draws = std::collections::BTreeMap::new();
     let mut group_first: Option<Action> = None;
     for k in 0..scoops {
-        let action = sampling.draw(assets, k, &mut group_first, &mut r_action);
-        let row = if fresh {
-            let (row, outcome) = scoop_from_observation(
-                assets,
-                &mut terrain,
-                &initial_map,
-                &camera,
-                &action,
-                &mut r_physics,
-            );
-            terrain.restore_window(&initial, outcome.window);
-            row
-        } else {
+        let mut draws = 0;
+        let (action, window_map) = loop {
+            let action = sampling.draw(assets, k, &mut group_first, &mut r_action);
             // Only the patch is kept of a training observation, so only the
             // part of the frame that sees it is rendered and mapped (the
             // same pixels and cells as a full frame there; tested).
-            let window = patch_window(assets, &action);
-            let map = if k == 0 {
-                TrayHeightmap::from_rgbd_window(
-                    &frame,
-                    &camera.tray_from_camera,
-                    &assets.perception.heightmap,
-                    window,
-                )
-            } else {
-                let observation = render_region(
-                    &terrain,
-                    &assets.library,
-                    &camera,
-                    &assets.sim,
-                    Some(window),
-                    &mut r_render,
-                );
-                TrayHeightmap::from_rgbd_window(
-                    &observation,
-                    &camera.tray_from_camera,
-                    &assets.perception.heightmap,
-                    window,
-                )
+            let window_map = (!fresh).then(|| {
+                let window = patch_window(assets, &action);
+                if k == 0 {
+                    TrayHeightmap::from_rgbd_window(
+                        &frame,
+                        &camera.tray_from_camera,
+                        &assets.perception.heightmap,
+                        window,
+                    )
+                } else {
+                    let observation = render_region(
+                        &terrain,
+                        &assets.library,
+                        &camera,
+                        &assets.sim,
+                        Some(window),
+                        &mut r_render,
+                    );
+                    TrayHeightmap::from_rgbd_window(
+                        &observation,
+                        &camera.tray_from_camera,
+                        &assets.perception.heightmap,
+                        window,
+                    )
+                }
+            });
+            let Some(platform) = planner else {
+                break (action, window_map);
             };
-            scoop_from_observation(assets, &mut terrain, &map, &camera, &action, &mut r_physics).0
+            let map = window_map.as_ref().unwrap_or(&initial_map);
+            match plan_check(platform, assets, map, &action) {
+                Ok(()) => break (action, window_map),
+                Err(refusal) => {
+                    *refused_draws
+                        .entry(refusal.cause().name().to_string())
+                        .or_insert(0) += 1;
+                    draws += 1;
+                    if draws >= MAX_DRAWS_PER_SCOOP {
+                        return Err(GenerateError::Other(format!(
+                            "terrain {} (seed {}): {} draws for scoop {k} refused by the {} planner (last: {refusal})",
+                            spec.recipe, spec.seed, draws, platform.config.name
+                        )));
+                    }
+                }
+            }
+        };
+        let row = match window_map {
+            None => {
+                let (row, outcome) = scoop_from_observation(
+                    assets,
+                    &mut terrain,
+                    &initial_map,
+                    &camera,
+                    &action,
+                    &mut r_physics,
+                );
+                terrain.restore_window(&initial, outcome.window);
+                row
+            }
+            Some(map) => {
+                scoop_from_observation(assets, &mut terrain, &map, &camera, &action, &mut r_physics)
+                    .0
+            }
         };
         rows.push(row);
         progress.inc(1);
@@ -485,6 +591,7 @@ pub fn collect_terrain_as(
         frame,
         camera,
         scoops: rows,
+        refused_draws,
     })
 }
 
@@ -557,19 +664,26 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
         } else {
             ScoopSampling::INDEPENDENT
         };
+        let planner = options.planned_by.as_ref();
         let datas = specs
             .par_iter()
             .map(|spec| {
+                let platform = planner.map(|p| p.load(split)).transpose()?;
                 collect_terrain_as(
                     assets,
                     spec,
                     fresh,
                     sampling,
+                    platform.as_ref(),
                     options.scoops_per_terrain,
                     &progress,
                 )
             })
             .collect::<Result<Vec<_>, _>>()?;
+        let planner_name = match planner {
+            Some(p) => Some(p.load(split)?.config.name),
+            None => None,
+        };
         write_terrains(
             &options.out,
             &mut manifest,
@@ -578,6 +692,7 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
             &datas,
             fresh,
             sampling,
+            planner_name.as_deref(),
         )?;
     }
     progress.finish_and_clear();
@@ -615,8 +730,21 @@ pub fn write_terrains(
     datas: &[TerrainData],
     fresh_terrain_per_scoop: bool,
     sampling: ScoopSampling,
+    planned_by: Option<&str>,
 ) -> Result<(), GenerateError> {
     let (data, reasons) = pack(datas);
+    let planned_by = planned_by.map(|platform| {
+        let mut refused_draws = std::collections::BTreeMap::new();
+        for d in datas {
+            for (cause, n) in &d.refused_draws {
+                *refused_draws.entry(cause.clone()).or_insert(0) += n;
+            }
+        }
+        crate::format::PlannedCollection {
+            platform: platform.to_string(),
+            refused_draws,
+        }
+    });
     let file = format!("{name}.safetensors");
     write_split(&out.join(&file), &data, &manifest.patch)?;
     manifest.splits.insert(
@@ -628,6 +756,7 @@ pub fn write_terrains(
             reasons,
             fresh_terrain_per_scoop,
             sampling,
+            planned_by,
         },
     );
     Ok(())

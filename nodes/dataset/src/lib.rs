@@ -13,5 +13,5 @@ pub mod sessions;
 pub mod stats;
 
 pub use format::{Dataset, DatasetError, Manifest, SplitData};
-pub use generate::{generate, GenerateOptions, ScoopSampling, SimAssets};
+pub use generate::{generate, GenerateOptions, ScoopSampling, SimAssets, SplitPlatforms};
 pub use protocol::{Split, TerrainSpec};

@@ -356,6 +356,7 @@ pub fn terrains_from_bag(
                 frame,
                 camera,
                 scoops,
+                refused_draws: Default::default(),
             },
             left_out,
         });
@@ -414,6 +415,7 @@ pub fn dataset_from_bags(
         &datas,
         false,
         crate::generate::ScoopSampling::INDEPENDENT,
+        None,
     )?;
     write_manifest(out, &manifest)?;
     Ok((manifest, terrains))

@@ -12,6 +12,31 @@ fn assets() -> SimAssets {
     SimAssets::load(&PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../config")).unwrap()
 }
 
+/// Terrain `t`'s height map from its stored initial frame.
+fn stored_map(a: &SimAssets, split: &scoop_dataset::SplitData, t: usize) -> TrayHeightmap {
+    let (w, h) = split.frame_size;
+    let k = split.camera_k[t];
+    let frame = RgbdFrame {
+        intrinsics: CameraIntrinsics {
+            width: w as u32,
+            height: h as u32,
+            fx: k[0],
+            fy: k[1],
+            cx: k[2],
+            cy: k[3],
+        },
+        rgb: split.frame_rgb[t * w * h * 3..(t + 1) * w * h * 3].to_vec(),
+        depth: split.frame_depth[t * w * h..(t + 1) * w * h].to_vec(),
+    };
+    let m = Matrix4::from_row_slice(&split.tray_from_camera[t]);
+    let rot = Rotation3::from_matrix_unchecked(m.fixed_slice::<3, 3>(0, 0).into_owned());
+    let pose = Isometry3::from_parts(
+        Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
+        UnitQuaternion::from_rotation_matrix(&rot),
+    );
+    TrayHeightmap::from_rgbd(&frame, &pose, &a.perception.heightmap)
+}
+
 fn tmp(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("scoop_ds_{}_{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
@@ -26,6 +51,7 @@ fn small(out: PathBuf, seed: u64) -> GenerateOptions {
         scoops_per_terrain: 3,
         fresh_train_terrain: false,
         train_sampling: Default::default(),
+        planned_by: None,
         progress: false,
     }
 }
@@ -75,28 +101,7 @@ fn format_round_trips_and_test_patches_come_from_the_initial_frame() {
 
     // Re-crop scoop 4's patch from its terrain's stored initial frame.
     let i = 4;
-    let t = test.terrain[i] as usize;
-    let (w, h) = test.frame_size;
-    let k = test.camera_k[t];
-    let frame = RgbdFrame {
-        intrinsics: CameraIntrinsics {
-            width: w as u32,
-            height: h as u32,
-            fx: k[0],
-            fy: k[1],
-            cx: k[2],
-            cy: k[3],
-        },
-        rgb: test.frame_rgb[t * w * h * 3..(t + 1) * w * h * 3].to_vec(),
-        depth: test.frame_depth[t * w * h..(t + 1) * w * h].to_vec(),
-    };
-    let m = Matrix4::from_row_slice(&test.tray_from_camera[t]);
-    let rot = Rotation3::from_matrix_unchecked(m.fixed_slice::<3, 3>(0, 0).into_owned());
-    let pose = Isometry3::from_parts(
-        Translation3::new(m[(0, 3)], m[(1, 3)], m[(2, 3)]),
-        UnitQuaternion::from_rotation_matrix(&rot),
-    );
-    let map = TrayHeightmap::from_rgbd(&frame, &pose, &a.perception.heightmap);
+    let map = stored_map(&a, &test, test.terrain[i] as usize);
     let act = test.actions[i];
     let p = crop_patches(&map, &[(act[0] as f64, act[1] as f64, act[2] as f64)], &g);
     let px = g.rows * g.cols;
@@ -348,5 +353,73 @@ fn a_region_render_gives_the_same_patch_as_the_full_frame() {
                 spec.name
             );
         }
+    }
+}
+
+/// A planned collection keeps only scoops the arm's planner accepts from
+/// the observation they were cropped from, draws the refused ones again
+/// and says so in the manifest; the same draws without a planner include
+/// scoops the planner refuses (blade paths below the tray floor where the
+/// fill is thin).
+#[test]
+fn a_planned_collection_holds_only_scoops_the_arm_can_plan() {
+    let a = assets();
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let platforms = scoop_dataset::SplitPlatforms::new(&root.join("config"), &root).unwrap();
+    let lab = platforms.load(Split::Test).unwrap();
+    let (planned, plain) = (tmp("planned"), tmp("unplanned"));
+    let options = |out: PathBuf, planned_by| GenerateOptions {
+        splits: vec![Split::Test],
+        scoops_per_terrain: 6,
+        planned_by,
+        ..small(out, 5)
+    };
+    generate(&a, &options(planned.clone(), Some(platforms.clone()))).unwrap();
+    generate(&a, &options(plain.clone(), None)).unwrap();
+    let refused = |dir: &PathBuf| {
+        let ds = Dataset::open(dir).unwrap();
+        let test = ds.split(Split::Test).unwrap();
+        let mut refused = 0;
+        for i in 0..test.len() {
+            let map = stored_map(&a, &test, test.terrain[i] as usize);
+            let [x, y, yaw, depth, stiffness] = test.actions[i].map(f64::from);
+            let stiffness = if stiffness == 1.0 {
+                scoop_core::Stiffness::Hard
+            } else {
+                scoop_core::Stiffness::Soft
+            };
+            let action = scoop_core::Action::with_paper_gains(x, y, yaw, depth, stiffness);
+            if scoop_dataset::generate::plan_check(&lab, &a, &map, &action).is_err() {
+                refused += 1;
+            }
+        }
+        (
+            ds.manifest.splits["test"].planned_by.clone(),
+            refused,
+            test.len(),
+        )
+    };
+    let (record, refused_planned, n) = refused(&planned);
+    assert_eq!(n, 16 * 6);
+    assert_eq!(
+        refused_planned, 0,
+        "a planned collection holds a refused scoop"
+    );
+    let record = record.expect("the manifest names the planner");
+    assert_eq!(record.platform, lab.config.name);
+    let (none, refused_plain, _) = refused(&plain);
+    assert!(none.is_none());
+    assert!(
+        refused_plain > 0,
+        "no draw of the plain collection is refused"
+    );
+    let redrawn: usize = record.refused_draws.values().sum();
+    assert!(redrawn > 0, "{record:?}");
+    assert!(
+        record.refused_draws.contains_key("scoop_below_floor"),
+        "{record:?}"
+    );
+    for d in [planned, plain] {
+        std::fs::remove_dir_all(d).unwrap();
     }
 }

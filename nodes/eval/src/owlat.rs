@@ -170,6 +170,7 @@ mod tests {
             message: String::new(),
             records: vec![],
             plan_checks: vec![],
+            refusals: vec![],
         }
     }
 

@@ -191,6 +191,8 @@ pub struct RolloutRow {
     /// Per attempt, the candidates the planner checked in score order
     /// before one could be planned (1: the best-scored one).
     pub plan_checks: Vec<usize>,
+    /// Per attempt, the better-scored candidates passed over, by why.
+    pub refusals: Vec<scoop_planner::RefusalCounts>,
 }
 
 /// Runs every contender x seed x terrain; a contender whose checkpoint is
@@ -360,6 +362,7 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
                 statuses,
                 message: outcome.message,
                 plan_checks: outcome.timings.iter().map(|t| t.plan_checks).collect(),
+                refusals: outcome.timings.iter().map(|t| t.refusals).collect(),
                 records: outcome.records,
             });
             bar.inc(1);
@@ -500,13 +503,19 @@ pub fn csv(rows: &[RolloutRow]) -> String {
 /// One line per attempt of every episode: which scoop was chosen, how
 /// many candidates the planner checked to reach it (1: the best-scored
 /// one could be planned), what the model predicted for it (mean and sd,
-/// cm^3; empty for a policy without a model) and what it collected, for
+/// cm^3; empty for a policy without a model), what it collected, and the
+/// better-scored candidates passed over by cause (`refused_<cause>`), for
 /// analyses of where a method's choices go wrong (rollouts.csv keeps one
 /// line per episode).
 pub fn attempts_csv(rows: &[RolloutRow]) -> String {
+    use scoop_planner::RefusalCause;
     let mut out = String::from(
-        "method,seed,terrain,attempt,grid_index,x_m,y_m,yaw_rad,depth_m,stiffness,plan_checks,predicted_mean_cm3,predicted_std_cm3,volume_cm3,status\n",
+        "method,seed,terrain,attempt,grid_index,x_m,y_m,yaw_rad,depth_m,stiffness,plan_checks,predicted_mean_cm3,predicted_std_cm3,volume_cm3,status",
     );
+    for cause in RefusalCause::ALL {
+        out.push_str(&format!(",refused_{}", cause.name()));
+    }
+    out.push('\n');
     let number = |v: f64| {
         if v.is_finite() {
             format!("{v:.2}")
@@ -521,7 +530,7 @@ pub fn attempts_csv(rows: &[RolloutRow]) -> String {
                 .get(k)
                 .map_or(String::new(), |c| c.to_string());
             out.push_str(&format!(
-                "{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.2},{:?}\n",
+                "{},{},{},{},{},{:.4},{:.4},{:.4},{:.4},{},{},{},{},{:.2},{:?}",
                 r.contender,
                 r.seed,
                 r.terrain,
@@ -538,6 +547,13 @@ pub fn attempts_csv(rows: &[RolloutRow]) -> String {
                 a.volume_cm3,
                 a.status
             ));
+            for cause in RefusalCause::ALL {
+                out.push(',');
+                if let Some(counts) = r.refusals.get(k) {
+                    out.push_str(&counts.get(cause).to_string());
+                }
+            }
+            out.push('\n');
         }
     }
     out
@@ -613,6 +629,7 @@ mod tests {
             message: String::new(),
             records: vec![],
             plan_checks: vec![],
+            refusals: vec![],
         }
     }
 
@@ -640,24 +657,46 @@ mod tests {
             record(2, 80.25, 99.5, ScoopStatus::Succeeded),
         ];
         kcmd.plan_checks = vec![1, 37];
+        let floor = scoop_controller::collision::Clearance::ScoopBelowFloor {
+            x: 0.4,
+            y: 0.3,
+            z: -0.01,
+        };
+        let below_floor =
+            scoop_planner::Refusal::Path(scoop_controller::Infeasible::TrayCollision {
+                waypoint: 3,
+                phase: scoop_core::Phase::Drag,
+                what: floor,
+            });
+        let mut passed_over = vec![below_floor; 20];
+        passed_over.extend(vec![scoop_planner::Refusal::SamePath { first: 8 }; 16]);
+        kcmd.refusals = vec![
+            Default::default(),
+            scoop_planner::RefusalCounts::of(&passed_over),
+        ];
         let mut random = row("random", 1, false);
         random.records = vec![record(1, f64::NAN, 12.0, ScoopStatus::Succeeded)];
         let csv = attempts_csv(&[kcmd, random, row("sl", 0, false)]);
         let lines: Vec<&str> = csv.lines().collect();
         assert_eq!(lines.len(), 4, "{csv}");
         assert!(lines[0].starts_with("method,seed,terrain,attempt,grid_index,"));
+        assert!(
+            lines[0].ends_with(",status,refused_scoop_below_floor,refused_scoop_outside_tray,refused_arm_near_wall,refused_arm_near_floor,refused_unreachable,refused_outside_workspace,refused_route,refused_same_path"),
+            "{}",
+            lines[0]
+        );
         assert_eq!(
             lines[1],
-            "kcmd,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,1,120.00,9.50,0.00,Jammed"
+            "kcmd,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,1,120.00,9.50,0.00,Jammed,0,0,0,0,0,0,0,0"
         );
         assert_eq!(
             lines[2],
-            "kcmd,0,t,2,102,0.4000,0.3000,0.7854,0.0700,hard,37,80.25,9.50,99.50,Succeeded"
+            "kcmd,0,t,2,102,0.4000,0.3000,0.7854,0.0700,hard,37,80.25,9.50,99.50,Succeeded,20,0,0,0,0,0,0,16"
         );
         // No model: no prediction, not NaN (and no checks recorded here).
         assert_eq!(
             lines[3],
-            "random,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,,,,12.00,Succeeded"
+            "random,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,,,,12.00,Succeeded,,,,,,,,"
         );
     }
 

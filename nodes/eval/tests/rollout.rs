@@ -140,6 +140,7 @@ fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
             scoops_per_terrain: 5,
             fresh_train_terrain: false,
             train_sampling: Default::default(),
+            planned_by: None,
             progress: false,
         },
     )

@@ -148,6 +148,8 @@ pub struct AttemptTimings {
     pub measure_s: f64,
     /// Candidates checked before one passed.
     pub plan_checks: usize,
+    /// The better-scoring candidates passed over, by why.
+    pub refusals: crate::scoring::RefusalCounts,
 }
 
 impl AttemptTimings {
@@ -278,6 +280,7 @@ pub async fn run_episode<L: ScoopLoop>(
         };
         t.plan_s = clock.elapsed().as_secs_f64();
         t.plan_checks = planned.checks;
+        t.refusals = crate::scoring::RefusalCounts::of(planned.rejected.iter().map(|(_, r)| r));
         let clock = std::time::Instant::now();
         let (status, reason) = world.execute(&planned).await?;
         t.execute_s = clock.elapsed().as_secs_f64();

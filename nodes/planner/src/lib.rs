@@ -14,4 +14,6 @@ pub mod scoring;
 
 pub use config::PlannerConfig;
 pub use episode::{run_episode, EpisodeGoal, EpisodeOutcome, LoopError, Observed, ScoopLoop};
-pub use scoring::{plan_best, scores, PlanError, PlannedScoop, Policy};
+pub use scoring::{
+    plan_best, scores, PlanError, PlannedScoop, Policy, Refusal, RefusalCause, RefusalCounts,
+};

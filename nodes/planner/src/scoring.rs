@@ -4,7 +4,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use scoop_controller::execution::ScoopExecution;
 use scoop_controller::trajectory::TimedTrajectory;
-use scoop_controller::Platform;
+use scoop_controller::{Infeasible, Platform};
 use scoop_core::{Action, ActionGrid, ScoopTrajectoryParams};
 use scoop_perception::volmax::{swept_intersections, ScoopShape};
 use scoop_perception::{start_height, TrayHeightmap};
@@ -196,6 +196,140 @@ pub enum PlanError {
     NothingFeasible { tried: usize, first: String },
 }
 
+/// Why planning passed over a better-scoring action.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum Refusal {
+    /// Its path was already refused at another stiffness (action `first`).
+    #[error("the path of action {first} (another stiffness), rejected")]
+    SamePath { first: usize },
+    /// The scoop's own path: IK, the tray, the workspace.
+    #[error(transparent)]
+    Path(#[from] Infeasible),
+    /// The controller's check from the arm's joints: the transfer there,
+    /// the move to the measurement pose.
+    #[error("{0}")]
+    Route(String),
+}
+
+/// What a refusal comes down to, for counting by cause.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub enum RefusalCause {
+    /// The blade's commanded path dips below the tray floor: a deep scoop
+    /// where the fill is thin (met by the clearance rules, or first by the
+    /// workspace box, whose floor is the tray's).
+    ScoopBelowFloor,
+    ScoopOutsideTray,
+    ArmNearWall,
+    ArmNearFloor,
+    Unreachable,
+    OutsideWorkspace,
+    Route,
+    SamePath,
+}
+
+impl RefusalCause {
+    pub const ALL: [RefusalCause; 8] = [
+        RefusalCause::ScoopBelowFloor,
+        RefusalCause::ScoopOutsideTray,
+        RefusalCause::ArmNearWall,
+        RefusalCause::ArmNearFloor,
+        RefusalCause::Unreachable,
+        RefusalCause::OutsideWorkspace,
+        RefusalCause::Route,
+        RefusalCause::SamePath,
+    ];
+
+    /// A column name for reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            RefusalCause::ScoopBelowFloor => "scoop_below_floor",
+            RefusalCause::ScoopOutsideTray => "scoop_outside_tray",
+            RefusalCause::ArmNearWall => "arm_near_wall",
+            RefusalCause::ArmNearFloor => "arm_near_floor",
+            RefusalCause::Unreachable => "unreachable",
+            RefusalCause::OutsideWorkspace => "outside_workspace",
+            RefusalCause::Route => "route",
+            RefusalCause::SamePath => "same_path",
+        }
+    }
+}
+
+impl Refusal {
+    pub fn cause(&self) -> RefusalCause {
+        use scoop_controller::collision::Clearance;
+        use scoop_controller::control::SafetyViolation;
+        match self {
+            Refusal::SamePath { .. } => RefusalCause::SamePath,
+            Refusal::Route(_) => RefusalCause::Route,
+            Refusal::Path(Infeasible::Unreachable { .. }) => RefusalCause::Unreachable,
+            // The workspace box's pre-check meets a blade below the tray
+            // floor (z < 0 in the tray frame) before the clearance rules do.
+            Refusal::Path(Infeasible::Unsafe {
+                what: SafetyViolation::Workspace { z, .. },
+                ..
+            }) if *z < 0.0 => RefusalCause::ScoopBelowFloor,
+            Refusal::Path(Infeasible::Unsafe { .. }) => RefusalCause::OutsideWorkspace,
+            Refusal::Path(Infeasible::TrayCollision { what, .. }) => match what {
+                Clearance::ScoopBelowFloor { .. } => RefusalCause::ScoopBelowFloor,
+                Clearance::ScoopOutsideInterior { .. } => RefusalCause::ScoopOutsideTray,
+                Clearance::ArmNearWall { .. } => RefusalCause::ArmNearWall,
+                Clearance::ArmNearFloor { .. } => RefusalCause::ArmNearFloor,
+            },
+        }
+    }
+}
+
+/// How many candidates were passed over for each cause.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct RefusalCounts([u32; RefusalCause::ALL.len()]);
+
+impl RefusalCounts {
+    pub fn of<'a>(refusals: impl IntoIterator<Item = &'a Refusal>) -> Self {
+        let mut counts = Self::default();
+        for r in refusals {
+            counts.0[r.cause() as usize] += 1;
+        }
+        counts
+    }
+
+    pub fn get(&self, cause: RefusalCause) -> u32 {
+        self.0[cause as usize]
+    }
+
+    pub fn total(&self) -> u32 {
+        self.0.iter().sum()
+    }
+}
+
+/// As a map from cause name to count.
+impl serde::Serialize for RefusalCounts {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = s.serialize_map(Some(RefusalCause::ALL.len()))?;
+        for cause in RefusalCause::ALL {
+            map.serialize_entry(cause.name(), &self.get(cause))?;
+        }
+        map.end()
+    }
+}
+
+/// "none", or the causes that occurred with their counts ("20
+/// scoop_below_floor, 16 same_path"), for logs.
+impl std::fmt::Display for RefusalCounts {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let parts: Vec<String> = RefusalCause::ALL
+            .iter()
+            .filter(|c| self.get(**c) > 0)
+            .map(|c| format!("{} {}", self.get(*c), c.name()))
+            .collect();
+        if parts.is_empty() {
+            f.write_str("none")
+        } else {
+            f.write_str(&parts.join(", "))
+        }
+    }
+}
+
 /// The action to execute, its trajectory and what was passed over.
 #[derive(Debug, Clone)]
 pub struct PlannedScoop {
@@ -206,7 +340,7 @@ pub struct PlannedScoop {
     pub surface_z: f64,
     pub trajectory: TimedTrajectory,
     /// Better-scoring actions the arm could not carry out, and why.
-    pub rejected: Vec<(usize, String)>,
+    pub rejected: Vec<(usize, Refusal)>,
     /// Trajectories planned to find it (this one included): an action
     /// whose path was already rejected at another stiffness is not planned
     /// again.
@@ -242,8 +376,7 @@ pub fn plan_best(
             continue;
         };
         if let Some(&first) = failed_paths.get(&(index / levels)) {
-            let why = format!("the path of action {first} (another stiffness), rejected");
-            rejected.push((index, why));
+            rejected.push((index, Refusal::SamePath { first }));
             continue;
         }
         checks += 1;
@@ -252,11 +385,11 @@ pub fn plan_best(
         // seeds it, then checked from those joints.
         let planned = platform
             .timed_trajectory_from(&action, surface_z, params, start)
-            .map_err(|e| e.to_string())
+            .map_err(Refusal::Path)
             .and_then(|t| match start {
                 Some(q) => ScoopExecution::from_planned(platform, &t, q)
                     .map(|_| t)
-                    .map_err(|r| r.reason),
+                    .map_err(|r| Refusal::Route(r.reason)),
                 None => Ok(t),
             });
         match planned {
@@ -443,6 +576,41 @@ mod tests {
     }
 
     #[test]
+    fn a_blade_under_the_floor_counts_as_such_whichever_check_meets_it() {
+        use scoop_controller::collision::Clearance;
+        use scoop_controller::control::SafetyViolation;
+        use scoop_core::Phase;
+        let workspace = |z| {
+            Refusal::Path(Infeasible::Unsafe {
+                waypoint: 2,
+                phase: Phase::Drag,
+                what: SafetyViolation::Workspace { x: 0.4, y: 0.3, z },
+            })
+        };
+        let clearance = Refusal::Path(Infeasible::TrayCollision {
+            waypoint: 2,
+            phase: Phase::Drag,
+            what: Clearance::ScoopBelowFloor {
+                x: 0.4,
+                y: 0.3,
+                z: -0.001,
+            },
+        });
+        assert_eq!(workspace(-0.02).cause(), RefusalCause::ScoopBelowFloor);
+        assert_eq!(clearance.cause(), RefusalCause::ScoopBelowFloor);
+        assert_eq!(workspace(1.2).cause(), RefusalCause::OutsideWorkspace);
+        let counts = RefusalCounts::of(&[workspace(-0.02), clearance, workspace(1.2)]);
+        assert_eq!(
+            counts.to_string(),
+            "2 scoop_below_floor, 1 outside_workspace"
+        );
+        assert_eq!(
+            serde_json::to_value(counts).unwrap()["scoop_below_floor"],
+            serde_json::json!(2)
+        );
+    }
+
+    #[test]
     fn planning_skips_what_the_arm_cannot_do() {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let platform =
@@ -495,12 +663,30 @@ mod tests {
         assert_eq!(planned.checks, paths + 1);
         for (i, why) in &planned.rejected {
             if i % levels != 0 {
-                assert!(
-                    why.contains(&format!("action {}", i - i % levels)),
-                    "{i}: {why}"
+                assert_eq!(
+                    why,
+                    &Refusal::SamePath {
+                        first: i - i % levels
+                    },
+                    "{i}"
                 );
+            } else {
+                assert_ne!(why.cause(), RefusalCause::SamePath, "{i}: {why}");
             }
         }
+        let counts = RefusalCounts::of(planned.rejected.iter().map(|(_, r)| r));
+        assert_eq!(counts.total() as usize, planned.rejected.len());
+        assert_eq!(
+            counts.get(RefusalCause::SamePath) as usize,
+            3 * per_patch - paths
+        );
+        assert!(
+            counts
+                .to_string()
+                .contains(&format!("{} same_path", 3 * per_patch - paths)),
+            "{counts}"
+        );
+        assert_eq!(RefusalCounts::default().to_string(), "none");
         // A surface far above the tray is out of the arm's reach everywhere.
         let high = TrayHeightmap {
             height: vec![2.0; 225 * 150],

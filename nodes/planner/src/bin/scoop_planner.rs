@@ -327,14 +327,15 @@ impl ScoopLoop for DdsLoop<'_> {
     async fn attempted(&mut self, report: &AttemptReport<'_>) {
         let r = report.record;
         log::info!(
-            "attempt {}: decided in {:.0} ms from the frame ({:.0} ms after the request; capture {:.0}, predict {:.0}, plan {:.0} over {} checks)",
+            "attempt {}: decided in {:.0} ms from the frame ({:.0} ms after the request; capture {:.0}, predict {:.0}, plan {:.0} over {} checks; passed over: {})",
             r.attempt,
             1e3 * report.timings.decision_s(),
             1e3 * report.timings.frame_s,
             1e3 * report.timings.capture_s,
             1e3 * report.timings.predict_s,
             1e3 * report.timings.plan_s,
-            report.timings.plan_checks
+            report.timings.plan_checks,
+            report.timings.refusals
         );
         log::info!(
             "attempt {}: action {:?} predicted {:.1} +- {:.1}, measured {:.1} cm^3 ({:?}{}{})",
