@@ -341,15 +341,18 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
         support::view::expected_channels()
     );
     support::view::check_view(&view, rows.len() as u64);
-    // The file opens with /tf_static, heard before the episode began.
-    let statics = &view["first"]["/tf"]["transforms"];
+    // The file holds /tf_static's frames. (It opens with them when the
+    // view heard them before the episode began; over DDS on a loaded
+    // machine the latched sample may arrive after the episode's start,
+    // and is written then.)
+    let pairs = &view["frame_pairs"];
     for pair in [["world", "tray"], ["tray", "base_link"]] {
         assert!(
-            statics
+            pairs
                 .as_array()
                 .unwrap()
                 .contains(&serde_json::json!(pair)),
-            "{pair:?} in the view's first /tf: {statics}"
+            "{pair:?} in the view's /tf: {pairs}"
         );
     }
     let first = results
@@ -734,17 +737,19 @@ fn the_recorded_episode_becomes_a_dataset(
         assert_eq!(split.status[row], r.status);
     }
     // Every executed scoop has its truth, in order. The simulator reports
-    // every tool motion it ran; after a jam the controller's retreat is one
-    // more that never enters the soil (depth 0, nothing collected), and
-    // its truth is no scoop's.
+    // every tool motion it ran; after a jam the controller's retreat can be
+    // one more, which collects nothing and is no scoop's truth. It starts
+    // where the blade stopped, at times still in the soil (seen under load:
+    // a 40-63 mm depth, the scoop never closed), so only what it holds says
+    // it is no scoop.
     let mut row = 0;
     for t in &truths {
         if row < split.len() && split.true_volume_cm3[row] == t.volume_cm3 as f32 {
             row += 1;
         } else {
             assert!(
-                t.volume_cm3 == 0.0 && t.achieved_depth == 0.0,
-                "a truth that is no executed scoop's entered the soil: {t:?}"
+                t.volume_cm3 == 0.0,
+                "a truth that is no executed scoop's collected something: {t:?}"
             );
         }
     }

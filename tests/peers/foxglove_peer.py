@@ -10,8 +10,9 @@ Foxglove itself decodes them. One JSON object per line on stdout.
       subscribed, then receives until the server closes the connection (or
       S seconds pass) and prints {"received": {...}, "first": {...}}.
   mcap FILE
-      prints {"channels": [...], "received": {...}, "first": {...}} from
-      the file (mcap package, Foxglove's reader).
+      prints {"channels": [...], "received": {...}, "first": {...},
+      "frame_pairs": [[parent, child], ...]} from the file (mcap package,
+      Foxglove's reader).
 """
 
 import argparse
@@ -74,6 +75,9 @@ class Decoder:
         self.received = {}
         self.first = {}
         self.kinds = {}
+        # Every (parent, child) pair the transforms carried, in the order
+        # first seen: which frames a file or stream holds at all.
+        self.frame_pairs = []
 
     def add(self, topic, schema_name, schema_bytes):
         self.classes[topic] = message_class(schema_name, schema_bytes)
@@ -84,6 +88,11 @@ class Decoder:
         msg = self.classes[topic].FromString(payload)
         self.received[topic] += 1
         kind = self.kinds[topic]
+        if kind == "foxglove.FrameTransforms":
+            for t in msg.transforms:
+                pair = [t.parent_frame_id, t.child_frame_id]
+                if pair not in self.frame_pairs:
+                    self.frame_pairs.append(pair)
         # Keep the first of each topic, and for the scene the first that
         # shows the chosen scoop.
         if topic not in self.first or (
@@ -162,7 +171,8 @@ def cmd_mcap(args):
             decoder.add(ch.topic, schema.name, schema.data)
         for _schema, channel, message in reader.iter_messages():
             decoder.message(channel.topic, message.data)
-    emit({"channels": channels, "received": decoder.received, "first": decoder.first})
+    emit({"channels": channels, "received": decoder.received, "first": decoder.first,
+          "frame_pairs": decoder.frame_pairs})
     return 0
 
 
