@@ -504,9 +504,10 @@ pub fn csv(rows: &[RolloutRow]) -> String {
 /// many candidates the planner checked to reach it (1: the best-scored
 /// one could be planned), what the model predicted for it (mean and sd,
 /// cm^3; empty for a policy without a model), what it collected, and the
-/// better-scored candidates passed over by cause (`refused_<cause>`), for
-/// analyses of where a method's choices go wrong (rollouts.csv keeps one
-/// line per episode).
+/// better-scored candidates passed over by cause (`refused_<cause>`) and
+/// why the attempt ended as it did (`reason`, quoted), for analyses of
+/// where a method's choices go wrong (rollouts.csv keeps one line per
+/// episode).
 pub fn attempts_csv(rows: &[RolloutRow]) -> String {
     use scoop_planner::RefusalCause;
     let mut out = String::from(
@@ -515,7 +516,7 @@ pub fn attempts_csv(rows: &[RolloutRow]) -> String {
     for cause in RefusalCause::ALL {
         out.push_str(&format!(",refused_{}", cause.name()));
     }
-    out.push('\n');
+    out.push_str(",reason\n");
     let number = |v: f64| {
         if v.is_finite() {
             format!("{v:.2}")
@@ -553,7 +554,7 @@ pub fn attempts_csv(rows: &[RolloutRow]) -> String {
                     out.push_str(&counts.get(cause).to_string());
                 }
             }
-            out.push('\n');
+            out.push_str(&format!(",\"{}\"\n", a.reason.replace('"', "\"\"")));
         }
     }
     out
@@ -648,7 +649,10 @@ mod tests {
                 predicted_std_cm3: if mean.is_nan() { f64::NAN } else { 9.5 },
                 volume_cm3: volume,
                 status,
-                reason: String::new(),
+                reason: match status {
+                    ScoopStatus::Jammed => "force 61 N exceeded the \"60 N\" limit, hard".into(),
+                    _ => String::new(),
+                },
             }
         };
         let mut kcmd = row("kcmd", 2, true);
@@ -681,22 +685,22 @@ mod tests {
         assert_eq!(lines.len(), 4, "{csv}");
         assert!(lines[0].starts_with("method,seed,terrain,attempt,grid_index,"));
         assert!(
-            lines[0].ends_with(",status,refused_scoop_below_floor,refused_scoop_outside_tray,refused_arm_near_wall,refused_arm_near_floor,refused_unreachable,refused_outside_workspace,refused_route,refused_same_path"),
+            lines[0].ends_with(",status,refused_scoop_below_floor,refused_scoop_outside_tray,refused_arm_near_wall,refused_arm_near_floor,refused_unreachable,refused_outside_workspace,refused_route,refused_same_path,reason"),
             "{}",
             lines[0]
         );
         assert_eq!(
             lines[1],
-            "kcmd,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,1,120.00,9.50,0.00,Jammed,0,0,0,0,0,0,0,0"
+            "kcmd,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,1,120.00,9.50,0.00,Jammed,0,0,0,0,0,0,0,0,\"force 61 N exceeded the \"\"60 N\"\" limit, hard\""
         );
         assert_eq!(
             lines[2],
-            "kcmd,0,t,2,102,0.4000,0.3000,0.7854,0.0700,hard,37,80.25,9.50,99.50,Succeeded,20,0,0,0,0,0,0,16"
+            "kcmd,0,t,2,102,0.4000,0.3000,0.7854,0.0700,hard,37,80.25,9.50,99.50,Succeeded,20,0,0,0,0,0,0,16,\"\""
         );
         // No model: no prediction, not NaN (and no checks recorded here).
         assert_eq!(
             lines[3],
-            "random,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,,,,12.00,Succeeded,,,,,,,,"
+            "random,0,t,1,101,0.4000,0.3000,0.7854,0.0700,hard,,,,12.00,Succeeded,,,,,,,,,\"\""
         );
     }
 
