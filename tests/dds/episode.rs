@@ -348,10 +348,7 @@ async fn an_episode_over_the_six_nodes_reaches_b_and_matches_the_in_process_pipe
     let pairs = &view["frame_pairs"];
     for pair in [["world", "tray"], ["tray", "base_link"]] {
         assert!(
-            pairs
-                .as_array()
-                .unwrap()
-                .contains(&serde_json::json!(pair)),
+            pairs.as_array().unwrap().contains(&serde_json::json!(pair)),
             "{pair:?} in the view's /tf: {pairs}"
         );
     }
