@@ -224,6 +224,8 @@ pub struct SplitPlatforms {
     pub owlat: PathBuf,
     /// The repository root the platforms' URDF paths are relative to.
     pub root: PathBuf,
+    /// The platforms' names (lab, OWLAT), read when they were first loaded.
+    names: [String; 2],
 }
 
 impl SplitPlatforms {
@@ -231,14 +233,16 @@ impl SplitPlatforms {
     /// URDFs relative to `root` (the repository's); both loaded once here,
     /// so a bad file is an error before any terrain is collected.
     pub fn new(config_dir: &Path, root: &Path) -> Result<Self, GenerateError> {
-        let platforms = Self {
+        let mut platforms = Self {
             lab: config_dir.join("platforms/uiuc_ur5e.yaml"),
             owlat: config_dir.join("platforms/owlat_wam.yaml"),
             root: root.to_path_buf(),
+            names: Default::default(),
         };
-        for split in [Split::Train, Split::Owlat] {
-            platforms.load(split)?;
-        }
+        platforms.names = [
+            platforms.load(Split::Train)?.config.name,
+            platforms.load(Split::Owlat)?.config.name,
+        ];
         Ok(platforms)
     }
 
@@ -250,6 +254,14 @@ impl SplitPlatforms {
         };
         scoop_controller::Platform::load(path, &self.root)
             .map_err(|e| GenerateError::Other(format!("{}: {e}", path.display())))
+    }
+
+    /// The name of the platform `split`'s scoops are planned by.
+    pub fn name(&self, split: Split) -> &str {
+        match split {
+            Split::Owlat => &self.names[1],
+            Split::Train | Split::Test => &self.names[0],
+        }
     }
 }
 
@@ -680,10 +692,6 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
                 )
             })
             .collect::<Result<Vec<_>, _>>()?;
-        let planner_name = match planner {
-            Some(p) => Some(p.load(split)?.config.name),
-            None => None,
-        };
         write_terrains(
             &options.out,
             &mut manifest,
@@ -692,7 +700,7 @@ pub fn generate(assets: &SimAssets, options: &GenerateOptions) -> Result<Manifes
             &datas,
             fresh,
             sampling,
-            planner_name.as_deref(),
+            planner.map(|p| p.name(split)),
         )?;
     }
     progress.finish_and_clear();
