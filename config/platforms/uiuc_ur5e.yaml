@@ -43,3 +43,6 @@ platform:
     # flange face, heel of the scoop's bottom, lip.
     scoop_links: [tool0, scoop_heel, scoop_tip]
     arm_radius: 0.05           # m: links as a tube this thick around their frames
+    # m more kept when a scoop's compliant path is planned (the command
+    # guard keeps arm_radius): room for the arm to yield to the soil.
+    planning_padding: 0.005

@@ -108,6 +108,34 @@ impl Platform {
         })
     }
 
+    /// A point of segment a-b below `top` and outside the footprint shrunk
+    /// by `margin`, if there is one: the part of the segment below `top` is
+    /// a segment too, and it stays inside the (convex) shrunk footprint
+    /// exactly when both its ends do.
+    fn below_wall_top_outside_interior(
+        &self,
+        a: &Point3<f64>,
+        b: &Point3<f64>,
+        top: f64,
+        margin: f64,
+    ) -> Option<Point3<f64>> {
+        let (below_a, below_b) = (a.z < top, b.z < top);
+        let (from, to) = match (below_a, below_b) {
+            (false, false) => return None,
+            (true, true) => (*a, *b),
+            _ => {
+                // Where the segment crosses `top`, nudged onto the lower side.
+                let s = (top - a.z) / (b.z - a.z);
+                let crossing = a + (b - a) * s;
+                let low = if below_a { *a } else { *b };
+                (low, crossing)
+            }
+        };
+        [from, to]
+            .into_iter()
+            .find(|p| !self.over_footprint(p, margin))
+    }
+
     fn over_footprint(&self, p: &Point3<f64>, margin: f64) -> bool {
         let [sx, sy, _] = self.config.tray.size;
         p.x > margin && p.x < sx - margin && p.y > margin && p.y < sy - margin
@@ -119,15 +147,34 @@ impl Platform {
     /// scoop's to touch; the wrist may dip to the surface as a deep scoop
     /// closes, as a handle does.)
     pub fn check_clearance(&self, body: &BodyPoints) -> Result<(), Clearance> {
+        self.check_clearance_padded(body, 0.0)
+    }
+
+    /// `check_clearance` with the arm's tube thickened by `padding` (m):
+    /// what a plan keeps, so the compliant track that strays from it
+    /// still passes the command guard (as MoveIt pads collision objects
+    /// for planning).
+    pub fn check_clearance_padded(&self, body: &BodyPoints, padding: f64) -> Result<(), Clearance> {
         let wall = self.config.tray.size[2];
         let c = self.config.tray.wall_clearance;
-        let radius = self.config.collision.arm_radius;
-        for p in &body.scoop {
-            let (x, y, z) = (p.x, p.y, p.z);
-            if p.z < wall + c && !self.over_footprint(p, c) {
+        let radius = self.config.collision.arm_radius + padding;
+        // The scoop's rules are checked on its segments exactly, not at the
+        // densified points alone: a blade edge passing a wall between two
+        // points is still refused.
+        let single = body.scoop.first().map(|p| [*p, *p]);
+        let segments = body
+            .scoop
+            .windows(2)
+            .map(|w| [w[0], w[1]])
+            .chain(single.filter(|_| body.scoop.len() == 1));
+        for [a, b] in segments {
+            if let Some(p) = self.below_wall_top_outside_interior(&a, &b, wall + c, c) {
+                let (x, y, z) = (p.x, p.y, p.z);
                 return Err(Clearance::ScoopOutsideInterior { x, y, z });
             }
+            let p = if a.z <= b.z { a } else { b };
             if p.z < 0.0 {
+                let (x, y, z) = (p.x, p.y, p.z);
                 return Err(Clearance::ScoopBelowFloor { x, y, z });
             }
         }
@@ -148,6 +195,23 @@ impl Platform {
             }
         }
         Ok(())
+    }
+
+    /// The arm's least distance to the tray (its walls, and its floor under
+    /// points over the footprint), from the tube's axis: the number the
+    /// arm radius and the planning padding are measured against.
+    pub fn arm_clearance(&self, body: &BodyPoints) -> f64 {
+        body.arm
+            .iter()
+            .map(|p| {
+                let wall = self.distance_to_walls(p);
+                if self.over_footprint(p, 0.0) {
+                    wall.min(p.z)
+                } else {
+                    wall
+                }
+            })
+            .fold(f64::INFINITY, f64::min)
     }
 }
 

@@ -88,10 +88,23 @@ impl Platform {
     }
 
     /// The checks on a configuration alone: joint limits, the scoop inside
-    /// the workspace box, arm and scoop clear of the tray. Planned moves
-    /// are checked with this before they start, so the guard does not stop
+    /// the workspace box, arm and scoop clear of the tray. Joint moves are
+    /// checked with this before they start, so the guard does not stop
     /// them halfway.
     pub fn guard_configuration(&self, q: &[f64]) -> Result<(), SafetyViolation> {
+        self.check_configuration(q, 0.0)
+    }
+
+    /// `guard_configuration` with the arm kept `collision.planning_padding`
+    /// further from the tray: the check of a scoop's compliant path. The
+    /// impedance controller lets the arm yield from its plan under the
+    /// soil's force, and a plan that grazes the guard's limit would be
+    /// stopped by the guard midway.
+    pub fn plan_configuration(&self, q: &[f64]) -> Result<(), SafetyViolation> {
+        self.check_configuration(q, self.config.collision.planning_padding)
+    }
+
+    fn check_configuration(&self, q: &[f64], padding: f64) -> Result<(), SafetyViolation> {
         let n = self.arm.dof();
         if q.len() != n || q.iter().any(|v| !v.is_finite()) {
             return Err(SafetyViolation::Malformed {
@@ -124,7 +137,7 @@ impl Platform {
                 });
             }
         }
-        self.check_clearance(&body)
+        self.check_clearance_padded(&body, padding)
             .map_err(SafetyViolation::Collision)
     }
 }

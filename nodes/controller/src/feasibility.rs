@@ -272,9 +272,10 @@ impl Platform {
             for c in 1..=SEGMENT_CHECKS {
                 let s = c as f64 / SEGMENT_CHECKS as f64;
                 let qi: Vec<f64> = from.iter().zip(&q).map(|(a, b)| a + (b - a) * s).collect();
-                // The command guard's own configuration checks, so a feasible
-                // path is one the guard will let through.
-                self.guard_configuration(&qi).map_err(|v| match v {
+                // The command guard's own configuration checks with the
+                // planning padding, so the guard lets a feasible path
+                // through even where the compliant track strays from it.
+                self.plan_configuration(&qi).map_err(|v| match v {
                     SafetyViolation::Collision(what) => Infeasible::TrayCollision {
                         waypoint,
                         phase,

@@ -119,6 +119,9 @@ pub struct CollisionConfig {
     pub scoop_links: Vec<String>,
     /// m: the arm's links as a tube of this radius around their frames' polyline.
     pub arm_radius: f64,
+    /// m added to the radius when a scoop's compliant path is planned
+    /// (not when commands are guarded): room for the arm to yield.
+    pub planning_padding: f64,
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -193,6 +196,13 @@ impl Validate for PlatformFile {
             p.collision.arm_radius,
             0.0,
             0.5,
+        )?;
+        check_range(
+            s,
+            "platform.collision.planning_padding",
+            p.collision.planning_padding,
+            0.0,
+            0.2,
         )?;
         if p.home.iter().any(|v| !v.is_finite()) {
             return Err(ConfigError::invalid(

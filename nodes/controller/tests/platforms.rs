@@ -103,13 +103,12 @@ fn clearance_refuses_an_arm_in_a_wall_and_a_scoop_under_the_floor() {
     );
     // A wrist 3 cm from the top of the y = 0 wall (radius 5 cm).
     let low_arm = vec![Point3::new(0.45, -0.1, 0.4), Point3::new(0.45, 0.0, 0.23)];
-    let err = platform
-        .check_clearance(&BodyPoints {
-            scoop: inside.clone(),
-            arm: low_arm,
-        })
-        .unwrap_err()
-        .to_string();
+    let low = BodyPoints {
+        scoop: inside.clone(),
+        arm: low_arm,
+    };
+    assert!((platform.arm_clearance(&low) - 0.03).abs() < 1e-12);
+    let err = platform.check_clearance(&low).unwrap_err().to_string();
     assert!(
         err.contains("arm point (0.450, 0.000, 0.230)") && err.contains("0.030 m from a tray wall"),
         "{err}"
@@ -137,11 +136,26 @@ fn clearance_refuses_an_arm_in_a_wall_and_a_scoop_under_the_floor() {
     let err = platform
         .check_clearance(&BodyPoints {
             scoop: vec![Point3::new(0.95, 0.3, 0.1)],
-            arm: high_arm,
+            arm: high_arm.clone(),
         })
         .unwrap_err()
         .to_string();
     assert!(err.contains("outside the tray interior"), "{err}");
+    // A blade edge from inside the tray over the y = 0 wall's top, both
+    // ends allowed: the segment between them passes through the wall.
+    let err = platform
+        .check_clearance(&BodyPoints {
+            scoop: vec![
+                Point3::new(0.45, 0.02, 0.15),
+                Point3::new(0.45, -0.10, 0.27),
+            ],
+            arm: high_arm.clone(),
+        })
+        .unwrap_err();
+    assert!(
+        matches!(err, Clearance::ScoopOutsideInterior { y, .. } if (y + 0.04).abs() < 1e-9),
+        "{err}"
+    );
     // The corner of the walls: distance to the nearest wall edge.
     assert!((platform.distance_to_walls(&Point3::new(-0.03, -0.04, 0.1)) - 0.05).abs() < 1e-12);
     assert!((platform.distance_to_walls(&Point3::new(0.45, 0.3, 0.2)) - 0.3).abs() < 1e-12);
@@ -276,4 +290,55 @@ fn paths_refused_before_ik_are_exactly_those_the_full_check_refuses() {
             "{file}: {refused_early} paths refused before IK"
         );
     }
+}
+
+#[test]
+fn a_plan_keeps_the_planning_padding_that_the_command_guard_does_not_ask() {
+    use scoop_controller::collision::Clearance;
+    let (grid, config) = paper_grid();
+    let mut platform = ur5e();
+    platform.config.collision.planning_padding = 0.0;
+    let ik = IkParams::for_feasibility();
+    let radius = platform.config.collision.arm_radius;
+    // The feasible action whose path brings the arm closest to the tray.
+    let (action, path, least) = (0..grid.len())
+        .step_by(97)
+        .filter_map(|i| grid.action(i))
+        .filter_map(|a| {
+            let path = platform
+                .check_action(&a, common::SURFACE, &config.trajectory, &ik)
+                .ok()?;
+            let least = path
+                .waypoints
+                .iter()
+                .map(|q| platform.arm_clearance(&platform.body_points(q).unwrap()))
+                .fold(f64::INFINITY, f64::min);
+            Some((a, path, least))
+        })
+        .min_by(|a, b| a.2.total_cmp(&b.2))
+        .expect("a feasible action");
+    assert!(least >= radius && least < radius + 0.1, "{least}");
+    // Pad beyond that clearance: the plan is refused for the arm, naming
+    // the padded radius, while the guard still lets each configuration of
+    // the old path through.
+    let padding = least - radius + 0.005;
+    platform.config.collision.planning_padding = padding;
+    let err = platform
+        .check_action(&action, common::SURFACE, &config.trajectory, &ik)
+        .unwrap_err();
+    match &err {
+        Infeasible::TrayCollision {
+            what:
+                Clearance::ArmNearWall { radius: r, .. } | Clearance::ArmNearFloor { radius: r, .. },
+            ..
+        } => assert!((r - (radius + padding)).abs() < 1e-12, "{err}"),
+        other => panic!("refused for another reason: {other}"),
+    }
+    for q in &path.waypoints {
+        assert_eq!(platform.guard_configuration(q), Ok(()));
+    }
+    assert!(path
+        .waypoints
+        .iter()
+        .any(|q| platform.plan_configuration(q).is_err()));
 }

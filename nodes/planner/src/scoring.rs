@@ -633,10 +633,12 @@ mod tests {
             )
             .unwrap()
         };
-        let planned = plan(&s);
-        assert!((planned.surface_z - 0.1).abs() < 1e-6);
+        let unranked = plan(&s);
+        assert!((unranked.surface_z - 0.1).abs() < 1e-6);
         // Scores fall with the index: what was passed over is exactly 0..index.
-        assert_eq!(planned.index, planned.rejected.len());
+        assert_eq!(unranked.index, unranked.rejected.len());
+        let unranked_same_path = RefusalCounts::of(unranked.rejected.iter().map(|(_, r)| r))
+            .get(RefusalCause::SamePath) as usize;
         // Ranked first, the actions of three patches the arm cannot scoop:
         // each of their paths is planned once, whatever its stiffness.
         let per_patch = g.actions_per_patch();
@@ -659,8 +661,13 @@ mod tests {
         let planned = plan(&ranked_first);
         let levels = g.stiffness.len();
         let paths = 3 * per_patch / levels;
-        assert_eq!(planned.rejected.len(), 3 * per_patch);
-        assert_eq!(planned.checks, paths + 1);
+        // Then what the unranked grid passed over before its first plan.
+        assert_eq!(planned.index, unranked.index);
+        assert_eq!(
+            planned.rejected.len(),
+            3 * per_patch + unranked.rejected.len()
+        );
+        assert_eq!(planned.checks, paths + unranked.checks);
         for (i, why) in &planned.rejected {
             if i % levels != 0 {
                 assert_eq!(
@@ -676,14 +683,12 @@ mod tests {
         }
         let counts = RefusalCounts::of(planned.rejected.iter().map(|(_, r)| r));
         assert_eq!(counts.total() as usize, planned.rejected.len());
-        assert_eq!(
-            counts.get(RefusalCause::SamePath) as usize,
-            3 * per_patch - paths
-        );
+        let same_path = 3 * per_patch - paths + unranked_same_path;
+        assert_eq!(counts.get(RefusalCause::SamePath) as usize, same_path);
         assert!(
             counts
                 .to_string()
-                .contains(&format!("{} same_path", 3 * per_patch - paths)),
+                .contains(&format!("{same_path} same_path")),
             "{counts}"
         );
         assert_eq!(RefusalCounts::default().to_string(), "none");

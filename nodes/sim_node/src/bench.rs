@@ -13,7 +13,9 @@ use std::time::Instant;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use scoop_controller::kinematics::IkParams;
 use scoop_controller::Platform;
+use scoop_core::toolpath::Phase;
 use scoop_core::{ActionGrid, ScoopTrajectoryParams};
 use scoop_msgs::builtin_interfaces::Time;
 use scoop_sim::tool_contact::{ToolContact, ToolContactParams};
@@ -39,6 +41,13 @@ pub struct SimNodeTimings {
     /// s per scoop-camera image at the measurement pose, sorted.
     pub scoop_views: Vec<f64>,
     pub camera_rate_hz: f64,
+    /// m per scoop: the arm's least clearance from the tray (walls, floor)
+    /// over the soil-contact part of its plan, less that over the steps it
+    /// was in the soil, sorted. What the compliant track took from the
+    /// plan's margin: the planning padding must cover it.
+    pub clearance_lost: Vec<f64>,
+    /// m: the platform's `collision.planning_padding`.
+    pub planning_padding: f64,
 }
 
 fn quantile(sorted: &[f64], q: f64) -> f64 {
@@ -88,6 +97,8 @@ pub fn time_sim_node(
         frames: Vec::new(),
         scoop_views: Vec::new(),
         camera_rate_hz: params.camera_rate_hz,
+        clearance_lost: Vec::new(),
+        planning_padding: platform.config.collision.planning_padding,
     };
     let mut tries = 0;
     while t.scoops < scoops && tries < 100 * scoops.max(1) {
@@ -100,6 +111,9 @@ pub fn time_sim_node(
             continue;
         };
         robot.contact.gains = action.gains;
+        let planned_clearance =
+            planned_contact_clearance(platform, &action, surface, trajectory, robot.arm.joints());
+        let mut executed_clearance = f64::INFINITY;
         let mut next_frame = 0.0;
         let run = in_process::execute(
             platform,
@@ -115,6 +129,9 @@ pub fn time_sim_node(
                 t.steps.push(step);
                 if robot.contact.in_soil() {
                     t.steps_in_soil.push(step);
+                    if let Ok(body) = platform.body_points(&state.joints) {
+                        executed_clearance = executed_clearance.min(platform.arm_clearance(&body));
+                    }
                 }
                 if now + 1e-9 >= next_frame {
                     next_frame += camera_period;
@@ -140,8 +157,16 @@ pub fn time_sim_node(
         );
         t.simulated += run.seconds;
         t.scoops += 1;
+        if let Some(planned) = planned_clearance.filter(|_| executed_clearance.is_finite()) {
+            log::debug!(
+                "action {action:?}: arm clearance {planned:.4} m planned, {executed_clearance:.4} m in the soil, ended {:?}",
+                run.result.outcome
+            );
+            t.clearance_lost.push(planned - executed_clearance);
+        }
     }
     for v in [
+        &mut t.clearance_lost,
         &mut t.steps,
         &mut t.steps_in_soil,
         &mut t.frames,
@@ -150,6 +175,36 @@ pub fn time_sim_node(
         v.sort_by(f64::total_cmp);
     }
     t
+}
+
+/// The arm's least clearance from the tray over the densified path's
+/// points that touch the soil (penetrate to lift), solved from the arm's
+/// joints `start` first, as the controller will solve the scoop.
+fn planned_contact_clearance(
+    platform: &Platform,
+    action: &scoop_core::Action,
+    surface: f64,
+    trajectory: &ScoopTrajectoryParams,
+    start: &[f64],
+) -> Option<f64> {
+    let targets = platform.path_targets(action, surface, trajectory);
+    let start = start.to_vec();
+    let seeds = std::iter::once(&start).chain(platform.ik_seeds());
+    let path = platform
+        .solve_targets(&targets, seeds, &IkParams::for_feasibility())
+        .ok()?;
+    path.waypoints
+        .iter()
+        .zip(&path.phases)
+        .filter(|(_, phase)| {
+            matches!(
+                phase,
+                Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift
+            )
+        })
+        .filter_map(|(q, _)| platform.body_points(q).ok())
+        .map(|body| platform.arm_clearance(&body))
+        .reduce(f64::min)
 }
 
 /// The report.
@@ -193,6 +248,17 @@ pub fn markdown(t: &SimNodeTimings) -> String {
         s,
         "\n{:.1} s simulated. Achievable real-time factor: **{with_camera:.1}x** with the camera at {} Hz, {without:.1}x without it.",
         t.simulated, t.camera_rate_hz
+    );
+    let mm = |q| quantile(&t.clearance_lost, q) * 1e3;
+    let _ = writeln!(
+        s,
+        "\nClearance the compliant track took from the plan (the arm's least distance to the tray's walls and floor over the plan's soil-contact waypoints, less that over the steps in the soil; {} scoops): median {:.2} mm, p90 {:.2} mm, p99 {:.2} mm, max {:.2} mm. The platform's `collision.planning_padding` is {:.1} mm.",
+        t.clearance_lost.len(),
+        mm(0.5),
+        mm(0.9),
+        mm(0.99),
+        mm(1.0),
+        t.planning_padding * 1e3
     );
     s
 }
