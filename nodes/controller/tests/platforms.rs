@@ -13,7 +13,7 @@ use common::{paper_grid, repo_root as root, shipped_platform, ur5e};
 #[test]
 fn every_grid_action_gets_a_verdict_and_most_are_feasible_on_both_arms() {
     let (grid, config) = paper_grid();
-    // Seen: UR5e 96.3 %, WAM 93.4 % (reports/reachability_*.md).
+    // Seen: UR5e 94.9 %, WAM 93.1 % (reports/reachability_*.md).
     for (file, least) in common::ARMS.into_iter().zip([0.9, 0.85]) {
         let platform = shipped_platform(file);
         let r = grid_reachability(

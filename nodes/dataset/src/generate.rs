@@ -266,7 +266,11 @@ impl SplitPlatforms {
 }
 
 /// Most draws for one scoop before a terrain is given up as unplannable.
-pub const MAX_DRAWS_PER_SCOOP: usize = 200;
+/// The paper draws "until planning is successful"; this only bounds a
+/// terrain that has nothing plannable left. A training terrain dug by 90
+/// scoops can refuse most draws (seen: 200 in a row on a Partition
+/// terrain, the fill under the blade too thin), so the bound is generous.
+pub const MAX_DRAWS_PER_SCOOP: usize = 2000;
 
 /// Whether `platform`'s planner accepts the scoop's path from the start
 /// height `map` gives it.
