@@ -161,12 +161,12 @@ impl Platform {
         // The scoop's rules are checked on its segments exactly, not at the
         // densified points alone: a blade edge passing a wall between two
         // points is still refused.
-        let single = body.scoop.first().map(|p| [*p, *p]);
-        let segments = body
-            .scoop
-            .windows(2)
-            .map(|w| [w[0], w[1]])
-            .chain(single.filter(|_| body.scoop.len() == 1));
+        // (A scoop of one point is the segment from it to itself.)
+        let lone = match body.scoop.as_slice() {
+            [p] => Some([*p, *p]),
+            _ => None,
+        };
+        let segments = body.scoop.windows(2).map(|w| [w[0], w[1]]).chain(lone);
         for [a, b] in segments {
             if let Some(p) = self.below_wall_top_outside_interior(&a, &b, wall + c, c) {
                 let (x, y, z) = (p.x, p.y, p.z);

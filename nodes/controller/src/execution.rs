@@ -481,10 +481,7 @@ impl<'p> ScoopExecution<'p> {
             }
             Stage::Track => {
                 let (reference, phase, done) = self.reference(t);
-                if matches!(
-                    phase,
-                    Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift
-                ) {
+                if phase.in_soil() {
                     // Trailing along the drag, as the simulator judges a
                     // stall: the yield the impedance is for (up, out of
                     // dense soil; soft far more than hard) is not a jam.

@@ -34,6 +34,16 @@ impl Phase {
     pub fn code(self) -> u8 {
         self as u8
     }
+
+    /// The phases in which the blade is meant to be in the soil, from its
+    /// entry to its lift out: where the physics acts, the controller
+    /// judges a jam and the arm yields to the soil.
+    pub fn in_soil(self) -> bool {
+        matches!(
+            self,
+            Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift
+        )
+    }
 }
 
 /// One reference pose of the scoop tip.

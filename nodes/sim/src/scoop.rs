@@ -202,10 +202,7 @@ impl<'a> ScoopExecutor<'a> {
         'segments: for seg in path.windows(2) {
             let (a, b) = (&seg[0], &seg[1]);
             let phase = b.phase;
-            if !matches!(
-                phase,
-                Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift
-            ) {
+            if !phase.in_soil() {
                 continue;
             }
             let delta = b.position - a.position;

@@ -15,7 +15,6 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use scoop_controller::kinematics::IkParams;
 use scoop_controller::Platform;
-use scoop_core::toolpath::Phase;
 use scoop_core::{ActionGrid, ScoopTrajectoryParams};
 use scoop_msgs::builtin_interfaces::Time;
 use scoop_sim::tool_contact::{ToolContact, ToolContactParams};
@@ -196,12 +195,7 @@ fn planned_contact_clearance(
     path.waypoints
         .iter()
         .zip(&path.phases)
-        .filter(|(_, phase)| {
-            matches!(
-                phase,
-                Phase::Penetrate | Phase::Drag | Phase::Close | Phase::Lift
-            )
-        })
+        .filter(|(_, phase)| phase.in_soil())
         .filter_map(|(q, _)| platform.body_points(q).ok())
         .map(|body| platform.arm_clearance(&body))
         .reduce(f64::min)
