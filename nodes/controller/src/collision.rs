@@ -50,13 +50,70 @@ fn densify(vertices: &[Point3<f64>]) -> Vec<Point3<f64>> {
         out.push(*first);
     }
     for w in vertices.windows(2) {
-        let n = ((w[1] - w[0]).norm() / POINT_SPACING).ceil().max(1.0) as usize;
+        // The length to the nanometre first: a rigid link's length comes
+        // out of the kinematics a few ulps apart from one configuration to
+        // the next, and a link a whole number of spacings long must not
+        // gain a point at some of them (a joint move is checked point by
+        // point across configurations).
+        let length = ((w[1] - w[0]).norm() * 1e9).round() / 1e9;
+        let n = (length / POINT_SPACING).ceil().max(1.0) as usize;
         out.extend((1..=n).map(|k| w[0] + (w[1] - w[0]) * (k as f64 / n as f64)));
     }
     out
 }
 
+/// Length along a polyline from its first vertex to each vertex.
+fn along(vertices: &[Point3<f64>]) -> Vec<f64> {
+    let mut total = 0.0;
+    let mut out = Vec::with_capacity(vertices.len());
+    for (i, v) in vertices.iter().enumerate() {
+        if i > 0 {
+            total += (v - vertices[i - 1]).norm();
+        }
+        out.push(total);
+    }
+    out
+}
+
 impl Platform {
+    /// For every point of the body (the scoop's, then the arm's, as
+    /// `clearance_slack`) and every joint, a bound on how fast the point
+    /// moves as that joint turns (m/rad), the same at every configuration:
+    /// the length of the body's polyline from the joint's axis to the
+    /// point, and 0 for points the joint does not carry. (The polyline's
+    /// segments are rigid links, so that length never changes, and it is
+    /// no shorter than the point's distance to the axis.) Over a straight
+    /// joint move `dq` a point travels at most `sum_j |dq_j| * lever_j`.
+    pub fn joint_lever_arms(&self, q: &[f64]) -> Result<Vec<Vec<f64>>, KinematicsError> {
+        let body = self.body_points(q)?;
+        let poses = self.arm.link_poses(q)?;
+        let arm_vertices: Vec<Point3<f64>> =
+            std::iter::once(self.tray_from_base.translation.vector)
+                .chain(
+                    self.arm_links
+                        .iter()
+                        .map(|i| (self.tray_from_base * poses[*i]).translation.vector),
+                )
+                .map(Point3::from)
+                .collect();
+        // Where each joint's axis meets the arm polyline, as a length
+        // along it (vertex 0 is the base, vertex i + 1 link i's frame).
+        let vertex_length = along(&arm_vertices);
+        let joint_at: Vec<f64> = self
+            .arm
+            .joint_links()
+            .iter()
+            .map(|&link| vertex_length[link + 1])
+            .collect();
+        let arm_length = along(&body.arm);
+        let reach = arm_length.last().copied().unwrap_or(0.0);
+        let scoop_length = along(&body.scoop).into_iter().map(|s| s + reach);
+        Ok(scoop_length
+            .chain(arm_length.iter().copied())
+            .map(|s| joint_at.iter().map(|j| (s - j).max(0.0)).collect())
+            .collect())
+    }
+
     /// Where the arm and the scoop are at `q`, in the tray frame.
     pub fn body_points(&self, q: &[f64]) -> Result<BodyPoints, KinematicsError> {
         let poses = self.arm.link_poses(q)?;
@@ -212,6 +269,42 @@ impl Platform {
                 }
             })
             .fold(f64::INFINITY, f64::min)
+    }
+
+    /// How far each point of `body` (the scoop's, then the arm's) can move,
+    /// in any direction, before it breaks a clearance rule (m; negative
+    /// where one is broken). Each is a 1-Lipschitz function of the point:
+    /// a point that moves a distance `d` changes its slack by at most `d`,
+    /// which is what lets a joint move be checked between samples (see
+    /// `Platform::check_joint_move`). For the scoop: above the floor, and
+    /// inside the interior (shrunk by the wall clearance) or above the
+    /// walls' top and its clearance; for the arm, its tube clear of the
+    /// walls and of the floor over the footprint.
+    pub fn clearance_slack(&self, body: &BodyPoints) -> Vec<f64> {
+        let [sx, sy, wall] = self.config.tray.size;
+        let c = self.config.tray.wall_clearance;
+        let radius = self.config.collision.arm_radius;
+        let scoop = body.scoop.iter().map(|p| {
+            let inside = (p.x - c).min(sx - c - p.x).min(p.y - c).min(sy - c - p.y);
+            let interior_or_above = inside.max(p.z - (wall + c));
+            interior_or_above.min(p.z)
+        });
+        // The arm's: clear of the walls, and of the floor's keep-out (the
+        // footprint up to the radius), as a signed distance to that box.
+        let floor = |p: &Point3<f64>| {
+            let out = |v: f64, len: f64| (-v).max(v - len).max(0.0);
+            let (ax, ay, az) = (out(p.x, sx), out(p.y, sy), (p.z - radius).max(0.0));
+            if ax > 0.0 || ay > 0.0 || az > 0.0 {
+                (ax * ax + ay * ay + az * az).sqrt()
+            } else {
+                -(p.x.min(sx - p.x).min(p.y).min(sy - p.y).min(radius - p.z))
+            }
+        };
+        let arm = body
+            .arm
+            .iter()
+            .map(|p| (self.distance_to_walls(p) - radius).min(floor(p)));
+        scoop.chain(arm).collect()
     }
 }
 

@@ -13,6 +13,7 @@ use nalgebra::{Isometry3, UnitQuaternion, Vector3};
 use scoop_core::impedance::ImpedanceError;
 use scoop_core::{AdmittanceParams, AdmittanceState, ImpedanceGains};
 
+use crate::collision::BodyPoints;
 use crate::kinematics::IkParams;
 use crate::platform::Platform;
 
@@ -102,6 +103,18 @@ impl Platform {
     /// stopped by the guard midway.
     pub fn plan_configuration(&self, q: &[f64]) -> Result<(), SafetyViolation> {
         self.check_configuration(q, self.config.collision.planning_padding)
+    }
+
+    /// Per point of `body` (the scoop's, then the arm's, as
+    /// `clearance_slack`), how far it can move before the guard's
+    /// workspace or clearance rules refuse the configuration (m).
+    pub fn guard_slack(&self, body: &BodyPoints) -> Vec<f64> {
+        let workspace = &self.config.safety.workspace;
+        let mut slack = self.clearance_slack(body);
+        for (s, p) in slack.iter_mut().zip(&body.scoop) {
+            *s = s.min(workspace.slack(p));
+        }
+        slack
     }
 
     fn check_configuration(&self, q: &[f64], padding: f64) -> Result<(), SafetyViolation> {

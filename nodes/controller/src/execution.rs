@@ -9,7 +9,7 @@
 //! time under impedance control) -> measure (joint-space to the platform's
 //! measurement pose) -> settle (wait for the arm to arrive).
 
-use nalgebra::{Isometry3, Vector3};
+use nalgebra::{Isometry3, Point3, Vector3};
 use scoop_core::{AdmittanceParams, ImpedanceGains, Phase, ScoopStatus};
 
 use crate::control::{ControlError, ImpedanceController, SafetyMonitor};
@@ -147,6 +147,10 @@ const SMOOTHSTEP_PEAK: f64 = 1.5;
 /// Joint-space samples per radian of the largest joint motion when a
 /// transfer is checked for clearance.
 const TRANSFER_CHECKS_PER_RAD: f64 = 10.0;
+/// Halvings of a stretch between two samples of a joint move before a
+/// move that grazes the guard's limits is refused (down to about
+/// 0.1 / 2^12 rad, 25 um of travel per metre of reach).
+const MOVE_HALVINGS: u32 = 12;
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Stage {
@@ -801,14 +805,81 @@ impl Platform {
     }
 
     /// A straight joint-space move from `from` to `to` passes the command
-    /// guard's configuration checks (limits, workspace, clearance) at every
-    /// sample.
+    /// guard's configuration checks (limits, workspace, clearance) all
+    /// along it, not only at its samples: the guard checks every command
+    /// the move is streamed as, wherever those fall. A point of the body
+    /// whose slack (how far it can move before a rule fails, 1-Lipschitz)
+    /// is `sa` and `sb` at two checked configurations, and which travels
+    /// at most `d` between them (`Platform::joint_lever_arms`), keeps a
+    /// slack of at least `(sa + sb - d) / 2` all the way, so the stretch
+    /// is safe when `sa + sb >= d`; where that fails it is halved and the
+    /// configuration halfway checked, as conservative advancement does in
+    /// continuous collision checking. A move that grazes a limit so
+    /// closely that `MOVE_HALVINGS` halvings do not settle it is refused.
+    /// (The body is its points, as the guard checks it.)
     pub fn check_joint_move(&self, from: &[f64], to: &[f64]) -> Result<(), String> {
-        for q in joint_samples(from, to) {
-            self.guard_configuration(&q).map_err(|e| e.to_string())?;
-        }
-        Ok(())
+        let checked: Vec<CheckedConfiguration> = joint_samples(from, to)
+            .map(|q| self.checked_configuration(q))
+            .collect::<Result<_, _>>()?;
+        let levers = self.joint_lever_arms(from).map_err(|e| e.to_string())?;
+        checked
+            .windows(2)
+            .try_for_each(|w| self.check_between(&levers, &w[0], &w[1], MOVE_HALVINGS))
     }
+
+    fn checked_configuration(&self, q: Vec<f64>) -> Result<CheckedConfiguration, String> {
+        self.guard_configuration(&q).map_err(|e| e.to_string())?;
+        let body = self.body_points(&q).map_err(|e| e.to_string())?;
+        let slack = self.guard_slack(&body);
+        let points = body.scoop.into_iter().chain(body.arm).collect();
+        Ok(CheckedConfiguration { q, points, slack })
+    }
+
+    fn check_between(
+        &self,
+        levers: &[Vec<f64>],
+        a: &CheckedConfiguration,
+        b: &CheckedConfiguration,
+        halvings: u32,
+    ) -> Result<(), String> {
+        debug_assert_eq!(a.points.len(), levers.len());
+        let dq: Vec<f64> = a.q.iter().zip(&b.q).map(|(x, y)| (x - y).abs()).collect();
+        let tight = a
+            .points
+            .iter()
+            .zip(levers)
+            .zip(a.slack.iter().zip(&b.slack))
+            .find(|((_, lever), (sa, sb))| {
+                let travel: f64 = lever.iter().zip(&dq).map(|(l, d)| l * d).sum();
+                *sa + *sb < travel
+            });
+        // (The body has the same points at every configuration, in the
+        // same order: its polylines' segments are rigid links.)
+        let Some(((p, _), _)) = tight else {
+            return Ok(());
+        };
+        if halvings == 0 {
+            return Err(format!(
+                "the move grazes the guard's limits near ({:.3}, {:.3}, {:.3}) m between configurations {:.1e} rad apart",
+                p.x,
+                p.y,
+                p.z,
+                dq.iter().copied().fold(0.0, f64::max)
+            ));
+        }
+        let mid = a.q.iter().zip(&b.q).map(|(x, y)| 0.5 * (x + y)).collect();
+        let mid = self.checked_configuration(mid)?;
+        self.check_between(levers, a, &mid, halvings - 1)?;
+        self.check_between(levers, &mid, b, halvings - 1)
+    }
+}
+
+/// A configuration the guard passed, with its body's points (scoop, then
+/// arm) and their slack.
+struct CheckedConfiguration {
+    q: Vec<f64>,
+    points: Vec<Point3<f64>>,
+    slack: Vec<f64>,
 }
 
 /// Configurations along the straight joint move `from` -> `to`, both ends

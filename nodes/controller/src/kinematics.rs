@@ -94,6 +94,8 @@ pub struct ArmKinematics {
     limits: Vec<JointLimit>,
     /// The child link of every joint of the chain (fixed ones too), root first.
     links: Vec<String>,
+    /// Index into `links` of each moving joint's child link, in `q` order.
+    joint_links: Vec<usize>,
     /// The URDF's root link: the frame of `fk`.
     base_link: String,
 }
@@ -159,6 +161,12 @@ impl ArmKinematics {
                     .map_or_else(|| node.joint().name.clone(), |l| l.name.clone())
             })
             .collect();
+        let joint_links = serial
+            .iter()
+            .enumerate()
+            .filter(|(_, node)| node.joint().is_movable())
+            .map(|(i, _)| i)
+            .collect();
         let base_link = robot
             .links
             .iter()
@@ -173,6 +181,7 @@ impl ArmKinematics {
             names,
             limits,
             links,
+            joint_links,
             base_link,
         })
     }
@@ -221,6 +230,12 @@ impl ArmKinematics {
     /// The chain's links, root first: the order of [`Self::link_poses`].
     pub fn link_names(&self) -> &[String] {
         &self.links
+    }
+
+    /// For each joint, in `q` order, the index in [`Self::link_names`] of
+    /// the link it moves: that link's frame origin lies on the joint's axis.
+    pub fn joint_links(&self) -> &[usize] {
+        &self.joint_links
     }
 
     /// Pose of every link of the chain in the base frame, root first.

@@ -98,6 +98,14 @@ impl WorkspaceBox {
     pub fn contains(&self, p: &nalgebra::Point3<f64>) -> bool {
         (0..3).all(|i| p[i] >= self.min[i] && p[i] <= self.max[i])
     }
+
+    /// How far `p` can move in any direction and stay in the box (m;
+    /// negative outside): 1-Lipschitz in `p`, as the clearance slack.
+    pub fn slack(&self, p: &nalgebra::Point3<f64>) -> f64 {
+        (0..3)
+            .map(|i| (p[i] - self.min[i]).min(self.max[i] - p[i]))
+            .fold(f64::INFINITY, f64::min)
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Deserialize)]
@@ -308,6 +316,15 @@ impl Platform {
             .collect::<Result<Vec<usize>, _>>()?;
         if scoop_links.len() < 2 || scoop_links.windows(2).any(|w| w[0] >= w[1]) {
             return Err(bad("needs two or more links in chain order"));
+        }
+        // The scoop is checked as a tool rigid on its first link; a joint
+        // past it would also void the bound `check_joint_move` relies on.
+        if let Some(j) = arm.joint_links().iter().position(|&n| n > scoop_links[0]) {
+            return Err(bad(&format!(
+                "joint `{}` moves the scoop's links; every joint must come before `{}`",
+                arm.joint_names()[j],
+                links[0]
+            )));
         }
         let arm_links = (0..=scoop_links[0]).collect();
         let extra_seeds = seed_set(&arm, EXTRA_SEEDS);

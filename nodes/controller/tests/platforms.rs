@@ -241,6 +241,24 @@ fn bad_platform_files_name_the_field() {
         .expect("refused")
         .to_string();
     assert!(err.contains("chain order"), "{err}");
+    // A scoop that starts before the wrist's last joint would bend with it.
+    std::fs::write(
+        &path,
+        text.replace(
+            "scoop_links: [tool0, scoop_heel, scoop_tip]",
+            "scoop_links: [link_5, scoop_heel, scoop_tip]",
+        ),
+    )
+    .unwrap();
+    let err = Platform::load(&path, root())
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        err.contains("joint `wrist_3_joint` moves the scoop's links")
+            && err.contains("before `link_5`"),
+        "{err}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -259,3 +259,194 @@ fn the_guard_passes_no_unsafe_command_among_100k_random_ones_per_arm() {
         );
     }
 }
+
+#[test]
+fn the_guard_slack_says_how_far_a_point_is_from_breaking_a_rule() {
+    use scoop_controller::collision::BodyPoints;
+    let platform = common::ur5e();
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let draw = |rng: &mut ChaCha8Rng| {
+        Point3::new(
+            rng.random_range(-0.2..1.1),
+            rng.random_range(-0.6..0.8),
+            rng.random_range(-0.1..1.1),
+        )
+    };
+    // Far above the tray: a body part that breaks nothing.
+    let clear = Point3::new(0.45, 0.3, 0.6);
+    let (mut broken, mut kept) = (0, 0);
+    for _ in 0..20_000 {
+        let (p, step) = (draw(&mut rng), draw(&mut rng) - Point3::new(0.45, 0.1, 0.5));
+        let near = p + step * 0.02;
+        for scoop_point in [true, false] {
+            let body = |p: Point3<f64>| {
+                let (scoop, arm) = if scoop_point { (p, clear) } else { (clear, p) };
+                BodyPoints {
+                    scoop: vec![scoop],
+                    arm: vec![arm],
+                }
+            };
+            let slack = |p: Point3<f64>| {
+                let s = platform.guard_slack(&body(p));
+                s[if scoop_point { 0 } else { 1 }]
+            };
+            let guard_ok = |p: Point3<f64>| {
+                let b = body(p);
+                let in_box = platform.config.safety.workspace.contains(&b.scoop[0]);
+                in_box && platform.check_clearance(&b).is_ok()
+            };
+            let s = slack(p);
+            // Away from the boundary (where rounding decides), the slack's
+            // sign is the guard's verdict.
+            if s.abs() > 1e-9 {
+                assert_eq!(guard_ok(p), s > 0.0, "{p} (scoop {scoop_point}): slack {s}");
+                if s > 0.0 {
+                    kept += 1;
+                } else {
+                    broken += 1;
+                }
+            }
+            // And it moves no faster than the point.
+            let moved = (near - p).norm();
+            assert!(
+                (slack(near) - s).abs() <= moved + 1e-12,
+                "{p} -> {near}: slack {s} -> {}",
+                slack(near)
+            );
+        }
+    }
+    assert!(
+        broken > 5_000 && kept > 5_000,
+        "{broken} broken, {kept} kept"
+    );
+}
+
+/// The scoop's highest point over `n` configurations evenly along the
+/// joint move `a` -> `b`, ends included.
+fn highest_scoop_point(platform: &Platform, a: &[f64], b: &[f64], n: usize) -> f64 {
+    (0..=n)
+        .map(|k| {
+            let s = k as f64 / n as f64;
+            let q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + (y - x) * s).collect();
+            let body = platform.body_points(&q).unwrap();
+            body.scoop.iter().map(|p| p.z).fold(f64::MIN, f64::max)
+        })
+        .fold(f64::MIN, f64::max)
+}
+
+#[test]
+fn a_joint_move_is_checked_between_its_samples_too() {
+    let (grid, config) = common::paper_grid();
+    let mut platform = common::ur5e();
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let paths: Vec<_> = common::random_feasible_paths(&platform, &grid, &config, &mut rng)
+        .take(40)
+        .collect();
+    let home = platform.config.home.clone();
+    // The box's sides out of reach: only its top, and the tray, matter.
+    let workspace = &mut platform.config.safety.workspace;
+    workspace.min[0] = -5.0;
+    workspace.min[1] = -5.0;
+    workspace.max[0] = 5.0;
+    workspace.max[1] = 5.0;
+    // Moves from home to each scoop's first waypoint and between the
+    // scoops' waypoints: the workspace's top is lowered to between the
+    // scoop's highest point at the 10-per-radian samples the check used
+    // to stop at and its highest point along the move, where the move
+    // crests between samples. The samples alone pass it; the move does
+    // not, and the check must say so.
+    let (mut crests, mut passed, mut refused) = (0, 0, 0);
+    for (i, p) in paths.iter().enumerate() {
+        let a = if i % 2 == 0 {
+            &home
+        } else {
+            &paths[i - 1].waypoints[0]
+        };
+        let b = &p.waypoints[0];
+        let largest = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        let coarse = (largest * 10.0).ceil().max(1.0) as usize;
+        let sampled = highest_scoop_point(&platform, a, b, coarse);
+        let crest = highest_scoop_point(&platform, a, b, 4000);
+        platform.config.safety.workspace.max[2] = 5.0;
+        if crest - sampled > 2e-4 {
+            crests += 1;
+            platform.config.safety.workspace.max[2] = 0.5 * (sampled + crest);
+            assert!(
+                platform.check_joint_move(a, b).is_err(),
+                "move {i} crests at {crest:.4} m between samples at most {sampled:.4} m high"
+            );
+            platform.config.safety.workspace.max[2] = crest + 1e-4;
+        }
+        // With the top above the crest, or nothing near it, no refusal
+        // where nothing is broken (the tray's walls may still refuse).
+        match platform.check_joint_move(a, b) {
+            Ok(()) => {
+                passed += 1;
+                for k in 0..=2000 {
+                    let s = k as f64 / 2000.0;
+                    let q: Vec<f64> = a.iter().zip(b).map(|(x, y)| x + (y - x) * s).collect();
+                    if let Err(e) = platform.guard_configuration(&q) {
+                        panic!("move {i} passed the check but the guard refuses it at {s}: {e}");
+                    }
+                }
+            }
+            Err(e) => {
+                eprintln!("move {i}: {e}");
+                refused += 1
+            }
+        }
+    }
+    eprintln!("{crests} crests between samples; {passed} moves passed, {refused} refused");
+    assert!(crests >= 5, "only {crests} moves crest between samples");
+    assert!(passed >= 20, "{passed} passed, {refused} refused");
+}
+
+#[test]
+fn a_body_point_travels_no_further_than_its_lever_arms_allow() {
+    for platform in [common::ur5e(), common::shipped_platform("owlat_wam.yaml")] {
+        let mut rng = ChaCha8Rng::seed_from_u64(17);
+        let limits = platform.arm.limits().to_vec();
+        let mut ratios = Vec::new();
+        for _ in 0..60 {
+            let a: Vec<f64> = limits
+                .iter()
+                .map(|l| rng.random_range(l.lower.max(-3.0)..l.upper.min(3.0)))
+                .collect();
+            let dq: Vec<f64> = a.iter().map(|_| rng.random_range(-0.3..0.3)).collect();
+            let levers = platform.joint_lever_arms(&a).unwrap();
+            let points = |s: f64| {
+                let q: Vec<f64> = a.iter().zip(&dq).map(|(x, d)| x + d * s).collect();
+                let body = platform.body_points(&q).unwrap();
+                body.scoop.into_iter().chain(body.arm).collect::<Vec<_>>()
+            };
+            let n = 500;
+            let mut travel = vec![0.0; levers.len()];
+            let mut previous = points(0.0);
+            for k in 1..=n {
+                let now = points(k as f64 / n as f64);
+                for ((t, p), q) in travel.iter_mut().zip(&previous).zip(&now) {
+                    *t += (q - p).norm();
+                }
+                previous = now;
+            }
+            for (i, (t, lever)) in travel.iter().zip(&levers).enumerate() {
+                let bound: f64 = lever.iter().zip(&dq).map(|(l, d)| l * d.abs()).sum();
+                assert!(
+                    *t <= bound + 1e-9,
+                    "point {i} travels {t} m, bound {bound} m (levers {lever:?}, move {dq:?})"
+                );
+                if bound > 1e-3 {
+                    ratios.push(t / bound);
+                }
+            }
+        }
+        // A bound that is sound but loose makes every move crawl.
+        ratios.sort_by(f64::total_cmp);
+        let median = ratios[ratios.len() / 2];
+        assert!(median > 0.2, "median travel over bound {median}");
+    }
+}
