@@ -8,7 +8,7 @@
 use std::fmt::Write as _;
 use std::path::Path;
 
-use crate::rollouts::{write_figures, RolloutRow, Rollouts};
+use crate::rollouts::{attempts_csv, write_figures, RolloutRow, Rollouts};
 use crate::EvalError;
 
 /// One contender's scoops.
@@ -126,7 +126,10 @@ pub fn markdown(rows: &[RolloutRow], budget: u32) -> String {
     md
 }
 
-/// owlat.md, owlat.csv (one row per scoop) and the figures into `out`.
+/// owlat.md, owlat.csv (one row per scoop), owlat_attempts.csv (each
+/// scoop's action, prediction and outcome, as the rollouts'
+/// rollout_attempts.csv: which depths a method chooses on terrains it was
+/// not trained on) and the figures into `out`.
 pub fn write_reports(rollouts: &Rollouts, budget: u32, out: &Path) -> Result<String, EvalError> {
     std::fs::create_dir_all(out).map_err(|error| EvalError::Io {
         path: out.to_path_buf(),
@@ -149,6 +152,7 @@ pub fn write_reports(rollouts: &Rollouts, budget: u32, out: &Path) -> Result<Str
         }
     }
     crate::report::write(&out.join("owlat.csv"), &csv)?;
+    crate::report::write(&out.join("owlat_attempts.csv"), &attempts_csv(&rollouts.rows))?;
     Ok(md)
 }
 

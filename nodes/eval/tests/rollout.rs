@@ -252,6 +252,14 @@ fn owlat_terrains_from_a_recipe_spend_every_attempt_and_are_reported() {
     );
     let csv = std::fs::read_to_string(out.join("owlat.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 4, "{csv}");
+    // Each scoop's action beside its outcome: the depths chosen off the
+    // training terrains.
+    let attempts = std::fs::read_to_string(out.join("owlat_attempts.csv")).unwrap();
+    assert_eq!(attempts.lines().count(), 1 + 4, "{attempts}");
+    assert!(
+        attempts.starts_with("method,seed,terrain,attempt,grid_index,x_m,y_m,yaw_rad,depth_m"),
+        "{attempts}"
+    );
     // The figure keeps only the first attempt.
     assert_eq!(rollouts.figures.len(), 1);
     assert!(out
