@@ -196,64 +196,40 @@ fn bad_platform_files_name_the_field() {
     let dir = std::env::temp_dir().join(format!("scoop_platform_{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("p.yaml");
-    std::fs::write(
-        &path,
-        text.replace(
-            "home: [-0.896, -2.023, 2.035, 1.56, 1.571, -0.896]",
-            "home: [-0.896, -2.023, 2.035]",
-        ),
-    )
-    .unwrap();
-    let err = Platform::load(&path, root())
-        .err()
-        .expect("refused")
-        .to_string();
+    // The shipped file with one line changed: the load's error.
+    let refused = |from: &str, to: &str| {
+        std::fs::write(&path, text.replace(from, to)).unwrap();
+        Platform::load(&path, root())
+            .err()
+            .expect("refused")
+            .to_string()
+    };
+    let err = refused(
+        "home: [-0.896, -2.023, 2.035, 1.56, 1.571, -0.896]",
+        "home: [-0.896, -2.023, 2.035]",
+    );
     assert!(
         err.contains("platform.home") && err.contains('3') && err.contains('6'),
         "{err}"
     );
-    std::fs::write(
-        &path,
-        text.replace(
-            "scoop_links: [tool0, scoop_heel, scoop_tip]",
-            "scoop_links: [tool0, spoon_tip]",
-        ),
-    )
-    .unwrap();
-    let err = Platform::load(&path, root())
-        .err()
-        .expect("refused")
-        .to_string();
+    let err = refused(
+        "scoop_links: [tool0, scoop_heel, scoop_tip]",
+        "scoop_links: [tool0, spoon_tip]",
+    );
     assert!(
         err.contains("platform.collision.scoop_links") && err.contains("`spoon_tip` is not a link"),
         "{err}"
     );
-    std::fs::write(
-        &path,
-        text.replace(
-            "scoop_links: [tool0, scoop_heel, scoop_tip]",
-            "scoop_links: [scoop_tip, tool0]",
-        ),
-    )
-    .unwrap();
-    let err = Platform::load(&path, root())
-        .err()
-        .expect("refused")
-        .to_string();
+    let err = refused(
+        "scoop_links: [tool0, scoop_heel, scoop_tip]",
+        "scoop_links: [scoop_tip, tool0]",
+    );
     assert!(err.contains("chain order"), "{err}");
     // A scoop that starts before the wrist's last joint would bend with it.
-    std::fs::write(
-        &path,
-        text.replace(
-            "scoop_links: [tool0, scoop_heel, scoop_tip]",
-            "scoop_links: [link_5, scoop_heel, scoop_tip]",
-        ),
-    )
-    .unwrap();
-    let err = Platform::load(&path, root())
-        .err()
-        .expect("refused")
-        .to_string();
+    let err = refused(
+        "scoop_links: [tool0, scoop_heel, scoop_tip]",
+        "scoop_links: [link_5, scoop_heel, scoop_tip]",
+    );
     assert!(
         err.contains("joint `wrist_3_joint` moves the scoop's links")
             && err.contains("before `link_5`"),
