@@ -38,6 +38,10 @@ platform:
     # spot beside the arm.
     workspace: {min: [-0.05, -0.45, 0.0], max: [0.95, 0.65, 0.95]}
     force_limit: 100.0         # N: stop above this tool force
+    # rad: a joint this far past its limit (a compliant arm yields a
+    # little past one under the soil before its protective stop holds it)
+    # is planned from the limit, as MoveIt's start-state bounds fix does.
+    start_bounds_tolerance: 0.05
   collision:
     # The scoop as the polyline of these URDF links (urdf/make_urdf.py):
     # flange face, heel of the scoop's bottom, lip.

@@ -301,7 +301,7 @@ pub struct OwlatArgs {
     /// Checkpoints (the models trained on the UIUC terrains).
     #[arg(long, default_value = "models")]
     models: PathBuf,
-    /// Report folder (owlat.md, owlat.csv, rollout_trials/).
+    /// Report folder (owlat.md, owlat.csv, owlat_attempts.csv, rollout_trials/).
     #[arg(long, default_value = "reports/eval")]
     out: PathBuf,
     #[arg(long, default_value = "config")]

@@ -300,6 +300,7 @@ mod tests {
         let mut m = SafetyMonitor::new(&SafetyConfig {
             joint_state_timeout: 0.1,
             force_limit: 150.0,
+            start_bounds_tolerance: 0.05,
             workspace: crate::platform::WorkspaceBox {
                 min: [0.0; 3],
                 max: [1.0; 3],

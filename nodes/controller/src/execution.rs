@@ -199,17 +199,40 @@ struct Reference {
     gains: ImpedanceGains,
 }
 
-fn check_start(platform: &Platform, start: &[f64]) -> Result<(), ExecutionResult> {
-    let n = platform.arm.dof();
-    if start.len() != n
-        || start.iter().any(|v| !v.is_finite())
-        || !platform.arm.within_limits(start)
-    {
-        return Err(unreachable(format!(
-            "joint state {start:?} is not a valid {n}-joint configuration within limits"
-        )));
+fn check_start(platform: &Platform, start: &[f64]) -> Result<Vec<f64>, ExecutionResult> {
+    platform.start_state(start).map_err(unreachable)
+}
+
+impl Platform {
+    /// The configuration to plan from when the arm stands at `q`: `q`
+    /// itself within the joint limits; a joint past a limit by at most
+    /// `safety.start_bounds_tolerance` put on it (a compliant arm can
+    /// yield a little past a limit under the soil's force before its
+    /// protective stop holds it; MoveIt's start-state bounds fix does the
+    /// same); anything else refused with the joint, value and limit.
+    pub fn start_state(&self, q: &[f64]) -> Result<Vec<f64>, String> {
+        let n = self.arm.dof();
+        if q.len() != n || q.iter().any(|v| !v.is_finite()) {
+            return Err(format!(
+                "joint state {q:?} is not a valid {n}-joint configuration"
+            ));
+        }
+        let tolerance = self.config.safety.start_bounds_tolerance;
+        q.iter()
+            .zip(self.arm.limits())
+            .zip(self.arm.joint_names())
+            .map(|((v, l), name)| {
+                if *v < l.lower - tolerance || *v > l.upper + tolerance {
+                    Err(format!(
+                        "joint state {q:?}: {name} at {v:.4} rad is past its limits [{:.4}, {:.4}] by more than {tolerance} rad",
+                        l.lower, l.upper
+                    ))
+                } else {
+                    Ok(v.clamp(l.lower, l.upper))
+                }
+            })
+            .collect()
     }
-    Ok(())
 }
 
 impl<'p> ScoopExecution<'p> {
@@ -224,7 +247,7 @@ impl<'p> ScoopExecution<'p> {
         gains: ImpedanceGains,
         start: &[f64],
     ) -> Result<Self, ExecutionResult> {
-        check_start(platform, start)?;
+        let start = &check_start(platform, start)?;
         if poses.is_empty() || poses.len() != times.len() || poses.len() != phases.len() {
             return Err(unreachable("empty or inconsistent trajectory".into()));
         }
@@ -369,7 +392,7 @@ impl<'p> ScoopExecution<'p> {
         t: &TimedTrajectory,
         start: &[f64],
     ) -> Result<Self, ExecutionResult> {
-        check_start(platform, start)?;
+        let start = &check_start(platform, start)?;
         if t.joints.len() != t.poses.len() || t.poses.len() != t.times.len() || t.poses.is_empty() {
             return Err(unreachable("empty or inconsistent trajectory".into()));
         }

@@ -117,6 +117,9 @@ pub struct SafetyConfig {
     pub workspace: WorkspaceBox,
     /// N of tool force magnitude that stops the scoop.
     pub force_limit: f64,
+    /// rad a joint may stand past its limit and still be planned from (see
+    /// `Platform::start_state`).
+    pub start_bounds_tolerance: f64,
 }
 
 /// The simple geometry the clearance checks use (see `collision`).
@@ -197,6 +200,13 @@ impl Validate for PlatformFile {
             p.safety.force_limit,
             1.0,
             1e4,
+        )?;
+        check_range(
+            s,
+            "platform.safety.start_bounds_tolerance",
+            p.safety.start_bounds_tolerance,
+            0.0,
+            0.2,
         )?;
         check_range(
             s,

@@ -91,7 +91,9 @@ impl Platform {
             .zip(&poses)
             .map(|((_, waypoint, phase), pose)| (self.pose_target(pose), *waypoint, *phase))
             .collect();
-        let start = start.map(<[f64]>::to_vec);
+        // Seeded as the controller seeds it (`Platform::start_state`); a
+        // start it refuses is its to refuse.
+        let start = start.map(|q| self.start_state(q).unwrap_or_else(|_| q.to_vec()));
         let seeds = start.iter().chain(self.ik_seeds());
         let path = self.solve_targets(&targets, seeds, &IkParams::for_feasibility())?;
         let mut times = vec![0.0];

@@ -336,3 +336,46 @@ fn a_scoop_checked_from_its_planned_joints_is_the_one_the_controller_plans_from_
         "{both} of {compared} plannable"
     );
 }
+
+/// A compliant arm can yield a hair past a joint limit under the soil's
+/// force before its protective stop holds it there. The next scoop is
+/// planned from the limit (as MoveIt's start-state bounds fix does), not
+/// refused as a start outside the limits (the WAM's palm yaw stood 1.2
+/// mrad past its limit after jams on OWLAT terrains). Further past, the
+/// joint state is refused by name.
+#[test]
+fn an_arm_a_hair_past_a_joint_limit_is_planned_from_the_limit() {
+    let platform = common::shipped_platform("owlat_wam.yaml");
+    let config = ScoopConfig::paper_defaults();
+    let t = platform
+        .timed_trajectory(&action(HARD), SURFACE, &config.trajectory)
+        .unwrap();
+    let elbow = platform
+        .arm
+        .joint_names()
+        .iter()
+        .position(|n| n == "elbow_pitch_joint")
+        .unwrap();
+    let upper = platform.arm.limits()[elbow].upper;
+    let mut past = platform.config.home.clone();
+    past[elbow] = upper + 1e-3;
+    let admitted = platform.start_state(&past).unwrap();
+    assert_eq!(admitted[elbow], upper);
+    for (j, (a, p)) in admitted.iter().zip(&past).enumerate() {
+        if j != elbow {
+            assert_eq!(a, p, "joint {j}");
+        }
+    }
+    let exec = ScoopExecution::from_timed(&platform, &t, &past);
+    assert!(exec.is_ok(), "{:?}", exec.err().map(|e| e.reason));
+    past[elbow] = upper + 0.1;
+    let err = ScoopExecution::from_timed(&platform, &t, &past)
+        .err()
+        .expect("refused");
+    assert_eq!(err.outcome, ScoopStatus::Unreachable);
+    assert!(
+        err.reason.contains("elbow_pitch_joint") && err.reason.contains("past its limits"),
+        "{}",
+        err.reason
+    );
+}
