@@ -198,10 +198,19 @@ fn truth_of<'a>(
     since: u64,
     until: u64,
 ) -> Option<&'a ScoopTruth> {
-    let i = (0..truths.len()).find(|&i| {
-        let (t, tr) = &truths[i];
-        !taken[i] && *t > since && *t < until && tr.status == status
-    })?;
+    let open = |i: usize| !taken[i] && truths[i].0 > since && truths[i].0 < until;
+    let i = (0..truths.len())
+        .find(|&i| open(i) && truths[i].1.status == status)
+        // A jam the controller called (the tip lagging its reference)
+        // while the simulator's scoop ran on: the simulator reports that
+        // scoop, cut short, with its own verdict when the next goal
+        // starts. Left untaken, the next scoop of that verdict would take
+        // it for its own.
+        .or_else(|| {
+            (status == scoop_status::JAMMED)
+                .then(|| (0..truths.len()).find(|&i| open(i)))
+                .flatten()
+        })?;
     taken[i] = true;
     Some(&truths[i].1)
 }
@@ -455,5 +464,20 @@ mod tests {
         assert_eq!(next(OK, 30, 35), None);
         assert_eq!(next(OK, 30, u64::MAX), Some(4.0));
         assert_eq!(next(OK, 0, u64::MAX), None, "each truth is taken once");
+    }
+
+    #[test]
+    fn a_jam_the_controller_called_takes_the_simulators_cut_short_scoop() {
+        const OK: u8 = scoop_status::SUCCEEDED;
+        // Results at 10 (jammed: the tip lagged), 20 (succeeded). The
+        // simulator's first scoop ran on until the second goal began, at
+        // 11, and it called it a success that collected nothing.
+        let truths = vec![(11, truth(OK, 0.0)), (18, truth(OK, 91.6))];
+        let mut taken = vec![false; truths.len()];
+        let mut next = |status, since, until| {
+            truth_of(&truths, &mut taken, status, since, until).map(|t| t.volume_cm3)
+        };
+        assert_eq!(next(scoop_status::JAMMED, 0, 20), Some(0.0));
+        assert_eq!(next(OK, 10, 30), Some(91.6));
     }
 }
