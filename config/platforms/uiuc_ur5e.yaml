@@ -42,6 +42,11 @@ platform:
     # little past one under the soil before its protective stop holds it)
     # is planned from the limit, as MoveIt's start-state bounds fix does.
     start_bounds_tolerance: 0.05
+    # m: an arm this far past the workspace or clearance rules (the soil
+    # can push a compliant scoop into a wall before the stop holds it) is
+    # moved back out by moves that never take it deeper (a UR's recovery
+    # mode); further past, nothing is planned from it.
+    recovery_tolerance: 0.02
   collision:
     # The scoop as the polyline of these URDF links (urdf/make_urdf.py):
     # flange face, heel of the scoop's bottom, lip.

@@ -52,6 +52,11 @@ pub enum ControlError {
     BadWrench,
 }
 
+/// m a command in recovery may stand deeper than the one before it: the
+/// planner samples a recovery move finely enough that its slack never
+/// dips this much between commands.
+pub const RECOVERY_DIP: f64 = 2e-4;
+
 impl Platform {
     /// Every check a joint command must pass, given the previous command
     /// and the control period.
@@ -68,7 +73,11 @@ impl Platform {
                 expected: n,
             });
         }
-        self.guard_configuration(q)?;
+        if let Err(v) = self.guard_configuration(q) {
+            if !self.recovers(q, previous, &v) {
+                return Err(v);
+            }
+        }
         for (((v, p), l), name) in q
             .iter()
             .zip(previous)
@@ -86,6 +95,44 @@ impl Platform {
             }
         }
         Ok(())
+    }
+
+    /// A command that breaks the workspace or clearance rules is still
+    /// taken while the arm is being moved back inside them: it stands at
+    /// most `safety.recovery_tolerance` past them and no deeper than the
+    /// previous command (to `RECOVERY_DIP`). Only an arm that already
+    /// stood outside (pushed there by the soil while compliant) can be in
+    /// recovery: from a command inside the rules, any step out is deeper.
+    fn recovers(&self, q: &[f64], previous: &[f64], violation: &SafetyViolation) -> bool {
+        if !matches!(
+            violation,
+            SafetyViolation::Workspace { .. } | SafetyViolation::Collision(_)
+        ) {
+            return false;
+        }
+        match (self.least_slack(q), self.least_slack(previous)) {
+            (Ok(now), Ok(before)) => {
+                before < 0.0
+                    && now >= -self.config.safety.recovery_tolerance
+                    && now >= before - RECOVERY_DIP
+            }
+            _ => false,
+        }
+    }
+
+    /// The least slack of the arm and scoop at `q` (`guard_slack`), negative
+    /// where a point breaks the workspace or clearance rules (m).
+    pub fn least_slack(&self, q: &[f64]) -> Result<f64, SafetyViolation> {
+        let body = self
+            .body_points(q)
+            .map_err(|_| SafetyViolation::Malformed {
+                got: q.len(),
+                expected: self.arm.dof(),
+            })?;
+        Ok(self
+            .guard_slack(&body)
+            .into_iter()
+            .fold(f64::INFINITY, f64::min))
     }
 
     /// The checks on a configuration alone: joint limits, the scoop inside
@@ -301,6 +348,7 @@ mod tests {
             joint_state_timeout: 0.1,
             force_limit: 150.0,
             start_bounds_tolerance: 0.05,
+            recovery_tolerance: 0.02,
             workspace: crate::platform::WorkspaceBox {
                 min: [0.0; 3],
                 max: [1.0; 3],

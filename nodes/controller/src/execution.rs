@@ -9,10 +9,12 @@
 //! time under impedance control) -> measure (joint-space to the platform's
 //! measurement pose) -> settle (wait for the arm to arrive).
 
-use nalgebra::{Isometry3, Point3, Vector3};
+use nalgebra::{Isometry3, Point3, UnitQuaternion, Vector3};
 use scoop_core::{AdmittanceParams, ImpedanceGains, Phase, ScoopStatus};
 
-use crate::control::{ControlError, ImpedanceController, SafetyMonitor};
+use crate::control::{
+    ControlError, ImpedanceController, SafetyMonitor, SafetyViolation, RECOVERY_DIP,
+};
 use crate::kinematics::IkParams;
 use crate::platform::{scoop_angles, scoop_orientation, Platform};
 use crate::trajectory::{validate_trajectory, TimedTrajectory, TrajectoryRequest};
@@ -139,6 +141,18 @@ const LIFT_MARGIN: f64 = 0.02;
 const SEGMENT_TOLERANCE: f64 = 0.02;
 /// Halvings of such a line before it counts as impossible.
 const SEGMENT_SPLITS: u32 = 4;
+/// rad between the checked samples of a recovery move (`check_recovery_move`).
+const RECOVERY_STEP: f64 = 1e-4;
+/// m at least that a recovery move takes the arm inside the guard's rules.
+const RECOVERY_MARGIN: f64 = 0.005;
+/// Turns about the vertical (deg), least first, that the scoop may make
+/// while it is lifted out of the tray from where the arm stands, when its
+/// orientation cannot be kept: a compliant arm held after a jam can stand
+/// with its wrist at its limits (the WAM's wrist pitch and palm yaw on
+/// OWLAT), where no straight lift keeps the scoop's orientation. A turn
+/// about the vertical keeps the blade's attack, so the scoop holds what it
+/// has, as an operator twists a stuck scoop free.
+const RECOVERY_TURNS_DEG: [f64; 7] = [0.0, 15.0, -15.0, 30.0, -30.0, 45.0, -45.0];
 
 /// Most control periods of execution time one step may advance.
 const MAX_TICK_PERIODS: f64 = 2.0;
@@ -629,9 +643,113 @@ impl Platform {
     /// scoop on the way to the measurement pose, whose contents were
     /// measured instead of the first's. No such route is a planning
     /// failure, as a motion planner's would be.
+    ///
+    /// An arm standing past the guard's workspace or clearance rules by at
+    /// most `safety.recovery_tolerance` (the soil pushed the compliant
+    /// scoop into a wall) is first moved back inside them
+    /// (`Platform::recovery_move`).
     pub fn joint_route(&self, from: &[f64], to: &[f64]) -> Result<Vec<Vec<f64>>, String> {
-        self.route_over_contents(from, to)
-            .map_err(|why| format!("no route above the tray's contents: {why}"))
+        let free = self.recovery_move(from)?;
+        let start = free.as_deref().unwrap_or(from);
+        let mut route = self
+            .route_over_contents(start, to)
+            .map_err(|why| format!("no route above the tray's contents: {why}"))?;
+        if free.is_some() {
+            route.insert(0, from.to_vec());
+        }
+        Ok(route)
+    }
+
+    /// Where to move an arm that stands past the guard's workspace or
+    /// clearance rules first: None when it stands inside them; else the
+    /// nearest configuration back inside, reached by a straight joint move
+    /// that never takes the arm deeper (what the guard lets through in
+    /// recovery). The tip moves straight by how far the arm stands out
+    /// plus the planning padding, in the first of the horizontal
+    /// directions and up that works (the one leaving the most room), the
+    /// scoop's orientation kept or turned about the vertical
+    /// (`RECOVERY_TURNS_DEG`).
+    pub fn recovery_move(&self, q: &[f64]) -> Result<Option<Vec<f64>>, String> {
+        let Err(violation) = self.guard_configuration(q) else {
+            return Ok(None);
+        };
+        let held = self.least_slack(q).map_err(|e| e.to_string())?;
+        let tolerance = self.config.safety.recovery_tolerance;
+        let recoverable = matches!(
+            violation,
+            SafetyViolation::Workspace { .. } | SafetyViolation::Collision(_)
+        ) && held >= -tolerance;
+        if !recoverable {
+            return Err(format!(
+                "the arm stands outside the guard's rules ({violation}), {:.3} m deep, past the recovery tolerance {tolerance} m",
+                -held.min(0.0)
+            ));
+        }
+        let pose = self.tip_pose(q)?;
+        let distance = -held + self.config.collision.planning_padding.max(RECOVERY_MARGIN);
+        let directions: Vec<Vector3<f64>> = (0..8)
+            .map(|k| {
+                let a = f64::from(k) * std::f64::consts::FRAC_PI_4;
+                Vector3::new(a.cos(), a.sin(), 0.0)
+            })
+            .chain([Vector3::z()])
+            .collect();
+        for turn in RECOVERY_TURNS_DEG {
+            let rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn.to_radians())
+                * pose.rotation;
+            let best = directions
+                .iter()
+                .filter_map(|d| {
+                    let target = Isometry3::from_parts(
+                        (pose.translation.vector + d * distance).into(),
+                        rotation,
+                    );
+                    let free = self.ik_tray(&target, q).ok()?;
+                    self.guard_configuration(&free).ok()?;
+                    self.check_recovery_move(q, &free).ok()?;
+                    Some((self.least_slack(&free).ok()?, free))
+                })
+                .max_by(|a, b| a.0.total_cmp(&b.0));
+            if let Some((_, free)) = best {
+                return Ok(Some(free));
+            }
+        }
+        Err(format!(
+            "the arm stands {:.3} m outside the guard's rules ({violation}) and no straight move of the tip by {distance:.3} m brings it back inside",
+            -held
+        ))
+    }
+
+    /// A straight joint move from `from` (outside the guard's rules) to
+    /// `to` (inside them) that the guard lets through: sampled at
+    /// `RECOVERY_STEP` rad, each sample outside the rules stands no deeper
+    /// than the one before (to a tenth of the guard's `RECOVERY_DIP`), and
+    /// from the first inside them the move is checked as any other.
+    fn check_recovery_move(&self, from: &[f64], to: &[f64]) -> Result<(), String> {
+        let largest = from
+            .iter()
+            .zip(to)
+            .map(|(a, b)| (b - a).abs())
+            .fold(0.0, f64::max);
+        let n = (largest / RECOVERY_STEP).ceil().max(1.0) as usize;
+        let mut before = self.least_slack(from).map_err(|e| e.to_string())?;
+        for i in 1..=n {
+            let s = i as f64 / n as f64;
+            let q: Vec<f64> = from.iter().zip(to).map(|(a, b)| a + (b - a) * s).collect();
+            if self.guard_configuration(&q).is_ok() {
+                return self.check_joint_move(&q, to);
+            }
+            let now = self.least_slack(&q).map_err(|e| e.to_string())?;
+            if now < before - 0.1 * RECOVERY_DIP {
+                return Err(format!(
+                    "the recovery move goes deeper, {:.4} m past the rules at {:.0} % of it",
+                    -now,
+                    100.0 * s
+                ));
+            }
+            before = now;
+        }
+        Err("the recovery move ends outside the guard's rules".into())
     }
 
     fn route_over_contents(&self, from: &[f64], to: &[f64]) -> Result<Vec<Vec<f64>>, String> {
@@ -643,8 +761,8 @@ impl Platform {
         let mut why = String::new();
         for floor in [wall + VIA_HEIGHT, wall] {
             let attempt = || -> Result<Vec<Vec<f64>>, String> {
-                let (up, top_from) = self.lift(from, floor)?;
-                let (down, top_to) = self.lift(to, floor)?;
+                let (up, top_from) = self.lift(from, floor, &RECOVERY_TURNS_DEG)?;
+                let (down, top_to) = self.lift(to, floor, &[0.0])?;
                 let a = up.last().map_or(from, |q| q.as_slice());
                 let b = down.last().map_or(to, |q| q.as_slice());
                 let mut route = vec![from.to_vec()];
@@ -689,11 +807,17 @@ impl Platform {
             .map_err(|_| direct)
     }
 
-    /// The configurations after `q` that lift its tip straight up
-    /// (orientation kept) to `floor`, and higher if the scoop hangs lower
-    /// than `LIFT_MARGIN` above the walls there; with the tip pose at the
-    /// top. None when the tip is already that high.
-    fn lift(&self, q: &[f64], floor: f64) -> Result<(Vec<Vec<f64>>, Isometry3<f64>), String> {
+    /// The configurations after `q` that lift its tip straight up to
+    /// `floor`, and higher if the scoop hangs lower than `LIFT_MARGIN` above
+    /// the walls there; with the tip pose at the top. None when the tip is
+    /// already that high. The orientation is kept, or where it cannot be,
+    /// turned about the vertical by the first of `turns_deg` that plans.
+    fn lift(
+        &self,
+        q: &[f64],
+        floor: f64,
+        turns_deg: &[f64],
+    ) -> Result<(Vec<Vec<f64>>, Isometry3<f64>), String> {
         let pose = self.tip_pose(q)?;
         let lowest = self
             .body_points(q)
@@ -707,12 +831,26 @@ impl Platform {
         if pose.translation.z >= height {
             return Ok((Vec::new(), pose));
         }
-        let mut top = pose;
-        top.translation.z = height;
-        let top_q = self.ik_tray(&top, q)?;
-        let mut path = Vec::new();
-        self.straight_segment(q, &top_q, &pose, &top, false, SEGMENT_SPLITS, &mut path)?;
-        Ok((path, top))
+        let mut why = String::from("no turn to try");
+        for (i, turn) in turns_deg.iter().enumerate() {
+            let mut top = pose;
+            top.translation.z = height;
+            top.rotation = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), turn.to_radians())
+                * pose.rotation;
+            let attempt = || -> Result<Vec<Vec<f64>>, String> {
+                let top_q = self.ik_tray(&top, q)?;
+                let mut path = Vec::new();
+                self.straight_segment(q, &top_q, &pose, &top, false, SEGMENT_SPLITS, &mut path)?;
+                Ok(path)
+            };
+            match attempt() {
+                Ok(path) => return Ok((path, top)),
+                // The orientation kept is the reason worth reporting.
+                Err(e) if i == 0 => why = e,
+                Err(_) => {}
+            }
+        }
+        Err(why)
     }
 
     /// Appends the configurations after `a` up to `b` (tips at `pa`, `pb`)

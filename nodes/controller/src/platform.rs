@@ -120,6 +120,11 @@ pub struct SafetyConfig {
     /// rad a joint may stand past its limit and still be planned from (see
     /// `Platform::start_state`).
     pub start_bounds_tolerance: f64,
+    /// m an arm may stand past the workspace and clearance rules (pushed
+    /// there while compliant, before its protective stop held it) and be
+    /// moved back by moves that never take it deeper, as a UR's recovery
+    /// mode allows (see `Platform::guard_command`).
+    pub recovery_tolerance: f64,
 }
 
 /// The simple geometry the clearance checks use (see `collision`).
@@ -207,6 +212,13 @@ impl Validate for PlatformFile {
             p.safety.start_bounds_tolerance,
             0.0,
             0.2,
+        )?;
+        check_range(
+            s,
+            "platform.safety.recovery_tolerance",
+            p.safety.recovery_tolerance,
+            0.0,
+            0.05,
         )?;
         check_range(
             s,

@@ -379,3 +379,125 @@ fn an_arm_a_hair_past_a_joint_limit_is_planned_from_the_limit() {
         err.reason
     );
 }
+
+/// Where the WAM stood, held by its protective stop, after a jam on an
+/// OWLAT terrain (seed 4): the scoop in the soil, pushed 1 mm into the
+/// near wall (1.1 cm past the guard's clearance), the palm yaw 1.2 mrad
+/// past its limit and the wrist pitch near its own. Nothing could be
+/// planned from there (the start broke the guard's rules, and no straight
+/// lift keeping the scoop's orientation exists: the wrist would pass its
+/// limits), so every next scoop was refused and the episode ended. Now the
+/// arm is moved back inside the rules by a move that never goes deeper
+/// (the guard's recovery), then lifted out with the scoop turned about the
+/// vertical, its attack kept; the next scoop runs to the measurement pose
+/// with every command through the guard.
+#[test]
+fn a_wam_held_in_a_wall_at_its_wrist_limits_recovers_and_scoops_again() {
+    use scoop_controller::platform::scoop_angles;
+    use scoop_controller::IkParams;
+    let platform = common::shipped_platform("owlat_wam.yaml");
+    let held = vec![
+        -1.1150475898124437,
+        1.8243887200055877,
+        0.954937520212911,
+        2.6221330807075396,
+        -2.149926409252251,
+        1.3345074733859843,
+        2.9511577735112877,
+    ];
+    let start = platform.start_state(&held).unwrap();
+    let tip = |q: &[f64]| platform.tray_from_base * platform.arm.fk(q).unwrap();
+    let at_start = tip(&start);
+    let wall = platform.config.tray.size[2];
+    assert!(at_start.translation.z < wall, "the scoop is in the tray");
+    let deep = -platform.least_slack(&start).unwrap();
+    assert!(
+        platform.guard_configuration(&start).is_err() && deep > 0.005,
+        "the held arm breaks the guard's rules ({deep:.4} m)"
+    );
+    // The orientation-kept lift does not exist: the turn is needed.
+    let mut straight_up = at_start;
+    straight_up.translation.z = wall + 0.03;
+    assert!(platform
+        .arm
+        .ik(
+            &platform.pose_target(&straight_up),
+            &start,
+            &IkParams::for_feasibility()
+        )
+        .is_err());
+
+    let route = platform
+        .joint_route(&start, &platform.config.home)
+        .expect("a route home from the held pose");
+    let free = platform.recovery_move(&start).unwrap().expect("a recovery");
+    assert_eq!(route[..2], [start.clone(), free.clone()]);
+    let moved = (tip(&free).translation.vector - at_start.translation.vector).norm();
+    assert!(
+        moved < deep + 0.01,
+        "the recovery moves the tip {moved:.3} m"
+    );
+    let (_, attack) = scoop_angles(&at_start.rotation);
+    let mut out_of_the_tray = false;
+    for w in route[1..].windows(2) {
+        platform.check_joint_move(&w[0], &w[1]).unwrap();
+        let p = tip(&w[1]);
+        if !out_of_the_tray {
+            // Up out of the soil, near where it stood, the attack kept.
+            let sideways = (p.translation.vector - at_start.translation.vector)
+                .xy()
+                .norm();
+            assert!(sideways < 0.04, "the tip strays {sideways:.3} m sideways");
+            let (_, a) = scoop_angles(&p.rotation);
+            assert!(
+                (a - attack).abs() < 1.0,
+                "attack {a:.1} deg, was {attack:.1}"
+            );
+            out_of_the_tray = p.translation.z > wall;
+        }
+    }
+    assert!(out_of_the_tray, "the lift leaves the tray");
+
+    // The next scoop: planned from the held joints and run on the arm
+    // standing there, through the guard (a refused command aborts).
+    let config = ScoopConfig::paper_defaults();
+    let (grid, _) = common::paper_grid();
+    let next = (0..grid.len()).step_by(97).find_map(|i| {
+        let a = grid.action(i).unwrap();
+        let t = platform
+            .timed_trajectory_from(&a, SURFACE, &config.trajectory, Some(&start))
+            .ok()?;
+        ScoopExecution::from_planned(&platform, &t, &start).ok()
+    });
+    let exec = next.expect("a scoop plannable from the held pose");
+    let mut arm = MockArm::new(held, 0.01, None);
+    let r = run(&platform, exec, &mut arm, false, None);
+    assert_eq!(
+        r.result.outcome,
+        ScoopStatus::Succeeded,
+        "{}",
+        r.result.reason
+    );
+
+    // The guard's recovery lets the arm out, never deeper in: a step along
+    // the recovery move passes, the same step back refused.
+    let dt = 1.0 / platform.config.controller.rate_hz;
+    let step: Vec<f64> = start
+        .iter()
+        .zip(&free)
+        .map(|(a, b)| a + (b - a) * 0.01)
+        .collect();
+    platform.guard_command(&step, &start, dt).unwrap();
+    let back: Vec<f64> = start
+        .iter()
+        .zip(&free)
+        .map(|(a, b)| a - (b - a) * 0.01)
+        .collect();
+    assert!(platform.least_slack(&back).unwrap() < -deep);
+    assert!(platform.guard_command(&back, &start, dt).is_err());
+    // Further out than the tolerance, nothing is planned from it.
+    let mut strict = common::shipped_platform("owlat_wam.yaml");
+    strict.config.safety.recovery_tolerance = 0.5 * deep;
+    let why = strict.joint_route(&start, &strict.config.home).unwrap_err();
+    assert!(why.contains("recovery tolerance"), "{why}");
+}
