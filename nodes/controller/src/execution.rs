@@ -756,12 +756,19 @@ impl Platform {
         if self.check_joint_move(from, to).is_ok() && self.check_over_contents(from, to).is_ok() {
             return Ok(vec![from.to_vec(), to.to_vec()]);
         }
-        // High first (room for the wrist to turn), else just clear.
+        // High first (room for the wrist to turn), else just clear; the
+        // scoop's orientation kept at either before it is turned.
         let wall = self.config.tray.size[2];
         let mut why = String::new();
-        for floor in [wall + VIA_HEIGHT, wall] {
+        let (kept, turned) = RECOVERY_TURNS_DEG.split_at(1);
+        for (turns, floor) in [
+            (kept, wall + VIA_HEIGHT),
+            (kept, wall),
+            (turned, wall + VIA_HEIGHT),
+            (turned, wall),
+        ] {
             let attempt = || -> Result<Vec<Vec<f64>>, String> {
-                let (up, top_from) = self.lift(from, floor, &RECOVERY_TURNS_DEG)?;
+                let (up, top_from) = self.lift(from, floor, turns)?;
                 let (down, top_to) = self.lift(to, floor, &[0.0])?;
                 let a = up.last().map_or(from, |q| q.as_slice());
                 let b = down.last().map_or(to, |q| q.as_slice());
@@ -775,7 +782,9 @@ impl Platform {
             };
             match attempt() {
                 Ok(route) => return Ok(route),
-                Err(e) => why = e,
+                // The orientation kept is the reason worth reporting.
+                Err(e) if turns == kept => why = e,
+                Err(_) => {}
             }
         }
         Err(why)
@@ -845,7 +854,7 @@ impl Platform {
             };
             match attempt() {
                 Ok(path) => return Ok((path, top)),
-                // The orientation kept is the reason worth reporting.
+                // The least turn's reason is the one reported.
                 Err(e) if i == 0 => why = e,
                 Err(_) => {}
             }
