@@ -625,11 +625,20 @@ impl Platform {
         );
         let target = self.pose_target(&measure_pose);
         let from_vec = from.to_vec();
-        let route = std::iter::once(&from_vec)
+        let goals: Vec<Vec<f64>> = std::iter::once(&from_vec)
             .chain(self.ik_seeds())
             .filter_map(|s| self.arm.ik(&target, s, &IkParams::for_feasibility()).ok())
-            .find_map(|q| self.joint_route(from, &q).ok());
-        route.ok_or("no collision-free move to the measurement pose")
+            .collect();
+        // Every goal with the scoop's orientation kept before any turn.
+        let (kept, turned) = RECOVERY_TURNS_DEG.split_at(1);
+        [kept, turned]
+            .into_iter()
+            .find_map(|turns| {
+                goals
+                    .iter()
+                    .find_map(|q| self.joint_route_turning(from, q, turns).ok())
+            })
+            .ok_or("no collision-free move to the measurement pose")
     }
 
     /// A collision-free joint-space route from `from` to `to` that keeps
@@ -649,10 +658,22 @@ impl Platform {
     /// scoop into a wall) is first moved back inside them
     /// (`Platform::recovery_move`).
     pub fn joint_route(&self, from: &[f64], to: &[f64]) -> Result<Vec<Vec<f64>>, String> {
+        self.joint_route_turning(from, to, &RECOVERY_TURNS_DEG)
+    }
+
+    /// `joint_route` with the lift from `from` turned by the first of
+    /// `turns_deg` that plans, the orientation kept (a turn of 0) at both
+    /// lift heights before any turn.
+    fn joint_route_turning(
+        &self,
+        from: &[f64],
+        to: &[f64],
+        turns_deg: &[f64],
+    ) -> Result<Vec<Vec<f64>>, String> {
         let free = self.recovery_move(from)?;
         let start = free.as_deref().unwrap_or(from);
         let mut route = self
-            .route_over_contents(start, to)
+            .route_over_contents(start, to, turns_deg)
             .map_err(|why| format!("no route above the tray's contents: {why}"))?;
         if free.is_some() {
             route.insert(0, from.to_vec());
@@ -752,7 +773,12 @@ impl Platform {
         Err("the recovery move ends outside the guard's rules".into())
     }
 
-    fn route_over_contents(&self, from: &[f64], to: &[f64]) -> Result<Vec<Vec<f64>>, String> {
+    fn route_over_contents(
+        &self,
+        from: &[f64],
+        to: &[f64],
+        turns_deg: &[f64],
+    ) -> Result<Vec<Vec<f64>>, String> {
         if self.check_joint_move(from, to).is_ok() && self.check_over_contents(from, to).is_ok() {
             return Ok(vec![from.to_vec(), to.to_vec()]);
         }
@@ -760,13 +786,17 @@ impl Platform {
         // scoop's orientation kept at either before it is turned.
         let wall = self.config.tray.size[2];
         let mut why = String::new();
-        let (kept, turned) = RECOVERY_TURNS_DEG.split_at(1);
+        let at_zero = turns_deg.iter().take_while(|t| **t == 0.0).count();
+        let (kept, turned) = turns_deg.split_at(at_zero);
         for (turns, floor) in [
             (kept, wall + VIA_HEIGHT),
             (kept, wall),
             (turned, wall + VIA_HEIGHT),
             (turned, wall),
         ] {
+            if turns.is_empty() {
+                continue;
+            }
             let attempt = || -> Result<Vec<Vec<f64>>, String> {
                 let (up, top_from) = self.lift(from, floor, turns)?;
                 let (down, top_to) = self.lift(to, floor, &[0.0])?;
@@ -783,7 +813,7 @@ impl Platform {
             match attempt() {
                 Ok(route) => return Ok(route),
                 // The orientation kept is the reason worth reporting.
-                Err(e) if turns == kept => why = e,
+                Err(e) if turns == kept || why.is_empty() => why = e,
                 Err(_) => {}
             }
         }
