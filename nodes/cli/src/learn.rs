@@ -165,7 +165,8 @@ pub struct ResidualArgs {
     /// The dataset whose terrains are paired.
     #[arg(long, default_value = "data/sim")]
     data: PathBuf,
-    /// train or test.
+    /// train, test or owlat (the WAM's terrains: what the models carry
+    /// there from the UIUC terrains).
     #[arg(long, default_value = "test", value_parser = parse_split)]
     split: scoop_dataset::Split,
     #[arg(long, default_value = "models")]
@@ -193,11 +194,7 @@ pub struct ResidualArgs {
 }
 
 fn parse_split(s: &str) -> Result<scoop_dataset::Split, String> {
-    match s {
-        "train" => Ok(scoop_dataset::Split::Train),
-        "test" => Ok(scoop_dataset::Split::Test),
-        _ => Err(format!("--split {s:?}: train or test")),
-    }
+    scoop_dataset::Split::parse(s).ok_or_else(|| format!("--split {s:?}: train, test or owlat"))
 }
 
 fn residuals(args: ResidualArgs) -> Result<()> {

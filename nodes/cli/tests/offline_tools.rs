@@ -223,3 +223,73 @@ fn training_writes_the_same_weights_with_the_cpu_kernels_capped_by_hand() {
         std::fs::remove_dir_all(d).unwrap();
     }
 }
+
+/// `scoop eval residuals --split owlat` pairs the WAM's OWLAT scoops with
+/// the checkpoints trained on the UIUC terrains; an unknown split is named
+/// with the ones there are.
+#[test]
+fn residuals_study_the_owlat_split() {
+    let (data, models, work) = (tmp("res_data"), tmp("res_models"), tmp("res_work"));
+    let config = short_training_config(&work);
+    run(scoop()
+        .args([
+            "dataset",
+            "generate",
+            "--splits",
+            "train,owlat",
+            "--scoops",
+            "6",
+            "--seed",
+            "3",
+            "--out",
+        ])
+        .arg(&data));
+    run(scoop()
+        .args(["train", "--method", "sl", "--seed", "0", "--data"])
+        .arg(&data)
+        .arg("--config")
+        .arg(&config)
+        .arg("--out")
+        .arg(models.join("sl-seed0")));
+    let residuals = |split: &str| {
+        scoop()
+            .args([
+                "eval",
+                "residuals",
+                "--split",
+                split,
+                "--methods",
+                "sl",
+                "--seeds",
+                "0",
+            ])
+            .arg("--data")
+            .arg(&data)
+            .arg("--models")
+            .arg(&models)
+            .arg("--config")
+            .arg(&config)
+            .arg("--out")
+            .arg(work.join("residuals"))
+            .output()
+            .expect("scoop runs")
+    };
+    let out = residuals("owlat");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let md = std::fs::read_to_string(work.join("residuals/residuals.md")).unwrap();
+    assert!(md.contains("The owlat split"), "{md}");
+    let out = residuals("moon");
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--split \"moon\": train, test or owlat"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for d in [data, models, work] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}

@@ -152,7 +152,10 @@ pub fn write_reports(rollouts: &Rollouts, budget: u32, out: &Path) -> Result<Str
         }
     }
     crate::report::write(&out.join("owlat.csv"), &csv)?;
-    crate::report::write(&out.join("owlat_attempts.csv"), &attempts_csv(&rollouts.rows))?;
+    crate::report::write(
+        &out.join("owlat_attempts.csv"),
+        &attempts_csv(&rollouts.rows),
+    )?;
     Ok(md)
 }
 
