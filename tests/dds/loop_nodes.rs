@@ -749,6 +749,17 @@ async fn the_volume_node_says_why_a_measurement_fails() {
         !r.success && r.message.contains("32x24, the calibration 64x48"),
         "{r:?}"
     );
+    // The small frames' camera_info, stamped before the next request and
+    // still queued in the node's reader when it comes (as the last of a
+    // measurement's 10 Hz frames can be): it must not describe the next
+    // image.
+    infos
+        .async_publish(camera_info(
+            &small,
+            Header::new(scoop_msgs::builtin_interfaces::Time::now(), "scoop_camera"),
+        ))
+        .await
+        .unwrap();
     let r = measure(depth(k, vec![f32::NAN; 64 * 48])).await;
     assert!(!r.success && r.message.contains("only 0 of"), "{r:?}");
     // 1 cm of material over the scoop's floor.

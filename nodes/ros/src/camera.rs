@@ -314,6 +314,41 @@ mod tests {
     }
 }
 
+/// The first image stamped at or after `after_ns` (0: any), with a
+/// camera_info also stamped at or after it, from a camera's two
+/// subscriptions; unreadable samples are skipped. An info from before
+/// `after_ns` may still sit in the reader's queue and describe a frame of
+/// another size, so it never describes the image (the rule of
+/// [`next_frame`]); whichever of the two comes first waits for the other.
+pub async fn next_image(
+    images: &ros2_client::Subscription<Image>,
+    infos: &ros2_client::Subscription<CameraInfo>,
+    after_ns: i64,
+) -> (Image, CameraInfo) {
+    use futures::StreamExt;
+    let (images, infos) = (images.async_stream(), infos.async_stream());
+    futures::pin_mut!(images, infos);
+    let (mut image, mut info): (Option<Image>, Option<CameraInfo>) = (None, None);
+    loop {
+        tokio::select! {
+            Some(Ok((m, _))) = infos.next() => {
+                if m.header.stamp.as_nanos() >= after_ns {
+                    info = Some(m);
+                }
+            }
+            Some(Ok((m, _))) = images.next() => {
+                if m.header.stamp.as_nanos() >= after_ns && image.is_none() {
+                    image = Some(m);
+                }
+            }
+            else => continue,
+        }
+        if let (Some(m), Some(i)) = (&image, &info) {
+            return (m.clone(), i.clone());
+        }
+    }
+}
+
 /// The next colour and aligned depth image with one stamp, and a
 /// camera_info, all stamped at or after `after_ns` (0: any), from a
 /// camera's three subscriptions. Unreadable samples are skipped; a pair is

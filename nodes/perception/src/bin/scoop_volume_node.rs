@@ -13,14 +13,13 @@ use std::time::Duration;
 
 use anyhow::{Context, Result};
 use clap::Parser;
-use futures::StreamExt;
 use scoop_core::config::load_yaml_section;
 use scoop_msgs::sensor_msgs::{CameraInfo, Image};
 use scoop_msgs::srv::{MeasureVolume, MeasureVolumeResponse};
 use scoop_msgs::tf2_msgs::TfMessage;
 use scoop_perception::node_config::VolumeNodeConfig;
 use scoop_perception::volume::{measure_volume, EmptyScoop};
-use scoop_ros::camera::intrinsics_from_camera_info;
+use scoop_ros::camera::{intrinsics_from_camera_info, next_image};
 use scoop_ros::image::to_depth_m;
 use scoop_ros::names::{frames, services, topics};
 use scoop_ros::qos;
@@ -72,7 +71,7 @@ async fn run(args: Args) -> Result<()> {
         let after = rt.clock.now().as_nanos();
         let measured = async {
             let pose = camera_pose.get(timeout).await?;
-            let (image, info) = next_scoop_image(&images, &infos, after).await;
+            let (image, info) = next_image(&images, &infos, after).await;
             let k = intrinsics_from_camera_info(&info)?;
             let depth = to_depth_m(&image)?;
             measure_volume(&empty, &k, &pose, depth.as_raw(), &config.limits)
@@ -115,30 +114,5 @@ fn failed(message: String) -> MeasureVolumeResponse {
         success: false,
         message,
         volume_cm3: 0.0,
-    }
-}
-
-/// The first scoop depth image stamped at or after `after_ns`, with a
-/// camera_info.
-async fn next_scoop_image(
-    images: &ros2_client::Subscription<Image>,
-    infos: &ros2_client::Subscription<CameraInfo>,
-    after_ns: i64,
-) -> (Image, CameraInfo) {
-    let (images, infos) = (images.async_stream(), infos.async_stream());
-    futures::pin_mut!(images, infos);
-    let mut info: Option<CameraInfo> = None;
-    loop {
-        tokio::select! {
-            Some(Ok((m, _))) = infos.next() => info = Some(m),
-            Some(Ok((m, _))) = images.next() => {
-                if m.header.stamp.as_nanos() >= after_ns {
-                    if let Some(i) = &info {
-                        return (m, i.clone());
-                    }
-                }
-            }
-            else => continue,
-        }
     }
 }
