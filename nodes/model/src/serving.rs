@@ -796,13 +796,39 @@ mod tests {
         static SEEDING: std::sync::Mutex<()> = std::sync::Mutex::new(());
         let _seeding = SEEDING.lock().unwrap_or_else(|e| e.into_inner());
         tch::manual_seed(3);
-        let model = build_model(
+        let mut model = build_model(
             method,
             &file.model,
             &file.training,
             &PatchSize { rows: 32, cols: 32 },
             Device::Cpu,
         );
+        // The crate's other tests draw from libtorch's process-wide
+        // generator on other threads, between the seed and the build, so
+        // two builds of one seed can differ (a fresh clone's CI saw a
+        // restarted predictor disagree with a live one that way): every
+        // predictor of a method takes the weights of its first build.
+        static FIRST_WEIGHTS: std::sync::Mutex<Vec<(Method, Vec<(String, tch::Tensor)>)>> =
+            std::sync::Mutex::new(Vec::new());
+        let mut first = FIRST_WEIGHTS.lock().unwrap_or_else(|e| e.into_inner());
+        match first.iter().find(|(m, _)| *m == method) {
+            Some((_, weights)) => tch::no_grad(|| {
+                for (name, mut t) in model.var_store_mut().variables() {
+                    let (_, w) = weights.iter().find(|(n, _)| *n == name).unwrap();
+                    t.copy_(w);
+                }
+            }),
+            None => first.push((
+                method,
+                model
+                    .var_store()
+                    .variables()
+                    .into_iter()
+                    .map(|(n, t)| (n, t.detach().copy()))
+                    .collect(),
+            )),
+        }
+        drop(first);
         let grid = GridActions {
             depths_m: vec![0.03, 0.06],
             stiffness: vec![0.0, 1.0],
