@@ -791,10 +791,15 @@ mod tests {
         let file =
             ModelFile::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config/model.yaml"))
                 .unwrap();
-        // The seed is global to the process and tests run in parallel:
-        // seeding and building go together.
-        static SEEDING: std::sync::Mutex<()> = std::sync::Mutex::new(());
-        let _seeding = SEEDING.lock().unwrap_or_else(|e| e.into_inner());
+        // The seed is global to the process and tests run in parallel, and
+        // the crate's other tests draw from libtorch's generator on other
+        // threads between a seed and a build, so two builds of one seed can
+        // differ (a fresh clone's CI saw a restarted predictor disagree with
+        // a live one that way): every predictor of a method takes the
+        // weights of its first build, made under this lock.
+        static FIRST_WEIGHTS: std::sync::Mutex<Vec<(Method, Vec<(String, tch::Tensor)>)>> =
+            std::sync::Mutex::new(Vec::new());
+        let mut first = FIRST_WEIGHTS.lock().unwrap_or_else(|e| e.into_inner());
         tch::manual_seed(3);
         let mut model = build_model(
             method,
@@ -803,14 +808,6 @@ mod tests {
             &PatchSize { rows: 32, cols: 32 },
             Device::Cpu,
         );
-        // The crate's other tests draw from libtorch's process-wide
-        // generator on other threads, between the seed and the build, so
-        // two builds of one seed can differ (a fresh clone's CI saw a
-        // restarted predictor disagree with a live one that way): every
-        // predictor of a method takes the weights of its first build.
-        static FIRST_WEIGHTS: std::sync::Mutex<Vec<(Method, Vec<(String, tch::Tensor)>)>> =
-            std::sync::Mutex::new(Vec::new());
-        let mut first = FIRST_WEIGHTS.lock().unwrap_or_else(|e| e.into_inner());
         match first.iter().find(|(m, _)| *m == method) {
             Some((_, weights)) => tch::no_grad(|| {
                 for (name, mut t) in model.var_store_mut().variables() {
