@@ -797,7 +797,8 @@ mod tests {
         // differ (a fresh clone's CI saw a restarted predictor disagree with
         // a live one that way): every predictor of a method takes the
         // weights of its first build, made under this lock.
-        static FIRST_WEIGHTS: std::sync::Mutex<Vec<(Method, Vec<(String, tch::Tensor)>)>> =
+        type Weights = Vec<(String, tch::Tensor)>;
+        static FIRST_WEIGHTS: std::sync::Mutex<Vec<(Method, Weights)>> =
             std::sync::Mutex::new(Vec::new());
         let mut first = FIRST_WEIGHTS.lock().unwrap_or_else(|e| e.into_inner());
         tch::manual_seed(3);
