@@ -39,6 +39,8 @@ pub struct TrainArgs {
     /// kCMD variants: reuse this SL checkpoint (same seed, same data) as
     /// theta_f, theta_m instead of training them again (the same theta_f,
     /// theta_m; the folds then draw other splits from the seed's stream).
+    /// `scoop eval --train-missing` trains kCMD this way, so the reports'
+    /// checkpoints are reproduced with it; the card records the SL used.
     #[arg(long)]
     pretrained_sl: Option<PathBuf>,
 }

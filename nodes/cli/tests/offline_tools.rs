@@ -293,3 +293,102 @@ fn residuals_study_the_owlat_split() {
         std::fs::remove_dir_all(d).unwrap();
     }
 }
+
+/// A kCMD trained on the seed's SL checkpoint (`scoop train
+/// --pretrained-sl`) is the one `scoop eval --train-missing` trains, to the
+/// byte, and its card names the SL weights it reused; trained alone, the
+/// same seed is another model (the folds draw their splits from another
+/// point of the seed's stream). The experiments' checkpoints are made the
+/// second way, so reproducing them takes the first.
+#[test]
+fn kcmd_on_the_sl_checkpoint_is_the_one_train_missing_trains() {
+    let (data, models, alone, work) = (
+        tmp("reuse_data"),
+        tmp("reuse_models"),
+        tmp("reuse_alone"),
+        tmp("reuse_work"),
+    );
+    let config = short_training_config(&work);
+    let text = std::fs::read_to_string(&config).unwrap();
+    assert!(text.contains("folds: 10") && text.contains("max_meta_epochs: 60"));
+    std::fs::write(
+        &config,
+        text.replace("folds: 10", "folds: 2")
+            .replace("max_meta_epochs: 60", "max_meta_epochs: 3"),
+    )
+    .unwrap();
+    run(scoop()
+        .args([
+            "dataset",
+            "generate",
+            "--splits",
+            "train,test",
+            "--scoops",
+            "6",
+            "--seed",
+            "3",
+            "--out",
+        ])
+        .arg(&data));
+    let train = |method: &str, out: PathBuf, pretrained: Option<PathBuf>| {
+        let mut cmd = scoop();
+        cmd.args(["train", "--method", method, "--seed", "0", "--data"])
+            .arg(&data)
+            .arg("--config")
+            .arg(&config)
+            .arg("--out")
+            .arg(&out);
+        if let Some(p) = pretrained {
+            cmd.arg("--pretrained-sl").arg(p);
+        }
+        run(&mut cmd);
+        out
+    };
+    let sl = train("sl", models.join("sl-seed0"), None);
+    let on_sl = train("kcmd", alone.join("on_sl"), Some(sl.clone()));
+    let by_itself = train("kcmd", alone.join("by_itself"), None);
+    run(scoop()
+        .args([
+            "eval",
+            "deployment",
+            "--methods",
+            "sl,kcmd",
+            "--seeds",
+            "0",
+            "--train-missing",
+            "--data",
+        ])
+        .arg(&data)
+        .arg("--models")
+        .arg(&models)
+        .arg("--config")
+        .arg(&config)
+        .arg("--out")
+        .arg(work.join("deployment")));
+    let weights = |dir: &PathBuf| std::fs::read(dir.join("weights.safetensors")).unwrap();
+    let card = |dir: &PathBuf| -> serde_json::Value {
+        serde_json::from_slice(&std::fs::read(dir.join("model.json")).unwrap()).unwrap()
+    };
+    let by_eval = models.join("kcmd-seed0");
+    assert!(
+        weights(&on_sl) == weights(&by_eval),
+        "--pretrained-sl trains another kCMD than --train-missing"
+    );
+    assert!(
+        weights(&on_sl) != weights(&by_itself),
+        "trained alone, the seed gave the same kCMD"
+    );
+    use sha2::Digest;
+    let sl_hash: String = sha2::Sha256::digest(weights(&sl))
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    for dir in [&on_sl, &by_eval] {
+        let reused = &card(dir)["pretrained_mean"];
+        assert_eq!(reused["weights_sha256"], sl_hash.as_str(), "{reused}");
+    }
+    assert!(card(&by_itself).get("pretrained_mean").is_none());
+    for d in [data, models, alone, work] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}

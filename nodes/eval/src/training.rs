@@ -69,6 +69,7 @@ pub fn train_on_split(
     train_split: &LoadedSplit,
 ) -> Result<ModelCard, EvalError> {
     let started = Instant::now();
+    let mut pretrained_mean = None;
     let pretrained: Option<Box<dyn VolumeModel>> = match &req.pretrained_sl {
         Some(dir) => {
             let (m, card) = checkpoint::load(dir, Some(&req.config.model), req.device)?;
@@ -84,6 +85,10 @@ pub fn train_on_split(
                     card.seed
                 )));
             }
+            pretrained_mean = Some(checkpoint::PretrainedMean {
+                checkpoint: dir.display().to_string(),
+                weights_sha256: weights_sha256(dir)?,
+            });
             Some(m)
         }
         None => None,
@@ -102,6 +107,7 @@ pub fn train_on_split(
         curve: outcome.curve,
         metrics: outcome.metrics,
         splits: outcome.splits,
+        pretrained_mean,
         train_seconds: started.elapsed().as_secs_f64(),
         device: device_name(req.device),
         ..ModelCard::new(
@@ -115,6 +121,17 @@ pub fn train_on_split(
     };
     checkpoint::save(&req.out, outcome.model.as_ref(), &card)?;
     Ok(card)
+}
+
+/// sha256 (hex) of a checkpoint's weights file: which SL a kCMD reused.
+fn weights_sha256(dir: &Path) -> Result<String, EvalError> {
+    use sha2::{Digest, Sha256};
+    let path = dir.join(checkpoint::WEIGHTS_FILE);
+    let bytes = std::fs::read(&path).map_err(|error| EvalError::Io { path, error })?;
+    Ok(Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
 }
 
 /// Checkpoint directory of (method, seed) under `models`.

@@ -84,6 +84,20 @@ pub struct FoldSplit {
     pub kernel_tasks: Vec<String>,
 }
 
+/// The SL checkpoint a kCMD variant took theta_f, theta_m from instead of
+/// training them (`scoop train --pretrained-sl`, and `scoop eval
+/// --train-missing` where the seed's SL checkpoint exists). Recorded
+/// because it changes the model: without the mean's training, the folds
+/// draw their splits from another point of the seed's stream, so the same
+/// seed trains another kernel than when trained alone.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PretrainedMean {
+    /// The checkpoint folder as given.
+    pub checkpoint: String,
+    /// sha256 of its weights file, hex.
+    pub weights_sha256: String,
+}
+
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ModelCard {
     pub format: String,
@@ -98,6 +112,10 @@ pub struct ModelCard {
     pub metrics: BTreeMap<String, f64>,
     #[serde(default)]
     pub splits: Vec<FoldSplit>,
+    /// None: theta_f, theta_m trained with the rest (and on cards written
+    /// before the field existed, which cannot say).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pretrained_mean: Option<PretrainedMean>,
     pub train_seconds: f64,
     pub device: String,
     pub created_by: String,
@@ -126,6 +144,7 @@ impl ModelCard {
             curve: vec![],
             metrics: BTreeMap::new(),
             splits: vec![],
+            pretrained_mean: None,
             train_seconds: 0.0,
             device: "cpu".into(),
             created_by: format!("scoop {}", env!("CARGO_PKG_VERSION")),

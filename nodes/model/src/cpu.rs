@@ -11,13 +11,11 @@
 //! not, and SL's deployment was, to the digit, that of checkpoints trained
 //! on an AVX2 machine.
 //!
-//! The caps do not cover everything. On another AMD EPYC with AVX-512
-//! (2026-12-25), SL's checkpoints reproduced the reports trial for trial,
-//! but kCMD's kernel did not (its conditioned choices differ; README,
-//! "kCMD retrained on another machine"). On that machine,
-//! `ATEN_CPU_CAPABILITY=avx2` and a single thread each wrote the same
-//! bytes as the default, so neither of them is the cause. Compare
-//! checkpoints only where they were trained on the same machine.
+//! On a second AMD EPYC with AVX-512 (2026-12-25), SL's and kCMD's
+//! checkpoints retrained as the reports trained them gave the committed
+//! deployment trial for trial. MKL's CPU-dependent paths are reached
+//! (`MKL_CBWR=COMPATIBLE` changes every tensor of a kCMD checkpoint), but
+//! no pair of CPUs measured so far has differed through them.
 //!
 //! Each library reads its variable the first time it dispatches a kernel,
 //! so [`cap_instruction_sets`] must run before anything touches a tensor.
