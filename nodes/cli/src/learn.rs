@@ -55,6 +55,9 @@ pub fn spinner() -> ProgressBar {
 }
 
 pub fn train(args: TrainArgs) -> Result<()> {
+    if args.method.is_kcmd() && args.pretrained_sl.is_none() {
+        warn_of_a_reusable_sl(&args.out, args.seed);
+    }
     let config = ModelFile::load(&args.config)?;
     let device = parse_device(&args.device)?;
     let progress = spinner();
@@ -82,6 +85,23 @@ pub fn train(args: TrainArgs) -> Result<()> {
         println!("{k}: {v:.5}");
     }
     Ok(())
+}
+
+/// A kCMD trained alone is another model of its seed than the one the
+/// experiments train on the seed's SL checkpoint: said where that
+/// checkpoint lies beside `out`, since reproducing a report is the usual
+/// reason to train into a models folder.
+fn warn_of_a_reusable_sl(out: &std::path::Path, seed: u64) {
+    let Some(models) = out.parent() else { return };
+    let sl = scoop_eval::training::checkpoint_dir(models, Method::Sl, seed);
+    if sl.join(scoop_model::checkpoint::CARD_FILE).exists() {
+        log::warn!(
+            "training kCMD's mean again: {} is beside it, which `scoop eval --train-missing` \
+             reuses (--pretrained-sl {}); trained alone, the seed draws other folds",
+            sl.display(),
+            sl.display()
+        );
+    }
 }
 
 /// Where every `scoop eval` command finds its data and checkpoints and

@@ -330,6 +330,7 @@ fn kcmd_on_the_sl_checkpoint_is_the_one_train_missing_trains() {
             "--out",
         ])
         .arg(&data));
+    let weights = |dir: &PathBuf| std::fs::read(dir.join("weights.safetensors")).unwrap();
     let train = |method: &str, out: PathBuf, pretrained: Option<PathBuf>| {
         let mut cmd = scoop();
         cmd.args(["train", "--method", method, "--seed", "0", "--data"])
@@ -341,12 +342,24 @@ fn kcmd_on_the_sl_checkpoint_is_the_one_train_missing_trains() {
         if let Some(p) = pretrained {
             cmd.arg("--pretrained-sl").arg(p);
         }
-        run(&mut cmd);
-        out
+        let output = cmd.output().expect("scoop runs");
+        let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+        assert!(output.status.success(), "{cmd:?} failed:\n{stderr}");
+        (out, stderr)
     };
-    let sl = train("sl", models.join("sl-seed0"), None);
-    let on_sl = train("kcmd", alone.join("on_sl"), Some(sl.clone()));
-    let by_itself = train("kcmd", alone.join("by_itself"), None);
+    let (sl, _) = train("sl", models.join("sl-seed0"), None);
+    let (on_sl, quiet) = train("kcmd", alone.join("on_sl"), Some(sl.clone()));
+    let (by_itself, _) = train("kcmd", alone.join("by_itself"), None);
+    assert!(!quiet.contains("--pretrained-sl"), "{quiet}");
+    // Trained alone beside the seed's SL, as one reproducing a report
+    // would: the command says which SL the experiments reuse.
+    let (beside, warned) = train("kcmd", models.join("kcmd-alone"), None);
+    assert!(
+        warned.contains(&format!("--pretrained-sl {}", sl.display())),
+        "{warned}"
+    );
+    assert!(weights(&beside) == weights(&by_itself));
+    std::fs::remove_dir_all(beside).unwrap();
     run(scoop()
         .args([
             "eval",
@@ -365,7 +378,6 @@ fn kcmd_on_the_sl_checkpoint_is_the_one_train_missing_trains() {
         .arg(&config)
         .arg("--out")
         .arg(work.join("deployment")));
-    let weights = |dir: &PathBuf| std::fs::read(dir.join("weights.safetensors")).unwrap();
     let card = |dir: &PathBuf| -> serde_json::Value {
         serde_json::from_slice(&std::fs::read(dir.join("model.json")).unwrap()).unwrap()
     };
