@@ -30,6 +30,27 @@ fn run(cmd: &mut Command) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// `scoop dataset generate` of a few scoops per terrain into `out`.
+fn generate(splits: &str, scoops: &str, seed: &str, out: &std::path::Path) {
+    run(scoop()
+        .args([
+            "dataset", "generate", "--splits", splits, "--scoops", scoops, "--seed", seed,
+        ])
+        .arg("--out")
+        .arg(out));
+}
+
+/// `scoop train` of SL seed 0 on `data` with `config` into `out`.
+fn train_sl(data: &std::path::Path, config: &std::path::Path, out: &std::path::Path) {
+    run(scoop()
+        .args(["train", "--method", "sl", "--seed", "0", "--data"])
+        .arg(data)
+        .arg("--config")
+        .arg(config)
+        .arg("--out")
+        .arg(out));
+}
+
 /// model.yaml in `work` with a short training: two mean epochs are
 /// enough to have a checkpoint.
 fn short_training_config(work: &std::path::Path) -> PathBuf {
@@ -49,11 +70,7 @@ fn short_training_config(work: &std::path::Path) -> PathBuf {
 fn dataset_generate_then_stats_writes_the_report() {
     let data = tmp("data");
     let report = tmp("report");
-    run(scoop()
-        .args([
-            "dataset", "generate", "--splits", "owlat", "--scoops", "4", "--seed", "3", "--out",
-        ])
-        .arg(&data));
+    generate("owlat", "4", "3", &data);
     assert!(data.join("manifest.json").exists() && data.join("owlat.safetensors").exists());
     let md = run(scoop()
         .args(["dataset", "stats", "--data"])
@@ -122,19 +139,9 @@ fn eval_takes_the_test_split_of_another_dataset() {
     );
     let config = short_training_config(&work);
     for (dir, splits, seed) in [(&train, "train,test", "3"), (&other, "test", "4")] {
-        run(scoop()
-            .args([
-                "dataset", "generate", "--splits", splits, "--scoops", "6", "--seed", seed, "--out",
-            ])
-            .arg(dir));
+        generate(splits, "6", seed, dir);
     }
-    run(scoop()
-        .args(["train", "--method", "sl", "--seed", "0", "--data"])
-        .arg(&train)
-        .arg("--config")
-        .arg(&config)
-        .arg("--out")
-        .arg(models.join("sl-seed0")));
+    train_sl(&train, &config, &models.join("sl-seed0"));
     let eval = |data: &PathBuf, test_data: Option<&PathBuf>, out: &str| {
         let mut cmd = scoop();
         cmd.args([
@@ -189,11 +196,7 @@ fn eval_takes_the_test_split_of_another_dataset() {
 fn training_writes_the_same_weights_with_the_cpu_kernels_capped_by_hand() {
     let (data, work) = (tmp("cap_data"), tmp("cap_work"));
     let config = short_training_config(&work);
-    run(scoop()
-        .args([
-            "dataset", "generate", "--splits", "train", "--scoops", "6", "--seed", "3", "--out",
-        ])
-        .arg(&data));
+    generate("train", "6", "3", &data);
     let caps = scoop_model::cpu::INSTRUCTION_SET_CAPS;
     let train = |name: &str, env: &[(&str, &str)]| {
         let out = work.join(name);
@@ -231,26 +234,8 @@ fn training_writes_the_same_weights_with_the_cpu_kernels_capped_by_hand() {
 fn residuals_study_the_owlat_split() {
     let (data, models, work) = (tmp("res_data"), tmp("res_models"), tmp("res_work"));
     let config = short_training_config(&work);
-    run(scoop()
-        .args([
-            "dataset",
-            "generate",
-            "--splits",
-            "train,owlat",
-            "--scoops",
-            "6",
-            "--seed",
-            "3",
-            "--out",
-        ])
-        .arg(&data));
-    run(scoop()
-        .args(["train", "--method", "sl", "--seed", "0", "--data"])
-        .arg(&data)
-        .arg("--config")
-        .arg(&config)
-        .arg("--out")
-        .arg(models.join("sl-seed0")));
+    generate("train,owlat", "6", "3", &data);
+    train_sl(&data, &config, &models.join("sl-seed0"));
     let residuals = |split: &str| {
         scoop()
             .args([
@@ -317,19 +302,7 @@ fn kcmd_on_the_sl_checkpoint_is_the_one_train_missing_trains() {
             .replace("max_meta_epochs: 60", "max_meta_epochs: 3"),
     )
     .unwrap();
-    run(scoop()
-        .args([
-            "dataset",
-            "generate",
-            "--splits",
-            "train,test",
-            "--scoops",
-            "6",
-            "--seed",
-            "3",
-            "--out",
-        ])
-        .arg(&data));
+    generate("train,test", "6", "3", &data);
     let weights = |dir: &PathBuf| std::fs::read(dir.join("weights.safetensors")).unwrap();
     let train = |method: &str, out: PathBuf, pretrained: Option<PathBuf>| {
         let mut cmd = scoop();
