@@ -58,6 +58,11 @@ pub struct TrainConfig {
     #[serde(default = "no_inner_clip")]
     pub imaml_inner_clip: f64,
     pub imaml_lambda: f64,
+    /// iMAML's outer (meta) Adam rate. Absent: `mean_lr`, the paper's one
+    /// rate. At 5e-3 the meta-steps diverged on the planned collection
+    /// (README, "iMAML diverges"); 1e-3 trained every seed there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub imaml_meta_lr: Option<f64>,
     pub imaml_cg_steps: usize,
     pub imaml_max_support: usize,
     pub imaml_query: usize,
@@ -65,6 +70,13 @@ pub struct TrainConfig {
 
 fn no_inner_clip() -> f64 {
     1e6
+}
+
+impl TrainConfig {
+    /// The rate of iMAML's outer Adam: `imaml_meta_lr`, else `mean_lr`.
+    pub fn imaml_outer_lr(&self) -> f64 {
+        self.imaml_meta_lr.unwrap_or(self.mean_lr)
+    }
 }
 
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -192,6 +204,9 @@ impl Validate for TrainConfig {
             1e6,
         )?;
         check_range(s, "training.imaml_lambda", self.imaml_lambda, 1e-6, 1e6)?;
+        if let Some(lr) = self.imaml_meta_lr {
+            check_range(s, "training.imaml_meta_lr", lr, 1e-7, 1.0)?;
+        }
         Ok(())
     }
 }
@@ -216,6 +231,35 @@ mod tests {
         let f = ModelFile::load(&repo_file()).unwrap();
         assert_eq!(f.training.folds, 10);
         assert_eq!(f.training.mean_lr, 5e-3);
+    }
+
+    /// iMAML's outer rate is mean_lr unless imaml_meta_lr sets it, and a
+    /// rate out of range is refused by name.
+    #[test]
+    fn imaml_outer_rate_defaults_to_the_mean_rate() {
+        let text = std::fs::read_to_string(repo_file()).unwrap();
+        let shipped = ModelFile::load(&repo_file()).unwrap();
+        assert_eq!(shipped.training.imaml_meta_lr, None);
+        assert_eq!(shipped.training.imaml_outer_lr(), shipped.training.mean_lr);
+        let dir = std::env::temp_dir().join(format!("scoop_model_meta_lr_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let with = |line: &str| {
+            let path = dir.join("model.yaml");
+            let t = text.replace("  imaml_lambda:", &format!("  {line}\n  imaml_lambda:"));
+            assert_ne!(t, text);
+            std::fs::write(&path, t).unwrap();
+            ModelFile::load(&path)
+        };
+        assert_eq!(
+            with("imaml_meta_lr: 1.0e-3")
+                .unwrap()
+                .training
+                .imaml_outer_lr(),
+            1e-3
+        );
+        let err = with("imaml_meta_lr: 0.0").unwrap_err().to_string();
+        assert!(err.contains("training.imaml_meta_lr"), "{err}");
+        std::fs::remove_dir_all(dir).unwrap();
     }
 
     #[test]

@@ -140,7 +140,7 @@ pub(super) fn train_imaml(
     let p = super::patch_size(data);
     let t = setup.training;
     let model = ImamlModel::new(setup.model, t, p.rows, p.cols, setup.device);
-    let mut opt = nn::Adam::default().build(&model.vs, t.mean_lr)?;
+    let mut opt = nn::Adam::default().build(&model.vs, t.imaml_outer_lr())?;
     let theta = model.vs.trainable_variables();
     let mut curve = Vec::new();
     let loss = per_task_epochs(
