@@ -1,5 +1,6 @@
-//! The same seed gives the same model (its own test binary: tch's RNG is
-//! process-global, so a test training in parallel would interleave draws).
+//! The same seed gives the same model, and iMAML's outer rate is the one
+//! configured (its own test binary, one test: tch's RNG is process-global,
+//! so a test training in parallel would interleave draws).
 
 use indicatif::ProgressBar;
 use scoop_model::train::{train, TrainSetup};
@@ -87,4 +88,22 @@ fn same_seed_same_weights_other_seed_other_weights() {
             "{method}: the seed has no effect"
         );
     }
+    // iMAML's outer Adam takes `imaml_meta_lr` where it is set, `mean_lr`
+    // where not (here, not in a test of its own, for the RNG's sake).
+    let with_meta_lr = |lr: Option<f64>| {
+        let mut f = file.clone();
+        f.training.imaml_meta_lr = lr;
+        weights(Method::Imaml, 5, &data, &f)
+    };
+    let default = with_meta_lr(None);
+    assert_eq!(
+        default,
+        with_meta_lr(Some(file.training.mean_lr)),
+        "imaml: an absent outer rate is not mean_lr"
+    );
+    assert_ne!(
+        default,
+        with_meta_lr(Some(file.training.mean_lr / 5.0)),
+        "imaml: imaml_meta_lr has no effect"
+    );
 }

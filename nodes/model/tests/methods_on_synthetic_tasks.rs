@@ -342,26 +342,3 @@ fn checkpoints_round_trip_and_refuse_other_configs() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
-
-/// iMAML's outer Adam takes `imaml_meta_lr` where it is set, `mean_lr`
-/// where not: the same weights for an absent rate and one equal to
-/// mean_lr, others for another rate.
-#[test]
-fn imaml_meta_steps_take_their_own_rate() {
-    tch::set_num_threads(2);
-    let mut file = small_config();
-    file.training.max_meta_epochs = 2;
-    let data = samples(&synthetic(&training_tasks(), 12, 1), &file.model);
-    let weights = |meta_lr: Option<f64>| -> Vec<Tensor> {
-        let mut f = file.clone();
-        f.training.imaml_meta_lr = meta_lr;
-        let model = trained(Method::Imaml, &f, &data);
-        let mut vars: Vec<(String, Tensor)> = model.var_store().variables().into_iter().collect();
-        vars.sort_by(|a, b| a.0.cmp(&b.0));
-        vars.into_iter().map(|(_, t)| t).collect()
-    };
-    let same = |a: &[Tensor], b: &[Tensor]| a.iter().zip(b).all(|(x, y)| x.equal(y));
-    let default = weights(None);
-    assert!(same(&default, &weights(Some(file.training.mean_lr))));
-    assert!(!same(&default, &weights(Some(file.training.mean_lr / 5.0))));
-}
