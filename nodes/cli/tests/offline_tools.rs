@@ -40,15 +40,26 @@ fn generate(splits: &str, scoops: &str, seed: &str, out: &std::path::Path) {
         .arg(out));
 }
 
-/// `scoop train` of SL seed 0 on `data` with `config` into `out`.
-fn train_sl(data: &std::path::Path, config: &std::path::Path, out: &std::path::Path) {
-    run(scoop()
-        .args(["train", "--method", "sl", "--seed", "0", "--data"])
+/// `scoop train` of `method` seed 0 on `data` with `config` into `out`.
+fn train_command(
+    method: &str,
+    data: &std::path::Path,
+    config: &std::path::Path,
+    out: &std::path::Path,
+) -> Command {
+    let mut cmd = scoop();
+    cmd.args(["train", "--method", method, "--seed", "0", "--data"])
         .arg(data)
         .arg("--config")
         .arg(config)
         .arg("--out")
-        .arg(out));
+        .arg(out);
+    cmd
+}
+
+/// `scoop train` of SL seed 0 on `data` with `config` into `out`.
+fn train_sl(data: &std::path::Path, config: &std::path::Path, out: &std::path::Path) {
+    run(&mut train_command("sl", data, config, out));
 }
 
 /// model.yaml in `work` with a short training: two mean epochs are
@@ -200,18 +211,11 @@ fn training_writes_the_same_weights_with_the_cpu_kernels_capped_by_hand() {
     let caps = scoop_model::cpu::INSTRUCTION_SET_CAPS;
     let train = |name: &str, env: &[(&str, &str)]| {
         let out = work.join(name);
-        let mut cmd = scoop();
+        let mut cmd = train_command("sl", &data, &config, &out);
         for (c, _) in caps {
             cmd.env_remove(c);
         }
-        cmd.envs(env.iter().copied())
-            .args(["train", "--method", "sl", "--seed", "0", "--data"])
-            .arg(&data)
-            .arg("--config")
-            .arg(&config)
-            .arg("--out")
-            .arg(&out);
-        run(&mut cmd);
+        run(cmd.envs(env.iter().copied()));
         std::fs::read(out.join("weights.safetensors")).unwrap()
     };
     let own = train("own", &[]);
@@ -305,13 +309,7 @@ fn kcmd_on_the_sl_checkpoint_is_the_one_train_missing_trains() {
     generate("train,test", "6", "3", &data);
     let weights = |dir: &PathBuf| std::fs::read(dir.join("weights.safetensors")).unwrap();
     let train = |method: &str, out: PathBuf, pretrained: Option<PathBuf>| {
-        let mut cmd = scoop();
-        cmd.args(["train", "--method", method, "--seed", "0", "--data"])
-            .arg(&data)
-            .arg("--config")
-            .arg(&config)
-            .arg("--out")
-            .arg(&out);
+        let mut cmd = train_command(method, &data, &config, &out);
         if let Some(p) = pretrained {
             cmd.arg("--pretrained-sl").arg(p);
         }
@@ -364,10 +362,7 @@ fn kcmd_on_the_sl_checkpoint_is_the_one_train_missing_trains() {
         "trained alone, the seed gave the same kCMD"
     );
     use sha2::Digest;
-    let sl_hash: String = sha2::Sha256::digest(weights(&sl))
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
+    let sl_hash = hex::encode(sha2::Sha256::digest(weights(&sl)));
     for dir in [&on_sl, &by_eval] {
         let reused = &card(dir)["pretrained_mean"];
         assert_eq!(reused["weights_sha256"], sl_hash.as_str(), "{reused}");

@@ -128,10 +128,7 @@ fn weights_sha256(dir: &Path) -> Result<String, EvalError> {
     use sha2::{Digest, Sha256};
     let path = dir.join(checkpoint::WEIGHTS_FILE);
     let bytes = std::fs::read(&path).map_err(|error| EvalError::Io { path, error })?;
-    Ok(Sha256::digest(&bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect())
+    Ok(hex::encode(Sha256::digest(&bytes)))
 }
 
 /// Checkpoint directory of (method, seed) under `models`.
