@@ -37,7 +37,7 @@ training:
   imaml_inner_lr: 0.1
   imaml_inner_clip: 3.0        # inner steps: gradient norm clipped to this
   imaml_lambda: 0.5           # proximal regulariser strength
-  # imaml_meta_lr: 1.0e-3     # iMAML's outer (meta) rate; absent: mean_lr. At 5e-3 seed 0 diverged on the planned collection (README)
+  imaml_meta_lr: 1.0e-3       # iMAML's outer (meta) Adam rate; absent: mean_lr. At mean_lr (5e-3) seed 0 diverged on the planned collection (README)
   imaml_cg_steps: 5           # conjugate-gradient steps for the implicit gradient
   imaml_max_support: 10
   imaml_query: 40

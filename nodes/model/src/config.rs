@@ -233,31 +233,32 @@ mod tests {
         assert_eq!(f.training.mean_lr, 5e-3);
     }
 
-    /// iMAML's outer rate is mean_lr unless imaml_meta_lr sets it, and a
-    /// rate out of range is refused by name.
+    /// iMAML's outer rate is mean_lr unless imaml_meta_lr sets it (the
+    /// shipped file sets 1e-3: at mean_lr iMAML diverged), and a rate out
+    /// of range is refused by name.
     #[test]
     fn imaml_outer_rate_defaults_to_the_mean_rate() {
         let text = std::fs::read_to_string(repo_file()).unwrap();
         let shipped = ModelFile::load(&repo_file()).unwrap();
-        assert_eq!(shipped.training.imaml_meta_lr, None);
-        assert_eq!(shipped.training.imaml_outer_lr(), shipped.training.mean_lr);
+        assert_eq!(shipped.training.imaml_meta_lr, Some(1e-3));
+        assert_eq!(shipped.training.imaml_outer_lr(), 1e-3);
+        let line = text
+            .lines()
+            .find(|l| l.trim_start().starts_with("imaml_meta_lr:"))
+            .expect("config/model.yaml sets imaml_meta_lr");
         let dir = std::env::temp_dir().join(format!("scoop_model_meta_lr_{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        let with = |line: &str| {
+        let with = |replacement: &str| {
             let path = dir.join("model.yaml");
-            let t = text.replace("  imaml_lambda:", &format!("  {line}\n  imaml_lambda:"));
+            let t = text.replace(line, replacement);
             assert_ne!(t, text);
             std::fs::write(&path, t).unwrap();
             ModelFile::load(&path)
         };
-        assert_eq!(
-            with("imaml_meta_lr: 1.0e-3")
-                .unwrap()
-                .training
-                .imaml_outer_lr(),
-            1e-3
-        );
-        let err = with("imaml_meta_lr: 0.0").unwrap_err().to_string();
+        let absent = with("").unwrap();
+        assert_eq!(absent.training.imaml_meta_lr, None);
+        assert_eq!(absent.training.imaml_outer_lr(), absent.training.mean_lr);
+        let err = with("  imaml_meta_lr: 0.0").unwrap_err().to_string();
         assert!(err.contains("training.imaml_meta_lr"), "{err}");
         std::fs::remove_dir_all(dir).unwrap();
     }
