@@ -14,9 +14,12 @@
 #      PNG and a summary in out/demo/,
 #   4. renders the simulator gallery (reports/gallery/*.png),
 #   5. collects a small simulated test set with the paper's protocol
-#      (data/demo) and prints its volume statistics (reports/demo_dataset/),
-#   6. generates the full simulated dataset if data/sim is missing (~90 s),
-#      trains SL and kCMD (seed 0, ~3 min on 2 cores) unless models/ has
+#      (data/demo: only scoops the arm can plan) and prints its volume
+#      statistics (reports/demo_dataset/),
+#   6. generates the full simulated dataset if data/sim is missing (the
+#      paper's protocol: ~4 min on 2 cores, the arm's planner checks ~33,000
+#      drawn scoops to keep 6,800),
+#      trains SL and kCMD (seed 0, ~1.5 min on 2 cores) unless models/ has
 #      them, and runs the paper's simulated deployment with both
 #      (reports/demo_eval/).
 # Step 3 records the episode to an MCAP bag in out/demo/bags/ (--no-bag: not)
@@ -134,5 +137,9 @@ echo "--- a small simulated test set (16 terrains x 10 scoops) and its statistic
 "$scoop" dataset stats --data data/demo --out reports/demo_dataset | grep -E '^\|( group|---| test/)'
 echo "--- kCMD vs SL: simulated deployment on the 15 scoopable test terrains (seed 0)"
 [ -f data/sim/manifest.json ] || "$scoop" dataset generate --out data/sim --seed 0
+if ! grep -q '"planned_by"' data/sim/manifest.json; then
+  echo "note: data/sim was collected on every drawn scoop (--collection every-draw, the protocol before 2026-12-25);"
+  echo "      the figures below are that protocol's. Move data/sim and models/ aside to collect the planned one."
+fi
 "$scoop" eval deployment --data data/sim --models models --methods sl,kcmd --seeds 0 --train-missing --out reports/demo_eval | sed -n '1,12p'
 echo "--- demo finished: images in reports/gallery, datasets in data/, models in models/, reports in reports/demo_dataset and reports/demo_eval"

@@ -154,11 +154,19 @@ enum DatasetCommand {
         /// m, how far a group's starts lie from its first's, in x and in y.
         #[arg(long, default_value_t = 0.02)]
         train_group_spread: f64,
-        /// Keep only scoops the arm's planner accepts (the UIUC UR5e for
-        /// train and test, the WAM for OWLAT, from <config>/platforms/), as
-        /// a robot collects: a refused draw is drawn again, counted by
-        /// cause in the manifest.
-        #[arg(long)]
+        /// Which drawn scoops the dataset keeps. `planned` (the paper's
+        /// protocol, the default since 2026-12-25): only those the arm's
+        /// planner accepts (the UIUC UR5e for train and test, the WAM for
+        /// OWLAT, from <config>/platforms/), as a robot collects; a refused
+        /// draw is drawn again, counted by cause in the manifest.
+        /// `every-draw`: every drawn tool path runs through the physics,
+        /// also those no arm here could plan (the protocol of the reports
+        /// made before, e.g. reports/eval/results.md).
+        #[arg(long, value_enum, default_value_t = Collection::Planned)]
+        collection: Collection,
+        /// The same as `--collection planned` (the commands of the
+        /// planned-collection reports name it).
+        #[arg(long, conflicts_with = "collection")]
         planned: bool,
     },
     /// How repeatable a simulated scoop is: the same action on fresh
@@ -223,6 +231,15 @@ enum DatasetCommand {
         #[arg(long, default_value = "config")]
         config: PathBuf,
     },
+}
+
+/// `scoop dataset generate --collection`.
+#[derive(Clone, Copy, PartialEq, Eq, Debug, ValueEnum)]
+enum Collection {
+    /// Only scoops the platform's planner accepts (the paper's protocol).
+    Planned,
+    /// Every drawn scoop through the physics.
+    EveryDraw,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -443,7 +460,7 @@ fn run(cli: Cli) -> Result<()> {
             node.shutdown().await;
             outcome
         }),
-        Command::Dataset(DatasetCommand::Generate { out, seed, splits, scoops, config, fresh_train_terrain, train_group, train_group_spread, planned }) => {
+        Command::Dataset(DatasetCommand::Generate { out, seed, splits, scoops, config, fresh_train_terrain, train_group, train_group_spread, collection, planned }) => {
             let splits = splits
                 .iter()
                 .map(|s| scoop_dataset::Split::parse(s).ok_or_else(|| anyhow::anyhow!("unknown split {s:?} (train, test, owlat)")))
@@ -455,7 +472,7 @@ fn run(cli: Cli) -> Result<()> {
             } else {
                 scoop_dataset::ScoopSampling::grouped(train_group, train_group_spread)?
             };
-            let planned_by = if planned {
+            let planned_by = if planned || collection == Collection::Planned {
                 Some(scoop_dataset::SplitPlatforms::new(&config, std::path::Path::new("."))?)
             } else {
                 None

@@ -83,6 +83,8 @@ fn dataset_generate_then_stats_writes_the_report() {
     let report = tmp("report");
     generate("owlat", "4", "3", &data);
     assert!(data.join("manifest.json").exists() && data.join("owlat.safetensors").exists());
+    // The paper's protocol is the default: the WAM plans OWLAT's scoops.
+    assert_eq!(planned_by(&data).as_deref(), Some("owlat_wam"));
     let md = run(scoop()
         .args(["dataset", "stats", "--data"])
         .arg(&data)
@@ -96,6 +98,33 @@ fn dataset_generate_then_stats_writes_the_report() {
     assert_eq!(&png[1..4], b"PNG");
     std::fs::remove_dir_all(data).unwrap();
     std::fs::remove_dir_all(report).unwrap();
+}
+
+/// The platform that planned `data`'s OWLAT split, from its manifest.
+fn planned_by(data: &std::path::Path) -> Option<String> {
+    let text = std::fs::read_to_string(data.join("manifest.json")).unwrap();
+    let manifest: serde_json::Value = serde_json::from_str(&text).unwrap();
+    manifest["splits"]["owlat"]["planned_by"]["platform"]
+        .as_str()
+        .map(str::to_owned)
+}
+
+#[test]
+fn every_draw_collection_keeps_scoops_no_arm_planned() {
+    let data = tmp("every_draw");
+    run(scoop()
+        .args(["dataset", "generate", "--splits", "owlat", "--scoops", "3"])
+        .args(["--collection", "every-draw", "--out"])
+        .arg(&data));
+    assert_eq!(planned_by(&data), None);
+    std::fs::remove_dir_all(data).unwrap();
+    let both = scoop()
+        .args(["dataset", "generate", "--planned", "--collection", "every-draw"])
+        .output()
+        .unwrap();
+    assert!(!both.status.success());
+    let err = String::from_utf8_lossy(&both.stderr);
+    assert!(err.contains("--collection"), "{err}");
 }
 
 #[test]
