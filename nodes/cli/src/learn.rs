@@ -180,6 +180,53 @@ pub enum EvalCommand {
     /// models' implied correlations between pairs of recorded scoops
     /// against their residuals' actual correlations, by distance apart.
     Residuals(ResidualArgs),
+    /// The dataset's physics against the loop's: recorded scoops run
+    /// again on fresh copies of their terrains through the executor the
+    /// dataset records with and through the controller driving the
+    /// simulated arm; jam rates, volumes and forces side by side.
+    ExecutionGap(ExecutionGapArgs),
+}
+
+#[derive(Args)]
+pub struct ExecutionGapArgs {
+    #[arg(long, default_value = "data/sim")]
+    data: PathBuf,
+    /// train, test or owlat (test: each scoop met the initial terrain).
+    #[arg(long, default_value = "test", value_parser = parse_split)]
+    split: scoop_dataset::Split,
+    #[arg(long, default_value = "config")]
+    config_dir: PathBuf,
+    #[arg(long, default_value = "config/platforms/uiuc_ur5e.yaml")]
+    platform: PathBuf,
+    /// Recorded scoops drawn per terrain.
+    #[arg(long, default_value_t = 30)]
+    scoops: usize,
+    /// Executor draws per scoop.
+    #[arg(long, default_value_t = 3)]
+    executor_draws: usize,
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Report folder (execution_gap.md, execution_gap.csv).
+    #[arg(long, default_value = "reports/eval/execution_gap")]
+    out: PathBuf,
+}
+
+fn execution_gap(args: ExecutionGapArgs) -> Result<()> {
+    let options = scoop_eval::execution_gap::GapOptions {
+        data: args.data,
+        split: args.split,
+        config_dir: args.config_dir,
+        platform: args.platform,
+        scoops_per_terrain: args.scoops,
+        executor_draws: args.executor_draws,
+        seed: args.seed,
+        progress: true,
+    };
+    let run = scoop_eval::execution_gap::run(&options)?;
+    let md = scoop_eval::execution_gap::write_reports(&run, &options, &args.out)?;
+    println!("{md}");
+    log::info!("execution gap in {}", args.out.display());
+    Ok(())
 }
 
 #[derive(Args)]
@@ -464,6 +511,7 @@ pub fn eval(command: EvalCommand) -> Result<()> {
         EvalCommand::Owlat(a) => return owlat(a),
         EvalCommand::Intervals(a) => return intervals(a),
         EvalCommand::Residuals(a) => return residuals(a),
+        EvalCommand::ExecutionGap(a) => return execution_gap(a),
     };
     let options = scoop_eval::suite::SuiteOptions {
         data: args.paths.data,

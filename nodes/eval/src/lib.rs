@@ -5,6 +5,7 @@
 //! PNG reports.
 
 pub mod bench;
+pub mod execution_gap;
 pub mod experiments;
 pub mod explained;
 pub mod intervals;

@@ -161,7 +161,8 @@ impl SimLoop {
         scoop_ros::clock::wall_ns() + self.view_ahead_ns
     }
 
-    fn robot(world: &SimWorld, platform: &Platform, sim: &SimNodeParams) -> SimRobot {
+    /// The simulated arm at home with its scoop, as the sim node builds it.
+    pub fn robot(world: &SimWorld, platform: &Platform, sim: &SimNodeParams) -> SimRobot {
         let materials = world.assets().library.materials.len();
         let close = ScoopTrajectoryParams::paper_defaults().close_angle_deg;
         SimRobot::new(

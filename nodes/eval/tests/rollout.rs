@@ -54,9 +54,14 @@ fn world(recipe: &str, materials: &[&str], seed: u64) -> SimWorld {
 }
 
 /// Eight training-like terrains, B = 40 cm^3, budget 10: deterministic
-/// in process (seeded terrain, camera and physics; one thread). Seen: all
-/// eight reach B, in 1-5 attempts (2.5 on average), the misses being jams
-/// of deep hard scoops and skims.
+/// in process (seeded terrain, camera and physics; one thread). Seen with
+/// the shipped kCMD (the planned collection's, since 2026-12-25): all
+/// eight reach B, in 2-10 attempts (5.4 on average), every miss a jam (on
+/// sand 6 nine in a row); the checkpoint trained on every drawn scoop,
+/// whose data held three times the jams, needed 1-5 (2.5). The model's choice, not
+/// the loop: `scoop eval execution-gap` finds the loop's first scoops
+/// jam as the dataset's do. The bound keeps a loop that stops reaching B
+/// or conditioning from passing.
 #[test]
 fn kcmd_reaches_b_on_every_training_like_terrain_in_process() {
     let s = setup();
@@ -116,7 +121,7 @@ fn kcmd_reaches_b_on_every_training_like_terrain_in_process() {
         attempts.push(o.records.len());
     }
     let mean = attempts.iter().sum::<usize>() as f64 / attempts.len() as f64;
-    assert!(mean <= 4.0, "{attempts:?}");
+    assert!(mean <= 6.5, "{attempts:?}");
 }
 
 /// `scoop eval rollouts` on one test terrain: Vol-Max once (it has no
