@@ -1,14 +1,11 @@
 //! `scoop eval execution-gap`: recorded scoops run again through the
 //! dataset's executor and through the controller driving the simulated arm.
 
-use std::path::{Path, PathBuf};
+mod common;
 
-use scoop_dataset::{SimAssets, Split};
+use common::root;
+use scoop_dataset::Split;
 use scoop_eval::execution_gap::{run, write_reports, GapOptions};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 /// Four scoops of each test terrain, both ways: every drawn scoop is
 /// accounted for, a run is deterministic, the executed ones agree in the
@@ -21,23 +18,8 @@ fn recorded_scoops_run_both_ways_agree_and_are_reported() {
     let out = std::env::temp_dir().join(format!("scoop_execution_gap_{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&out);
     let data = out.join("data");
-    scoop_dataset::generate(
-        &SimAssets::load(&root().join("config")).unwrap(),
-        &scoop_dataset::GenerateOptions {
-            out: data.clone(),
-            seed: 0,
-            splits: vec![Split::Test],
-            scoops_per_terrain: 5,
-            fresh_train_terrain: false,
-            train_sampling: Default::default(),
-            // As `scoop dataset generate` collects: scoops the arm can plan.
-            planned_by: Some(
-                scoop_dataset::SplitPlatforms::new(&root().join("config"), &root()).unwrap(),
-            ),
-            progress: false,
-        },
-    )
-    .unwrap();
+    // As `scoop dataset generate` collects: scoops the arm can plan.
+    common::test_split(&data, 5, true);
     let options = GapOptions {
         data,
         split: Split::Test,

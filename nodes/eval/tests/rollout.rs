@@ -2,9 +2,12 @@
 //! DDS): an episode with the shipped kCMD checkpoint reaches B on a
 //! training-like terrain, and conditioning is what the model sees.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::PathBuf;
 use std::sync::Arc;
 
+use common::root;
 use futures::executor::block_on;
 use scoop_controller::Platform;
 use scoop_core::{ActionGrid, ParamFile, ScoopConfig};
@@ -13,10 +16,6 @@ use scoop_eval::rollout::{predictor_from_checkpoint, LoopConfig, SimLoop};
 use scoop_model::serving::GridPredictor;
 use scoop_planner::{run_episode, EpisodeGoal, Policy};
 use scoop_sim_node::{SimWorld, TerrainChoice};
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
-}
 
 struct Setup {
     grid: ActionGrid,
@@ -136,20 +135,7 @@ fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
     // scoops a terrain: B is their smallest here), so the terrains are the
     // protocol's whatever data/ holds.
     let data = out.join("data");
-    scoop_dataset::generate(
-        &SimAssets::load(&root().join("config")).unwrap(),
-        &scoop_dataset::GenerateOptions {
-            out: data.clone(),
-            seed: 0,
-            splits: vec![scoop_dataset::Split::Test],
-            scoops_per_terrain: 5,
-            fresh_train_terrain: false,
-            train_sampling: Default::default(),
-            planned_by: None,
-            progress: false,
-        },
-    )
-    .unwrap();
+    common::test_split(&data, 5, false);
     let mut options = RolloutOptions {
         data,
         models: out.join("no-models"),
