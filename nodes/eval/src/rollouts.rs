@@ -16,7 +16,7 @@ use std::sync::Arc;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use scoop_controller::Platform;
-use scoop_core::{ActionGrid, ParamFile, ScoopConfig};
+use scoop_core::{Action, ActionGrid, ParamFile, ScoopConfig, ScoopStatus};
 use scoop_dataset::{SimAssets, Split};
 use scoop_model::{Method, ModelFile};
 use scoop_planner::{run_episode, EpisodeGoal, Policy};
@@ -167,6 +167,107 @@ pub struct Rollouts {
     pub figures: Vec<TrialFigure>,
     /// How the adaptive methods chose.
     pub acquisition: Acquisition,
+    /// m the scoop drags (config/scoop.yaml): how far apart two scoops may
+    /// start and still sweep the same ground (`Ground`).
+    pub drag_length_m: f64,
+}
+
+/// What an attempt's scoop sweeps, against its episode's earlier scoops.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+pub enum Ground {
+    /// Ground no earlier scoop of the episode swept.
+    Fresh,
+    /// Ground an earlier scoop cut, heaped or left a berm on: the two
+    /// drags' midpoints within a drag length.
+    Swept,
+    /// The same grid action as an earlier attempt.
+    Repeated,
+}
+
+impl Ground {
+    pub const ALL: [Ground; 3] = [Ground::Fresh, Ground::Swept, Ground::Repeated];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Ground::Fresh => "fresh",
+            Ground::Swept => "swept before",
+            Ground::Repeated => "same action again",
+        }
+    }
+}
+
+/// The ground attempt `k` (0-based) of `records` sweeps.
+pub fn ground_of(records: &[scoop_core::ScoopRecord], k: usize, drag_length_m: f64) -> Ground {
+    let a = &records[k].action;
+    let midpoint = |a: &Action| {
+        let d = scoop_core::toolpath::drag_direction(a.yaw) * (0.5 * drag_length_m);
+        (a.x + d.x, a.y + d.y)
+    };
+    let (x, y) = midpoint(a);
+    let earlier = &records[..k];
+    if earlier
+        .iter()
+        .any(|e| e.action.grid_index.is_some() && e.action.grid_index == a.grid_index)
+    {
+        Ground::Repeated
+    } else if earlier.iter().any(|e| {
+        let (ex, ey) = midpoint(&e.action);
+        (ex - x).hypot(ey - y) < drag_length_m
+    }) {
+        Ground::Swept
+    } else {
+        Ground::Fresh
+    }
+}
+
+/// Per contender, the attempts after the first by the ground they swept:
+/// how many, and the share that jammed.
+fn ground_section(rows: &[RolloutRow], drag_length_m: f64) -> String {
+    let mut md = format!(
+        "\n### Jams by the ground a scoop sweeps\n\nEvery attempt after an episode's first, by what it sweeps against the episode's earlier scoops: fresh ground, ground one swept before (the two drags' midpoints within a drag length, {:.0} cm), or the same grid action again. Jammed: the share that ended jammed. First attempts, all on the untouched terrain, for comparison.\n\n| method | first attempts | jammed | fresh | jammed | swept before | jammed | same action again | jammed |\n|---|---|---|---|---|---|---|---|---|\n",
+        drag_length_m * 100.0
+    );
+    let mut names: Vec<&str> = vec![];
+    for r in rows {
+        if !names.contains(&r.contender.as_str()) {
+            names.push(&r.contender);
+        }
+    }
+    let share = |(n, j): (usize, usize)| {
+        if n == 0 {
+            "-".to_string()
+        } else {
+            format!("{:.2}", j as f64 / n as f64)
+        }
+    };
+    for name in names {
+        let mut first = (0, 0);
+        let mut by = [(0, 0); 3];
+        for r in rows.iter().filter(|r| r.contender == name) {
+            for (k, rec) in r.records.iter().enumerate() {
+                let jammed = usize::from(rec.status == ScoopStatus::Jammed);
+                let cell = if k == 0 {
+                    &mut first
+                } else {
+                    &mut by[ground_of(&r.records, k, drag_length_m) as usize]
+                };
+                cell.0 += 1;
+                cell.1 += jammed;
+            }
+        }
+        md.push_str(&format!(
+            "| {name} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            first.0,
+            share(first),
+            by[0].0,
+            share(by[0]),
+            by[1].0,
+            share(by[1]),
+            by[2].0,
+            share(by[2]),
+        ));
+    }
+    md
 }
 
 /// One closed-loop episode.
@@ -373,6 +474,7 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
         rows,
         figures,
         acquisition: o.acquisition,
+        drag_length_m: scoop.trajectory.drag_length,
     })
 }
 
@@ -569,6 +671,7 @@ pub fn write_reports(rollouts: &Rollouts, budget: u32, out: &Path) -> Result<Str
         error,
     })?;
     let mut md = markdown(rows, budget, rollouts.acquisition);
+    md.push_str(&ground_section(rows, rollouts.drag_length_m));
     md.push_str(&write_figures(&rollouts.figures, out)?);
     crate::report::write(&out.join("rollouts.md"), &md)?;
     crate::report::write(&out.join("rollouts.csv"), &csv(rows))?;
@@ -632,6 +735,58 @@ mod tests {
             plan_checks: vec![],
             refusals: vec![],
         }
+    }
+
+    /// The same grid action again, a drag starting 3 cm further along
+    /// the same line, one 15 cm away and one dragged back over the first
+    /// from its far end: repeated, swept, fresh, swept; the section counts
+    /// them by method.
+    #[test]
+    fn attempts_are_told_apart_by_the_ground_they_sweep() {
+        use scoop_core::{ScoopRecord, Stiffness};
+        let record = |attempt: u32, x: f64, yaw: f64, grid: usize, status: ScoopStatus| {
+            let mut action = Action::with_paper_gains(x, 0.3, yaw, 0.05, Stiffness::Hard);
+            action.grid_index = Some(grid);
+            ScoopRecord {
+                episode_id: "e".into(),
+                attempt,
+                observation_id: attempt as u64,
+                action,
+                predicted_mean_cm3: 50.0,
+                predicted_std_cm3: 5.0,
+                volume_cm3: 0.0,
+                status,
+                reason: String::new(),
+            }
+        };
+        let records = vec![
+            record(1, 0.40, 0.0, 7, ScoopStatus::Jammed),
+            record(2, 0.40, 0.0, 7, ScoopStatus::Jammed),
+            record(3, 0.43, 0.0, 8, ScoopStatus::Jammed),
+            record(4, 0.58, 0.0, 9, ScoopStatus::Succeeded),
+            record(5, 0.46, std::f64::consts::PI, 10, ScoopStatus::Succeeded),
+        ];
+        let grounds: Vec<Ground> = (1..5).map(|k| ground_of(&records, k, 0.06)).collect();
+        assert_eq!(
+            grounds,
+            [
+                Ground::Repeated,
+                Ground::Swept,
+                Ground::Fresh,
+                Ground::Swept
+            ]
+        );
+        let mut kcmd = row("kcmd", 5, true);
+        kcmd.records = records;
+        let md = ground_section(&[kcmd, row("sl", 0, false)], 0.06);
+        assert!(
+            md.contains("| kcmd | 1 | 1.00 | 1 | 0.00 | 2 | 0.50 | 1 | 1.00 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| sl | 0 | - | 0 | - | 0 | - | 0 | - |"),
+            "{md}"
+        );
     }
 
     #[test]
