@@ -21,6 +21,7 @@ use safetensors::tensor::{Dtype, TensorView};
 use safetensors::SafeTensors;
 use serde::{Deserialize, Serialize};
 
+use scoop_core::{Action, ScoopStatus, Stiffness};
 use scoop_perception::PatchGeometry;
 
 use crate::protocol::{Split, TerrainSpec};
@@ -50,6 +51,12 @@ pub enum DatasetError {
     Tensors { path: PathBuf, reason: String },
     #[error("split {0:?} is not in this dataset")]
     MissingSplit(String),
+    #[error("scoop {scoop}: {field} {value} is not a code the format knows")]
+    Code {
+        scoop: usize,
+        field: &'static str,
+        value: String,
+    },
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -125,6 +132,31 @@ impl SplitData {
         (0..self.len())
             .filter(|&i| self.terrain[i] as usize == t)
             .collect()
+    }
+
+    /// Scoop `i`'s action as it was drawn (the paper's gains for its
+    /// stiffness), read back from `actions`.
+    pub fn action(&self, i: usize) -> Result<Action, DatasetError> {
+        let [x, y, yaw, depth, code] = self.actions[i];
+        let stiffness = Some(code)
+            .filter(|c| c.fract() == 0.0 && (0.0..=255.0).contains(c))
+            .and_then(|c| Stiffness::from_code(c as u8))
+            .ok_or(DatasetError::Code {
+                scoop: i,
+                field: "actions[4] (stiffness)",
+                value: code.to_string(),
+            })?;
+        let [x, y, yaw, depth] = [x, y, yaw, depth].map(f64::from);
+        Ok(Action::with_paper_gains(x, y, yaw, depth, stiffness))
+    }
+
+    /// How scoop `i` ended, read back from `status`.
+    pub fn scoop_status(&self, i: usize) -> Result<ScoopStatus, DatasetError> {
+        ScoopStatus::from_code(self.status[i]).ok_or(DatasetError::Code {
+            scoop: i,
+            field: "status",
+            value: self.status[i].to_string(),
+        })
     }
 }
 
@@ -319,5 +351,41 @@ impl Dataset {
             .get(split.name())
             .ok_or_else(|| DatasetError::MissingSplit(split.name().into()))?;
         read_split(&self.dir.join(&entry.file))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A stored scoop reads back as the action drawn (the paper's gains
+    /// of its stiffness) and its status; a code the format does not know is
+    /// refused with the scoop and field named.
+    #[test]
+    fn a_scoop_reads_back_as_drawn_and_unknown_codes_are_named() {
+        let drawn = Action::with_paper_gains(0.4, 0.3, 0.5, 0.05, Stiffness::Hard);
+        let code = |s: Stiffness| f32::from(s.code());
+        let data = SplitData {
+            actions: vec![
+                [0.4, 0.3, 0.5, 0.05, code(Stiffness::Hard)],
+                [0.4, 0.3, 0.5, 0.05, code(Stiffness::Soft)],
+                [0.4, 0.3, 0.5, 0.05, 0.5],
+            ],
+            status: vec![ScoopStatus::Jammed.code(), 0, 9],
+            ..Default::default()
+        };
+        let back = data.action(0).unwrap();
+        assert_eq!(back.stiffness, Stiffness::Hard);
+        assert_eq!(back.gains, drawn.gains);
+        assert!((back.depth - 0.05).abs() < 1e-7 && (back.yaw - 0.5).abs() < 1e-7);
+        assert_eq!(data.action(1).unwrap().stiffness, Stiffness::Soft);
+        let e = data.action(2).unwrap_err().to_string();
+        assert!(
+            e.contains("scoop 2") && e.contains("stiffness") && e.contains("0.5"),
+            "{e}"
+        );
+        assert_eq!(data.scoop_status(0).unwrap(), ScoopStatus::Jammed);
+        let e = data.scoop_status(2).unwrap_err().to_string();
+        assert!(e.contains("scoop 2") && e.contains("status 9"), "{e}");
     }
 }

@@ -382,13 +382,7 @@ fn a_planned_collection_holds_only_scoops_the_arm_can_plan() {
         let mut refused = 0;
         for i in 0..test.len() {
             let map = stored_map(&a, &test, test.terrain[i] as usize);
-            let [x, y, yaw, depth, stiffness] = test.actions[i].map(f64::from);
-            let stiffness = if stiffness == 1.0 {
-                scoop_core::Stiffness::Hard
-            } else {
-                scoop_core::Stiffness::Soft
-            };
-            let action = scoop_core::Action::with_paper_gains(x, y, yaw, depth, stiffness);
+            let action = test.action(i).unwrap();
             if scoop_dataset::generate::plan_check(&lab, &a, &map, &action).is_err() {
                 refused += 1;
             }

@@ -134,28 +134,23 @@ pub fn run(o: &GapOptions) -> Result<GapRun, EvalError> {
             name: name.clone(),
             dataset_seed: dataset.manifest.seed,
         };
+        // Both plan from the start height the camera sees, as the
+        // dataset's generator and the loop's planner do: a new world's
+        // first frame, the same for every copy of the terrain.
+        let mut seen = SimWorld::new(assets.clone(), &choice)
+            .map_err(|e| data_error(&format!("terrain {name}"), e))?;
+        let map = TrayHeightmap::from_rgbd(
+            &seen.capture(),
+            &seen.camera().tray_from_camera,
+            &assets.perception.heightmap,
+        );
         let mut scoops = data.scoops_of(t);
         scoops.shuffle(&mut rng);
         scoops.truncate(o.scoops_per_terrain);
         scoops.sort_unstable();
         for i in scoops {
-            let [x, y, yaw, depth, stiffness] = data.actions[i].map(f64::from);
-            let stiffness = if stiffness > 0.5 {
-                Stiffness::Hard
-            } else {
-                Stiffness::Soft
-            };
-            let action = Action::with_paper_gains(x, y, yaw, depth, stiffness);
-            let mut world = SimWorld::new(assets.clone(), &choice)
-                .map_err(|e| data_error(&format!("terrain {name}"), e))?;
-            // Both plan from the start height the camera sees, as the
-            // dataset's generator and the loop's planner do.
-            let frame = world.capture();
-            let map = TrayHeightmap::from_rgbd(
-                &frame,
-                &world.camera().tray_from_camera,
-                &assets.perception.heightmap,
-            );
+            let action = data.action(i).map_err(|e| data_error("dataset", e))?;
+            let recorded_status = data.scoop_status(i).map_err(|e| data_error("dataset", e))?;
             let start = start_height(&map, action.x, action.y);
             let plan = match platform.timed_trajectory(&action, start, &scoop.trajectory) {
                 Ok(p) => p,
@@ -165,6 +160,8 @@ pub fn run(o: &GapOptions) -> Result<GapRun, EvalError> {
                     continue;
                 }
             };
+            let mut world = SimWorld::new(assets.clone(), &choice)
+                .map_err(|e| data_error(&format!("terrain {name}"), e))?;
             let path = scoop_tool_path(&action, start, &scoop.trajectory);
             let executor: Vec<_> = (0..o.executor_draws)
                 .map(|_| {
@@ -185,8 +182,7 @@ pub fn run(o: &GapOptions) -> Result<GapRun, EvalError> {
             rows.push(GapRow {
                 terrain: name.clone(),
                 action,
-                recorded_status: ScoopStatus::from_code(data.status[i])
-                    .unwrap_or(ScoopStatus::Succeeded),
+                recorded_status,
                 recorded_cm3: f64::from(data.volume_cm3[i]),
                 executor_jammed: executor
                     .iter()

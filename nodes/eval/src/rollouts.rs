@@ -173,7 +173,7 @@ pub struct Rollouts {
 }
 
 /// What an attempt's scoop sweeps, against its episode's earlier scoops.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Ground {
     /// Ground no earlier scoop of the episode swept.
     Fresh,
@@ -224,15 +224,16 @@ pub fn ground_of(records: &[scoop_core::ScoopRecord], k: usize, drag_length_m: f
 /// how many, and the share that jammed.
 fn ground_section(rows: &[RolloutRow], drag_length_m: f64) -> String {
     let mut md = format!(
-        "\n### Jams by the ground a scoop sweeps\n\nEvery attempt after an episode's first, by what it sweeps against the episode's earlier scoops: fresh ground, ground one swept before (the two drags' midpoints within a drag length, {:.0} cm), or the same grid action again. Jammed: the share that ended jammed. First attempts, all on the untouched terrain, for comparison.\n\n| method | first attempts | jammed | fresh | jammed | swept before | jammed | same action again | jammed |\n|---|---|---|---|---|---|---|---|---|\n",
+        "\n### Jams by the ground a scoop sweeps\n\nEvery attempt after an episode's first, by what it sweeps against the episode's earlier scoops: fresh ground, ground one swept before (the two drags' midpoints within a drag length, {:.0} cm), or the same grid action again. Jammed: the share that ended jammed. First attempts, all on the untouched terrain, for comparison.\n\n| method | first attempts | jammed |",
         drag_length_m * 100.0
     );
-    let mut names: Vec<&str> = vec![];
-    for r in rows {
-        if !names.contains(&r.contender.as_str()) {
-            names.push(&r.contender);
-        }
+    for g in Ground::ALL {
+        md.push_str(&format!(" {} | jammed |", g.name()));
     }
+    md.push_str(&format!(
+        "\n|---|---|---|{}\n",
+        "---|---|".repeat(Ground::ALL.len())
+    ));
     let share = |(n, j): (usize, usize)| {
         if n == 0 {
             "-".to_string()
@@ -240,32 +241,27 @@ fn ground_section(rows: &[RolloutRow], drag_length_m: f64) -> String {
             format!("{:.2}", j as f64 / n as f64)
         }
     };
-    for name in names {
+    for name in contenders_in_order(rows) {
+        // (attempts, jammed): first attempts, then by `Ground::ALL`.
         let mut first = (0, 0);
-        let mut by = [(0, 0); 3];
+        let mut by = [(0, 0); Ground::ALL.len()];
         for r in rows.iter().filter(|r| r.contender == name) {
             for (k, rec) in r.records.iter().enumerate() {
-                let jammed = usize::from(rec.status == ScoopStatus::Jammed);
                 let cell = if k == 0 {
                     &mut first
                 } else {
+                    // `Ground::ALL` lists the variants in declaration order.
                     &mut by[ground_of(&r.records, k, drag_length_m) as usize]
                 };
                 cell.0 += 1;
-                cell.1 += jammed;
+                cell.1 += usize::from(rec.status == ScoopStatus::Jammed);
             }
         }
-        md.push_str(&format!(
-            "| {name} | {} | {} | {} | {} | {} | {} | {} | {} |\n",
-            first.0,
-            share(first),
-            by[0].0,
-            share(by[0]),
-            by[1].0,
-            share(by[1]),
-            by[2].0,
-            share(by[2]),
-        ));
+        md.push_str(&format!("| {name} | {} | {} |", first.0, share(first)));
+        for cell in by {
+            md.push_str(&format!(" {} | {} |", cell.0, share(cell)));
+        }
+        md.push('\n');
     }
     md
 }
