@@ -28,6 +28,12 @@ planner:
   # prediction_captures observations in all.
   prediction_timeout_s: 20.0
   prediction_captures: 3
+  # After a protective stop (a jam), pass over scoops that sweep the same
+  # ground (drag midpoints within one drag length) at least as deep, less
+  # the tolerance: what stopped the blade is still there. On the test
+  # terrains a scoop within 3 cm of a jam and as deep jams 45 % of the
+  # time, 0.9 % with no jam within 12 cm (README, "Stopped ground").
+  stopped_ground: {avoid: true, depth_tolerance_m: 0.005}
 volume:
   limits:
     min_valid_fraction: 0.8  # of the empty scoop's pixels that must have depth

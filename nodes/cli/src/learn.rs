@@ -335,7 +335,7 @@ pub struct RolloutArgs {
     platform: PathBuf,
     /// Methods and policies: any `scoop train --method` (sl, kcmd,
     /// kcmd-random, kcmd-manual, kcmd-offset, kcmd-adapt, kcmd-spatial,
-    /// kcmd-place, kcmd-path, kcmd-look, kcmd-jam, dkmt, cnp, imaml),
+    /// kcmd-place, kcmd-path, kcmd-look, kcmd-press, kcmd-jam, dkmt, cnp, imaml),
     /// volmax, random; default: the paper's nine.
     #[arg(long, value_delimiter = ',', value_parser = parse_contender)]
     methods: Vec<scoop_eval::rollouts::Contender>,
@@ -360,6 +360,19 @@ pub struct RolloutArgs {
     /// Attempts drawn per figure (the first N; the paper's shows up to 6).
     #[arg(long, default_value_t = 6)]
     figure_attempts: usize,
+    /// After a jam: `avoid` passes over scoops that sweep the same ground
+    /// at least as deep, `keep` leaves them candidates. Default: config/loop.yaml's
+    /// `planner.stopped_ground`.
+    #[arg(long, value_parser = parse_stopped_ground)]
+    stopped_ground: Option<bool>,
+}
+
+fn parse_stopped_ground(s: &str) -> Result<bool, String> {
+    match s {
+        "avoid" => Ok(true),
+        "keep" => Ok(false),
+        other => Err(format!("--stopped-ground {other:?}: avoid or keep")),
+    }
 }
 
 #[derive(Args)]
@@ -390,6 +403,10 @@ pub struct OwlatArgs {
     attempts: u32,
     #[arg(long, default_value_t = 2.0)]
     gamma: f64,
+    /// After a jam: avoid or keep the ground that stopped the arm
+    /// (default: config/loop.yaml's `planner.stopped_ground`).
+    #[arg(long, value_parser = parse_stopped_ground)]
+    stopped_ground: Option<bool>,
 }
 
 fn owlat(args: OwlatArgs) -> Result<()> {
@@ -423,6 +440,7 @@ fn owlat(args: OwlatArgs) -> Result<()> {
             terrains: vec![format!("{}_seed{first}", args.recipe)],
             attempts: Some(3),
         },
+        avoid_stopped_ground: args.stopped_ground,
     };
     let rollouts = scoop_eval::rollouts::run(&options)?;
     let md = scoop_eval::owlat::write_reports(&rollouts, options.budget, &args.out)?;
@@ -474,6 +492,7 @@ fn rollouts(args: RolloutArgs) -> Result<()> {
             attempts: Some(args.figure_attempts),
             ..scoop_eval::rollouts::FigureTrials::paper()
         },
+        avoid_stopped_ground: args.stopped_ground,
     };
     if options.budget == 0 {
         anyhow::bail!("--budget 0: at least one attempt");

@@ -67,6 +67,23 @@ pub fn drag_direction(yaw: f64) -> Vector3<f64> {
     Vector3::new(yaw.cos(), yaw.sin(), 0.0)
 }
 
+/// Where the middle of `action`'s drag lies on the tray (x, y, m): the
+/// ground the blade sweeps, `drag_length_m` long from the start point.
+pub fn drag_midpoint(action: &Action, drag_length_m: f64) -> (f64, f64) {
+    let d = drag_direction(action.yaw) * (0.5 * drag_length_m);
+    (action.x + d.x, action.y + d.y)
+}
+
+/// Whether two scoops sweep the same ground: their drags' midpoints lie
+/// within one drag length of each other (so the blades' paths overlap).
+pub fn sweep_the_same_ground(a: &Action, b: &Action, drag_length_m: f64) -> bool {
+    let ((ax, ay), (bx, by)) = (
+        drag_midpoint(a, drag_length_m),
+        drag_midpoint(b, drag_length_m),
+    );
+    (ax - bx).hypot(ay - by) < drag_length_m
+}
+
 /// The reference tool path of `action`, starting at the measured surface
 /// height `surface_z` under (x, y). Ends above the start point; the move to
 /// the measurement pose is the controller's (`Phase::Measure`).

@@ -54,10 +54,15 @@ pub fn summarize(rows: &[RolloutRow]) -> Vec<OwlatSummary> {
 
 /// The report: volume per attempt, per attempt number, ratios to kCMD,
 /// bootstrap intervals over terrains and seeds, every episode.
-pub fn markdown(rows: &[RolloutRow], budget: u32) -> String {
+pub fn markdown(
+    rows: &[RolloutRow],
+    budget: u32,
+    stopped_ground: scoop_planner::StoppedGround,
+) -> String {
     let summary = summarize(rows);
+    let after_a_jam = crate::rollouts::stopped_ground_sentence(stopped_ground);
     let mut md = format!(
-        "# OWLAT zero-shot transfer in simulation\n\n`scoop eval owlat`: the Barrett WAM (config/platforms/owlat_wam.yaml) on terrains of the OWLAT recipe (config/terrains/owlat.yaml: materials no training terrain has), each method {budget} attempts of the adaptive loop on each terrain with no B to stop at; the models are those trained on the UIUC terrains, used as they are. Volumes are what the volume measurement reported (a failed scoop counts 0).\n\n| method | episodes | volume per attempt (cm^3) |"
+        "# OWLAT zero-shot transfer in simulation\n\n`scoop eval owlat`: the Barrett WAM (config/platforms/owlat_wam.yaml) on terrains of the OWLAT recipe (config/terrains/owlat.yaml: materials no training terrain has), each method {budget} attempts of the adaptive loop on each terrain with no B to stop at; the models are those trained on the UIUC terrains, used as they are. Volumes are what the volume measurement reported (a failed scoop counts 0).{after_a_jam}\n\n| method | episodes | volume per attempt (cm^3) |"
     );
     for k in 1..=budget {
         let _ = write!(md, " attempt {k} |");
@@ -135,7 +140,7 @@ pub fn write_reports(rollouts: &Rollouts, budget: u32, out: &Path) -> Result<Str
         path: out.to_path_buf(),
         error,
     })?;
-    let mut md = markdown(&rollouts.rows, budget);
+    let mut md = markdown(&rollouts.rows, budget, rollouts.stopped_ground);
     md.push_str(&write_figures(&rollouts.figures, out)?);
     crate::report::write(&out.join("owlat.md"), &md)?;
     let mut csv = String::from("method,seed,terrain,attempt,volume_cm3\n");
@@ -194,8 +199,13 @@ mod tests {
         assert_eq!(s[0].volume_per_attempt, 20.0);
         assert_eq!(s[0].by_attempt, vec![15.0, 30.0]);
         assert_eq!(s[1].volume_per_attempt, 7.5);
-        let md = markdown(&rows, 2);
+        let keep = scoop_planner::StoppedGround {
+            avoid: false,
+            depth_tolerance_m: 0.005,
+        };
+        let md = markdown(&rows, 2, keep);
         assert!(md.contains("| kcmd | 2 | 20.0 | 15.0 | 30.0 |"), "{md}");
+        assert!(md.contains("stay candidates"), "{md}");
         assert!(md.contains("sl 2.67x"), "{md}");
         assert!(md.contains("collects less per attempt than kcmd"), "{md}");
     }

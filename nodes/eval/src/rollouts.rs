@@ -16,7 +16,7 @@ use std::sync::Arc;
 
 use indicatif::{ProgressBar, ProgressStyle};
 use scoop_controller::Platform;
-use scoop_core::{Action, ActionGrid, ParamFile, ScoopConfig, ScoopStatus};
+use scoop_core::{ActionGrid, ParamFile, ScoopConfig, ScoopStatus};
 use scoop_dataset::{SimAssets, Split};
 use scoop_model::{Method, ModelFile};
 use scoop_planner::{run_episode, EpisodeGoal, Policy};
@@ -104,6 +104,9 @@ pub struct RolloutOptions {
     /// Trials drawn as the paper's figure of example trials (every
     /// attempt's tray and score map), at the first seed.
     pub figures: FigureTrials,
+    /// Whether the loop passes over ground where the arm was stopped
+    /// (`scoop_planner::StoppedGround`); None: loop.yaml's.
+    pub avoid_stopped_ground: Option<bool>,
 }
 
 /// The terrains of a rollout experiment.
@@ -170,6 +173,8 @@ pub struct Rollouts {
     /// m the scoop drags (config/scoop.yaml): how far apart two scoops may
     /// start and still sweep the same ground (`Ground`).
     pub drag_length_m: f64,
+    /// The loop's rule for ground where the arm was stopped.
+    pub stopped_ground: scoop_planner::StoppedGround,
 }
 
 /// What an attempt's scoop sweeps, against its episode's earlier scoops.
@@ -199,21 +204,16 @@ impl Ground {
 /// The ground attempt `k` (0-based) of `records` sweeps.
 pub fn ground_of(records: &[scoop_core::ScoopRecord], k: usize, drag_length_m: f64) -> Ground {
     let a = &records[k].action;
-    let midpoint = |a: &Action| {
-        let d = scoop_core::toolpath::drag_direction(a.yaw) * (0.5 * drag_length_m);
-        (a.x + d.x, a.y + d.y)
-    };
-    let (x, y) = midpoint(a);
     let earlier = &records[..k];
     if earlier
         .iter()
         .any(|e| e.action.grid_index.is_some() && e.action.grid_index == a.grid_index)
     {
         Ground::Repeated
-    } else if earlier.iter().any(|e| {
-        let (ex, ey) = midpoint(&e.action);
-        (ex - x).hypot(ey - y) < drag_length_m
-    }) {
+    } else if earlier
+        .iter()
+        .any(|e| scoop_core::toolpath::sweep_the_same_ground(&e.action, a, drag_length_m))
+    {
         Ground::Swept
     } else {
         Ground::Fresh
@@ -338,8 +338,11 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
         .map_err(|e| config_error("scoop.yaml", &e))?;
     let grid = ActionGrid::new(&scoop.action_grid, &scoop.stiffness)
         .map_err(|e| config_error("scoop.yaml", &e))?;
-    let config = LoopConfig::load(&o.config_dir.join("loop.yaml"))
+    let mut config = LoopConfig::load(&o.config_dir.join("loop.yaml"))
         .map_err(|e| config_error("loop.yaml", &e))?;
+    if let Some(avoid) = o.avoid_stopped_ground {
+        config.planner.stopped_ground.avoid = avoid;
+    }
     let sim = SimLoop::load_sim_params(&o.config_dir.join("sim_node.yaml"))
         .map_err(|e| config_error("sim_node.yaml", &e))?;
     let root = o.config_dir.parent().unwrap_or(Path::new("."));
@@ -471,6 +474,7 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
         figures,
         acquisition: o.acquisition,
         drag_length_m: scoop.trajectory.drag_length,
+        stopped_ground: config.planner.stopped_ground,
     })
 }
 
@@ -537,11 +541,27 @@ pub fn summarize(rows: &[RolloutRow], budget: u32) -> Vec<RolloutSummary> {
         .collect()
 }
 
+/// What the loop made of ground where the arm was stopped, for a
+/// report's opening paragraph (with a leading space).
+pub fn stopped_ground_sentence(rule: scoop_planner::StoppedGround) -> String {
+    if rule.avoid {
+        format!(" After a jam (the arm's protective stop) the episode passes over scoops that sweep the same ground at least as deep, less {:.0} mm (config/loop.yaml's `stopped_ground`).", rule.depth_tolerance_m * 1000.0)
+    } else {
+        " Scoops over ground where the arm was stopped stay candidates (`stopped_ground.avoid: false`).".to_string()
+    }
+}
+
 /// reports/eval/rollouts.md: the summary laid out like deployment.md, then
 /// every episode.
-pub fn markdown(rows: &[RolloutRow], budget: u32, acquisition: Acquisition) -> String {
+pub fn markdown(
+    rows: &[RolloutRow],
+    budget: u32,
+    acquisition: Acquisition,
+    stopped_ground: scoop_planner::StoppedGround,
+) -> String {
+    let after_a_jam = stopped_ground_sentence(stopped_ground);
     let mut md = format!(
-        "# Closed-loop rollouts in simulation\n\n`scoop eval rollouts`: each method runs the adaptive loop (capture, perception, predictions for all 11,520 grid actions, {acquisition} for the adaptive methods or greedy for SL, feasibility in score order on the UIUC UR5e, execution on the evolving terrain, volume measured from depth, conditioning) on each scoopable test terrain until a scoop holds B (the test database's, 5th largest of the untouched terrain's 100 scoops) or {budget} attempts are spent. A failure counts as {budget} attempts and is marked *.\n\n| method | average attempts | max attempts | episodes | failures |\n|---|---|---|---|---|\n"
+        "# Closed-loop rollouts in simulation\n\n`scoop eval rollouts`: each method runs the adaptive loop (capture, perception, predictions for all 11,520 grid actions, {acquisition} for the adaptive methods or greedy for SL, feasibility in score order on the UIUC UR5e, execution on the evolving terrain, volume measured from depth, conditioning) on each scoopable test terrain until a scoop holds B (the test database's, 5th largest of the untouched terrain's 100 scoops) or {budget} attempts are spent.{after_a_jam} A failure counts as {budget} attempts and is marked *.\n\n| method | average attempts | max attempts | episodes | failures |\n|---|---|---|---|---|\n"
     );
     for s in summarize(rows, budget) {
         let star = if s.failures > 0 { "*" } else { "" };
@@ -666,7 +686,7 @@ pub fn write_reports(rollouts: &Rollouts, budget: u32, out: &Path) -> Result<Str
         path: out.to_path_buf(),
         error,
     })?;
-    let mut md = markdown(rows, budget, rollouts.acquisition);
+    let mut md = markdown(rows, budget, rollouts.acquisition, rollouts.stopped_ground);
     md.push_str(&ground_section(rows, rollouts.drag_length_m));
     md.push_str(&write_figures(&rollouts.figures, out)?);
     crate::report::write(&out.join("rollouts.md"), &md)?;
@@ -739,7 +759,7 @@ mod tests {
     /// them by method.
     #[test]
     fn attempts_are_told_apart_by_the_ground_they_sweep() {
-        use scoop_core::{ScoopRecord, Stiffness};
+        use scoop_core::{Action, ScoopRecord, Stiffness};
         let record = |attempt: u32, x: f64, yaw: f64, grid: usize, status: ScoopStatus| {
             let mut action = Action::with_paper_gains(x, 0.3, yaw, 0.05, Stiffness::Hard);
             action.grid_index = Some(grid);
@@ -866,7 +886,12 @@ mod tests {
         assert_eq!(s[0].average_attempts, 11.0);
         assert_eq!((s[0].max_attempts, s[0].failures), (20, 1));
         assert_eq!((s[1].average_attempts, s[1].failures), (4.0, 0));
-        let md = markdown(&rows, 20, Acquisition::PAPER);
+        let rule = scoop_planner::StoppedGround {
+            avoid: true,
+            depth_tolerance_m: 0.005,
+        };
+        let md = markdown(&rows, 20, Acquisition::PAPER, rule);
+        assert!(md.contains("less 5 mm"), "{md}");
         assert!(md.contains("| kcmd | 11.00* | 20* | 2 | 1 |"), "{md}");
         assert!(md.contains("| sl | 4.00 | 4 | 1 | 0 |"), "{md}");
         assert_eq!(

@@ -153,6 +153,7 @@ fn rollouts_run_the_loop_on_test_terrains_and_report_them() {
             terrains: vec!["*".into()],
             attempts: None,
         },
+        avoid_stopped_ground: None,
     };
     let rollouts = run(&options).unwrap();
     let rows = &rollouts.rows;
@@ -227,6 +228,7 @@ fn owlat_terrains_from_a_recipe_spend_every_attempt_and_are_reported() {
             terrains: vec!["owlat_seed3".into()],
             attempts: Some(1),
         },
+        avoid_stopped_ground: None,
     };
     let rollouts = run(&options).unwrap();
     assert_eq!(rollouts.rows.len(), 2);

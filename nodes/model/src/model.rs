@@ -67,6 +67,16 @@ pub enum Method {
     /// theirs differ by 0.13. Without the action the kernel can only link
     /// by the look; every action at a patch shares one embedding.
     KcmdLook,
+    /// Beyond the paper: kcmd-offset whose terrain-wide shift also depends
+    /// on how the scoop presses: its kernel adds an RBF over the scoop's
+    /// depth and stiffness alone, with its own scale and lengthscale,
+    /// learned with the rest of the kernel. What lies under a terrain's
+    /// surface (a buried layer, rock among the grains, compaction) is met
+    /// by every scoop that digs as deep and as stiffly, wherever it digs
+    /// and whatever the surface looks like: on a terrain whose deep hard
+    /// scoops stop on the arm's force limit, a jam says so of every deep
+    /// hard scoop, and the shallow or compliant ones keep their promise.
+    KcmdPress,
     /// Beyond the paper: kCMD (OT splits, trained the same way) whose
     /// likelihood expects failed scoops: an outcome is either a failure
     /// (a jam, or a blade that came up empty: about 0 cm^3, a third of the
@@ -83,7 +93,7 @@ pub enum Method {
 }
 
 impl Method {
-    pub const ALL: [Method; 14] = [
+    pub const ALL: [Method; 15] = [
         Method::Kcmd,
         Method::Sl,
         Method::Dkmt,
@@ -97,6 +107,7 @@ impl Method {
         Method::KcmdPlace,
         Method::KcmdPath,
         Method::KcmdLook,
+        Method::KcmdPress,
         Method::KcmdJam,
     ];
 
@@ -112,6 +123,7 @@ impl Method {
             Method::KcmdPlace => "kcmd-place",
             Method::KcmdPath => "kcmd-path",
             Method::KcmdLook => "kcmd-look",
+            Method::KcmdPress => "kcmd-press",
             Method::KcmdJam => "kcmd-jam",
             Method::Dkmt => "dkmt",
             Method::Cnp => "cnp",
@@ -148,6 +160,7 @@ impl Method {
             | Method::KcmdPlace
             | Method::KcmdPath
             | Method::KcmdLook
+            | Method::KcmdPress
             | Method::KcmdJam => Some(SplitRule::OptimalTransport),
             Method::KcmdRandom => Some(SplitRule::Random),
             Method::KcmdManual => Some(SplitRule::Material),
@@ -175,7 +188,11 @@ impl Method {
     pub fn has_terrain_offset(self) -> bool {
         matches!(
             self,
-            Method::KcmdOffset | Method::KcmdSpatial | Method::KcmdPlace | Method::KcmdPath
+            Method::KcmdOffset
+                | Method::KcmdSpatial
+                | Method::KcmdPlace
+                | Method::KcmdPath
+                | Method::KcmdPress
         )
     }
 
@@ -185,6 +202,7 @@ impl Method {
             Method::KcmdSpatial => PlaceTerm::Product,
             Method::KcmdPlace => PlaceTerm::Additive,
             Method::KcmdPath => PlaceTerm::Path,
+            Method::KcmdPress => PlaceTerm::Press,
             _ => PlaceTerm::None,
         }
     }
@@ -204,12 +222,15 @@ pub enum PlaceTerm {
     /// Additive over the ground a scoop sweeps: its drag's start and end
     /// points (kcmd-path).
     Path,
+    /// Additive over how the scoop presses, not where: its depth and
+    /// stiffness features (kcmd-press).
+    Press,
 }
 
 impl PlaceTerm {
     /// Whether the place has its own additive RBF.
     pub fn is_additive(self) -> bool {
-        matches!(self, PlaceTerm::Additive | PlaceTerm::Path)
+        matches!(self, PlaceTerm::Additive | PlaceTerm::Path | PlaceTerm::Press)
     }
 
     /// The columns the place's RBF sees.
@@ -217,6 +238,24 @@ impl PlaceTerm {
         match self {
             PlaceTerm::Path => 4,
             _ => 2,
+        }
+    }
+
+    /// The term's lengthscale before training: metres on the tray, or the
+    /// action features' units for `Press` (depth spans [-1, 1], hard and
+    /// soft lie 2 apart: they start at a correlation of e^-2).
+    fn initial_lengthscale(self) -> f64 {
+        match self {
+            PlaceTerm::Press => PRESS_LENGTHSCALE_INIT,
+            _ => PLACE_LENGTHSCALE_INIT_M,
+        }
+    }
+
+    /// The names its hyperparameters go by in model cards and logs.
+    fn hyperparameter_names(self) -> (&'static str, &'static str) {
+        match self {
+            PlaceTerm::Press => ("press_lengthscale", "press_outputscale"),
+            _ => ("place_lengthscale_m", "place_outputscale"),
         }
     }
 }
@@ -566,6 +605,10 @@ pub struct KernelNet {
 /// repeatability study found most of an outcome's location-bound share.
 pub const PLACE_LENGTHSCALE_INIT_M: f64 = 0.05;
 
+/// kcmd-press's lengthscale before training, in the action features'
+/// units (`data::action_features`).
+pub const PRESS_LENGTHSCALE_INIT: f64 = 1.0;
+
 impl KernelNet {
     pub fn new(
         p: &nn::Path,
@@ -577,7 +620,7 @@ impl KernelNet {
         let place = place_term != PlaceTerm::None;
         let p = p / "kernel";
         // softplus^-1 of the initial place lengthscale.
-        let raw_place_init = PLACE_LENGTHSCALE_INIT_M.exp_m1().ln();
+        let raw_place_init = place_term.initial_lengthscale().exp_m1().ln();
         // Raw 0 -> softplus 0.693: GPyTorch's initial lengthscale, outputscale, noise.
         Self {
             head: Mlp::new(
@@ -645,14 +688,15 @@ impl KernelNet {
     }
 
     /// Embeddings `z` [n, d] of scoops at `location` [n, 3] (x, y in m,
-    /// yaw in rad) as the kernel sees them. A product place term appends
-    /// the start point scaled by the look's over the place's lengthscale,
-    /// so one RBF of lengthscale l is exp(-|dz|^2 / 2 l^2) exp(-|dx|^2 / 2
-    /// rho^2): two scoops are alike only if they look alike and lie close.
-    /// An additive one appends the start point as it is, for the place's
-    /// own RBF over the last columns (`gp::ExtraTerms::place`); a path one
-    /// the start and the end of the drag. Without one, `z` itself.
-    pub fn at_place(&self, z: &Tensor, location: &Tensor) -> Tensor {
+    /// yaw in rad) doing `action` [n, 2] as the kernel sees them. A
+    /// product place term appends the start point scaled by the look's
+    /// over the place's lengthscale, so one RBF of lengthscale l is
+    /// exp(-|dz|^2 / 2 l^2) exp(-|dx|^2 / 2 rho^2): two scoops are alike
+    /// only if they look alike and lie close. An additive one appends the
+    /// start point as it is, for the place's own RBF over the last columns
+    /// (`gp::ExtraTerms::place`); a path one the start and the end of the
+    /// drag; a press one the action. Without one, `z` itself.
+    pub fn kernel_inputs(&self, z: &Tensor, location: &Tensor, action: &Tensor) -> Tensor {
         let start = location.narrow(1, 0, 2);
         match (self.place_term, self.place_lengthscale()) {
             (PlaceTerm::Product, Some(rho)) => {
@@ -673,6 +717,9 @@ impl KernelNet {
                     ],
                     1,
                 )
+            }
+            (PlaceTerm::Press, Some(_)) => {
+                Tensor::cat(&[z.shallow_clone(), action.to_kind(z.kind())], 1)
             }
             _ => z.shallow_clone(),
         }
@@ -759,11 +806,12 @@ impl KernelNet {
         if let Some(c) = self.offset() {
             out.push(("offset", f64::try_from(&c)?));
         }
+        let (lengthscale_name, outputscale_name) = self.place_term.hyperparameter_names();
         if let Some(rho) = self.place_lengthscale() {
-            out.push(("place_lengthscale_m", f64::try_from(&rho)?));
+            out.push((lengthscale_name, f64::try_from(&rho)?));
         }
         if let Some(sp) = self.place_outputscale() {
-            out.push(("place_outputscale", f64::try_from(&sp)?));
+            out.push((outputscale_name, f64::try_from(&sp)?));
         }
         Ok(out)
     }
@@ -915,9 +963,11 @@ impl VolumeModel for DeepKernelGp {
         let _guard = tch::no_grad_guard();
         let fq = query.patch_features(&self.mean_net.feature);
         let mq = query.head_rows(&self.mean_net.head, &fq).squeeze_dim(1);
-        let zq = self
-            .kernel
-            .at_place(&self.kernel.embed_query(query, &fq), &query.row_locations());
+        let zq = self.kernel.kernel_inputs(
+            &self.kernel.embed_query(query, &fq),
+            &query.row_locations(),
+            &query.action,
+        );
         let (zs, rs, weights) = if support.is_empty() {
             (zq.narrow(0, 0, 0), mq.narrow(0, 0, 0), None)
         } else {
@@ -934,9 +984,10 @@ impl VolumeModel for DeepKernelGp {
                 None
             };
             (
-                self.kernel.at_place(
+                self.kernel.kernel_inputs(
                     &self.kernel.embed(&fs, &support.inputs.action),
                     &support.inputs.location,
+                    &support.inputs.action,
                 ),
                 ys - ms,
                 weights,
@@ -1235,6 +1286,57 @@ mod tests {
         kernel_with(PlaceTerm::None)
     }
 
+    /// Actions for kernels that do not look at them.
+    fn any_action(n: i64) -> Tensor {
+        Tensor::zeros([n, 2], (Kind::Double, Device::Cpu))
+    }
+
+    #[test]
+    fn a_press_term_carries_a_residual_to_every_scoop_that_presses_alike() {
+        let opts = (Kind::Double, Device::Cpu);
+        // A deep hard support scoop that collected less than promised, and
+        // three queries that look nothing like it, 30 cm away: deep and
+        // hard, deep and soft, shallow and hard.
+        let z = Tensor::zeros([4, 16], opts);
+        let _ = z.narrow(0, 1, 3).fill_(100.0);
+        let at = Tensor::from_slice(&[
+            0.1f64, 0.1, 0.0, 0.4, 0.1, 0.0, 0.4, 0.1, 0.0, 0.4, 0.1, 0.0,
+        ])
+        .view([4, 3]);
+        let action = Tensor::from_slice(&[1.0f64, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, 1.0]).view([4, 2]);
+        let k = kernel_with(PlaceTerm::Press);
+        let zp = k.kernel_inputs(&z, &at, &action);
+        assert_eq!(zp.size(), [4, 18]);
+        let r = Tensor::from_slice(&[-1.0f64]);
+        let (m, var) = k
+            .posterior(&zp.narrow(0, 0, 1), &r, &zp.narrow(0, 1, 3), false)
+            .unwrap();
+        let m: Vec<f64> = Vec::try_from(m).unwrap();
+        let hp: std::collections::HashMap<_, _> =
+            k.hyperparameters().unwrap().into_iter().collect();
+        let (sp, l, s, noise) = (
+            hp["press_outputscale"],
+            hp["press_lengthscale"],
+            hp["outputscale"],
+            hp["noise"],
+        );
+        assert!((l - PRESS_LENGTHSCALE_INIT).abs() < 1e-6, "{hp:?}");
+        assert!(!hp.contains_key("place_lengthscale_m"), "{hp:?}");
+        // The same press far away moves by sp / (s + sp + noise) of the
+        // residual; another stiffness or depth (2 apart) by e^-2 of that.
+        let same = -sp / (s + sp + noise);
+        assert!((m[0] - same).abs() < 1e-6, "{m:?}");
+        let apart = same * (-0.5f64 * 4.0 / (l * l)).exp();
+        assert!((m[1] - apart).abs() < 1e-6 && (m[2] - apart).abs() < 1e-6, "{m:?}");
+        // The prior variance holds both scales and the noise.
+        let var: Vec<f64> = Vec::try_from(var).unwrap();
+        let explained = sp * sp / (s + sp + noise);
+        assert!((var[0] - (s + sp + noise - explained)).abs() < 1e-6, "{var:?}");
+        // Where the scoops lie is not looked at.
+        let moved = Tensor::from_slice(&[0.0f64; 12]).view([4, 3]);
+        assert!(k.kernel_inputs(&z, &moved, &action).equal(&zp));
+    }
+
     #[test]
     fn kcmd_look_embeds_every_action_at_a_patch_alike() {
         let config = crate::ModelFile::load(
@@ -1275,7 +1377,7 @@ mod tests {
             .view([3, 3]);
         let r = Tensor::from_slice(&[-1.0f64]);
         let moved = |k: &KernelNet| -> Vec<f64> {
-            let z = k.at_place(&z, &at);
+            let z = k.kernel_inputs(&z, &at, &any_action(3));
             let (m, _) = k
                 .posterior(&z.narrow(0, 0, 1), &r, &z.narrow(0, 1, 2), false)
                 .unwrap();
@@ -1298,7 +1400,7 @@ mod tests {
         assert!((near - look[0] * (-0.5f64 * 0.01 * 0.01 / (rho * rho)).exp()).abs() < 1e-6);
         assert!(far.abs() < 1e-6, "far query moved by {far}");
         // Without a place term the location is not looked at.
-        assert!(kernel().at_place(&z, &at).equal(&z));
+        assert!(kernel().kernel_inputs(&z, &at, &any_action(3)).equal(&z));
     }
 
     #[test]
@@ -1312,7 +1414,7 @@ mod tests {
             .view([3, 3]);
         let r = Tensor::from_slice(&[-1.0f64]);
         let k = kernel_with(PlaceTerm::Additive);
-        let zp = k.at_place(&z, &at);
+        let zp = k.kernel_inputs(&z, &at, &any_action(3));
         assert_eq!(zp.size(), [3, 18]);
         let (m, var) = k
             .posterior(&zp.narrow(0, 0, 1), &r, &zp.narrow(0, 1, 2), false)
@@ -1364,7 +1466,7 @@ mod tests {
         ])
         .view([4, 3]);
         let k = kernel_with(PlaceTerm::Path);
-        let zp = k.at_place(&z, &at);
+        let zp = k.kernel_inputs(&z, &at, &any_action(4));
         assert_eq!(zp.size(), [4, 20]);
         // The appended end point of the quarter turn: 6 cm along y.
         let end: Vec<f64> = Vec::try_from(zp.get(2).narrow(0, 18, 2)).unwrap();

@@ -25,6 +25,36 @@ pub struct PlannerConfig {
     pub prediction_timeout_s: f64,
     /// Observations an attempt captures before it gives up on predictions.
     pub prediction_captures: u32,
+    /// What the loop makes of a scoop the arm's protective stop ended.
+    pub stopped_ground: StoppedGround,
+}
+
+/// A jam is the arm's protective stop: the blade met something the
+/// force limit would not let it push through (a rock, a buried layer), and
+/// what stopped it stays where it was, since a stopped blade lifts
+/// nothing. With `avoid`, the rest of the episode passes over scoops that
+/// sweep the same ground (`scoop_core::toolpath::sweep_the_same_ground`)
+/// at least as deep, less `depth_tolerance_m`: they would meet it again.
+/// Shallower scoops there, and every scoop elsewhere, stay candidates; if
+/// nothing else can be planned, the ground is tried again.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StoppedGround {
+    pub avoid: bool,
+    pub depth_tolerance_m: f64,
+}
+
+impl StoppedGround {
+    /// Whether `candidate` would meet again what stopped `jammed`.
+    pub fn meets_again(
+        &self,
+        jammed: &scoop_core::Action,
+        candidate: &scoop_core::Action,
+        drag_length_m: f64,
+    ) -> bool {
+        candidate.depth >= jammed.depth - self.depth_tolerance_m
+            && scoop_core::toolpath::sweep_the_same_ground(jammed, candidate, drag_length_m)
+    }
 }
 
 impl Validate for PlannerConfig {
@@ -64,6 +94,13 @@ impl Validate for PlannerConfig {
                 "must be within [1, 100]",
             ));
         }
+        check_range(
+            s,
+            "stopped_ground.depth_tolerance_m",
+            p.stopped_ground.depth_tolerance_m,
+            0.0,
+            0.1,
+        )?;
         Ok(())
     }
 }
@@ -96,6 +133,15 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("policy") && e.contains("best"), "{e}");
+        std::fs::write(
+            &path,
+            text.replace("depth_tolerance_m: 0.005", "depth_tolerance_m: -0.01"),
+        )
+        .unwrap();
+        let e = load_yaml_section::<PlannerConfig>(&path, "planner")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("stopped_ground.depth_tolerance_m") && e.contains("-0.01"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

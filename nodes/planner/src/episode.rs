@@ -182,6 +182,21 @@ pub fn support_size(records: &[ScoopRecord]) -> usize {
     records.iter().filter(|r| r.status.is_observation()).count()
 }
 
+/// The grid actions that would meet again what stopped `jammed`.
+pub fn stopped_by(
+    grid: &ActionGrid,
+    jammed: &scoop_core::Action,
+    params: &ScoopTrajectoryParams,
+    rule: &crate::config::StoppedGround,
+) -> Vec<usize> {
+    (0..grid.len())
+        .filter(|&i| {
+            grid.action(i)
+                .is_some_and(|a| rule.meets_again(jammed, &a, params.drag_length))
+        })
+        .collect()
+}
+
 /// Runs `goal` to its end over `world`.
 pub async fn run_episode<L: ScoopLoop>(
     world: &mut L,
@@ -197,6 +212,9 @@ pub async fn run_episode<L: ScoopLoop>(
     // What the controller could not carry out from where the arm was:
     // choosing it again would fail the same way.
     let mut unreachable = std::collections::BTreeSet::new();
+    // Grid actions that would meet again what stopped an earlier scoop
+    // (`PlannerConfig::stopped_ground`).
+    let mut stopped_ground = std::collections::BTreeSet::new();
     let mut timings: Vec<AttemptTimings> = Vec::new();
     for attempt in 1..=goal.max_attempts {
         let mut t = AttemptTimings::default();
@@ -257,16 +275,28 @@ pub async fn run_episode<L: ScoopLoop>(
             &mut rng,
         )?;
         let joints = world.arm_joints().await?;
-        let planned = match plan_best(
-            platform,
-            grid,
-            &s,
-            &unreachable,
-            &observed.map,
-            params,
-            config.max_plan_checks,
-            joints.as_deref(),
-        ) {
+        let plan = |excluded: &std::collections::BTreeSet<usize>| {
+            plan_best(
+                platform,
+                grid,
+                &s,
+                excluded,
+                &observed.map,
+                params,
+                config.max_plan_checks,
+                joints.as_deref(),
+            )
+        };
+        let planned = match plan(&unreachable.union(&stopped_ground).copied().collect()) {
+            Err(PlanError::NothingFeasible { .. }) if !stopped_ground.is_empty() => {
+                log::warn!(
+                    "attempt {attempt}: nothing to plan off the ground earlier scoops were stopped on; trying it again"
+                );
+                plan(&unreachable)
+            }
+            other => other,
+        };
+        let planned = match planned {
             Ok(p) => p,
             Err(e) => {
                 // The same terrain and scores would fail the same way again.
@@ -287,6 +317,9 @@ pub async fn run_episode<L: ScoopLoop>(
         let clock = std::time::Instant::now();
         if status == ScoopStatus::Unreachable {
             unreachable.insert(planned.index);
+        }
+        if status == ScoopStatus::Jammed && config.stopped_ground.avoid {
+            stopped_ground.extend(stopped_by(grid, &planned.action, params, &config.stopped_ground));
         }
         let (status, volume_cm3, reason) = match status {
             ScoopStatus::Succeeded => match world.measure(&goal.episode_id, attempt).await? {
@@ -419,6 +452,8 @@ mod tests {
         complete: Vec<bool>,
         recorded: Vec<(u32, u64)>,
         actions: usize,
+        /// How every scoop ends.
+        ends: ScoopStatus,
     }
 
     impl ScoopLoop for Flaky {
@@ -450,7 +485,7 @@ mod tests {
             Ok(None)
         }
         async fn execute(&mut self, _: &PlannedScoop) -> Result<(ScoopStatus, String), LoopError> {
-            Ok((ScoopStatus::Succeeded, String::new()))
+            Ok((self.ends, String::new()))
         }
         async fn measure(&mut self, _: &str, _: u32) -> Result<Result<f64, String>, LoopError> {
             Ok(Ok(5.0))
@@ -462,14 +497,24 @@ mod tests {
     }
 
     fn run(answered: impl Fn(u64) -> bool + 'static) -> (Result<EpisodeOutcome, LoopError>, Flaky) {
+        run_with(answered, ScoopStatus::Succeeded, 2, |_| {})
+    }
+
+    fn run_with(
+        answered: impl Fn(u64) -> bool + 'static,
+        ends: ScoopStatus,
+        max_attempts: u32,
+        configure: impl Fn(&mut PlannerConfig),
+    ) -> (Result<EpisodeOutcome, LoopError>, Flaky) {
         let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
         let platform =
             Platform::load(&root.join("config/platforms/uiuc_ur5e.yaml"), &root).unwrap();
         let scoop = ScoopConfig::paper_defaults();
         let grid = ActionGrid::new(&scoop.action_grid, &scoop.stiffness).unwrap();
-        let config: PlannerConfig =
+        let mut config: PlannerConfig =
             load_yaml_section(&root.join("config/loop.yaml"), "planner").unwrap();
         assert_eq!(config.prediction_captures, 3);
+        configure(&mut config);
         let mut world = Flaky {
             answered: Box::new(answered),
             next_observation: 0,
@@ -477,11 +522,12 @@ mod tests {
             complete: vec![],
             recorded: vec![],
             actions: grid.len(),
+            ends,
         };
         let goal = EpisodeGoal {
             episode_id: "flaky".into(),
             threshold_cm3: 100.0,
-            max_attempts: 2,
+            max_attempts,
             policy: Policy::Ucb,
             ucb_gamma: 2.0,
         };
@@ -517,5 +563,57 @@ mod tests {
         assert!(e.contains("for 3 observations in a row"), "{e}");
         assert_eq!(world.captured.len(), 3);
         assert!(world.recorded.is_empty());
+    }
+
+    #[test]
+    fn after_a_jam_the_episode_passes_over_the_ground_that_stopped_the_arm() {
+        let scoop = ScoopConfig::paper_defaults();
+        let drag = scoop.trajectory.drag_length;
+        // Every scoop jams and every action scores alike: without the rule
+        // the loop chooses the same action again and again.
+        let (kept, _) = run_with(|_| true, ScoopStatus::Jammed, 3, |c| {
+            c.stopped_ground.avoid = false
+        });
+        let kept = kept.unwrap();
+        let first = &kept.records[0].action;
+        assert!(kept.records.iter().all(|r| r.action.grid_index == first.grid_index));
+        let (avoided, _) = run_with(|_| true, ScoopStatus::Jammed, 3, |c| {
+            assert!(c.stopped_ground.avoid, "config/loop.yaml avoids stopped ground");
+            c.stopped_ground.depth_tolerance_m = 0.005;
+        });
+        let records = avoided.unwrap().records;
+        assert_eq!(records.len(), 3);
+        assert_eq!(records[0].action, *first);
+        for (k, r) in records.iter().enumerate() {
+            for earlier in &records[..k] {
+                let (e, a) = (&earlier.action, &r.action);
+                assert!(
+                    !(a.depth >= e.depth - 0.005
+                        && scoop_core::toolpath::sweep_the_same_ground(e, a, drag)),
+                    "attempt {} meets again what stopped attempt {}: {a:?} after {e:?}",
+                    r.attempt,
+                    earlier.attempt
+                );
+            }
+        }
+        // What the rule passes over: the same ground at least as deep,
+        // not shallower scoops there nor the same depth elsewhere.
+        let grid = ActionGrid::new(&scoop.action_grid, &scoop.stiffness).unwrap();
+        let rule = crate::StoppedGround {
+            avoid: true,
+            depth_tolerance_m: 0.005,
+        };
+        let stopped = stopped_by(&grid, first, &scoop.trajectory, &rule);
+        assert!(stopped.contains(&first.grid_index.unwrap()));
+        for i in 0..grid.len() {
+            let a = grid.action(i).unwrap();
+            let same_ground = scoop_core::toolpath::sweep_the_same_ground(first, &a, drag);
+            assert_eq!(
+                stopped.contains(&i),
+                same_ground && a.depth >= first.depth - 0.005,
+                "{a:?}"
+            );
+        }
+        assert!(stopped.len() < grid.len() / 4, "{} of {}", stopped.len(), grid.len());
     }
 }

@@ -12,7 +12,7 @@ pub mod episode;
 pub mod score_map;
 pub mod scoring;
 
-pub use config::PlannerConfig;
+pub use config::{PlannerConfig, StoppedGround};
 pub use episode::{run_episode, EpisodeGoal, EpisodeOutcome, LoopError, Observed, ScoopLoop};
 pub use scoring::{
     plan_best, scores, PlanError, PlannedScoop, Policy, Refusal, RefusalCause, RefusalCounts,

@@ -114,9 +114,11 @@ pub fn train_kernel(
             let n = task.residual.size()[0];
             let flip = Tensor::rand([n, 1], (Kind::Float, task.residual.device())).lt(0.5);
             let f = task.features_flipped.where_self(&flip, &task.features);
-            let z = model
-                .kernel
-                .at_place(&model.kernel.embed(&f, &task.action), &task.location);
+            let z = model.kernel.kernel_inputs(
+                &model.kernel.embed(&f, &task.action),
+                &task.location,
+                &task.action,
+            );
             let loss =
                 model
                     .kernel
