@@ -1291,6 +1291,22 @@ mod tests {
         Tensor::zeros([n, 2], (Kind::Double, Device::Cpu))
     }
 
+    /// The posterior means and variances of kernel inputs `zp`'s rows
+    /// after the first, given a residual of -1 at the first, and the
+    /// kernel's hyperparameters by name.
+    fn after_one_residual(
+        k: &KernelNet,
+        zp: &Tensor,
+    ) -> (Vec<f64>, Vec<f64>, std::collections::HashMap<&'static str, f64>) {
+        let n = zp.size()[0];
+        let r = Tensor::from_slice(&[-1.0f64]);
+        let (m, var) = k
+            .posterior(&zp.narrow(0, 0, 1), &r, &zp.narrow(0, 1, n - 1), false)
+            .unwrap();
+        let hp = k.hyperparameters().unwrap().into_iter().collect();
+        (Vec::try_from(m).unwrap(), Vec::try_from(var).unwrap(), hp)
+    }
+
     #[test]
     fn a_press_term_carries_a_residual_to_every_scoop_that_presses_alike() {
         let opts = (Kind::Double, Device::Cpu);
@@ -1307,13 +1323,7 @@ mod tests {
         let k = kernel_with(PlaceTerm::Press);
         let zp = k.kernel_inputs(&z, &at, &action);
         assert_eq!(zp.size(), [4, 18]);
-        let r = Tensor::from_slice(&[-1.0f64]);
-        let (m, var) = k
-            .posterior(&zp.narrow(0, 0, 1), &r, &zp.narrow(0, 1, 3), false)
-            .unwrap();
-        let m: Vec<f64> = Vec::try_from(m).unwrap();
-        let hp: std::collections::HashMap<_, _> =
-            k.hyperparameters().unwrap().into_iter().collect();
+        let (m, var, hp) = after_one_residual(&k, &zp);
         let (sp, l, s, noise) = (
             hp["press_outputscale"],
             hp["press_lengthscale"],
@@ -1329,7 +1339,6 @@ mod tests {
         let apart = same * (-0.5f64 * 4.0 / (l * l)).exp();
         assert!((m[1] - apart).abs() < 1e-6 && (m[2] - apart).abs() < 1e-6, "{m:?}");
         // The prior variance holds both scales and the noise.
-        let var: Vec<f64> = Vec::try_from(var).unwrap();
         let explained = sp * sp / (s + sp + noise);
         assert!((var[0] - (s + sp + noise - explained)).abs() < 1e-6, "{var:?}");
         // Where the scoops lie is not looked at.
@@ -1416,12 +1425,7 @@ mod tests {
         let k = kernel_with(PlaceTerm::Additive);
         let zp = k.kernel_inputs(&z, &at, &any_action(3));
         assert_eq!(zp.size(), [3, 18]);
-        let (m, var) = k
-            .posterior(&zp.narrow(0, 0, 1), &r, &zp.narrow(0, 1, 2), false)
-            .unwrap();
-        let m: Vec<f64> = Vec::try_from(m).unwrap();
-        let hp: std::collections::HashMap<_, _> =
-            k.hyperparameters().unwrap().into_iter().collect();
+        let (m, var, hp) = after_one_residual(&k, &zp);
         let (sp, rho) = (hp["place_outputscale"], hp["place_lengthscale_m"]);
         let (s, noise) = (hp["outputscale"], hp["noise"]);
         assert!((rho - PLACE_LENGTHSCALE_INIT_M).abs() < 1e-6);
@@ -1431,7 +1435,6 @@ mod tests {
         assert!((m[0] + k_near / (s + sp + noise)).abs() < 1e-6, "{m:?}");
         assert!(m[1].abs() < 1e-6, "{m:?}");
         // Prior variance of a far query: both scales and the noise.
-        let var: Vec<f64> = Vec::try_from(var).unwrap();
         assert!((var[1] - (s + sp + noise)).abs() < 1e-6, "{var:?}");
         // The look-only and product kernels see none of it.
         let plain = kernel();
@@ -1474,13 +1477,7 @@ mod tests {
             (end[0] - 0.1).abs() < 1e-9 && (end[1] - 0.16).abs() < 1e-9,
             "{end:?}"
         );
-        let r = Tensor::from_slice(&[-1.0f64]);
-        let (m, _) = k
-            .posterior(&zp.narrow(0, 0, 1), &r, &zp.narrow(0, 1, 3), false)
-            .unwrap();
-        let m: Vec<f64> = Vec::try_from(m).unwrap();
-        let hp: std::collections::HashMap<_, _> =
-            k.hyperparameters().unwrap().into_iter().collect();
+        let (m, _, hp) = after_one_residual(&k, &zp);
         let (sp, rho, s, noise) = (
             hp["place_outputscale"],
             hp["place_lengthscale_m"],
