@@ -352,7 +352,13 @@ pub fn terrains_from_bag(
                 ],
                 volume_cm3: result.volume_cm3 as f32,
                 true_volume_cm3: truth.map_or(f32::NAN, |tr| tr.volume_cm3 as f32),
-                status: ScoopStatus::from_code(result.status).unwrap_or(ScoopStatus::Succeeded),
+                // `executed` let only these two through; any other code,
+                // known or not, is left out above.
+                status: if result.status == scoop_status::JAMMED {
+                    ScoopStatus::Jammed
+                } else {
+                    ScoopStatus::Succeeded
+                },
                 reason: result.reason.clone(),
                 dominant_material: dominant,
                 patch_rgb: patch.rgb,
