@@ -119,7 +119,13 @@ fn every_draw_collection_keeps_scoops_no_arm_planned() {
     assert_eq!(planned_by(&data), None);
     std::fs::remove_dir_all(data).unwrap();
     let both = scoop()
-        .args(["dataset", "generate", "--planned", "--collection", "every-draw"])
+        .args([
+            "dataset",
+            "generate",
+            "--planned",
+            "--collection",
+            "every-draw",
+        ])
         .output()
         .unwrap();
     assert!(!both.status.success());

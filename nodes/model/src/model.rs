@@ -230,7 +230,10 @@ pub enum PlaceTerm {
 impl PlaceTerm {
     /// Whether the place has its own additive RBF.
     pub fn is_additive(self) -> bool {
-        matches!(self, PlaceTerm::Additive | PlaceTerm::Path | PlaceTerm::Press)
+        matches!(
+            self,
+            PlaceTerm::Additive | PlaceTerm::Path | PlaceTerm::Press
+        )
     }
 
     /// The columns the place's RBF sees.
@@ -1297,7 +1300,11 @@ mod tests {
     fn after_one_residual(
         k: &KernelNet,
         zp: &Tensor,
-    ) -> (Vec<f64>, Vec<f64>, std::collections::HashMap<&'static str, f64>) {
+    ) -> (
+        Vec<f64>,
+        Vec<f64>,
+        std::collections::HashMap<&'static str, f64>,
+    ) {
         let n = zp.size()[0];
         let r = Tensor::from_slice(&[-1.0f64]);
         let (m, var) = k
@@ -1319,7 +1326,8 @@ mod tests {
             0.1f64, 0.1, 0.0, 0.4, 0.1, 0.0, 0.4, 0.1, 0.0, 0.4, 0.1, 0.0,
         ])
         .view([4, 3]);
-        let action = Tensor::from_slice(&[1.0f64, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, 1.0]).view([4, 2]);
+        let action =
+            Tensor::from_slice(&[1.0f64, 1.0, 1.0, 1.0, 1.0, -1.0, -1.0, 1.0]).view([4, 2]);
         let k = kernel_with(PlaceTerm::Press);
         let zp = k.kernel_inputs(&z, &at, &action);
         assert_eq!(zp.size(), [4, 18]);
@@ -1337,10 +1345,16 @@ mod tests {
         let same = -sp / (s + sp + noise);
         assert!((m[0] - same).abs() < 1e-6, "{m:?}");
         let apart = same * (-0.5f64 * 4.0 / (l * l)).exp();
-        assert!((m[1] - apart).abs() < 1e-6 && (m[2] - apart).abs() < 1e-6, "{m:?}");
+        assert!(
+            (m[1] - apart).abs() < 1e-6 && (m[2] - apart).abs() < 1e-6,
+            "{m:?}"
+        );
         // The prior variance holds both scales and the noise.
         let explained = sp * sp / (s + sp + noise);
-        assert!((var[0] - (s + sp + noise - explained)).abs() < 1e-6, "{var:?}");
+        assert!(
+            (var[0] - (s + sp + noise - explained)).abs() < 1e-6,
+            "{var:?}"
+        );
         // Where the scoops lie is not looked at.
         let moved = Tensor::from_slice(&[0.0f64; 12]).view([4, 3]);
         assert!(k.kernel_inputs(&z, &moved, &action).equal(&zp));

@@ -141,7 +141,10 @@ mod tests {
         let e = load_yaml_section::<PlannerConfig>(&path, "planner")
             .unwrap_err()
             .to_string();
-        assert!(e.contains("stopped_ground.depth_tolerance_m") && e.contains("-0.01"), "{e}");
+        assert!(
+            e.contains("stopped_ground.depth_tolerance_m") && e.contains("-0.01"),
+            "{e}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

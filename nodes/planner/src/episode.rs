@@ -319,7 +319,12 @@ pub async fn run_episode<L: ScoopLoop>(
             unreachable.insert(planned.index);
         }
         if status == ScoopStatus::Jammed && config.stopped_ground.avoid {
-            stopped_ground.extend(stopped_by(grid, &planned.action, params, &config.stopped_ground));
+            stopped_ground.extend(stopped_by(
+                grid,
+                &planned.action,
+                params,
+                &config.stopped_ground,
+            ));
         }
         let (status, volume_cm3, reason) = match status {
             ScoopStatus::Succeeded => match world.measure(&goal.episode_id, attempt).await? {
@@ -569,18 +574,39 @@ mod tests {
     fn after_a_jam_the_episode_passes_over_the_ground_that_stopped_the_arm() {
         let scoop = ScoopConfig::paper_defaults();
         let drag = scoop.trajectory.drag_length;
+        let tolerance = 0.005;
+        // The rule as its doc states it, written out here to check the
+        // code against: the same ground, at least as deep less the tolerance.
+        let meets_again = |jammed: &scoop_core::Action, a: &scoop_core::Action| {
+            a.depth >= jammed.depth - tolerance
+                && scoop_core::toolpath::sweep_the_same_ground(jammed, a, drag)
+        };
         // Every scoop jams and every action scores alike: without the rule
         // the loop chooses the same action again and again.
-        let (kept, _) = run_with(|_| true, ScoopStatus::Jammed, 3, |c| {
-            c.stopped_ground.avoid = false
-        });
+        let (kept, _) = run_with(
+            |_| true,
+            ScoopStatus::Jammed,
+            3,
+            |c| c.stopped_ground.avoid = false,
+        );
         let kept = kept.unwrap();
         let first = &kept.records[0].action;
-        assert!(kept.records.iter().all(|r| r.action.grid_index == first.grid_index));
-        let (avoided, _) = run_with(|_| true, ScoopStatus::Jammed, 3, |c| {
-            assert!(c.stopped_ground.avoid, "config/loop.yaml avoids stopped ground");
-            c.stopped_ground.depth_tolerance_m = 0.005;
-        });
+        assert!(kept
+            .records
+            .iter()
+            .all(|r| r.action.grid_index == first.grid_index));
+        let (avoided, _) = run_with(
+            |_| true,
+            ScoopStatus::Jammed,
+            3,
+            |c| {
+                assert!(
+                    c.stopped_ground.avoid,
+                    "config/loop.yaml avoids stopped ground"
+                );
+                c.stopped_ground.depth_tolerance_m = tolerance;
+            },
+        );
         let records = avoided.unwrap().records;
         assert_eq!(records.len(), 3);
         assert_eq!(records[0].action, *first);
@@ -588,8 +614,7 @@ mod tests {
             for earlier in &records[..k] {
                 let (e, a) = (&earlier.action, &r.action);
                 assert!(
-                    !(a.depth >= e.depth - 0.005
-                        && scoop_core::toolpath::sweep_the_same_ground(e, a, drag)),
+                    !meets_again(e, a),
                     "attempt {} meets again what stopped attempt {}: {a:?} after {e:?}",
                     r.attempt,
                     earlier.attempt
@@ -601,19 +626,22 @@ mod tests {
         let grid = ActionGrid::new(&scoop.action_grid, &scoop.stiffness).unwrap();
         let rule = crate::StoppedGround {
             avoid: true,
-            depth_tolerance_m: 0.005,
+            depth_tolerance_m: tolerance,
         };
-        let stopped = stopped_by(&grid, first, &scoop.trajectory, &rule);
+        let stopped: std::collections::BTreeSet<usize> =
+            stopped_by(&grid, first, &scoop.trajectory, &rule)
+                .into_iter()
+                .collect();
         assert!(stopped.contains(&first.grid_index.unwrap()));
         for i in 0..grid.len() {
             let a = grid.action(i).unwrap();
-            let same_ground = scoop_core::toolpath::sweep_the_same_ground(first, &a, drag);
-            assert_eq!(
-                stopped.contains(&i),
-                same_ground && a.depth >= first.depth - 0.005,
-                "{a:?}"
-            );
+            assert_eq!(stopped.contains(&i), meets_again(first, &a), "{a:?}");
         }
-        assert!(stopped.len() < grid.len() / 4, "{} of {}", stopped.len(), grid.len());
+        assert!(
+            stopped.len() < grid.len() / 4,
+            "{} of {}",
+            stopped.len(),
+            grid.len()
+        );
     }
 }
