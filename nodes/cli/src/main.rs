@@ -204,9 +204,13 @@ enum DatasetCommand {
     Stats {
         #[arg(long, default_value = "data/sim")]
         data: PathBuf,
-        /// Report folder (stats.md, stats.csv, volume_histogram.png).
+        /// Report folder (stats.md, stats.csv, swept_ground.csv, volume_histogram.png).
         #[arg(long, default_value = "reports/dataset")]
         out: PathBuf,
+        /// Folder with the simulator's assets: the drag's length and the
+        /// scoop's mouth bound the ground a scoop sweeps.
+        #[arg(long, default_value = "config")]
+        config_dir: PathBuf,
     },
     /// A dataset of the episodes recorded in bags (a simulated or a real
     /// arm's sessions): each episode a terrain, each measured scoop a row
@@ -520,9 +524,12 @@ fn run(cli: Cli) -> Result<()> {
             println!("wrote {n} scoops of {} episodes as split {split} to {}", terrains.len(), out.display());
             Ok(())
         }
-        Command::Dataset(DatasetCommand::Stats { data, out }) => {
+        Command::Dataset(DatasetCommand::Stats { data, out, config_dir }) => {
             let dataset = scoop_dataset::Dataset::open(&data)?;
-            let report = scoop_dataset::stats::report(&dataset, &out)?;
+            let assets = scoop_dataset::SimAssets::load(&config_dir)
+                .with_context(|| format!("loading the simulator's assets from {}", config_dir.display()))?;
+            let swept = scoop_dataset::swept_ground::SweptGround::of(&assets);
+            let report = scoop_dataset::stats::report(&dataset, &swept, &out)?;
             println!("{report}");
             Ok(())
         }

@@ -91,7 +91,24 @@ fn dataset_generate_then_stats_writes_the_report() {
         .arg("--out")
         .arg(&report));
     assert!(md.contains("| owlat/all | 4 |"), "{md}");
-    for f in ["stats.md", "stats.csv", "volume_histogram.png"] {
+    // Every scoop lands in one cell of the swept-ground table.
+    let swept = std::fs::read_to_string(report.join("swept_ground.csv")).unwrap();
+    let scoops: usize = swept
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(4).unwrap().parse::<usize>().unwrap())
+        .sum();
+    assert_eq!(scoops, 4, "{swept}");
+    assert!(
+        md.contains("## Jams and volume by the ground the blade sweeps"),
+        "{md}"
+    );
+    for f in [
+        "stats.md",
+        "stats.csv",
+        "swept_ground.csv",
+        "volume_histogram.png",
+    ] {
         assert!(report.join(f).exists(), "{f} missing");
     }
     let png = std::fs::read(report.join("volume_histogram.png")).unwrap();

@@ -11,6 +11,7 @@ pub mod protocol;
 pub mod repeatability;
 pub mod sessions;
 pub mod stats;
+pub mod swept_ground;
 
 pub use format::{Dataset, DatasetError, Manifest, SplitData};
 pub use generate::{generate, GenerateOptions, ScoopSampling, SimAssets, SplitPlatforms};

@@ -9,6 +9,7 @@ use plotters::prelude::*;
 
 use crate::format::{Dataset, DatasetError};
 use crate::protocol::Split;
+use crate::swept_ground::{self, SweptGround, SweptGroundTable};
 
 pub const PAPER_TRAIN_MEAN_CM3: f64 = 31.3;
 pub const PAPER_TRAIN_MAX_CM3: f64 = 260.8;
@@ -62,9 +63,11 @@ fn row(out: &mut String, csv: &mut String, group: &str, s: &Summary) {
     );
 }
 
-/// Writes stats.md, stats.csv and volume_histogram.png into `out`; returns
-/// the Markdown.
-pub fn report(dataset: &Dataset, out: &Path) -> Result<String, DatasetError> {
+/// Writes stats.md, stats.csv, swept_ground.csv and volume_histogram.png
+/// into `out`; returns the Markdown. `swept` is the ground a scoop's blade
+/// sweeps (the drag's length, the mouth's width), for the table of jams and
+/// volumes by how that ground lies.
+pub fn report(dataset: &Dataset, swept: &SweptGround, out: &Path) -> Result<String, DatasetError> {
     std::fs::create_dir_all(out).map_err(|error| DatasetError::Io {
         path: out.to_path_buf(),
         error,
@@ -83,6 +86,8 @@ pub fn report(dataset: &Dataset, out: &Path) -> Result<String, DatasetError> {
     let _ = writeln!(md, "Paper targets for the training set: mean {PAPER_TRAIN_MEAN_CM3} cm^3, max {PAPER_TRAIN_MAX_CM3} cm^3.\n");
     let mut train_volumes = Vec::new();
     let mut all_volumes = Vec::new();
+    let mut swept_md = String::new();
+    let mut swept_csv = format!("{}\n", swept_ground::CSV_HEADER);
     for split in Split::ALL {
         let Some(entry) = dataset.manifest.splits.get(split.name()) else {
             continue;
@@ -140,6 +145,13 @@ pub fn report(dataset: &Dataset, out: &Path) -> Result<String, DatasetError> {
             );
         }
         let _ = writeln!(md);
+        let _ = writeln!(swept_md, "### {}\n", split.name());
+        SweptGroundTable::of(&data, &dataset.manifest.patch, swept).write(
+            split.name(),
+            &mut swept_md,
+            &mut swept_csv,
+        );
+        let _ = writeln!(swept_md);
         all_volumes.extend_from_slice(&data.volume_cm3);
         if split == Split::Train {
             train_volumes = data.volume_cm3.clone();
@@ -153,6 +165,13 @@ pub fn report(dataset: &Dataset, out: &Path) -> Result<String, DatasetError> {
             s.mean, s.max
         );
     }
+    let _ = writeln!(
+        md,
+        "## Jams and volume by the ground the blade sweeps\n\nThe commanded depth is below the surface at the scoop's start point, so where the ground the blade sweeps ({:.0} cm of drag, the {:.0} cm mouth) rises ahead of it the blade cuts deeper than commanded: more soil to collect, more resistance. Its lie is the mean height of the patch over that ground above the start point: falling below -{lvl} mm, rising above +{lvl} mm, level between (`swept_ground.csv`).\n\n{swept_md}",
+        100.0 * swept.length_m,
+        100.0 * swept.width_m,
+        lvl = swept_ground::LEVEL_WITHIN_MM,
+    );
     // The training set's histogram, or every scoop's when there is none.
     let (volumes, title) = if train_volumes.is_empty() {
         (&all_volumes, "All scoop volumes (simulated)")
@@ -174,6 +193,7 @@ pub fn report(dataset: &Dataset, out: &Path) -> Result<String, DatasetError> {
     };
     write("stats.md", &md)?;
     write("stats.csv", &csv)?;
+    write("swept_ground.csv", &swept_csv)?;
     Ok(md)
 }
 

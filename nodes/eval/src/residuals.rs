@@ -58,6 +58,11 @@ pub struct StudiedScoop {
     pub volume_cm3: f64,
     pub mean0_cm3: f64,
     pub sd0_cm3: f64,
+    /// Whether the arm's protective stop ended it (`TerrainPairs::with_outcomes`).
+    pub jammed: bool,
+    /// How far the ground its blade sweeps rises above its start point
+    /// (mm; `scoop_dataset::swept_ground`), where known.
+    pub rise_mm: Option<f64>,
 }
 
 impl StudiedScoop {
@@ -190,6 +195,8 @@ pub fn terrain_pairs(
                 volume_cm3: terrain.volume_cm3[i] as f64,
                 mean0_cm3: prior.mean_cm3[i] as f64,
                 sd0_cm3: sd0[i],
+                jammed: false,
+                rise_mm: None,
             }
         })
         .collect();
@@ -219,6 +226,179 @@ pub fn terrain_pairs(
         scoops,
         implied,
     })
+}
+
+impl TerrainPairs {
+    /// The scoops' recorded jams and the rise of the ground each swept, in
+    /// the scoops' order.
+    pub fn with_outcomes(
+        mut self,
+        jammed: &[bool],
+        rise_mm: &[Option<f64>],
+    ) -> Result<Self, EvalError> {
+        let n = self.scoops.len();
+        if jammed.len() != n || rise_mm.len() != n {
+            return Err(EvalError::Data(format!(
+                "{}: {} jams and {} rises for {n} scoops",
+                self.name,
+                jammed.len(),
+                rise_mm.len()
+            )));
+        }
+        for ((s, &j), &r) in self.scoops.iter_mut().zip(jammed).zip(rise_mm) {
+            s.jammed = j;
+            s.rise_mm = r;
+        }
+        Ok(self)
+    }
+}
+
+/// Scoops ranked first by a 0-shot mean, per terrain.
+pub const TOP_OF_RANKING: usize = 10;
+
+/// What the top of a model's 0-shot ranking digs into, pooled over
+/// terrains: how often its scoops jam against scoops of the same terrain,
+/// stiffness and depth (within `SAME_DEPTH_M`), how far their swept ground
+/// rises, and how many of the terrain's scoops that reach B (its 5th
+/// largest volume) it holds.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct RankingTop {
+    pub terrains: usize,
+    pub top: usize,
+    pub top_jammed: usize,
+    /// Sum over the top scoops of the jammed share of their matched scoops.
+    matched_jam_sum: f64,
+    matched_n: usize,
+    pub scoops: usize,
+    pub jammed: usize,
+    top_rise_sum: f64,
+    top_rise_n: usize,
+    rise_sum: f64,
+    rise_n: usize,
+    pub reaching_b: usize,
+    pub reaching_b_in_top: usize,
+}
+
+impl RankingTop {
+    pub fn add(&mut self, scoops: &[StudiedScoop]) {
+        let n = scoops.len();
+        if n < TOP_OF_RANKING.max(5) {
+            return;
+        }
+        self.terrains += 1;
+        let mut order: Vec<usize> = (0..n).collect();
+        order.sort_by(|&a, &b| {
+            scoops[b]
+                .mean0_cm3
+                .total_cmp(&scoops[a].mean0_cm3)
+                .then(a.cmp(&b))
+        });
+        let mut volumes: Vec<f64> = scoops.iter().map(|s| s.volume_cm3).collect();
+        volumes.sort_by(|a, b| b.total_cmp(a));
+        let b = volumes[4];
+        self.scoops += n;
+        self.jammed += scoops.iter().filter(|s| s.jammed).count();
+        self.reaching_b += scoops.iter().filter(|s| s.volume_cm3 >= b).count();
+        for s in scoops {
+            if let Some(r) = s.rise_mm {
+                self.rise_sum += r;
+                self.rise_n += 1;
+            }
+        }
+        for &i in &order[..TOP_OF_RANKING] {
+            let s = &scoops[i];
+            self.top += 1;
+            self.top_jammed += usize::from(s.jammed);
+            self.reaching_b_in_top += usize::from(s.volume_cm3 >= b);
+            if let Some(r) = s.rise_mm {
+                self.top_rise_sum += r;
+                self.top_rise_n += 1;
+            }
+            let matched: Vec<bool> = scoops
+                .iter()
+                .enumerate()
+                .filter(|&(j, o)| {
+                    j != i
+                        && (o.stiffness - s.stiffness).abs() < 0.5
+                        && (o.depth_m - s.depth_m).abs() < SAME_DEPTH_M
+                })
+                .map(|(_, o)| o.jammed)
+                .collect();
+            if !matched.is_empty() {
+                self.matched_jam_sum +=
+                    matched.iter().filter(|&&j| j).count() as f64 / matched.len() as f64;
+                self.matched_n += 1;
+            }
+        }
+    }
+
+    pub fn merge(&mut self, o: &RankingTop) {
+        self.terrains += o.terrains;
+        self.top += o.top;
+        self.top_jammed += o.top_jammed;
+        self.matched_jam_sum += o.matched_jam_sum;
+        self.matched_n += o.matched_n;
+        self.scoops += o.scoops;
+        self.jammed += o.jammed;
+        self.top_rise_sum += o.top_rise_sum;
+        self.top_rise_n += o.top_rise_n;
+        self.rise_sum += o.rise_sum;
+        self.rise_n += o.rise_n;
+        self.reaching_b += o.reaching_b;
+        self.reaching_b_in_top += o.reaching_b_in_top;
+    }
+
+    fn share(k: usize, n: usize) -> f64 {
+        if n == 0 {
+            f64::NAN
+        } else {
+            k as f64 / n as f64
+        }
+    }
+
+    pub fn top_jammed_share(&self) -> f64 {
+        Self::share(self.top_jammed, self.top)
+    }
+
+    /// The jammed share the top's stiffness and depth would give on its
+    /// terrain.
+    pub fn matched_jammed_share(&self) -> f64 {
+        self.matched_jam_sum / self.matched_n as f64
+    }
+
+    pub fn jammed_share(&self) -> f64 {
+        Self::share(self.jammed, self.scoops)
+    }
+
+    pub fn top_rise_mm(&self) -> f64 {
+        self.top_rise_sum / self.top_rise_n as f64
+    }
+
+    pub fn rise_mm(&self) -> f64 {
+        self.rise_sum / self.rise_n as f64
+    }
+
+    fn markdown(&self) -> String {
+        let f = |v: f64, d: usize| {
+            if v.is_finite() {
+                format!("{v:.d$}")
+            } else {
+                "-".into()
+            }
+        };
+        format!(
+            "\n| top {TOP_OF_RANKING} by the 0-shot mean, per terrain | scoops | jammed | jammed, same terrain, stiffness and depth | jammed, all scoops | swept ground's rise (mm): top | all | reaching B: in the top | all |\n|---|---|---|---|---|---|---|---|---|\n| {} terrains | {} | {} | {} | {} | {} | {} | {} | {} |\n",
+            self.terrains,
+            self.top,
+            f(self.top_jammed_share(), 2),
+            f(self.matched_jammed_share(), 2),
+            f(self.jammed_share(), 2),
+            f(self.top_rise_mm(), 1),
+            f(self.rise_mm(), 1),
+            self.reaching_b_in_top,
+            self.reaching_b,
+        )
+    }
 }
 
 /// A pooled uncentred correlation: sum(a b) / sqrt(sum(a^2) sum(b^2)).
@@ -325,6 +505,7 @@ pub struct ResidualStudy {
     /// materials apart could learn from a few shots and carry across the
     /// tray).
     pub material_share: Vec<(String, f64)>,
+    pub ranking_top: RankingTop,
 }
 
 fn bins(edges: &[f64]) -> Vec<PairBin> {
@@ -352,6 +533,7 @@ impl Default for ResidualStudy {
             far_by_yaw: std::array::from_fn(|_| PairBin::new(FAR_CM, f64::INFINITY)),
             far_by_material: std::array::from_fn(|_| PairBin::new(FAR_CM, f64::INFINITY)),
             material_share: vec![],
+            ranking_top: RankingTop::default(),
         }
     }
 }
@@ -369,6 +551,7 @@ impl ResidualStudy {
         if n < 2 {
             return;
         }
+        self.ranking_top.add(&t.scoops);
         let mean = e.iter().sum::<f64>() / n as f64;
         let rms = (e.iter().map(|v| v * v).sum::<f64>() / n as f64).sqrt();
         let sd = (e.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n as f64).sqrt();
@@ -441,6 +624,7 @@ impl ResidualStudy {
 
     pub fn merge(&mut self, o: &ResidualStudy) {
         self.terrains += o.terrains;
+        self.ranking_top.merge(&o.ranking_top);
         self.material_share.extend(o.material_share.iter().cloned());
         for (a, b) in self.by_distance.iter_mut().zip(&o.by_distance) {
             a.merge(b);
@@ -547,6 +731,9 @@ impl ResidualStudy {
             for (name, n, share) in shares {
                 let _ = writeln!(md, "| {name} | {n} | {share:.3} |");
             }
+        }
+        if self.ranking_top.terrains > 0 {
+            md.push_str(&self.ranking_top.markdown());
         }
         md
     }
@@ -670,13 +857,13 @@ pub struct StudiedScoopOf {
 }
 
 pub const SCOOPS_CSV_HEADER: &str =
-    "method,seed,terrain,x_m,y_m,yaw_rad,depth_m,stiffness,material,volume_cm3,mean0_cm3,sd0_cm3";
+    "method,seed,terrain,x_m,y_m,yaw_rad,depth_m,stiffness,material,volume_cm3,mean0_cm3,sd0_cm3,jammed,rise_mm";
 
 impl StudiedScoopOf {
     fn csv_row(&self) -> String {
         let s = &self.scoop;
         format!(
-            "{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             self.method.name(),
             self.seed,
             self.terrain,
@@ -688,7 +875,9 @@ impl StudiedScoopOf {
             s.material,
             s.volume_cm3,
             s.mean0_cm3,
-            s.sd0_cm3
+            s.sd0_cm3,
+            u8::from(s.jammed),
+            s.rise_mm.map_or(String::new(), |r| format!("{r:.2}"))
         )
     }
 }
@@ -731,6 +920,32 @@ pub fn study(o: &StudyOptions) -> Result<StudyResults, EvalError> {
             None => vec![-1; actions.len()],
         });
     }
+    // Each scoop's jam and the rise of the ground its blade swept, from
+    // its patch as recorded.
+    let swept = scoop_dataset::swept_ground::SweptGround::of(&assets);
+    let geometry = &scoop_dataset::Dataset::open(&o.data)?.manifest.patch;
+    let per_patch = geometry.rows * geometry.cols;
+    let outcomes: Vec<(Vec<bool>, Vec<Option<f64>>)> = split
+        .samples
+        .tasks
+        .iter()
+        .map(|task| {
+            task.samples
+                .iter()
+                .map(|&i| {
+                    let i = i as usize;
+                    let patch = split
+                        .raw
+                        .patch_depth
+                        .get(i * per_patch..(i + 1) * per_patch);
+                    (
+                        split.raw.status[i] == 1,
+                        patch.and_then(|p| swept.rise_mm(p, geometry)),
+                    )
+                })
+                .unzip()
+        })
+        .collect();
     let pb = crate::suite::bar(o.progress, (o.methods.len() * o.seeds.len()) as u64);
     let mut out = StudyResults::default();
     for &method in &o.methods {
@@ -744,7 +959,8 @@ pub fn study(o: &StudyOptions) -> Result<StudyResults, EvalError> {
                     .iter()
                     .map(|&i| split.raw.actions[i as usize])
                     .collect();
-                let pairs = terrain_pairs(model.as_ref(), terrain, &actions, &materials[t])?;
+                let pairs = terrain_pairs(model.as_ref(), terrain, &actions, &materials[t])?
+                    .with_outcomes(&outcomes[t].0, &outcomes[t].1)?;
                 pooled.add(&pairs);
                 if !o.keep_scoops {
                     continue;
@@ -823,6 +1039,8 @@ mod tests {
             volume_cm3: volume,
             mean0_cm3: mean0,
             sd0_cm3: 10.0,
+            jammed: false,
+            rise_mm: None,
         }
     }
 
@@ -1052,5 +1270,53 @@ mod tests {
         assert!(s.by_implied.iter().all(|b| b.pairs() == 0));
         assert!(!s.markdown("sl").contains("| implied correlation |"));
         assert!(s.csv_rows("sl").starts_with("sl,distance_cm,0,2,"));
+    }
+
+    #[test]
+    fn the_top_of_a_ranking_is_told_against_scoops_that_dig_alike() {
+        // 20 scoops of one stiffness and depth: the 10 ranked first rise
+        // 8 mm and 4 of them jam; the 10 others lie level and 1 jams; the
+        // 5 largest volumes lie in the top.
+        let scoops: Vec<StudiedScoop> = (0..20)
+            .map(|i| {
+                let top = i < 10;
+                let jammed = if top { i < 4 } else { i == 19 };
+                StudiedScoop {
+                    jammed,
+                    rise_mm: Some(if top { 8.0 } else { 0.0 }),
+                    ..scoop(
+                        0.01 * i as f64,
+                        if jammed { 0.0 } else { 100.0 - i as f64 },
+                        200.0 - i as f64,
+                    )
+                }
+            })
+            .collect();
+        let mut top = RankingTop::default();
+        top.add(&scoops);
+        assert_eq!((top.terrains, top.top, top.top_jammed), (1, 10, 4));
+        // Each top scoop's 19 others: 5 jams less its own for the first 4.
+        let matched = (4.0 * 4.0 / 19.0 + 6.0 * 5.0 / 19.0) / 10.0;
+        assert!((top.matched_jammed_share() - matched).abs() < 1e-12);
+        assert!((top.jammed_share() - 0.25).abs() < 1e-12);
+        assert_eq!((top.top_rise_mm(), top.rise_mm()), (8.0, 4.0));
+        assert_eq!((top.reaching_b_in_top, top.reaching_b), (5, 5));
+        let mut twice = top;
+        twice.merge(&top);
+        assert_eq!((twice.top, twice.top_jammed), (20, 8));
+        assert!((twice.matched_jammed_share() - matched).abs() < 1e-12);
+        let mut study = ResidualStudy::default();
+        study.add(&TerrainPairs {
+            name: "t".into(),
+            scoops,
+            implied: None,
+        });
+        assert!(
+            study
+                .markdown("sl")
+                .contains("| 1 terrains | 10 | 0.40 | 0.24 | 0.25 | 8.0 | 4.0 | 5 | 5 |"),
+            "{}",
+            study.markdown("sl")
+        );
     }
 }
