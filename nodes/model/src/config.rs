@@ -60,7 +60,7 @@ pub struct TrainConfig {
     pub imaml_lambda: f64,
     /// iMAML's outer (meta) Adam rate. Absent: `mean_lr`, the paper's one
     /// rate. At 5e-3 the meta-steps diverged on the planned collection
-    /// (README, "iMAML diverges"); 1e-3 trained every seed there.
+    /// (docs/STUDY.md, "iMAML diverges"); 1e-3 trained every seed there.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub imaml_meta_lr: Option<f64>,
     pub imaml_cg_steps: usize,
