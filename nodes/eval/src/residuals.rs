@@ -256,6 +256,30 @@ impl TerrainPairs {
 /// Scoops ranked first by a 0-shot mean, per terrain.
 pub const TOP_OF_RANKING: usize = 10;
 
+/// A running mean.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+struct MeanOf {
+    sum: f64,
+    n: usize,
+}
+
+impl MeanOf {
+    fn add(&mut self, v: f64) {
+        self.sum += v;
+        self.n += 1;
+    }
+
+    fn merge(&mut self, o: &MeanOf) {
+        self.sum += o.sum;
+        self.n += o.n;
+    }
+
+    /// NaN when empty.
+    fn value(&self) -> f64 {
+        self.sum / self.n as f64
+    }
+}
+
 /// What the top of a model's 0-shot ranking digs into, pooled over
 /// terrains: how often its scoops jam against scoops of the same terrain,
 /// stiffness and depth (within `SAME_DEPTH_M`), how far their swept ground
@@ -264,17 +288,14 @@ pub const TOP_OF_RANKING: usize = 10;
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct RankingTop {
     pub terrains: usize,
-    pub top: usize,
-    pub top_jammed: usize,
-    /// Sum over the top scoops of the jammed share of their matched scoops.
-    matched_jam_sum: f64,
-    matched_n: usize,
-    pub scoops: usize,
-    pub jammed: usize,
-    top_rise_sum: f64,
-    top_rise_n: usize,
-    rise_sum: f64,
-    rise_n: usize,
+    /// Per top scoop: jammed (1) or not (0).
+    top_jammed: MeanOf,
+    /// Per top scoop: the jammed share of its matched scoops.
+    matched_jammed: MeanOf,
+    /// Per scoop of the terrains: jammed or not.
+    jammed: MeanOf,
+    top_rise_mm: MeanOf,
+    rise_mm: MeanOf,
     pub reaching_b: usize,
     pub reaching_b_in_top: usize,
 }
@@ -296,86 +317,74 @@ impl RankingTop {
         let mut volumes: Vec<f64> = scoops.iter().map(|s| s.volume_cm3).collect();
         volumes.sort_by(|a, b| b.total_cmp(a));
         let b = volumes[4];
-        self.scoops += n;
-        self.jammed += scoops.iter().filter(|s| s.jammed).count();
         self.reaching_b += scoops.iter().filter(|s| s.volume_cm3 >= b).count();
         for s in scoops {
+            self.jammed.add(f64::from(u8::from(s.jammed)));
             if let Some(r) = s.rise_mm {
-                self.rise_sum += r;
-                self.rise_n += 1;
+                self.rise_mm.add(r);
             }
         }
         for &i in &order[..TOP_OF_RANKING] {
             let s = &scoops[i];
-            self.top += 1;
-            self.top_jammed += usize::from(s.jammed);
+            self.top_jammed.add(f64::from(u8::from(s.jammed)));
             self.reaching_b_in_top += usize::from(s.volume_cm3 >= b);
             if let Some(r) = s.rise_mm {
-                self.top_rise_sum += r;
-                self.top_rise_n += 1;
+                self.top_rise_mm.add(r);
             }
-            let matched: Vec<bool> = scoops
-                .iter()
-                .enumerate()
-                .filter(|&(j, o)| {
-                    j != i
-                        && (o.stiffness - s.stiffness).abs() < 0.5
-                        && (o.depth_m - s.depth_m).abs() < SAME_DEPTH_M
-                })
-                .map(|(_, o)| o.jammed)
-                .collect();
-            if !matched.is_empty() {
-                self.matched_jam_sum +=
-                    matched.iter().filter(|&&j| j).count() as f64 / matched.len() as f64;
-                self.matched_n += 1;
+            let mut matched = MeanOf::default();
+            for (_, o) in scoops.iter().enumerate().filter(|&(j, o)| {
+                j != i
+                    && (o.stiffness - s.stiffness).abs() < 0.5
+                    && (o.depth_m - s.depth_m).abs() < SAME_DEPTH_M
+            }) {
+                matched.add(f64::from(u8::from(o.jammed)));
+            }
+            if matched.n > 0 {
+                self.matched_jammed.add(matched.value());
             }
         }
     }
 
     pub fn merge(&mut self, o: &RankingTop) {
         self.terrains += o.terrains;
-        self.top += o.top;
-        self.top_jammed += o.top_jammed;
-        self.matched_jam_sum += o.matched_jam_sum;
-        self.matched_n += o.matched_n;
-        self.scoops += o.scoops;
-        self.jammed += o.jammed;
-        self.top_rise_sum += o.top_rise_sum;
-        self.top_rise_n += o.top_rise_n;
-        self.rise_sum += o.rise_sum;
-        self.rise_n += o.rise_n;
+        for (a, b) in [
+            (&mut self.top_jammed, &o.top_jammed),
+            (&mut self.matched_jammed, &o.matched_jammed),
+            (&mut self.jammed, &o.jammed),
+            (&mut self.top_rise_mm, &o.top_rise_mm),
+            (&mut self.rise_mm, &o.rise_mm),
+        ] {
+            a.merge(b);
+        }
         self.reaching_b += o.reaching_b;
         self.reaching_b_in_top += o.reaching_b_in_top;
     }
 
-    fn share(k: usize, n: usize) -> f64 {
-        if n == 0 {
-            f64::NAN
-        } else {
-            k as f64 / n as f64
-        }
+    /// Scoops in the tops.
+    pub fn top(&self) -> usize {
+        self.top_jammed.n
     }
 
     pub fn top_jammed_share(&self) -> f64 {
-        Self::share(self.top_jammed, self.top)
+        self.top_jammed.value()
     }
 
     /// The jammed share the top's stiffness and depth would give on its
     /// terrain.
     pub fn matched_jammed_share(&self) -> f64 {
-        self.matched_jam_sum / self.matched_n as f64
+        self.matched_jammed.value()
     }
 
     pub fn jammed_share(&self) -> f64 {
-        Self::share(self.jammed, self.scoops)
+        self.jammed.value()
     }
 
     pub fn top_rise_mm(&self) -> f64 {
-        self.top_rise_sum / self.top_rise_n as f64
+        self.top_rise_mm.value()
     }
 
     pub fn rise_mm(&self) -> f64 {
-        self.rise_sum / self.rise_n as f64
+        self.rise_mm.value()
     }
 
     fn markdown(&self) -> String {
@@ -389,7 +398,7 @@ impl RankingTop {
         format!(
             "\n| top {TOP_OF_RANKING} by the 0-shot mean, per terrain | scoops | jammed | jammed, same terrain, stiffness and depth | jammed, all scoops | swept ground's rise (mm): top | all | reaching B: in the top | all |\n|---|---|---|---|---|---|---|---|---|\n| {} terrains | {} | {} | {} | {} | {} | {} | {} | {} |\n",
             self.terrains,
-            self.top,
+            self.top(),
             f(self.top_jammed_share(), 2),
             f(self.matched_jammed_share(), 2),
             f(self.jammed_share(), 2),
@@ -1294,7 +1303,8 @@ mod tests {
             .collect();
         let mut top = RankingTop::default();
         top.add(&scoops);
-        assert_eq!((top.terrains, top.top, top.top_jammed), (1, 10, 4));
+        assert_eq!((top.terrains, top.top()), (1, 10));
+        assert!((top.top_jammed_share() - 0.4).abs() < 1e-12);
         // Each top scoop's 19 others: 5 jams less its own for the first 4.
         let matched = (4.0 * 4.0 / 19.0 + 6.0 * 5.0 / 19.0) / 10.0;
         assert!((top.matched_jammed_share() - matched).abs() < 1e-12);
@@ -1303,7 +1313,8 @@ mod tests {
         assert_eq!((top.reaching_b_in_top, top.reaching_b), (5, 5));
         let mut twice = top;
         twice.merge(&top);
-        assert_eq!((twice.top, twice.top_jammed), (20, 8));
+        assert_eq!(twice.top(), 20);
+        assert!((twice.top_jammed_share() - 0.4).abs() < 1e-12);
         assert!((twice.matched_jammed_share() - matched).abs() < 1e-12);
         let mut study = ResidualStudy::default();
         study.add(&TerrainPairs {
