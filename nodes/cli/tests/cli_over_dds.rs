@@ -74,8 +74,8 @@ fn echo_receives_the_published_grid_and_publisher_stops_cleanly() {
     // Field order as in the .msg file, as ros2 topic echo prints it.
     assert!(line.find("\"frame_id\"") < line.find("\"x\""), "{line}");
     assert!(
-        !echo_stderr.contains("ERROR"),
-        "echo logged errors on exit:\n{echo_stderr}"
+        errors(&echo_stderr, None).is_empty(),
+        "echo logged errors:\n{echo_stderr}"
     );
 
     let status = stop(&mut publisher, "-INT");
@@ -83,9 +83,45 @@ fn echo_receives_the_published_grid_and_publisher_stops_cleanly() {
     assert!(status.success(), "publisher exit {status:?}:\n{stderr}");
     assert!(stderr.contains("SIGINT: shutting down"), "{stderr}");
     assert!(
-        !stderr.contains("ERROR"),
-        "publisher logged errors on shutdown:\n{stderr}"
+        errors(&stderr, Some("SIGINT: shutting down")).is_empty(),
+        "publisher logged errors:\n{stderr}"
     );
+}
+
+/// RustDDS logs this discovery race at ERROR when a peer's participant
+/// update overtakes its first announcement (seen in CI while the echo's
+/// participant came up); it is about discovery, not about our nodes.
+const DISCOVERY_RACE: &str = "Participant was updated, but DB does not have it";
+
+/// The ERROR lines a clean run must not log: every one, except RustDDS's
+/// discovery race before `shutdown` (the node's shutdown line; with None,
+/// the race is allowed anywhere). Once shutting down, nothing may fail.
+fn errors<'a>(stderr: &'a str, shutdown: Option<&str>) -> Vec<&'a str> {
+    let mut shutting_down = false;
+    stderr
+        .lines()
+        .filter(|line| {
+            shutting_down |= shutdown.is_some_and(|s| line.contains(s));
+            line.contains("ERROR") && (shutting_down || !line.contains(DISCOVERY_RACE))
+        })
+        .collect()
+}
+
+#[test]
+fn only_the_discovery_race_before_shutdown_is_allowed() {
+    let race = "[t ERROR rustdds::rtps::dp_event_loop] Participant was updated, but DB does not have it. Strange.";
+    let ours = "[t ERROR scoop_ros::runner] could not publish";
+    let stop = "[t INFO  scoop_ros::shutdown] SIGINT: shutting down";
+    let before = format!("{race}\n{stop}\n");
+    assert!(errors(&before, Some("SIGINT: shutting down")).is_empty());
+    let after = format!("{stop}\n{race}\n");
+    assert_eq!(errors(&after, Some("SIGINT: shutting down")), vec![race]);
+    assert_eq!(
+        errors(&format!("{ours}\n{stop}"), Some("SIGINT")),
+        vec![ours]
+    );
+    assert!(errors(race, None).is_empty());
+    assert_eq!(errors(ours, None), vec![ours]);
 }
 
 #[test]
@@ -97,7 +133,8 @@ fn sigterm_also_stops_a_node_cleanly() {
     let stderr = std::io::read_to_string(publisher.stderr.take().unwrap()).unwrap();
     assert!(status.success(), "exit {status:?}:\n{stderr}");
     assert!(
-        stderr.contains("SIGTERM: shutting down") && !stderr.contains("ERROR"),
+        stderr.contains("SIGTERM: shutting down")
+            && errors(&stderr, Some("SIGTERM: shutting down")).is_empty(),
         "{stderr}"
     );
 }
