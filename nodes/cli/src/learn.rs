@@ -153,6 +153,14 @@ pub struct EvalArgs {
     /// Random query/support draws per terrain and model (accuracy).
     #[arg(long, default_value_t = 10)]
     draws: usize,
+    /// Deployment: after a recorded jam, avoid the untried scoops that
+    /// would meet its ground again (the closed loop's stopped-ground rule,
+    /// beyond the paper) or keep them (the paper's protocol).
+    #[arg(long, default_value = "keep", value_parser = parse_stopped_ground, action = clap::ArgAction::Set)]
+    stopped_ground: bool,
+    /// Where the rule's loop.yaml and the drag's scoop.yaml are.
+    #[arg(long, default_value = "config")]
+    config_dir: PathBuf,
 }
 
 #[derive(Subcommand)]
@@ -550,6 +558,14 @@ pub fn eval(command: EvalCommand) -> Result<()> {
         acquisition: scoop_eval::experiments::Acquisition {
             adaptive: args.policy,
             gamma: args.gamma,
+        },
+        stopped_ground: if args.stopped_ground {
+            Some(scoop_eval::experiments::StoppedGroundReplay::load(
+                &args.config_dir,
+                true,
+            )?)
+        } else {
+            None
         },
         shots: args.shots,
         query_size: 80,

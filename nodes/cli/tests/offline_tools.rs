@@ -245,6 +245,36 @@ fn eval_takes_the_test_split_of_another_dataset() {
         md.contains(other.to_str().unwrap()) && md.contains("6 dataset scoops"),
         "{md}"
     );
+    assert!(!md.contains("stopped-ground rule"), "{md}");
+    // The loop's stopped-ground rule replayed, and stated; a bad value named.
+    let rule = |value: &str| {
+        scoop()
+            .args(["eval", "deployment", "--methods", "sl", "--seeds", "0"])
+            .args(["--stopped-ground", value, "--data"])
+            .arg(&train)
+            .arg("--models")
+            .arg(&models)
+            .arg("--config")
+            .arg(&config)
+            .arg("--out")
+            .arg(work.join("rule"))
+            .output()
+            .expect("scoop runs")
+    };
+    let out = rule("avoid");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let md = std::fs::read_to_string(work.join("rule/deployment.md")).unwrap();
+    assert!(md.contains("the closed loop's stopped-ground rule"), "{md}");
+    let out = rule("maybe");
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("--stopped-ground \"maybe\": avoid or keep"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     for d in [train, other, models, work] {
         std::fs::remove_dir_all(d).unwrap();
     }

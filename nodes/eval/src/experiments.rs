@@ -4,8 +4,10 @@
 use rand::seq::SliceRandom;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
+use scoop_core::{Action, ScoopStatus};
 use scoop_model::{Method, QueryBatch, ScoopInputs, Support, VolumeModel};
 use scoop_planner::scoring::{model_score, Policy};
+use scoop_planner::StoppedGround;
 use serde::Serialize;
 use tch::{Device, Tensor};
 
@@ -18,6 +20,10 @@ pub struct TestTerrain {
     pub composition: String,
     pub inputs: ScoopInputs,
     pub volume_cm3: Vec<f32>,
+    /// Each scoop's action and whether the arm's protective stop ended it,
+    /// as recorded (what a replay of the stopped-ground rule reads).
+    pub actions: Vec<Action>,
+    pub jammed: Vec<bool>,
     /// B: the 5th largest reward of the terrain.
     pub threshold_cm3: f32,
     /// Scoops with reward >= B (5 unless tied).
@@ -26,7 +32,7 @@ pub struct TestTerrain {
     pub scoopable: bool,
 }
 
-pub fn test_terrains(split: &LoadedSplit, device: Device) -> Vec<TestTerrain> {
+pub fn test_terrains(split: &LoadedSplit, device: Device) -> Result<Vec<TestTerrain>, EvalError> {
     split
         .samples
         .tasks
@@ -34,6 +40,16 @@ pub fn test_terrains(split: &LoadedSplit, device: Device) -> Vec<TestTerrain> {
         .enumerate()
         .map(|(t, task)| {
             let (inputs, _) = split.samples.task(t);
+            let actions = task
+                .samples
+                .iter()
+                .map(|&i| split.raw.action(i as usize))
+                .collect::<Result<Vec<Action>, _>>()?;
+            let jammed = task
+                .samples
+                .iter()
+                .map(|&i| Ok(split.raw.scoop_status(i as usize)? == ScoopStatus::Jammed))
+                .collect::<Result<Vec<bool>, EvalError>>()?;
             let volume_cm3: Vec<f32> = task
                 .samples
                 .iter()
@@ -44,15 +60,17 @@ pub fn test_terrains(split: &LoadedSplit, device: Device) -> Vec<TestTerrain> {
             let threshold_cm3 = sorted.get(4).copied().unwrap_or(f32::INFINITY);
             let spec = &split.terrains[t];
             let composition = spec.composition.name().to_string();
-            TestTerrain {
+            Ok(TestTerrain {
                 name: task.name.clone(),
                 scoopable: !(composition == "single" && spec.materials == ["cardboard_sheet"]),
                 composition,
                 inputs: inputs.to_device(device),
                 successes: volume_cm3.iter().filter(|&&v| v >= threshold_cm3).count(),
                 volume_cm3,
+                actions,
+                jammed,
                 threshold_cm3,
-            }
+            })
         })
         .collect()
 }
@@ -219,13 +237,80 @@ pub fn scores(
         .collect()
 }
 
+/// The closed loop's stopped-ground rule (config/loop.yaml's
+/// `planner.stopped_ground`) replayed on a test database: after a recorded
+/// jam, the untried scoops that would meet again what stopped the arm are
+/// passed over while any other is left.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct StoppedGroundReplay {
+    pub rule: StoppedGround,
+    /// The drag's length (config/scoop.yaml): how far a scoop's ground reaches.
+    pub drag_length_m: f64,
+}
+
+impl StoppedGroundReplay {
+    /// The rule of `config_dir`/loop.yaml (`planner.stopped_ground`, its
+    /// `avoid` set to `avoid`) and the drag of its scoop.yaml, as the
+    /// closed loop reads them.
+    pub fn load(config_dir: &std::path::Path, avoid: bool) -> Result<Self, EvalError> {
+        let error = |what: &str, e: &dyn std::fmt::Display| {
+            EvalError::Data(format!("{}: {e}", config_dir.join(what).display()))
+        };
+        let config = crate::rollout::LoopConfig::load(&config_dir.join("loop.yaml"))
+            .map_err(|e| error("loop.yaml", &e))?;
+        let scoop: scoop_core::ScoopConfig =
+            scoop_core::ParamFile::load(&config_dir.join("scoop.yaml"))
+                .and_then(|p| p.get("/scoop/planner", "scoop"))
+                .map_err(|e| error("scoop.yaml", &e))?;
+        Ok(Self {
+            rule: StoppedGround {
+                avoid,
+                ..config.planner.stopped_ground
+            },
+            drag_length_m: scoop.trajectory.drag_length,
+        })
+    }
+
+    /// The untried scoops left after passing over those any of `stopped`
+    /// would stop again; all of them where nothing else is left.
+    fn candidates(
+        &self,
+        terrain: &TestTerrain,
+        untried: &[usize],
+        stopped: &[usize],
+    ) -> Vec<usize> {
+        let clear: Vec<usize> = untried
+            .iter()
+            .copied()
+            .filter(|&i| {
+                !stopped.iter().any(|&j| {
+                    self.rule.meets_again(
+                        &terrain.actions[j],
+                        &terrain.actions[i],
+                        self.drag_length_m,
+                    )
+                })
+            })
+            .collect();
+        if clear.is_empty() {
+            untried.to_vec()
+        } else {
+            clear
+        }
+    }
+}
+
 /// One simulated deployment: pick the best-scoring untried scoop, receive
-/// its recorded reward, add it to the support set, until reward >= B.
+/// its recorded reward, add it to the support set, until reward >= B. With
+/// `stopped_ground` (and its rule's `avoid`), the pick passes over scoops
+/// that would meet a recorded jam's ground again.
 pub fn deploy(
     model: &dyn VolumeModel,
     terrain: &TestTerrain,
     acquisition: Acquisition,
+    stopped_ground: Option<StoppedGroundReplay>,
 ) -> Result<DeploymentTrace, EvalError> {
+    let stopped_ground = stopped_ground.filter(|s| s.rule.avoid);
     let policy = acquisition.policy(model.method());
     if !policy.uses_model() {
         return Err(EvalError::Data(format!(
@@ -233,7 +318,16 @@ pub fn deploy(
         )));
     }
     let n = terrain.volume_cm3.len();
+    if stopped_ground.is_some() && (terrain.actions.len() != n || terrain.jammed.len() != n) {
+        return Err(EvalError::Data(format!(
+            "{}: the stopped-ground rule needs every scoop's action and jam: {} actions and {} jams for {n} scoops",
+            terrain.name,
+            terrain.actions.len(),
+            terrain.jammed.len()
+        )));
+    }
     let query = QueryBatch::from_inputs(&terrain.inputs);
+    let mut stopped: Vec<usize> = Vec::new();
     let mut tried = vec![false; n];
     let mut chosen: Vec<usize> = Vec::new();
     let mut rewards = Vec::new();
@@ -259,7 +353,11 @@ pub fn deploy(
             terrain.threshold_cm3 as f64,
         );
         let untried: Vec<usize> = (0..n).filter(|&i| !tried[i]).collect();
-        let best = untried
+        let candidates = match stopped_ground {
+            Some(rule) => rule.candidates(terrain, &untried, &stopped),
+            None => untried.clone(),
+        };
+        let best = candidates
             .iter()
             .copied()
             .max_by(|&a, &b| s[a].total_cmp(&s[b]).then(b.cmp(&a)))
@@ -276,6 +374,9 @@ pub fn deploy(
         }
         tried[best] = true;
         chosen.push(best);
+        if stopped_ground.is_some() && terrain.jammed[best] {
+            stopped.push(best);
+        }
         let r = terrain.volume_cm3[best];
         rewards.push(r);
         if reached.is_none() && r >= terrain.threshold_cm3 {

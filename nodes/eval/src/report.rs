@@ -177,9 +177,10 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
     let attempts = attempt_summary(r);
     if !attempts.is_empty() {
         let mut md = format!(
-            "## Simulated deployment\n\nAttempts until the recorded reward reaches B (each test terrain's 5th-largest reward), choosing only among the terrain's {} dataset scoops; {} for adaptive methods, greedy for SL. {} scoopable test terrains of `{}` (Single Cardboard Sheet excluded), seeds {seeds}.\n\n",
+            "## Simulated deployment\n\nAttempts until the recorded reward reaches B (each test terrain's 5th-largest reward), choosing only among the terrain's {} dataset scoops; {} for adaptive methods, greedy for SL.{} {} scoopable test terrains of `{}` (Single Cardboard Sheet excluded), seeds {seeds}.\n\n",
             r.scoops_per_terrain,
             r.acquisition,
+            stopped_ground_replayed(r.stopped_ground),
             r.reference.len(),
             r.test_data.display()
         );
@@ -543,4 +544,17 @@ fn plot_mae(maes: &BTreeMap<Method, Vec<(usize, f64, f64)>>, path: &Path) -> Res
         .draw()
         .map_err(|e| err(e.to_string()))?;
     root.present().map_err(|e| err(e.to_string()))
+}
+
+/// The deployment report's sentence on the stopped-ground rule, where a
+/// run replayed it.
+pub fn stopped_ground_replayed(replay: Option<crate::experiments::StoppedGroundReplay>) -> String {
+    match replay {
+        Some(r) if r.rule.avoid => format!(
+            " After a recorded jam the pick passes over the untried scoops that sweep the same ground (drag midpoints within {:.0} cm) at least as deep, less {:.0} mm, while any other is left: the closed loop's stopped-ground rule (`--stopped-ground avoid`).",
+            100.0 * r.drag_length_m,
+            1000.0 * r.rule.depth_tolerance_m
+        ),
+        _ => String::new(),
+    }
 }

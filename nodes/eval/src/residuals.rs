@@ -895,7 +895,7 @@ impl StudiedScoopOf {
 /// seeds pooled), in the order asked.
 pub fn study(o: &StudyOptions) -> Result<StudyResults, EvalError> {
     let split = load_split(&o.data, o.split, &o.config)?;
-    let terrains = test_terrains(&split, o.device);
+    let terrains = test_terrains(&split, o.device)?;
     let assets = SimAssets::load(&o.assets_dir)
         .map_err(|e| EvalError::Data(format!("{}: {e}", o.assets_dir.display())))?;
     let specs = protocol::terrains(o.split, &assets.library, split.provenance.seed);

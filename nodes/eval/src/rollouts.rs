@@ -304,7 +304,7 @@ pub fn run(o: &RolloutOptions) -> Result<Rollouts, EvalError> {
         TerrainSource::TestSplit { limit } => {
             let split = load_split(&o.data, Split::Test, &model_file.model)?;
             let dataset_seed = split.provenance.seed;
-            let mut t: Vec<_> = test_terrains(&split, tch::Device::Cpu)
+            let mut t: Vec<_> = test_terrains(&split, tch::Device::Cpu)?
                 .into_iter()
                 .filter(|t| t.scoopable)
                 .map(|t| {

@@ -10,7 +10,9 @@ use scoop_model::{Method, ModelFile};
 use serde::Serialize;
 use tch::Device;
 
-use crate::experiments::{deploy, prediction_scores, test_terrains, Acquisition, RankingStep};
+use crate::experiments::{
+    deploy, prediction_scores, test_terrains, Acquisition, RankingStep, StoppedGroundReplay,
+};
 use crate::load::load_split;
 use crate::training::{checkpoint_dir, load_checkpoint, train_on_split, TrainRequest};
 use crate::EvalError;
@@ -32,6 +34,9 @@ pub struct SuiteOptions {
     pub deployment: bool,
     pub accuracy: bool,
     pub acquisition: Acquisition,
+    /// The loop's stopped-ground rule replayed in the deployment (None:
+    /// the paper's protocol, every untried scoop a candidate).
+    pub stopped_ground: Option<StoppedGroundReplay>,
     pub shots: Vec<usize>,
     pub query_size: usize,
     /// Random query/support draws per terrain and model.
@@ -93,6 +98,7 @@ pub struct SuiteResults {
     pub reference: Vec<ReferenceRow>,
     pub train_seconds: Vec<(Method, u64, f64)>,
     pub acquisition: Acquisition,
+    pub stopped_ground: Option<StoppedGroundReplay>,
     pub shots: Vec<usize>,
     pub draws: usize,
     pub seeds: Vec<u64>,
@@ -179,7 +185,7 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
     }
     let test_data = o.test_data.clone().unwrap_or_else(|| o.data.clone());
     let test = load_split(&test_data, Split::Test, &o.config.model)?;
-    let terrains = test_terrains(&test, o.device);
+    let terrains = test_terrains(&test, o.device)?;
     let mut results = SuiteResults {
         scoops_per_terrain: terrains
             .iter()
@@ -189,6 +195,7 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
         query_size: o.query_size,
         test_data,
         acquisition: o.acquisition,
+        stopped_ground: o.stopped_ground,
         shots: o.shots.clone(),
         draws: o.draws,
         seeds: o.seeds.clone(),
@@ -213,7 +220,7 @@ pub fn run(o: &SuiteOptions) -> Result<SuiteResults, EvalError> {
                 .push((method, seed, card.train_seconds));
             if o.deployment {
                 for t in terrains.iter().filter(|t| t.scoopable) {
-                    let trace = deploy(model.as_ref(), t, o.acquisition)?;
+                    let trace = deploy(model.as_ref(), t, o.acquisition, o.stopped_ground)?;
                     results
                         .ranking
                         .extend(trace.ranking.iter().map(|&step| RankingRow {

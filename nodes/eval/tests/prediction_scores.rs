@@ -53,6 +53,8 @@ fn terrain(n: usize) -> TestTerrain {
             location: Tensor::zeros([n as i64, 2], (Kind::Float, Device::Cpu)),
         },
         volume_cm3,
+        actions: vec![],
+        jammed: vec![],
         threshold_cm3: 0.0,
         successes: 0,
         scoopable: true,

@@ -47,6 +47,8 @@ fn terrain() -> (TestTerrain, Vec<[f32; 5]>) {
         composition: "single".into(),
         inputs,
         volume_cm3: (0..N).map(|i| 10.0 * i as f32).collect(),
+        actions: vec![],
+        jammed: vec![],
         threshold_cm3: 30.0,
         successes: 2,
         scoopable: true,

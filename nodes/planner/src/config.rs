@@ -2,7 +2,7 @@
 
 use scoop_core::config::{check_range, ConfigError, Validate};
 use scoop_perception::volmax::ScoopShape;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::scoring::Policy;
 
@@ -37,7 +37,7 @@ pub struct PlannerConfig {
 /// at least as deep, less `depth_tolerance_m`: they would meet it again.
 /// Shallower scoops there, and every scoop elsewhere, stay candidates; if
 /// nothing else can be planned, the ground is tried again.
-#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct StoppedGround {
     pub avoid: bool,
