@@ -347,7 +347,11 @@ pub fn write_reports(r: &SuiteResults, out: &Path) -> Result<String, EvalError> 
         .count()
         >= 2
     {
-        let mut md = format!("\n## Split ablation (OT vs Random vs Manual), seeds {seeds}\n\n| split | average attempts | max attempts |");
+        let mut md = format!("\n## Split ablation (OT vs Random vs Manual), seeds {seeds}\n\n");
+        if r.stopped_ground.is_some_and(|g| g.rule.avoid) {
+            md += "Deployment attempts with the closed loop's stopped-ground rule replayed (deployment.md).\n\n";
+        }
+        md += "| split | average attempts | max attempts |";
         for s in &r.shots {
             let _ = write!(md, " MAE {s}-shot |");
         }
@@ -556,5 +560,62 @@ pub fn stopped_ground_replayed(replay: Option<crate::experiments::StoppedGroundR
             1000.0 * r.rule.depth_tolerance_m
         ),
         _ => String::new(),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::experiments::StoppedGroundReplay;
+    use crate::suite::{DeploymentRow, ReferenceRow};
+
+    fn results(stopped_ground: Option<StoppedGroundReplay>) -> SuiteResults {
+        let row = |method, attempts| DeploymentRow {
+            method,
+            seed: 0,
+            terrain: "single_sand".into(),
+            attempts,
+            threshold_cm3: 100.0,
+        };
+        SuiteResults {
+            scoops_per_terrain: 100,
+            deployment: vec![row(Method::Kcmd, 2), row(Method::KcmdRandom, 3)],
+            reference: vec![ReferenceRow {
+                terrain: "single_sand".into(),
+                threshold_cm3: 100.0,
+                successes: 5,
+                random_policy_attempts: 101.0 / 6.0,
+            }],
+            stopped_ground,
+            seeds: vec![0],
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn a_replayed_stopped_ground_rule_is_stated_in_the_deployment_and_ablation() {
+        let config = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../config");
+        let out = std::env::temp_dir().join(format!("scoop_report_rule_{}", std::process::id()));
+        let read = |name: &str| std::fs::read_to_string(out.join(name)).unwrap();
+        let replay = |avoid| Some(StoppedGroundReplay::load(&config, avoid).unwrap());
+        for (stopped_ground, stated) in
+            [(None, false), (replay(false), false), (replay(true), true)]
+        {
+            write_reports(&results(stopped_ground), &out).unwrap();
+            let (deployment, ablation) = (read("deployment.md"), read("ablation.md"));
+            assert!(deployment.contains("| kcmd | 2.00 |"), "{deployment}");
+            assert_eq!(
+                deployment.contains("stopped-ground rule (`--stopped-ground avoid`)"),
+                stated,
+                "{deployment}"
+            );
+            assert!(ablation.contains("| OT (kcmd) | 2.00 | 2 |"), "{ablation}");
+            assert_eq!(
+                ablation.contains("stopped-ground rule replayed"),
+                stated,
+                "{ablation}"
+            );
+        }
+        std::fs::remove_dir_all(&out).unwrap();
     }
 }
