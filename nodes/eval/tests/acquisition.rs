@@ -51,16 +51,21 @@ fn table(method: Method) -> Table {
     }
 }
 
-fn terrain() -> TestTerrain {
+/// Inputs of `n` scoops; the tables ignore them.
+fn blank_inputs(n: i64) -> ScoopInputs {
     let zeros = |shape: &[i64]| Tensor::zeros(shape, (Kind::Float, Device::Cpu));
+    ScoopInputs {
+        patches: zeros(&[n, 4, 2, 2]),
+        action: zeros(&[n, 2]),
+        location: zeros(&[n, 3]),
+    }
+}
+
+fn terrain() -> TestTerrain {
     TestTerrain {
         name: "two ways".into(),
         composition: "single".into(),
-        inputs: ScoopInputs {
-            patches: zeros(&[3, 4, 2, 2]),
-            action: zeros(&[3, 2]),
-            location: zeros(&[3, 3]),
-        },
+        inputs: blank_inputs(3),
         volume_cm3: vec![50.0, 120.0, 0.0],
         actions: vec![],
         jammed: vec![],
@@ -109,16 +114,11 @@ fn jamming_terrain() -> (Table, TestTerrain) {
     let mut sl = table(Method::Sl);
     sl.mean = vec![100.0, 90.0, 80.0, 70.0];
     sl.std = vec![0.0; 4];
-    let zeros = |shape: &[i64]| Tensor::zeros(shape, (Kind::Float, Device::Cpu));
     let at = |x: f64, depth: f64| Action::with_paper_gains(x, 0.3, 0.0, depth, Stiffness::Hard);
     let t = TestTerrain {
         name: "a jam".into(),
         composition: "single".into(),
-        inputs: ScoopInputs {
-            patches: zeros(&[4, 4, 2, 2]),
-            action: zeros(&[4, 2]),
-            location: zeros(&[4, 3]),
-        },
+        inputs: blank_inputs(4),
         volume_cm3: vec![0.0, 0.0, 10.0, 120.0],
         actions: vec![
             at(0.40, 0.06),
@@ -170,11 +170,7 @@ fn with_nothing_else_left_the_stopped_ground_is_tried_again() {
     t.volume_cm3 = vec![0.0, 120.0];
     t.actions.truncate(2);
     t.jammed.truncate(2);
-    t.inputs = ScoopInputs {
-        patches: t.inputs.patches.narrow(0, 0, 2),
-        action: t.inputs.action.narrow(0, 0, 2),
-        location: t.inputs.location.narrow(0, 0, 2),
-    };
+    t.inputs = blank_inputs(2);
     sl.mean.truncate(2);
     sl.std.truncate(2);
     let d = deploy(&sl, &t, Acquisition::PAPER, Some(replay(true))).unwrap();
