@@ -54,7 +54,8 @@ impl SweptGround {
     }
 }
 
-/// How the swept ground lies against the start point's surface.
+/// How the swept ground lies against the start point's surface; in
+/// `Lie::ALL`'s order, which indexes the table's cells.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Lie {
     Falling,
@@ -131,11 +132,7 @@ impl SweptGroundTable {
             };
             let a = data.actions[i];
             let hard = usize::from(a[4] >= 0.5);
-            let lie = Lie::ALL
-                .iter()
-                .position(|&l| l == Lie::of(rise))
-                .unwrap_or(1);
-            let cell = &mut table.cells[hard][depth_band(a[3] as f64)][lie];
+            let cell = &mut table.cells[hard][depth_band(a[3] as f64)][Lie::of(rise) as usize];
             cell.scoops += 1;
             if data.status[i] == 1 {
                 cell.jammed += 1;

@@ -14,6 +14,8 @@ pub struct LoadedSplit {
     pub raw: SplitData,
     pub terrains: Vec<TerrainSpec>,
     pub provenance: DatasetProvenance,
+    /// The manifest's patch geometry (how `raw`'s patches are laid out).
+    pub patch: scoop_perception::PatchGeometry,
 }
 
 pub fn load_split(
@@ -59,5 +61,6 @@ pub fn load_split(
         terrains: entry.terrains.clone(),
         raw,
         provenance,
+        patch: *g,
     })
 }

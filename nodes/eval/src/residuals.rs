@@ -932,7 +932,7 @@ pub fn study(o: &StudyOptions) -> Result<StudyResults, EvalError> {
     // Each scoop's jam and the rise of the ground its blade swept, from
     // its patch as recorded.
     let swept = scoop_dataset::swept_ground::SweptGround::of(&assets);
-    let geometry = &scoop_dataset::Dataset::open(&o.data)?.manifest.patch;
+    let geometry = &split.patch;
     let per_patch = geometry.rows * geometry.cols;
     let outcomes: Vec<(Vec<bool>, Vec<Option<f64>>)> = split
         .samples
